@@ -1,0 +1,1 @@
+//! phs-discretize
