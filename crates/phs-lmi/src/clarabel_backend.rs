@@ -1,0 +1,1 @@
+//! clarabel_backend
