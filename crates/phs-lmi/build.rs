@@ -1,0 +1,78 @@
+//! Build script: makes sure the system OpenBLAS that Clarabel's PSD cones link against is there.
+//!
+//! Clarabel's `sdp` feature needs BLAS/LAPACK; we take them from Debian's `libopenblas-dev`
+//! (`openblas-src` with feature `system` only emits `-lopenblas`). Without the library the link
+//! of every binary fails with an obscure linker error, so this script checks first and, when it
+//! runs as root on a Debian/Ubuntu machine, installs the package; otherwise it stops with the
+//! exact command to run. Set `PHS_OBSF_NO_SYSDEPS=1` to skip the check (e.g. OpenBLAS in a
+//! custom location given through `LIBRARY_PATH` / `RUSTFLAGS`).
+
+use std::path::Path;
+use std::process::Command;
+
+const DIRS: &[&str] = &[
+    "/usr/lib/x86_64-linux-gnu",
+    "/usr/lib/aarch64-linux-gnu",
+    "/usr/lib64",
+    "/usr/lib",
+    "/usr/local/lib",
+    "/opt/OpenBLAS/lib",
+];
+
+fn have_openblas() -> bool {
+    let mut dirs: Vec<String> = DIRS.iter().map(|s| s.to_string()).collect();
+    if let Ok(lp) = std::env::var("LIBRARY_PATH") {
+        dirs.extend(lp.split(':').filter(|s| !s.is_empty()).map(String::from));
+    }
+    dirs.iter().any(|d| {
+        Path::new(d).join("libopenblas.so").exists() || Path::new(d).join("libopenblas.a").exists()
+    })
+}
+
+fn is_root() -> bool {
+    Command::new("id")
+        .arg("-u")
+        .output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
+        .unwrap_or(false)
+}
+
+fn apt_install() -> bool {
+    let run = |args: &[&str]| {
+        Command::new("apt-get")
+            .args(args)
+            .env("DEBIAN_FRONTEND", "noninteractive")
+            .status()
+            .map(|s| s.success())
+            .unwrap_or(false)
+    };
+    run(&["install", "-y", "-q", "libopenblas-dev"])
+        || (run(&["update", "-q"]) && run(&["install", "-y", "-q", "libopenblas-dev"]))
+}
+
+fn main() {
+    println!("cargo:rerun-if-env-changed=PHS_OBSF_NO_SYSDEPS");
+    println!("cargo:rerun-if-env-changed=LIBRARY_PATH");
+    if std::env::var_os("PHS_OBSF_NO_SYSDEPS").is_some()
+        || std::env::var("CARGO_CFG_TARGET_OS").as_deref() != Ok("linux")
+        || have_openblas()
+    {
+        return;
+    }
+    let apt = Path::new("/usr/bin/apt-get").exists();
+    if apt && is_root() {
+        println!("cargo:warning=libopenblas.so not found: installing Debian's libopenblas-dev");
+        if apt_install() && have_openblas() {
+            return;
+        }
+        panic!(
+            "phs-lmi needs OpenBLAS and `apt-get install -y libopenblas-dev` failed; \
+             run it by hand and look at its output"
+        );
+    }
+    panic!(
+        "phs-lmi needs OpenBLAS (libopenblas.so, used by Clarabel's SDP cones) and it is not \
+         installed. Install it with:\n\n    sudo apt-get install -y libopenblas-dev\n\n\
+         (or set PHS_OBSF_NO_SYSDEPS=1 and point LIBRARY_PATH at your OpenBLAS)"
+    );
+}
