@@ -1,1 +1,418 @@
-//! clarabel_backend
+//! Compiles an [`LmiProblem`] to Clarabel's conic form and solves it.
+//!
+//! Clarabel solves `min ½xᵀPx + qᵀx` s.t. `Ax + s = b`, `s ∈ K`. The unknowns `x` are the
+//! upper triangles (column by column) of every symmetric matrix variable, unscaled
+//! (`x = (X₀₀, X₀₁, X₁₁, X₀₂, …)`), followed by the scalar variables — no redundant unknowns.
+//! Each block `F_k(X, t) = C_k + Σ(AXBᵀ + BXAᵀ) + Σ t M ⪰ 0` of size `s > 1` becomes one
+//! `PSDTriangleConeT(s)` with slack `s_k = svec(F_k)`, i.e. `b = svec(C_k)` and
+//! `A = −∂svec(F_k)/∂x`. Clarabel's `svec` is the upper triangle column by column with the
+//! off-diagonal entries multiplied by `√2` (`mat_to_svec` in Clarabel's
+//! `algebra/dense/matrix_math.rs`; checked by known-answer tests in `tests/clarabel_backend.rs`).
+//! Consecutive `1×1` blocks are merged into one `NonnegativeConeT`.
+//!
+//! The KKT system is factored by faer's sparse LDLᵀ (`direct_solve_method = "faer"`) with one
+//! thread (`max_threads = 1`, i.e. `Par::Seq`), so results do not depend on the machine's
+//! thread count.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use faer::Mat;
+
+use crate::problem::{
+    BackendError, LmiProblem, LmiSolution, Objective, SolveStatus, Term, VarKind, VarValue,
+};
+
+/// Settings of the Clarabel backend (defaults: Clarabel's own tolerances `1e-8`, faer KKT
+/// solver, one thread, 200 iterations).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ClarabelSettings {
+    /// Maximal interior-point iterations.
+    pub max_iter: u32,
+    /// Time limit in seconds (`f64::INFINITY` for none).
+    pub time_limit: f64,
+    /// Absolute / relative duality gap and feasibility tolerances.
+    pub tol_gap_abs: f64,
+    /// Relative duality gap tolerance.
+    pub tol_gap_rel: f64,
+    /// Primal/dual feasibility tolerance.
+    pub tol_feas: f64,
+    /// KKT solver: `"faer"` (default, sparse supernodal LDLᵀ) or `"qdldl"`.
+    pub direct_solve_method: String,
+    /// Print Clarabel's iteration log.
+    pub verbose: bool,
+}
+
+impl Default for ClarabelSettings {
+    fn default() -> Self {
+        Self {
+            max_iter: 200,
+            time_limit: f64::INFINITY,
+            tol_gap_abs: 1e-8,
+            tol_gap_rel: 1e-8,
+            tol_feas: 1e-8,
+            direct_solve_method: "faer".to_string(),
+            verbose: false,
+        }
+    }
+}
+
+/// What Clarabel reported, beyond the backend-neutral [`LmiSolution`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ClarabelReport {
+    /// Clarabel's own status name (e.g. `"AlmostPrimalInfeasible"`).
+    pub raw_status: String,
+    /// Primal objective.
+    pub cost_primal: f64,
+    /// Dual objective.
+    pub cost_dual: f64,
+    /// Relative duality gap.
+    pub gap_rel: f64,
+    /// Unknowns `x`, conic rows, PSD cones, nonzeros of `A`.
+    pub unknowns: usize,
+    /// Number of rows of `A`.
+    pub rows: usize,
+    /// Number of PSD cones.
+    pub psd_cones: usize,
+    /// Nonzeros of `A`.
+    pub nnz: usize,
+}
+
+/// The compiled conic data (exposed for tests and benchmarks).
+#[derive(Debug, Clone)]
+pub struct ConicForm {
+    /// `A` in CSC.
+    pub a: CscMatrix<f64>,
+    /// Right-hand side `b`.
+    pub b: Vec<f64>,
+    /// Linear cost `q`.
+    pub q: Vec<f64>,
+    /// Cones, in row order.
+    pub cones: Vec<SupportedConeT<f64>>,
+    /// Offset of each variable in `x`.
+    pub var_offset: Vec<usize>,
+    /// Row offset of each block.
+    pub block_offset: Vec<usize>,
+    /// `+1` for minimization, `−1` for maximization (objective = sign·Clarabel cost).
+    pub sign: f64,
+}
+
+/// Index of `(row, col)`, `row ≤ col`, in the column-by-column upper triangle.
+#[inline]
+pub fn svec_index(row: usize, col: usize) -> usize {
+    debug_assert!(row <= col);
+    col * (col + 1) / 2 + row
+}
+
+/// `svec(M)` in Clarabel's convention (upper triangle column by column, off-diagonal ×√2).
+pub fn svec(m: &Mat<f64>) -> Vec<f64> {
+    let s = m.nrows();
+    let mut v = Vec::with_capacity(s * (s + 1) / 2);
+    for c in 0..s {
+        for r in 0..=c {
+            v.push(if r == c {
+                m[(r, c)]
+            } else {
+                std::f64::consts::SQRT_2 * 0.5 * (m[(r, c)] + m[(c, r)])
+            });
+        }
+    }
+    v
+}
+
+/// Inverse of [`svec`].
+pub fn smat(v: &[f64], s: usize) -> Mat<f64> {
+    let mut m = Mat::zeros(s, s);
+    for c in 0..s {
+        for r in 0..=c {
+            let x = v[svec_index(r, c)];
+            if r == c {
+                m[(r, c)] = x;
+            } else {
+                m[(r, c)] = x * std::f64::consts::FRAC_1_SQRT_2;
+                m[(c, r)] = x * std::f64::consts::FRAC_1_SQRT_2;
+            }
+        }
+    }
+    m
+}
+
+fn nonzero_rows(m: &Mat<f64>) -> Vec<Vec<(usize, f64)>> {
+    (0..m.ncols())
+        .map(|j| (0..m.nrows()).filter(|&i| m[(i, j)] != 0.0).map(|i| (i, m[(i, j)])).collect())
+        .collect()
+}
+
+/// Compiles `problem` to Clarabel's conic form.
+pub fn compile(problem: &LmiProblem) -> Result<ConicForm, BackendError> {
+    problem.validate("clarabel")?;
+    let mut var_offset = Vec::with_capacity(problem.vars.len());
+    let mut nx = 0usize;
+    for v in &problem.vars {
+        var_offset.push(nx);
+        nx += match v.kind {
+            VarKind::Symmetric(k) => k * (k + 1) / 2,
+            VarKind::Scalar => 1,
+        };
+    }
+    // Row layout: blocks in order; 1×1 blocks are rows of Nonnegative cones.
+    let mut block_offset = Vec::with_capacity(problem.blocks.len());
+    let mut cones: Vec<SupportedConeT<f64>> = Vec::new();
+    let mut nrows = 0usize;
+    for blk in &problem.blocks {
+        let s = blk.size();
+        block_offset.push(nrows);
+        if s == 1 {
+            if let Some(SupportedConeT::NonnegativeConeT(k)) = cones.last_mut() {
+                *k += 1;
+            } else {
+                cones.push(SupportedConeT::NonnegativeConeT(1));
+            }
+        } else {
+            cones.push(SupportedConeT::PSDTriangleConeT(s));
+        }
+        nrows += s * (s + 1) / 2;
+    }
+    let mut b = Vec::with_capacity(nrows);
+    for blk in &problem.blocks {
+        b.extend(svec(&blk.constant));
+    }
+
+    // Column-wise assembly: column = one unknown; for each block, the svec of ∂F_k/∂x_col.
+    // Per block and term: the nonzero pattern of the columns of A and B.
+    struct TermData {
+        block: usize,
+        a: Vec<Vec<(usize, f64)>>,
+        b: Vec<Vec<(usize, f64)>>,
+    }
+    let mut cong: Vec<Vec<TermData>> = (0..problem.vars.len()).map(|_| Vec::new()).collect();
+    let mut scal: Vec<Vec<(usize, Vec<f64>)>> = (0..problem.vars.len()).map(|_| Vec::new()).collect();
+    for (bi, blk) in problem.blocks.iter().enumerate() {
+        for term in &blk.terms {
+            match term {
+                Term::Congruence { var, a, b } => cong[var.0].push(TermData {
+                    block: bi,
+                    a: nonzero_rows(a),
+                    b: nonzero_rows(b),
+                }),
+                Term::Scalar { var, m } => scal[var.0].push((bi, svec(m))),
+            }
+        }
+    }
+    let sqrt2 = std::f64::consts::SQRT_2;
+    let mut colptr = Vec::with_capacity(nx + 1);
+    let mut rowval: Vec<usize> = Vec::new();
+    let mut nzval: Vec<f64> = Vec::new();
+    colptr.push(0);
+    // Dense accumulator over all rows with a touched list (reset after each column).
+    let mut acc = vec![0.0f64; nrows];
+    let mut touched: Vec<usize> = Vec::new();
+    let mut mark = vec![false; nrows];
+    for (vi, v) in problem.vars.iter().enumerate() {
+        match v.kind {
+            VarKind::Symmetric(k) => {
+                for l in 0..k {
+                    for kk in 0..=l {
+                        // ∂X/∂x_{kk,l} = e_kk e_lᵀ + e_l e_kkᵀ (k ≠ l) or e_k e_kᵀ.
+                        for td in &cong[vi] {
+                            let off = block_offset[td.block];
+                            let mut add = |i: usize, j: usize, val: f64| {
+                                // contribution val to F_ij and F_ji (symmetrized below).
+                                let (r, c) = if i <= j { (i, j) } else { (j, i) };
+                                let idx = off + svec_index(r, c);
+                                let w = if r == c { val } else { sqrt2 * 0.5 * val };
+                                if !mark[idx] {
+                                    mark[idx] = true;
+                                    touched.push(idx);
+                                }
+                                acc[idx] += w;
+                            };
+                            // term = A E Bᵀ + B E Aᵀ with E = e_k e_lᵀ (+ e_l e_kᵀ if k ≠ l).
+                            // A e_k e_lᵀ Bᵀ = a_k b_lᵀ; its symmetric completion with the
+                            // transpose term gives F = a_k b_lᵀ + b_l a_kᵀ (+ k↔l).
+                            let pairs: &[(usize, usize)] =
+                                if kk == l { &[(kk, kk)] } else { &[(kk, l), (l, kk)] };
+                            for &(p, q) in pairs {
+                                for &(i, ai) in &td.a[p] {
+                                    for &(j, bj) in &td.b[q] {
+                                        // a_p b_qᵀ + (a_p b_qᵀ)ᵀ: entry (i,j) and (j,i).
+                                        if i == j {
+                                            add(i, j, 2.0 * ai * bj);
+                                        } else {
+                                            add(i, j, ai * bj);
+                                            add(j, i, ai * bj);
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                        touched.sort_unstable();
+                        for &idx in &touched {
+                            let val = acc[idx];
+                            if val != 0.0 {
+                                rowval.push(idx);
+                                nzval.push(-val);
+                            }
+                            acc[idx] = 0.0;
+                            mark[idx] = false;
+                        }
+                        touched.clear();
+                        colptr.push(rowval.len());
+                    }
+                }
+            }
+            VarKind::Scalar => {
+                let mut entries: Vec<(usize, f64)> = Vec::new();
+                for (bi, sv) in &scal[vi] {
+                    let off = block_offset[*bi];
+                    for (r, &val) in sv.iter().enumerate() {
+                        if val != 0.0 {
+                            entries.push((off + r, val));
+                        }
+                    }
+                }
+                entries.sort_by_key(|e| e.0);
+                // merge duplicates (several scalar terms of one variable in one block)
+                let mut merged: Vec<(usize, f64)> = Vec::new();
+                for (r, v) in entries {
+                    match merged.last_mut() {
+                        Some(last) if last.0 == r => last.1 += v,
+                        _ => merged.push((r, v)),
+                    }
+                }
+                for (r, v) in merged {
+                    if v != 0.0 {
+                        rowval.push(r);
+                        nzval.push(-v);
+                    }
+                }
+                colptr.push(rowval.len());
+            }
+        }
+    }
+    let a = CscMatrix::new(nrows, nx, colptr, rowval, nzval);
+    let mut q = vec![0.0; nx];
+    let sign = match &problem.objective {
+        Objective::Feasibility => 1.0,
+        Objective::Minimize(c) => {
+            for (v, ci) in c {
+                q[var_offset[v.0]] += ci;
+            }
+            1.0
+        }
+        Objective::Maximize(c) => {
+            for (v, ci) in c {
+                q[var_offset[v.0]] -= ci;
+            }
+            -1.0
+        }
+    };
+    Ok(ConicForm { a, b, q, cones, var_offset, block_offset, sign })
+}
+
+fn map_status(s: SolverStatus) -> SolveStatus {
+    match s {
+        SolverStatus::Solved => SolveStatus::Solved,
+        SolverStatus::AlmostSolved => SolveStatus::AlmostSolved,
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            SolveStatus::Infeasible
+        }
+        SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => SolveStatus::Unbounded,
+        SolverStatus::MaxIterations => SolveStatus::MaxIterations,
+        SolverStatus::MaxTime => SolveStatus::MaxTime,
+        SolverStatus::InsufficientProgress => SolveStatus::InsufficientProgress,
+        SolverStatus::NumericalError | SolverStatus::Unsolved | SolverStatus::CallbackTerminated => {
+            SolveStatus::NumericalError
+        }
+    }
+}
+
+/// Solves `problem` with Clarabel.
+pub fn solve(problem: &LmiProblem, settings: &ClarabelSettings) -> Result<LmiSolution, BackendError> {
+    solve_with_report(problem, settings).map(|(s, _)| s)
+}
+
+/// Solves `problem` with Clarabel and also returns Clarabel's own report.
+pub fn solve_with_report(
+    problem: &LmiProblem,
+    settings: &ClarabelSettings,
+) -> Result<(LmiSolution, ClarabelReport), BackendError> {
+    let err = |m: String| BackendError { backend: "clarabel", message: m };
+    let start = std::time::Instant::now();
+    let form = compile(problem)?;
+    let nx = form.q.len();
+    let p = CscMatrix::<f64>::zeros((nx, nx));
+    let cs = DefaultSettingsBuilder::<f64>::default()
+        .verbose(settings.verbose)
+        .max_iter(settings.max_iter)
+        .time_limit(settings.time_limit)
+        .tol_gap_abs(settings.tol_gap_abs)
+        .tol_gap_rel(settings.tol_gap_rel)
+        .tol_feas(settings.tol_feas)
+        .direct_solve_method(settings.direct_solve_method.clone())
+        .max_threads(1)
+        .presolve_enable(false)
+        .chordal_decomposition_enable(false)
+        .build()
+        .map_err(|e| err(format!("settings: {e}")))?;
+    let mut solver = DefaultSolver::new(&p, &form.q, &form.a, &form.b, &form.cones, cs)
+        .map_err(|e| err(format!("setup: {e}")))?;
+    solver.solve();
+    let sol = &solver.solution;
+    let status = map_status(sol.status);
+    let mut values = Vec::with_capacity(problem.vars.len());
+    for (vi, v) in problem.vars.iter().enumerate() {
+        let off = form.var_offset[vi];
+        values.push(match v.kind {
+            VarKind::Symmetric(k) => {
+                let mut m = Mat::zeros(k, k);
+                for c in 0..k {
+                    for r in 0..=c {
+                        let x = sol.x[off + svec_index(r, c)];
+                        m[(r, c)] = x;
+                        m[(c, r)] = x;
+                    }
+                }
+                VarValue::Symmetric(m)
+            }
+            VarKind::Scalar => VarValue::Scalar(sol.x[off]),
+        });
+    }
+    let dual = problem
+        .blocks
+        .iter()
+        .enumerate()
+        .map(|(bi, blk)| {
+            let s = blk.size();
+            let off = form.block_offset[bi];
+            smat(&sol.z[off..off + s * (s + 1) / 2], s)
+        })
+        .collect();
+    let objective = match problem.objective {
+        Objective::Feasibility => 0.0,
+        _ => form.sign * sol.obj_val,
+    };
+    let report = ClarabelReport {
+        raw_status: format!("{:?}", sol.status),
+        cost_primal: solver.info.cost_primal,
+        cost_dual: solver.info.cost_dual,
+        gap_rel: solver.info.gap_rel,
+        unknowns: nx,
+        rows: form.b.len(),
+        psd_cones: form.cones.iter().filter(|c| matches!(c, SupportedConeT::PSDTriangleConeT(_))).count(),
+        nnz: form.a.nnz(),
+    };
+    let solution = LmiSolution {
+        status,
+        values,
+        objective,
+        iterations: sol.iterations,
+        seconds: start.elapsed().as_secs_f64(),
+        primal_residual: sol.r_prim,
+        dual_residual: sol.r_dual,
+        backend: "clarabel",
+        dual: Some(dual),
+    };
+    Ok((solution, report))
+}

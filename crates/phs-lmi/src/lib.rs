@@ -5,8 +5,20 @@
 //! * [`structured`] — a primal–dual interior-point SDP solver that exploits the structure of
 //!   these LMIs (Schur complement assembled from Kronecker identities).
 //! * [`lyapunov`], [`riccati`] — dense Lyapunov (Bartels–Stewart) and CARE solvers, LQE / LQR.
+//! * [`observer`] — Proposition 1 / Corollary 1 (eqs. (7)–(9), (12)–(13)) and its dual for the
+//!   observer gain `L` (Remark 2), and the LQE observer.
+//! * [`feedback`] — Corollary 2 (eq. (14)): the PH controller `(J_c, R_c, Q_c, B_c = L, D_c)`
+//!   and `K = B_cᵀQ_c`, by SDP, by the constructive Lyapunov design of the proof, and the
+//!   `relax` mode.
+//! * [`certificate`] — solver-independent certificates of every design.
+//! * [`scaling`] — diagonal state balancing used to solve every SDP in well-scaled coordinates.
+//! * [`design`] — solver selection, options and the serializable [`design::DesignRecord`].
 pub mod clarabel_backend;
+pub mod error;
 pub mod lyapunov;
-pub mod riccati;
 pub mod problem;
+pub mod riccati;
+pub mod scaling;
 pub mod structured;
+
+pub use error::{LmiError, LmiResult};

@@ -191,3 +191,174 @@ impl LmiProblem {
         Ok(out)
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Compatible extensions: builders, validation and accessors (nothing above is renamed/removed).
+// ---------------------------------------------------------------------------------------------
+
+impl LmiProblem {
+    /// An empty problem with the given objective.
+    pub fn new(objective: Objective) -> Self {
+        Self { vars: Vec::new(), blocks: Vec::new(), objective }
+    }
+
+    /// Declares a symmetric `k×k` matrix variable.
+    pub fn add_symmetric(&mut self, name: &str, k: usize) -> VarId {
+        self.vars.push(VarDecl { name: name.into(), kind: VarKind::Symmetric(k) });
+        VarId(self.vars.len() - 1)
+    }
+
+    /// Declares a scalar variable.
+    pub fn add_scalar(&mut self, name: &str) -> VarId {
+        self.vars.push(VarDecl { name: name.into(), kind: VarKind::Scalar });
+        VarId(self.vars.len() - 1)
+    }
+
+    /// Appends a block `F ⪰ 0`.
+    pub fn add_block(&mut self, block: LmiBlock) {
+        self.blocks.push(block);
+    }
+
+    /// Number of scalar unknowns (`k(k+1)/2` per symmetric variable, 1 per scalar).
+    pub fn num_unknowns(&self) -> usize {
+        self.vars
+            .iter()
+            .map(|v| match v.kind {
+                VarKind::Symmetric(k) => k * (k + 1) / 2,
+                VarKind::Scalar => 1,
+            })
+            .sum()
+    }
+
+    /// Checks shapes, variable references, finiteness and symmetry of every constant and
+    /// scalar coefficient (relative tolerance `1e-12·‖M‖_max`).
+    pub fn validate(&self, backend: &'static str) -> Result<(), BackendError> {
+        let err = |m: String| BackendError { backend, message: m };
+        let finite = |what: &str, m: &Mat<f64>| -> Result<(), BackendError> {
+            for j in 0..m.ncols() {
+                for i in 0..m.nrows() {
+                    if !m[(i, j)].is_finite() {
+                        return Err(err(format!("{what} has a non-finite entry at ({i}, {j})")));
+                    }
+                }
+            }
+            Ok(())
+        };
+        let symmetric = |what: &str, m: &Mat<f64>| -> Result<(), BackendError> {
+            let r = phs_core::dense::sym_residual(m.as_ref());
+            let s = phs_core::dense::max_abs(m.as_ref());
+            if r > 1e-12 * s.max(f64::MIN_POSITIVE) {
+                return Err(err(format!("{what} is not symmetric (‖M − Mᵀ‖_max = {r:.3e})")));
+            }
+            Ok(())
+        };
+        for (bi, blk) in self.blocks.iter().enumerate() {
+            let s = blk.constant.nrows();
+            let what = format!("block {bi} ({})", blk.name);
+            if blk.constant.ncols() != s || s == 0 {
+                return Err(err(format!(
+                    "{what}: constant is {}×{}, expected a non-empty square matrix",
+                    blk.constant.nrows(),
+                    blk.constant.ncols()
+                )));
+            }
+            finite(&format!("{what}: constant"), &blk.constant)?;
+            symmetric(&format!("{what}: constant"), &blk.constant)?;
+            for (ti, term) in blk.terms.iter().enumerate() {
+                let tw = format!("{what}, term {ti}");
+                match term {
+                    Term::Congruence { var, a, b } => {
+                        let Some(decl) = self.vars.get(var.0) else {
+                            return Err(err(format!("{tw}: unknown variable {}", var.0)));
+                        };
+                        let VarKind::Symmetric(k) = decl.kind else {
+                            return Err(err(format!("{tw}: variable {} is a scalar", decl.name)));
+                        };
+                        for (nm, m) in [("A", a), ("B", b)] {
+                            if m.nrows() != s || m.ncols() != k {
+                                return Err(err(format!(
+                                    "{tw}: {nm} is {}×{}, expected {s}×{k}",
+                                    m.nrows(),
+                                    m.ncols()
+                                )));
+                            }
+                            finite(&format!("{tw}: {nm}"), m)?;
+                        }
+                    }
+                    Term::Scalar { var, m } => {
+                        let Some(decl) = self.vars.get(var.0) else {
+                            return Err(err(format!("{tw}: unknown variable {}", var.0)));
+                        };
+                        if decl.kind != VarKind::Scalar {
+                            return Err(err(format!("{tw}: variable {} is a matrix", decl.name)));
+                        }
+                        if m.nrows() != s || m.ncols() != s {
+                            return Err(err(format!(
+                                "{tw}: M is {}×{}, expected {s}×{s}",
+                                m.nrows(),
+                                m.ncols()
+                            )));
+                        }
+                        finite(&format!("{tw}: M"), m)?;
+                        symmetric(&format!("{tw}: M"), m)?;
+                    }
+                }
+            }
+        }
+        let obj = match &self.objective {
+            Objective::Feasibility => &[][..],
+            Objective::Maximize(c) | Objective::Minimize(c) => &c[..],
+        };
+        for (v, c) in obj {
+            match self.vars.get(v.0) {
+                Some(d) if d.kind == VarKind::Scalar => {}
+                _ => return Err(err(format!("objective refers to variable {} (not a scalar)", v.0))),
+            }
+            if !c.is_finite() {
+                return Err(err(format!("objective coefficient {c} is not finite")));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl LmiBlock {
+    /// A block `F = C (+ terms) ⪰ 0` with the given constant.
+    pub fn new(name: &str, constant: Mat<f64>) -> Self {
+        Self { name: name.into(), constant, terms: Vec::new() }
+    }
+    /// Adds `A X Bᵀ + B X Aᵀ`.
+    pub fn congruence(mut self, var: VarId, a: Mat<f64>, b: Mat<f64>) -> Self {
+        self.terms.push(Term::Congruence { var, a, b });
+        self
+    }
+    /// Adds `t · M`.
+    pub fn scalar(mut self, var: VarId, m: Mat<f64>) -> Self {
+        self.terms.push(Term::Scalar { var, m });
+        self
+    }
+}
+
+impl VarValue {
+    /// The matrix value, if this is a matrix variable.
+    pub fn as_matrix(&self) -> Option<&Mat<f64>> {
+        match self {
+            VarValue::Symmetric(m) => Some(m),
+            VarValue::Scalar(_) => None,
+        }
+    }
+    /// The scalar value, if this is a scalar variable.
+    pub fn as_scalar(&self) -> Option<f64> {
+        match self {
+            VarValue::Scalar(t) => Some(*t),
+            VarValue::Symmetric(_) => None,
+        }
+    }
+}
+
+impl SolveStatus {
+    /// `Solved` or `AlmostSolved`: the values are a (possibly reduced-accuracy) solution.
+    pub fn has_solution(&self) -> bool {
+        matches!(self, SolveStatus::Solved | SolveStatus::AlmostSolved)
+    }
+}
