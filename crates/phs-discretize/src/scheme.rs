@@ -1,0 +1,276 @@
+//! The staggered-grid structure-preserving finite-difference scheme (Trenchant, Ramirez,
+//! Le Gorrec, Kotyczka, JCP 373, 2018) for the class of [`BcPhsSpec`].
+//!
+//! With `h = 2(b − a)/(2n_d + 1)`, and the velocity end at `a` (the mirror case is analogous):
+//!
+//! * momentum variables `p_r` live at the nodes `ζ = a + k h`, `k = 1..n_d` (node 0 is the
+//!   velocity end, where `e_p(a)` is imposed);
+//! * strain variables `q_s` live at the half points `ζ = a + (i − ½) h`, `i = 1..n_d`
+//!   (half point `n_d + ½` is `b`, where `e_q(b)` is imposed).
+//!
+//! With co-energies `e = 𝓗 z` at the points, `K = P₁[q, p]`, `P₀ = [[P_qq, P_qp], [P_pq, P_pp]]`,
+//!
+//! ```text
+//! ż_q,i = K (e_p,i − e_p,i−1)/h + P_qp (e_p,i + e_p,i−1)/2 + P_qq e_q,i  − d_q e_q,i
+//! ż_p,k = Kᵀ(e_q,k+½ − e_q,k−½)/h + P_pq (e_q,k−½ + e_q,k+½)/2 + P_pp e_p,k − d_p e_p,k
+//! ```
+//!
+//! i.e. `ẋ = 𝒥 e + B u` with `𝒥` skew (the p-rows are minus the transpose of the q-rows, and
+//! `P_pq = −P_qpᵀ`). With the state `x` = point values of `z` and `Q = h·diag(𝓗(ζ_i))`
+//! (so that `½ xᵀQx` is the midpoint quadrature of `H = ½∫ zᵀ𝓗z`), `e = Qx/h`, hence
+//! `J = 𝒥/h`, `R = diag(d(ζ_i))/h`, and `B` collects the coefficients of the imposed boundary
+//! co-energies. Then `dH/dt = −(Qx)ᵀR(Qx) + uᵀy` with `y = BᵀQx`, exactly.
+
+use std::collections::BTreeMap;
+
+use faer::sparse::{SparseColMat, Triplet};
+
+use crate::discretized::{Discretized, GridVariable, InputInfo};
+use crate::error::{DiscretizeError, Result};
+use crate::spec::{BcPhsSpec, BoundaryCondition, End, VariableKind};
+
+/// A neighbour of a grid point on the other (staggered) grid.
+#[derive(Clone, Copy)]
+enum Nbr {
+    Interior(usize),
+    Boundary,
+}
+
+/// Builds a sparse matrix from triplets, summing duplicates and dropping exact zeros.
+pub(crate) fn sparse_from_triplets(
+    nrows: usize,
+    ncols: usize,
+    mut t: Vec<(usize, usize, f64)>,
+) -> SparseColMat<usize, f64> {
+    t.sort_by_key(|e| (e.1, e.0));
+    let mut merged: Vec<Triplet<usize, usize, f64>> = Vec::with_capacity(t.len());
+    for (i, j, v) in t {
+        match merged.last_mut() {
+            Some(last) if last.row == i && last.col == j => last.val += v,
+            _ => merged.push(Triplet::new(i, j, v)),
+        }
+    }
+    merged.retain(|e| e.val != 0.0);
+    SparseColMat::try_new_from_triplets(nrows, ncols, &merged)
+        .expect("indices are in range and unique by construction")
+}
+
+/// Discretizes a validated-on-the-fly [`BcPhsSpec`].
+pub fn discretize(spec: &BcPhsSpec) -> Result<Discretized> {
+    let nz = spec.normalize()?;
+    let (a, b, nd) = (nz.a, nz.b, nz.n_d);
+    let h = 2.0 * (b - a) / (2.0 * nd as f64 + 1.0);
+    if h <= 0.0 || !h.is_finite() {
+        return Err(DiscretizeError::BadDomain {
+            field: "domain".into(),
+            a,
+            b,
+        });
+    }
+    let nv = spec.variables.len();
+    let n = nv * nd;
+    let vel = spec.velocity_end;
+    let force = vel.opposite();
+
+    // Grid points and neighbour structure (indices 0-based).
+    // Velocity end at a: p_k at a + (k+1)h, q_i at a + (i+½)h.
+    // Velocity end at b: q_i at a + (i+1)h, p_k at a + (k+½)h.
+    let (p_points, q_points): (Vec<f64>, Vec<f64>) = match vel {
+        End::Left => (
+            (0..nd).map(|k| a + (k as f64 + 1.0) * h).collect(),
+            (0..nd).map(|i| a + (i as f64 + 0.5) * h).collect(),
+        ),
+        End::Right => (
+            (0..nd).map(|k| a + (k as f64 + 0.5) * h).collect(),
+            (0..nd).map(|i| a + (i as f64 + 1.0) * h).collect(),
+        ),
+    };
+    // (left, right) p-neighbours of q_i, and q-neighbours of p_k.
+    let q_nbrs = |i: usize| -> (Nbr, Nbr) {
+        match vel {
+            End::Left => (
+                if i == 0 {
+                    Nbr::Boundary
+                } else {
+                    Nbr::Interior(i - 1)
+                },
+                Nbr::Interior(i),
+            ),
+            End::Right => (
+                Nbr::Interior(i),
+                if i + 1 == nd {
+                    Nbr::Boundary
+                } else {
+                    Nbr::Interior(i + 1)
+                },
+            ),
+        }
+    };
+    let p_nbrs = |k: usize| -> (Nbr, Nbr) {
+        match vel {
+            End::Left => (
+                Nbr::Interior(k),
+                if k + 1 == nd {
+                    Nbr::Boundary
+                } else {
+                    Nbr::Interior(k + 1)
+                },
+            ),
+            End::Right => (
+                if k == 0 {
+                    Nbr::Boundary
+                } else {
+                    Nbr::Interior(k - 1)
+                },
+                Nbr::Interior(k),
+            ),
+        }
+    };
+
+    let variables: Vec<GridVariable> = spec
+        .variables
+        .iter()
+        .enumerate()
+        .map(|(k, v)| GridVariable {
+            name: v.name.clone(),
+            kind: v.kind,
+            points: match v.kind {
+                VariableKind::Momentum => p_points.clone(),
+                VariableKind::Strain => q_points.clone(),
+            },
+            offset: k * nd,
+            imposed_end: match v.kind {
+                VariableKind::Momentum => vel,
+                VariableKind::Strain => force,
+            },
+        })
+        .collect();
+
+    // Inputs: end a first, then end b, each in variable order.
+    let mut inputs: Vec<InputInfo> = Vec::new();
+    let mut input_col: BTreeMap<usize, usize> = BTreeMap::new();
+    for end in [End::Left, End::Right] {
+        for (k, v) in spec.variables.iter().enumerate() {
+            if v.boundary == BoundaryCondition::Input && variables[k].imposed_end == end {
+                input_col.insert(k, inputs.len());
+                inputs.push(InputInfo {
+                    name: spec.input_name(k, end),
+                    variable: v.name.clone(),
+                    end,
+                });
+            }
+        }
+    }
+    let m = inputs.len();
+
+    let idx = |var: usize, i: usize| var * nd + i;
+    let p1 = &nz.p1;
+    let p0 = &nz.p0;
+    let inv_h = 1.0 / h;
+    let mut jt: Vec<(usize, usize, f64)> = Vec::with_capacity(nv * nv * nd * 4);
+    let mut bt: Vec<(usize, usize, f64)> = Vec::new();
+
+    // q-rows: coupling to the p-grid; p-rows are minus the transpose (exact skew symmetry).
+    for &s in &nz.strain {
+        for &r in &nz.momentum {
+            let kk = p1[s][r];
+            let pqp = p0[s][r];
+            if kk == 0.0 && pqp == 0.0 {
+                continue;
+            }
+            // coefficient of e_p at the left / right neighbour of q_i in ż_q,i
+            let c_left = -kk * inv_h + 0.5 * pqp;
+            let c_right = kk * inv_h + 0.5 * pqp;
+            for i in 0..nd {
+                let (l, rr) = q_nbrs(i);
+                for (nbr, c) in [(l, c_left), (rr, c_right)] {
+                    match nbr {
+                        Nbr::Interior(k) => {
+                            let v = c * inv_h;
+                            jt.push((idx(s, i), idx(r, k), v));
+                            jt.push((idx(r, k), idx(s, i), -v));
+                        }
+                        Nbr::Boundary => {
+                            if let Some(&col) = input_col.get(&r) {
+                                bt.push((idx(s, i), col, c));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    // Boundary terms of the p-rows (imposed strain co-energies at the force end).
+    for &r in &nz.momentum {
+        for &s in &nz.strain {
+            let Some(&col) = input_col.get(&s) else {
+                continue;
+            };
+            let kk = p1[s][r];
+            let ppq = p0[r][s];
+            let c_left = -kk * inv_h + 0.5 * ppq;
+            let c_right = kk * inv_h + 0.5 * ppq;
+            for k in 0..nd {
+                let (l, rr) = p_nbrs(k);
+                if let Nbr::Boundary = l {
+                    bt.push((idx(r, k), col, c_left));
+                }
+                if let Nbr::Boundary = rr {
+                    bt.push((idx(r, k), col, c_right));
+                }
+            }
+        }
+    }
+    // Same-grid couplings P_qq, P_pp (diagonal in space).
+    for group in [&nz.strain, &nz.momentum] {
+        for &s in group {
+            for &s2 in group {
+                let c = p0[s][s2];
+                if s != s2 && c != 0.0 {
+                    for i in 0..nd {
+                        jt.push((idx(s, i), idx(s2, i), c * inv_h));
+                    }
+                }
+            }
+        }
+    }
+
+    let mut q_diag = vec![0.0; n];
+    let mut rt: Vec<(usize, usize, f64)> = Vec::new();
+    for (k, v) in spec.variables.iter().enumerate() {
+        for (i, &z) in variables[k].points.iter().enumerate() {
+            let c = v.coefficient.eval(z);
+            let hk = if v.reciprocal { 1.0 / c } else { c };
+            q_diag[idx(k, i)] = h * hk;
+            if let Some(d) = &v.damping {
+                let dv = d.eval(z);
+                if dv != 0.0 {
+                    rt.push((idx(k, i), idx(k, i), dv * inv_h));
+                }
+            }
+        }
+    }
+    for (i, q) in q_diag.iter().enumerate() {
+        if !(q.is_finite() && *q > 0.0) {
+            return Err(DiscretizeError::OutOfRange {
+                field: format!("variables[{}].coefficient", i / nd),
+                value: *q / h,
+                zeta: variables[i / nd].points[i % nd],
+                requirement: "positive and finite (as 𝓗 entry)",
+            });
+        }
+    }
+
+    Ok(Discretized::from_parts(
+        nd,
+        h,
+        (a, b),
+        vel,
+        variables,
+        inputs,
+        sparse_from_triplets(n, n, jt),
+        sparse_from_triplets(n, n, rt),
+        q_diag,
+        sparse_from_triplets(n, m, bt),
+    ))
+}
