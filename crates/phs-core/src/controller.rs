@@ -60,7 +60,13 @@ impl TryFrom<PhControllerRaw> for PhController {
 
 impl From<PhController> for PhControllerRaw {
     fn from(c: PhController) -> Self {
-        PhControllerRaw { jc: c.jc, rc: c.rc, qc: c.qc, bc: c.bc, dc: c.dc }
+        PhControllerRaw {
+            jc: c.jc,
+            rc: c.rc,
+            qc: c.qc,
+            bc: c.bc,
+            dc: c.dc,
+        }
     }
 }
 
@@ -89,7 +95,13 @@ pub struct PassivityReport {
 impl PhController {
     /// Validates and builds a controller: `J_c` skew, `R_c ⪰ 0`, `Q_c ≻ 0`, `B_c` n×m,
     /// `D_c` m×m symmetric.
-    pub fn new(jc: Mat<f64>, rc: Mat<f64>, qc: Mat<f64>, bc: Mat<f64>, dc: Mat<f64>) -> Result<Self> {
+    pub fn new(
+        jc: Mat<f64>,
+        rc: Mat<f64>,
+        qc: Mat<f64>,
+        bc: Mat<f64>,
+        dc: Mat<f64>,
+    ) -> Result<Self> {
         let tol = StructureTol::default();
         let n = check_square("Jc", jc.as_ref())?;
         check_shape("Rc", rc.as_ref(), n, n)?;
@@ -104,7 +116,13 @@ impl PhController {
         }
         let m = bc.ncols();
         check_shape("Dc", dc.as_ref(), m, m)?;
-        for (name, mat) in [("Jc", &jc), ("Rc", &rc), ("Qc", &qc), ("Bc", &bc), ("Dc", &dc)] {
+        for (name, mat) in [
+            ("Jc", &jc),
+            ("Rc", &rc),
+            ("Qc", &qc),
+            ("Bc", &bc),
+            ("Dc", &dc),
+        ] {
             check_finite(name, mat.as_ref())?;
         }
         check_skew("Jc", jc.as_ref(), tol.skew)?;
@@ -176,7 +194,10 @@ impl PhController {
                     self.dc[(i, j - n)]
                 }
             });
-            let ngn = matmul(matmul(nmat.as_ref(), ginv.as_ref()).as_ref(), nmat.transpose());
+            let ngn = matmul(
+                matmul(nmat.as_ref(), ginv.as_ref()).as_ref(),
+                nmat.transpose(),
+            );
             let (_, lmax) = sym_eig_range("N G⁻¹ Nᵀ", ngn.as_ref())?;
             if lmax > 0.0 {
                 1.0 / lmax

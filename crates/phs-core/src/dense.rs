@@ -101,7 +101,12 @@ pub fn check_finite(name: &str, m: MatRef<'_, f64>) -> Result<()> {
         for i in 0..m.nrows() {
             let v = m[(i, j)];
             if !v.is_finite() {
-                return Err(PhsError::NonFinite { name: name.into(), row: i, col: j, value: v });
+                return Err(PhsError::NonFinite {
+                    name: name.into(),
+                    row: i,
+                    col: j,
+                    value: v,
+                });
             }
         }
     }
@@ -120,10 +125,12 @@ pub fn rel_tol(m: MatRef<'_, f64>) -> f64 {
 /// Eigenvalues of the symmetric part of `m`, ascending (symmetric QR / divide and conquer).
 pub fn sym_eigenvalues(name: &str, m: MatRef<'_, f64>) -> Result<Vec<f64>> {
     let s = sym_part(m);
-    let mut ev = s.self_adjoint_eigenvalues(Side::Lower).map_err(|e| PhsError::Decomposition {
-        what: format!("symmetric eigenvalues of {name}"),
-        detail: format!("{e:?}"),
-    })?;
+    let mut ev = s
+        .self_adjoint_eigenvalues(Side::Lower)
+        .map_err(|e| PhsError::Decomposition {
+            what: format!("symmetric eigenvalues of {name}"),
+            detail: format!("{e:?}"),
+        })?;
     ev.sort_by(|a, b| a.total_cmp(b));
     Ok(ev)
 }
@@ -140,10 +147,12 @@ pub fn sym_eig_range(name: &str, m: MatRef<'_, f64>) -> Result<(f64, f64)> {
 /// Eigenvalues of a general real square matrix (Hessenberg + multishift QR), as `(re, im)`.
 pub fn eigenvalues(name: &str, m: MatRef<'_, f64>) -> Result<Vec<(f64, f64)>> {
     check_finite(name, m)?;
-    let ev = m.eigenvalues_from_real().map_err(|e| PhsError::Decomposition {
-        what: format!("eigenvalues of {name}"),
-        detail: format!("{e:?}"),
-    })?;
+    let ev = m
+        .eigenvalues_from_real()
+        .map_err(|e| PhsError::Decomposition {
+            what: format!("eigenvalues of {name}"),
+            detail: format!("{e:?}"),
+        })?;
     Ok(ev.into_iter().map(|c| (c.re, c.im)).collect())
 }
 
@@ -246,5 +255,7 @@ pub fn from_rows(name: &str, rows: &[Vec<f64>]) -> Result<Mat<f64>> {
 
 /// Row-major nested vectors of a matrix.
 pub fn to_rows(m: MatRef<'_, f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect()
+    (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+        .collect()
 }

@@ -11,31 +11,68 @@ pub type Result<T, E = PhsError> = std::result::Result<T, E>;
 pub enum PhsError {
     /// A matrix has the wrong shape.
     #[error("{name} has shape {got_rows}×{got_cols}, expected {expected}")]
-    Shape { name: String, got_rows: usize, got_cols: usize, expected: String },
+    Shape {
+        name: String,
+        got_rows: usize,
+        got_cols: usize,
+        expected: String,
+    },
     /// A matrix contains NaN or ±∞.
     #[error("{name} has a non-finite entry {value} at ({row}, {col})")]
-    NonFinite { name: String, row: usize, col: usize, value: f64 },
+    NonFinite {
+        name: String,
+        row: usize,
+        col: usize,
+        value: f64,
+    },
     /// `M + Mᵀ ≠ 0` beyond tolerance.
-    #[error("{name} is not skew-symmetric: ‖{name} + {name}ᵀ‖_max = {residual:.3e} > tol {tol:.3e}")]
-    NotSkew { name: String, residual: f64, tol: f64 },
+    #[error(
+        "{name} is not skew-symmetric: ‖{name} + {name}ᵀ‖_max = {residual:.3e} > tol {tol:.3e}"
+    )]
+    NotSkew {
+        name: String,
+        residual: f64,
+        tol: f64,
+    },
     /// `M − Mᵀ ≠ 0` beyond tolerance.
     #[error("{name} is not symmetric: ‖{name} − {name}ᵀ‖_max = {residual:.3e} > tol {tol:.3e}")]
-    NotSymmetric { name: String, residual: f64, tol: f64 },
+    NotSymmetric {
+        name: String,
+        residual: f64,
+        tol: f64,
+    },
     /// A matrix required to be positive semidefinite has a negative eigenvalue.
     #[error("{name} is not positive semidefinite: it has eigenvalue {eig:.4e} (tol {tol:.3e})")]
     NotPsd { name: String, eig: f64, tol: f64 },
     /// A matrix required to be positive definite is not.
-    #[error("{name} is not positive definite: its smallest eigenvalue is {eig:.4e} (tol {tol:.3e})")]
+    #[error(
+        "{name} is not positive definite: its smallest eigenvalue is {eig:.4e} (tol {tol:.3e})"
+    )]
     NotPd { name: String, eig: f64, tol: f64 },
     /// A matrix does not have the rank required.
-    #[error("{name} is rank deficient: numerical rank {rank} < {expected} (σ_min/σ_max = {ratio:.3e})")]
-    RankDeficient { name: String, rank: usize, expected: usize, ratio: f64 },
+    #[error(
+        "{name} is rank deficient: numerical rank {rank} < {expected} (σ_min/σ_max = {ratio:.3e})"
+    )]
+    RankDeficient {
+        name: String,
+        rank: usize,
+        expected: usize,
+        ratio: f64,
+    },
     /// A matrix required to be Hurwitz has an eigenvalue with non-negative real part.
     #[error("{name} is not Hurwitz: max Re λ = {max_real:.4e} (required ≤ −{margin:.3e})")]
-    NotHurwitz { name: String, max_real: f64, margin: f64 },
+    NotHurwitz {
+        name: String,
+        max_real: f64,
+        margin: f64,
+    },
     /// A pair is not controllable / observable.
     #[error("({what}) is not {property}: {detail}")]
-    Uncontrollable { what: String, property: String, detail: String },
+    Uncontrollable {
+        what: String,
+        property: String,
+        detail: String,
+    },
     /// An iterative method (Newton, eigen-solver, …) did not converge.
     #[error("{method} did not converge: {detail}")]
     NoConvergence { method: String, detail: String },
@@ -59,19 +96,80 @@ impl PhsError {
         }
         use PhsError::*;
         match self {
-            Shape { name, got_rows, got_cols, expected } => {
-                Shape { name: p(ctx, name), got_rows, got_cols, expected }
-            }
-            NonFinite { name, row, col, value } => NonFinite { name: p(ctx, name), row, col, value },
-            NotSkew { name, residual, tol } => NotSkew { name: p(ctx, name), residual, tol },
-            NotSymmetric { name, residual, tol } => NotSymmetric { name: p(ctx, name), residual, tol },
-            NotPsd { name, eig, tol } => NotPsd { name: p(ctx, name), eig, tol },
-            NotPd { name, eig, tol } => NotPd { name: p(ctx, name), eig, tol },
-            RankDeficient { name, rank, expected, ratio } => {
-                RankDeficient { name: p(ctx, name), rank, expected, ratio }
-            }
-            NotHurwitz { name, max_real, margin } => NotHurwitz { name: p(ctx, name), max_real, margin },
-            Invalid { name, reason } => Invalid { name: p(ctx, name), reason },
+            Shape {
+                name,
+                got_rows,
+                got_cols,
+                expected,
+            } => Shape {
+                name: p(ctx, name),
+                got_rows,
+                got_cols,
+                expected,
+            },
+            NonFinite {
+                name,
+                row,
+                col,
+                value,
+            } => NonFinite {
+                name: p(ctx, name),
+                row,
+                col,
+                value,
+            },
+            NotSkew {
+                name,
+                residual,
+                tol,
+            } => NotSkew {
+                name: p(ctx, name),
+                residual,
+                tol,
+            },
+            NotSymmetric {
+                name,
+                residual,
+                tol,
+            } => NotSymmetric {
+                name: p(ctx, name),
+                residual,
+                tol,
+            },
+            NotPsd { name, eig, tol } => NotPsd {
+                name: p(ctx, name),
+                eig,
+                tol,
+            },
+            NotPd { name, eig, tol } => NotPd {
+                name: p(ctx, name),
+                eig,
+                tol,
+            },
+            RankDeficient {
+                name,
+                rank,
+                expected,
+                ratio,
+            } => RankDeficient {
+                name: p(ctx, name),
+                rank,
+                expected,
+                ratio,
+            },
+            NotHurwitz {
+                name,
+                max_real,
+                margin,
+            } => NotHurwitz {
+                name: p(ctx, name),
+                max_real,
+                margin,
+            },
+            Invalid { name, reason } => Invalid {
+                name: p(ctx, name),
+                reason,
+            },
             other => other,
         }
     }

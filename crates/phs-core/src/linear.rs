@@ -26,7 +26,13 @@ pub struct StructureTol {
 
 impl Default for StructureTol {
     fn default() -> Self {
-        Self { skew: RELTOL, sym: RELTOL, psd: 1e-9, pd: 1e-13, rank: 1e-12 }
+        Self {
+            skew: RELTOL,
+            sym: RELTOL,
+            psd: 1e-9,
+            pd: 1e-13,
+            rank: 1e-12,
+        }
     }
 }
 
@@ -67,7 +73,12 @@ impl TryFrom<LinearPhsRaw> for LinearPhs {
 
 impl From<LinearPhs> for LinearPhsRaw {
     fn from(p: LinearPhs) -> Self {
-        LinearPhsRaw { j: p.j, r: p.r, q: p.q, b: p.b }
+        LinearPhsRaw {
+            j: p.j,
+            r: p.r,
+            q: p.q,
+            b: p.b,
+        }
     }
 }
 
@@ -77,7 +88,11 @@ pub fn check_skew(name: &str, m: MatRef<'_, f64>, rtol: f64) -> Result<()> {
     let res = skew_residual(m);
     let tol = rtol * max_abs(m).max(1e-300);
     if res > tol {
-        return Err(PhsError::NotSkew { name: name.into(), residual: res, tol });
+        return Err(PhsError::NotSkew {
+            name: name.into(),
+            residual: res,
+            tol,
+        });
     }
     Ok(())
 }
@@ -88,7 +103,11 @@ pub fn check_symmetric(name: &str, m: MatRef<'_, f64>, rtol: f64) -> Result<()> 
     let res = sym_residual(m);
     let tol = rtol * max_abs(m).max(1e-300);
     if res > tol {
-        return Err(PhsError::NotSymmetric { name: name.into(), residual: res, tol });
+        return Err(PhsError::NotSymmetric {
+            name: name.into(),
+            residual: res,
+            tol,
+        });
     }
     Ok(())
 }
@@ -99,7 +118,11 @@ pub fn check_psd(name: &str, m: MatRef<'_, f64>, sym_rtol: f64, rtol: f64) -> Re
     let (lmin, _) = sym_eig_range(name, m)?;
     let tol = rtol * max_abs(m);
     if m.nrows() > 0 && lmin < -tol {
-        return Err(PhsError::NotPsd { name: name.into(), eig: lmin, tol });
+        return Err(PhsError::NotPsd {
+            name: name.into(),
+            eig: lmin,
+            tol,
+        });
     }
     Ok(lmin)
 }
@@ -110,7 +133,11 @@ pub fn check_pd(name: &str, m: MatRef<'_, f64>, sym_rtol: f64, rtol: f64) -> Res
     let (lmin, lmax) = sym_eig_range(name, m)?;
     let tol = rtol * lmax.abs();
     if m.nrows() > 0 && !(lmin > tol) {
-        return Err(PhsError::NotPd { name: name.into(), eig: lmin, tol });
+        return Err(PhsError::NotPd {
+            name: name.into(),
+            eig: lmin,
+            tol,
+        });
     }
     Ok((lmin, lmax))
 }
@@ -157,7 +184,12 @@ impl LinearPhs {
         check_pd("Q", q.as_ref(), tol.sym, tol.pd)?;
         let (rank, ratio) = numerical_rank("B", b.as_ref(), tol.rank)?;
         if rank < m {
-            return Err(PhsError::RankDeficient { name: "B".into(), rank, expected: m, ratio });
+            return Err(PhsError::RankDeficient {
+                name: "B".into(),
+                rank,
+                expected: m,
+                ratio,
+            });
         }
         let j = crate::dense::skew_part(j.as_ref());
         let r = crate::dense::sym_part(r.as_ref());
@@ -216,16 +248,41 @@ impl LinearPhs {
     /// with `dH/dt = supplied − dissipated`.
     pub fn power_balance(&self, x: &[f64], u: &[f64]) -> (f64, f64) {
         let n = self.n();
-        let e: Vec<f64> = (0..n).map(|i| (0..n).map(|k| self.q[(i, k)] * x[k]).sum()).collect();
+        let e: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|k| self.q[(i, k)] * x[k]).sum())
+            .collect();
         let mut diss = 0.0;
         for i in 0..n {
             for k in 0..n {
                 diss += e[i] * self.r[(i, k)] * e[k];
             }
         }
-        let y: Vec<f64> =
-            (0..self.m()).map(|j| (0..n).map(|i| self.b[(i, j)] * e[i]).sum()).collect();
+        let y: Vec<f64> = (0..self.m())
+            .map(|j| (0..n).map(|i| self.b[(i, j)] * e[i]).sum())
+            .collect();
         let sup = u.iter().zip(&y).map(|(a, b)| a * b).sum();
         (diss, sup)
+    }
+
+    /// Controllability of `(A, B)` and observability of `(A, C)`, `A = (J − R)Q`, `C = BᵀQ`, by
+    /// the orthogonal staircase reduction ([`crate::analysis::controllability`], default
+    /// tolerances). The paper assumes both (Section II).
+    ///
+    /// Returns `(controllability report, observability report)`, or
+    /// [`PhsError::Uncontrollable`] naming the pair (`(A, B)` / `(A, C)`), the property and the
+    /// dimension reached.
+    pub fn check_controllable_observable(
+        &self,
+    ) -> Result<(
+        crate::analysis::ControllabilityReport,
+        crate::analysis::ObservabilityReport,
+    )> {
+        let a = self.a();
+        let ctrb = crate::analysis::controllability(a.as_ref(), self.b.as_ref())?;
+        crate::analysis::require(&ctrb, "(A, B)", "controllable")?;
+        let c = self.c();
+        let obsv = crate::analysis::observability(a.as_ref(), c.as_ref())?;
+        crate::analysis::require(&obsv, "(A, C)", "observable")?;
+        Ok((ctrb, obsv))
     }
 }

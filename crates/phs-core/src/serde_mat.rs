@@ -31,6 +31,7 @@ pub mod opt {
     /// Deserializes nested arrays or null.
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Mat<f64>>, D::Error> {
         let rows = Option::<Vec<Vec<f64>>>::deserialize(d)?;
-        rows.map(|r| from_rows("matrix", &r).map_err(serde::de::Error::custom)).transpose()
+        rows.map(|r| from_rows("matrix", &r).map_err(serde::de::Error::custom))
+            .transpose()
     }
 }
