@@ -1,0 +1,270 @@
+//! Band solvers for the plant block of the midpoint matrix.
+//!
+//! A discretized 1-D boundary-controlled PHS couples each element only with its neighbours, so
+//! after a reverse Cuthill–McKee (RCM) ordering its matrices are banded with a bandwidth that
+//! does not grow with the number of elements. The midpoint matrix `I − (dt/2)A_p` is factorized
+//! once by Gaussian elimination with partial pivoting in LAPACK band storage (the algorithm of
+//! `dgbtf2`/`dgbtrs`), so each step costs `O(n (2k_l + k_u))` flops with no fill outside the band.
+
+use std::collections::VecDeque;
+
+use crate::error::{Result, SimError};
+use crate::sparse::Csr;
+
+/// Reverse Cuthill–McKee ordering of the symmetric pattern of `a + aᵀ`. Returns `perm` with
+/// `new index i ↔ old index perm[i]`.
+pub(crate) fn rcm(a: &Csr) -> Vec<usize> {
+    let n = a.nrows;
+    let mut adj: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (i, j, _) in a.triplets() {
+        if i != j {
+            adj[i].push(j);
+            adj[j].push(i);
+        }
+    }
+    for l in &mut adj {
+        l.sort_unstable();
+        l.dedup();
+    }
+    let deg: Vec<usize> = adj.iter().map(Vec::len).collect();
+    let mut visited = vec![false; n];
+    let mut order = Vec::with_capacity(n);
+    // BFS returning the level structure depth and the last (farthest, smallest degree) node.
+    let bfs_far = |start: usize, visited: &Vec<bool>| -> (usize, usize) {
+        let mut level = vec![usize::MAX; n];
+        let mut q = VecDeque::new();
+        level[start] = 0;
+        q.push_back(start);
+        let mut far = start;
+        while let Some(v) = q.pop_front() {
+            if level[v] > level[far] || (level[v] == level[far] && deg[v] < deg[far]) {
+                far = v;
+            }
+            for &w in &adj[v] {
+                if !visited[w] && level[w] == usize::MAX {
+                    level[w] = level[v] + 1;
+                    q.push_back(w);
+                }
+            }
+        }
+        (far, level[far])
+    };
+    for s0 in 0..n {
+        if visited[s0] {
+            continue;
+        }
+        // Pseudo-peripheral start node (George–Liu).
+        let mut start = s0;
+        let (mut far, mut depth) = bfs_far(start, &visited);
+        for _ in 0..8 {
+            let (f2, d2) = bfs_far(far, &visited);
+            if d2 <= depth {
+                break;
+            }
+            start = far;
+            far = f2;
+            depth = d2;
+        }
+        let _ = far;
+        let mut q = VecDeque::new();
+        visited[start] = true;
+        q.push_back(start);
+        while let Some(v) = q.pop_front() {
+            order.push(v);
+            let mut nb: Vec<usize> = adj[v].iter().copied().filter(|&w| !visited[w]).collect();
+            nb.sort_by_key(|&w| (deg[w], w));
+            for w in nb {
+                visited[w] = true;
+                q.push_back(w);
+            }
+        }
+    }
+    order.reverse();
+    order
+}
+
+/// Inverse of a permutation.
+pub(crate) fn inverse_perm(p: &[usize]) -> Vec<usize> {
+    let mut inv = vec![0; p.len()];
+    for (i, &pi) in p.iter().enumerate() {
+        inv[pi] = i;
+    }
+    inv
+}
+
+/// `(k_l, k_u)`: lower and upper bandwidth of `a`.
+pub(crate) fn bandwidths(a: &Csr) -> (usize, usize) {
+    let (mut kl, mut ku) = (0, 0);
+    for (i, j, _) in a.triplets() {
+        if i > j {
+            kl = kl.max(i - j);
+        } else {
+            ku = ku.max(j - i);
+        }
+    }
+    (kl, ku)
+}
+
+/// LU factorization with partial pivoting of a band matrix (LAPACK `dgbtrf` layout:
+/// `ab[kv + i − j + j·ldab] = A(i, j)`, `kv = k_l + k_u`, `ldab = 2k_l + k_u + 1`).
+#[derive(Debug, Clone)]
+pub(crate) struct BandLu {
+    n: usize,
+    kl: usize,
+    kv: usize,
+    ldab: usize,
+    ab: Vec<f64>,
+    ipiv: Vec<usize>,
+    /// `1 / U(j, j)`.
+    dinv: Vec<f64>,
+}
+
+impl BandLu {
+    /// Factorizes the square matrix `a` (already in its band-friendly ordering).
+    pub fn factor(what: &str, a: &Csr) -> Result<Self> {
+        let n = a.nrows;
+        let (kl, ku) = bandwidths(a);
+        let kv = kl + ku;
+        let ldab = 2 * kl + ku + 1;
+        let mut ab = vec![0.0; ldab * n.max(1)];
+        for (i, j, v) in a.triplets() {
+            ab[kv + i - j + j * ldab] = v;
+        }
+        let scale = a.max_abs();
+        let mut ipiv = vec![0usize; n];
+        let mut ju = 0usize;
+        for j in 0..n {
+            let km = kl.min(n - 1 - j);
+            let col = j * ldab;
+            let mut jp = 0;
+            let mut best = ab[col + kv].abs();
+            for t in 1..=km {
+                let v = ab[col + kv + t].abs();
+                if v > best {
+                    best = v;
+                    jp = t;
+                }
+            }
+            ipiv[j] = j + jp;
+            if !(best > 1e-14 * scale) {
+                return Err(SimError::Singular {
+                    what: what.into(),
+                    detail: format!(
+                        "pivot {best:.3e} in column {j} of {n} (matrix max entry {scale:.3e})"
+                    ),
+                });
+            }
+            ju = ju.max((j + ku + jp).min(n - 1));
+            if jp != 0 {
+                for c in j..=ju {
+                    ab.swap(kv + j - c + c * ldab, kv + j + jp - c + c * ldab);
+                }
+            }
+            if km > 0 {
+                let piv = ab[col + kv];
+                for t in 1..=km {
+                    ab[col + kv + t] /= piv;
+                }
+                for c in (j + 1)..=ju {
+                    let ujc = ab[kv + j - c + c * ldab];
+                    if ujc != 0.0 {
+                        for t in 1..=km {
+                            let l = ab[col + kv + t];
+                            ab[kv + j + t - c + c * ldab] -= l * ujc;
+                        }
+                    }
+                }
+            }
+        }
+        let dinv = (0..n).map(|j| 1.0 / ab[kv + j * ldab]).collect();
+        Ok(Self { n, kl, kv, ldab, ab, ipiv, dinv })
+    }
+
+    /// Dimension.
+    #[allow(dead_code)]
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// `(k_l, k_u + k_l)`: the bandwidths of `L` and `U`.
+    pub fn factor_bandwidths(&self) -> (usize, usize) {
+        (self.kl, self.kv)
+    }
+
+    /// Solves `A x = b` in place.
+    #[inline]
+    pub fn solve_in_place(&self, b: &mut [f64]) {
+        let n = self.n;
+        let (kl, kv, ldab) = (self.kl, self.kv, self.ldab);
+        let ab = &self.ab[..];
+        if kl > 0 {
+            for j in 0..n.saturating_sub(1) {
+                let lm = kl.min(n - 1 - j);
+                let jp = self.ipiv[j];
+                let bj = b[jp];
+                b[jp] = b[j];
+                b[j] = bj;
+                if bj != 0.0 {
+                    let l = &ab[j * ldab + kv + 1..j * ldab + kv + 1 + lm];
+                    let bb = &mut b[j + 1..j + 1 + lm];
+                    for (x, &lv) in bb.iter_mut().zip(l) {
+                        *x -= lv * bj;
+                    }
+                }
+            }
+        }
+        for j in (0..n).rev() {
+            let xj = b[j] * self.dinv[j];
+            b[j] = xj;
+            let i0 = j.saturating_sub(kv);
+            let len = j - i0;
+            // U(i, j) for i in i0..j lives at ab[kv + i − j + j·ldab], contiguous in i.
+            let base = kv + i0 + j * ldab - j;
+            let u = &ab[base..base + len];
+            let bb = &mut b[i0..j];
+            for (x, &uv) in bb.iter_mut().zip(u) {
+                *x -= uv * xj;
+            }
+        }
+    }
+}
+
+/// Cholesky of a symmetric band matrix in the given ordering; returns the smallest pivot
+/// `d_j = L(j,j)²` relative to the largest diagonal entry, or `Err(j)` with the first
+/// non-positive pivot. A positive result certifies positive definiteness.
+pub(crate) fn band_cholesky_min_pivot(a: &Csr, shift: f64) -> std::result::Result<f64, (usize, f64)> {
+    let n = a.nrows;
+    let (kl, _) = bandwidths(a);
+    let w = kl + 1;
+    // Lower band storage: l[j*w + (i - j)] = A(i, j), i ≥ j.
+    let mut l = vec![0.0; n * w];
+    for (i, j, v) in a.triplets() {
+        if i >= j {
+            l[j * w + (i - j)] = v;
+        }
+    }
+    for j in 0..n {
+        l[j * w] += shift;
+    }
+    let dmax = (0..n).fold(0.0f64, |m, j| m.max(l[j * w].abs())).max(f64::MIN_POSITIVE);
+    let mut minpiv = f64::INFINITY;
+    for j in 0..n {
+        let d = l[j * w];
+        if !(d > 0.0) {
+            return Err((j, d));
+        }
+        minpiv = minpiv.min(d / dmax);
+        let s = d.sqrt();
+        let m = kl.min(n - 1 - j);
+        for t in 1..=m {
+            l[j * w + t] /= s;
+        }
+        for c in 1..=m {
+            let lc = l[j * w + c];
+            for t in c..=m {
+                l[(j + c) * w + (t - c)] -= l[j * w + t] * lc;
+            }
+        }
+    }
+    Ok(minpiv)
+}

@@ -1,0 +1,216 @@
+//! The controller side of the loop: the observer (eq. (3)) and the plant-input law
+//! (eq. (4), Proposition 2).
+//!
+//! The observer is written in the general form
+//!
+//! ```text
+//! x̂̇ = F x̂ + G_u u + G_y y,
+//! ```
+//!
+//! which for the damped Luenberger observer of eq. (3) on a design model `(A, B, C)` is
+//! `F = A_D − LC`, `A_D = A − B D_c C`, `G_u = B`, `G_y = L + B D_c`. The plant input is
+//!
+//! ```text
+//! u = r − K x̂ − D y                                      (eq. (4))
+//! ```
+//!
+//! with `(K, D) = (B_cᵀQ_c, D_c)` for the OBSF law and `(0, D_c)` for the feedthrough-only law
+//! `u = r − D_c y` (the observer still runs, driven by the true `u` and `y`). Substituting the
+//! OBSF law into the observer gives `x̂̇ = (J_c − R_c)Q_c x̂ + B_c y + B r`, i.e. the PH controller
+//! of eq. (11) interconnected by `u = r − y_c`, `u_c = y` (eq. (10)) — Proposition 2.
+
+use faer::{Mat, MatRef};
+use phs_core::dense::matmul;
+use phs_core::{LinearPhs, PhController};
+
+use crate::error::{invalid, Result};
+
+/// A linear observer `x̂̇ = F x̂ + G_u u + G_y y` (dense; the controller is designed on a small
+/// model), with an optional energy matrix `Q_c` for recording `H_c = ½ x̂ᵀQ_c x̂`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Observer {
+    pub(crate) f: Mat<f64>,
+    pub(crate) g_u: Mat<f64>,
+    pub(crate) g_y: Mat<f64>,
+    pub(crate) energy: Option<Mat<f64>>,
+}
+
+fn check_finite(name: &str, m: MatRef<'_, f64>) -> Result<()> {
+    for j in 0..m.ncols() {
+        for i in 0..m.nrows() {
+            if !m[(i, j)].is_finite() {
+                return Err(invalid(name, format!("non-finite entry at ({i}, {j})")));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn check_shape(name: &str, m: MatRef<'_, f64>, r: usize, c: usize) -> Result<()> {
+    if m.nrows() != r || m.ncols() != c {
+        return Err(invalid(name, format!("shape {}×{}, expected {r}×{c}", m.nrows(), m.ncols())));
+    }
+    check_finite(name, m)
+}
+
+impl Observer {
+    /// General form from its matrices: `F` (n_c×n_c), `G_u`, `G_y` (n_c×m).
+    pub fn from_matrices(f: Mat<f64>, g_u: Mat<f64>, g_y: Mat<f64>) -> Result<Self> {
+        let nc = f.nrows();
+        check_shape("observer.F", f.as_ref(), nc, nc)?;
+        let m = g_u.ncols();
+        if m == 0 {
+            return Err(invalid("observer.G_u", "has no columns (m = 0)"));
+        }
+        check_shape("observer.G_u", g_u.as_ref(), nc, m)?;
+        check_shape("observer.G_y", g_y.as_ref(), nc, m)?;
+        Ok(Self { f, g_u, g_y, energy: None })
+    }
+
+    /// No observer (`n_c = 0`) for a plant with `m` ports: open loop or pure output feedback.
+    pub fn none(m: usize) -> Self {
+        Self { f: Mat::zeros(0, 0), g_u: Mat::zeros(0, m), g_y: Mat::zeros(0, m), energy: None }
+    }
+
+    /// The damped Luenberger observer of eq. (3) on the design model `(A, B, C)` of `design`:
+    /// `x̂̇ = A_D x̂ + B u + L(y − C x̂) + B D_c y`, `A_D = A − B D_c C`.
+    pub fn luenberger(design: &LinearPhs, l: MatRef<'_, f64>, dc: MatRef<'_, f64>) -> Result<Self> {
+        let (n, m) = (design.n(), design.m());
+        check_shape("observer.L", l, n, m)?;
+        check_shape("observer.Dc", dc, m, m)?;
+        let a = design.a();
+        let c = design.c();
+        let b = design.b();
+        let bdc = matmul(b, dc);
+        let f = &(&a - &matmul(bdc.as_ref(), c.as_ref())) - &matmul(l, c.as_ref());
+        let g_y = l.to_owned() + &bdc;
+        Ok(Self { f, g_u: b.to_owned(), g_y, energy: None })
+    }
+
+    /// The observer of a PH controller (Proposition 2) on a design model with input matrix
+    /// `b_design` (n_c×m): `F = (J_c − R_c)Q_c + B K` (= `A_D − LC` by the matching equation
+    /// (12)), `G_u = B`, `G_y = B_c + B D_c`, energy `Q_c`. With the OBSF law
+    /// [`ControlLaw::obsf`] this is exactly the controller of eq. (11).
+    pub fn from_controller(ctrl: &PhController, b_design: MatRef<'_, f64>) -> Result<Self> {
+        let (nc, m) = (ctrl.n(), ctrl.m());
+        check_shape("observer.B (design model)", b_design, nc, m)?;
+        let k = ctrl.k();
+        let f = ctrl.a() + matmul(b_design, k.as_ref());
+        let g_y = ctrl.bc().to_owned() + matmul(b_design, ctrl.dc());
+        Ok(Self { f, g_u: b_design.to_owned(), g_y, energy: Some(ctrl.qc().to_owned()) })
+    }
+
+    /// Attaches the energy matrix used by [`crate::ProbeKind::ControllerEnergy`].
+    pub fn with_energy(mut self, qc: Mat<f64>) -> Result<Self> {
+        let nc = self.n();
+        check_shape("observer.Qc", qc.as_ref(), nc, nc)?;
+        self.energy = Some(qc);
+        Ok(self)
+    }
+
+    /// Observer state dimension `n_c`.
+    pub fn n(&self) -> usize {
+        self.f.nrows()
+    }
+    /// Port dimension `m`.
+    pub fn m(&self) -> usize {
+        self.g_u.ncols()
+    }
+    /// `F`.
+    pub fn f(&self) -> MatRef<'_, f64> {
+        self.f.as_ref()
+    }
+    /// `G_u`.
+    pub fn g_u(&self) -> MatRef<'_, f64> {
+        self.g_u.as_ref()
+    }
+    /// `G_y`.
+    pub fn g_y(&self) -> MatRef<'_, f64> {
+        self.g_y.as_ref()
+    }
+
+    pub(crate) fn energy_of(&self, xh: &[f64]) -> Option<f64> {
+        let q = self.energy.as_ref()?;
+        let n = self.n();
+        let mut s = 0.0;
+        for j in 0..n {
+            let mut c = 0.0;
+            for i in 0..n {
+                c += q[(i, j)] * xh[i];
+            }
+            s += xh[j] * c;
+        }
+        Some(0.5 * s)
+    }
+}
+
+/// The plant-input law `u = r − K x̂ − D y` (eq. (4)).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ControlLaw {
+    /// `u = r` (the observer, if any, still runs).
+    OpenLoop,
+    /// `u = r − D_c y`: the feedthrough term only (the paper's figures of true vs observed
+    /// states); the observer still runs.
+    FeedthroughOnly {
+        /// `D_c` (m×m).
+        dc: Mat<f64>,
+    },
+    /// `u = r − K x̂ − D_c y` with `K = B_cᵀQ_c` (Proposition 2).
+    Obsf {
+        /// `K` (m×n_c).
+        k: Mat<f64>,
+        /// `D_c` (m×m).
+        dc: Mat<f64>,
+    },
+}
+
+impl ControlLaw {
+    /// OBSF law of a PH controller: `K = B_cᵀQ_c`, `D = D_c`.
+    pub fn obsf(ctrl: &PhController) -> Self {
+        Self::Obsf { k: ctrl.k(), dc: ctrl.dc().to_owned() }
+    }
+    /// Feedthrough-only law of a PH controller: `u = r − D_c y`.
+    pub fn feedthrough_only(ctrl: &PhController) -> Self {
+        Self::FeedthroughOnly { dc: ctrl.dc().to_owned() }
+    }
+
+    /// `(K, D)` checked against the loop's dimensions.
+    pub(crate) fn gains(&self, m: usize, nc: usize) -> Result<(Mat<f64>, Mat<f64>)> {
+        match self {
+            Self::OpenLoop => Ok((Mat::zeros(m, nc), Mat::zeros(m, m))),
+            Self::FeedthroughOnly { dc } => {
+                check_shape("law.Dc", dc.as_ref(), m, m)?;
+                Ok((Mat::zeros(m, nc), dc.clone()))
+            }
+            Self::Obsf { k, dc } => {
+                check_shape("law.K", k.as_ref(), m, nc)?;
+                check_shape("law.Dc", dc.as_ref(), m, m)?;
+                Ok((k.clone(), dc.clone()))
+            }
+        }
+    }
+}
+
+/// Column-major copy of a dense matrix.
+pub(crate) fn colmajor(m: MatRef<'_, f64>) -> Vec<f64> {
+    let mut v = Vec::with_capacity(m.nrows() * m.ncols());
+    for j in 0..m.ncols() {
+        for i in 0..m.nrows() {
+            v.push(m[(i, j)]);
+        }
+    }
+    v
+}
+
+/// `out += M x` for a column-major `rows×cols` matrix.
+#[inline]
+pub(crate) fn gemv_acc(m: &[f64], rows: usize, x: &[f64], out: &mut [f64]) {
+    for (j, &xj) in x.iter().enumerate() {
+        if xj != 0.0 {
+            let col = &m[j * rows..(j + 1) * rows];
+            for (o, &a) in out[..rows].iter_mut().zip(col) {
+                *o += a * xj;
+            }
+        }
+    }
+}

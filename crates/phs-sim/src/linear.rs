@@ -1,0 +1,390 @@
+//! Implicit midpoint for the linear closed loop (plant of eq. (1) + observer (3) + law (4)).
+//!
+//! With `z = (x, x̂)`, the loop is `ż = A_cl z + B_r r` with
+//!
+//! ```text
+//! A_cl = ⎡ A − BDC        −BK     ⎤     B_r = ⎡ B   ⎤     A = (J − R)Q,  C = BᵀQ,
+//!        ⎣ (G_y − G_u D)C  F − G_uK ⎦           ⎣ G_u ⎦
+//! ```
+//!
+//! and the implicit midpoint rule (Trenchant et al. 2018) reads, with `h = Δt/2`,
+//! `(I − hA_cl) z_{k+1} = (I + hA_cl) z_k + Δt B_r r_{k+½}`, equivalently
+//!
+//! ```text
+//! M z_{k+½} = z_k + h B_r r_{k+½},   z_{k+1} = 2 z_{k+½} − z_k,   M = I − hA_cl.
+//! ```
+//!
+//! `M` is factorized once. Its plant block `M_pp = I − h(J − R − BDBᵀ)Q` is sparse and, after a
+//! reverse Cuthill–McKee ordering, banded: it gets a band LU with partial pivoting. The coupling
+//! blocks `hBK` and `−h(G_y − G_uD)C` have rank `m`, so the controller is eliminated through the
+//! dense `n_c×n_c` Schur complement `S = M_cc − W C M_pp⁻¹ hB K`, `W = −h(G_y − G_uD)`:
+//!
+//! ```text
+//! s = M_pp⁻¹ a,   x̂_{k+½} = S⁻¹(b − W C s),   x_{k+½} = s − (M_pp⁻¹ hB) K x̂_{k+½}.
+//! ```
+//!
+//! This is an exact solve of the midpoint system (no splitting), so for a quadratic energy the
+//! discrete balance `H_{k+1} − H_k = Δt(−e_{k+½}ᵀR e_{k+½} + u_{k+½}ᵀy_{k+½})` (`e = Qx`) holds to
+//! rounding, and with `R = 0`, `u = 0` the energy is conserved.
+
+use faer::Mat;
+use phs_core::dense::inverse;
+
+use crate::banded::{inverse_perm, rcm, BandLu};
+use crate::control::{colmajor, gemv_acc, ControlLaw, Observer};
+use crate::error::{invalid, Result, SimError};
+use crate::plant::SparseLinearPlant;
+use crate::record::{resolve, Node, Recording, Trajectory};
+use crate::reference::Reference;
+use crate::sparse::Csr;
+
+/// A linear closed loop with its midpoint matrix factorized (build once, simulate many times).
+#[derive(Debug, Clone)]
+pub struct LinearClosedLoop {
+    /// Plant in the internal (RCM) ordering.
+    plant: SparseLinearPlant,
+    perm: Vec<usize>,
+    inv: Vec<usize>,
+    observer: Observer,
+    dt: f64,
+    n: usize,
+    nc: usize,
+    m: usize,
+    /// `K` (m×n_c) and `D` (m×m), column-major.
+    k: Vec<f64>,
+    d: Vec<f64>,
+    lu: BandLu,
+    /// `hB` as (row, col, value) in internal ordering.
+    hb: Vec<(usize, usize, f64)>,
+    /// `C = BᵀQ` (m×n, internal ordering).
+    c: Csr,
+    /// `P = M_pp⁻¹ hB` (n×m, column-major).
+    p: Vec<f64>,
+    /// `W = −h(G_y − G_u D)` (n_c×m, column-major).
+    w: Vec<f64>,
+    /// `h G_u` (n_c×m, column-major).
+    hgu: Vec<f64>,
+    /// `S⁻¹` (n_c×n_c, column-major).
+    sinv: Vec<f64>,
+}
+
+/// Reusable per-step buffers.
+struct Work {
+    a: Vec<f64>,
+    cs: Vec<f64>,
+    t: Vec<f64>,
+    xhm: Vec<f64>,
+    kx: Vec<f64>,
+}
+
+impl LinearClosedLoop {
+    /// Builds the loop `plant + observer + law` for step `dt` and factorizes `I − (dt/2)A_cl`.
+    pub fn new(
+        plant: &SparseLinearPlant,
+        observer: Observer,
+        law: &ControlLaw,
+        dt: f64,
+    ) -> Result<Self> {
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(invalid("dt", format!("{dt} is not a positive finite step")));
+        }
+        let (n, m, nc) = (plant.n(), plant.m(), observer.n());
+        if observer.m() != m {
+            return Err(invalid(
+                "observer",
+                format!("has {} ports, the plant has m = {m}", observer.m()),
+            ));
+        }
+        let (k, d) = law.gains(m, nc)?;
+        let h = 0.5 * dt;
+        // Internal ordering from the pattern of the plant's midpoint block.
+        let dm = Csr::from_dense(d.as_ref());
+        let bdbt = plant.b.matmul(&dm).matmul(&plant.b.transpose());
+        let ap = plant.j.add(1.0, &plant.r, -1.0).add(1.0, &bdbt, -1.0).matmul(&plant.q);
+        let mpp0 = Csr::identity(n).add(1.0, &ap, -h);
+        let perm = rcm(&mpp0);
+        let inv = inverse_perm(&perm);
+        let pl = SparseLinearPlant {
+            j: plant.j.permute_sym(&inv),
+            r: plant.r.permute_sym(&inv),
+            q: plant.q.permute_sym(&inv),
+            b: plant.b.permute_rows(&inv),
+        };
+        let mpp = mpp0.permute_sym(&inv);
+        let lu = BandLu::factor("plant block I − (dt/2)(J − R − BDBᵀ)Q", &mpp)?;
+        let hb: Vec<_> = pl.b.triplets().map(|(i, j, v)| (i, j, h * v)).collect();
+        let c = pl.b.transpose().matmul(&pl.q);
+        // P = M_pp⁻¹ hB.
+        let mut p = vec![0.0; n * m];
+        for &(i, j, v) in &hb {
+            p[j * n + i] += v;
+        }
+        for j in 0..m {
+            lu.solve_in_place(&mut p[j * n..(j + 1) * n]);
+        }
+        // W = −h(G_y − G_u D), h G_u.
+        let gud = phs_core::dense::matmul(observer.g_u.as_ref(), d.as_ref());
+        let wmat = Mat::from_fn(nc, m, |i, j| -h * (observer.g_y[(i, j)] - gud[(i, j)]));
+        let hgu = Mat::from_fn(nc, m, |i, j| h * observer.g_u[(i, j)]);
+        // C P (m×m).
+        let mut cp = Mat::<f64>::zeros(m, m);
+        for jj in 0..m {
+            let col = &p[jj * n..(jj + 1) * n];
+            for i in 0..m {
+                let (ci, vi) = c.row(i);
+                cp[(i, jj)] = ci.iter().zip(vi).map(|(&q, &v)| v * col[q]).sum();
+            }
+        }
+        // S = I − h(F − G_u K) − W (C P) K.
+        let guk = phs_core::dense::matmul(observer.g_u.as_ref(), k.as_ref());
+        let wcpk = phs_core::dense::matmul3(wmat.as_ref(), cp.as_ref(), k.as_ref());
+        let s = Mat::from_fn(nc, nc, |i, j| {
+            let id = if i == j { 1.0 } else { 0.0 };
+            id - h * (observer.f[(i, j)] - guk[(i, j)]) - wcpk[(i, j)]
+        });
+        let sinv = if nc > 0 {
+            let si = inverse("controller Schur complement S", s.as_ref())?;
+            if !si.norm_max().is_finite() {
+                return Err(SimError::Singular {
+                    what: "controller Schur complement S".into(),
+                    detail: "its inverse is not finite".into(),
+                });
+            }
+            colmajor(si.as_ref())
+        } else {
+            Vec::new()
+        };
+        Ok(Self {
+            plant: pl,
+            perm,
+            inv,
+            dt,
+            n,
+            nc,
+            m,
+            k: colmajor(k.as_ref()),
+            d: colmajor(d.as_ref()),
+            lu,
+            hb,
+            c,
+            p,
+            w: colmajor(wmat.as_ref()),
+            hgu: colmajor(hgu.as_ref()),
+            sinv,
+            observer,
+        })
+    }
+
+    /// Time step.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+    /// `(n, n_c, m)`.
+    pub fn dims(&self) -> (usize, usize, usize) {
+        (self.n, self.nc, self.m)
+    }
+    /// `(k_l, k_u)` of the band LU factors of the plant block (after RCM ordering).
+    pub fn plant_factor_bandwidths(&self) -> (usize, usize) {
+        self.lu.factor_bandwidths()
+    }
+
+    /// One midpoint step in internal ordering: `(x, x̂) ← (x_{k+1}, x̂_{k+1})`; leaves the
+    /// midpoint `(x_{k+½}, x̂_{k+½})` in `(w.a, w.xhm)`.
+    #[inline]
+    fn step(&self, x: &mut [f64], xh: &mut [f64], r: &[f64], rzero: bool, w: &mut Work) {
+        let (n, nc, m) = (self.n, self.nc, self.m);
+        w.a.copy_from_slice(x);
+        if !rzero {
+            for &(i, j, v) in &self.hb {
+                w.a[i] += v * r[j];
+            }
+        }
+        self.lu.solve_in_place(&mut w.a);
+        if nc > 0 {
+            // cs = C s
+            for i in 0..m {
+                let (ci, vi) = self.c.row(i);
+                w.cs[i] = ci.iter().zip(vi).map(|(&q, &v)| v * w.a[q]).sum();
+            }
+            // t = x̂ + hG_u r − W cs
+            w.t.copy_from_slice(xh);
+            if !rzero {
+                gemv_acc(&self.hgu, nc, r, &mut w.t);
+            }
+            for v in w.cs.iter_mut() {
+                *v = -*v;
+            }
+            gemv_acc(&self.w, nc, &w.cs, &mut w.t);
+            // x̂_{k+½} = S⁻¹ t
+            w.xhm.iter_mut().for_each(|v| *v = 0.0);
+            gemv_acc(&self.sinv, nc, &w.t, &mut w.xhm);
+            // x_{k+½} = s − P K x̂_{k+½}
+            w.kx.iter_mut().for_each(|v| *v = 0.0);
+            gemv_acc(&self.k, m, &w.xhm, &mut w.kx);
+            for v in w.kx.iter_mut() {
+                *v = -*v;
+            }
+            gemv_acc(&self.p, n, &w.kx, &mut w.a);
+            for (o, &v) in xh.iter_mut().zip(&w.xhm) {
+                *o = 2.0 * v - *o;
+            }
+        }
+        for (o, &v) in x.iter_mut().zip(&w.a) {
+            *o = 2.0 * v - *o;
+        }
+    }
+
+    /// Node quantities `y = Cx`, `u = r − Kx̂ − Dy`.
+    fn node_io(&self, x: &[f64], xh: &[f64], r: &[f64], u: &mut [f64], y: &mut [f64]) {
+        for (i, yi) in y.iter_mut().enumerate() {
+            let (ci, vi) = self.c.row(i);
+            *yi = ci.iter().zip(vi).map(|(&q, &v)| v * x[q]).sum();
+        }
+        u.copy_from_slice(r);
+        for (i, ui) in u.iter_mut().enumerate() {
+            for j in 0..self.nc {
+                *ui -= self.k[j * self.m + i] * xh[j];
+            }
+            for j in 0..self.m {
+                *ui -= self.d[j * self.m + i] * y[j];
+            }
+        }
+    }
+
+    /// Discrete power-balance residual of a step with midpoint `(xm, xhm)`, reference `rm`.
+    fn balance(&self, h0: f64, h1: f64, xm: &[f64], xhm: &[f64], rm: &[f64]) -> f64 {
+        let (mut u, mut y) = (vec![0.0; self.m], vec![0.0; self.m]);
+        self.node_io(xm, xhm, rm, &mut u, &mut y);
+        let supplied: f64 = u.iter().zip(&y).map(|(a, b)| a * b).sum();
+        h1 - h0 - self.dt * (supplied - self.plant.dissipation(xm))
+    }
+
+    /// Simulates `n_steps` midpoint steps from `(x(0), x̂(0)) = (x0, xhat0)` (plant state in
+    /// the plant's own ordering) and records `rec` at `t_k = k·Δt` for `k ≡ 0 mod every`.
+    /// The reference is sampled at the midpoints `t_{k+½}`.
+    pub fn simulate(
+        &self,
+        x0: &[f64],
+        xhat0: &[f64],
+        n_steps: usize,
+        reference: &Reference,
+        rec: &Recording,
+    ) -> Result<Trajectory> {
+        let (n, nc, m) = (self.n, self.nc, self.m);
+        if x0.len() != n || x0.iter().any(|v| !v.is_finite()) {
+            return Err(invalid("x0", format!("needs {n} finite entries, got {}", x0.len())));
+        }
+        if xhat0.len() != nc || xhat0.iter().any(|v| !v.is_finite()) {
+            return Err(invalid("xhat0", format!("needs {nc} finite entries, got {}", xhat0.len())));
+        }
+        reference.check(m)?;
+        let inv = &self.inv;
+        let probes = resolve(rec, n, nc, m, self.observer.energy.is_some(), &|i| inv[i])?;
+        let need_balance = probes.iter().any(|p| matches!(p, crate::record::Resolved::Balance));
+        let mut x: Vec<f64> = self.perm.iter().map(|&p| x0[p]).collect();
+        let mut xh = xhat0.to_vec();
+        let mut w = Work {
+            a: vec![0.0; n],
+            cs: vec![0.0; m],
+            t: vec![0.0; nc],
+            xhm: vec![0.0; nc],
+            kx: vec![0.0; m],
+        };
+        let rzero = reference.is_zero();
+        let mut r = vec![0.0; m];
+        let (mut u, mut y) = (vec![0.0; m], vec![0.0; m]);
+        let mut traj =
+            Trajectory::with_names(rec.probes.iter().map(|p| p.name.clone()), n_steps / rec.every + 1);
+        let mut xprev = vec![0.0; if need_balance { n } else { 0 }];
+        let mut record = |k: usize, x: &[f64], xh: &[f64], balance: f64, traj: &mut Trajectory| {
+            let t = k as f64 * self.dt;
+            reference.eval(t, &mut r);
+            self.node_io(x, xh, &r, &mut u, &mut y);
+            let nd = Node {
+                x,
+                xh,
+                u: &u,
+                y: &y,
+                r: &r,
+                h: self.plant.hamiltonian(x),
+                hc: self.observer.energy_of(xh).unwrap_or(f64::NAN),
+                balance,
+            };
+            traj.push(t, &probes, &nd);
+        };
+        record(0, &x, &xh, 0.0, &mut traj);
+        let mut rm = vec![0.0; m];
+        for k in 0..n_steps {
+            if !rzero {
+                reference.eval((k as f64 + 0.5) * self.dt, &mut rm);
+            }
+            let rec_next = (k + 1) % rec.every == 0;
+            if need_balance && rec_next {
+                xprev.copy_from_slice(&x);
+            }
+            self.step(&mut x, &mut xh, &rm, rzero, &mut w);
+            if rec_next {
+                if !x.iter().all(|v| v.is_finite()) {
+                    return Err(SimError::InvalidState {
+                        step: k,
+                        time: k as f64 * self.dt,
+                        detail: "non-finite plant state".into(),
+                    });
+                }
+                let bal = if need_balance {
+                    let h0 = self.plant.hamiltonian(&xprev);
+                    let h1 = self.plant.hamiltonian(&x);
+                    self.balance(h0, h1, &w.a, &w.xhm, &rm)
+                } else {
+                    0.0
+                };
+                record(k + 1, &x, &xh, bal, &mut traj);
+            }
+        }
+        Ok(traj)
+    }
+
+    /// Runs `n_steps` with `r ≡ 0` and returns only the final `(x, x̂)` (plant state in the
+    /// plant's ordering) — the kernel timed by the benchmark.
+    pub fn run_final(&self, x0: &[f64], xhat0: &[f64], n_steps: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+        let (n, nc, m) = (self.n, self.nc, self.m);
+        if x0.len() != n || xhat0.len() != nc {
+            return Err(invalid("x0/xhat0", format!("lengths must be {n} and {nc}")));
+        }
+        let mut x: Vec<f64> = self.perm.iter().map(|&p| x0[p]).collect();
+        let mut xh = xhat0.to_vec();
+        let mut w = Work {
+            a: vec![0.0; n],
+            cs: vec![0.0; m],
+            t: vec![0.0; nc],
+            xhm: vec![0.0; nc],
+            kx: vec![0.0; m],
+        };
+        let r = vec![0.0; m];
+        for _ in 0..n_steps {
+            self.step(&mut x, &mut xh, &r, true, &mut w);
+        }
+        let mut out = vec![0.0; n];
+        for (i, &p) in self.perm.iter().enumerate() {
+            out[p] = x[i];
+        }
+        Ok((out, xh))
+    }
+}
+
+/// Builds the loop and simulates it (see [`LinearClosedLoop::new`] and
+/// [`LinearClosedLoop::simulate`]).
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_linear(
+    plant: &SparseLinearPlant,
+    observer: Observer,
+    law: &ControlLaw,
+    dt: f64,
+    x0: &[f64],
+    xhat0: &[f64],
+    n_steps: usize,
+    reference: &Reference,
+    rec: &Recording,
+) -> Result<Trajectory> {
+    LinearClosedLoop::new(plant, observer, law, dt)?.simulate(x0, xhat0, n_steps, reference, rec)
+}

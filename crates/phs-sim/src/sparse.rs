@@ -1,0 +1,182 @@
+//! A small compressed-sparse-row matrix used internally (assembly, products, permutations), and
+//! the conversion from `faer::sparse::SparseColMat`.
+
+use std::collections::BTreeMap;
+
+use faer::sparse::SparseColMat;
+use faer::MatRef;
+
+use crate::error::{invalid, Result};
+
+/// Compressed sparse rows; duplicates summed, exact zeros dropped, columns sorted per row.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Csr {
+    pub nrows: usize,
+    pub ncols: usize,
+    pub row_ptr: Vec<usize>,
+    pub col: Vec<usize>,
+    pub val: Vec<f64>,
+}
+
+impl Csr {
+    /// From triplets `(i, j, v)`; duplicates are summed and exact zeros dropped.
+    pub fn from_triplets(
+        name: &str,
+        nrows: usize,
+        ncols: usize,
+        t: impl IntoIterator<Item = (usize, usize, f64)>,
+    ) -> Result<Self> {
+        let mut map: BTreeMap<(usize, usize), f64> = BTreeMap::new();
+        for (i, j, v) in t {
+            if i >= nrows || j >= ncols {
+                return Err(invalid(
+                    name,
+                    format!("entry ({i}, {j}) outside the {nrows}×{ncols} shape"),
+                ));
+            }
+            if !v.is_finite() {
+                return Err(invalid(name, format!("non-finite entry {v} at ({i}, {j})")));
+            }
+            *map.entry((i, j)).or_insert(0.0) += v;
+        }
+        let mut row_ptr = vec![0usize; nrows + 1];
+        let mut col = Vec::with_capacity(map.len());
+        let mut val = Vec::with_capacity(map.len());
+        for (&(i, j), &v) in &map {
+            if v != 0.0 {
+                row_ptr[i + 1] += 1;
+                col.push(j);
+                val.push(v);
+            }
+        }
+        for i in 0..nrows {
+            row_ptr[i + 1] += row_ptr[i];
+        }
+        Ok(Self { nrows, ncols, row_ptr, col, val })
+    }
+
+    pub fn from_faer(name: &str, m: &SparseColMat<usize, f64>) -> Result<Self> {
+        let m = m.as_ref();
+        let mut t = Vec::new();
+        for j in 0..m.ncols() {
+            for (i, &v) in m.symbolic().row_idx_of_col(j).zip(m.val_of_col(j)) {
+                t.push((i, j, v));
+            }
+        }
+        Self::from_triplets(name, m.nrows(), m.ncols(), t)
+    }
+
+    pub fn from_dense(m: MatRef<'_, f64>) -> Self {
+        let mut t = Vec::new();
+        for i in 0..m.nrows() {
+            for j in 0..m.ncols() {
+                let v = m[(i, j)];
+                if v != 0.0 {
+                    t.push((i, j, v));
+                }
+            }
+        }
+        Self::from_triplets("dense", m.nrows(), m.ncols(), t).expect("finite dense matrix")
+    }
+
+    pub fn identity(n: usize) -> Self {
+        Self {
+            nrows: n,
+            ncols: n,
+            row_ptr: (0..=n).collect(),
+            col: (0..n).collect(),
+            val: vec![1.0; n],
+        }
+    }
+
+    pub fn nnz(&self) -> usize {
+        self.val.len()
+    }
+
+    pub fn triplets(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+        (0..self.nrows).flat_map(move |i| {
+            (self.row_ptr[i]..self.row_ptr[i + 1]).map(move |p| (i, self.col[p], self.val[p]))
+        })
+    }
+
+    pub fn row(&self, i: usize) -> (&[usize], &[f64]) {
+        let r = self.row_ptr[i]..self.row_ptr[i + 1];
+        (&self.col[r.clone()], &self.val[r])
+    }
+
+    pub fn get(&self, i: usize, j: usize) -> f64 {
+        let (c, v) = self.row(i);
+        match c.binary_search(&j) {
+            Ok(p) => v[p],
+            Err(_) => 0.0,
+        }
+    }
+
+    pub fn transpose(&self) -> Self {
+        let t = self.triplets().map(|(i, j, v)| (j, i, v));
+        Self::from_triplets("transpose", self.ncols, self.nrows, t).expect("valid")
+    }
+
+    /// `α·self + β·other`.
+    pub fn add(&self, alpha: f64, other: &Self, beta: f64) -> Self {
+        assert_eq!((self.nrows, self.ncols), (other.nrows, other.ncols));
+        let t = self
+            .triplets()
+            .map(|(i, j, v)| (i, j, alpha * v))
+            .chain(other.triplets().map(|(i, j, v)| (i, j, beta * v)));
+        Self::from_triplets("sum", self.nrows, self.ncols, t).expect("valid")
+    }
+
+    /// `self · other`.
+    pub fn matmul(&self, other: &Self) -> Self {
+        assert_eq!(self.ncols, other.nrows);
+        let mut t = Vec::new();
+        let mut acc: BTreeMap<usize, f64> = BTreeMap::new();
+        for i in 0..self.nrows {
+            acc.clear();
+            let (ci, vi) = self.row(i);
+            for (&k, &a) in ci.iter().zip(vi) {
+                let (ck, vk) = other.row(k);
+                for (&j, &b) in ck.iter().zip(vk) {
+                    *acc.entry(j).or_insert(0.0) += a * b;
+                }
+            }
+            t.extend(acc.iter().map(|(&j, &v)| (i, j, v)));
+        }
+        Self::from_triplets("product", self.nrows, other.ncols, t).expect("valid")
+    }
+
+    /// `out = self · x`.
+    pub fn matvec(&self, x: &[f64], out: &mut [f64]) {
+        for (i, o) in out.iter_mut().enumerate().take(self.nrows) {
+            let (c, v) = self.row(i);
+            *o = c.iter().zip(v).map(|(&j, &a)| a * x[j]).sum();
+        }
+    }
+
+    /// Symmetric permutation `P A Pᵀ` with `new[i] = old[perm[i]]`, i.e. entry `(i, j)` of the
+    /// result is entry `(perm[i], perm[j])` of `self`.
+    pub fn permute_sym(&self, inv: &[usize]) -> Self {
+        let t = self.triplets().map(|(i, j, v)| (inv[i], inv[j], v));
+        Self::from_triplets("permuted", self.nrows, self.ncols, t).expect("valid")
+    }
+
+    /// Row permutation: row `inv[i]` of the result is row `i` of `self`.
+    pub fn permute_rows(&self, inv: &[usize]) -> Self {
+        let t = self.triplets().map(|(i, j, v)| (inv[i], j, v));
+        Self::from_triplets("permuted", self.nrows, self.ncols, t).expect("valid")
+    }
+
+    pub fn max_abs(&self) -> f64 {
+        self.val.iter().fold(0.0f64, |a, &v| a.max(v.abs()))
+    }
+
+    /// `max |A_ij + s·A_ji|` (s = +1: skew residual, s = −1: symmetry residual).
+    pub fn transpose_residual(&self, s: f64) -> f64 {
+        let mut r = 0.0f64;
+        for (i, j, v) in self.triplets() {
+            r = r.max((v + s * self.get(j, i)).abs());
+        }
+        r
+    }
+}
