@@ -13,9 +13,13 @@
 //! * [`certificate`] — solver-independent certificates of every design.
 //! * [`scaling`] — diagonal state balancing used to solve every SDP in well-scaled coordinates.
 //! * [`design`] — solver selection, options and the serializable [`design::DesignRecord`].
+pub mod certificate;
 pub mod clarabel_backend;
+pub mod design;
 pub mod error;
+pub mod feedback;
 pub mod lyapunov;
+pub mod observer;
 pub mod problem;
 pub mod riccati;
 pub mod scaling;

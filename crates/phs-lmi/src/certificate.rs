@@ -1,0 +1,498 @@
+//! Solver-independent certificates, recomputed in `f64` from the returned design only.
+//!
+//! * **Matching** (eq. (12) for the controller, eq. (9) for the dual observer):
+//!   `‖A_D − LC − BK − (J_c − R_c)Q_c‖_F / ‖A_D‖_F`, in the original units and — because a
+//!   plant spanning `1e−11 … 1e10` makes the original-unit norm blind to its small entries —
+//!   also in the balanced coordinates `x = Tz` of [`crate::scaling`] (`T⁻¹(·)T / ‖T⁻¹A_DT‖`).
+//! * **Bounds**: for every `L ⪯ G ⪯ U` the extreme eigenvalues of `G − L` and `U − G` (in the
+//!   original units) and the **relative margin** `λ_min(V⁻¹(G − L)V⁻ᵀ)`, `W = U − L = VVᵀ`,
+//!   which is invariant under every congruence of the state. A non-strict bound passes when the
+//!   relative margin is `≥ −tol.bound`, a strict one (`≺`, `≻`) when it is `> 0`.
+//! * **Hurwitz margins** `−max Re λ` of `A_D − LC`, of the controller `(J_c − R_c)Q_c` and of
+//!   the linear closed loop of Proposition 2 (`u = r − y_c`, `u_c = y`, `r = 0`):
+//!   `[ẋ; x̂̇] = [[A_D, −BK], [LC, (J_c − R_c)Q_c]] [x; x̂]` (with `y_c = B_cᵀQ_c x̂ + D_c y`,
+//!   `u = −Kx̂ − D_cCx`, so `A − BD_cC = A_D` appears in the plant block). All must be `> 0`.
+//! * `J_c` skew (`‖J_c + J_cᵀ‖_F/‖J_c‖_F ≤ tol.matching`), `Q_c X = I`, and ISP / OSP / ZSD
+//!   from [`phs_core::PhController::passivity`].
+//!
+//! A failing check makes the design an error ([`crate::LmiError::Certificate`]) naming each
+//! failed check, its value and its tolerance.
+
+use faer::{Mat, MatRef};
+use phs_core::dense::{matmul, sym_eig_range, sym_part};
+use phs_core::{PassivityReport, PhController};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Ctx, LmiError, LmiResult};
+use crate::scaling::{recip, scale};
+
+/// Certificate tolerances (all relative).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CertTol {
+    /// Matching residuals, skewness and `QX = I` residuals.
+    pub matching: f64,
+    /// Non-strict bounds: relative margin `≥ −bound`.
+    pub bound: f64,
+}
+
+impl Default for CertTol {
+    fn default() -> Self {
+        Self { matching: 1e-8, bound: 1e-7 }
+    }
+}
+
+/// One bound `lower ⪯ G` or `G ⪯ upper`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BoundCheck {
+    /// E.g. `"Qc - Delta1"`.
+    pub name: String,
+    /// `λ_min` of the difference, original units.
+    pub min_eig: f64,
+    /// `λ_max` of the difference, original units.
+    pub max_eig: f64,
+    /// `λ_min(V⁻¹ F V⁻ᵀ)` with the width `W = VVᵀ` (or `λ_min/λ_max` without a width).
+    pub relative_margin: f64,
+    /// Strict inequality (`> 0` required).
+    pub strict: bool,
+    /// Passed.
+    pub pass: bool,
+}
+
+/// One Hurwitz margin.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HurwitzCheck {
+    /// E.g. `"A_D - L C"`.
+    pub name: String,
+    /// `−max Re λ` (> 0 required).
+    pub margin: f64,
+    /// Spectral radius, for scale.
+    pub spectral_radius: f64,
+    /// Passed.
+    pub pass: bool,
+}
+
+/// Certificate of an observer gain.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObserverCertificate {
+    /// `"Corollary 1 (dual)"` or `"LQE"`.
+    pub method: String,
+    /// `‖A_Dᵀ − CᵀLᵀ − (J_d − R_d)Q_d‖_F/‖A_D‖_F` (Corollary 1 only).
+    pub matching_residual: Option<f64>,
+    /// The same in balanced coordinates.
+    pub matching_residual_scaled: Option<f64>,
+    /// `‖Q_d X − I‖_F/√n` in balanced coordinates.
+    pub qx_identity_residual: Option<f64>,
+    /// `‖J_d + J_dᵀ‖_F/‖J_d‖_F`.
+    pub jd_skew_residual: Option<f64>,
+    /// `Λ₁ ≺ Q_d ≺ Λ₂`, `Ξ₁ ⪯ M ⪯ Ξ₂`, `R_d ≻ 0`.
+    pub bounds: Vec<BoundCheck>,
+    /// `A_D − LC` Hurwitz.
+    pub error_dynamics: HurwitzCheck,
+    /// Relative residual of the Riccati equation (LQE only), as reported by the solver and
+    /// recomputed here.
+    pub riccati_residual: Option<f64>,
+    /// Tolerances used.
+    pub tolerances: CertTol,
+    /// All checks passed.
+    pub pass: bool,
+    /// Failed checks.
+    pub failures: Vec<String>,
+}
+
+/// Certificate of a PH controller (Corollary 2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FeedbackCertificate {
+    /// `"Corollary 2 (SDP)"`, `"Corollary 2 (constructive)"`, …
+    pub method: String,
+    /// `‖A_D − LC − BK − (J_c − R_c)Q_c‖_F/‖A_D‖_F` (eq. (12)).
+    pub matching_residual: f64,
+    /// The same in balanced coordinates.
+    pub matching_residual_scaled: f64,
+    /// `‖K − B_cᵀQ_c‖_F/‖K‖_F`.
+    pub k_residual: f64,
+    /// `‖Q_c X − I‖_F/√n` in balanced coordinates.
+    pub qx_identity_residual: f64,
+    /// `‖J_c + J_cᵀ‖_F/‖J_c‖_F` of the computed `J_c`.
+    pub jc_skew_residual: f64,
+    /// `Γ₁ ⪯ R_c ⪯ Γ₂`, `Δ₁ ⪯ Q_c ⪯ Δ₂`.
+    pub bounds: Vec<BoundCheck>,
+    /// `A_D − LC`, controller, closed loop.
+    pub hurwitz: Vec<HurwitzCheck>,
+    /// ISP / OSP / ZSD of the controller.
+    pub passivity: PassivityReport,
+    /// Tolerances used.
+    pub tolerances: CertTol,
+    /// All checks passed.
+    pub pass: bool,
+    /// Failed checks.
+    pub failures: Vec<String>,
+}
+
+fn rel(num: f64, den: f64) -> f64 {
+    if den > 0.0 {
+        num / den
+    } else {
+        num
+    }
+}
+
+/// Bound check of `f ⪰ 0` (strict or not) relative to the width `w ≻ 0` (if given).
+pub fn bound_check(
+    name: &str,
+    f: MatRef<'_, f64>,
+    w: Option<MatRef<'_, f64>>,
+    strict: bool,
+    tol: &CertTol,
+) -> LmiResult<BoundCheck> {
+    let (min_eig, max_eig) = sym_eig_range(name, f).ctx(name)?;
+    let relative_margin = match w {
+        Some(w) => {
+            let vinv = crate::design::inv_chol_factor(&format!("width of {name}"), w)?;
+            let g = phs_core::dense::matmul3(vinv.as_ref(), f, vinv.transpose());
+            sym_eig_range(name, g.as_ref()).ctx(name)?.0
+        }
+        None => rel(min_eig, max_eig.abs()),
+    };
+    let pass = if strict { relative_margin > 0.0 } else { relative_margin >= -tol.bound };
+    Ok(BoundCheck { name: name.into(), min_eig, max_eig, relative_margin, strict, pass })
+}
+
+/// Hurwitz margin and spectral radius.
+pub fn hurwitz_check(name: &str, a: MatRef<'_, f64>) -> LmiResult<HurwitzCheck> {
+    let ev = phs_core::dense::eigenvalues(name, a).ctx(name)?;
+    let margin = -ev.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max);
+    let spectral_radius = ev.iter().map(|e| e.0.hypot(e.1)).fold(0.0, f64::max);
+    Ok(HurwitzCheck { name: name.into(), margin, spectral_radius, pass: margin > 0.0 })
+}
+
+fn bound_failures(bounds: &[BoundCheck], tol: &CertTol, out: &mut Vec<String>) {
+    for b in bounds {
+        if !b.pass {
+            out.push(format!(
+                "{} {}: relative margin {:.4e} {} (λ_min = {:.4e})",
+                b.name,
+                if b.strict { "≻ 0" } else { "⪰ 0" },
+                b.relative_margin,
+                if b.strict { "≤ 0".to_string() } else { format!("< −{:.1e}", tol.bound) },
+                b.min_eig
+            ));
+        }
+    }
+}
+
+/// The linear closed loop of Proposition 2: `[[A_D, −BK], [LC, A_c]]`.
+pub fn closed_loop_matrix(
+    a_d: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    c: MatRef<'_, f64>,
+    l: MatRef<'_, f64>,
+    k: MatRef<'_, f64>,
+    a_c: MatRef<'_, f64>,
+) -> Mat<f64> {
+    let n = a_d.nrows();
+    let nc = a_c.nrows();
+    let bk = matmul(b, k);
+    let lc = matmul(l, c);
+    Mat::from_fn(n + nc, n + nc, |i, j| match (i < n, j < n) {
+        (true, true) => a_d[(i, j)],
+        (true, false) => -bk[(i, j - n)],
+        (false, true) => lc[(i - n, j)],
+        (false, false) => a_c[(i - n, j - n)],
+    })
+}
+
+/// Inputs of the Corollary 1 observer certificate (all in original units).
+pub struct ObserverLmiInputs<'a> {
+    /// `A_D = A − BD_cC`.
+    pub a_d: MatRef<'a, f64>,
+    /// `C = BᵀQ`.
+    pub c: MatRef<'a, f64>,
+    /// Observer gain.
+    pub l: MatRef<'a, f64>,
+    /// Dual PHS: `(J_d − R_d)Q_d = A_Dᵀ − CᵀLᵀ`.
+    pub jd: MatRef<'a, f64>,
+    /// `R_d`.
+    pub rd: MatRef<'a, f64>,
+    /// `Q_d`.
+    pub qd: MatRef<'a, f64>,
+    /// `X = Q_d⁻¹`.
+    pub x: MatRef<'a, f64>,
+    /// The annihilator used (`B⊥Cᵀ = 0`).
+    pub b_perp: MatRef<'a, f64>,
+    /// `Λ₁`, `Λ₂`, `Ξ₁`, `Ξ₂`.
+    pub lambda1: MatRef<'a, f64>,
+    /// `Λ₂`.
+    pub lambda2: MatRef<'a, f64>,
+    /// `Ξ₁`.
+    pub xi1: MatRef<'a, f64>,
+    /// `Ξ₂`.
+    pub xi2: MatRef<'a, f64>,
+    /// Balancing `d` (`x = diag(d) z`) for the scale-aware residuals.
+    pub d: &'a [f64],
+}
+
+/// Certificate of a Corollary 1 (dual) observer design.
+pub fn certify_observer_lmi(inp: &ObserverLmiInputs<'_>, tol: &CertTol) -> LmiResult<ObserverCertificate> {
+    let n = inp.a_d.nrows();
+    let ctx = "observer certificate";
+    let adt = inp.a_d.transpose().to_owned();
+    let jr = inp.jd.to_owned() - inp.rd;
+    let res = &adt - matmul(inp.c.transpose(), inp.l.transpose()) - matmul(jr.as_ref(), inp.qd);
+    let matching = rel(res.norm_l2(), inp.a_d.norm_l2());
+    // Balanced coordinates of the dual (primal-form) problem: T_p = T⁻¹.
+    let di = recip(inp.d);
+    let res_z = scale(res.as_ref(), inp.d, &di);
+    let adt_z = scale(adt.as_ref(), inp.d, &di);
+    let matching_z = rel(res_z.norm_l2(), adt_z.norm_l2());
+    // Q_d X = I in balanced coordinates: Q_dz X_z = T⁻¹ Q_d X T.
+    let qx = matmul(inp.qd, inp.x);
+    let qx_z = scale(qx.as_ref(), &di, inp.d) - Mat::<f64>::identity(n, n);
+    let qx_res = qx_z.norm_l2() / (n as f64).sqrt();
+    let jd_skew = rel((inp.jd.to_owned() + inp.jd.transpose()).norm_l2(), inp.jd.norm_l2());
+    let mut bounds = Vec::new();
+    let wl = inp.lambda2.to_owned() - inp.lambda1;
+    bounds.push(bound_check(
+        "Qd - Lambda1",
+        (inp.qd.to_owned() - inp.lambda1).as_ref(),
+        Some(wl.as_ref()),
+        true,
+        tol,
+    )?);
+    bounds.push(bound_check(
+        "Lambda2 - Qd",
+        (inp.lambda2.to_owned() - inp.qd).as_ref(),
+        Some(wl.as_ref()),
+        true,
+        tol,
+    )?);
+    // M = −(E⊥XB⊥ᵀ + B⊥XE⊥ᵀ), E⊥ = B⊥A_Dᵀ (dual of eq. (12)); T R_d Tᵀ = blkdiag(M/2, γCCᵀ).
+    let e = matmul(inp.b_perp, adt.as_ref());
+    let exb = phs_core::dense::matmul3(e.as_ref(), inp.x, inp.b_perp.transpose());
+    let m = -(exb.clone() + exb.transpose());
+    let wx = inp.xi2.to_owned() - inp.xi1;
+    bounds.push(bound_check("M - Xi1", (&m - inp.xi1).as_ref(), Some(wx.as_ref()), false, tol)?);
+    bounds.push(bound_check("Xi2 - M", (inp.xi2.to_owned() - &m).as_ref(), Some(wx.as_ref()), false, tol)?);
+    // R_d ≻ 0, judged in balanced coordinates (R_dz = T R_d T) where it is well scaled.
+    let rd_z = scale(inp.rd, &di, &di);
+    let mut rdc = bound_check("Rd", rd_z.as_ref(), None, true, tol)?;
+    let (rmin, rmax) = sym_eig_range("Rd", inp.rd).ctx(ctx)?;
+    rdc.min_eig = rmin;
+    rdc.max_eig = rmax;
+    bounds.push(rdc);
+    let al = inp.a_d.to_owned() - matmul(inp.l, inp.c);
+    let error_dynamics = hurwitz_check("A_D - L C", al.as_ref())?;
+    let mut failures = Vec::new();
+    for (name, v) in [
+        ("matching residual (eq. 9, dual)", matching),
+        ("matching residual in balanced coordinates", matching_z),
+        ("Q_d X − I (balanced)", qx_res),
+        ("J_d skewness", jd_skew),
+    ] {
+        if !(v <= tol.matching) {
+            failures.push(format!("{name} = {v:.3e} > {:.1e}", tol.matching));
+        }
+    }
+    bound_failures(&bounds, tol, &mut failures);
+    if !error_dynamics.pass {
+        failures.push(format!("A_D − LC is not Hurwitz: margin {:.4e}", error_dynamics.margin));
+    }
+    Ok(ObserverCertificate {
+        method: "Corollary 1 (dual)".into(),
+        matching_residual: Some(matching),
+        matching_residual_scaled: Some(matching_z),
+        qx_identity_residual: Some(qx_res),
+        jd_skew_residual: Some(jd_skew),
+        bounds,
+        error_dynamics,
+        riccati_residual: None,
+        tolerances: *tol,
+        pass: failures.is_empty(),
+        failures,
+    })
+}
+
+/// Certificate of an observer gain given without a PH structure (LQE): `A_D − LC` Hurwitz and
+/// the Riccati residual `‖A_D P + P A_Dᵀ − (PCᵀ+N)R̄⁻¹(CP+Nᵀ) + Q̄‖_F / (2‖A_D‖‖P‖ + ‖PCᵀR̄⁻¹CP‖ + ‖Q̄‖)`.
+pub fn certify_observer_lqe(
+    a_d: MatRef<'_, f64>,
+    c: MatRef<'_, f64>,
+    l: MatRef<'_, f64>,
+    p: MatRef<'_, f64>,
+    q_bar: MatRef<'_, f64>,
+    r_bar: MatRef<'_, f64>,
+    n_bar: Option<MatRef<'_, f64>>,
+    riccati_tol: f64,
+    tol: &CertTol,
+) -> LmiResult<ObserverCertificate> {
+    let ctx = "LQE certificate";
+    let pct = matmul(p, c.transpose());
+    let g = match n_bar {
+        Some(nb) => &pct + nb,
+        None => pct,
+    };
+    let rinv = phs_core::dense::spd_inverse("Rbar", r_bar).ctx(ctx)?;
+    let quad = phs_core::dense::matmul3(g.as_ref(), rinv.as_ref(), g.transpose());
+    let ap = matmul(a_d, p);
+    let res = &ap + ap.transpose() - &quad + q_bar;
+    let den = 2.0 * a_d.norm_l2() * p.norm_l2() + quad.norm_l2() + q_bar.norm_l2();
+    let ric = rel(res.norm_l2(), den);
+    // L = (PCᵀ + N) R̄⁻¹.
+    let l_ref = matmul(g.as_ref(), rinv.as_ref());
+    let lres = rel((l.to_owned() - &l_ref).norm_l2(), l_ref.norm_l2());
+    let al = a_d.to_owned() - matmul(l, c);
+    let error_dynamics = hurwitz_check("A_D - L C", al.as_ref())?;
+    let pb = bound_check("P", sym_part(p).as_ref(), None, true, tol)?;
+    let mut failures = Vec::new();
+    if !(ric <= riccati_tol) {
+        failures.push(format!("Riccati relative residual {ric:.3e} > {riccati_tol:.1e}"));
+    }
+    if !(lres <= tol.matching) {
+        failures.push(format!("‖L − (PCᵀ+N)R̄⁻¹‖/‖L‖ = {lres:.3e} > {:.1e}", tol.matching));
+    }
+    if !error_dynamics.pass {
+        failures.push(format!("A_D − LC is not Hurwitz: margin {:.4e}", error_dynamics.margin));
+    }
+    bound_failures(std::slice::from_ref(&pb), tol, &mut failures);
+    Ok(ObserverCertificate {
+        method: "LQE".into(),
+        matching_residual: None,
+        matching_residual_scaled: None,
+        qx_identity_residual: None,
+        jd_skew_residual: None,
+        bounds: vec![pb],
+        error_dynamics,
+        riccati_residual: Some(ric),
+        tolerances: *tol,
+        pass: failures.is_empty(),
+        failures,
+    })
+}
+
+/// Inputs of the Corollary 2 certificate (original units).
+pub struct FeedbackInputs<'a> {
+    /// `A_D`.
+    pub a_d: MatRef<'a, f64>,
+    /// `B`.
+    pub b: MatRef<'a, f64>,
+    /// `C`.
+    pub c: MatRef<'a, f64>,
+    /// Observer gain `L = B_c`.
+    pub l: MatRef<'a, f64>,
+    /// `K`.
+    pub k: MatRef<'a, f64>,
+    /// The controller (validated PHS).
+    pub controller: &'a PhController,
+    /// `J_c` as computed (before the exact skew projection of `PhController::new`).
+    pub jc_raw: MatRef<'a, f64>,
+    /// `X = Q_c⁻¹`.
+    pub x: MatRef<'a, f64>,
+    /// `Γ₁`, `Γ₂`, `Δ₁`, `Δ₂`.
+    pub gamma1: MatRef<'a, f64>,
+    /// `Γ₂`.
+    pub gamma2: MatRef<'a, f64>,
+    /// `Δ₁`.
+    pub delta1: MatRef<'a, f64>,
+    /// `Δ₂`.
+    pub delta2: MatRef<'a, f64>,
+    /// Balancing `d`.
+    pub d: &'a [f64],
+    /// Require OSP (Corollary 2 (ii) promises it when `Γ₁ ≻ 0`).
+    pub require_osp: bool,
+}
+
+/// Certificate of a Corollary 2 design.
+pub fn certify_feedback(
+    method: &str,
+    inp: &FeedbackInputs<'_>,
+    tol: &CertTol,
+) -> LmiResult<FeedbackCertificate> {
+    let n = inp.a_d.nrows();
+    let ctl = inp.controller;
+    let ctx = "feedback certificate";
+    let a_c = ctl.a();
+    let al = inp.a_d.to_owned() - matmul(inp.l, inp.c);
+    let res = &al - matmul(inp.b, inp.k) - &a_c;
+    let matching = rel(res.norm_l2(), inp.a_d.norm_l2());
+    let di = recip(inp.d);
+    let matching_z = rel(
+        scale(res.as_ref(), &di, inp.d).norm_l2(),
+        scale(inp.a_d, &di, inp.d).norm_l2(),
+    );
+    let kref = matmul(ctl.bc().transpose(), ctl.qc());
+    let k_res = rel((inp.k.to_owned() - &kref).norm_l2(), kref.norm_l2());
+    let qx = matmul(ctl.qc(), inp.x);
+    // Q_cz X_z = T Q_c X T⁻¹.
+    let qx_z = scale(qx.as_ref(), inp.d, &di) - Mat::<f64>::identity(n, n);
+    let qx_res = qx_z.norm_l2() / (n as f64).sqrt();
+    let jc_skew = rel((inp.jc_raw.to_owned() + inp.jc_raw.transpose()).norm_l2(), inp.jc_raw.norm_l2());
+    let wg = inp.gamma2.to_owned() - inp.gamma1;
+    let wd = inp.delta2.to_owned() - inp.delta1;
+    let rc = ctl.rc().to_owned();
+    let qc = ctl.qc().to_owned();
+    let bounds = vec![
+        bound_check("Rc - Gamma1", (&rc - inp.gamma1).as_ref(), Some(wg.as_ref()), false, tol)?,
+        bound_check("Gamma2 - Rc", (inp.gamma2.to_owned() - &rc).as_ref(), Some(wg.as_ref()), false, tol)?,
+        bound_check("Qc - Delta1", (&qc - inp.delta1).as_ref(), Some(wd.as_ref()), false, tol)?,
+        bound_check("Delta2 - Qc", (inp.delta2.to_owned() - &qc).as_ref(), Some(wd.as_ref()), false, tol)?,
+    ];
+    let cl = closed_loop_matrix(inp.a_d, inp.b, inp.c, inp.l, inp.k, a_c.as_ref());
+    let hurwitz = vec![
+        hurwitz_check("A_D - L C", al.as_ref())?,
+        hurwitz_check("(Jc - Rc) Qc", a_c.as_ref())?,
+        hurwitz_check("closed loop [[A_D, -BK], [LC, (Jc-Rc)Qc]]", cl.as_ref())?,
+    ];
+    let passivity = ctl.passivity().ctx(ctx)?;
+    let mut failures = Vec::new();
+    for (name, v) in [
+        ("matching residual (eq. 12)", matching),
+        ("matching residual in balanced coordinates", matching_z),
+        ("K − B_cᵀQ_c", k_res),
+        ("Q_c X − I (balanced)", qx_res),
+        ("J_c skewness", jc_skew),
+    ] {
+        if !(v <= tol.matching) {
+            failures.push(format!("{name} = {v:.3e} > {:.1e}", tol.matching));
+        }
+    }
+    bound_failures(&bounds, tol, &mut failures);
+    for h in &hurwitz {
+        if !h.pass {
+            failures.push(format!("{} is not Hurwitz: margin {:.4e}", h.name, h.margin));
+        }
+    }
+    if !passivity.isp {
+        failures.push(format!("controller is not ISP: δ = λ_min(D_c) = {:.4e}", passivity.isp_delta));
+    }
+    if !passivity.zsd {
+        failures.push(format!(
+            "controller is not ZSD: Hurwitz margin {:.4e}",
+            passivity.zsd_hurwitz_margin
+        ));
+    }
+    if inp.require_osp && !passivity.osp {
+        failures.push(format!("controller is not OSP: ε = {:.4e}", passivity.osp_epsilon));
+    }
+    Ok(FeedbackCertificate {
+        method: method.into(),
+        matching_residual: matching,
+        matching_residual_scaled: matching_z,
+        k_residual: k_res,
+        qx_identity_residual: qx_res,
+        jc_skew_residual: jc_skew,
+        bounds,
+        hurwitz,
+        passivity,
+        tolerances: *tol,
+        pass: failures.is_empty(),
+        failures,
+    })
+}
+
+/// Turns a failed certificate into an error.
+pub(crate) fn require(design: &str, pass: bool, failures: &[String]) -> LmiResult<()> {
+    if pass {
+        Ok(())
+    } else {
+        Err(LmiError::Certificate { design: design.into(), failures: failures.to_vec() })
+    }
+}

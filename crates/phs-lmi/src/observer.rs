@@ -1,0 +1,448 @@
+//! Observer gain `L` (Section II-A): Proposition 1 / Corollary 1 (Prajna, van der Schaft,
+//! Meinsma 2002) applied to the dual problem (Remark 2), and the LQE alternative.
+//!
+//! ## Corollary 1 in primal form (`(J_d − R_d)Q_d = A + BF`)
+//! With `B⊥` a full-rank `(n−m)×n` annihilator (`B⊥B = 0`) and `E⊥ = B⊥A` (Proposition 1),
+//! find `X = Xᵀ` with (eq. (12))
+//!
+//! ```text
+//! Λ₂⁻¹ − X ≺ 0,   X − Λ₁⁻¹ ≺ 0,   Ξ₁ ⪯ M(X) ⪯ Ξ₂,   M(X) = −(E⊥XB⊥ᵀ + B⊥XE⊥ᵀ),
+//! ```
+//! then (eq. (13)) `S_d = [B⊥; Bᵀ]⁻¹ [E⊥X; −BᵀXE⊥ᵀ(B⊥B⊥ᵀ)⁻¹B⊥ − γBᵀ]` and (eq. (9))
+//! `J_d = ½(S_d − S_dᵀ)`, `R_d = −½(S_d + S_dᵀ)`, `Q_d = X⁻¹`,
+//! `F = (BᵀB)⁻¹Bᵀ(S_dX⁻¹ − A)`.
+//!
+//! Why it works: `B⊥S_d = E⊥X = B⊥AX`, so `S_dX⁻¹ − A ∈ range B` and `A + BF = S_dX⁻¹ =
+//! (J_d − R_d)Q_d` exactly. With `T = [B⊥; Bᵀ]`,
+//! `T S_d Tᵀ = [[E⊥XB⊥ᵀ, E⊥XB], [−BᵀXE⊥ᵀ, −γBᵀB]]`, whose symmetric part is block diagonal:
+//! `T R_d Tᵀ = blkdiag(M/2, γBᵀB)`. Hence `R_d ≻ 0 ⟺ M ≻ 0` (for `γ > 0`), and **`Ξ₁, Ξ₂`
+//! bound `2×` the damping** seen through `B⊥`. `Λ₂⁻¹ ≺ X ≺ Λ₁⁻¹ ⟺ Λ₁ ≺ Q_d ≺ Λ₂`.
+//!
+//! ## The choice of `B⊥`
+//! Every full-rank annihilator has the same row space, `B⊥ = G·B⊥,orth` with `G` invertible,
+//! so `M = G M_orth Gᵀ`: the choice of `B⊥` is the choice of the metric in which `Ξ₁, Ξ₂` are
+//! read, and it decides feasibility (measured: the paper's MEMS observer parameters are
+//! infeasible with the orthonormal annihilator and feasible with `[0 1 0; c₃ 0 −c₁]`).
+//! Default: orthonormal rows from the SVD (in the original units); or user-given, validated.
+//!
+//! ## Dual problem (Remark 2)
+//! `A → A_Dᵀ`, `B → Cᵀ`, `F → −Lᵀ`: `(J_d − R_d)Q_d = A_Dᵀ − CᵀLᵀ = (A_D − LC)ᵀ`, so
+//! `A_D − LC = Q_d(−J_d − R_d)` is Hurwitz (`R_d ≻ 0`, `Q_d ≻ 0`).
+
+use faer::{Mat, MatRef};
+use phs_core::dense::{
+    check_finite, check_shape, matmul, numerical_rank, skew_part, solve, spd_inverse, sym_part,
+    sym_residual,
+};
+use phs_core::LinearPhs;
+use serde::{Deserialize, Serialize};
+
+use crate::certificate::{self, ObserverCertificate};
+use crate::design::{inv_chol_factor, scaling_desc, solve_margin, DesignOptions, MarginLmi, SolverReport};
+use crate::error::{Ctx, LmiError, LmiResult};
+use crate::scaling::{recip, resolve, scale, scale_cols, scale_rows};
+
+/// The annihilator `B⊥` of Proposition 1 (for the observer: of `Cᵀ`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub enum BPerp {
+    /// Orthonormal rows spanning the left null space (SVD), in the original units.
+    #[default]
+    Orthonormal,
+    /// A user-given `(n−m)×n` matrix (validated: full rank, `B⊥B = 0`).
+    Given(#[serde(with = "phs_core::serde_mat")] Mat<f64>),
+}
+
+/// Parameters of Corollary 1 (eq. (12)–(13)).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Corollary1Params {
+    /// `Λ₁` (n×n): `Λ₁ ≺ Q_d`.
+    #[serde(rename = "Lambda1", with = "phs_core::serde_mat")]
+    pub lambda1: Mat<f64>,
+    /// `Λ₂` (n×n): `Q_d ≺ Λ₂`.
+    #[serde(rename = "Lambda2", with = "phs_core::serde_mat")]
+    pub lambda2: Mat<f64>,
+    /// `Ξ₁` ((n−m)×(n−m)).
+    #[serde(rename = "Xi1", with = "phs_core::serde_mat")]
+    pub xi1: Mat<f64>,
+    /// `Ξ₂` ((n−m)×(n−m)).
+    #[serde(rename = "Xi2", with = "phs_core::serde_mat")]
+    pub xi2: Mat<f64>,
+    /// `γ > 0` of eq. (13).
+    pub gamma: f64,
+    /// Annihilator choice.
+    #[serde(default)]
+    pub b_perp: BPerp,
+}
+
+impl Corollary1Params {
+    /// Scalar multiples of identities: `Λ₁ = l1·I_n`, `Λ₂ = l2·I_n`, `Ξ₁ = x1·I_{n−m}`,
+    /// `Ξ₂ = x2·I_{n−m}` (the paper's Table I form).
+    pub fn scaled_identity(n: usize, m: usize, l1: f64, l2: f64, x1: f64, x2: f64, gamma: f64) -> Self {
+        let k = n.saturating_sub(m);
+        Self {
+            lambda1: Mat::<f64>::identity(n, n) * faer::Scale(l1),
+            lambda2: Mat::<f64>::identity(n, n) * faer::Scale(l2),
+            xi1: Mat::<f64>::identity(k, k) * faer::Scale(x1),
+            xi2: Mat::<f64>::identity(k, k) * faer::Scale(x2),
+            gamma,
+            b_perp: BPerp::Orthonormal,
+        }
+    }
+}
+
+/// Result of Corollary 1 in primal form: `(J_d − R_d)Q_d = A + BF`, original units.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Corollary1Design {
+    /// `X = Q_d⁻¹`.
+    #[serde(rename = "X", with = "phs_core::serde_mat")]
+    pub x: Mat<f64>,
+    /// `S_d` (eq. (13)).
+    #[serde(rename = "Sd", with = "phs_core::serde_mat")]
+    pub sd: Mat<f64>,
+    /// `J_d`.
+    #[serde(rename = "Jd", with = "phs_core::serde_mat")]
+    pub jd: Mat<f64>,
+    /// `R_d`.
+    #[serde(rename = "Rd", with = "phs_core::serde_mat")]
+    pub rd: Mat<f64>,
+    /// `Q_d`.
+    #[serde(rename = "Qd", with = "phs_core::serde_mat")]
+    pub qd: Mat<f64>,
+    /// `F` (eq. (9)).
+    #[serde(rename = "F", with = "phs_core::serde_mat")]
+    pub f: Mat<f64>,
+    /// The annihilator used.
+    #[serde(rename = "Bperp", with = "phs_core::serde_mat")]
+    pub b_perp: Mat<f64>,
+    /// Relative margin τ* reached (margin formulation).
+    pub margin: Option<f64>,
+}
+
+/// An observer gain with its certificate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObserverGain {
+    /// `L` (n×m).
+    #[serde(rename = "L", with = "phs_core::serde_mat")]
+    pub l: Mat<f64>,
+    /// `"Corollary 1 (dual)"` or `"LQE"`.
+    pub method: String,
+    /// The dual PHS `(J_d − R_d)Q_d = A_Dᵀ − CᵀLᵀ` (Corollary 1 only).
+    pub dual: Option<Corollary1Design>,
+    /// The Riccati solution `P` (LQE only).
+    #[serde(rename = "P", with = "phs_core::serde_mat::opt")]
+    pub p: Option<Mat<f64>>,
+    /// Certificate.
+    pub certificate: ObserverCertificate,
+    /// SDP report (Corollary 1 only).
+    pub solver: Option<SolverReport>,
+}
+
+/// `A_D = A − B D_c C` (eq. (2)); validates `D_c = D_cᵀ ≻ 0` (m×m).
+pub fn damped_matrix(plant: &LinearPhs, dc: MatRef<'_, f64>) -> LmiResult<Mat<f64>> {
+    let m = plant.m();
+    check_shape("Dc", dc, m, m).ctx("D_c")?;
+    check_finite("Dc", dc).ctx("D_c")?;
+    phs_core::linear::check_pd("Dc", dc, 1e-10, 0.0).ctx("D_c must be symmetric positive definite")?;
+    let bdc = matmul(plant.b(), dc);
+    Ok(plant.a() - matmul(bdc.as_ref(), plant.c().as_ref()))
+}
+
+/// Orthonormal `(n−m)×n` annihilator of the `n×m` full-rank `b` (`B⊥ b = 0`, `B⊥B⊥ᵀ = I`).
+pub fn orthonormal_annihilator(b: MatRef<'_, f64>) -> LmiResult<Mat<f64>> {
+    let (n, m) = (b.nrows(), b.ncols());
+    let (rank, ratio) = numerical_rank("B", b, 1e-12).ctx("annihilator")?;
+    if rank < m {
+        return Err(LmiError::model(
+            "annihilator",
+            phs_core::PhsError::RankDeficient { name: "B".into(), rank, expected: m, ratio },
+        ));
+    }
+    let svd = b.svd().map_err(|e| LmiError::param("B", format!("SVD failed: {e:?}")))?;
+    let u = svd.U();
+    Ok(Mat::from_fn(n - m, n, |i, j| u[(j, m + i)]))
+}
+
+/// Validates a user annihilator: shape `(n−m)×n`, `‖B⊥b‖ ≤ 1e-10‖B⊥‖‖b‖`, full row rank.
+pub fn validate_annihilator(bp: MatRef<'_, f64>, b: MatRef<'_, f64>) -> LmiResult<()> {
+    let (n, m) = (b.nrows(), b.ncols());
+    check_shape("Bperp", bp, n - m, n).ctx("b_perp")?;
+    check_finite("Bperp", bp).ctx("b_perp")?;
+    let r = matmul(bp, b).norm_l2();
+    if r > 1e-10 * bp.norm_l2() * b.norm_l2() {
+        return Err(LmiError::param(
+            "b_perp",
+            format!("does not annihilate: ‖B⊥B‖_F = {r:.3e} (‖B⊥‖ = {:.3e}, ‖B‖ = {:.3e})", bp.norm_l2(), b.norm_l2()),
+        ));
+    }
+    let (rank, ratio) = numerical_rank("Bperp", bp, 1e-12).ctx("b_perp")?;
+    if rank < n - m {
+        return Err(LmiError::param(
+            "b_perp",
+            format!("rank {rank} < n − m = {} (σ_min/σ_max = {ratio:.3e})", n - m),
+        ));
+    }
+    Ok(())
+}
+
+fn check_sym_param(name: &str, m: MatRef<'_, f64>, k: usize) -> LmiResult<()> {
+    check_shape(name, m, k, k).ctx("design parameter")?;
+    check_finite(name, m).ctx("design parameter")?;
+    let r = sym_residual(m);
+    if r > 1e-12 * phs_core::dense::max_abs(m).max(f64::MIN_POSITIVE) {
+        return Err(LmiError::param(name, format!("not symmetric: ‖M − Mᵀ‖_max = {r:.3e}")));
+    }
+    Ok(())
+}
+
+/// Errors unless `λ_min(M) > 0` (strict) or `≥ 0`.
+pub(crate) fn check_definite(name: &str, m: MatRef<'_, f64>, strict: bool) -> LmiResult<()> {
+    let (lmin, lmax) = phs_core::dense::sym_eig_range(name, m).ctx(name)?;
+    let tol = 1e-12 * lmax.abs();
+    let ok = if strict { lmin > tol } else { lmin >= -tol };
+    if !ok {
+        return Err(LmiError::param(
+            name,
+            format!(
+                "must be positive {}definite; smallest eigenvalue {lmin:.4e}",
+                if strict { "" } else { "semi" }
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Pre-checks of Corollary 1: shapes, symmetry, `0 ≺ Λ₁ ≺ Λ₂`, `0 ⪯ Ξ₁ ≺ Ξ₂`, `γ > 0`.
+pub fn check_corollary1_params(p: &Corollary1Params, n: usize, m: usize) -> LmiResult<()> {
+    check_sym_param("Lambda1", p.lambda1.as_ref(), n)?;
+    check_sym_param("Lambda2", p.lambda2.as_ref(), n)?;
+    check_sym_param("Xi1", p.xi1.as_ref(), n - m)?;
+    check_sym_param("Xi2", p.xi2.as_ref(), n - m)?;
+    check_definite("Lambda1", p.lambda1.as_ref(), true)?;
+    check_definite("Lambda2 - Lambda1", (&p.lambda2 - &p.lambda1).as_ref(), true)?;
+    check_definite("Xi1", p.xi1.as_ref(), false)?;
+    check_definite("Xi2 - Xi1", (&p.xi2 - &p.xi1).as_ref(), true)?;
+    if !(p.gamma.is_finite() && p.gamma > 0.0) {
+        return Err(LmiError::param("gamma", format!("must be finite and > 0, got {}", p.gamma)));
+    }
+    Ok(())
+}
+
+/// Corollary 1 in z-coordinates `x_p = diag(dp) z` of the primal problem, mapped back.
+fn corollary1_core(
+    what: &str,
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    p: &Corollary1Params,
+    b_perp: &Mat<f64>,
+    dp: &[f64],
+    opts: &DesignOptions,
+    scaling: String,
+) -> LmiResult<(Corollary1Design, SolverReport)> {
+    let n = a.nrows();
+    let di = recip(dp);
+    // z-coordinates: A_z = T⁻¹AT, B_z = T⁻¹B, Λ_z = TΛT, B⊥_z = B⊥T, X_z = T⁻¹XT⁻¹.
+    let az = scale(a, &di, dp);
+    let bz = scale_rows(b, &di);
+    let l1z = scale(p.lambda1.as_ref(), dp, dp);
+    let l2z = scale(p.lambda2.as_ref(), dp, dp);
+    let bpz = scale_cols(b_perp.as_ref(), dp);
+    let ez = matmul(bpz.as_ref(), az.as_ref());
+    let l1i = spd_inverse("Lambda1", l1z.as_ref()).ctx(what)?;
+    let l2i = spd_inverse("Lambda2", l2z.as_ref()).ctx(what)?;
+    let w_l = &l1i - &l2i;
+    let v_l = inv_chol_factor("Lambda1^{-1} - Lambda2^{-1}", w_l.as_ref())?;
+    let w_x = &p.xi2 - &p.xi1;
+    let v_x = inv_chol_factor("Xi2 - Xi1", w_x.as_ref())?;
+    let id = Mat::<f64>::identity(n, n);
+    let half = &id * faer::Scale(0.5);
+    let mhalf = &id * faer::Scale(-0.5);
+    let mut lmi = MarginLmi::new(n, opts.centering);
+    lmi.add("X - Lambda2^{-1} > 0", &v_l, &(-&l2i), &[(half.clone(), id.clone())], true);
+    lmi.add("Lambda1^{-1} - X > 0", &v_l, &l1i, &[(mhalf, id.clone())], true);
+    lmi.add("M(X) - Xi1 >= 0", &v_x, &(-&p.xi1), &[(-&ez, bpz.clone())], true);
+    lmi.add("Xi2 - M(X) >= 0", &v_x, &p.xi2, &[(ez.clone(), bpz.clone())], true);
+    let (xz, tau, report) = solve_margin(what, &lmi, opts, scaling)?;
+    let xz = sym_part(xz.as_ref());
+    // eq. (13): S_d = [B⊥; Bᵀ]⁻¹ [E⊥X; −BᵀXE⊥ᵀ(B⊥B⊥ᵀ)⁻¹B⊥ − γBᵀ].
+    let k = bpz.nrows();
+    let m = bz.ncols();
+    let tm = Mat::from_fn(n, n, |i, j| if i < k { bpz[(i, j)] } else { bz[(j, i - k)] });
+    let exz = matmul(ez.as_ref(), xz.as_ref());
+    let bbt = matmul(bpz.as_ref(), bpz.transpose());
+    let pinv = solve("B⊥B⊥ᵀ", bbt.as_ref(), bpz.as_ref()).ctx(what)?; // (B⊥B⊥ᵀ)⁻¹B⊥
+    let lower = -phs_core::dense::matmul3(bz.transpose(), exz.transpose(), pinv.as_ref())
+        - bz.transpose() * faer::Scale(p.gamma);
+    let rhs = Mat::from_fn(n, n, |i, j| if i < k { exz[(i, j)] } else { lower[(i - k, j)] });
+    let sz = solve("[B⊥; Bᵀ]", tm.as_ref(), rhs.as_ref()).ctx(what)?;
+    let jz = skew_part(sz.as_ref());
+    let rz = -sym_part(sz.as_ref());
+    let qz = spd_inverse("X", xz.as_ref()).ctx(what)?;
+    // F = (BᵀB)⁻¹Bᵀ(S_dQ_d − A).
+    let btb = matmul(bz.transpose(), bz.as_ref());
+    let sq = matmul(sz.as_ref(), qz.as_ref()) - &az;
+    let fz = solve("BᵀB", btb.as_ref(), matmul(bz.transpose(), sq.as_ref()).as_ref()).ctx(what)?;
+    debug_assert_eq!(fz.nrows(), m);
+    // Back to the original units.
+    let design = Corollary1Design {
+        x: scale(xz.as_ref(), dp, dp),
+        sd: scale(sz.as_ref(), dp, dp),
+        jd: scale(jz.as_ref(), dp, dp),
+        rd: scale(rz.as_ref(), dp, dp),
+        qd: scale(qz.as_ref(), &di, &di),
+        f: scale_cols(fz.as_ref(), &di),
+        b_perp: b_perp.clone(),
+        margin: tau,
+    };
+    Ok((design, report))
+}
+
+fn resolve_annihilator(bp: &BPerp, b: MatRef<'_, f64>) -> LmiResult<Mat<f64>> {
+    match bp {
+        BPerp::Orthonormal => orthonormal_annihilator(b),
+        BPerp::Given(m) => {
+            validate_annihilator(m.as_ref(), b)?;
+            Ok(m.clone())
+        }
+    }
+}
+
+/// Corollary 1 in primal form: `(J_d − R_d)Q_d = A + BF` (eq. (12)–(13), (9)). The SDP is
+/// solved in the coordinates chosen by `opts.scaling` (balancing of `[A B; Bᵀ 0]`).
+pub fn corollary1(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    params: &Corollary1Params,
+    opts: &DesignOptions,
+) -> LmiResult<(Corollary1Design, SolverReport)> {
+    let n = phs_core::dense::check_square("A", a).ctx("Corollary 1")?;
+    check_shape("B", b, n, b.ncols()).ctx("Corollary 1")?;
+    let m = b.ncols();
+    if m == 0 || m >= n {
+        return Err(LmiError::param("B", format!("needs 1 ≤ m < n, got m = {m}, n = {n}")));
+    }
+    check_corollary1_params(params, n, m)?;
+    let bp = resolve_annihilator(&params.b_perp, b)?;
+    let dp = resolve(&opts.scaling, a, b, b.transpose())?;
+    let sd = scaling_desc(&opts.scaling, &dp);
+    corollary1_core("Corollary 1 (eq. 12)", a, b, params, &bp, &dp, opts, sd)
+}
+
+/// Observer gain by the dual of Corollary 1 (Remark 2): `A → A_Dᵀ`, `B → Cᵀ`, `L = −Fᵀ`,
+/// with `A_D = A − BD_cC`. `params.b_perp` annihilates `Cᵀ` (`(n−m)×n`). The SDP is solved in
+/// the balanced coordinates of the plant and the result is certified in the original units.
+pub fn observer_lmi(
+    plant: &LinearPhs,
+    dc: MatRef<'_, f64>,
+    params: &Corollary1Params,
+    opts: &DesignOptions,
+) -> LmiResult<ObserverGain> {
+    let (n, m) = (plant.n(), plant.m());
+    if m >= n {
+        return Err(LmiError::param("B", format!("Corollary 1 needs m < n, got m = {m}, n = {n}")));
+    }
+    let a_d = damped_matrix(plant, dc)?;
+    let c = plant.c();
+    check_corollary1_params(params, n, m)?;
+    let ct = c.transpose().to_owned();
+    let bp = resolve_annihilator(&params.b_perp, ct.as_ref())?;
+    let d = resolve(&opts.scaling, a_d.as_ref(), plant.b(), c.as_ref())?;
+    let dp = recip(&d);
+    let what = "Corollary 1 (dual, observer, eq. 12)";
+    let (dual, report) = corollary1_core(
+        what,
+        a_d.transpose(),
+        ct.as_ref(),
+        params,
+        &bp,
+        &dp,
+        opts,
+        scaling_desc(&opts.scaling, &d),
+    )?;
+    let l = -dual.f.transpose().to_owned();
+    let cert = certificate::certify_observer_lmi(
+        &certificate::ObserverLmiInputs {
+            a_d: a_d.as_ref(),
+            c: c.as_ref(),
+            l: l.as_ref(),
+            jd: dual.jd.as_ref(),
+            rd: dual.rd.as_ref(),
+            qd: dual.qd.as_ref(),
+            x: dual.x.as_ref(),
+            b_perp: bp.as_ref(),
+            lambda1: params.lambda1.as_ref(),
+            lambda2: params.lambda2.as_ref(),
+            xi1: params.xi1.as_ref(),
+            xi2: params.xi2.as_ref(),
+            d: &d,
+        },
+        &opts.tol,
+    )?;
+    certificate::require("observer (Corollary 1, dual)", cert.pass, &cert.failures)?;
+    Ok(ObserverGain {
+        l,
+        method: "Corollary 1 (dual)".into(),
+        dual: Some(dual),
+        p: None,
+        certificate: cert,
+        solver: Some(report),
+    })
+}
+
+/// Parameters of the LQE observer (Table I, LQE column): `Q̄` (n×n, ⪰ 0), `R̄` (m×m, ≻ 0),
+/// `N̄` (n×m, optional).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LqeParams {
+    /// `Q̄`.
+    #[serde(rename = "Qbar", with = "phs_core::serde_mat")]
+    pub q_bar: Mat<f64>,
+    /// `R̄`.
+    #[serde(rename = "Rbar", with = "phs_core::serde_mat")]
+    pub r_bar: Mat<f64>,
+    /// `N̄`.
+    #[serde(rename = "Nbar", with = "phs_core::serde_mat::opt", default)]
+    pub n_bar: Option<Mat<f64>>,
+}
+
+/// Required relative Riccati residual of an LQE design.
+pub const RICCATI_TOL: f64 = 1e-10;
+
+/// LQE observer: `A_D P + P A_Dᵀ − (PCᵀ + N̄)R̄⁻¹(CP + N̄ᵀ) + Q̄ = 0`, `L = (PCᵀ + N̄)R̄⁻¹`,
+/// solved by [`crate::riccati::lqe`] and certified independently (residual recomputed here,
+/// `≤ 1e-10` relative; `A_D − LC` Hurwitz).
+pub fn observer_lqe(
+    plant: &LinearPhs,
+    dc: MatRef<'_, f64>,
+    params: &LqeParams,
+    opts: &DesignOptions,
+) -> LmiResult<ObserverGain> {
+    let a_d = damped_matrix(plant, dc)?;
+    let c = plant.c();
+    let g = crate::riccati::lqe(
+        a_d.as_ref(),
+        c.as_ref(),
+        params.q_bar.as_ref(),
+        params.r_bar.as_ref(),
+        params.n_bar.as_ref().map(|m| m.as_ref()),
+    )
+    .ctx("LQE (riccati::lqe)")?;
+    let cert = certificate::certify_observer_lqe(
+        a_d.as_ref(),
+        c.as_ref(),
+        g.l.as_ref(),
+        g.p.as_ref(),
+        params.q_bar.as_ref(),
+        params.r_bar.as_ref(),
+        params.n_bar.as_ref().map(|m| m.as_ref()),
+        RICCATI_TOL,
+        &opts.tol,
+    )?;
+    certificate::require("observer (LQE)", cert.pass, &cert.failures)?;
+    Ok(ObserverGain {
+        l: g.l,
+        method: "LQE".into(),
+        dual: None,
+        p: Some(g.p),
+        certificate: cert,
+        solver: None,
+    })
+}
