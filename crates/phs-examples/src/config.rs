@@ -1,0 +1,819 @@
+//! Typed configs: the only thing a user writes for a new system (documented key by key in
+//! `docs/configs.md`).
+//!
+//! Every struct denies unknown fields, so a typo is an error that lists the allowed keys;
+//! [`load_config`] reports parse errors with file, line and column, and [`ConfigError::semantic`]
+//! reports validation errors with the field path (and its line when it can be located).
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::matexpr::MatExpr;
+use crate::sources::MatrixSource;
+
+/// A whole config file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Short name (used in result file names and the summary).
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// The system: exactly one of `[model.timoshenko]`, `[model.mems]`, `[model.linear]`,
+    /// `[model.bcphs]`.
+    pub model: ModelConfig,
+    /// Feedthrough gain `D_c ≻ 0` (m×m) of the control law (eq. (2)).
+    #[serde(rename = "Dc")]
+    pub dc: MatExpr,
+    /// Observer designs by name (`[observer.NAME]`).
+    #[serde(default)]
+    pub observer: BTreeMap<String, ObserverConfig>,
+    /// Feedback (Corollary 2) parameter sets by name (`[feedback.NAME]`).
+    #[serde(default)]
+    pub feedback: BTreeMap<String, FeedbackConfig>,
+    /// OBSF designs: an observer paired with a feedback parameter set (`[designs.NAME]`).
+    #[serde(default)]
+    pub designs: BTreeMap<String, DesignConfig>,
+    /// Closed-loop simulation settings and scenarios.
+    #[serde(default)]
+    pub simulation: Option<SimulationConfig>,
+    /// Parameter sweeps by name (`[sweep.NAME]`).
+    #[serde(default)]
+    pub sweep: BTreeMap<String, SweepConfig>,
+    /// Figures by name (`[figures.NAME]`).
+    #[serde(default)]
+    pub figures: BTreeMap<String, FigureConfig>,
+    /// The reduced, fixed settings of `cargo xtask regress`.
+    #[serde(default)]
+    pub regress: Option<RegressConfig>,
+}
+
+/// The system to design for and to simulate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelConfig {
+    /// The Timoshenko beam of Section III-A (staggered-grid FD, clamped at `a`, force and torque
+    /// at `b`).
+    Timoshenko(TimoshenkoConfig),
+    /// The MEMS optical switch of Section III-B (nonlinear plant, designed on its linearization).
+    Mems(MemsConfig),
+    /// Any linear PHS given by its matrices (design model = simulation plant).
+    Linear(LinearConfig),
+    /// Any 1-D boundary-controlled PHS of phs-discretize's class.
+    Bcphs(BcPhsConfig),
+}
+
+/// A spatial coefficient: a constant or a piecewise-linear table of `[ζ, value]` points.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Coefficient {
+    /// Constant.
+    Constant(f64),
+    /// Piecewise-linear through `[ζ, value]` points (ζ increasing).
+    Table(Vec<[f64; 2]>),
+}
+
+impl Coefficient {
+    /// Evaluates at `z` (constant extrapolation outside the table).
+    pub fn eval(&self, z: f64) -> f64 {
+        match self {
+            Coefficient::Constant(c) => *c,
+            Coefficient::Table(t) => {
+                if t.is_empty() {
+                    return f64::NAN;
+                }
+                if z <= t[0][0] {
+                    return t[0][1];
+                }
+                for w in t.windows(2) {
+                    let ([z0, v0], [z1, v1]) = (w[0], w[1]);
+                    if z <= z1 {
+                        let s = if z1 > z0 { (z - z0) / (z1 - z0) } else { 1.0 };
+                        return v0 + s * (v1 - v0);
+                    }
+                }
+                t[t.len() - 1][1]
+            }
+        }
+    }
+
+    /// Checks finiteness, increasing abscissae and (optionally) positivity.
+    pub fn validate(&self, positive: bool) -> Result<(), String> {
+        let ok = |v: f64| v.is_finite() && (!positive || v > 0.0);
+        let need = if positive { "finite and > 0" } else { "finite" };
+        match self {
+            Coefficient::Constant(c) if !ok(*c) => Err(format!("must be {need}, got {c}")),
+            Coefficient::Constant(_) => Ok(()),
+            Coefficient::Table(t) => {
+                if t.is_empty() {
+                    return Err("a table needs at least one [ζ, value] point".into());
+                }
+                for (i, [z, v]) in t.iter().enumerate() {
+                    if !z.is_finite() || !ok(*v) {
+                        return Err(format!("point {i} = [{z}, {v}]: values must be {need}"));
+                    }
+                    if i > 0 && !(*z > t[i - 1][0]) {
+                        return Err(format!("point {i}: ζ = {z} is not increasing"));
+                    }
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+/// The Timoshenko beam (Section III-A).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimoshenkoConfig {
+    /// Shear modulus T(ζ) [Pa].
+    #[serde(rename = "T")]
+    pub t: Coefficient,
+    /// Mass per unit length ρ(ζ) [kg/m].
+    pub rho: Coefficient,
+    /// Bending stiffness EI(ζ) [Pa·m⁴].
+    #[serde(rename = "EI")]
+    pub ei: Coefficient,
+    /// Rotational inertia I_ρ(ζ) [kg·m²].
+    #[serde(rename = "I_rho")]
+    pub i_rho: Coefficient,
+    /// Left end a [m] (clamped).
+    pub a: f64,
+    /// Right end b [m] (force and torque inputs).
+    pub b: f64,
+    /// Elements per state variable of the design model.
+    pub design_n_d: usize,
+    /// Elements per state variable of the simulation plant.
+    pub plant_n_d: usize,
+}
+
+/// The MEMS (Section III-B); parameters of Table III.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MemsConfig {
+    /// k₁ [N/m].
+    pub k1: f64,
+    /// k₂ [N/m³].
+    pub k2: f64,
+    /// m [kg].
+    pub m: f64,
+    /// ε [F/m].
+    pub epsilon: f64,
+    /// A_s [m²].
+    #[serde(rename = "A_s")]
+    pub a_s: f64,
+    /// q_max [m].
+    pub q_max: f64,
+    /// b [N·s/m].
+    pub b: f64,
+    /// r [Ω].
+    pub r: f64,
+    /// Linearization gap q* [m]; p* = 0 and (Q*, u*, y*) are computed from the model.
+    pub q_eq: f64,
+    /// Optional check of the computed equilibrium against printed values.
+    #[serde(default)]
+    pub expect: Option<MemsExpect>,
+}
+
+/// Printed equilibrium values to check the computed ones against.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MemsExpect {
+    /// Q* [C].
+    #[serde(rename = "Q_eq", default)]
+    pub q_charge: Option<f64>,
+    /// u* [V].
+    #[serde(default)]
+    pub u_eq: Option<f64>,
+    /// y* [A].
+    #[serde(default)]
+    pub y_eq: Option<f64>,
+    /// Relative tolerance of the check.
+    pub rtol: f64,
+}
+
+/// A linear PHS `ẋ = (J − R)Qx + Bu`, `y = BᵀQx` given by its matrices.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinearConfig {
+    /// J = −Jᵀ.
+    #[serde(rename = "J")]
+    pub j: MatrixSource,
+    /// R = Rᵀ ⪰ 0.
+    #[serde(rename = "R")]
+    pub r: MatrixSource,
+    /// Q = Qᵀ ≻ 0.
+    #[serde(rename = "Q")]
+    pub q: MatrixSource,
+    /// B (n×m, rank m).
+    #[serde(rename = "B")]
+    pub b: MatrixSource,
+    /// Named output rows (k×n each), usable in parameter expressions and as signals.
+    #[serde(default)]
+    pub outputs: BTreeMap<String, MatrixSource>,
+}
+
+/// A 1-D BC-PHS `∂z/∂t = P₁∂(𝓗z)/∂ζ + P₀𝓗z` discretized on staggered grids.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BcPhsConfig {
+    /// Which instance of phs-discretize's class (`"string"` = 1-D wave equation).
+    pub kind: BcPhsKind,
+    /// Left end a [m].
+    pub a: f64,
+    /// Right end b [m].
+    pub b: f64,
+    /// Elements per state variable of the design model.
+    pub design_n_d: usize,
+    /// Elements per state variable of the simulation plant.
+    pub plant_n_d: usize,
+    /// Coefficients of 𝓗 by name (e.g. `T`, `rho` for the string).
+    pub coefficients: BTreeMap<String, Coefficient>,
+}
+
+/// Instances of the staggered-grid class.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BcPhsKind {
+    /// The vibrating string / wave equation, fixed at a, force input at b.
+    String,
+}
+
+/// How the observer gain L is designed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObserverMethod {
+    /// Corollary 1 (dual problem, Remark 2).
+    Lmi,
+    /// Linear quadratic estimator (Riccati).
+    Lqe,
+}
+
+/// The choice of the annihilator B⊥ in Corollary 1 (of Cᵀ in the dual problem).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum BPerpChoice {
+    /// `"orthonormal"` (SVD) or `"natural"` (rows eⱼ for zero entries of C and
+    /// `c_k eᵢ − cᵢ e_k` for consecutive non-zero entries; m = 1 only).
+    Named(BPerpNamed),
+    /// An explicit (n−m)×n matrix.
+    Matrix(MatrixSource),
+}
+
+/// Named annihilator choices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BPerpNamed {
+    /// Orthonormal rows from the SVD.
+    Orthonormal,
+    /// The sparse "natural" annihilator (see [`BPerpChoice`]).
+    Natural,
+}
+
+/// An observer design (Table I / Table IV).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObserverConfig {
+    /// `"lmi"` or `"lqe"`.
+    pub method: ObserverMethod,
+    /// LMI: lower bound Λ₁ of Q_d (n×n).
+    #[serde(rename = "Lambda1", default)]
+    pub lambda1: Option<MatExpr>,
+    /// LMI: upper bound Λ₂ of Q_d (n×n).
+    #[serde(rename = "Lambda2", default)]
+    pub lambda2: Option<MatExpr>,
+    /// LMI: lower damping bound Ξ₁ ((n−m)×(n−m)).
+    #[serde(rename = "Xi1", default)]
+    pub xi1: Option<MatExpr>,
+    /// LMI: upper damping bound Ξ₂ ((n−m)×(n−m)).
+    #[serde(rename = "Xi2", default)]
+    pub xi2: Option<MatExpr>,
+    /// LMI: γ > 0 of eq. (8).
+    #[serde(default)]
+    pub gamma: Option<f64>,
+    /// LMI: the annihilator (default `"orthonormal"`).
+    #[serde(rename = "B_perp", default)]
+    pub b_perp: Option<BPerpChoice>,
+    /// LQE: state weight Q̄ (n×n).
+    #[serde(rename = "Qbar", default)]
+    pub qbar: Option<MatExpr>,
+    /// LQE: output weight R̄ (m×m).
+    #[serde(rename = "Rbar", default)]
+    pub rbar: Option<MatExpr>,
+    /// LQE: cross weight N̄ (n×m); only 0 is supported (the paper's value).
+    #[serde(rename = "Nbar", default)]
+    pub nbar: Option<f64>,
+    /// Solver backend for the LMI (`"clarabel"` default, or `"structured"`).
+    #[serde(default)]
+    pub solver: Option<SolverChoice>,
+}
+
+/// SDP backend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SolverChoice {
+    /// Clarabel (interior point, PSD cones).
+    Clarabel,
+    /// phs-lmi's structured interior-point solver.
+    Structured,
+}
+
+/// How K is designed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum FeedbackMethod {
+    /// Corollary 2 by SDP.
+    #[default]
+    Lmi,
+    /// The Lyapunov construction of the proof of Corollary 2 (no SDP).
+    Constructive,
+}
+
+/// A Corollary 2 parameter set (Table II / Table V).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeedbackConfig {
+    /// `"lmi"` (default) or `"constructive"`.
+    #[serde(default)]
+    pub method: FeedbackMethod,
+    /// Γ₁ ⪯ R_c (n×n).
+    #[serde(rename = "Gamma1")]
+    pub gamma1: MatExpr,
+    /// R_c ⪯ Γ₂ (n×n).
+    #[serde(rename = "Gamma2")]
+    pub gamma2: MatExpr,
+    /// Δ₁ ⪯ Q_c (n×n).
+    #[serde(rename = "Delta1")]
+    pub delta1: MatExpr,
+    /// Q_c ⪯ Δ₂ (n×n).
+    #[serde(rename = "Delta2")]
+    pub delta2: MatExpr,
+    /// If the LMIs are infeasible, return the largest feasible scaling t·Δ₁ instead of an error.
+    #[serde(default)]
+    pub relax: bool,
+    /// Solver backend (`"clarabel"` default, or `"structured"`).
+    #[serde(default)]
+    pub solver: Option<SolverChoice>,
+}
+
+/// An OBSF design: an observer and a feedback parameter set, both by name.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DesignConfig {
+    /// Name of an `[observer.NAME]` table.
+    pub observer: String,
+    /// Name of a `[feedback.NAME]` table.
+    pub feedback: String,
+    /// Free text (e.g. "deviation from the paper").
+    #[serde(default)]
+    pub note: String,
+}
+
+/// Initial plant state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialState {
+    /// Distributed profiles z₁(ζ, 0), …, one coefficient per state variable (BC-PHS models).
+    Profile(Vec<Coefficient>),
+    /// Componentwise multiples of the equilibrium x* (MEMS): x(0) = diag(s)·x*.
+    EquilibriumScale(Vec<f64>),
+    /// Explicit values (linear models).
+    Values(Vec<f64>),
+}
+
+/// Initial observer state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ObserverInit {
+    /// x̂(0) = 0 (for models designed on a linearization: δx̂(0) = 0, i.e. at the equilibrium).
+    #[default]
+    Zero,
+    /// x̂(0) = x* (models designed on a linearization; δx̂(0) = 0). Same as `zero` for linear models.
+    Equilibrium,
+}
+
+/// The control law of a scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Law {
+    /// u = −D_c y, the observer running alongside.
+    Feedthrough,
+    /// u = −K x̂ − D_c y (eq. (2)).
+    Obsf,
+}
+
+/// Closed-loop simulation settings (shared by all scenarios).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationConfig {
+    /// Horizon [s].
+    pub horizon: f64,
+    /// Time step [s] (implicit midpoint).
+    pub dt: f64,
+    /// Record every k-th step (default 1).
+    #[serde(default = "one")]
+    pub record_every: usize,
+    /// Settling band, relative to the initial deviation of the settling signal (default 0.02).
+    #[serde(default = "two_percent")]
+    pub settle_band: f64,
+    /// The signal whose settling time and overshoot are reported (e.g. `"C_w"`, `"q"`).
+    pub settle_signal: String,
+    /// Initial plant state.
+    pub initial_state: InitialState,
+    /// Initial observer state.
+    #[serde(default)]
+    pub observer_initial: ObserverInit,
+    /// Scenarios by name.
+    #[serde(default)]
+    pub scenarios: BTreeMap<String, ScenarioConfig>,
+}
+
+fn one() -> usize {
+    1
+}
+
+fn two_percent() -> f64 {
+    0.02
+}
+
+/// One closed-loop simulation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioConfig {
+    /// The control law.
+    pub law: Law,
+    /// For `obsf`: the design (`[designs.NAME]`) providing K and L.
+    #[serde(default)]
+    pub design: Option<String>,
+    /// For `feedthrough`: the observer (`[observer.NAME]`) running alongside.
+    #[serde(default)]
+    pub observer: Option<String>,
+    /// Horizon override [s] (labelled a deviation in the summary when set).
+    #[serde(default)]
+    pub horizon: Option<f64>,
+    /// Legend label.
+    #[serde(default)]
+    pub label: Option<String>,
+}
+
+/// A parameter sweep: one scenario re-designed and re-simulated for each value.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepConfig {
+    /// Dotted path of a numeric config value (e.g. `feedback.lmi.Delta1.identity`).
+    pub param: String,
+    /// The values.
+    pub values: Vec<f64>,
+    /// The scenario to run at each point.
+    pub scenario: String,
+    /// Label of the parameter in plots (e.g. `"Δ₁ = δ·I"`).
+    #[serde(default)]
+    pub label: Option<String>,
+}
+
+/// What a figure shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum FigureKind {
+    /// Time series of chosen scenario signals.
+    #[default]
+    TimeSeries,
+    /// The settling signal of every point of a sweep.
+    SweepFamily,
+    /// Settling time against the swept parameter.
+    SweepSettling,
+}
+
+/// One curve of a time-series figure.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SeriesConfig {
+    /// Scenario name.
+    pub scenario: String,
+    /// Signal name (a named output, or NAME_hat for its estimate).
+    pub signal: String,
+    /// Legend label.
+    pub label: String,
+}
+
+/// A figure (SVG).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FigureConfig {
+    /// Kind (default `time_series`).
+    #[serde(default)]
+    pub kind: FigureKind,
+    /// Title.
+    pub title: String,
+    /// y-axis label with unit.
+    pub y_label: String,
+    /// Time axis scale: seconds multiplied by this for display (1e3 for ms), default 1.
+    #[serde(default)]
+    pub time_scale: Option<f64>,
+    /// x-axis label with unit (default "t [s]").
+    #[serde(default)]
+    pub x_label: Option<String>,
+    /// Curves (time_series).
+    #[serde(default)]
+    pub series: Vec<SeriesConfig>,
+    /// The sweep (sweep_family / sweep_settling).
+    #[serde(default)]
+    pub sweep: Option<String>,
+}
+
+/// The fixed reduced settings of `cargo xtask regress`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegressConfig {
+    /// Scenarios to run.
+    pub scenarios: Vec<String>,
+    /// Horizon [s] used for every regress scenario.
+    pub horizon: f64,
+    /// Time step [s].
+    pub dt: f64,
+    /// Override of the simulation plant resolution (BC-PHS models), for speed.
+    #[serde(default)]
+    pub plant_n_d: Option<usize>,
+}
+
+/// A config error: where, and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError {
+    /// The file.
+    pub file: PathBuf,
+    /// 1-based line and column, when known.
+    pub location: Option<(usize, usize)>,
+    /// The dotted field path, when known.
+    pub path: Option<String>,
+    /// What is wrong (and what is allowed).
+    pub message: String,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file.display())?;
+        if let Some((l, c)) = self.location {
+            write!(f, ":{l}:{c}")?;
+        }
+        if let Some(p) = &self.path {
+            write!(f, ": {p}")?;
+        }
+        write!(f, ": {}", self.message)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// A parsed config with its source (for locating fields in error messages).
+#[derive(Debug, Clone)]
+pub struct LoadedConfig {
+    /// The config.
+    pub config: Config,
+    /// The file it came from (or a label for embedded configs).
+    pub file: PathBuf,
+    /// Its text.
+    pub source: String,
+    /// Directory for relative file references.
+    pub base_dir: PathBuf,
+}
+
+impl LoadedConfig {
+    /// A semantic error at a field path, located in the source when possible.
+    pub fn error(&self, path: &str, message: impl Into<String>) -> ConfigError {
+        ConfigError {
+            file: self.file.clone(),
+            location: locate(&self.source, path),
+            path: Some(path.to_string()),
+            message: message.into(),
+        }
+    }
+}
+
+/// 1-based (line, column) of a byte offset.
+pub fn line_col(src: &str, offset: usize) -> (usize, usize) {
+    let offset = offset.min(src.len());
+    let before = &src[..offset];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rfind('\n').map_or(offset, |p| offset - p - 1) + 1;
+    (line, col)
+}
+
+/// Finds the (line, column) of a dotted path's value in TOML text (None if not written there).
+pub fn locate(src: &str, path: &str) -> Option<(usize, usize)> {
+    let doc = toml_edit::ImDocument::parse(src).ok()?;
+    let mut item: &toml_edit::Item = doc.as_item();
+    let mut span = None;
+    for key in path.split('.') {
+        let table = item.as_table_like()?;
+        let (k, next) = table.get_key_value(key)?;
+        span = next.span().or_else(|| k.span()).or(span);
+        item = next;
+    }
+    span.map(|s| line_col(src, s.start))
+}
+
+/// Parses TOML text into a [`Config`], with file/line/column on errors.
+pub fn parse_config(text: &str, file: &Path) -> Result<LoadedConfig, ConfigError> {
+    let config: Config = toml::from_str(text).map_err(|e| ConfigError {
+        file: file.to_path_buf(),
+        location: e.span().map(|s| line_col(text, s.start)),
+        path: None,
+        message: e.message().trim().to_string(),
+    })?;
+    let base_dir = file.parent().map(Path::to_path_buf).unwrap_or_default();
+    Ok(LoadedConfig {
+        config,
+        file: file.to_path_buf(),
+        source: text.to_string(),
+        base_dir,
+    })
+}
+
+/// Reads and parses a config file.
+pub fn load_config(file: &Path) -> Result<LoadedConfig, ConfigError> {
+    let text = std::fs::read_to_string(file).map_err(|e| ConfigError {
+        file: file.to_path_buf(),
+        location: None,
+        path: None,
+        message: format!("cannot read: {e}"),
+    })?;
+    parse_config(&text, file)
+}
+
+/// Sets a numeric value at a dotted path of a config's TOML and re-parses it (for sweeps).
+/// Errors name the path and the keys that exist where it failed.
+pub fn with_param(
+    loaded: &LoadedConfig,
+    path: &str,
+    value: f64,
+) -> Result<LoadedConfig, ConfigError> {
+    let mut root: toml::Table = toml::from_str(&loaded.source).map_err(|e| ConfigError {
+        file: loaded.file.clone(),
+        location: e.span().map(|s| line_col(&loaded.source, s.start)),
+        path: None,
+        message: e.message().to_string(),
+    })?;
+    let err = |msg: String| ConfigError {
+        file: loaded.file.clone(),
+        location: None,
+        path: Some(path.to_string()),
+        message: msg,
+    };
+    let keys: Vec<&str> = path.split('.').collect();
+    if keys.iter().any(|k| k.is_empty()) {
+        return Err(err("empty component in the parameter path".into()));
+    }
+    let mut table = &mut root;
+    for (i, key) in keys.iter().enumerate() {
+        let last = i + 1 == keys.len();
+        let known = || table_keys(table);
+        if last {
+            match table.get(*key) {
+                Some(toml::Value::Float(_)) | Some(toml::Value::Integer(_)) => {}
+                Some(other) => {
+                    return Err(err(format!(
+                        "`{key}` is a {}, not a number (a matrix written as a number `c` is \
+                         c·I; to sweep a table entry name it, e.g. `…{key}.identity`)",
+                        other.type_str()
+                    )))
+                }
+                None => {
+                    return Err(err(format!(
+                        "no key `{key}` here; keys present: {}",
+                        known()
+                    )))
+                }
+            }
+            table.insert(key.to_string(), toml::Value::Float(value));
+        } else {
+            let keys_here = known();
+            match table.get_mut(*key) {
+                Some(toml::Value::Table(t)) => table = t,
+                Some(_) => return Err(err(format!("`{key}` is not a table"))),
+                None => {
+                    return Err(err(format!(
+                        "no key `{key}` here; keys present: {keys_here}"
+                    )))
+                }
+            }
+        }
+    }
+    let text = toml::to_string(&root).map_err(|e| err(format!("cannot re-serialize: {e}")))?;
+    let mut out = parse_config(&text, &loaded.file)?;
+    out.base_dir = loaded.base_dir.clone();
+    Ok(out)
+}
+
+fn table_keys(t: &toml::Table) -> String {
+    let k: Vec<_> = t.keys().map(|k| format!("`{k}`")).collect();
+    if k.is_empty() {
+        "(none)".into()
+    } else {
+        k.join(", ")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINI: &str = r#"
+name = "mini"
+Dc = 1.0
+
+[model.linear]
+J = [[0, 1], [-1, 0]]
+R = [[0, 0], [0, 1]]
+Q = [[1, 0], [0, 1]]
+B = [[0], [1]]
+
+[observer.lqe]
+method = "lqe"
+Qbar = { identity = 1 }
+Rbar = 1
+
+[feedback.lmi]
+Gamma1 = 0.001
+Gamma2 = { identity = 1000 }
+Delta1 = 0.002
+Delta2 = 1
+"#;
+
+    #[test]
+    fn parses_a_minimal_linear_config() {
+        let c = parse_config(MINI, Path::new("mini.toml")).unwrap();
+        assert!(matches!(c.config.model, ModelConfig::Linear(_)));
+        assert_eq!(c.config.observer["lqe"].method, ObserverMethod::Lqe);
+    }
+
+    #[test]
+    fn unknown_key_reports_line_column_and_allowed_keys() {
+        let bad = MINI.replace("Delta2 = 1", "Delta3 = 1");
+        let e = parse_config(&bad, Path::new("configs/x.toml")).unwrap_err();
+        let s = e.to_string();
+        let line = bad.lines().position(|l| l.starts_with("Delta3")).unwrap() + 1;
+        assert!(s.starts_with(&format!("configs/x.toml:{line}:1")), "{s}");
+        assert!(
+            s.contains("unknown field `Delta3`") && s.contains("`Delta2`"),
+            "{s}"
+        );
+        let bad = MINI.replace("[model.linear]", "[model.linaer]");
+        let s = parse_config(&bad, Path::new("x.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            s.contains("unknown variant `linaer`") && s.contains("`timoshenko`"),
+            "{s}"
+        );
+    }
+
+    #[test]
+    fn locates_fields_for_semantic_errors() {
+        let c = parse_config(MINI, Path::new("m.toml")).unwrap();
+        let e = c.error("feedback.lmi.Gamma2", "not positive definite");
+        let line = MINI.lines().position(|l| l.starts_with("Gamma2")).unwrap() + 1;
+        assert_eq!(e.location.map(|l| l.0), Some(line));
+        assert_eq!(
+            e.to_string(),
+            format!("m.toml:{line}:10: feedback.lmi.Gamma2: not positive definite")
+        );
+        assert!(locate(MINI, "feedback.lmi.Gamma2.identity").is_some());
+        assert!(locate(MINI, "feedback.nope").is_none());
+    }
+
+    #[test]
+    fn with_param_sets_numbers_and_names_missing_keys() {
+        let c = parse_config(MINI, Path::new("m.toml")).unwrap();
+        let c2 = with_param(&c, "feedback.lmi.Gamma2.identity", 7.0).unwrap();
+        let g = &c2.config.feedback["lmi"].gamma2;
+        assert_eq!(g.describe(), "7 I");
+        let c3 = with_param(&c, "feedback.lmi.Delta1", 0.5).unwrap();
+        assert_eq!(c3.config.feedback["lmi"].delta1, MatExpr::Scalar(0.5));
+        let e = with_param(&c, "feedback.lmi.Delta9", 0.5)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("no key `Delta9`") && e.contains("`Delta1`"),
+            "{e}"
+        );
+        let e = with_param(&c, "feedback.lmi.Gamma2", 0.5)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("not a number"), "{e}");
+    }
+
+    #[test]
+    fn coefficient_tables_interpolate_and_validate() {
+        let c = Coefficient::Table(vec![[0.0, 0.01], [1.0, 0.0]]);
+        assert!((c.eval(0.25) - 0.0075).abs() < 1e-15);
+        assert!(c.validate(false).is_ok());
+        assert!(c.validate(true).is_err());
+        assert!(Coefficient::Table(vec![[0.0, 1.0], [0.0, 2.0]])
+            .validate(true)
+            .is_err());
+    }
+}
