@@ -1,0 +1,447 @@
+//! Infeasible-start primal–dual path-following on the compiled [`Model`]: NT direction,
+//! Mehrotra predictor–corrector, Schur complement on the `m` unknowns `y`.
+//!
+//! Pair of problems (`S`: slack of the LMI, `Z`: its multiplier):
+//!
+//! ```text
+//! (D)  max bᵀy   s.t.  S = C + 𝒜ᵀ(y) ⪰ 0
+//! (P)  min ⟨C, Z⟩ s.t.  𝒜(Z) = −b,  Z ⪰ 0          gap  ⟨C, Z⟩ − bᵀy = ⟨S, Z⟩ ≥ 0
+//! ```
+//!
+//! Newton system with the NT point `W` (`W S W = Z`):
+//! `ΔS = r_S + 𝒜ᵀ(Δy)`, `ΔZ = R_c − W ΔS W`, `M Δy = 𝒜(R_c − W r_S W) − r_p`, where
+//! `r_S = C + 𝒜ᵀ(y) − S`, `r_p = −b − 𝒜(Z)`, `M = 𝒜(W 𝒜ᵀ(·) W)`.
+
+use faer::Mat;
+
+use super::dense::{
+    chol, chol_in_place, chol_solve_in_place, fro, inner, lambda_min, mm, solve_lt, svd, sym, wrw,
+};
+use super::model::Model;
+use super::StructuredSettings;
+
+/// How the iteration ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Exit {
+    /// All tolerances met.
+    Optimal,
+    /// Stopped (stall / numerical trouble / iteration limit) with the reduced tolerances met.
+    AlmostOptimal,
+    /// `Z / (−⟨C, Z⟩)` is an approximate Farkas certificate of infeasibility of the LMI.
+    Infeasible,
+    /// `y / bᵀy` is an approximate improving ray.
+    Unbounded,
+    /// Feasibility objective: a point with a comfortable margin was reached.
+    FeasiblePoint,
+    MaxIterations,
+    Numerical,
+}
+
+/// Final iterate and measures.
+#[derive(Debug, Clone)]
+pub(crate) struct IpmResult {
+    pub exit: Exit,
+    pub y: Vec<f64>,
+    pub z: Vec<Mat<f64>>,
+    pub iterations: u32,
+    pub pres: f64,
+    pub dres: f64,
+    pub rgap: f64,
+    pub pobj: f64,
+}
+
+/// NT scaling of one block: `W = G Gᵀ`, `Gᵀ S G = G⁻¹ Z G⁻ᵀ = V = diag(λ)`.
+struct Nt {
+    w: Mat<f64>,
+    g: Mat<f64>,
+    ginv: Mat<f64>,
+    lam: Vec<f64>,
+}
+
+/// `L_S = chol(S)`, `L_Z = chol(Z)`, `L_Sᵀ L_Z = U Σ Qᵀ`; `G = L_S⁻ᵀ U Σ^{1/2}`, `V = Σ`
+/// (Todd–Toh–Tütüncü).
+fn nt_scaling(s: &Mat<f64>, z: &Mat<f64>) -> Option<Nt> {
+    let ls = chol(s.as_ref())?;
+    let lz = chol(z.as_ref())?;
+    let k = mm(ls.transpose(), lz.as_ref());
+    let (sig, u, _) = svd(k.as_ref())?;
+    if sig.iter().any(|&x| x <= 0.0) {
+        return None;
+    }
+    let n = s.nrows();
+    let us = Mat::from_fn(n, n, |i, j| u[(i, j)] * sig[j].sqrt());
+    let g = solve_lt(ls.as_ref(), us.as_ref());
+    let utls = mm(u.transpose(), ls.transpose());
+    let ginv = Mat::from_fn(n, n, |i, j| utls[(i, j)] / sig[i].sqrt());
+    let w = sym(mm(g.as_ref(), g.transpose()).as_ref());
+    Some(Nt {
+        w,
+        g,
+        ginv,
+        lam: sig,
+    })
+}
+
+/// Largest `α` with `V + α D ⪰ 0` (`V = diag(λ)`), `∞` if none.
+fn max_step(lam: &[f64], d: &Mat<f64>) -> Option<f64> {
+    let n = lam.len();
+    let isq: Vec<f64> = lam.iter().map(|l| 1.0 / l.sqrt()).collect();
+    let sc = Mat::from_fn(n, n, |i, j| isq[i] * d[(i, j)] * isq[j]);
+    let lmin = lambda_min(sc.as_ref())?;
+    Some(if lmin < 0.0 {
+        -1.0 / lmin
+    } else {
+        f64::INFINITY
+    })
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn norm(a: &[f64]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+fn blocks_inner(a: &[Mat<f64>], b: &[Mat<f64>]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| inner(x.as_ref(), y.as_ref()))
+        .sum()
+}
+
+fn blocks_norm(a: &[Mat<f64>]) -> f64 {
+    a.iter()
+        .map(|x| fro(x.as_ref()).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// The factored Schur complement (lower triangle of `l`) and the scalings it was built with.
+struct Factored<'a> {
+    model: &'a Model,
+    l: &'a Mat<f64>,
+    w: Vec<Mat<f64>>,
+}
+
+impl Factored<'_> {
+    /// Solves `M Δy = rhs` with two steps of iterative refinement against the matrix-free `M`.
+    fn solve(&self, rhs: &[f64]) -> Vec<f64> {
+        let m = rhs.len();
+        let mut x = Mat::from_fn(m, 1, |i, _| rhs[i]);
+        chol_solve_in_place(self.l.as_ref(), x.as_mut());
+        let mut sol: Vec<f64> = (0..m).map(|i| x[(i, 0)]).collect();
+        let mut res_norm = f64::INFINITY;
+        for _ in 0..2 {
+            let ms = self.model.schur_apply(&self.w, &sol);
+            let res: Vec<f64> = rhs.iter().zip(&ms).map(|(r, v)| r - v).collect();
+            let rn = norm(&res);
+            if !(rn < 0.5 * res_norm) || rn == 0.0 {
+                break;
+            }
+            res_norm = rn;
+            let mut c = Mat::from_fn(m, 1, |i, _| res[i]);
+            chol_solve_in_place(self.l.as_ref(), c.as_mut());
+            for (i, s) in sol.iter_mut().enumerate() {
+                *s += c[(i, 0)];
+            }
+        }
+        sol
+    }
+}
+
+/// Runs the interior-point iteration.
+pub(crate) fn run(model: &Model, st: &StructuredSettings) -> IpmResult {
+    let nb = model.blocks.len();
+    let n_cone = model.cone_dim() as f64;
+    let m = model.m;
+    let c: Vec<Mat<f64>> = model.blocks.iter().map(|b| b.c.clone()).collect();
+    let norm_c = blocks_norm(&c);
+    let norm_b = norm(&model.b);
+
+    // Initial point (SDPT3-like): y = 0, S = ξ I, Z = ζ I.
+    let mut y = vec![0.0; m];
+    let mut s: Vec<Mat<f64>> = Vec::with_capacity(nb);
+    let mut z: Vec<Mat<f64>> = Vec::with_capacity(nb);
+    let bmax = model.b.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    for blk in &model.blocks {
+        let k = blk.size();
+        let xi = 10f64.max((k as f64).sqrt()).max(fro(blk.c.as_ref()));
+        let zeta = 10f64.max((k as f64).sqrt()).max(bmax);
+        s.push(Mat::<f64>::identity(k, k) * faer::Scale(xi));
+        z.push(Mat::<f64>::identity(k, k) * faer::Scale(zeta));
+    }
+
+    let mut schur = Mat::<f64>::zeros(m, m);
+    let mut out = IpmResult {
+        exit: Exit::MaxIterations,
+        y: y.clone(),
+        z: z.clone(),
+        iterations: 0,
+        pres: f64::INFINITY,
+        dres: f64::INFINITY,
+        rgap: f64::INFINITY,
+        pobj: 0.0,
+    };
+    let reduced_ok = |pres: f64, dres: f64, rgap: f64| {
+        pres <= st.reduced_tol_feas && dres <= st.reduced_tol_feas && rgap <= st.reduced_tol_gap_rel
+    };
+
+    if st.verbose {
+        eprintln!(
+            "structured: m = {m}, {nb} blocks, cone dimension {n_cone}\n iter   pobj          dobj          pres      dres      rgap      mu        step_s    step_z"
+        );
+    }
+    let mut steps = (0.0f64, 0.0f64);
+    for iter in 0..=st.max_iter {
+        // Residuals and measures.
+        let lin_y = model.lin(&y);
+        let r_s: Vec<Mat<f64>> = (0..nb).map(|k| &(&c[k] + &lin_y[k]) - &s[k]).collect();
+        let adj_z = model.adj(&z);
+        let r_p: Vec<f64> = (0..m).map(|i| -model.b[i] - adj_z[i]).collect();
+        let pobj = dot(&model.b, &y);
+        let dobj = blocks_inner(&c, &z);
+        let sz = blocks_inner(&s, &z);
+        let mu = sz / n_cone;
+        let pres = blocks_norm(&r_s) / (1.0 + norm_c);
+        let dres = norm(&r_p) / (1.0 + norm_b);
+        let denom = 1.0 + pobj.abs() + dobj.abs();
+        let rgap = (dobj - pobj).abs().max(sz.max(0.0)) / denom;
+        out = IpmResult {
+            exit: Exit::MaxIterations,
+            y: y.clone(),
+            z: z.clone(),
+            iterations: iter,
+            pres,
+            dres,
+            rgap,
+            pobj,
+        };
+        if st.verbose {
+            eprintln!(
+                "{iter:4}  {pobj:+.6e}  {dobj:+.6e}  {pres:.2e}  {dres:.2e}  {rgap:.2e}  {mu:.2e}  {:.2e}  {:.2e}",
+                steps.0, steps.1
+            );
+        }
+        if !(pobj.is_finite() && dobj.is_finite() && mu.is_finite()) {
+            out.exit = Exit::Numerical;
+            return out;
+        }
+        if pres <= st.tol_feas && dres <= st.tol_feas && rgap <= st.tol_gap_rel {
+            out.exit = Exit::Optimal;
+            return out;
+        }
+        // Infeasibility of the LMI: Z/(−⟨C,Z⟩) nearly satisfies 𝒜(Z) = 0.
+        if dobj < 0.0 && norm(&adj_z) / (-dobj) <= st.tol_infeas * (1.0 + norm_b) {
+            let zn = z.iter().map(|zk| zk * faer::Scale(1.0 / -dobj)).collect();
+            out.z = zn;
+            out.exit = Exit::Infeasible;
+            return out;
+        }
+        // Unboundedness: y/bᵀy is an improving ray.
+        if pobj > 1.0 / st.tol_infeas {
+            let lin_dir: Vec<Mat<f64>> = (0..nb)
+                .map(|k| &lin_y[k] * faer::Scale(1.0 / pobj))
+                .collect();
+            let worst = lin_dir
+                .iter()
+                .map(|l| lambda_min(l.as_ref()).unwrap_or(f64::NEG_INFINITY))
+                .fold(f64::INFINITY, f64::min);
+            if worst >= -st.tol_infeas {
+                out.exit = Exit::Unbounded;
+                return out;
+            }
+        }
+        // Feasibility objective: stop at a point with a comfortable margin.
+        if let Some(tv) = model.margin {
+            let toff = model.vars[tv].off();
+            let ok = model.blocks.iter().enumerate().all(|(k, blk)| {
+                if blk.user.is_none() {
+                    return true;
+                }
+                let kk = blk.size();
+                let f = &(&c[k] + &lin_y[k])
+                    + &(Mat::<f64>::identity(kk, kk) * faer::Scale(y[toff] - 0.5));
+                chol(f.as_ref()).is_some()
+            });
+            if ok {
+                out.exit = Exit::FeasiblePoint;
+                return out;
+            }
+        }
+        if iter == st.max_iter {
+            break;
+        }
+        if steps.0.max(steps.1) < 1e-10 && iter > 0 {
+            out.exit = if reduced_ok(pres, dres, rgap) {
+                Exit::AlmostOptimal
+            } else {
+                Exit::Numerical
+            };
+            return out;
+        }
+
+        // NT scaling.
+        let mut nts = Vec::with_capacity(nb);
+        for k in 0..nb {
+            match nt_scaling(&s[k], &z[k]) {
+                Some(nt) => nts.push(nt),
+                None => {
+                    out.exit = if reduced_ok(pres, dres, rgap) {
+                        Exit::AlmostOptimal
+                    } else {
+                        Exit::Numerical
+                    };
+                    return out;
+                }
+            }
+        }
+        let w: Vec<Mat<f64>> = nts.iter().map(|n| n.w.clone()).collect();
+
+        // Schur complement, factored in place (with a diagonal shift if needed).
+        let mut factored = false;
+        for attempt in 0..6 {
+            model.assemble_schur(&w, schur.as_mut());
+            if attempt > 0 {
+                let dmax = (0..m)
+                    .map(|i| schur[(i, i)].abs())
+                    .fold(0.0f64, f64::max)
+                    .max(1e-300);
+                let shift = dmax * 1e-14 * 100f64.powi(attempt - 1);
+                for i in 0..m {
+                    schur[(i, i)] += shift;
+                }
+            }
+            if chol_in_place(schur.as_mut()).is_ok() && (0..m).all(|i| schur[(i, i)].is_finite()) {
+                factored = true;
+                break;
+            }
+        }
+        if !factored {
+            out.exit = if reduced_ok(pres, dres, rgap) {
+                Exit::AlmostOptimal
+            } else {
+                Exit::Numerical
+            };
+            return out;
+        }
+        let fac = Factored {
+            model,
+            l: &schur,
+            w,
+        };
+
+        let direction = |rc: &[Mat<f64>]| -> (Vec<f64>, Vec<Mat<f64>>, Vec<Mat<f64>>) {
+            let t: Vec<Mat<f64>> = (0..nb)
+                .map(|k| &rc[k] - &wrw(fac.w[k].as_ref(), r_s[k].as_ref()))
+                .collect();
+            let at = model.adj(&t);
+            let rhs: Vec<f64> = (0..m).map(|i| at[i] - r_p[i]).collect();
+            let dy = fac.solve(&rhs);
+            let ldy = model.lin(&dy);
+            let ds: Vec<Mat<f64>> = (0..nb).map(|k| &r_s[k] + &ldy[k]).collect();
+            let dz: Vec<Mat<f64>> = (0..nb)
+                .map(|k| sym((&rc[k] - &wrw(fac.w[k].as_ref(), ds[k].as_ref())).as_ref()))
+                .collect();
+            (dy, ds, dz)
+        };
+        // Scaled directions and the largest feasible steps.
+        let scaled = |ds: &[Mat<f64>], dz: &[Mat<f64>]| -> (Vec<Mat<f64>>, Vec<Mat<f64>>) {
+            let dsh = (0..nb)
+                .map(|k| {
+                    sym(mm(
+                        mm(nts[k].g.transpose(), ds[k].as_ref()).as_ref(),
+                        nts[k].g.as_ref(),
+                    )
+                    .as_ref())
+                })
+                .collect();
+            let dzh = (0..nb)
+                .map(|k| {
+                    sym(mm(
+                        mm(nts[k].ginv.as_ref(), dz[k].as_ref()).as_ref(),
+                        nts[k].ginv.transpose(),
+                    )
+                    .as_ref())
+                })
+                .collect();
+            (dsh, dzh)
+        };
+        let steps_of = |dsh: &[Mat<f64>], dzh: &[Mat<f64>]| -> Option<(f64, f64)> {
+            let mut a_s = f64::INFINITY;
+            let mut a_z = f64::INFINITY;
+            for k in 0..nb {
+                a_s = a_s.min(max_step(&nts[k].lam, &dsh[k])?);
+                a_z = a_z.min(max_step(&nts[k].lam, &dzh[k])?);
+            }
+            Some((a_s, a_z))
+        };
+
+        // Predictor (affine scaling): R_c = −Z.
+        let rc_aff: Vec<Mat<f64>> = z.iter().map(|zk| -zk).collect();
+        let (_, ds_a, dz_a) = direction(&rc_aff);
+        let (dsh_a, dzh_a) = scaled(&ds_a, &dz_a);
+        let Some((as_max, az_max)) = steps_of(&dsh_a, &dzh_a) else {
+            out.exit = Exit::Numerical;
+            return out;
+        };
+        let a_s = as_max.min(1.0);
+        let a_z = az_max.min(1.0);
+        let mut mu_aff = 0.0;
+        for k in 0..nb {
+            let sk = &s[k] + &(&ds_a[k] * faer::Scale(a_s));
+            let zk = &z[k] + &(&dz_a[k] * faer::Scale(a_z));
+            mu_aff += inner(sk.as_ref(), zk.as_ref());
+        }
+        mu_aff /= n_cone;
+        let expon = if a_s.min(a_z) > 0.3 { 3.0 } else { 2.0 };
+        let sigma = (mu_aff.max(0.0) / mu).powf(expon).clamp(0.0, 1.0);
+
+        // Corrector: V∘(ΔẐ + ΔŜ) = σμI − ΔẐ_a∘ΔŜ_a − V², i.e. R̂ = L_V⁻¹(σμI − ΔẐ_a∘ΔŜ_a) − V,
+        // R_c = G R̂ Gᵀ.
+        let rc: Vec<Mat<f64>> = (0..nb)
+            .map(|k| {
+                let lam = &nts[k].lam;
+                let kk = lam.len();
+                let zs = mm(dzh_a[k].as_ref(), dsh_a[k].as_ref());
+                let rhat = Mat::from_fn(kk, kk, |i, j| {
+                    let mut r = -0.5 * (zs[(i, j)] + zs[(j, i)]);
+                    if i == j {
+                        r += sigma * mu;
+                    }
+                    let v = 2.0 * r / (lam[i] + lam[j]);
+                    if i == j {
+                        v - lam[i]
+                    } else {
+                        v
+                    }
+                });
+                let g = &nts[k].g;
+                sym(mm(mm(g.as_ref(), rhat.as_ref()).as_ref(), g.transpose()).as_ref())
+            })
+            .collect();
+        let (dy, ds, dz) = direction(&rc);
+        let (dsh, dzh) = scaled(&ds, &dz);
+        let Some((as_max, az_max)) = steps_of(&dsh, &dzh) else {
+            out.exit = Exit::Numerical;
+            return out;
+        };
+        let gamma = 0.9 + 0.09 * as_max.min(az_max).min(1.0);
+        let a_s = (gamma * as_max).min(1.0);
+        let a_z = (gamma * az_max).min(1.0);
+        steps = (a_s, a_z);
+        for (yi, di) in y.iter_mut().zip(&dy) {
+            *yi += a_s * di;
+        }
+        for k in 0..nb {
+            s[k] = sym((&s[k] + &(&ds[k] * faer::Scale(a_s))).as_ref());
+            z[k] = sym((&z[k] + &(&dz[k] * faer::Scale(a_z))).as_ref());
+        }
+    }
+    out.exit = if reduced_ok(out.pres, out.dres, out.rgap) {
+        Exit::AlmostOptimal
+    } else {
+        Exit::MaxIterations
+    };
+    out
+}
