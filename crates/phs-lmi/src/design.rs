@@ -19,7 +19,13 @@
 //! Chebyshev centre of the box (which, e.g. for `Ξ₂ = 1000 I`, would ask for 500 units of
 //! damping and large gains). When the cap is active Clarabel returns its central point of the
 //! remaining set — deterministic for given data (one thread). [`Centering::Feasibility`] keeps
-//! the plain feasibility problem with a fixed margin.
+//! the plain feasibility problem with a fixed relative margin `ε` (`F_k ⪰ εW_k`), for which
+//! Clarabel returns its central (analytic-centre-like) point of the set.
+//!
+//! **Default: `Feasibility { margin: 1e-6 }`.** Measured on the beam with the paper's Table I
+//! observer parameters: the central point gives `‖L‖_F = 30.0` and Table II's Corollary 2 is
+//! then feasible; the capped max-margin point (`cap = 1e-3`) gives `‖L‖_F = 341` and Table II's
+//! Corollary 2 becomes infeasible (`τ* = −7.9·10⁻³`). Both are deterministic (one thread).
 
 use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::{Mat, MatRef, Par, Side};
@@ -57,8 +63,11 @@ pub enum Centering {
 }
 
 impl Default for Centering {
+    /// `Feasibility { margin: 1e-6 }` — measured on the beam (Table I/II): this point gives
+    /// `‖L‖_F = 30` and a feasible Corollary 2, while `MaxMargin { cap: 1e-3 }` gives
+    /// `‖L‖_F = 341` for which Corollary 2 (Table II) is infeasible (τ* = −7.9e−3).
     fn default() -> Self {
-        Centering::MaxMargin { cap: 1e-3 }
+        Centering::Feasibility { margin: 1e-6 }
     }
 }
 

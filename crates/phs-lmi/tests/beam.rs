@@ -1,0 +1,71 @@
+//! The paper's beam design model (n_d = 10, n = 40) with Table I (LMI) and Table II (LMI
+//! column): two n = 40 SDPs through Clarabel, plus the constructive design and the LQE observer.
+
+mod common;
+use common::{beam, scaled_eye};
+use phs_lmi::design::{DesignOptions, DesignRecord};
+use phs_lmi::feedback::{feedback_constructive, feedback_lmi, AlphaChoice, Corollary2Params};
+use phs_lmi::observer::{observer_lmi, observer_lqe, Corollary1Params, LqeParams};
+
+#[test]
+fn beam_table_i_and_table_ii_lmi_designs_are_certified() {
+    let plant = beam(10);
+    let (n, m) = (plant.n(), plant.m());
+    assert_eq!((n, m), (40, 2));
+    let dc = scaled_eye(2, 0.1);
+    let opts = DesignOptions::default();
+    // Table I, LMI: Λ₁ = 0.1I, Λ₂ = 5000I, Ξ₁ = I₃₈, Ξ₂ = 1000I₃₈, γ = 10.
+    let po = Corollary1Params::scaled_identity(n, m, 0.1, 5000.0, 1.0, 1000.0, 10.0);
+    let t0 = std::time::Instant::now();
+    let obs = observer_lmi(&plant, dc.as_ref(), &po, &opts).unwrap();
+    let t_obs = t0.elapsed().as_secs_f64();
+    assert!(obs.certificate.pass);
+    eprintln!(
+        "beam Corollary 1: {:.2} s, {} iterations, ‖L‖_F = {:.3e}, τ* = {:?}, error margin {:.3e}",
+        t_obs,
+        obs.solver.as_ref().unwrap().iterations,
+        obs.l.norm_l2(),
+        obs.solver.as_ref().unwrap().margin,
+        obs.certificate.error_dynamics.margin
+    );
+    // Table II, LMI column: Γ₁ = 0.001I, Γ₂ = 1000I, Δ₁ = 0.002I, Δ₂ = I.
+    let pf = Corollary2Params::scaled_identity(n, 0.001, 1000.0, 0.002, 1.0);
+    let t0 = std::time::Instant::now();
+    let fb = feedback_lmi(&plant, dc.as_ref(), obs.l.as_ref(), &pf, &opts).unwrap();
+    let t_fb = t0.elapsed().as_secs_f64();
+    assert!(fb.certificate.pass, "{:?}", fb.certificate.failures);
+    eprintln!(
+        "beam Corollary 2: {:.2} s, {} iterations, ‖K‖_F = {:.3e}, closed-loop margin {:.3e}",
+        t_fb,
+        fb.solver.iterations,
+        fb.k.norm_l2(),
+        fb.certificate.hurwitz[2].margin
+    );
+    let rec = DesignRecord::new(&plant, dc.as_ref(), &obs, &fb, serde_json::json!({"table": "I/II LMI"}));
+    assert!(rec.certificate.pass);
+
+    // Constructive design (no SDP) with the same L: certified or a clear interval error.
+    match feedback_constructive(&plant, dc.as_ref(), obs.l.as_ref(), &pf, AlphaChoice::default(), &opts) {
+        Ok(c) => assert!(c.certificate.pass),
+        Err(e) => assert!(e.to_string().contains("no α satisfies"), "{e}"),
+    }
+}
+
+#[test]
+fn beam_lqe_observer_and_constructive_feedback() {
+    let plant = beam(10);
+    let n = plant.n();
+    let dc = scaled_eye(2, 0.1);
+    let opts = DesignOptions::default();
+    // Q̄ built from the collocated output (C_1, C_2 rows of C) with γ₁ = γ₂ = 100 and a small
+    // identity part so that every mode is weighted; R̄ = I₂.
+    let c = plant.c();
+    let q_bar = phs_core::dense::matmul(c.transpose(), c.as_ref()) * faer::Scale(100.0) + scaled_eye(n, 1.0);
+    let lqe = observer_lqe(&plant, dc.as_ref(), &LqeParams { q_bar, r_bar: scaled_eye(2, 1.0), n_bar: None }, &opts)
+        .unwrap();
+    assert!(lqe.certificate.riccati_residual.unwrap() <= 1e-10);
+    let pf = Corollary2Params::scaled_identity(n, 0.001, 1000.0, 1e-4, 1e4);
+    let fb = feedback_constructive(&plant, dc.as_ref(), lqe.l.as_ref(), &pf, AlphaChoice::default(), &opts)
+        .unwrap();
+    assert!(fb.certificate.pass, "{:?}", fb.certificate.failures);
+}
