@@ -115,8 +115,8 @@ pub(crate) struct BandLu {
     ldab: usize,
     ab: Vec<f64>,
     ipiv: Vec<usize>,
-    /// `1 / U(j, j)`.
-    dinv: Vec<f64>,
+    /// `U(j, j)`; the strictly upper part of `ab` holds the row-scaled `U(i, j)/U(i, i)`.
+    udiag: Vec<f64>,
 }
 
 impl BandLu {
@@ -176,8 +176,17 @@ impl BandLu {
                 }
             }
         }
-        let dinv = (0..n).map(|j| 1.0 / ab[kv + j * ldab]).collect();
-        Ok(Self { n, kl, kv, ldab, ab, ipiv, dinv })
+        // Row-scale U to unit diagonal: U = D U₁. The solve then divides by D (a correctly
+        // rounded division each step) instead of multiplying by a stored reciprocal, whose fixed
+        // rounding error would bias every step the same way and make a conserved energy drift
+        // linearly in the number of steps.
+        let udiag: Vec<f64> = (0..n).map(|j| ab[kv + j * ldab]).collect();
+        for j in 0..n {
+            for i in j.saturating_sub(kv)..j {
+                ab[kv + i - j + j * ldab] /= udiag[i];
+            }
+        }
+        Ok(Self { n, kl, kv, ldab, ab, ipiv, udiag })
     }
 
     /// Dimension.
@@ -213,9 +222,11 @@ impl BandLu {
                 }
             }
         }
+        for (x, &d) in b.iter_mut().zip(&self.udiag) {
+            *x /= d;
+        }
         for j in (0..n).rev() {
-            let xj = b[j] * self.dinv[j];
-            b[j] = xj;
+            let xj = b[j];
             let i0 = j.saturating_sub(kv);
             let len = j - i0;
             // U(i, j) for i in i0..j lives at ab[kv + i − j + j·ldab], contiguous in i.

@@ -23,6 +23,14 @@
 //! s = M_pp⁻¹ a,   x̂_{k+½} = S⁻¹(b − W C s),   x_{k+½} = s − (M_pp⁻¹ hB) K x̂_{k+½}.
 //! ```
 //!
+//! **Increment form for the plant.** Writing `x_{k+½} = x_k + d` the plant rows become
+//! `M_pp d + hBK x̂_{k+½} = h(A_p x_k + B r_{k+½})` with `A_p = (J − R − BDBᵀ)Q` (same matrix `M`,
+//! right-hand side from one sparse product), and `x_{k+1} = x_k + 2d`. The fixed rounding errors
+//! of the stored LU factors (e.g. `U(j,j) ≈ 1` carries a relative error `ε` that is the same at
+//! every step) then act on the `O(h‖A‖)`-small increment instead of on the state: with the
+//! direct form `x_{k+1} = 2x_{k+½} − x_k` a lossless chain drifts linearly by `≈ ε` per step
+//! (`1.7e−11` after 1e5 steps), with the increment form by `≈ ε·h‖A‖` (`~1e−14`).
+//!
 //! This is an exact solve of the midpoint system (no splitting), so for a quadratic energy the
 //! discrete balance `H_{k+1} − H_k = Δt(−e_{k+½}ᵀR e_{k+½} + u_{k+½}ᵀy_{k+½})` (`e = Qx`) holds to
 //! rounding, and with `R = 0`, `u = 0` the energy is conserved.
@@ -54,6 +62,8 @@ pub struct LinearClosedLoop {
     k: Vec<f64>,
     d: Vec<f64>,
     lu: BandLu,
+    /// `h A_p = h(J − R − BDBᵀ)Q` (internal ordering).
+    hap: Csr,
     /// `hB` as (row, col, value) in internal ordering.
     hb: Vec<(usize, usize, f64)>,
     /// `C = BᵀQ` (m×n, internal ordering).
@@ -66,11 +76,15 @@ pub struct LinearClosedLoop {
     hgu: Vec<f64>,
     /// `S⁻¹` (n_c×n_c, column-major).
     sinv: Vec<f64>,
+    /// `F − G_u K` and `G_y − G_u D` (for [`LinearClosedLoop::a_cl_triplets`]).
+    fk: Mat<f64>,
+    gyd: Mat<f64>,
 }
 
 /// Reusable per-step buffers.
 struct Work {
     a: Vec<f64>,
+    mid: Vec<f64>,
     cs: Vec<f64>,
     t: Vec<f64>,
     xhm: Vec<f64>,
@@ -111,6 +125,7 @@ impl LinearClosedLoop {
             b: plant.b.permute_rows(&inv),
         };
         let mpp = mpp0.permute_sym(&inv);
+        let hap = ap.permute_sym(&inv).add(h, &Csr::identity(n), 0.0);
         let lu = BandLu::factor("plant block I − (dt/2)(J − R − BDBᵀ)Q", &mpp)?;
         let hb: Vec<_> = pl.b.triplets().map(|(i, j, v)| (i, j, h * v)).collect();
         let c = pl.b.transpose().matmul(&pl.q);
@@ -142,6 +157,8 @@ impl LinearClosedLoop {
             let id = if i == j { 1.0 } else { 0.0 };
             id - h * (observer.f[(i, j)] - guk[(i, j)]) - wcpk[(i, j)]
         });
+        let fk = Mat::from_fn(nc, nc, |i, j| observer.f[(i, j)] - guk[(i, j)]);
+        let gyd = Mat::from_fn(nc, m, |i, j| observer.g_y[(i, j)] - gud[(i, j)]);
         let sinv = if nc > 0 {
             let si = inverse("controller Schur complement S", s.as_ref())?;
             if !si.norm_max().is_finite() {
@@ -165,14 +182,50 @@ impl LinearClosedLoop {
             k: colmajor(k.as_ref()),
             d: colmajor(d.as_ref()),
             lu,
+            hap,
             hb,
             c,
             p,
             w: colmajor(wmat.as_ref()),
             hgu: colmajor(hgu.as_ref()),
             sinv,
+            fk,
+            gyd,
             observer,
         })
+    }
+
+    /// The closed-loop matrices `(A_cl, B_r)` as triplets over `z = (x, x̂)` in the caller's
+    /// plant ordering (for baselines and eigen-analysis; not used by the stepper).
+    #[allow(clippy::type_complexity)]
+    pub fn a_cl_triplets(&self) -> (Vec<(usize, usize, f64)>, Vec<(usize, usize, f64)>) {
+        let (n, nc, m) = (self.n, self.nc, self.m);
+        let h = 0.5 * self.dt;
+        let p = &self.perm;
+        let mut a: Vec<(usize, usize, f64)> =
+            self.hap.triplets().map(|(i, j, v)| (p[i], p[j], v / h)).collect();
+        let mut br = Vec::new();
+        for &(i, j, v) in &self.hb {
+            br.push((p[i], j, v / h));
+            for c in 0..nc {
+                a.push((p[i], n + c, -(v / h) * self.k[c * m + j]));
+            }
+        }
+        for i in 0..nc {
+            for q in 0..m {
+                let (ci, vi) = self.c.row(q);
+                for (&col, &v) in ci.iter().zip(vi) {
+                    a.push((n + i, p[col], self.gyd[(i, q)] * v));
+                }
+            }
+            for j in 0..nc {
+                a.push((n + i, n + j, self.fk[(i, j)]));
+            }
+            for j in 0..m {
+                br.push((n + i, j, self.observer.g_u[(i, j)]));
+            }
+        }
+        (a, br)
     }
 
     /// Time step.
@@ -189,36 +242,41 @@ impl LinearClosedLoop {
     }
 
     /// One midpoint step in internal ordering: `(x, x̂) ← (x_{k+1}, x̂_{k+1})`; leaves the
-    /// midpoint `(x_{k+½}, x̂_{k+½})` in `(w.a, w.xhm)`.
+    /// midpoint `(x_{k+½}, x̂_{k+½})` in `(w.mid, w.xhm)`.
     #[inline]
     fn step(&self, x: &mut [f64], xh: &mut [f64], r: &[f64], rzero: bool, w: &mut Work) {
         let (n, nc, m) = (self.n, self.nc, self.m);
-        w.a.copy_from_slice(x);
+        // a = h(A_p x + B r)
+        self.hap.matvec(x, &mut w.a);
         if !rzero {
             for &(i, j, v) in &self.hb {
                 w.a[i] += v * r[j];
             }
         }
-        self.lu.solve_in_place(&mut w.a);
         if nc > 0 {
-            // cs = C s
+            // b = x̂ + hG_u r − W C x   (W = −h(G_y − G_u D)), kept in w.t
             for i in 0..m {
                 let (ci, vi) = self.c.row(i);
-                w.cs[i] = ci.iter().zip(vi).map(|(&q, &v)| v * w.a[q]).sum();
+                w.cs[i] = -ci.iter().zip(vi).map(|(&q, &v)| v * x[q]).sum::<f64>();
             }
-            // t = x̂ + hG_u r − W cs
             w.t.copy_from_slice(xh);
             if !rzero {
                 gemv_acc(&self.hgu, nc, r, &mut w.t);
             }
-            for v in w.cs.iter_mut() {
-                *v = -*v;
+            gemv_acc(&self.w, nc, &w.cs, &mut w.t);
+        }
+        // s = M_pp⁻¹ a
+        self.lu.solve_in_place(&mut w.a);
+        if nc > 0 {
+            // x̂_{k+½} = S⁻¹(b − W C s)
+            for i in 0..m {
+                let (ci, vi) = self.c.row(i);
+                w.cs[i] = -ci.iter().zip(vi).map(|(&q, &v)| v * w.a[q]).sum::<f64>();
             }
             gemv_acc(&self.w, nc, &w.cs, &mut w.t);
-            // x̂_{k+½} = S⁻¹ t
             w.xhm.iter_mut().for_each(|v| *v = 0.0);
             gemv_acc(&self.sinv, nc, &w.t, &mut w.xhm);
-            // x_{k+½} = s − P K x̂_{k+½}
+            // d = s − P K x̂_{k+½}
             w.kx.iter_mut().for_each(|v| *v = 0.0);
             gemv_acc(&self.k, m, &w.xhm, &mut w.kx);
             for v in w.kx.iter_mut() {
@@ -229,8 +287,9 @@ impl LinearClosedLoop {
                 *o = 2.0 * v - *o;
             }
         }
-        for (o, &v) in x.iter_mut().zip(&w.a) {
-            *o = 2.0 * v - *o;
+        for ((o, &d), mid) in x.iter_mut().zip(&w.a).zip(w.mid.iter_mut()) {
+            *mid = *o + d;
+            *o += 2.0 * d;
         }
     }
 
@@ -285,6 +344,7 @@ impl LinearClosedLoop {
         let mut xh = xhat0.to_vec();
         let mut w = Work {
             a: vec![0.0; n],
+            mid: vec![0.0; n],
             cs: vec![0.0; m],
             t: vec![0.0; nc],
             xhm: vec![0.0; nc],
@@ -334,7 +394,7 @@ impl LinearClosedLoop {
                 let bal = if need_balance {
                     let h0 = self.plant.hamiltonian(&xprev);
                     let h1 = self.plant.hamiltonian(&x);
-                    self.balance(h0, h1, &w.a, &w.xhm, &rm)
+                    self.balance(h0, h1, &w.mid, &w.xhm, &rm)
                 } else {
                     0.0
                 };
@@ -355,6 +415,7 @@ impl LinearClosedLoop {
         let mut xh = xhat0.to_vec();
         let mut w = Work {
             a: vec![0.0; n],
+            mid: vec![0.0; n],
             cs: vec![0.0; m],
             t: vec![0.0; nc],
             xhm: vec![0.0; nc],
