@@ -40,14 +40,19 @@ pub struct PhController {
 #[serde(deny_unknown_fields)]
 pub struct PhControllerRaw {
     #[serde(rename = "Jc", with = "crate::serde_mat")]
+    /// `J_c`.
     pub jc: Mat<f64>,
     #[serde(rename = "Rc", with = "crate::serde_mat")]
+    /// `R_c`.
     pub rc: Mat<f64>,
     #[serde(rename = "Qc", with = "crate::serde_mat")]
+    /// `Q_c`.
     pub qc: Mat<f64>,
     #[serde(rename = "Bc", with = "crate::serde_mat")]
+    /// `B_c`.
     pub bc: Mat<f64>,
     #[serde(rename = "Dc", with = "crate::serde_mat")]
+    /// `D_c`.
     pub dc: Mat<f64>,
 }
 

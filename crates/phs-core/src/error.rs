@@ -12,17 +12,25 @@ pub enum PhsError {
     /// A matrix has the wrong shape.
     #[error("{name} has shape {got_rows}×{got_cols}, expected {expected}")]
     Shape {
+        /// Name of the offending object (matrix, vector or config field path).
         name: String,
+        /// Rows found.
         got_rows: usize,
+        /// Columns found.
         got_cols: usize,
+        /// The shape required.
         expected: String,
     },
     /// A matrix contains NaN or ±∞.
     #[error("{name} has a non-finite entry {value} at ({row}, {col})")]
     NonFinite {
+        /// Name of the offending object (matrix, vector or config field path).
         name: String,
+        /// Row of the entry.
         row: usize,
+        /// Column of the entry.
         col: usize,
+        /// The entry found.
         value: f64,
     },
     /// `M + Mᵀ ≠ 0` beyond tolerance.
@@ -30,58 +38,103 @@ pub enum PhsError {
         "{name} is not skew-symmetric: ‖{name} + {name}ᵀ‖_max = {residual:.3e} > tol {tol:.3e}"
     )]
     NotSkew {
+        /// Name of the offending object (matrix, vector or config field path).
         name: String,
+        /// The measured residual.
         residual: f64,
+        /// The tolerance it was compared with.
         tol: f64,
     },
     /// `M − Mᵀ ≠ 0` beyond tolerance.
     #[error("{name} is not symmetric: ‖{name} − {name}ᵀ‖_max = {residual:.3e} > tol {tol:.3e}")]
     NotSymmetric {
+        /// Name of the offending object (matrix, vector or config field path).
         name: String,
+        /// The measured residual.
         residual: f64,
+        /// The tolerance it was compared with.
         tol: f64,
     },
     /// A matrix required to be positive semidefinite has a negative eigenvalue.
     #[error("{name} is not positive semidefinite: it has eigenvalue {eig:.4e} (tol {tol:.3e})")]
-    NotPsd { name: String, eig: f64, tol: f64 },
+    NotPsd {
+        /// Name of the offending object (matrix, vector or config field path).
+        name: String,
+        /// The offending eigenvalue.
+        eig: f64,
+        /// The tolerance it was compared with.
+        tol: f64,
+    },
     /// A matrix required to be positive definite is not.
     #[error(
         "{name} is not positive definite: its smallest eigenvalue is {eig:.4e} (tol {tol:.3e})"
     )]
-    NotPd { name: String, eig: f64, tol: f64 },
+    NotPd {
+        /// Name of the offending object (matrix, vector or config field path).
+        name: String,
+        /// The offending eigenvalue.
+        eig: f64,
+        /// The tolerance it was compared with.
+        tol: f64,
+    },
     /// A matrix does not have the rank required.
     #[error(
         "{name} is rank deficient: numerical rank {rank} < {expected} (σ_min/σ_max = {ratio:.3e})"
     )]
     RankDeficient {
+        /// Name of the offending object (matrix, vector or config field path).
         name: String,
+        /// Numerical rank found.
         rank: usize,
+        /// The shape required.
         expected: usize,
+        /// `σ_min/σ_max`.
         ratio: f64,
     },
     /// A matrix required to be Hurwitz has an eigenvalue with non-negative real part.
     #[error("{name} is not Hurwitz: max Re λ = {max_real:.4e} (required ≤ −{margin:.3e})")]
     NotHurwitz {
+        /// Name of the offending object (matrix, vector or config field path).
         name: String,
+        /// `max Re λ`.
         max_real: f64,
+        /// The margin required.
         margin: f64,
     },
     /// A pair is not controllable / observable.
     #[error("({what}) is not {property}: {detail}")]
     Uncontrollable {
+        /// The pair, e.g. `A, B`.
         what: String,
+        /// `controllable` or `observable`.
         property: String,
+        /// What was measured.
         detail: String,
     },
     /// An iterative method (Newton, eigen-solver, …) did not converge.
     #[error("{method} did not converge: {detail}")]
-    NoConvergence { method: String, detail: String },
+    NoConvergence {
+        /// The method that failed.
+        method: String,
+        /// What was measured.
+        detail: String,
+    },
     /// A decomposition failed (faer reported an error).
     #[error("{what}: decomposition failed: {detail}")]
-    Decomposition { what: String, detail: String },
+    Decomposition {
+        /// The pair, e.g. `A, B`.
+        what: String,
+        /// What was measured.
+        detail: String,
+    },
     /// Any other invalid argument, with an explanation.
     #[error("invalid {name}: {reason}")]
-    Invalid { name: String, reason: String },
+    Invalid {
+        /// Name of the offending object (matrix, vector or config field path).
+        name: String,
+        /// Why it is invalid.
+        reason: String,
+    },
 }
 
 impl PhsError {

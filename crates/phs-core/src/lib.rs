@@ -15,6 +15,10 @@
 //! Every computation here uses sequential faer kernels (`Par::Seq`), so results do not depend on
 //! the number of threads.
 
+#![warn(missing_docs)]
+// `!(a > b)` is used on purpose: it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod analysis;
 pub mod controller;
 pub mod dense;

@@ -55,12 +55,16 @@ pub struct LinearPhs {
 #[serde(deny_unknown_fields)]
 pub struct LinearPhsRaw {
     #[serde(rename = "J", with = "crate::serde_mat")]
+    /// `J` (unvalidated).
     pub j: Mat<f64>,
     #[serde(rename = "R", with = "crate::serde_mat")]
+    /// `R` (unvalidated).
     pub r: Mat<f64>,
     #[serde(rename = "Q", with = "crate::serde_mat")]
+    /// `Q` (unvalidated).
     pub q: Mat<f64>,
     #[serde(rename = "B", with = "crate::serde_mat")]
+    /// `B` (unvalidated).
     pub b: Mat<f64>,
 }
 
@@ -235,12 +239,13 @@ impl LinearPhs {
         let n = self.n();
         assert_eq!(x.len(), n, "state length");
         let mut h = 0.0;
-        for j in 0..n {
-            let mut s = 0.0;
-            for i in 0..n {
-                s += self.q[(i, j)] * x[i];
-            }
-            h += x[j] * s;
+        for (j, xj) in x.iter().enumerate() {
+            let s: f64 = x
+                .iter()
+                .enumerate()
+                .map(|(i, xi)| self.q[(i, j)] * xi)
+                .sum();
+            h += xj * s;
         }
         0.5 * h
     }
@@ -269,7 +274,7 @@ impl LinearPhs {
     /// tolerances). The paper assumes both (Section II).
     ///
     /// Returns `(controllability report, observability report)`, or
-    /// [`PhsError::Uncontrollable`] naming the pair (`(A, B)` / `(A, C)`), the property and the
+    /// [`PhsError::Uncontrollable`] naming the pair (`A, B` / `A, C`), the property and the
     /// dimension reached.
     pub fn check_controllable_observable(
         &self,
@@ -279,10 +284,10 @@ impl LinearPhs {
     )> {
         let a = self.a();
         let ctrb = crate::analysis::controllability(a.as_ref(), self.b.as_ref())?;
-        crate::analysis::require(&ctrb, "(A, B)", "controllable")?;
+        crate::analysis::require(&ctrb, "A, B", "controllable")?;
         let c = self.c();
         let obsv = crate::analysis::observability(a.as_ref(), c.as_ref())?;
-        crate::analysis::require(&obsv, "(A, C)", "observable")?;
+        crate::analysis::require(&obsv, "A, C", "observable")?;
         Ok((ctrb, obsv))
     }
 }

@@ -47,7 +47,14 @@ fn twin_oscillators_are_uncontrollable_and_unobservable() {
             property,
             detail,
         }) => {
-            assert_eq!(what, "(A, B)");
+            assert_eq!(what, "A, B");
+            assert!(PhsError::Uncontrollable {
+                what: what.clone(),
+                property: property.clone(),
+                detail: detail.clone()
+            }
+            .to_string()
+            .starts_with("(A, B) is not controllable"));
             assert_eq!(property, "controllable");
             assert!(detail.contains("dimension 2 of n = 4"), "{detail}");
         }
