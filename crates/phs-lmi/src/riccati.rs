@@ -93,6 +93,10 @@ struct Names {
     r: &'static str,
     n: &'static str,
     pair: &'static str,
+    /// The property a failed Hamiltonian test disproves.
+    property: &'static str,
+    /// What an offending unstable mode is.
+    bad_mode: &'static str,
     closed_loop: &'static str,
 }
 
@@ -103,6 +107,8 @@ const CARE_NAMES: Names = Names {
     r: "R",
     n: "N",
     pair: "A, B",
+    property: "stabilizable (or the Hamiltonian has imaginary-axis eigenvalues)",
+    bad_mode: "an unstable mode of A is uncontrollable from B",
     closed_loop: "A − B K (closed loop of the CARE solution)",
 };
 
@@ -113,6 +119,8 @@ const LQE_NAMES: Names = Names {
     r: "R̄",
     n: "N̄",
     pair: "A_D, C",
+    property: "detectable (or the Hamiltonian has imaginary-axis eigenvalues)",
+    bad_mode: "an unstable mode of A_D is unobservable from C",
     closed_loop: "A_D − L C (observer error dynamics)",
 };
 
@@ -322,7 +330,7 @@ fn care_core(
         let min_abs_re = sch.wr.iter().map(|v| v.abs()).fold(f64::INFINITY, f64::min);
         return Err(PhsError::Uncontrollable {
             what: names.pair.into(),
-            property: "stabilizable (with the weight detectable)".into(),
+            property: names.property.into(),
             detail: format!(
                 "the Hamiltonian matrix has {} eigenvalues with Re λ < 0 instead of {nx}: \
                  eigenvalues on (or within rounding of) the imaginary axis, smallest |Re λ| = \
@@ -339,10 +347,11 @@ fn care_core(
     if smin.is_nan() || smin <= U11_TOL {
         return Err(PhsError::Uncontrollable {
             what: names.pair.into(),
-            property: "stabilizable (with the weight detectable)".into(),
+            property: names.property.into(),
             detail: format!(
                 "the stable invariant subspace of the Hamiltonian is not a graph [I; P]: \
-                 σ_min(U₁₁) = {smin:.3e} ≤ {U11_TOL:.0e} (an unstable mode is uncontrollable)"
+                 σ_min(U₁₁) = {smin:.3e} ≤ {U11_TOL:.0e} ({})",
+                names.bad_mode
             ),
         });
     }

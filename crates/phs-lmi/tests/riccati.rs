@@ -475,6 +475,21 @@ fn badly_scaled_mems_like_lqe() {
             None,
         )
         .unwrap();
+        let s = solve_care(
+            a_d.transpose(),
+            c.transpose(),
+            q_bar.as_ref(),
+            r_bar.as_ref(),
+            None,
+        )
+        .unwrap();
+        eprintln!(
+            "MEMS-like case {k}: relative residual {:.3e}, Newton steps {}, margin {:.4e}, L = {:?}",
+            g.relative_residual,
+            s.newton_steps,
+            g.error_hurwitz_margin,
+            (0..3).map(|i| g.l[(i, 0)]).collect::<Vec<_>>()
+        );
         assert!(
             g.relative_residual <= 1e-10,
             "case {k}: residual {:.3e}",
@@ -530,6 +545,7 @@ fn error_cases() {
     let b = m_from(&[&[0.0], &[1.0]]);
     let q = diag(&[1.0, 1.0]);
     let e = solve_care(a.as_ref(), b.as_ref(), q.as_ref(), one.as_ref(), None).unwrap_err();
+    eprintln!("expected error: {e}");
     assert!(
         matches!(
             e,
@@ -540,6 +556,7 @@ fn error_cases() {
     // Uncontrollable mode on the imaginary axis.
     let a = diag(&[0.0, -1.0]);
     let e = solve_care(a.as_ref(), b.as_ref(), q.as_ref(), one.as_ref(), None).unwrap_err();
+    eprintln!("expected error: {e}");
     assert!(
         matches!(
             e,
@@ -551,6 +568,7 @@ fn error_cases() {
     let a_d = diag(&[1.0, -1.0]);
     let c = m_from(&[&[0.0, 1.0]]);
     let e = lqe(a_d.as_ref(), c.as_ref(), q.as_ref(), one.as_ref(), None).unwrap_err();
+    eprintln!("expected error: {e}");
     assert!(
         matches!(
             e,
@@ -609,4 +627,72 @@ fn error_cases() {
     let qn = m_from(&[&[1.0, 0.5], &[0.0, 1.0]]);
     let e = lqr(a_d.as_ref(), b2.as_ref(), qn.as_ref(), one.as_ref(), None).unwrap_err();
     assert!(matches!(e, PhsError::NotSymmetric { .. }), "{e}");
+}
+
+/// Cayley transform `(I − S)⁻¹ (I + S)` of a random skew `S`: a dense orthogonal matrix.
+fn random_orthogonal(rng: &mut ChaCha8Rng, n: usize) -> Mat<f64> {
+    let m = random(rng, n, n);
+    let s = Mat::from_fn(n, n, |i, j| m[(i, j)] - m[(j, i)]);
+    let id = Mat::<f64>::identity(n, n);
+    (&id - &s).partial_piv_lu().solve((&id + &s).as_ref())
+}
+
+#[test]
+fn unstabilizable_after_dense_rotation_is_an_error() {
+    // Rounding now makes the defect inexact: the checks must not rely on exact zeros.
+    let mut rng = ChaCha8Rng::seed_from_u64(77);
+    let osc = m_from(&[
+        &[0.0, 1.0, 0.0, 0.0],
+        &[-1.0, 0.0, 0.0, 0.0],
+        &[0.0, 0.0, -1.0, 0.0],
+        &[0.0, 0.0, 0.0, -2.0],
+    ]);
+    let cases = [
+        (
+            "unstable uncontrollable real mode",
+            diag(&[1.0, 0.5, -1.0, -2.0]),
+        ),
+        ("uncontrollable mode at 0", diag(&[0.0, 0.5, -1.0, -2.0])),
+        ("uncontrollable oscillator ±i", osc),
+    ];
+    let b = m_from(&[&[0.0, 0.0], &[0.0, 0.0], &[1.0, 0.0], &[0.0, 1.0]]);
+    let b_first = m_from(&[&[0.0, 0.0], &[1.0, 0.0], &[1.0, 0.0], &[0.0, 1.0]]);
+    for (what, a) in cases.iter() {
+        // For the diagonal cases mode 2 (0.5) is controllable via `b_first`, mode 1 is not.
+        let b = if what.contains("oscillator") {
+            &b
+        } else {
+            &b_first
+        };
+        let t = random_orthogonal(&mut rng, 4);
+        let a_r = matmul(matmul(t.transpose(), a.as_ref()).as_ref(), t.as_ref());
+        let b_r = matmul(t.transpose(), b.as_ref());
+        let q = Mat::<f64>::identity(4, 4);
+        let r = Mat::<f64>::identity(2, 2);
+        let e = solve_care(a_r.as_ref(), b_r.as_ref(), q.as_ref(), r.as_ref(), None).unwrap_err();
+        eprintln!("{what}: expected error: {e}");
+        assert!(
+            matches!(
+                e,
+                PhsError::Uncontrollable { .. } | PhsError::NotHurwitz { .. }
+            ),
+            "{what}: {e}"
+        );
+        // The dual LQE with the transposed data fails the same way (not detectable).
+        let e = lqe(
+            a_r.transpose(),
+            b_r.transpose(),
+            q.as_ref(),
+            r.as_ref(),
+            None,
+        )
+        .unwrap_err();
+        assert!(
+            matches!(
+                e,
+                PhsError::Uncontrollable { .. } | PhsError::NotHurwitz { .. }
+            ),
+            "{what} (LQE): {e}"
+        );
+    }
 }
