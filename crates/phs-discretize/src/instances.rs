@@ -323,3 +323,48 @@ impl StringParams {
         Ok(d)
     }
 }
+
+/// Any model this crate discretizes, as a tagged description for configs:
+/// `type = "timoshenko" | "string" | "general"` next to the fields of
+/// [`TimoshenkoParams`], [`StringParams`] or [`BcPhsSpec`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum ModelDescription {
+    /// The Timoshenko beam of Section III-A.
+    Timoshenko(TimoshenkoParams),
+    /// The vibrating string / wave equation.
+    String(StringParams),
+    /// Any model of the class.
+    General(BcPhsSpec),
+}
+
+impl ModelDescription {
+    /// Elements per variable.
+    pub fn n_d(&self) -> usize {
+        match self {
+            ModelDescription::Timoshenko(p) => p.n_d,
+            ModelDescription::String(p) => p.n_d,
+            ModelDescription::General(p) => p.n_d,
+        }
+    }
+
+    /// The same model with `n_d` elements (e.g. the design model and a finer simulation plant).
+    pub fn with_n_d(&self, n_d: usize) -> Self {
+        let mut m = self.clone();
+        match &mut m {
+            ModelDescription::Timoshenko(p) => p.n_d = n_d,
+            ModelDescription::String(p) => p.n_d = n_d,
+            ModelDescription::General(p) => p.n_d = n_d,
+        }
+        m
+    }
+
+    /// Validates and discretizes (with the instance's named output rows).
+    pub fn discretize(&self) -> Result<Discretized> {
+        match self {
+            ModelDescription::Timoshenko(p) => p.discretize(),
+            ModelDescription::String(p) => p.discretize(),
+            ModelDescription::General(p) => discretize(p),
+        }
+    }
+}

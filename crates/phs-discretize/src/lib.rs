@@ -20,6 +20,8 @@
 //! [`StringParams::discretize`]; the result is a sparse [`Discretized`] with
 //! [`Discretized::to_linear_phs`] and [`export_json`].
 
+#![warn(missing_docs)]
+
 pub mod coefficient;
 pub mod discretized;
 pub mod error;
@@ -32,6 +34,6 @@ pub use discretized::{
     export_json, Discretized, ExportedModel, GridVariable, InputInfo, PointQuantity,
 };
 pub use error::{DiscretizeError, Result};
-pub use instances::{StringParams, TimoshenkoParams};
+pub use instances::{ModelDescription, StringParams, TimoshenkoParams};
 pub use scheme::discretize;
 pub use spec::{BcPhsSpec, BoundaryCondition, End, VariableKind, VariableSpec};

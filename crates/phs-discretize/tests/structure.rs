@@ -359,6 +359,28 @@ fn serde_round_trip_and_unknown_fields() {
 }
 
 #[test]
+fn tagged_model_description() {
+    let m: ModelDescription =
+        toml::from_str("type = \"timoshenko\"\nt = 1\nrho = 1\nei = 1\ni_rho = 1\nn_d = 10\n")
+            .unwrap();
+    assert_eq!(m, ModelDescription::Timoshenko(TimoshenkoParams::paper(10)));
+    let fine = m.with_n_d(100);
+    assert_eq!(fine.n_d(), 100);
+    assert_eq!(fine.discretize().unwrap().n(), 400);
+    let s: ModelDescription =
+        toml::from_str("type = \"string\"\nt = 1\nrho = [[0, 1], [1, 2]]\nn_d = 4\n").unwrap();
+    assert_eq!(s.discretize().unwrap().input_names(), ["force@b"]);
+    let g = ModelDescription::General(general_spec(End::Right, 3));
+    let back: ModelDescription = serde_json::from_str(&serde_json::to_string(&g).unwrap()).unwrap();
+    assert_eq!(back, g);
+    assert!(toml::from_str::<ModelDescription>(
+        "type = \"string\"\nt = 1\nrho = 1\nn_d = 4\nextra = 2\n"
+    )
+    .is_err());
+    assert!(toml::from_str::<ModelDescription>("type = \"plate\"\nn_d = 4\n").is_err());
+}
+
+#[test]
 fn export_has_the_documented_keys() {
     let d = TimoshenkoParams::paper(3).discretize().unwrap();
     let v = export_json(&d);
@@ -419,6 +441,7 @@ fn large_sparse_build_is_fast() {
     let d = TimoshenkoParams::paper(1000).discretize().unwrap();
     let a = d.a();
     let el = t0.elapsed();
+    eprintln!("n_d = 1000 beam: discretize + A in {el:?}");
     assert_eq!(d.n(), 4000);
     assert!(a.compute_nnz() < 20 * 4000);
     assert!(el.as_secs_f64() < 1.0, "build took {el:?}");

@@ -55,7 +55,10 @@ fn eigenfrequencies_converge_at_second_order() {
     }
     eprintln!("exact: {exact:?}");
     for (nd, e) in nds.iter().zip(&errs) {
-        eprintln!("n_d = {nd}: relative errors {e:?}");
+        eprintln!(
+            "n_d = {nd}: relative errors {:?}",
+            e.iter().map(|v| format!("{v:.2e}")).collect::<Vec<_>>()
+        );
     }
     for k in 0..6 {
         let p = order(errs[2][k], errs[3][k], hs[2], hs[3]);
