@@ -37,7 +37,10 @@ pub struct CertTol {
 
 impl Default for CertTol {
     fn default() -> Self {
-        Self { matching: 1e-8, bound: 1e-7 }
+        Self {
+            matching: 1e-8,
+            bound: 1e-7,
+        }
     }
 }
 
@@ -153,8 +156,19 @@ pub fn bound_check(
         }
         None => rel(min_eig, max_eig.abs()),
     };
-    let pass = if strict { relative_margin > 0.0 } else { relative_margin >= -tol.bound };
-    Ok(BoundCheck { name: name.into(), min_eig, max_eig, relative_margin, strict, pass })
+    let pass = if strict {
+        relative_margin > 0.0
+    } else {
+        relative_margin >= -tol.bound
+    };
+    Ok(BoundCheck {
+        name: name.into(),
+        min_eig,
+        max_eig,
+        relative_margin,
+        strict,
+        pass,
+    })
 }
 
 /// Hurwitz margin and spectral radius.
@@ -162,7 +176,12 @@ pub fn hurwitz_check(name: &str, a: MatRef<'_, f64>) -> LmiResult<HurwitzCheck> 
     let ev = phs_core::dense::eigenvalues(name, a).ctx(name)?;
     let margin = -ev.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max);
     let spectral_radius = ev.iter().map(|e| e.0.hypot(e.1)).fold(0.0, f64::max);
-    Ok(HurwitzCheck { name: name.into(), margin, spectral_radius, pass: margin > 0.0 })
+    Ok(HurwitzCheck {
+        name: name.into(),
+        margin,
+        spectral_radius,
+        pass: margin > 0.0,
+    })
 }
 
 fn bound_failures(bounds: &[BoundCheck], tol: &CertTol, out: &mut Vec<String>) {
@@ -173,7 +192,11 @@ fn bound_failures(bounds: &[BoundCheck], tol: &CertTol, out: &mut Vec<String>) {
                 b.name,
                 if b.strict { "≻ 0" } else { "⪰ 0" },
                 b.relative_margin,
-                if b.strict { "≤ 0".to_string() } else { format!("< −{:.1e}", tol.bound) },
+                if b.strict {
+                    "≤ 0".to_string()
+                } else {
+                    format!("< −{:.1e}", tol.bound)
+                },
                 b.min_eig
             ));
         }
@@ -232,7 +255,10 @@ pub struct ObserverLmiInputs<'a> {
 }
 
 /// Certificate of a Corollary 1 (dual) observer design.
-pub fn certify_observer_lmi(inp: &ObserverLmiInputs<'_>, tol: &CertTol) -> LmiResult<ObserverCertificate> {
+pub fn certify_observer_lmi(
+    inp: &ObserverLmiInputs<'_>,
+    tol: &CertTol,
+) -> LmiResult<ObserverCertificate> {
     let n = inp.a_d.nrows();
     let ctx = "observer certificate";
     let adt = inp.a_d.transpose().to_owned();
@@ -248,7 +274,10 @@ pub fn certify_observer_lmi(inp: &ObserverLmiInputs<'_>, tol: &CertTol) -> LmiRe
     let qx = matmul(inp.qd, inp.x);
     let qx_z = scale(qx.as_ref(), &di, inp.d) - Mat::<f64>::identity(n, n);
     let qx_res = qx_z.norm_l2() / (n as f64).sqrt();
-    let jd_skew = rel((inp.jd.to_owned() + inp.jd.transpose()).norm_l2(), inp.jd.norm_l2());
+    let jd_skew = rel(
+        (inp.jd.to_owned() + inp.jd.transpose()).norm_l2(),
+        inp.jd.norm_l2(),
+    );
     let mut bounds = Vec::new();
     let wl = inp.lambda2.to_owned() - inp.lambda1;
     bounds.push(bound_check(
@@ -270,8 +299,20 @@ pub fn certify_observer_lmi(inp: &ObserverLmiInputs<'_>, tol: &CertTol) -> LmiRe
     let exb = phs_core::dense::matmul3(e.as_ref(), inp.x, inp.b_perp.transpose());
     let m = -(exb.clone() + exb.transpose());
     let wx = inp.xi2.to_owned() - inp.xi1;
-    bounds.push(bound_check("M - Xi1", (&m - inp.xi1).as_ref(), Some(wx.as_ref()), false, tol)?);
-    bounds.push(bound_check("Xi2 - M", (inp.xi2.to_owned() - &m).as_ref(), Some(wx.as_ref()), false, tol)?);
+    bounds.push(bound_check(
+        "M - Xi1",
+        (&m - inp.xi1).as_ref(),
+        Some(wx.as_ref()),
+        false,
+        tol,
+    )?);
+    bounds.push(bound_check(
+        "Xi2 - M",
+        (inp.xi2.to_owned() - &m).as_ref(),
+        Some(wx.as_ref()),
+        false,
+        tol,
+    )?);
     // R_d ≻ 0, judged in balanced coordinates (R_dz = T R_d T) where it is well scaled.
     let rd_z = scale(inp.rd, &di, &di);
     let mut rdc = bound_check("Rd", rd_z.as_ref(), None, true, tol)?;
@@ -294,7 +335,10 @@ pub fn certify_observer_lmi(inp: &ObserverLmiInputs<'_>, tol: &CertTol) -> LmiRe
     }
     bound_failures(&bounds, tol, &mut failures);
     if !error_dynamics.pass {
-        failures.push(format!("A_D − LC is not Hurwitz: margin {:.4e}", error_dynamics.margin));
+        failures.push(format!(
+            "A_D − LC is not Hurwitz: margin {:.4e}",
+            error_dynamics.margin
+        ));
     }
     Ok(ObserverCertificate {
         method: "Corollary 1 (dual)".into(),
@@ -311,6 +355,7 @@ pub fn certify_observer_lmi(inp: &ObserverLmiInputs<'_>, tol: &CertTol) -> LmiRe
     })
 }
 
+#[allow(clippy::too_many_arguments)]
 /// Certificate of an observer gain given without a PH structure (LQE): `A_D − LC` Hurwitz and
 /// the Riccati residual `‖A_D P + P A_Dᵀ − (PCᵀ+N)R̄⁻¹(CP+Nᵀ) + Q̄‖_F / (2‖A_D‖‖P‖ + ‖PCᵀR̄⁻¹CP‖ + ‖Q̄‖)`.
 pub fn certify_observer_lqe(
@@ -344,13 +389,21 @@ pub fn certify_observer_lqe(
     let pb = bound_check("P", sym_part(p).as_ref(), None, true, tol)?;
     let mut failures = Vec::new();
     if !(ric <= riccati_tol) {
-        failures.push(format!("Riccati relative residual {ric:.3e} > {riccati_tol:.1e}"));
+        failures.push(format!(
+            "Riccati relative residual {ric:.3e} > {riccati_tol:.1e}"
+        ));
     }
     if !(lres <= tol.matching) {
-        failures.push(format!("‖L − (PCᵀ+N)R̄⁻¹‖/‖L‖ = {lres:.3e} > {:.1e}", tol.matching));
+        failures.push(format!(
+            "‖L − (PCᵀ+N)R̄⁻¹‖/‖L‖ = {lres:.3e} > {:.1e}",
+            tol.matching
+        ));
     }
     if !error_dynamics.pass {
-        failures.push(format!("A_D − LC is not Hurwitz: margin {:.4e}", error_dynamics.margin));
+        failures.push(format!(
+            "A_D − LC is not Hurwitz: margin {:.4e}",
+            error_dynamics.margin
+        ));
     }
     bound_failures(std::slice::from_ref(&pb), tol, &mut failures);
     Ok(ObserverCertificate {
@@ -424,16 +477,43 @@ pub fn certify_feedback(
     // Q_cz X_z = T Q_c X T⁻¹.
     let qx_z = scale(qx.as_ref(), inp.d, &di) - Mat::<f64>::identity(n, n);
     let qx_res = qx_z.norm_l2() / (n as f64).sqrt();
-    let jc_skew = rel((inp.jc_raw.to_owned() + inp.jc_raw.transpose()).norm_l2(), inp.jc_raw.norm_l2());
+    let jc_skew = rel(
+        (inp.jc_raw.to_owned() + inp.jc_raw.transpose()).norm_l2(),
+        inp.jc_raw.norm_l2(),
+    );
     let wg = inp.gamma2.to_owned() - inp.gamma1;
     let wd = inp.delta2.to_owned() - inp.delta1;
     let rc = ctl.rc().to_owned();
     let qc = ctl.qc().to_owned();
     let bounds = vec![
-        bound_check("Rc - Gamma1", (&rc - inp.gamma1).as_ref(), Some(wg.as_ref()), false, tol)?,
-        bound_check("Gamma2 - Rc", (inp.gamma2.to_owned() - &rc).as_ref(), Some(wg.as_ref()), false, tol)?,
-        bound_check("Qc - Delta1", (&qc - inp.delta1).as_ref(), Some(wd.as_ref()), false, tol)?,
-        bound_check("Delta2 - Qc", (inp.delta2.to_owned() - &qc).as_ref(), Some(wd.as_ref()), false, tol)?,
+        bound_check(
+            "Rc - Gamma1",
+            (&rc - inp.gamma1).as_ref(),
+            Some(wg.as_ref()),
+            false,
+            tol,
+        )?,
+        bound_check(
+            "Gamma2 - Rc",
+            (inp.gamma2.to_owned() - &rc).as_ref(),
+            Some(wg.as_ref()),
+            false,
+            tol,
+        )?,
+        bound_check(
+            "Qc - Delta1",
+            (&qc - inp.delta1).as_ref(),
+            Some(wd.as_ref()),
+            false,
+            tol,
+        )?,
+        bound_check(
+            "Delta2 - Qc",
+            (inp.delta2.to_owned() - &qc).as_ref(),
+            Some(wd.as_ref()),
+            false,
+            tol,
+        )?,
     ];
     let cl = closed_loop_matrix(inp.a_d, inp.b, inp.c, inp.l, inp.k, a_c.as_ref());
     let hurwitz = vec![
@@ -457,11 +537,17 @@ pub fn certify_feedback(
     bound_failures(&bounds, tol, &mut failures);
     for h in &hurwitz {
         if !h.pass {
-            failures.push(format!("{} is not Hurwitz: margin {:.4e}", h.name, h.margin));
+            failures.push(format!(
+                "{} is not Hurwitz: margin {:.4e}",
+                h.name, h.margin
+            ));
         }
     }
     if !passivity.isp {
-        failures.push(format!("controller is not ISP: δ = λ_min(D_c) = {:.4e}", passivity.isp_delta));
+        failures.push(format!(
+            "controller is not ISP: δ = λ_min(D_c) = {:.4e}",
+            passivity.isp_delta
+        ));
     }
     if !passivity.zsd {
         failures.push(format!(
@@ -470,7 +556,10 @@ pub fn certify_feedback(
         ));
     }
     if inp.require_osp && !passivity.osp {
-        failures.push(format!("controller is not OSP: ε = {:.4e}", passivity.osp_epsilon));
+        failures.push(format!(
+            "controller is not OSP: ε = {:.4e}",
+            passivity.osp_epsilon
+        ));
     }
     Ok(FeedbackCertificate {
         method: method.into(),
@@ -493,6 +582,9 @@ pub(crate) fn require(design: &str, pass: bool, failures: &[String]) -> LmiResul
     if pass {
         Ok(())
     } else {
-        Err(LmiError::Certificate { design: design.into(), failures: failures.to_vec() })
+        Err(LmiError::Certificate {
+            design: design.into(),
+            failures: failures.to_vec(),
+        })
     }
 }

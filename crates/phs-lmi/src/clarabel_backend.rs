@@ -140,7 +140,12 @@ pub fn smat(v: &[f64], s: usize) -> Mat<f64> {
 
 fn nonzero_rows(m: &Mat<f64>) -> Vec<Vec<(usize, f64)>> {
     (0..m.ncols())
-        .map(|j| (0..m.nrows()).filter(|&i| m[(i, j)] != 0.0).map(|i| (i, m[(i, j)])).collect())
+        .map(|j| {
+            (0..m.nrows())
+                .filter(|&i| m[(i, j)] != 0.0)
+                .map(|i| (i, m[(i, j)]))
+                .collect()
+        })
         .collect()
 }
 
@@ -187,7 +192,8 @@ pub fn compile(problem: &LmiProblem) -> Result<ConicForm, BackendError> {
         b: Vec<Vec<(usize, f64)>>,
     }
     let mut cong: Vec<Vec<TermData>> = (0..problem.vars.len()).map(|_| Vec::new()).collect();
-    let mut scal: Vec<Vec<(usize, Vec<f64>)>> = (0..problem.vars.len()).map(|_| Vec::new()).collect();
+    let mut scal: Vec<Vec<(usize, Vec<f64>)>> =
+        (0..problem.vars.len()).map(|_| Vec::new()).collect();
     for (bi, blk) in problem.blocks.iter().enumerate() {
         for term in &blk.terms {
             match term {
@@ -231,8 +237,11 @@ pub fn compile(problem: &LmiProblem) -> Result<ConicForm, BackendError> {
                             // term = A E Bᵀ + B E Aᵀ with E = e_k e_lᵀ (+ e_l e_kᵀ if k ≠ l).
                             // A e_k e_lᵀ Bᵀ = a_k b_lᵀ; its symmetric completion with the
                             // transpose term gives F = a_k b_lᵀ + b_l a_kᵀ (+ k↔l).
-                            let pairs: &[(usize, usize)] =
-                                if kk == l { &[(kk, kk)] } else { &[(kk, l), (l, kk)] };
+                            let pairs: &[(usize, usize)] = if kk == l {
+                                &[(kk, kk)]
+                            } else {
+                                &[(kk, l), (l, kk)]
+                            };
                             for &(p, q) in pairs {
                                 for &(i, ai) in &td.a[p] {
                                     for &(j, bj) in &td.b[q] {
@@ -308,7 +317,15 @@ pub fn compile(problem: &LmiProblem) -> Result<ConicForm, BackendError> {
             -1.0
         }
     };
-    Ok(ConicForm { a, b, q, cones, var_offset, block_offset, sign })
+    Ok(ConicForm {
+        a,
+        b,
+        q,
+        cones,
+        var_offset,
+        block_offset,
+        sign,
+    })
 }
 
 fn map_status(s: SolverStatus) -> SolveStatus {
@@ -322,14 +339,17 @@ fn map_status(s: SolverStatus) -> SolveStatus {
         SolverStatus::MaxIterations => SolveStatus::MaxIterations,
         SolverStatus::MaxTime => SolveStatus::MaxTime,
         SolverStatus::InsufficientProgress => SolveStatus::InsufficientProgress,
-        SolverStatus::NumericalError | SolverStatus::Unsolved | SolverStatus::CallbackTerminated => {
-            SolveStatus::NumericalError
-        }
+        SolverStatus::NumericalError
+        | SolverStatus::Unsolved
+        | SolverStatus::CallbackTerminated => SolveStatus::NumericalError,
     }
 }
 
 /// Solves `problem` with Clarabel.
-pub fn solve(problem: &LmiProblem, settings: &ClarabelSettings) -> Result<LmiSolution, BackendError> {
+pub fn solve(
+    problem: &LmiProblem,
+    settings: &ClarabelSettings,
+) -> Result<LmiSolution, BackendError> {
     solve_with_report(problem, settings).map(|(s, _)| s)
 }
 
@@ -338,7 +358,10 @@ pub fn solve_with_report(
     problem: &LmiProblem,
     settings: &ClarabelSettings,
 ) -> Result<(LmiSolution, ClarabelReport), BackendError> {
-    let err = |m: String| BackendError { backend: "clarabel", message: m };
+    let err = |m: String| BackendError {
+        backend: "clarabel",
+        message: m,
+    };
     let start = std::time::Instant::now();
     let form = compile(problem)?;
     let nx = form.q.len();
@@ -400,7 +423,11 @@ pub fn solve_with_report(
         gap_rel: solver.info.gap_rel,
         unknowns: nx,
         rows: form.b.len(),
-        psd_cones: form.cones.iter().filter(|c| matches!(c, SupportedConeT::PSDTriangleConeT(_))).count(),
+        psd_cones: form
+            .cones
+            .iter()
+            .filter(|c| matches!(c, SupportedConeT::PSDTriangleConeT(_)))
+            .count(),
         nnz: form.a.nnz(),
     };
     let solution = LmiSolution {

@@ -135,15 +135,9 @@ pub fn solve_problem(problem: &LmiProblem, opts: &DesignOptions) -> LmiResult<Lm
     match opts.solver {
         Solver::Clarabel => clarabel_backend::solve(problem, &opts.clarabel)
             .map_err(|e| LmiError::backend("clarabel", e)),
-        // `crate::structured::solve(problem, &StructuredSettings::default())` is being written
-        // by another engineer; until it exists this arm reports that clearly.
         Solver::Structured => {
-            let _ = problem;
-            Err(LmiError::Unavailable(
-                "structured".into(),
-                "crate::structured::solve is not available in this build; use Solver::Clarabel"
-                    .into(),
-            ))
+            crate::structured::solve(problem, &crate::structured::StructuredSettings::default())
+                .map_err(|e| LmiError::backend("structured", e))
         }
     }
 }
@@ -153,8 +147,13 @@ pub(crate) fn inv_chol_factor(what: &str, w: MatRef<'_, f64>) -> LmiResult<Mat<f
     let n = w.nrows();
     let s = phs_core::dense::sym_part(w);
     let llt = s.llt(Side::Lower).map_err(|_| {
-        let eig = phs_core::dense::sym_eig_range(what, s.as_ref()).map(|r| r.0).unwrap_or(f64::NAN);
-        LmiError::param(what, format!("must be positive definite, smallest eigenvalue {eig:.4e}"))
+        let eig = phs_core::dense::sym_eig_range(what, s.as_ref())
+            .map(|r| r.0)
+            .unwrap_or(f64::NAN);
+        LmiError::param(
+            what,
+            format!("must be positive definite, smallest eigenvalue {eig:.4e}"),
+        )
     })?;
     let mut inv = Mat::<f64>::identity(n, n);
     solve_lower_triangular_in_place(llt.L(), inv.as_mut(), Par::Seq);
@@ -185,7 +184,12 @@ impl MarginLmi {
             }
             Centering::Feasibility { margin } => (None, margin),
         };
-        Self { problem, x, tau, margin }
+        Self {
+            problem,
+            x,
+            tau,
+            margin,
+        }
     }
 
     /// Adds `V⁻¹(C + Σ(A X Bᵀ + B X Aᵀ))V⁻ᵀ − (τ + margin) I ⪰ 0` where `W = VVᵀ`; `vinv = V⁻¹`.
@@ -231,7 +235,9 @@ pub(crate) fn solve_margin(
     scaling_desc: String,
 ) -> LmiResult<(Mat<f64>, Option<f64>, SolverReport)> {
     let sol = solve_problem(&lmi.problem, opts)?;
-    let tau = lmi.tau.and_then(|t| sol.values.get(t.0).and_then(|v| v.as_scalar()));
+    let tau = lmi
+        .tau
+        .and_then(|t| sol.values.get(t.0).and_then(|v| v.as_scalar()));
     let report = report_of(what, &lmi.problem, &sol, tau, scaling_desc);
     let detail = format!(
         "{} iterations, {:.2} s, primal residual {:.2e}, dual residual {:.2e}",
@@ -247,7 +253,13 @@ pub(crate) fn solve_margin(
                 detail: format!("the solver certified primal infeasibility ({detail})"),
             })
         }
-        st => return Err(LmiError::SolverFailed { problem: what.into(), status: st, detail }),
+        st => {
+            return Err(LmiError::SolverFailed {
+                problem: what.into(),
+                status: st,
+                detail,
+            })
+        }
     }
     if let Some(t) = tau {
         if !(t >= opts.min_margin) {

@@ -73,21 +73,33 @@ pub enum LmiError {
 impl LmiError {
     /// Wraps a [`PhsError`] with a context.
     pub fn model(context: impl Into<String>, source: PhsError) -> Self {
-        LmiError::Model { context: context.into(), source }
+        LmiError::Model {
+            context: context.into(),
+            source,
+        }
     }
     /// Wraps a [`BackendError`] with a context.
     pub fn backend(context: impl Into<String>, source: BackendError) -> Self {
-        LmiError::Backend { context: context.into(), source }
+        LmiError::Backend {
+            context: context.into(),
+            source,
+        }
     }
     /// An invalid parameter.
     pub fn param(name: impl Into<String>, reason: impl Into<String>) -> Self {
-        LmiError::Parameter { name: name.into(), reason: reason.into() }
+        LmiError::Parameter {
+            name: name.into(),
+            reason: reason.into(),
+        }
     }
 }
 
 impl From<PhsError> for LmiError {
     fn from(e: PhsError) -> Self {
-        LmiError::Model { context: "phs-lmi".into(), source: e }
+        LmiError::Model {
+            context: "phs-lmi".into(),
+            source: e,
+        }
     }
 }
 

@@ -19,12 +19,17 @@
 //! Two Lyapunov solves and one symmetric eigenproblem: `O(n³)`.
 
 use faer::{Mat, MatRef};
-use phs_core::dense::{check_finite, check_shape, matmul, skew_part, spd_inverse, sym_eig_range, sym_part};
+use phs_core::dense::{
+    check_finite, check_shape, matmul, skew_part, spd_inverse, sym_eig_range, sym_part,
+};
 use phs_core::{LinearPhs, PhController};
 use serde::{Deserialize, Serialize};
 
 use crate::certificate::{self, FeedbackCertificate};
-use crate::design::{inv_chol_factor, report_of, scaling_desc, solve_margin, solve_problem, DesignOptions, MarginLmi, SolverReport, Centering};
+use crate::design::{
+    inv_chol_factor, report_of, scaling_desc, solve_margin, solve_problem, Centering,
+    DesignOptions, MarginLmi, SolverReport,
+};
 use crate::error::{Ctx, LmiError, LmiResult};
 use crate::observer::{check_definite, damped_matrix};
 use crate::problem::{LmiBlock, Objective, SolveStatus};
@@ -88,12 +93,20 @@ pub struct FeedbackDesign {
 
 /// Pre-checks of Corollary 2: shapes, symmetry, `0 ⪯ Γ₁ ≺ Γ₂`, `0 ≺ Δ₁ ≺ Δ₂`, `L` n×m.
 pub fn check_corollary2_params(p: &Corollary2Params, n: usize) -> LmiResult<()> {
-    for (name, m) in [("Gamma1", &p.gamma1), ("Gamma2", &p.gamma2), ("Delta1", &p.delta1), ("Delta2", &p.delta2)] {
+    for (name, m) in [
+        ("Gamma1", &p.gamma1),
+        ("Gamma2", &p.gamma2),
+        ("Delta1", &p.delta1),
+        ("Delta2", &p.delta2),
+    ] {
         check_shape(name, m.as_ref(), n, n).ctx("Corollary 2 parameter")?;
         check_finite(name, m.as_ref()).ctx("Corollary 2 parameter")?;
         let r = phs_core::dense::sym_residual(m.as_ref());
         if r > 1e-12 * phs_core::dense::max_abs(m.as_ref()).max(f64::MIN_POSITIVE) {
-            return Err(LmiError::param(name, format!("not symmetric: ‖M − Mᵀ‖_max = {r:.3e}")));
+            return Err(LmiError::param(
+                name,
+                format!("not symmetric: ‖M − Mᵀ‖_max = {r:.3e}"),
+            ));
         }
     }
     check_definite("Gamma1", p.gamma1.as_ref(), false)?;
@@ -110,7 +123,12 @@ struct Prepared {
     al: Mat<f64>,
 }
 
-fn prepare(plant: &LinearPhs, dc: MatRef<'_, f64>, l: MatRef<'_, f64>, p: &Corollary2Params) -> LmiResult<Prepared> {
+fn prepare(
+    plant: &LinearPhs,
+    dc: MatRef<'_, f64>,
+    l: MatRef<'_, f64>,
+    p: &Corollary2Params,
+) -> LmiResult<Prepared> {
     let (n, m) = (plant.n(), plant.m());
     check_shape("L", l, n, m).ctx("Corollary 2")?;
     check_finite("L", l).ctx("Corollary 2")?;
@@ -120,7 +138,12 @@ fn prepare(plant: &LinearPhs, dc: MatRef<'_, f64>, l: MatRef<'_, f64>, p: &Corol
     let al = &a_d - matmul(l, c.as_ref());
     phs_core::analysis::require_hurwitz("A_L = A_D - L C", al.as_ref(), 0.0)
         .ctx("Corollary 2 requires A_L = A_D − LC Hurwitz")?;
-    Ok(Prepared { a_d, b: plant.b().to_owned(), c, al })
+    Ok(Prepared {
+        a_d,
+        b: plant.b().to_owned(),
+        c,
+        al,
+    })
 }
 
 /// From `X` (in z-coordinates `x = diag(d) z`): `S_c`, `J_c`, `R_c`, `Q_c`, `K`, mapped back to
@@ -197,7 +220,14 @@ fn finish(
 
 /// The blocks of eq. (14) in z-coordinates, normalized by their widths; `relax_delta1 = true`
 /// replaces `X ⪯ Δ₁⁻¹` by `X ⪯ sΔ₁⁻¹` (the `relax` SDP, see [`feedback_relax`]).
-fn build_lmi(pr: &Prepared, l: MatRef<'_, f64>, p: &Corollary2Params, d: &[f64], centering: Centering, relax_delta1: bool) -> LmiResult<MarginLmi> {
+fn build_lmi(
+    pr: &Prepared,
+    l: MatRef<'_, f64>,
+    p: &Corollary2Params,
+    d: &[f64],
+    centering: Centering,
+    relax_delta1: bool,
+) -> LmiResult<MarginLmi> {
     let n = pr.a_d.nrows();
     let di = recip(d);
     let alz = scale(pr.al.as_ref(), &di, d);
@@ -220,9 +250,27 @@ fn build_lmi(pr: &Prepared, l: MatRef<'_, f64>, p: &Corollary2Params, d: &[f64],
     let mut lmi = MarginLmi::new(n, centering);
     let m = !relax_delta1;
     // 2Γ₁ − BLᵀ − LBᵀ + A_L X + X A_Lᵀ ⪯ 0  ⟺  (BLᵀ+LBᵀ − 2Γ₁) + (−A_L)X + X(−A_L)ᵀ ⪰ 0.
-    lmi.add("2Rc - 2Gamma1 >= 0 (eq. 14a)", &vg, &(&k0 - &g1z * faer::Scale(2.0)), &[(-&alz, id.clone())], m);
-    lmi.add("2Gamma2 - 2Rc >= 0 (eq. 14b)", &vg, &(&g2z * faer::Scale(2.0) - &k0), &[(alz.clone(), id.clone())], m);
-    lmi.add("X - Delta2^{-1} >= 0 (eq. 14d)", &vd, &(-&d2i), &[(half.clone(), id.clone())], m);
+    lmi.add(
+        "2Rc - 2Gamma1 >= 0 (eq. 14a)",
+        &vg,
+        &(&k0 - &g1z * faer::Scale(2.0)),
+        &[(-&alz, id.clone())],
+        m,
+    );
+    lmi.add(
+        "2Gamma2 - 2Rc >= 0 (eq. 14b)",
+        &vg,
+        &(&g2z * faer::Scale(2.0) - &k0),
+        &[(alz.clone(), id.clone())],
+        m,
+    );
+    lmi.add(
+        "X - Delta2^{-1} >= 0 (eq. 14d)",
+        &vd,
+        &(-&d2i),
+        &[(half.clone(), id.clone())],
+        m,
+    );
     if relax_delta1 {
         // s·Δ₁⁻¹ − X ⪰ 0, normalized by Δ₁⁻¹ = V Vᵀ: s·I − V⁻¹XV⁻ᵀ ⪰ 0.
         let v1 = inv_chol_factor("Delta1^{-1}", d1i.as_ref())?;
@@ -234,7 +282,13 @@ fn build_lmi(pr: &Prepared, l: MatRef<'_, f64>, p: &Corollary2Params, d: &[f64],
                 .scalar(s, id.clone()),
         );
     } else {
-        lmi.add("Delta1^{-1} - X >= 0 (eq. 14c)", &vd, &d1i, &[(-&half, id.clone())], m);
+        lmi.add(
+            "Delta1^{-1} - X >= 0 (eq. 14c)",
+            &vd,
+            &d1i,
+            &[(-&half, id.clone())],
+            m,
+        );
     }
     Ok(lmi)
 }
@@ -254,7 +308,18 @@ pub fn feedback_lmi(
     let lmi = build_lmi(&pr, l, params, &d, opts.centering, false)?;
     let what = "Corollary 2 (eq. 14)";
     let (xz, _tau, report) = solve_margin(what, &lmi, opts, scaling_desc(&opts.scaling, &d))?;
-    finish("Corollary 2 (SDP)", &pr, l, dc, params, xz, &d, None, report, opts)
+    finish(
+        "Corollary 2 (SDP)",
+        &pr,
+        l,
+        dc,
+        params,
+        xz,
+        &d,
+        None,
+        report,
+        opts,
+    )
 }
 
 /// How the constructive design picks `α` in `[α_lo, α_hi]`.
@@ -291,9 +356,13 @@ pub fn feedback_constructive(
     let blt = matmul(pr.b.as_ref(), l.transpose());
     let k0 = &blt + blt.transpose();
     // A_L X₁ + X₁A_Lᵀ + (−(BLᵀ+LBᵀ)) = 0;  A_L P + P A_Lᵀ + I = 0.
-    let x1s = crate::lyapunov::solve_continuous_lyapunov(pr.al.as_ref(), (-&k0).as_ref()).ctx(what)?;
-    let pps = crate::lyapunov::solve_continuous_lyapunov(pr.al.as_ref(), Mat::<f64>::identity(n, n).as_ref())
-        .ctx(what)?;
+    let x1s =
+        crate::lyapunov::solve_continuous_lyapunov(pr.al.as_ref(), (-&k0).as_ref()).ctx(what)?;
+    let pps = crate::lyapunov::solve_continuous_lyapunov(
+        pr.al.as_ref(),
+        Mat::<f64>::identity(n, n).as_ref(),
+    )
+    .ctx(what)?;
     let x1 = sym_part(x1s.x.as_ref());
     let pm = sym_part(pps.x.as_ref());
     let ginv = inv_chol_factor("P (A_L P + P A_Lᵀ + I = 0)", pm.as_ref())?;
@@ -353,7 +422,18 @@ pub fn feedback_constructive(
     };
     // finish() works from X in balanced coordinates: X_z = T⁻¹XT⁻¹ (exact diagonal scaling).
     let xz = scale(x.as_ref(), &di, &di);
-    finish(what, &pr, l, dc, params, xz, &d, Some((alpha, (lo, hi))), report, opts)
+    finish(
+        what,
+        &pr,
+        l,
+        dc,
+        params,
+        xz,
+        &d,
+        Some((alpha, (lo, hi))),
+        report,
+        opts,
+    )
 }
 
 /// Result of the `relax` mode.
@@ -387,15 +467,34 @@ pub fn feedback_relax(
     opts: &DesignOptions,
 ) -> LmiResult<RelaxReport> {
     if !(backoff > 0.0 && backoff < 1.0) {
-        return Err(LmiError::param("backoff", format!("must be in (0, 1), got {backoff}")));
+        return Err(LmiError::param(
+            "backoff",
+            format!("must be in (0, 1), got {backoff}"),
+        ));
     }
     let what = "Corollary 2 relax (min s: X ⪯ sΔ₁⁻¹)";
     let pr = prepare(plant, dc, l, params)?;
     let d = resolve(&opts.scaling, pr.a_d.as_ref(), pr.b.as_ref(), pr.c.as_ref())?;
-    let lmi = build_lmi(&pr, l, params, &d, Centering::Feasibility { margin: 0.0 }, true)?;
+    let lmi = build_lmi(
+        &pr,
+        l,
+        params,
+        &d,
+        Centering::Feasibility { margin: 0.0 },
+        true,
+    )?;
     let sol = solve_problem(&lmi.problem, opts)?;
-    let report = report_of(what, &lmi.problem, &sol, None, scaling_desc(&opts.scaling, &d));
-    let detail = format!("{} iterations, {:.2} s, residuals {:.2e}/{:.2e}", sol.iterations, sol.seconds, sol.primal_residual, sol.dual_residual);
+    let report = report_of(
+        what,
+        &lmi.problem,
+        &sol,
+        None,
+        scaling_desc(&opts.scaling, &d),
+    );
+    let detail = format!(
+        "{} iterations, {:.2} s, residuals {:.2e}/{:.2e}",
+        sol.iterations, sol.seconds, sol.primal_residual, sol.dual_residual
+    );
     match sol.status {
         SolveStatus::Solved | SolveStatus::AlmostSolved => {}
         SolveStatus::Infeasible => {
@@ -403,14 +502,26 @@ pub fn feedback_relax(
                 problem: what.into(),
                 status: sol.status,
                 max_margin: None,
-                detail: format!("infeasible for every scaling of Δ₁: the Γ bounds and X ⪰ Δ₂⁻¹ conflict ({detail})"),
+                detail: format!(
+                "infeasible for every scaling of Δ₁: the Γ bounds and X ⪰ Δ₂⁻¹ conflict ({detail})"
+            ),
             })
         }
-        st => return Err(LmiError::SolverFailed { problem: what.into(), status: st, detail }),
+        st => {
+            return Err(LmiError::SolverFailed {
+                problem: what.into(),
+                status: st,
+                detail,
+            })
+        }
     }
     let s = sol.objective;
     if !(s > 0.0 && s.is_finite()) {
-        return Err(LmiError::SolverFailed { problem: what.into(), status: sol.status, detail: format!("s* = {s} is not positive ({detail})") });
+        return Err(LmiError::SolverFailed {
+            problem: what.into(),
+            status: sol.status,
+            detail: format!("s* = {s} is not positive ({detail})"),
+        });
     }
     let t_max = 1.0 / s;
     let t_used = (backoff * t_max).min(1.0);

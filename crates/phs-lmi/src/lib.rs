@@ -13,6 +13,9 @@
 //! * [`certificate`] — solver-independent certificates of every design.
 //! * [`scaling`] — diagonal state balancing used to solve every SDP in well-scaled coordinates.
 //! * [`design`] — solver selection, options and the serializable [`design::DesignRecord`].
+// `!(x > tol)` is used on purpose throughout: it is true for NaN, so a NaN never passes a check.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod certificate;
 pub mod clarabel_backend;
 pub mod design;

@@ -38,7 +38,9 @@ use phs_core::LinearPhs;
 use serde::{Deserialize, Serialize};
 
 use crate::certificate::{self, ObserverCertificate};
-use crate::design::{inv_chol_factor, scaling_desc, solve_margin, DesignOptions, MarginLmi, SolverReport};
+use crate::design::{
+    inv_chol_factor, scaling_desc, solve_margin, DesignOptions, MarginLmi, SolverReport,
+};
 use crate::error::{Ctx, LmiError, LmiResult};
 use crate::scaling::{recip, resolve, scale, scale_cols, scale_rows};
 
@@ -77,7 +79,15 @@ pub struct Corollary1Params {
 impl Corollary1Params {
     /// Scalar multiples of identities: `Λ₁ = l1·I_n`, `Λ₂ = l2·I_n`, `Ξ₁ = x1·I_{n−m}`,
     /// `Ξ₂ = x2·I_{n−m}` (the paper's Table I form).
-    pub fn scaled_identity(n: usize, m: usize, l1: f64, l2: f64, x1: f64, x2: f64, gamma: f64) -> Self {
+    pub fn scaled_identity(
+        n: usize,
+        m: usize,
+        l1: f64,
+        l2: f64,
+        x1: f64,
+        x2: f64,
+        gamma: f64,
+    ) -> Self {
         let k = n.saturating_sub(m);
         Self {
             lambda1: Mat::<f64>::identity(n, n) * faer::Scale(l1),
@@ -142,7 +152,8 @@ pub fn damped_matrix(plant: &LinearPhs, dc: MatRef<'_, f64>) -> LmiResult<Mat<f6
     let m = plant.m();
     check_shape("Dc", dc, m, m).ctx("D_c")?;
     check_finite("Dc", dc).ctx("D_c")?;
-    phs_core::linear::check_pd("Dc", dc, 1e-10, 0.0).ctx("D_c must be symmetric positive definite")?;
+    phs_core::linear::check_pd("Dc", dc, 1e-10, 0.0)
+        .ctx("D_c must be symmetric positive definite")?;
     let bdc = matmul(plant.b(), dc);
     Ok(plant.a() - matmul(bdc.as_ref(), plant.c().as_ref()))
 }
@@ -154,10 +165,17 @@ pub fn orthonormal_annihilator(b: MatRef<'_, f64>) -> LmiResult<Mat<f64>> {
     if rank < m {
         return Err(LmiError::model(
             "annihilator",
-            phs_core::PhsError::RankDeficient { name: "B".into(), rank, expected: m, ratio },
+            phs_core::PhsError::RankDeficient {
+                name: "B".into(),
+                rank,
+                expected: m,
+                ratio,
+            },
         ));
     }
-    let svd = b.svd().map_err(|e| LmiError::param("B", format!("SVD failed: {e:?}")))?;
+    let svd = b
+        .svd()
+        .map_err(|e| LmiError::param("B", format!("SVD failed: {e:?}")))?;
     let u = svd.U();
     Ok(Mat::from_fn(n - m, n, |i, j| u[(j, m + i)]))
 }
@@ -171,14 +189,21 @@ pub fn validate_annihilator(bp: MatRef<'_, f64>, b: MatRef<'_, f64>) -> LmiResul
     if r > 1e-10 * bp.norm_l2() * b.norm_l2() {
         return Err(LmiError::param(
             "b_perp",
-            format!("does not annihilate: ‖B⊥B‖_F = {r:.3e} (‖B⊥‖ = {:.3e}, ‖B‖ = {:.3e})", bp.norm_l2(), b.norm_l2()),
+            format!(
+                "does not annihilate: ‖B⊥B‖_F = {r:.3e} (‖B⊥‖ = {:.3e}, ‖B‖ = {:.3e})",
+                bp.norm_l2(),
+                b.norm_l2()
+            ),
         ));
     }
     let (rank, ratio) = numerical_rank("Bperp", bp, 1e-12).ctx("b_perp")?;
     if rank < n - m {
         return Err(LmiError::param(
             "b_perp",
-            format!("rank {rank} < n − m = {} (σ_min/σ_max = {ratio:.3e})", n - m),
+            format!(
+                "rank {rank} < n − m = {} (σ_min/σ_max = {ratio:.3e})",
+                n - m
+            ),
         ));
     }
     Ok(())
@@ -189,7 +214,10 @@ fn check_sym_param(name: &str, m: MatRef<'_, f64>, k: usize) -> LmiResult<()> {
     check_finite(name, m).ctx("design parameter")?;
     let r = sym_residual(m);
     if r > 1e-12 * phs_core::dense::max_abs(m).max(f64::MIN_POSITIVE) {
-        return Err(LmiError::param(name, format!("not symmetric: ‖M − Mᵀ‖_max = {r:.3e}")));
+        return Err(LmiError::param(
+            name,
+            format!("not symmetric: ‖M − Mᵀ‖_max = {r:.3e}"),
+        ));
     }
     Ok(())
 }
@@ -218,16 +246,24 @@ pub fn check_corollary1_params(p: &Corollary1Params, n: usize, m: usize) -> LmiR
     check_sym_param("Xi1", p.xi1.as_ref(), n - m)?;
     check_sym_param("Xi2", p.xi2.as_ref(), n - m)?;
     check_definite("Lambda1", p.lambda1.as_ref(), true)?;
-    check_definite("Lambda2 - Lambda1", (&p.lambda2 - &p.lambda1).as_ref(), true)?;
+    check_definite(
+        "Lambda2 - Lambda1",
+        (&p.lambda2 - &p.lambda1).as_ref(),
+        true,
+    )?;
     check_definite("Xi1", p.xi1.as_ref(), false)?;
     check_definite("Xi2 - Xi1", (&p.xi2 - &p.xi1).as_ref(), true)?;
     if !(p.gamma.is_finite() && p.gamma > 0.0) {
-        return Err(LmiError::param("gamma", format!("must be finite and > 0, got {}", p.gamma)));
+        return Err(LmiError::param(
+            "gamma",
+            format!("must be finite and > 0, got {}", p.gamma),
+        ));
     }
     Ok(())
 }
 
 /// Corollary 1 in z-coordinates `x_p = diag(dp) z` of the primal problem, mapped back.
+#[allow(clippy::too_many_arguments)]
 fn corollary1_core(
     what: &str,
     a: MatRef<'_, f64>,
@@ -257,22 +293,56 @@ fn corollary1_core(
     let half = &id * faer::Scale(0.5);
     let mhalf = &id * faer::Scale(-0.5);
     let mut lmi = MarginLmi::new(n, opts.centering);
-    lmi.add("X - Lambda2^{-1} > 0", &v_l, &(-&l2i), &[(half.clone(), id.clone())], true);
-    lmi.add("Lambda1^{-1} - X > 0", &v_l, &l1i, &[(mhalf, id.clone())], true);
-    lmi.add("M(X) - Xi1 >= 0", &v_x, &(-&p.xi1), &[(-&ez, bpz.clone())], true);
-    lmi.add("Xi2 - M(X) >= 0", &v_x, &p.xi2, &[(ez.clone(), bpz.clone())], true);
+    lmi.add(
+        "X - Lambda2^{-1} > 0",
+        &v_l,
+        &(-&l2i),
+        &[(half.clone(), id.clone())],
+        true,
+    );
+    lmi.add(
+        "Lambda1^{-1} - X > 0",
+        &v_l,
+        &l1i,
+        &[(mhalf, id.clone())],
+        true,
+    );
+    lmi.add(
+        "M(X) - Xi1 >= 0",
+        &v_x,
+        &(-&p.xi1),
+        &[(-&ez, bpz.clone())],
+        true,
+    );
+    lmi.add(
+        "Xi2 - M(X) >= 0",
+        &v_x,
+        &p.xi2,
+        &[(ez.clone(), bpz.clone())],
+        true,
+    );
     let (xz, tau, report) = solve_margin(what, &lmi, opts, scaling)?;
     let xz = sym_part(xz.as_ref());
     // eq. (13): S_d = [B⊥; Bᵀ]⁻¹ [E⊥X; −BᵀXE⊥ᵀ(B⊥B⊥ᵀ)⁻¹B⊥ − γBᵀ].
     let k = bpz.nrows();
     let m = bz.ncols();
-    let tm = Mat::from_fn(n, n, |i, j| if i < k { bpz[(i, j)] } else { bz[(j, i - k)] });
+    let tm = Mat::from_fn(
+        n,
+        n,
+        |i, j| if i < k { bpz[(i, j)] } else { bz[(j, i - k)] },
+    );
     let exz = matmul(ez.as_ref(), xz.as_ref());
     let bbt = matmul(bpz.as_ref(), bpz.transpose());
     let pinv = solve("B⊥B⊥ᵀ", bbt.as_ref(), bpz.as_ref()).ctx(what)?; // (B⊥B⊥ᵀ)⁻¹B⊥
     let lower = -phs_core::dense::matmul3(bz.transpose(), exz.transpose(), pinv.as_ref())
         - bz.transpose() * faer::Scale(p.gamma);
-    let rhs = Mat::from_fn(n, n, |i, j| if i < k { exz[(i, j)] } else { lower[(i - k, j)] });
+    let rhs = Mat::from_fn(n, n, |i, j| {
+        if i < k {
+            exz[(i, j)]
+        } else {
+            lower[(i - k, j)]
+        }
+    });
     let sz = solve("[B⊥; Bᵀ]", tm.as_ref(), rhs.as_ref()).ctx(what)?;
     let jz = skew_part(sz.as_ref());
     let rz = -sym_part(sz.as_ref());
@@ -280,7 +350,12 @@ fn corollary1_core(
     // F = (BᵀB)⁻¹Bᵀ(S_dQ_d − A).
     let btb = matmul(bz.transpose(), bz.as_ref());
     let sq = matmul(sz.as_ref(), qz.as_ref()) - &az;
-    let fz = solve("BᵀB", btb.as_ref(), matmul(bz.transpose(), sq.as_ref()).as_ref()).ctx(what)?;
+    let fz = solve(
+        "BᵀB",
+        btb.as_ref(),
+        matmul(bz.transpose(), sq.as_ref()).as_ref(),
+    )
+    .ctx(what)?;
     debug_assert_eq!(fz.nrows(), m);
     // Back to the original units.
     let design = Corollary1Design {
@@ -318,7 +393,10 @@ pub fn corollary1(
     check_shape("B", b, n, b.ncols()).ctx("Corollary 1")?;
     let m = b.ncols();
     if m == 0 || m >= n {
-        return Err(LmiError::param("B", format!("needs 1 ≤ m < n, got m = {m}, n = {n}")));
+        return Err(LmiError::param(
+            "B",
+            format!("needs 1 ≤ m < n, got m = {m}, n = {n}"),
+        ));
     }
     check_corollary1_params(params, n, m)?;
     let bp = resolve_annihilator(&params.b_perp, b)?;
@@ -338,7 +416,10 @@ pub fn observer_lmi(
 ) -> LmiResult<ObserverGain> {
     let (n, m) = (plant.n(), plant.m());
     if m >= n {
-        return Err(LmiError::param("B", format!("Corollary 1 needs m < n, got m = {m}, n = {n}")));
+        return Err(LmiError::param(
+            "B",
+            format!("Corollary 1 needs m < n, got m = {m}, n = {n}"),
+        ));
     }
     let a_d = damped_matrix(plant, dc)?;
     let c = plant.c();

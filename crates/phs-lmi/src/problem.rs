@@ -45,7 +45,11 @@ pub struct VarDecl {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Term {
     /// `A X Bᵀ + B X Aᵀ` with `X` symmetric `k×k`, `A`, `B` of size `s×k` (`s` the block size).
-    Congruence { var: VarId, a: Mat<f64>, b: Mat<f64> },
+    Congruence {
+        var: VarId,
+        a: Mat<f64>,
+        b: Mat<f64>,
+    },
     /// `t · M` with `t` a scalar variable and `M` symmetric `s×s`.
     Scalar { var: VarId, m: Mat<f64> },
 }
@@ -161,9 +165,16 @@ impl LmiProblem {
     /// Evaluates every block `F_k(X, t)` at the given variable values (in the order of
     /// [`LmiProblem::vars`]). Used by certificates, independently of any backend.
     pub fn evaluate(&self, values: &[VarValue]) -> Result<Vec<Mat<f64>>, BackendError> {
-        let err = |m: String| BackendError { backend: "evaluate", message: m };
+        let err = |m: String| BackendError {
+            backend: "evaluate",
+            message: m,
+        };
         if values.len() != self.vars.len() {
-            return Err(err(format!("{} values for {} variables", values.len(), self.vars.len())));
+            return Err(err(format!(
+                "{} values for {} variables",
+                values.len(),
+                self.vars.len()
+            )));
         }
         let mut out = Vec::with_capacity(self.blocks.len());
         for blk in &self.blocks {
@@ -172,7 +183,10 @@ impl LmiProblem {
                 match term {
                     Term::Congruence { var, a, b } => {
                         let VarValue::Symmetric(x) = &values[var.0] else {
-                            return Err(err(format!("block {}: variable {} is not a matrix", blk.name, var.0)));
+                            return Err(err(format!(
+                                "block {}: variable {} is not a matrix",
+                                blk.name, var.0
+                            )));
                         };
                         let axb = phs_core::dense::matmul3(a.as_ref(), x.as_ref(), b.transpose());
                         f += &axb;
@@ -180,7 +194,10 @@ impl LmiProblem {
                     }
                     Term::Scalar { var, m } => {
                         let VarValue::Scalar(t) = values[var.0] else {
-                            return Err(err(format!("block {}: variable {} is not a scalar", blk.name, var.0)));
+                            return Err(err(format!(
+                                "block {}: variable {} is not a scalar",
+                                blk.name, var.0
+                            )));
                         };
                         f += m * faer::Scale(t);
                     }
@@ -199,18 +216,28 @@ impl LmiProblem {
 impl LmiProblem {
     /// An empty problem with the given objective.
     pub fn new(objective: Objective) -> Self {
-        Self { vars: Vec::new(), blocks: Vec::new(), objective }
+        Self {
+            vars: Vec::new(),
+            blocks: Vec::new(),
+            objective,
+        }
     }
 
     /// Declares a symmetric `k×k` matrix variable.
     pub fn add_symmetric(&mut self, name: &str, k: usize) -> VarId {
-        self.vars.push(VarDecl { name: name.into(), kind: VarKind::Symmetric(k) });
+        self.vars.push(VarDecl {
+            name: name.into(),
+            kind: VarKind::Symmetric(k),
+        });
         VarId(self.vars.len() - 1)
     }
 
     /// Declares a scalar variable.
     pub fn add_scalar(&mut self, name: &str) -> VarId {
-        self.vars.push(VarDecl { name: name.into(), kind: VarKind::Scalar });
+        self.vars.push(VarDecl {
+            name: name.into(),
+            kind: VarKind::Scalar,
+        });
         VarId(self.vars.len() - 1)
     }
 
@@ -233,7 +260,10 @@ impl LmiProblem {
     /// Checks shapes, variable references, finiteness and symmetry of every constant and
     /// scalar coefficient (relative tolerance `1e-12·‖M‖_max`).
     pub fn validate(&self, backend: &'static str) -> Result<(), BackendError> {
-        let err = |m: String| BackendError { backend, message: m };
+        let err = |m: String| BackendError {
+            backend,
+            message: m,
+        };
         let finite = |what: &str, m: &Mat<f64>| -> Result<(), BackendError> {
             for j in 0..m.ncols() {
                 for i in 0..m.nrows() {
@@ -248,7 +278,9 @@ impl LmiProblem {
             let r = phs_core::dense::sym_residual(m.as_ref());
             let s = phs_core::dense::max_abs(m.as_ref());
             if r > 1e-12 * s.max(f64::MIN_POSITIVE) {
-                return Err(err(format!("{what} is not symmetric (‖M − Mᵀ‖_max = {r:.3e})")));
+                return Err(err(format!(
+                    "{what} is not symmetric (‖M − Mᵀ‖_max = {r:.3e})"
+                )));
             }
             Ok(())
         };
@@ -312,7 +344,12 @@ impl LmiProblem {
         for (v, c) in obj {
             match self.vars.get(v.0) {
                 Some(d) if d.kind == VarKind::Scalar => {}
-                _ => return Err(err(format!("objective refers to variable {} (not a scalar)", v.0))),
+                _ => {
+                    return Err(err(format!(
+                        "objective refers to variable {} (not a scalar)",
+                        v.0
+                    )))
+                }
             }
             if !c.is_finite() {
                 return Err(err(format!("objective coefficient {c} is not finite")));
@@ -325,7 +362,11 @@ impl LmiProblem {
 impl LmiBlock {
     /// A block `F = C (+ terms) ⪰ 0` with the given constant.
     pub fn new(name: &str, constant: Mat<f64>) -> Self {
-        Self { name: name.into(), constant, terms: Vec::new() }
+        Self {
+            name: name.into(),
+            constant,
+            terms: Vec::new(),
+        }
     }
     /// Adds `A X Bᵀ + B X Aᵀ`.
     pub fn congruence(mut self, var: VarId, a: Mat<f64>, b: Mat<f64>) -> Self {

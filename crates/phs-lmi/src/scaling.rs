@@ -28,20 +28,15 @@
 use faer::{Mat, MatRef};
 
 /// How the SDPs are scaled.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub enum Scaling {
     /// Solve in the original coordinates (`T = I`).
     None,
     /// Diagonal balancing of `[A_D B; C 0]` (default).
+    #[default]
     Balance,
     /// A user-given diagonal `d` (`x = diag(d) z`).
     Diagonal(Vec<f64>),
-}
-
-impl Default for Scaling {
-    fn default() -> Self {
-        Scaling::Balance
-    }
 }
 
 /// Diagonal balancing of `[A B; C 0]` over the state indices (see the module docs).
@@ -51,9 +46,17 @@ pub fn balance(a: MatRef<'_, f64>, b: MatRef<'_, f64>, c: MatRef<'_, f64>) -> Ve
     let n = a.nrows();
     let mut d = vec![1.0f64; n];
     // Squared entries, once.
-    let a2 = Mat::from_fn(n, n, |i, j| if i == j { 0.0 } else { a[(i, j)] * a[(i, j)] });
-    let b2: Vec<f64> = (0..n).map(|i| (0..b.ncols()).map(|k| b[(i, k)] * b[(i, k)]).sum()).collect();
-    let c2: Vec<f64> = (0..n).map(|j| (0..c.nrows()).map(|k| c[(k, j)] * c[(k, j)]).sum()).collect();
+    let a2 = Mat::from_fn(
+        n,
+        n,
+        |i, j| if i == j { 0.0 } else { a[(i, j)] * a[(i, j)] },
+    );
+    let b2: Vec<f64> = (0..n)
+        .map(|i| (0..b.ncols()).map(|k| b[(i, k)] * b[(i, k)]).sum())
+        .collect();
+    let c2: Vec<f64> = (0..n)
+        .map(|j| (0..c.nrows()).map(|k| c[(k, j)] * c[(k, j)]).sum())
+        .collect();
     for _sweep in 0..5000 {
         let mut change = 0.0f64;
         for i in 0..n {
@@ -114,7 +117,10 @@ pub fn resolve(
                     format!("diagonal scaling has {} entries for n = {n}", d.len()),
                 ));
             }
-            if let Some((i, v)) = d.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0))
+            if let Some((i, v)) = d
+                .iter()
+                .enumerate()
+                .find(|(_, v)| !(v.is_finite() && **v > 0.0))
             {
                 return Err(crate::LmiError::param(
                     "scaling",

@@ -41,11 +41,24 @@ fn beam_table_i_and_table_ii_lmi_designs_are_certified() {
         fb.k.norm_l2(),
         fb.certificate.hurwitz[2].margin
     );
-    let rec = DesignRecord::new(&plant, dc.as_ref(), &obs, &fb, serde_json::json!({"table": "I/II LMI"}));
+    let rec = DesignRecord::new(
+        &plant,
+        dc.as_ref(),
+        &obs,
+        &fb,
+        serde_json::json!({"table": "I/II LMI"}),
+    );
     assert!(rec.certificate.pass);
 
     // Constructive design (no SDP) with the same L: certified or a clear interval error.
-    match feedback_constructive(&plant, dc.as_ref(), obs.l.as_ref(), &pf, AlphaChoice::default(), &opts) {
+    match feedback_constructive(
+        &plant,
+        dc.as_ref(),
+        obs.l.as_ref(),
+        &pf,
+        AlphaChoice::default(),
+        &opts,
+    ) {
         Ok(c) => assert!(c.certificate.pass),
         Err(e) => assert!(e.to_string().contains("no α satisfies"), "{e}"),
     }
@@ -60,12 +73,29 @@ fn beam_lqe_observer_and_constructive_feedback() {
     // Q̄ built from the collocated output (C_1, C_2 rows of C) with γ₁ = γ₂ = 100 and a small
     // identity part so that every mode is weighted; R̄ = I₂.
     let c = plant.c();
-    let q_bar = phs_core::dense::matmul(c.transpose(), c.as_ref()) * faer::Scale(100.0) + scaled_eye(n, 1.0);
-    let lqe = observer_lqe(&plant, dc.as_ref(), &LqeParams { q_bar, r_bar: scaled_eye(2, 1.0), n_bar: None }, &opts)
-        .unwrap();
+    let q_bar = phs_core::dense::matmul(c.transpose(), c.as_ref()) * faer::Scale(100.0)
+        + scaled_eye(n, 1.0);
+    let lqe = observer_lqe(
+        &plant,
+        dc.as_ref(),
+        &LqeParams {
+            q_bar,
+            r_bar: scaled_eye(2, 1.0),
+            n_bar: None,
+        },
+        &opts,
+    )
+    .unwrap();
     assert!(lqe.certificate.riccati_residual.unwrap() <= 1e-10);
     let pf = Corollary2Params::scaled_identity(n, 0.001, 1000.0, 1e-4, 1e4);
-    let fb = feedback_constructive(&plant, dc.as_ref(), lqe.l.as_ref(), &pf, AlphaChoice::default(), &opts)
-        .unwrap();
+    let fb = feedback_constructive(
+        &plant,
+        dc.as_ref(),
+        lqe.l.as_ref(),
+        &pf,
+        AlphaChoice::default(),
+        &opts,
+    )
+    .unwrap();
     assert!(fb.certificate.pass, "{:?}", fb.certificate.failures);
 }

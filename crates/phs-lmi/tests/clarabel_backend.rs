@@ -11,7 +11,9 @@ fn eye(n: usize) -> Mat<f64> {
 /// min t s.t. tI − M ⪰ 0 gives λ_max(M) (full, non-diagonal M: tests the √2 off-diagonals).
 #[test]
 fn lambda_max_known_answer() {
-    let m = Mat::from_fn(4, 4, |i, j| 1.0 / (1.0 + i as f64 + j as f64) + if i == j { 0.3 } else { 0.0 });
+    let m = Mat::from_fn(4, 4, |i, j| {
+        1.0 / (1.0 + i as f64 + j as f64) + if i == j { 0.3 } else { 0.0 }
+    });
     let lmax = phs_core::dense::sym_eig_range("M", m.as_ref()).unwrap().1;
     let mut p = LmiProblem::new(Objective::Minimize(vec![]));
     let t = p.add_scalar("t");
@@ -19,7 +21,11 @@ fn lambda_max_known_answer() {
     p.add_block(LmiBlock::new("tI − M", -&m).scalar(t, eye(4)));
     let s = solve(&p, &ClarabelSettings::default()).unwrap();
     assert_eq!(s.status, SolveStatus::Solved);
-    assert!((s.objective - lmax).abs() < 1e-7 * lmax, "{} vs {lmax}", s.objective);
+    assert!(
+        (s.objective - lmax).abs() < 1e-7 * lmax,
+        "{} vs {lmax}",
+        s.objective
+    );
     assert!((s.values[0].as_scalar().unwrap() - lmax).abs() < 1e-7);
 }
 
@@ -67,7 +73,9 @@ fn off_diagonal_scaling_known_answer() {
     let mut p = LmiProblem::new(Objective::Feasibility);
     let x = p.add_scalar("x");
     p.objective = Objective::Maximize(vec![(x, 1.0)]);
-    p.add_block(LmiBlock::new("[[1,x],[x,1]]", eye(2)).scalar(x, faer::mat![[0.0, 1.0], [1.0, 0.0]]));
+    p.add_block(
+        LmiBlock::new("[[1,x],[x,1]]", eye(2)).scalar(x, faer::mat![[0.0, 1.0], [1.0, 0.0]]),
+    );
     let s = solve(&p, &ClarabelSettings::default()).unwrap();
     assert_eq!(s.status, SolveStatus::Solved);
     assert!((s.objective - 1.0).abs() < 1e-7, "{}", s.objective);
@@ -79,7 +87,13 @@ fn infeasible_status_and_farkas_certificate() {
     let mut p = LmiProblem::new(Objective::Feasibility);
     let x = p.add_symmetric("X", 3);
     p.add_block(LmiBlock::new("X − I", -eye(3)).congruence(x, eye(3) * faer::Scale(0.5), eye(3)));
-    p.add_block(LmiBlock::new("½I − X", eye(3) * faer::Scale(0.5)).congruence(x, eye(3) * faer::Scale(-0.5), eye(3)));
+    p.add_block(
+        LmiBlock::new("½I − X", eye(3) * faer::Scale(0.5)).congruence(
+            x,
+            eye(3) * faer::Scale(-0.5),
+            eye(3),
+        ),
+    );
     let s = solve(&p, &ClarabelSettings::default()).unwrap();
     assert_eq!(s.status, SolveStatus::Infeasible);
     let z = s.dual.unwrap();

@@ -65,7 +65,21 @@ fn corollary1_observer_and_corollary2_feedback() {
         serde_json::json!({"Dc": 0.5}),
     );
     let js = serde_json::to_value(&rec).unwrap();
-    for key in ["A", "B", "C", "Dc", "L", "K", "Jc", "Rc", "Qc", "Bc", "params", "certificate", "solver"] {
+    for key in [
+        "A",
+        "B",
+        "C",
+        "Dc",
+        "L",
+        "K",
+        "Jc",
+        "Rc",
+        "Qc",
+        "Bc",
+        "params",
+        "certificate",
+        "solver",
+    ] {
         assert!(js.get(key).is_some(), "missing {key}");
     }
     assert_eq!(js["solver"]["status"], "Solved");
@@ -80,14 +94,25 @@ fn constructive_design_matches_the_proof() {
     let lqe = observer_lqe(
         &plant,
         dc.as_ref(),
-        &LqeParams { q_bar: scaled_eye(N, 1.0), r_bar: scaled_eye(M, 1.0), n_bar: None },
+        &LqeParams {
+            q_bar: scaled_eye(N, 1.0),
+            r_bar: scaled_eye(M, 1.0),
+            n_bar: None,
+        },
         &opts,
     )
     .unwrap();
     assert!(lqe.certificate.riccati_residual.unwrap() <= 1e-10);
     let p = Corollary2Params::scaled_identity(N, 1e-3, 1e3, 1e-4, 1e4);
-    let fb = feedback_constructive(&plant, dc.as_ref(), lqe.l.as_ref(), &p, AlphaChoice::default(), &opts)
-        .unwrap();
+    let fb = feedback_constructive(
+        &plant,
+        dc.as_ref(),
+        lqe.l.as_ref(),
+        &p,
+        AlphaChoice::default(),
+        &opts,
+    )
+    .unwrap();
     assert!(fb.certificate.pass, "{:?}", fb.certificate.failures);
     // R_c = α/2·I exactly (proof of Corollary 2).
     let alpha = fb.alpha.unwrap();
@@ -96,9 +121,19 @@ fn constructive_design_matches_the_proof() {
     let (lo, hi) = fb.alpha_interval.unwrap();
     assert!(lo <= alpha && alpha <= hi);
     // A value outside the interval is rejected with the interval in the message.
-    let e = feedback_constructive(&plant, dc.as_ref(), lqe.l.as_ref(), &p, AlphaChoice::Value(hi * 2.0), &opts)
-        .unwrap_err();
-    assert!(e.to_string().contains("outside the admissible interval"), "{e}");
+    let e = feedback_constructive(
+        &plant,
+        dc.as_ref(),
+        lqe.l.as_ref(),
+        &p,
+        AlphaChoice::Value(hi * 2.0),
+        &opts,
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string().contains("outside the admissible interval"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -142,9 +177,13 @@ fn pre_checks_name_the_field() {
     assert!(e.to_string().contains("Lambda2 - Lambda1"), "{e}");
     let mut p = obs_params();
     p.gamma = -1.0;
-    assert!(observer_lmi(&plant, dc.as_ref(), &p, &opts).unwrap_err().to_string().contains("gamma"));
+    assert!(observer_lmi(&plant, dc.as_ref(), &p, &opts)
+        .unwrap_err()
+        .to_string()
+        .contains("gamma"));
     let mut p = obs_params();
-    p.b_perp = phs_lmi::observer::BPerp::Given(faer::Mat::from_fn(N - M, N, |i, j| (i == j) as u8 as f64));
+    p.b_perp =
+        phs_lmi::observer::BPerp::Given(faer::Mat::from_fn(N - M, N, |i, j| (i == j) as u8 as f64));
     let e = observer_lmi(&plant, dc.as_ref(), &p, &opts).unwrap_err();
     assert!(e.to_string().contains("does not annihilate"), "{e}");
     // L = 0: A_L = A_D may be fine; an unstable L is rejected before any SDP.
@@ -153,7 +192,14 @@ fn pre_checks_name_the_field() {
     assert!(e.to_string().contains("Hurwitz"), "{e}");
     let mut q = fb_params();
     q.delta2 = scaled_eye(N, 1e-4);
-    let e = feedback_lmi(&plant, dc.as_ref(), faer::Mat::zeros(N, M).as_ref(), &q, &opts).unwrap_err();
+    let e = feedback_lmi(
+        &plant,
+        dc.as_ref(),
+        faer::Mat::zeros(N, M).as_ref(),
+        &q,
+        &opts,
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("Delta2 - Delta1"), "{e}");
     let e = observer_lmi(&plant, scaled_eye(M, -1.0).as_ref(), &obs_params(), &opts).unwrap_err();
     assert!(e.to_string().contains("D_c"), "{e}");

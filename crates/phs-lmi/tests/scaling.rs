@@ -18,7 +18,9 @@ fn design_is_invariant_under_diagonal_state_rescaling() {
     let plant = random_phs(n, m, 21);
     let dc = scaled_eye(m, 0.5);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-    let dd: Vec<f64> = (0..n).map(|_| 10f64.powf(rng.gen_range(-3.0..3.0))).collect();
+    let dd: Vec<f64> = (0..n)
+        .map(|_| 10f64.powf(rng.gen_range(-3.0..3.0)))
+        .collect();
     let di: Vec<f64> = dd.iter().map(|x| 1.0 / x).collect();
     // x' = Dx: J' = DJD, R' = DRD, Q' = D⁻¹QD⁻¹, B' = DB.
     let p2 = phs_core::LinearPhs::new(
@@ -75,7 +77,12 @@ fn balancing_is_equivariant() {
     let c2 = scale_cols(c.as_ref(), &di);
     let d2 = balance(a2.as_ref(), b2.as_ref(), c2.as_ref());
     for i in 0..n {
-        assert!((d2[i] / (dd[i] * d0[i]) - 1.0).abs() < 1e-9, "{i}: {} vs {}", d2[i], dd[i] * d0[i]);
+        assert!(
+            (d2[i] / (dd[i] * d0[i]) - 1.0).abs() < 1e-9,
+            "{i}: {} vs {}",
+            d2[i],
+            dd[i] * d0[i]
+        );
     }
     // The balanced matrix has equal row and column norms (state indices).
     let t = Mat::from_fn(n + m, n + m, |i, j| match (i < n, j < n) {
@@ -85,8 +92,14 @@ fn balancing_is_equivariant() {
         _ => 0.0,
     });
     for i in 0..n {
-        let r: f64 = (0..n + m).filter(|&j| j != i).map(|j| t[(i, j)].powi(2)).sum();
-        let cc: f64 = (0..n + m).filter(|&j| j != i).map(|j| t[(j, i)].powi(2)).sum();
+        let r: f64 = (0..n + m)
+            .filter(|&j| j != i)
+            .map(|j| t[(i, j)].powi(2))
+            .sum();
+        let cc: f64 = (0..n + m)
+            .filter(|&j| j != i)
+            .map(|j| t[(j, i)].powi(2))
+            .sum();
         assert!((r / cc - 1.0).abs() < 1e-9);
     }
 }

@@ -44,7 +44,13 @@ pub fn beam(nd: usize) -> LinearPhs {
             0.0
         }
     };
-    let fmat = |i: usize, j: usize| if i == j || i == j + 1 { 1.0 / (2.0 * h) } else { 0.0 };
+    let fmat = |i: usize, j: usize| {
+        if i == j || i == j + 1 {
+            1.0 / (2.0 * h)
+        } else {
+            0.0
+        }
+    };
     let mut j = Mat::<f64>::zeros(n, n);
     for r in 0..nd {
         for c in 0..nd {
