@@ -92,11 +92,12 @@ fn main() {
     let setup = t_setup.elapsed().as_secs_f64();
     let (a_cl, br) = lp.a_cl_triplets();
     println!(
-        "beam-like loop: n = {}, n_c = 40, m = 2, nnz(A_cl) = {}, nnz(J,R,Q,B) = {}, band LU (k_l, k_u) = {:?}, setup {:.2} ms",
+        "beam-like loop: n = {}, n_c = 40, m = 2, nnz(A_cl) = {}, nnz(J,R,Q,B) = {}, band LU (k_l, u_w) = {:?} pivoted = {}, setup {:.2} ms",
         plant.n(),
         a_cl.len(),
         plant.nnz(),
         lp.plant_factor_bandwidths(),
+        lp.plant_factor_pivoted(),
         setup * 1e3
     );
     let xh0 = vec![0.0; 40];
@@ -149,7 +150,9 @@ fn main() {
     match Command::new("python3").arg(script).arg(&file).output() {
         Ok(out) if out.status.success() => {
             let text = String::from_utf8_lossy(&out.stdout);
-            print!("{text}");
+            for line in text.lines().filter(|l| !l.starts_with("final ")) {
+                println!("{line}");
+            }
             let mut py_med = None;
             let mut zpy: Vec<f64> = Vec::new();
             for line in text.lines() {

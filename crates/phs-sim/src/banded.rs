@@ -111,17 +111,49 @@ pub(crate) fn bandwidths(a: &Csr) -> (usize, usize) {
 pub(crate) struct BandLu {
     n: usize,
     kl: usize,
-    kv: usize,
-    ldab: usize,
-    ab: Vec<f64>,
     ipiv: Vec<usize>,
-    /// `U(j, j)`; the strictly upper part of `ab` holds the row-scaled `U(i, j)/U(i, i)`.
+    /// `U(j, j)`.
     udiag: Vec<f64>,
+    /// Whether any row interchange happened.
+    pivoted: bool,
+    /// Compact solve data: `L` columns (`k_l` entries each, zero padded) and row-scaled
+    /// `U(i, j)/U(i, i)` columns above the diagonal (`uw` entries each, rows `j − uw .. j`).
+    lcols: Vec<f64>,
+    uw: usize,
+    ucols: Vec<f64>,
 }
 
 impl BandLu {
     /// Factorizes the square matrix `a` (already in its band-friendly ordering).
+    ///
+    /// Elimination without row interchanges is tried first (the midpoint matrix
+    /// `I − h(J − R)Q` of a PHS with diagonal `Q` is similar to a matrix with positive definite
+    /// symmetric part, for which it is stable) and kept when its growth factor
+    /// `max|U| / max|A|` is ≤ 100; otherwise partial pivoting is used.
     pub fn factor(what: &str, a: &Csr) -> Result<Self> {
+        match Self::factor_with(what, a, false) {
+            Ok(lu) if lu.growth(a) <= 100.0 => Ok(lu),
+            _ => Self::factor_with(what, a, true),
+        }
+    }
+
+    fn growth(&self, a: &Csr) -> f64 {
+        let umax = self
+            .udiag
+            .iter()
+            .map(|v| v.abs())
+            .chain(self.ucols.iter().zip(0..).map(|(v, k)| (v * self.udiag[self.row_of(k)]).abs()))
+            .fold(0.0f64, f64::max);
+        umax / a.max_abs().max(f64::MIN_POSITIVE)
+    }
+
+    /// Row index of the `k`-th entry of `ucols` (may point into the padding: clamped).
+    fn row_of(&self, k: usize) -> usize {
+        let (j, t) = (k / self.uw.max(1), k % self.uw.max(1));
+        (j + t).saturating_sub(self.uw).min(self.n - 1)
+    }
+
+    fn factor_with(what: &str, a: &Csr, pivoting: bool) -> Result<Self> {
         let n = a.nrows;
         let (kl, ku) = bandwidths(a);
         let kv = kl + ku;
@@ -138,7 +170,7 @@ impl BandLu {
             let col = j * ldab;
             let mut jp = 0;
             let mut best = ab[col + kv].abs();
-            for t in 1..=km {
+            for t in 1..=(if pivoting { km } else { 0 }) {
                 let v = ab[col + kv + t].abs();
                 if v > best {
                     best = v;
@@ -186,7 +218,31 @@ impl BandLu {
                 ab[kv + i - j + j * ldab] /= udiag[i];
             }
         }
-        Ok(Self { n, kl, kv, ldab, ab, ipiv, udiag })
+        let pivoted = ipiv.iter().enumerate().any(|(j, &p)| p != j);
+        let mut uw = 0;
+        for j in 0..n {
+            for i in j.saturating_sub(kv)..j {
+                if ab[kv + i - j + j * ldab] != 0.0 {
+                    uw = uw.max(j - i);
+                }
+            }
+        }
+        let mut lcols = vec![0.0; n * kl];
+        for j in 0..n {
+            for t in 1..=kl.min(n - 1 - j) {
+                lcols[j * kl + t - 1] = ab[j * ldab + kv + t];
+            }
+        }
+        let mut ucols = vec![0.0; n * uw];
+        for j in 0..n {
+            for t in 0..uw {
+                if j + t >= uw {
+                    let i = j + t - uw;
+                    ucols[j * uw + t] = ab[kv + i - j + j * ldab];
+                }
+            }
+        }
+        Ok(Self { n, kl, ipiv, udiag, pivoted, lcols, uw, ucols })
     }
 
     /// Dimension.
@@ -195,49 +251,61 @@ impl BandLu {
         self.n
     }
 
-    /// `(k_l, k_u + k_l)`: the bandwidths of `L` and `U`.
+    /// `(k_l, u_w)`: the bandwidths of `L` and `U` (`u_w ≤ k_u + k_l`, `= k_u` without row
+    /// interchanges).
     pub fn factor_bandwidths(&self) -> (usize, usize) {
-        (self.kl, self.kv)
+        (self.kl, self.uw)
     }
 
-    /// Solves `A x = b` in place.
+    /// Whether partial pivoting interchanged rows.
+    pub fn pivoted(&self) -> bool {
+        self.pivoted
+    }
+
+    /// Length of the padded right-hand side used by [`Self::solve_padded`]: `u_w + n + k_l`.
+    pub fn padded_len(&self) -> usize {
+        self.uw + self.n + self.kl
+    }
+
+    /// Offset of the vector inside the padded buffer.
+    pub fn pad_offset(&self) -> usize {
+        self.uw
+    }
+
+    /// Solves `A x = b` in place where `bp = [0; u_w] ++ b ++ [0; k_l]` (the paddings must be
+    /// zero on entry and are zero on exit). Fixed-length inner loops, no bounds branches.
     #[inline]
-    pub fn solve_in_place(&self, b: &mut [f64]) {
-        let n = self.n;
-        let (kl, kv, ldab) = (self.kl, self.kv, self.ldab);
-        let ab = &self.ab[..];
+    pub fn solve_padded(&self, bp: &mut [f64]) {
+        let (n, kl, uw) = (self.n, self.kl, self.uw);
+        assert_eq!(bp.len(), uw + n + kl);
         if kl > 0 {
-            for j in 0..n.saturating_sub(1) {
-                let lm = kl.min(n - 1 - j);
-                let jp = self.ipiv[j];
-                let bj = b[jp];
-                b[jp] = b[j];
-                b[j] = bj;
-                if bj != 0.0 {
-                    let l = &ab[j * ldab + kv + 1..j * ldab + kv + 1 + lm];
-                    let bb = &mut b[j + 1..j + 1 + lm];
-                    for (x, &lv) in bb.iter_mut().zip(l) {
-                        *x -= lv * bj;
-                    }
+            for j in 0..n {
+                if self.pivoted {
+                    bp.swap(uw + j, uw + self.ipiv[j]);
+                }
+                let bj = bp[uw + j];
+                let l = &self.lcols[j * kl..(j + 1) * kl];
+                let seg = &mut bp[uw + j + 1..uw + j + 1 + kl];
+                for (x, &lv) in seg.iter_mut().zip(l) {
+                    *x -= lv * bj;
                 }
             }
         }
-        for (x, &d) in b.iter_mut().zip(&self.udiag) {
+        for (x, &d) in bp[uw..uw + n].iter_mut().zip(&self.udiag) {
             *x /= d;
         }
-        for j in (0..n).rev() {
-            let xj = b[j];
-            let i0 = j.saturating_sub(kv);
-            let len = j - i0;
-            // U(i, j) for i in i0..j lives at ab[kv + i − j + j·ldab], contiguous in i.
-            let base = kv + i0 + j * ldab - j;
-            let u = &ab[base..base + len];
-            let bb = &mut b[i0..j];
-            for (x, &uv) in bb.iter_mut().zip(u) {
-                *x -= uv * xj;
+        if uw > 0 {
+            for j in (0..n).rev() {
+                let xj = bp[uw + j];
+                let u = &self.ucols[j * uw..(j + 1) * uw];
+                let seg = &mut bp[j..j + uw];
+                for (x, &uv) in seg.iter_mut().zip(u) {
+                    *x -= uv * xj;
+                }
             }
         }
     }
+
 }
 
 /// Cholesky of a symmetric band matrix in the given ordering; returns the smallest pivot

@@ -83,7 +83,9 @@ pub struct LinearClosedLoop {
 
 /// Reusable per-step buffers.
 struct Work {
+    /// Padded right-hand side / solution of the band solve (`a` lives at `off..off + n`).
     a: Vec<f64>,
+    off: usize,
     mid: Vec<f64>,
     cs: Vec<f64>,
     t: Vec<f64>,
@@ -134,8 +136,12 @@ impl LinearClosedLoop {
         for &(i, j, v) in &hb {
             p[j * n + i] += v;
         }
+        let mut buf = vec![0.0; lu.padded_len()];
+        let off = lu.pad_offset();
         for j in 0..m {
-            lu.solve_in_place(&mut p[j * n..(j + 1) * n]);
+            buf[off..off + n].copy_from_slice(&p[j * n..(j + 1) * n]);
+            lu.solve_padded(&mut buf);
+            p[j * n..(j + 1) * n].copy_from_slice(&buf[off..off + n]);
         }
         // W = −h(G_y − G_u D), h G_u.
         let gud = phs_core::dense::matmul(observer.g_u.as_ref(), d.as_ref());
@@ -240,6 +246,10 @@ impl LinearClosedLoop {
     pub fn plant_factor_bandwidths(&self) -> (usize, usize) {
         self.lu.factor_bandwidths()
     }
+    /// Whether the band LU of the plant block needed row interchanges.
+    pub fn plant_factor_pivoted(&self) -> bool {
+        self.lu.pivoted()
+    }
 
     /// One midpoint step in internal ordering: `(x, x̂) ← (x_{k+1}, x̂_{k+1})`; leaves the
     /// midpoint `(x_{k+½}, x̂_{k+½})` in `(w.mid, w.xhm)`.
@@ -247,10 +257,11 @@ impl LinearClosedLoop {
     fn step(&self, x: &mut [f64], xh: &mut [f64], r: &[f64], rzero: bool, w: &mut Work) {
         let (n, nc, m) = (self.n, self.nc, self.m);
         // a = h(A_p x + B r)
-        self.hap.matvec(x, &mut w.a);
+        let off = w.off;
+        self.hap.matvec(x, &mut w.a[off..off + n]);
         if !rzero {
             for &(i, j, v) in &self.hb {
-                w.a[i] += v * r[j];
+                w.a[off + i] += v * r[j];
             }
         }
         if nc > 0 {
@@ -266,12 +277,13 @@ impl LinearClosedLoop {
             gemv_acc(&self.w, nc, &w.cs, &mut w.t);
         }
         // s = M_pp⁻¹ a
-        self.lu.solve_in_place(&mut w.a);
+        self.lu.solve_padded(&mut w.a);
+        let a = &mut w.a[off..off + n];
         if nc > 0 {
             // x̂_{k+½} = S⁻¹(b − W C s)
             for i in 0..m {
                 let (ci, vi) = self.c.row(i);
-                w.cs[i] = -ci.iter().zip(vi).map(|(&q, &v)| v * w.a[q]).sum::<f64>();
+                w.cs[i] = -ci.iter().zip(vi).map(|(&q, &v)| v * a[q]).sum::<f64>();
             }
             gemv_acc(&self.w, nc, &w.cs, &mut w.t);
             w.xhm.iter_mut().for_each(|v| *v = 0.0);
@@ -282,12 +294,12 @@ impl LinearClosedLoop {
             for v in w.kx.iter_mut() {
                 *v = -*v;
             }
-            gemv_acc(&self.p, n, &w.kx, &mut w.a);
+            gemv_acc(&self.p, n, &w.kx, a);
             for (o, &v) in xh.iter_mut().zip(&w.xhm) {
                 *o = 2.0 * v - *o;
             }
         }
-        for ((o, &d), mid) in x.iter_mut().zip(&w.a).zip(w.mid.iter_mut()) {
+        for ((o, &d), mid) in x.iter_mut().zip(a.iter()).zip(w.mid.iter_mut()) {
             *mid = *o + d;
             *o += 2.0 * d;
         }
@@ -343,7 +355,8 @@ impl LinearClosedLoop {
         let mut x: Vec<f64> = self.perm.iter().map(|&p| x0[p]).collect();
         let mut xh = xhat0.to_vec();
         let mut w = Work {
-            a: vec![0.0; n],
+            a: vec![0.0; self.lu.padded_len()],
+            off: self.lu.pad_offset(),
             mid: vec![0.0; n],
             cs: vec![0.0; m],
             t: vec![0.0; nc],
@@ -414,7 +427,8 @@ impl LinearClosedLoop {
         let mut x: Vec<f64> = self.perm.iter().map(|&p| x0[p]).collect();
         let mut xh = xhat0.to_vec();
         let mut w = Work {
-            a: vec![0.0; n],
+            a: vec![0.0; self.lu.padded_len()],
+            off: self.lu.pad_offset(),
             mid: vec![0.0; n],
             cs: vec![0.0; m],
             t: vec![0.0; nc],
