@@ -7,9 +7,15 @@
 //! * [`PhController`] — the controller of eq. (11): a PHS with feedthrough
 //!   `(J_c, R_c, Q_c, B_c, D_c)` whose ISP / OSP / ZSD properties are checked by matrix
 //!   conditions and reported with margins.
-//! * [`analysis`] — Hurwitz margins, controllability / observability tests that stay reliable at
-//!   n = 400.
-//! * [`nonlinear`] — nonlinear PHS as a trait, equilibria and linearization.
+//! * [`analysis`] — Hurwitz margins; controllability / observability by the orthogonal
+//!   staircase reduction ([`analysis::controllability`], [`analysis::observability`],
+//!   [`LinearPhs::check_controllable_observable`]), reliable at n = 400, with a PBH
+//!   cross-check ([`analysis::pbh_margin`]) for small n.
+//! * [`nonlinear`] — nonlinear PHS as a trait ([`nonlinear::NonlinearPhs`], with
+//!   `y = gᵀ∇H` and `f(x, u)` as provided methods), finite-difference Hessians and Jacobians
+//!   with per-coordinate steps, equilibria by scaled Newton with a line search
+//!   ([`nonlinear::equilibrium`]) and linearization to a [`LinearPhs`]
+//!   ([`nonlinear::linearize`]).
 //!
 //! Matrices are `faer::Mat<f64>` in owned structs and `faer::MatRef<'_, f64>` at API boundaries.
 //! Every computation here uses sequential faer kernels (`Par::Seq`), so results do not depend on

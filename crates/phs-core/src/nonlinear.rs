@@ -347,7 +347,10 @@ impl Unknowns {
 /// line search, in scaled coordinates.
 ///
 /// * Unknowns are scaled, `w_i = x_i / s_i` (and `u_k / s_{u,k}`), with the scales of
-///   [`NewtonOptions`] (default: the model's [`NonlinearPhs::state_scale`]).
+///   [`NewtonOptions`] (default: the model's [`NonlinearPhs::state_scale`]), each capped by
+///   the magnitude of its initial guess when that is nonzero. `ftol` is measured in these
+///   units, so the scales must reflect the magnitudes of the solution (for the MEMS with all
+///   scales 1 and a zero guess for `p`, "converged" would mean `|δp| ≲ 1e−11 kg·m/s`).
 /// * Equations are scaled by `D_f = diag(max_j |∂f_i/∂w_j|)` evaluated at the initial guess,
 ///   so the scaled residual `D_f⁻¹ f` is measured in units of the scaled unknowns; with both
 ///   scalings a model whose entries span 1e−11 … 1e10 (the MEMS) is as easy as an O(1) one.
@@ -443,6 +446,24 @@ pub fn equilibrium<S: NonlinearPhs + ?Sized>(
             }
         }
     };
+    // Cap the scales by the magnitudes of the (nonzero) initial guess: an over-large scale
+    // (e.g. the default 1 for a state of size 1e−6) would make a poor guess look converged.
+    let mut unk = unk;
+    for &i in &unk.free_x {
+        let g = unk.x0[i].abs();
+        if g > 0.0 && g < unk.sx[i] {
+            unk.sx[i] = g;
+        }
+    }
+    if unk.solve_u {
+        for k in 0..m {
+            let g = unk.u0[k].abs();
+            if g > 0.0 && g < unk.su[k] {
+                unk.su[k] = g;
+            }
+        }
+    }
+    let unk = unk;
     let nu = unk.dim();
     if nu == 0 {
         return Err(PhsError::Invalid {

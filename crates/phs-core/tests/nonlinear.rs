@@ -368,3 +368,39 @@ fn errors_are_clear() {
         Err(PhsError::Invalid { .. })
     ));
 }
+
+#[test]
+fn mems_with_unit_scales_and_nonzero_guesses_still_converges() {
+    // All scales 1 (wrong by up to 11 orders of magnitude): the scales are capped by the
+    // nonzero initial guesses, so the same equilibrium is found, not a falsely "converged" guess.
+    let opts = NewtonOptions {
+        state_scale: Some(vec![1.0; 3]),
+        input_scale: Some(vec![1.0]),
+        ..Default::default()
+    };
+    let spec = EquilibriumSpec::PartialState(vec![(0, 0.5e-6)]);
+    let eq = equilibrium(&Mems, &spec, &[0.5e-6, 0.0, 1e-11], Some(&[0.01]), &opts).unwrap();
+    assert!(
+        (eq.x[2] - 4.0363e-11).abs() < 1e-4 * 4.0363e-11,
+        "Q* = {:e}",
+        eq.x[2]
+    );
+    assert!((eq.u[0] - 0.1083).abs() < 1e-4, "u* = {}", eq.u[0]);
+    let eq2 = equilibrium(
+        &Mems,
+        &EquilibriumSpec::Input(eq.u.clone()),
+        &[0.4e-6, 0.0, 3.2e-11],
+        None,
+        &opts,
+    )
+    .unwrap();
+    // Same input with the model's scales: the same state.
+    let eq3 = equilibrium_for_input(&Mems, &eq.u, &[0.4e-6, 0.0, 3.2e-11]).unwrap();
+    assert!(
+        (eq2.x[0] - eq3.x[0]).abs() < 1e-8 * eq3.x[0],
+        "q = {:e} vs {:e}",
+        eq2.x[0],
+        eq3.x[0]
+    );
+    assert!((eq2.x[2] - eq3.x[2]).abs() < 1e-8 * eq3.x[2]);
+}
