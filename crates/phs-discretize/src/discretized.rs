@@ -256,6 +256,9 @@ impl Discretized {
     }
 
     /// `ẋ = (J − R)Qx + Bu` (sparse products).
+    ///
+    /// # Panics
+    /// If `x.len() != n` or `u.len() != m` (a programming error, not user input).
     pub fn rhs(&self, x: &[f64], u: &[f64]) -> Vec<f64> {
         assert_eq!(x.len(), self.n(), "state length");
         assert_eq!(u.len(), self.m(), "input length");
@@ -271,6 +274,9 @@ impl Discretized {
         dx
     }
     /// Collocated output `y = BᵀQx`.
+    ///
+    /// # Panics
+    /// If `x.len() != n`.
     pub fn output(&self, x: &[f64]) -> Vec<f64> {
         assert_eq!(x.len(), self.n(), "state length");
         let mut y = vec![0.0; self.m()];
