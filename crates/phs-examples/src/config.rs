@@ -63,68 +63,13 @@ pub enum ModelConfig {
     Mems(MemsConfig),
     /// Any linear PHS given by its matrices (design model = simulation plant).
     Linear(LinearConfig),
+    /// The vibrating string (an instance of phs-discretize's class).
+    String(StringConfig),
     /// Any 1-D boundary-controlled PHS of phs-discretize's class.
     Bcphs(BcPhsConfig),
 }
 
-/// A spatial coefficient: a constant or a piecewise-linear table of `[ζ, value]` points.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum Coefficient {
-    /// Constant.
-    Constant(f64),
-    /// Piecewise-linear through `[ζ, value]` points (ζ increasing).
-    Table(Vec<[f64; 2]>),
-}
-
-impl Coefficient {
-    /// Evaluates at `z` (constant extrapolation outside the table).
-    pub fn eval(&self, z: f64) -> f64 {
-        match self {
-            Coefficient::Constant(c) => *c,
-            Coefficient::Table(t) => {
-                if t.is_empty() {
-                    return f64::NAN;
-                }
-                if z <= t[0][0] {
-                    return t[0][1];
-                }
-                for w in t.windows(2) {
-                    let ([z0, v0], [z1, v1]) = (w[0], w[1]);
-                    if z <= z1 {
-                        let s = if z1 > z0 { (z - z0) / (z1 - z0) } else { 1.0 };
-                        return v0 + s * (v1 - v0);
-                    }
-                }
-                t[t.len() - 1][1]
-            }
-        }
-    }
-
-    /// Checks finiteness, increasing abscissae and (optionally) positivity.
-    pub fn validate(&self, positive: bool) -> Result<(), String> {
-        let ok = |v: f64| v.is_finite() && (!positive || v > 0.0);
-        let need = if positive { "finite and > 0" } else { "finite" };
-        match self {
-            Coefficient::Constant(c) if !ok(*c) => Err(format!("must be {need}, got {c}")),
-            Coefficient::Constant(_) => Ok(()),
-            Coefficient::Table(t) => {
-                if t.is_empty() {
-                    return Err("a table needs at least one [ζ, value] point".into());
-                }
-                for (i, [z, v]) in t.iter().enumerate() {
-                    if !z.is_finite() || !ok(*v) {
-                        return Err(format!("point {i} = [{z}, {v}]: values must be {need}"));
-                    }
-                    if i > 0 && !(*z > t[i - 1][0]) {
-                        return Err(format!("point {i}: ζ = {z} is not increasing"));
-                    }
-                }
-                Ok(())
-            }
-        }
-    }
-}
+pub use phs_discretize::Coefficient;
 
 /// The Timoshenko beam (Section III-A).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -217,30 +162,60 @@ pub struct LinearConfig {
     pub outputs: BTreeMap<String, MatrixSource>,
 }
 
-/// A 1-D BC-PHS `∂z/∂t = P₁∂(𝓗z)/∂ζ + P₀𝓗z` discretized on staggered grids.
+/// The vibrating string (phs-discretize's `StringParams`): fixed at `a`, force input at `b`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct BcPhsConfig {
-    /// Which instance of phs-discretize's class (`"string"` = 1-D wave equation).
-    pub kind: BcPhsKind,
-    /// Left end a [m].
+pub struct StringConfig {
+    /// Tension T(ζ) [N].
+    #[serde(rename = "T")]
+    pub t: Coefficient,
+    /// Mass per unit length ρ(ζ) [kg/m].
+    pub rho: Coefficient,
+    /// Left end a [m] (fixed).
     pub a: f64,
-    /// Right end b [m].
+    /// Right end b [m] (force input).
     pub b: f64,
     /// Elements per state variable of the design model.
     pub design_n_d: usize,
     /// Elements per state variable of the simulation plant.
     pub plant_n_d: usize,
-    /// Coefficients of 𝓗 by name (e.g. `T`, `rho` for the string).
-    pub coefficients: BTreeMap<String, Coefficient>,
 }
 
-/// Instances of the staggered-grid class.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// Any 1-D BC-PHS `∂z/∂t = P₁∂(𝓗z)/∂ζ + (P₀ − 𝓡)𝓗z` of phs-discretize's class.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BcPhsConfig {
+    /// phs-discretize's description (its `n_d` is the design model's).
+    pub spec: phs_discretize::BcPhsSpec,
+    /// Elements per state variable of the simulation plant.
+    pub plant_n_d: usize,
+    /// Named output rows, built on each grid.
+    #[serde(default)]
+    pub outputs: BTreeMap<String, OutputRowConfig>,
+}
+
+/// A named output row of a BC-PHS model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum BcPhsKind {
-    /// The vibrating string / wave equation, fixed at a, force input at b.
-    String,
+pub enum OutputRowConfig {
+    /// The value of `z_k` (or of its co-energy `(𝓗z)_k`) at a point.
+    Point {
+        /// Variable name.
+        variable: String,
+        /// Position ζ.
+        at: f64,
+        /// `state` (default) or `co_energy`.
+        #[serde(default)]
+        co_energy: bool,
+    },
+    /// `∫_a^b w(ζ) z_k(ζ) dζ`.
+    Integral {
+        /// Variable name.
+        variable: String,
+        /// Weight w(ζ) (default 1).
+        #[serde(default)]
+        weight: Option<Coefficient>,
+    },
 }
 
 /// How the observer gain L is designed.

@@ -10,6 +10,8 @@ pub mod config;
 pub mod io;
 pub mod matexpr;
 pub mod mems;
+pub mod pipeline;
 pub mod regress;
+pub mod runner;
 pub mod sources;
 pub mod sweep;

@@ -1,0 +1,214 @@
+//! Higher-level runs shared by `cargo xtask` and the integration tests: one sweep point, the
+//! regression measurement, and flat metrics of scenarios.
+
+use std::collections::BTreeMap;
+
+use phs_lmi::design::DesignOptions;
+use serde_json::json;
+
+use crate::config::{with_param, Law, LoadedConfig};
+use crate::pipeline::{
+    design_metrics, DesignSet, ObserverOutcome, Setup, SimOutcome, TimeSettings,
+};
+use crate::regress::Metrics as BaselineMetrics;
+
+/// Flat metrics of a simulated scenario.
+pub fn sim_metrics(s: &SimOutcome) -> BTreeMap<String, toml::Value> {
+    let m = &s.metrics;
+    let mut out = BTreeMap::new();
+    let settled = m.settling.time();
+    out.insert("settled".into(), toml::Value::Boolean(settled.is_some()));
+    if let Some(t) = settled {
+        out.insert("settling_time".into(), toml::Value::Float(t));
+    }
+    if let Some(o) = m.overshoot_fraction {
+        out.insert("overshoot".into(), toml::Value::Float(o));
+    }
+    let dev0 = (m.initial - m.spec.target).abs();
+    if dev0 > 0.0 {
+        out.insert(
+            "final_deviation_rel".into(),
+            toml::Value::Float((m.final_value - m.spec.target).abs() / dev0),
+        );
+    }
+    out
+}
+
+/// The observer and design a scenario needs (`(observer, Some(design))` for OBSF).
+pub fn scenario_needs(setup: &Setup, scenario: &str) -> Result<(String, Option<String>), String> {
+    let loaded = &setup.loaded;
+    let sim = loaded.config.simulation.as_ref().ok_or_else(|| {
+        loaded
+            .error("simulation", "the config has no [simulation] table")
+            .to_string()
+    })?;
+    let sc = sim.scenarios.get(scenario).ok_or_else(|| {
+        loaded
+            .error("simulation.scenarios", format!("no scenario `{scenario}`"))
+            .to_string()
+    })?;
+    let path = format!("simulation.scenarios.{scenario}");
+    match sc.law {
+        Law::Feedthrough => {
+            let o = sc.observer.clone().ok_or_else(|| {
+                loaded
+                    .error(&path, "law = \"feedthrough\" needs `observer`")
+                    .to_string()
+            })?;
+            Ok((o, None))
+        }
+        Law::Obsf => {
+            let d = sc.design.clone().ok_or_else(|| {
+                loaded
+                    .error(&path, "law = \"obsf\" needs `design`")
+                    .to_string()
+            })?;
+            let dc = loaded.config.designs.get(&d).ok_or_else(|| {
+                loaded
+                    .error(&format!("{path}.design"), format!("no design `{d}`"))
+                    .to_string()
+            })?;
+            Ok((dc.observer.clone(), Some(d)))
+        }
+    }
+}
+
+/// Designs only what the given scenarios need.
+pub fn design_for(
+    setup: &Setup,
+    scenarios: &[String],
+    opts: &DesignOptions,
+) -> Result<DesignSet, String> {
+    let mut obs = Vec::new();
+    let mut des = Vec::new();
+    for s in scenarios {
+        let (o, d) = scenario_needs(setup, s)?;
+        if !obs.contains(&o) {
+            obs.push(o);
+        }
+        if let Some(d) = d {
+            if !des.contains(&d) {
+                des.push(d);
+            }
+        }
+    }
+    use rayon::prelude::*;
+    let observers: BTreeMap<String, Result<ObserverOutcome, String>> = obs
+        .par_iter()
+        .map(|n| (n.clone(), setup.design_observer(n, opts)))
+        .collect();
+    let designs = setup.design_some(&observers, &des, opts);
+    Ok(DesignSet { observers, designs })
+}
+
+fn same_observer_inputs(a: &LoadedConfig, b: &LoadedConfig, observer: &str) -> bool {
+    let v = |c: &LoadedConfig| {
+        serde_json::to_value((
+            &c.config.model,
+            &c.config.dc,
+            c.config.observer.get(observer),
+        ))
+        .ok()
+    };
+    v(a).is_some() && v(a) == v(b)
+}
+
+/// Evaluates one sweep point: sets `param = value`, re-designs what `scenario` needs (re-using `base_observers` when the observer's inputs did not change),
+/// simulates, and returns metrics, design margins and the settling signal.
+pub fn sweep_point(
+    base: &Setup,
+    base_observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
+    scenario: &str,
+    param: &str,
+    value: f64,
+    opts: &DesignOptions,
+) -> Result<serde_json::Value, String> {
+    let loaded = with_param(&base.loaded, param, value).map_err(|e| e.to_string())?;
+    let setup = Setup::new(loaded)?;
+    let (obs_name, design_name) = scenario_needs(&setup, scenario)?;
+    let mut observers = BTreeMap::new();
+    let reuse = same_observer_inputs(&base.loaded, &setup.loaded, &obs_name)
+        .then(|| {
+            base_observers
+                .get(&obs_name)
+                .and_then(|r| r.as_ref().ok())
+                .cloned()
+        })
+        .flatten();
+    let obs = match reuse {
+        Some(o) => o,
+        None => setup.design_observer(&obs_name, opts)?,
+    };
+    observers.insert(obs_name.clone(), Ok(obs));
+    let designs = match &design_name {
+        Some(d) => setup.design_some(&observers, std::slice::from_ref(d), opts),
+        None => BTreeMap::new(),
+    };
+    let set = DesignSet { observers, designs };
+    let plant = setup.plant(None)?;
+    let sim = setup.run_scenario(&plant, &set, scenario, None)?;
+    let mut margins = serde_json::Map::new();
+    let mut relax = serde_json::Value::Null;
+    if let Some(d) = &design_name {
+        if let Some(Ok(d)) = set.designs.get(d) {
+            for (k, v) in design_metrics(d) {
+                margins.insert(k, json!(v));
+            }
+            relax = serde_json::to_value(d.relax).unwrap_or_default();
+        }
+    }
+    let signal = &sim.metrics.signal;
+    let s = sim.trajectory.signal(signal).unwrap_or(&[]);
+    Ok(json!({
+        "metrics": serde_json::to_value(sim_metrics(&sim)).unwrap_or_default(),
+        "settling_time": sim.metrics.settling.time(),
+        "design": margins,
+        "relax": relax,
+        "signal": signal,
+        "t": sim.trajectory.t,
+        "s": s,
+        "sim_seconds": sim.seconds,
+    }))
+}
+
+/// Recomputes the designs and closed loops of `[regress]` (fixed horizon, step and plant
+/// resolution) and returns their flat metrics keyed by `scenario.NAME` / `design.NAME`.
+pub fn regress_measure(setup: &Setup, opts: &DesignOptions) -> Result<BaselineMetrics, String> {
+    let loaded = &setup.loaded;
+    let rc = loaded.config.regress.as_ref().ok_or_else(|| {
+        loaded
+            .error("regress", "the config has no [regress] table")
+            .to_string()
+    })?;
+    let set = design_for(setup, &rc.scenarios, opts)?;
+    let plant = setup.plant(rc.plant_n_d)?;
+    let time = TimeSettings {
+        horizon: rc.horizon,
+        dt: rc.dt,
+        record_every: 1,
+    };
+    let mut per = BTreeMap::new();
+    for (name, d) in &set.designs {
+        let d = d
+            .as_ref()
+            .map_err(|e| format!("regress: design `{name}` failed: {e}"))?;
+        let m = design_metrics(d)
+            .into_iter()
+            .map(|(k, v)| (k, toml::Value::Float(v)))
+            .collect();
+        per.insert(format!("design.{name}"), m);
+    }
+    use rayon::prelude::*;
+    let sims: Vec<(String, Result<SimOutcome, String>)> = rc
+        .scenarios
+        .par_iter()
+        .map(|s| (s.clone(), setup.run_scenario(&plant, &set, s, Some(time))))
+        .collect();
+    for (s, r) in sims {
+        let r = r?;
+        per.insert(format!("scenario.{s}"), sim_metrics(&r));
+    }
+    let mut out = BTreeMap::new();
+    out.insert(loaded.config.name.clone(), per);
+    Ok(out)
+}

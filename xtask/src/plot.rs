@@ -1,0 +1,179 @@
+//! SVG line plots (plotters' SVG backend: text is written as SVG `<text>`, no font files needed).
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+/// One curve.
+pub struct Curve {
+    /// Legend label.
+    pub label: String,
+    /// Points (x, y).
+    pub points: Vec<(f64, f64)>,
+    /// Draw markers instead of only a line (for short curves such as settling-vs-parameter).
+    pub markers: bool,
+}
+
+/// A figure.
+pub struct Figure<'a> {
+    /// Title.
+    pub title: &'a str,
+    /// x-axis label (with unit).
+    pub x_label: &'a str,
+    /// y-axis label (with unit).
+    pub y_label: &'a str,
+    /// Logarithmic x axis.
+    pub log_x: bool,
+    /// Curves.
+    pub curves: Vec<Curve>,
+}
+
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(230, 171, 2),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(23, 190, 207),
+    RGBColor(127, 127, 127),
+];
+
+fn range(vals: impl Iterator<Item = f64>, log: bool) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in vals.filter(|v| v.is_finite() && (!log || *v > 0.0)) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !(lo <= hi) {
+        return None;
+    }
+    if hi - lo <= 1e-300 + 1e-12 * hi.abs() {
+        let d = if hi == 0.0 { 1.0 } else { 0.05 * hi.abs() };
+        return Some((lo - d, hi + d));
+    }
+    if log {
+        return Some((lo / 1.2, hi * 1.2));
+    }
+    let pad = 0.05 * (hi - lo);
+    Some((lo - pad, hi + pad))
+}
+
+/// Renders the figure as an SVG document.
+pub fn render(fig: &Figure<'_>) -> Result<String, String> {
+    let xr = range(
+        fig.curves.iter().flat_map(|c| c.points.iter().map(|p| p.0)),
+        fig.log_x,
+    )
+    .ok_or_else(|| format!("figure `{}`: no finite data to plot", fig.title))?;
+    let yr = range(
+        fig.curves.iter().flat_map(|c| c.points.iter().map(|p| p.1)),
+        false,
+    )
+    .ok_or_else(|| format!("figure `{}`: no finite data to plot", fig.title))?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (900, 540)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let mut b = ChartBuilder::on(&root);
+        b.caption(fig.title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(90);
+        macro_rules! draw {
+            ($chart:expr) => {{
+                let mut chart = $chart;
+                chart
+                    .configure_mesh()
+                    .x_desc(fig.x_label)
+                    .y_desc(fig.y_label)
+                    .y_label_formatter(&|v| format_tick(*v))
+                    .x_label_formatter(&|v| format_tick(*v))
+                    .draw()
+                    .map_err(|e| e.to_string())?;
+                for (i, c) in fig.curves.iter().enumerate() {
+                    let color = PALETTE[i % PALETTE.len()];
+                    let pts: Vec<(f64, f64)> = c
+                        .points
+                        .iter()
+                        .copied()
+                        .filter(|p| p.0.is_finite() && p.1.is_finite() && (!fig.log_x || p.0 > 0.0))
+                        .collect();
+                    chart
+                        .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+                        .map_err(|e| e.to_string())?
+                        .label(c.label.clone())
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                        });
+                    if c.markers {
+                        chart
+                            .draw_series(pts.iter().map(|p| Circle::new(*p, 4, color.filled())))
+                            .map_err(|e| e.to_string())?;
+                    }
+                }
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .position(SeriesLabelPosition::UpperRight)
+                    .draw()
+                    .map_err(|e| e.to_string())?;
+            }};
+        }
+        if fig.log_x {
+            draw!(b
+                .build_cartesian_2d((xr.0..xr.1).log_scale(), yr.0..yr.1)
+                .map_err(|e| e.to_string())?);
+        } else {
+            draw!(b
+                .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+                .map_err(|e| e.to_string())?);
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(svg)
+}
+
+/// Renders and writes atomically.
+pub fn write(fig: &Figure<'_>, path: &Path) -> Result<(), String> {
+    let svg = render(fig)?;
+    phs_examples::io::write_atomic(path, svg.as_bytes())
+}
+
+fn format_tick(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 {
+        "0".into()
+    } else if (1e-2..1e4).contains(&a) {
+        let s = format!("{v:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{v:.2e}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn svg_has_text_without_font_files() {
+        let fig = Figure {
+            title: "test",
+            x_label: "t [s]",
+            y_label: "w [m]",
+            log_x: false,
+            curves: vec![Curve {
+                label: "a curve".into(),
+                points: (0..50)
+                    .map(|i| (i as f64 * 0.1, (i as f64 * 0.1).sin()))
+                    .collect(),
+                markers: false,
+            }],
+        };
+        let svg = render(&fig).unwrap();
+        assert!(svg.contains("<svg") && svg.contains("a curve") && svg.contains("t [s]"));
+        assert!(svg.contains("<polyline") || svg.contains("<path"));
+    }
+}

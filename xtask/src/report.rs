@@ -1,0 +1,434 @@
+//! Figures and the markdown summary of a reproduction run.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use phs_examples::config::FigureKind;
+use phs_examples::pipeline::{design_metrics, DesignSet, Setup, SimOutcome};
+use phs_examples::sweep::SweepRecord;
+
+use crate::plot::{self, Curve, Figure};
+
+/// Everything measured for one config.
+pub struct ConfigReport {
+    /// Config name.
+    pub name: String,
+    /// Config file.
+    pub file: String,
+    /// Designs.
+    pub set: DesignSet,
+    /// Scenario simulations.
+    pub sims: BTreeMap<String, Result<SimOutcome, String>>,
+    /// Sweeps.
+    pub sweeps: BTreeMap<String, Vec<SweepRecord>>,
+    /// Written figures.
+    pub figures: Vec<PathBuf>,
+    /// Wall time of all designs [s].
+    pub design_wall: f64,
+}
+
+/// "settled at 2.31 s (overshoot 12.0 %)" or "not settled within 15 s (final deviation 8.1 %)".
+pub fn settling_text(s: &SimOutcome) -> String {
+    let m = &s.metrics;
+    let dev0 = (m.initial - m.spec.target).abs();
+    let ov = m
+        .overshoot_fraction
+        .map(|o| format!(", overshoot {:.1} %", 100.0 * o))
+        .unwrap_or_default();
+    match m.settling.time() {
+        Some(t) => format!("settled at {} s{ov}", sig(t)),
+        None => format!(
+            "not settled within {} s (final deviation {:.1} % of the initial){ov}",
+            sig(s.horizon),
+            100.0 * (m.final_value - m.spec.target).abs() / dev0.max(1e-300)
+        ),
+    }
+}
+
+fn sig(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if v.abs() >= 1e-2 && v.abs() < 1e4 {
+        format!("{v:.4}")
+    } else {
+        format!("{v:.4e}")
+    }
+}
+
+/// Figures of one config (as listed in its `[figures]`).
+pub fn figures(
+    setup: &Setup,
+    sims: &BTreeMap<String, Result<SimOutcome, String>>,
+    sweeps: &BTreeMap<String, Vec<SweepRecord>>,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, String> {
+    let cfg = &setup.loaded.config;
+    let mut out = Vec::new();
+    let settle_signal = cfg
+        .simulation
+        .as_ref()
+        .map(|s| s.settle_signal.clone())
+        .unwrap_or_default();
+    for (name, f) in &cfg.figures {
+        let ts = f.time_scale.unwrap_or(1.0);
+        let x_label = f.x_label.clone().unwrap_or_else(|| "t [s]".into());
+        let path = dir.join(format!("{name}.svg"));
+        match f.kind {
+            FigureKind::TimeSeries => {
+                let mut curves = Vec::new();
+                let mut missing = Vec::new();
+                for s in &f.series {
+                    match sims.get(&s.scenario).and_then(|r| r.as_ref().ok()) {
+                        Some(sim) => match sim.trajectory.signal(&s.signal) {
+                            Some(v) => curves.push(Curve {
+                                label: s.label.clone(),
+                                points: sim
+                                    .trajectory
+                                    .t
+                                    .iter()
+                                    .zip(v)
+                                    .map(|(t, y)| (t * ts, *y))
+                                    .collect(),
+                                markers: false,
+                            }),
+                            None => missing.push(format!("{}:{}", s.scenario, s.signal)),
+                        },
+                        None => missing.push(s.scenario.clone()),
+                    }
+                }
+                if curves.is_empty() {
+                    continue;
+                }
+                let title = if missing.is_empty() {
+                    f.title.clone()
+                } else {
+                    format!("{} [missing: {}]", f.title, missing.join(", "))
+                };
+                plot::write(
+                    &Figure {
+                        title: &title,
+                        x_label: &x_label,
+                        y_label: &f.y_label,
+                        log_x: false,
+                        curves,
+                    },
+                    &path,
+                )?;
+                out.push(path);
+            }
+            FigureKind::SweepFamily | FigureKind::SweepSettling => {
+                let Some(sn) = &f.sweep else { continue };
+                let Some(recs) = sweeps.get(sn) else { continue };
+                let label = cfg
+                    .sweep
+                    .get(sn)
+                    .and_then(|s| s.label.clone())
+                    .unwrap_or_else(|| sn.clone());
+                let fig = if f.kind == FigureKind::SweepFamily {
+                    family(&f.title, &x_label, &f.y_label, recs, ts)
+                } else {
+                    settling_fig(
+                        &f.title,
+                        f.x_label.as_deref().unwrap_or(&label),
+                        &f.y_label,
+                        recs,
+                        &settle_signal,
+                    )
+                };
+                if let Some(fig) = fig {
+                    plot::write(&fig, &path)?;
+                    out.push(path);
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn family<'a>(
+    title: &'a str,
+    x: &'a str,
+    y: &'a str,
+    recs: &[SweepRecord],
+    ts: f64,
+) -> Option<Figure<'a>> {
+    let curves: Vec<Curve> = recs
+        .iter()
+        .filter_map(|r| {
+            let v = r.result.as_ref()?;
+            let t = v["t"].as_array()?;
+            let s = v["s"].as_array()?;
+            Some(Curve {
+                label: format!("δ = {}", phs_examples::matexpr::fmt_num(r.value)),
+                points: t
+                    .iter()
+                    .zip(s)
+                    .filter_map(|(a, b)| Some((a.as_f64()? * ts, b.as_f64()?)))
+                    .collect(),
+                markers: false,
+            })
+        })
+        .collect();
+    (!curves.is_empty()).then_some(Figure {
+        title,
+        x_label: x,
+        y_label: y,
+        log_x: false,
+        curves,
+    })
+}
+
+fn settling_fig<'a>(
+    title: &'a str,
+    x: &'a str,
+    y: &'a str,
+    recs: &[SweepRecord],
+    signal: &str,
+) -> Option<Figure<'a>> {
+    let pts: Vec<(f64, f64)> = recs
+        .iter()
+        .filter_map(|r| Some((r.value, r.result.as_ref()?["settling_time"].as_f64()?)))
+        .collect();
+    if pts.is_empty() {
+        return None;
+    }
+    Some(Figure {
+        title,
+        x_label: x,
+        y_label: y,
+        log_x: true,
+        curves: vec![Curve {
+            label: format!("2 % settling time of {signal}"),
+            points: pts,
+            markers: true,
+        }],
+    })
+}
+
+/// Figures of a standalone sweep (`cargo xtask sweep`).
+#[allow(clippy::too_many_arguments)]
+pub fn sweep_figures(
+    dir: &Path,
+    stem: &str,
+    cfg: &str,
+    label: &str,
+    recs: &[SweepRecord],
+    ts: f64,
+    x_label: &str,
+    signal: &str,
+) -> Result<(), String> {
+    let t1 = format!("{cfg}: {signal} for each {label}");
+    if let Some(f) = family(&t1, x_label, signal, recs, ts) {
+        plot::write(&f, &dir.join(format!("{stem}_family.svg")))?;
+    }
+    let t2 = format!("{cfg}: settling time against {label}");
+    if let Some(f) = settling_fig(&t2, label, "settling time [s]", recs, signal) {
+        plot::write(&f, &dir.join(format!("{stem}_settling.svg")))?;
+    }
+    Ok(())
+}
+
+fn cell(v: Option<f64>) -> String {
+    v.map(sig).unwrap_or_else(|| "—".into())
+}
+
+/// The markdown summary.
+pub fn summary_markdown(reports: &[ConfigReport], wall: f64, jobs: usize) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Reproduction summary\n");
+    let _ = writeln!(
+        s,
+        "Generated by `cargo xtask reproduce` ({jobs} thread(s), {wall:.1} s wall time including all designs, simulations, sweeps and figures). Numbers are from this run; see docs/reproduction.md for the comparison with the paper.\n"
+    );
+    for r in reports {
+        let _ = writeln!(s, "## {} (`{}`)\n", r.name, r.file);
+        let _ = writeln!(s, "### Designs\n");
+        let _ = writeln!(s, "| design | observer | certificate | error-dynamics margin | closed-loop margin | min relative bound margin | ‖K‖ | relax t | solver status | solve time [s] | wall [s] |");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
+        for (name, d) in &r.set.designs {
+            match d {
+                Ok(d) => {
+                    let m = design_metrics(d);
+                    let cl = d
+                        .record
+                        .certificate
+                        .feedback
+                        .hurwitz
+                        .iter()
+                        .find(|h| h.name.to_lowercase().contains("closed"))
+                        .map(|h| h.margin);
+                    let _ = writeln!(
+                        s,
+                        "| {name} | {} | {} | {} | {} | {} | {} | {} | {:?} | {:.2} | {:.2} |",
+                        d.record.certificate.observer.method,
+                        if d.record.certificate.pass {
+                            "pass"
+                        } else {
+                            "FAIL"
+                        },
+                        cell(m.get("margin.error_dynamics").copied()),
+                        cell(cl),
+                        cell(m.get("margin.min_relative_bound").copied()),
+                        cell(m.get("norm_K").copied()),
+                        d.relax
+                            .map(|x| format!("{:.4} (t* = {:.4})", x.t_used, x.t_max))
+                            .unwrap_or_else(|| "—".into()),
+                        d.record.solver.status,
+                        d.record.solver.seconds,
+                        d.seconds
+                    );
+                }
+                Err(e) => {
+                    let _ = writeln!(
+                        s,
+                        "| {name} | — | **failed** | — | — | — | — | — | — | — | — |"
+                    );
+                    let _ = writeln!(s, "\n> `{name}`: {}\n", e.replace('\n', " "));
+                }
+            }
+        }
+        let _ = writeln!(
+            s,
+            "\nObserver solves: {}\n",
+            r.set
+                .observers
+                .iter()
+                .map(|(k, o)| match o {
+                    Ok(o) => format!(
+                        "`{k}` {} in {:.2} s (margin of A_D − LC: {})",
+                        o.gain.method,
+                        o.seconds,
+                        sig(o.gain.certificate.error_dynamics.margin)
+                    ),
+                    Err(e) => format!("`{k}` failed: {e}"),
+                })
+                .collect::<Vec<_>>()
+                .join("; ")
+        );
+        let _ = writeln!(s, "All designs: {:.2} s wall.\n", r.design_wall);
+        let _ = writeln!(s, "### Closed-loop simulations\n");
+        let _ = writeln!(s, "| scenario | horizon [s] | dt [s] | result | settling time [s] | overshoot | simulation time [s] |");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+        for (name, sim) in &r.sims {
+            match sim {
+                Ok(x) => {
+                    let _ = writeln!(
+                        s,
+                        "| {name} | {} | {} | {} | {} | {} | {:.3} |",
+                        sig(x.horizon),
+                        sig(x.dt),
+                        settling_text(x),
+                        cell(x.metrics.settling.time()),
+                        x.metrics
+                            .overshoot_fraction
+                            .map(|o| format!("{:.1} %", 100.0 * o))
+                            .unwrap_or_else(|| "—".into()),
+                        x.seconds
+                    );
+                }
+                Err(e) => {
+                    let _ = writeln!(
+                        s,
+                        "| {name} | — | — | **not run**: {} | — | — | — |",
+                        e.replace('|', "/").replace('\n', " ")
+                    );
+                }
+            }
+        }
+        for (sn, recs) in &r.sweeps {
+            let _ = writeln!(s, "\n### Sweep `{sn}`\n");
+            let _ = writeln!(
+                s,
+                "| value | settling time [s] | overshoot | relax t | point time [s] |"
+            );
+            let _ = writeln!(s, "|---|---|---|---|---|");
+            for rec in recs {
+                match (&rec.result, &rec.error) {
+                    (Some(v), _) => {
+                        let st = v["settling_time"].as_f64();
+                        let ov = v["metrics"]["overshoot"].as_f64();
+                        let t = v["relax"]["t_used"].as_f64();
+                        let _ = writeln!(
+                            s,
+                            "| {} | {} | {} | {} | {:.2} |",
+                            sig(rec.value),
+                            st.map(sig).unwrap_or_else(|| "not settled".into()),
+                            ov.map(|o| format!("{:.1} %", 100.0 * o))
+                                .unwrap_or_else(|| "—".into()),
+                            cell(t),
+                            rec.seconds
+                        );
+                    }
+                    (None, e) => {
+                        let _ = writeln!(
+                            s,
+                            "| {} | **failed**: {} | — | — | {:.2} |",
+                            sig(rec.value),
+                            e.clone().unwrap_or_default().replace('|', "/"),
+                            rec.seconds
+                        );
+                    }
+                }
+            }
+        }
+        if !r.figures.is_empty() {
+            let _ = writeln!(
+                s,
+                "\nFigures: {}\n",
+                r.figures
+                    .iter()
+                    .map(|p| format!("`{}`", p.display()))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+    }
+    s
+}
+
+/// The plain-text table printed at the end of `reproduce`.
+pub fn summary_table(reports: &[ConfigReport]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<12} {:<22} {:<10} {:<70}",
+        "config", "scenario", "sim [s]", "result"
+    );
+    for r in reports {
+        for (name, sim) in &r.sims {
+            match sim {
+                Ok(x) => {
+                    let _ = writeln!(
+                        s,
+                        "{:<12} {:<22} {:<10.3} {}",
+                        r.name,
+                        name,
+                        x.seconds,
+                        settling_text(x)
+                    );
+                }
+                Err(e) => {
+                    let short: String = e.chars().take(110).collect();
+                    let _ = writeln!(
+                        s,
+                        "{:<12} {:<22} {:<10} not run: {short}…",
+                        r.name, name, "—"
+                    );
+                }
+            }
+        }
+        for (name, d) in &r.set.designs {
+            if let Ok(d) = d {
+                if let Some(x) = d.relax {
+                    let _ = writeln!(
+                        s,
+                        "{:<12} {:<22} relax: Δ₁ scaled by t = {:.4} (largest feasible t* = {:.4})",
+                        r.name, name, x.t_used, x.t_max
+                    );
+                }
+            }
+        }
+    }
+    s
+}
