@@ -278,6 +278,39 @@ impl BandLu {
     pub fn solve_padded(&self, bp: &mut [f64]) {
         let (n, kl, uw) = (self.n, self.kl, self.uw);
         assert_eq!(bp.len(), uw + n + kl);
+        if !self.pivoted && n > kl + uw {
+            // Register-window kernels: the running entries stay in registers, so the
+            // sequential dependency per column is one FMA instead of a store/load round trip.
+            let done = match kl {
+                0 => true,
+                1 => self.fwd_win::<1>(bp),
+                2 => self.fwd_win::<2>(bp),
+                3 => self.fwd_win::<3>(bp),
+                4 => self.fwd_win::<4>(bp),
+                5 => self.fwd_win::<5>(bp),
+                6 => self.fwd_win::<6>(bp),
+                _ => false,
+            };
+            if done {
+                for (x, &d) in bp[uw..uw + n].iter_mut().zip(&self.udiag) {
+                    *x /= d;
+                }
+                let done = match uw {
+                    0 => true,
+                    1 => self.bwd_win::<1>(bp),
+                    2 => self.bwd_win::<2>(bp),
+                    3 => self.bwd_win::<3>(bp),
+                    4 => self.bwd_win::<4>(bp),
+                    5 => self.bwd_win::<5>(bp),
+                    6 => self.bwd_win::<6>(bp),
+                    _ => false,
+                };
+                if !done {
+                    self.bwd_loop(bp);
+                }
+                return;
+            }
+        }
         if kl > 0 {
             for j in 0..n {
                 if self.pivoted {
@@ -294,6 +327,11 @@ impl BandLu {
         for (x, &d) in bp[uw..uw + n].iter_mut().zip(&self.udiag) {
             *x /= d;
         }
+        self.bwd_loop(bp);
+    }
+
+    fn bwd_loop(&self, bp: &mut [f64]) {
+        let (n, uw) = (self.n, self.uw);
         if uw > 0 {
             for j in (0..n).rev() {
                 let xj = bp[uw + j];
@@ -306,6 +344,58 @@ impl BandLu {
         }
     }
 
+}
+
+impl BandLu {
+    /// Unit-lower forward substitution without interchanges, window of `K = k_l` entries.
+    #[inline(always)]
+    fn fwd_win<const K: usize>(&self, bp: &mut [f64]) -> bool {
+        let (n, uw) = (self.n, self.uw);
+        let b = &mut bp[uw..uw + n + K];
+        let l = &self.lcols[..n * K];
+        let mut w = [0.0f64; K];
+        w.copy_from_slice(&b[..K]);
+        for j in 0..n {
+            let bj = w[0];
+            b[j] = bj;
+            let lj: &[f64; K] = l[j * K..j * K + K].try_into().expect("K entries");
+            for t in 0..K - 1 {
+                w[t] = w[t + 1] - lj[t] * bj;
+            }
+            w[K - 1] = b[j + K] - lj[K - 1] * bj;
+        }
+        true
+    }
+
+    /// Unit-upper back substitution (row-scaled `U`), window of `K = u_w` entries.
+    #[inline(always)]
+    fn bwd_win<const K: usize>(&self, bp: &mut [f64]) -> bool {
+        let n = self.n;
+        // Rows j−K..j of b live at bp[j..j+K] (K leading zeros of padding).
+        let u = &self.ucols[..n * K];
+        // w[s] = b_{j−1−s}
+        let mut w = [0.0f64; K];
+        let mut cur = bp[K + n - 1];
+        for s in 0..K {
+            w[s] = bp[K + n - 2 - s];
+        }
+        for j in (0..n).rev() {
+            let xj = cur;
+            bp[K + j] = xj;
+            let uj: &[f64; K] = u[j * K..j * K + K].try_into().expect("K entries");
+            // ucols[j*K + t] = U'(j − K + t, j): row j−1−s ↔ t = K − 1 − s.
+            for s in 0..K {
+                w[s] -= uj[K - 1 - s] * xj;
+            }
+            cur = w[0];
+            for s in 0..K - 1 {
+                w[s] = w[s + 1];
+            }
+            // next window entry: b_{j−1−K} at bp[j − 1] (padding zero when j − 1 − K < 0).
+            w[K - 1] = if j >= 1 { bp[j - 1] } else { 0.0 };
+        }
+        true
+    }
 }
 
 /// Cholesky of a symmetric band matrix in the given ordering; returns the smallest pivot

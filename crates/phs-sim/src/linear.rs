@@ -463,3 +463,4 @@ pub fn simulate_linear(
 ) -> Result<Trajectory> {
     LinearClosedLoop::new(plant, observer, law, dt)?.simulate(x0, xhat0, n_steps, reference, rec)
 }
+
