@@ -3,9 +3,9 @@
 //! (10 000 steps of 1 µs), with a SciPy sparse-LU loop of the same scheme side by side.
 //!
 //! Run: `cargo bench -p phs-sim --bench closed_loop`
+#![allow(clippy::needless_range_loop, clippy::too_many_arguments, clippy::type_complexity)]
 
 #[path = "../tests/common/mod.rs"]
-#[allow(dead_code)]
 mod common;
 
 use std::io::Write;
@@ -68,8 +68,16 @@ fn controller(nc: usize) -> (PhController, Mat<f64>) {
     let mut g = Lcg(2024);
     let x = g.mat(nc, nc);
     let jc = Mat::from_fn(nc, nc, |i, j| 50.0 * (x[(i, j)] - x[(j, i)]));
-    let rc = Mat::from_fn(nc, nc, |i, j| if i == j { 2.0 + i as f64 * 0.1 } else { 0.0 });
-    let qc = Mat::from_fn(nc, nc, |i, j| if i == j { 1.0 + 0.05 * i as f64 } else { 0.0 });
+    let rc = Mat::from_fn(
+        nc,
+        nc,
+        |i, j| if i == j { 2.0 + i as f64 * 0.1 } else { 0.0 },
+    );
+    let qc = Mat::from_fn(
+        nc,
+        nc,
+        |i, j| if i == j { 1.0 + 0.05 * i as f64 } else { 0.0 },
+    );
     let bc = g.mat(nc, 2);
     let dc = Mat::from_fn(2, 2, |i, j| if i == j { 0.1 } else { 0.0 });
     let bd = g.mat(nc, 2);
@@ -116,7 +124,9 @@ fn main() {
         times.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>()
     );
     // With recording every 10 steps (tip displacement-like functional + energies).
-    let ctip: Vec<f64> = (0..plant.n()).map(|i| if i < 100 { 0.01 } else { 0.0 }).collect();
+    let ctip: Vec<f64> = (0..plant.n())
+        .map(|i| if i < 100 { 0.01 } else { 0.0 })
+        .collect();
     let rec = Recording::new(10)
         .with(Probe::plant("w_tip", ctip))
         .with(Probe::new("H", ProbeKind::PlantEnergy))
@@ -124,11 +134,16 @@ fn main() {
     let mut trec = Vec::new();
     for _ in 0..3 {
         let t = Instant::now();
-        let tr = lp.simulate(&x0, &xh0, steps, &Reference::Zero, &rec).unwrap();
+        let tr = lp
+            .simulate(&x0, &xh0, steps, &Reference::Zero, &rec)
+            .unwrap();
         trec.push(t.elapsed().as_secs_f64());
         assert_eq!(tr.len(), steps / 10 + 1);
     }
-    println!("rust  with recording (3 signals every 10 steps): median {:.4} s", median(trec));
+    println!(
+        "rust  with recording (3 signals every 10 steps): median {:.4} s",
+        median(trec)
+    );
 
     // SciPy baseline: same A_cl, same midpoint scheme, sparse LU factorized once.
     let dir = std::env::temp_dir().join(format!("phs_sim_bench_{}", std::process::id()));
@@ -165,7 +180,10 @@ fn main() {
             }
             if let Some(p) = py_med {
                 let scale = xf.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-                let diff = xf.iter().zip(&zpy).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+                let diff = xf
+                    .iter()
+                    .zip(&zpy)
+                    .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
                 println!(
                     "ratio scipy / rust = {:.1}x   (final states agree to {:.2e} of max |z|)",
                     p / rust_med,
@@ -175,9 +193,14 @@ fn main() {
         }
         Ok(out) => println!(
             "SciPy baseline unavailable (python3 failed: {}); Rust timing above stands alone",
-            String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")
+            String::from_utf8_lossy(&out.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
         ),
-        Err(e) => println!("SciPy baseline unavailable (no python3: {e}); Rust timing above stands alone"),
+        Err(e) => {
+            println!("SciPy baseline unavailable (no python3: {e}); Rust timing above stands alone")
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
 
@@ -185,12 +208,16 @@ fn main() {
     let mems = Mems::paper();
     let (xs, us) = mems.equilibrium(0.5e-6);
     let op = OperatingPoint::from_model(&mems, xs.clone(), us).unwrap();
-    let design = phs_core::LinearPhs::new(Mems::jmat(), mems.rmat(), mems.hessian_at(&xs), mems.gmat())
-        .unwrap();
+    let design =
+        phs_core::LinearPhs::new(Mems::jmat(), mems.rmat(), mems.hessian_at(&xs), mems.gmat())
+            .unwrap();
     let dc = Mat::from_fn(1, 1, |_, _| 1e4);
     let l = Mat::from_fn(3, 1, |i, _| [0.0, 0.0, 1e-6][i]);
     let obs = Observer::luenberger(&design, l.as_ref(), dc.as_ref()).unwrap();
-    let opts = NewtonOptions { scales: Some(vec![1e-6, 1e-12, 1e-11]), ..Default::default() };
+    let opts = NewtonOptions {
+        scales: Some(vec![1e-6, 1e-12, 1e-11]),
+        ..Default::default()
+    };
     let nl = NonlinearClosedLoop::new(
         &mems,
         obs,
@@ -206,7 +233,9 @@ fn main() {
     let mut stats = None;
     for _ in 0..5 {
         let t = Instant::now();
-        let (_, st) = nl.simulate_with_stats(&x0m, &[0.0; 3], 10_000, &Reference::Zero, &rec).unwrap();
+        let (_, st) = nl
+            .simulate_with_stats(&x0m, &[0.0; 3], 10_000, &Reference::Zero, &rec)
+            .unwrap();
         tm.push(t.elapsed().as_secs_f64());
         stats = Some(st);
     }

@@ -142,7 +142,12 @@ impl BandLu {
             .udiag
             .iter()
             .map(|v| v.abs())
-            .chain(self.ucols.iter().zip(0..).map(|(v, k)| (v * self.udiag[self.row_of(k)]).abs()))
+            .chain(
+                self.ucols
+                    .iter()
+                    .zip(0..)
+                    .map(|(v, k)| (v * self.udiag[self.row_of(k)]).abs()),
+            )
             .fold(0.0f64, f64::max);
         umax / a.max_abs().max(f64::MIN_POSITIVE)
     }
@@ -242,7 +247,16 @@ impl BandLu {
                 }
             }
         }
-        Ok(Self { n, kl, ipiv, udiag, pivoted, lcols, uw, ucols })
+        Ok(Self {
+            n,
+            kl,
+            ipiv,
+            udiag,
+            pivoted,
+            lcols,
+            uw,
+            ucols,
+        })
     }
 
     /// Dimension.
@@ -343,7 +357,6 @@ impl BandLu {
             }
         }
     }
-
 }
 
 impl BandLu {
@@ -401,7 +414,10 @@ impl BandLu {
 /// Cholesky of a symmetric band matrix in the given ordering; returns the smallest pivot
 /// `d_j = L(j,j)²` relative to the largest diagonal entry, or `Err(j)` with the first
 /// non-positive pivot. A positive result certifies positive definiteness.
-pub(crate) fn band_cholesky_min_pivot(a: &Csr, shift: f64) -> std::result::Result<f64, (usize, f64)> {
+pub(crate) fn band_cholesky_min_pivot(
+    a: &Csr,
+    shift: f64,
+) -> std::result::Result<f64, (usize, f64)> {
     let n = a.nrows;
     let (kl, _) = bandwidths(a);
     let w = kl + 1;
@@ -415,7 +431,9 @@ pub(crate) fn band_cholesky_min_pivot(a: &Csr, shift: f64) -> std::result::Resul
     for j in 0..n {
         l[j * w] += shift;
     }
-    let dmax = (0..n).fold(0.0f64, |m, j| m.max(l[j * w].abs())).max(f64::MIN_POSITIVE);
+    let dmax = (0..n)
+        .fold(0.0f64, |m, j| m.max(l[j * w].abs()))
+        .max(f64::MIN_POSITIVE);
     let mut minpiv = f64::INFINITY;
     for j in 0..n {
         let d = l[j * w];

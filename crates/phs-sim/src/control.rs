@@ -48,7 +48,10 @@ fn check_finite(name: &str, m: MatRef<'_, f64>) -> Result<()> {
 
 fn check_shape(name: &str, m: MatRef<'_, f64>, r: usize, c: usize) -> Result<()> {
     if m.nrows() != r || m.ncols() != c {
-        return Err(invalid(name, format!("shape {}×{}, expected {r}×{c}", m.nrows(), m.ncols())));
+        return Err(invalid(
+            name,
+            format!("shape {}×{}, expected {r}×{c}", m.nrows(), m.ncols()),
+        ));
     }
     check_finite(name, m)
 }
@@ -64,12 +67,22 @@ impl Observer {
         }
         check_shape("observer.G_u", g_u.as_ref(), nc, m)?;
         check_shape("observer.G_y", g_y.as_ref(), nc, m)?;
-        Ok(Self { f, g_u, g_y, energy: None })
+        Ok(Self {
+            f,
+            g_u,
+            g_y,
+            energy: None,
+        })
     }
 
     /// No observer (`n_c = 0`) for a plant with `m` ports: open loop or pure output feedback.
     pub fn none(m: usize) -> Self {
-        Self { f: Mat::zeros(0, 0), g_u: Mat::zeros(0, m), g_y: Mat::zeros(0, m), energy: None }
+        Self {
+            f: Mat::zeros(0, 0),
+            g_u: Mat::zeros(0, m),
+            g_y: Mat::zeros(0, m),
+            energy: None,
+        }
     }
 
     /// The damped Luenberger observer of eq. (3) on the design model `(A, B, C)` of `design`:
@@ -84,7 +97,12 @@ impl Observer {
         let bdc = matmul(b, dc);
         let f = &(&a - &matmul(bdc.as_ref(), c.as_ref())) - &matmul(l, c.as_ref());
         let g_y = l.to_owned() + &bdc;
-        Ok(Self { f, g_u: b.to_owned(), g_y, energy: None })
+        Ok(Self {
+            f,
+            g_u: b.to_owned(),
+            g_y,
+            energy: None,
+        })
     }
 
     /// The observer of a PH controller (Proposition 2) on a design model with input matrix
@@ -97,7 +115,12 @@ impl Observer {
         let k = ctrl.k();
         let f = ctrl.a() + matmul(b_design, k.as_ref());
         let g_y = ctrl.bc().to_owned() + matmul(b_design, ctrl.dc());
-        Ok(Self { f, g_u: b_design.to_owned(), g_y, energy: Some(ctrl.qc().to_owned()) })
+        Ok(Self {
+            f,
+            g_u: b_design.to_owned(),
+            g_y,
+            energy: Some(ctrl.qc().to_owned()),
+        })
     }
 
     /// Attaches the energy matrix used by [`crate::ProbeKind::ControllerEnergy`].
@@ -167,11 +190,16 @@ pub enum ControlLaw {
 impl ControlLaw {
     /// OBSF law of a PH controller: `K = B_cᵀQ_c`, `D = D_c`.
     pub fn obsf(ctrl: &PhController) -> Self {
-        Self::Obsf { k: ctrl.k(), dc: ctrl.dc().to_owned() }
+        Self::Obsf {
+            k: ctrl.k(),
+            dc: ctrl.dc().to_owned(),
+        }
     }
     /// Feedthrough-only law of a PH controller: `u = r − D_c y`.
     pub fn feedthrough_only(ctrl: &PhController) -> Self {
-        Self::FeedthroughOnly { dc: ctrl.dc().to_owned() }
+        Self::FeedthroughOnly {
+            dc: ctrl.dc().to_owned(),
+        }
     }
 
     /// `(K, D)` checked against the loop's dimensions.

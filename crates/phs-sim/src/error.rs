@@ -67,5 +67,8 @@ pub enum SimError {
 }
 
 pub(crate) fn invalid(name: impl Into<String>, reason: impl Into<String>) -> SimError {
-    SimError::Invalid { name: name.into(), reason: reason.into() }
+    SimError::Invalid {
+        name: name.into(),
+        reason: reason.into(),
+    }
 }

@@ -12,6 +12,10 @@
 //!   deviation coordinates around an [`OperatingPoint`].
 //! * [`Reference`], [`Recording`]/[`Probe`] → [`Trajectory`] (CSV), [`Metrics`] (JSON).
 
+// `!(x > tol)` is deliberate throughout: it rejects NaN as well. Index loops mirror the
+// matrix formulas they implement.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
+
 pub(crate) mod banded;
 pub mod control;
 pub mod error;

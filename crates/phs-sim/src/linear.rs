@@ -116,7 +116,11 @@ impl LinearClosedLoop {
         // Internal ordering from the pattern of the plant's midpoint block.
         let dm = Csr::from_dense(d.as_ref());
         let bdbt = plant.b.matmul(&dm).matmul(&plant.b.transpose());
-        let ap = plant.j.add(1.0, &plant.r, -1.0).add(1.0, &bdbt, -1.0).matmul(&plant.q);
+        let ap = plant
+            .j
+            .add(1.0, &plant.r, -1.0)
+            .add(1.0, &bdbt, -1.0)
+            .matmul(&plant.q);
         let mpp0 = Csr::identity(n).add(1.0, &ap, -h);
         let perm = rcm(&mpp0);
         let inv = inverse_perm(&perm);
@@ -208,8 +212,11 @@ impl LinearClosedLoop {
         let (n, nc, m) = (self.n, self.nc, self.m);
         let h = 0.5 * self.dt;
         let p = &self.perm;
-        let mut a: Vec<(usize, usize, f64)> =
-            self.hap.triplets().map(|(i, j, v)| (p[i], p[j], v / h)).collect();
+        let mut a: Vec<(usize, usize, f64)> = self
+            .hap
+            .triplets()
+            .map(|(i, j, v)| (p[i], p[j], v / h))
+            .collect();
         let mut br = Vec::new();
         for &(i, j, v) in &self.hb {
             br.push((p[i], j, v / h));
@@ -343,15 +350,23 @@ impl LinearClosedLoop {
     ) -> Result<Trajectory> {
         let (n, nc, m) = (self.n, self.nc, self.m);
         if x0.len() != n || x0.iter().any(|v| !v.is_finite()) {
-            return Err(invalid("x0", format!("needs {n} finite entries, got {}", x0.len())));
+            return Err(invalid(
+                "x0",
+                format!("needs {n} finite entries, got {}", x0.len()),
+            ));
         }
         if xhat0.len() != nc || xhat0.iter().any(|v| !v.is_finite()) {
-            return Err(invalid("xhat0", format!("needs {nc} finite entries, got {}", xhat0.len())));
+            return Err(invalid(
+                "xhat0",
+                format!("needs {nc} finite entries, got {}", xhat0.len()),
+            ));
         }
         reference.check(m)?;
         let inv = &self.inv;
         let probes = resolve(rec, n, nc, m, self.observer.energy.is_some(), &|i| inv[i])?;
-        let need_balance = probes.iter().any(|p| matches!(p, crate::record::Resolved::Balance));
+        let need_balance = probes
+            .iter()
+            .any(|p| matches!(p, crate::record::Resolved::Balance));
         let mut x: Vec<f64> = self.perm.iter().map(|&p| x0[p]).collect();
         let mut xh = xhat0.to_vec();
         let mut w = Work {
@@ -366,8 +381,10 @@ impl LinearClosedLoop {
         let rzero = reference.is_zero();
         let mut r = vec![0.0; m];
         let (mut u, mut y) = (vec![0.0; m], vec![0.0; m]);
-        let mut traj =
-            Trajectory::with_names(rec.probes.iter().map(|p| p.name.clone()), n_steps / rec.every + 1);
+        let mut traj = Trajectory::with_names(
+            rec.probes.iter().map(|p| p.name.clone()),
+            n_steps / rec.every + 1,
+        );
         let mut xprev = vec![0.0; if need_balance { n } else { 0 }];
         let mut record = |k: usize, x: &[f64], xh: &[f64], balance: f64, traj: &mut Trajectory| {
             let t = k as f64 * self.dt;
@@ -419,7 +436,12 @@ impl LinearClosedLoop {
 
     /// Runs `n_steps` with `r ≡ 0` and returns only the final `(x, x̂)` (plant state in the
     /// plant's ordering) — the kernel timed by the benchmark.
-    pub fn run_final(&self, x0: &[f64], xhat0: &[f64], n_steps: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+    pub fn run_final(
+        &self,
+        x0: &[f64],
+        xhat0: &[f64],
+        n_steps: usize,
+    ) -> Result<(Vec<f64>, Vec<f64>)> {
         let (n, nc, m) = (self.n, self.nc, self.m);
         if x0.len() != n || xhat0.len() != nc {
             return Err(invalid("x0/xhat0", format!("lengths must be {n} and {nc}")));
@@ -463,4 +485,3 @@ pub fn simulate_linear(
 ) -> Result<Trajectory> {
     LinearClosedLoop::new(plant, observer, law, dt)?.simulate(x0, xhat0, n_steps, reference, rec)
 }
-

@@ -26,7 +26,10 @@ pub struct SettlingSpec {
 
 impl Default for SettlingSpec {
     fn default() -> Self {
-        Self { target: 0.0, band: Band::RelativeToInitial(0.02) }
+        Self {
+            target: 0.0,
+            band: Band::RelativeToInitial(0.02),
+        }
     }
 }
 
@@ -97,11 +100,18 @@ impl Metrics {
         if t.is_empty() || t.len() != s.len() {
             return Err(invalid(
                 format!("metrics({name})"),
-                format!("needs equal non-zero lengths, got t: {}, s: {}", t.len(), s.len()),
+                format!(
+                    "needs equal non-zero lengths, got t: {}, s: {}",
+                    t.len(),
+                    s.len()
+                ),
             ));
         }
         if s.iter().chain(t).any(|v| !v.is_finite()) || !spec.target.is_finite() {
-            return Err(invalid(format!("metrics({name})"), "non-finite sample or target"));
+            return Err(invalid(
+                format!("metrics({name})"),
+                "non-finite sample or target",
+            ));
         }
         let settling = Self::settling_time(t, s, spec)?;
         let target = spec.target;
@@ -160,8 +170,14 @@ impl Metrics {
             Some(i) => {
                 // Linear interpolation of the band crossing between samples i and i+1.
                 let (e0, e1) = (e(i), e(i + 1));
-                let th = if e0 > e1 { (e0 - band) / (e0 - e1) } else { 1.0 };
-                Ok(Settling::Settled { time: t[i] + th.clamp(0.0, 1.0) * (t[i + 1] - t[i]) })
+                let th = if e0 > e1 {
+                    (e0 - band) / (e0 - e1)
+                } else {
+                    1.0
+                };
+                Ok(Settling::Settled {
+                    time: t[i] + th.clamp(0.0, 1.0) * (t[i + 1] - t[i]),
+                })
             }
         }
     }

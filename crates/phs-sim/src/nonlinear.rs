@@ -101,17 +101,29 @@ pub struct OperatingPoint {
 impl OperatingPoint {
     /// The origin (`x* = 0`, `u* = 0`, `y* = 0`).
     pub fn zero(n: usize, m: usize) -> Self {
-        Self { x: vec![0.0; n], u: vec![0.0; m], y: vec![0.0; m] }
+        Self {
+            x: vec![0.0; n],
+            u: vec![0.0; m],
+            y: vec![0.0; m],
+        }
     }
 
     /// `(x*, u*)` with `y* = g(x*)ᵀ∇H(x*)` computed from the model (never copied from a table:
     /// for the MEMS `y* = u*/r = 2.1654e−7 A`).
-    pub fn from_model<P: NonlinearPhs + ?Sized>(plant: &P, x: Vec<f64>, u: Vec<f64>) -> Result<Self> {
+    pub fn from_model<P: NonlinearPhs + ?Sized>(
+        plant: &P,
+        x: Vec<f64>,
+        u: Vec<f64>,
+    ) -> Result<Self> {
         let (n, m) = (plant.n(), plant.m());
         if x.len() != n || u.len() != m {
             return Err(invalid(
                 "operating_point",
-                format!("x* needs {n} and u* {m} entries, got {} and {}", x.len(), u.len()),
+                format!(
+                    "x* needs {n} and u* {m} entries, got {} and {}",
+                    x.len(),
+                    u.len()
+                ),
             ));
         }
         if x.iter().chain(&u).any(|v| !v.is_finite()) {
@@ -121,7 +133,9 @@ impl OperatingPoint {
         let mut gh = vec![0.0; n];
         plant.grad_hamiltonian(&x, &mut gh);
         let g = plant.g(&x);
-        let y = (0..m).map(|j| (0..n).map(|i| g[(i, j)] * gh[i]).sum()).collect();
+        let y = (0..m)
+            .map(|j| (0..n).map(|i| g[(i, j)] * gh[i]).sum())
+            .collect();
         Ok(Self { x, u, y })
     }
 
@@ -156,7 +170,12 @@ pub struct NewtonOptions {
 
 impl Default for NewtonOptions {
     fn default() -> Self {
-        Self { scales: None, observer_scales: None, tol: 1e-12, max_iter: 30 }
+        Self {
+            scales: None,
+            observer_scales: None,
+            tol: 1e-12,
+            max_iter: 30,
+        }
     }
 }
 
@@ -211,16 +230,30 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
             return Err(invalid("dt", format!("{dt} is not a positive finite step")));
         }
         if observer.m() != m {
-            return Err(invalid("observer", format!("has {} ports, plant m = {m}", observer.m())));
+            return Err(invalid(
+                "observer",
+                format!("has {} ports, plant m = {m}", observer.m()),
+            ));
         }
         if op.x.len() != n || op.u.len() != m || op.y.len() != m {
-            return Err(invalid("operating_point", "dimensions do not match the plant"));
+            return Err(invalid(
+                "operating_point",
+                "dimensions do not match the plant",
+            ));
         }
         if !(opts.tol > 0.0) || opts.max_iter == 0 {
             return Err(invalid("newton", "tol must be > 0 and max_iter ≥ 1"));
         }
         let (k, d) = law.gains(m, observer.n())?;
-        Ok(Self { plant, observer, k, d, op, dt, opts })
+        Ok(Self {
+            plant,
+            observer,
+            k,
+            d,
+            op,
+            dt,
+            opts,
+        })
     }
 
     fn scales(&self, x0: &[f64]) -> Result<Vec<f64>> {
@@ -228,13 +261,17 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
         let s = match &self.opts.scales {
             Some(s) => {
                 if s.len() != n || s.iter().any(|v| !(*v > 0.0 && v.is_finite())) {
-                    return Err(invalid("newton.scales", format!("needs {n} positive entries")));
+                    return Err(invalid(
+                        "newton.scales",
+                        format!("needs {n} positive entries"),
+                    ));
                 }
                 s.clone()
             }
             None => {
-                let s: Vec<f64> =
-                    (0..n).map(|i| x0[i].abs().max(self.op.x[i].abs())).collect();
+                let s: Vec<f64> = (0..n)
+                    .map(|i| x0[i].abs().max(self.op.x[i].abs()))
+                    .collect();
                 if let Some(i) = s.iter().position(|v| *v == 0.0) {
                     return Err(invalid(
                         format!("newton.scales[{i}]"),
@@ -277,8 +314,11 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
             ws.xhm[i] = 0.5 * (xh0[i] + xh1[i]);
         }
         avf(self.plant, x0, x1, &mut ws.gbar, &mut ws.xs, &mut ws.g);
-        let (jm, rmat, gm) =
-            (self.plant.j(&ws.xm), self.plant.r(&ws.xm), self.plant.g(&ws.xm));
+        let (jm, rmat, gm) = (
+            self.plant.j(&ws.xm),
+            self.plant.r(&ws.xm),
+            self.plant.g(&ws.xm),
+        );
         for j in 0..m {
             let y: f64 = (0..n).map(|i| gm[(i, j)] * ws.gbar[i]).sum();
             ws.dy[j] = y - self.op.y[j];
@@ -328,7 +368,8 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
         reference: &Reference,
         rec: &Recording,
     ) -> Result<Trajectory> {
-        self.simulate_with_stats(x0, dxhat0, n_steps, reference, rec).map(|(t, _)| t)
+        self.simulate_with_stats(x0, dxhat0, n_steps, reference, rec)
+            .map(|(t, _)| t)
     }
 
     /// As [`Self::simulate`], also returning Newton statistics.
@@ -342,10 +383,16 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
     ) -> Result<(Trajectory, NewtonStats)> {
         let (n, nc, m) = (self.plant.n(), self.observer.n(), self.plant.m());
         if x0.len() != n || x0.iter().any(|v| !v.is_finite()) {
-            return Err(invalid("x0", format!("needs {n} finite entries, got {}", x0.len())));
+            return Err(invalid(
+                "x0",
+                format!("needs {n} finite entries, got {}", x0.len()),
+            ));
         }
         if dxhat0.len() != nc || dxhat0.iter().any(|v| !v.is_finite()) {
-            return Err(invalid("xhat0", format!("needs {nc} finite entries, got {}", dxhat0.len())));
+            return Err(invalid(
+                "xhat0",
+                format!("needs {nc} finite entries, got {}", dxhat0.len()),
+            ));
         }
         self.plant.check_state(x0)?;
         reference.check(m)?;
@@ -411,7 +458,9 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
         };
         record(0, &z, 0.0, &mut traj);
         let snorm = |f: &[f64]| -> f64 {
-            f.iter().zip(&scale).fold(0.0f64, |a, (v, s)| a.max((v / s).abs()))
+            f.iter()
+                .zip(&scale)
+                .fold(0.0f64, |a, (v, s)| a.max((v / s).abs()))
         };
         for k in 0..n_steps {
             let tk = k as f64 * self.dt;
@@ -480,7 +529,11 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
             zprev.copy_from_slice(&z);
             z.copy_from_slice(&wv);
             if let Err(e) = self.plant.check_state(&z[..n]) {
-                return Err(SimError::InvalidState { step: k, time: tk, detail: e.to_string() });
+                return Err(SimError::InvalidState {
+                    step: k,
+                    time: tk,
+                    detail: e.to_string(),
+                });
             }
             if (k + 1) % rec.every == 0 {
                 let bal = if need_balance {
@@ -500,7 +553,8 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
                         let yj: f64 = (0..n).map(|i| gm[(i, j)] * ws.gbar[i]).sum();
                         sup += ws.um[j] * yj;
                     }
-                    self.plant.hamiltonian(x1) - self.plant.hamiltonian(x0k)
+                    self.plant.hamiltonian(x1)
+                        - self.plant.hamiltonian(x0k)
                         - self.dt * (sup - diss)
                 } else {
                     0.0
@@ -541,7 +595,11 @@ struct DenseLu {
 
 impl DenseLu {
     fn new(n: usize) -> Self {
-        Self { n, a: vec![0.0; n * n], piv: vec![0; n] }
+        Self {
+            n,
+            a: vec![0.0; n * n],
+            piv: vec![0; n],
+        }
     }
     fn factor(&mut self) -> std::result::Result<(), ()> {
         let n = self.n;

@@ -70,7 +70,10 @@ impl SparseLinearPlant {
     pub(crate) fn from_csr(j: Csr, r: Csr, q: Csr, b: Csr) -> Result<Self> {
         let n = j.nrows;
         if j.ncols != n {
-            return Err(invalid("plant.J", format!("shape {}×{} is not square", n, j.ncols)));
+            return Err(invalid(
+                "plant.J",
+                format!("shape {}×{} is not square", n, j.ncols),
+            ));
         }
         for (name, mm) in [("plant.R", &r), ("plant.Q", &q)] {
             if mm.nrows != n || mm.ncols != n {
@@ -83,7 +86,10 @@ impl SparseLinearPlant {
         if b.nrows != n || b.ncols == 0 || b.ncols > n {
             return Err(invalid(
                 "plant.B",
-                format!("shape {}×{}, expected {n}×m with 1 ≤ m ≤ {n}", b.nrows, b.ncols),
+                format!(
+                    "shape {}×{}, expected {n}×m with 1 ≤ m ≤ {n}",
+                    b.nrows, b.ncols
+                ),
             ));
         }
         if n == 0 {
@@ -92,12 +98,18 @@ impl SparseLinearPlant {
         let tol = 1e-12;
         let res = j.transpose_residual(1.0);
         if res > tol * j.max_abs().max(1e-300) {
-            return Err(invalid("plant.J", format!("not skew-symmetric: max|J + Jᵀ| = {res:.3e}")));
+            return Err(invalid(
+                "plant.J",
+                format!("not skew-symmetric: max|J + Jᵀ| = {res:.3e}"),
+            ));
         }
         for (name, mm) in [("plant.R", &r), ("plant.Q", &q)] {
             let res = mm.transpose_residual(-1.0);
             if res > tol * mm.max_abs().max(1e-300) {
-                return Err(invalid(name, format!("not symmetric: max|M − Mᵀ| = {res:.3e}")));
+                return Err(invalid(
+                    name,
+                    format!("not symmetric: max|M − Mᵀ| = {res:.3e}"),
+                ));
             }
         }
         // Definiteness in the RCM ordering (band Cholesky).

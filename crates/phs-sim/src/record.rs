@@ -53,7 +53,10 @@ pub struct Probe {
 impl Probe {
     /// A probe.
     pub fn new(name: impl Into<String>, kind: ProbeKind) -> Self {
-        Self { name: name.into(), kind }
+        Self {
+            name: name.into(),
+            kind,
+        }
     }
     /// `row · x`.
     pub fn plant(name: impl Into<String>, row: Vec<f64>) -> Self {
@@ -77,7 +80,10 @@ pub struct Recording {
 impl Recording {
     /// Empty recording at the given decimation.
     pub fn new(every: usize) -> Self {
-        Self { every, probes: Vec::new() }
+        Self {
+            every,
+            probes: Vec::new(),
+        }
     }
     /// Adds a probe.
     pub fn with(mut self, probe: Probe) -> Self {
@@ -87,14 +93,18 @@ impl Recording {
     /// Adds one probe per plant state, named `{prefix}{i}`.
     pub fn with_plant_states(mut self, prefix: &str, n: usize) -> Self {
         for i in 0..n {
-            self.probes.push(Probe::new(format!("{prefix}{i}"), ProbeKind::PlantState(i)));
+            self.probes
+                .push(Probe::new(format!("{prefix}{i}"), ProbeKind::PlantState(i)));
         }
         self
     }
     /// Adds one probe per observer state, named `{prefix}{i}`.
     pub fn with_observer_states(mut self, prefix: &str, n: usize) -> Self {
         for i in 0..n {
-            self.probes.push(Probe::new(format!("{prefix}{i}"), ProbeKind::ObserverState(i)));
+            self.probes.push(Probe::new(
+                format!("{prefix}{i}"),
+                ProbeKind::ObserverState(i),
+            ));
         }
         self
     }
@@ -157,7 +167,10 @@ pub(crate) fn resolve(
     for (k, p) in rec.probes.iter().enumerate() {
         let field = format!("recording.probes[{k}] ({})", p.name);
         if p.name.is_empty() || p.name.contains([',', '"', '\n', '\r']) || p.name == "t" {
-            return Err(invalid(field, "name must be non-empty, not \"t\", without , \" or newline"));
+            return Err(invalid(
+                field,
+                "name must be non-empty, not \"t\", without , \" or newline",
+            ));
         }
         if !names.insert(p.name.clone()) {
             return Err(invalid(field, "duplicate name"));
@@ -166,7 +179,10 @@ pub(crate) fn resolve(
             if i < lim {
                 Ok(i)
             } else {
-                Err(invalid(format!("recording.probes[{k}]"), format!("{what} index {i} ≥ {lim}")))
+                Err(invalid(
+                    format!("recording.probes[{k}]"),
+                    format!("{what} index {i} ≥ {lim}"),
+                ))
             }
         };
         let sparse_row = |row: &[f64], len: usize, what: &str| -> Result<Vec<(usize, f64)>> {
@@ -177,18 +193,31 @@ pub(crate) fn resolve(
                 ));
             }
             if row.iter().any(|v| !v.is_finite()) {
-                return Err(invalid(format!("recording.probes[{k}]"), "non-finite row entry"));
+                return Err(invalid(
+                    format!("recording.probes[{k}]"),
+                    "non-finite row entry",
+                ));
             }
-            Ok(row.iter().enumerate().filter(|(_, v)| **v != 0.0).map(|(i, &v)| (i, v)).collect())
+            Ok(row
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| **v != 0.0)
+                .map(|(i, &v)| (i, v))
+                .collect())
         };
         out.push(match &p.kind {
             ProbeKind::Plant(row) => Resolved::Plant(
-                sparse_row(row, n, "plant")?.into_iter().map(|(i, v)| (map(i), v)).collect(),
+                sparse_row(row, n, "plant")?
+                    .into_iter()
+                    .map(|(i, v)| (map(i), v))
+                    .collect(),
             ),
             ProbeKind::Observer { row, offset } => {
                 Resolved::Observer(sparse_row(row, nc, "observer")?, *offset)
             }
-            ProbeKind::PlantState(i) => Resolved::Plant(vec![(map(idx(*i, n, "plant state")?), 1.0)]),
+            ProbeKind::PlantState(i) => {
+                Resolved::Plant(vec![(map(idx(*i, n, "plant state")?), 1.0)])
+            }
             ProbeKind::ObserverState(i) => {
                 Resolved::Observer(vec![(idx(*i, nc, "observer state")?, 1.0)], 0.0)
             }
@@ -242,7 +271,10 @@ impl Trajectory {
     }
     /// The samples of a signal by name.
     pub fn signal(&self, name: &str) -> Option<&[f64]> {
-        self.signals.iter().find(|(n, _)| n == name).map(|(_, s)| s.as_slice())
+        self.signals
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, s)| s.as_slice())
     }
     /// CSV text: header `t,<name>,…`, one row per sample, numbers in shortest round-trip
     /// scientific notation.
@@ -266,7 +298,10 @@ impl Trajectory {
     /// Writes [`Trajectory::to_csv`] to `path`.
     pub fn write_csv(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
-        let io = |source| SimError::Io { path: path.display().to_string(), source };
+        let io = |source| SimError::Io {
+            path: path.display().to_string(),
+            source,
+        };
         let mut f = std::fs::File::create(path).map_err(io)?;
         f.write_all(self.to_csv().as_bytes()).map_err(io)?;
         Ok(())

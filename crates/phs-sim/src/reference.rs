@@ -3,6 +3,9 @@
 use std::fmt;
 use std::sync::Arc;
 
+/// A reference closure `t ↦ r(t)` writing into a slice of length m.
+pub type RefFn = Arc<dyn Fn(f64, &mut [f64]) + Send + Sync>;
+
 /// A reference `r(t) ∈ ℝ^m`. In deviation coordinates (nonlinear plants) it is added to `u*`.
 #[derive(Clone, Default)]
 pub enum Reference {
@@ -17,7 +20,7 @@ pub enum Reference {
         value: Vec<f64>,
     },
     /// Any closure writing `r(t)` into the output slice (length m).
-    Func(Arc<dyn Fn(f64, &mut [f64]) + Send + Sync>),
+    Func(RefFn),
 }
 
 impl fmt::Debug for Reference {

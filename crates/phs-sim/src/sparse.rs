@@ -52,7 +52,13 @@ impl Csr {
         for i in 0..nrows {
             row_ptr[i + 1] += row_ptr[i];
         }
-        Ok(Self { nrows, ncols, row_ptr, col, val })
+        Ok(Self {
+            nrows,
+            ncols,
+            row_ptr,
+            col,
+            val,
+        })
     }
 
     pub fn from_faer(name: &str, m: &SparseColMat<usize, f64>) -> Result<Self> {

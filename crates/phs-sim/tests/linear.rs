@@ -1,5 +1,6 @@
 //! Linear closed loop: midpoint = Cayley map, energy conservation, discrete power balance,
 //! sparse input, validation errors.
+#![allow(clippy::needless_range_loop, clippy::too_many_arguments, clippy::type_complexity)]
 
 mod common;
 
@@ -35,12 +36,20 @@ fn closed_loop_dense(
         (false, true) => gyc[(i - n, j)] - gudc[(i - n, j)],
         (false, false) => f[(i - n, j - n)] - guk[(i - n, j - n)],
     });
-    let br = Mat::from_fn(n + nc, b.ncols(), |i, j| if i < n { b[(i, j)] } else { gu[(i - n, j)] });
+    let br = Mat::from_fn(n + nc, b.ncols(), |i, j| {
+        if i < n {
+            b[(i, j)]
+        } else {
+            gu[(i - n, j)]
+        }
+    });
     (acl, br)
 }
 
 fn all_states(n: usize, nc: usize) -> Recording {
-    Recording::new(1).with_plant_states("x", n).with_observer_states("xh", nc)
+    Recording::new(1)
+        .with_plant_states("x", n)
+        .with_observer_states("xh", nc)
 }
 
 #[test]
@@ -54,7 +63,10 @@ fn midpoint_equals_cayley_map_with_reference() {
     let k = g.mat(m, nc);
     let d = Mat::from_fn(m, m, |i, j| if i == j { 0.5 } else { 0.1 });
     let obs = Observer::from_matrices(f.clone(), gu.clone(), gy.clone()).unwrap();
-    let law = ControlLaw::Obsf { k: k.clone(), dc: d.clone() };
+    let law = ControlLaw::Obsf {
+        k: k.clone(),
+        dc: d.clone(),
+    };
     let dt = 0.01;
     let sp = SparseLinearPlant::from_dense(&p);
     let lp = LinearClosedLoop::new(&sp, obs, &law, dt).unwrap();
@@ -65,14 +77,24 @@ fn midpoint_equals_cayley_map_with_reference() {
         r[1] = 0.5;
     });
     let steps = 300;
-    let tr = lp.simulate(&x0, &xh0, steps, &refsig, &all_states(n, nc)).unwrap();
+    let tr = lp
+        .simulate(&x0, &xh0, steps, &refsig, &all_states(n, nc))
+        .unwrap();
 
     // Closed form: z_{k+1} = Φ z_k + (I − hA)⁻¹ Δt B_r r_{k+½}, Φ = (I − hA)⁻¹(I + hA).
     let (acl, br) = closed_loop_dense(&p.a(), &p.b().to_owned(), &p.c(), &f, &gu, &gy, &k, &d);
     let nn = n + nc;
     let h = dt / 2.0;
-    let mm = Mat::from_fn(nn, nn, |i, j| if i == j { 1.0 } else { 0.0 } - h * acl[(i, j)]);
-    let mp = Mat::from_fn(nn, nn, |i, j| if i == j { 1.0 } else { 0.0 } + h * acl[(i, j)]);
+    let mm = Mat::from_fn(
+        nn,
+        nn,
+        |i, j| if i == j { 1.0 } else { 0.0 } - h * acl[(i, j)],
+    );
+    let mp = Mat::from_fn(
+        nn,
+        nn,
+        |i, j| if i == j { 1.0 } else { 0.0 } + h * acl[(i, j)],
+    );
     let lu = mm.partial_piv_lu();
     let phi = lu.solve(&mp);
     let gam = lu.solve(&Mat::from_fn(nn, m, |i, j| dt * br[(i, j)]));
@@ -81,7 +103,11 @@ fn midpoint_equals_cayley_map_with_reference() {
     let mut maxz = 0.0f64;
     for kk in 0..=steps {
         for i in 0..nn {
-            let name = if i < n { format!("x{i}") } else { format!("xh{}", i - n) };
+            let name = if i < n {
+                format!("x{i}")
+            } else {
+                format!("xh{}", i - n)
+            };
             let s = tr.signal(&name).unwrap()[kk];
             maxerr = maxerr.max((s - z[(i, 0)]).abs());
             maxz = maxz.max(z[(i, 0)].abs());
@@ -90,7 +116,10 @@ fn midpoint_equals_cayley_map_with_reference() {
         let r = Mat::from_fn(m, 1, |j, _| if j == 0 { (3.0 * tm).sin() } else { 0.5 });
         z = &phi * &z + &gam * &r;
     }
-    assert!(maxerr <= 1e-12 * maxz, "max error {maxerr:e} vs max |z| {maxz:e}");
+    assert!(
+        maxerr <= 1e-12 * maxz,
+        "max error {maxerr:e} vs max |z| {maxz:e}"
+    );
 }
 
 #[test]
@@ -100,7 +129,9 @@ fn lossless_energy_conserved_1e5_steps() {
     let lp = LinearClosedLoop::new(&plant, Observer::none(1), &ControlLaw::OpenLoop, 1e-3).unwrap();
     let x0: Vec<f64> = (0..n).map(|i| ((i * 7 % 11) as f64 - 5.0) / 5.0).collect();
     let rec = Recording::new(1000).with(Probe::new("H", ProbeKind::PlantEnergy));
-    let tr = lp.simulate(&x0, &[], 100_000, &Reference::Zero, &rec).unwrap();
+    let tr = lp
+        .simulate(&x0, &[], 100_000, &Reference::Zero, &rec)
+        .unwrap();
     let h = tr.signal("H").unwrap();
     let drift = h.iter().map(|v| (v - h[0]).abs()).fold(0.0, f64::max) / h[0];
     assert_eq!(h.len(), 101);
@@ -116,12 +147,18 @@ fn discrete_power_balance_with_inputs_and_dissipation() {
     let (n, m, nc) = (8, 2, 3);
     let p = random_phs(&mut g, n, m, 0.5);
     let obs = Observer::from_matrices(g.mat(nc, nc), g.mat(nc, m), g.mat(nc, m)).unwrap();
-    let law = ControlLaw::Obsf { k: g.mat(m, nc), dc: Mat::from_fn(m, m, |i, j| if i == j { 0.2 } else { 0.0 }) };
+    let law = ControlLaw::Obsf {
+        k: g.mat(m, nc),
+        dc: Mat::from_fn(m, m, |i, j| if i == j { 0.2 } else { 0.0 }),
+    };
     let dt = 0.02;
     let lp = LinearClosedLoop::new(&SparseLinearPlant::from_dense(&p), obs, &law, dt).unwrap();
     let x0: Vec<f64> = (0..n).map(|_| g.next()).collect();
     let xh0: Vec<f64> = (0..nc).map(|_| g.next()).collect();
-    let refsig = Reference::Step { at: 0.3, value: vec![1.0, -2.0] };
+    let refsig = Reference::Step {
+        at: 0.3,
+        value: vec![1.0, -2.0],
+    };
     let mut rec = all_states(n, nc)
         .with(Probe::new("H", ProbeKind::PlantEnergy))
         .with(Probe::new("bal", ProbeKind::PowerBalanceResidual));
@@ -147,20 +184,34 @@ fn discrete_power_balance_with_inputs_and_dissipation() {
             continue;
         }
         let xm: Vec<f64> = (0..n)
-            .map(|i| 0.5 * (tr.signal(&format!("x{i}")).unwrap()[k] + tr.signal(&format!("x{i}")).unwrap()[k + 1]))
+            .map(|i| {
+                0.5 * (tr.signal(&format!("x{i}")).unwrap()[k]
+                    + tr.signal(&format!("x{i}")).unwrap()[k + 1])
+            })
             .collect();
-        let e: Vec<f64> = (0..n).map(|i| (0..n).map(|l| qm[(i, l)] * xm[l]).sum()).collect();
-        let diss: f64 = (0..n).map(|i| (0..n).map(|l| e[i] * rm[(i, l)] * e[l]).sum::<f64>()).sum();
+        let e: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|l| qm[(i, l)] * xm[l]).sum())
+            .collect();
+        let diss: f64 = (0..n)
+            .map(|i| (0..n).map(|l| e[i] * rm[(i, l)] * e[l]).sum::<f64>())
+            .sum();
         let sup: f64 = (0..m)
             .map(|j| {
-                let um = 0.5 * (tr.signal(&format!("u{j}")).unwrap()[k] + tr.signal(&format!("u{j}")).unwrap()[k + 1]);
-                let ym = 0.5 * (tr.signal(&format!("y{j}")).unwrap()[k] + tr.signal(&format!("y{j}")).unwrap()[k + 1]);
+                let um = 0.5
+                    * (tr.signal(&format!("u{j}")).unwrap()[k]
+                        + tr.signal(&format!("u{j}")).unwrap()[k + 1]);
+                let ym = 0.5
+                    * (tr.signal(&format!("y{j}")).unwrap()[k]
+                        + tr.signal(&format!("y{j}")).unwrap()[k + 1]);
                 um * ym
             })
             .sum();
         worst2 = worst2.max((h[k + 1] - h[k] - dt * (sup - diss)).abs());
     }
-    assert!(worst2 <= 1e-11 * hmax, "node-value balance residual {worst2:e}");
+    assert!(
+        worst2 <= 1e-11 * hmax,
+        "node-value balance residual {worst2:e}"
+    );
 }
 
 #[test]
@@ -228,7 +279,9 @@ fn faer_sparse_input_and_permuted_ordering_match_dense() {
     // back in the caller's ordering and agree with the dense path.
     let (n, j, q, b) = string_chain(15, 2.0);
     let perm: Vec<usize> = (0..n).map(|i| (i * 7) % n).collect(); // 7 coprime with 30
-    let map = |t: &[(usize, usize, f64)], cols_are_states: bool| -> Vec<Triplet<usize, usize, f64>> {
+    let map = |t: &[(usize, usize, f64)],
+               cols_are_states: bool|
+     -> Vec<Triplet<usize, usize, f64>> {
         t.iter()
             .map(|&(r, c, v)| Triplet::new(perm[r], if cols_are_states { perm[c] } else { c }, v))
             .collect()
@@ -243,10 +296,13 @@ fn faer_sparse_input_and_permuted_ordering_match_dense() {
     let qm = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &map(&q, true)).unwrap();
     let bm = SparseColMat::<usize, f64>::try_new_from_triplets(n, 1, &map(&b, false)).unwrap();
     let sp = SparseLinearPlant::new(&jm, &rm, &qm, &bm).unwrap();
-    let dense = phs_core::LinearPhs::new(jm.to_dense(), rm.to_dense(), qm.to_dense(), bm.to_dense())
-        .unwrap();
+    let dense =
+        phs_core::LinearPhs::new(jm.to_dense(), rm.to_dense(), qm.to_dense(), bm.to_dense())
+            .unwrap();
     let sd = SparseLinearPlant::from_dense(&dense);
-    let law = ControlLaw::FeedthroughOnly { dc: Mat::from_fn(1, 1, |_, _| 0.3) };
+    let law = ControlLaw::FeedthroughOnly {
+        dc: Mat::from_fn(1, 1, |_, _| 0.3),
+    };
     let l1 = LinearClosedLoop::new(&sp, Observer::none(1), &law, 1e-2).unwrap();
     let l2 = LinearClosedLoop::new(&sd, Observer::none(1), &law, 1e-2).unwrap();
     let (kl, ku) = l1.plant_factor_bandwidths();
@@ -258,17 +314,34 @@ fn faer_sparse_input_and_permuted_ordering_match_dense() {
     let a = dense.a();
     let c = dense.c();
     let bb = dense.b().to_owned();
-    let acl = &a - &matmul(matmul(bb.as_ref(), Mat::from_fn(1, 1, |_, _| 0.3).as_ref()).as_ref(), c.as_ref());
+    let acl = &a
+        - &matmul(
+            matmul(bb.as_ref(), Mat::from_fn(1, 1, |_, _| 0.3).as_ref()).as_ref(),
+            c.as_ref(),
+        );
     let h = 0.5e-2;
-    let mm = Mat::from_fn(n, n, |i, j| if i == j { 1.0 } else { 0.0 } - h * acl[(i, j)]);
-    let mp = Mat::from_fn(n, n, |i, j| if i == j { 1.0 } else { 0.0 } + h * acl[(i, j)]);
+    let mm = Mat::from_fn(
+        n,
+        n,
+        |i, j| if i == j { 1.0 } else { 0.0 } - h * acl[(i, j)],
+    );
+    let mp = Mat::from_fn(
+        n,
+        n,
+        |i, j| if i == j { 1.0 } else { 0.0 } + h * acl[(i, j)],
+    );
     let phi = mm.partial_piv_lu().solve(&mp);
     let mut z = Mat::from_fn(n, 1, |i, _| x0[i]);
     for _ in 0..500 {
         z = &phi * &z;
     }
     for i in 0..n {
-        assert!((xa[i] - z[(i, 0)]).abs() <= 1e-12, "{i}: {} vs {}", xa[i], z[(i, 0)]);
+        assert!(
+            (xa[i] - z[(i, 0)]).abs() <= 1e-12,
+            "{i}: {} vs {}",
+            xa[i],
+            z[(i, 0)]
+        );
         assert!((xb[i] - xa[i]).abs() <= 1e-13);
     }
 }
@@ -282,19 +355,28 @@ fn invalid_inputs_are_named() {
     let (n, j, mut q, b) = string_chain(4, 1.0);
     q[2].2 = -1.0;
     let e = SparseLinearPlant::from_triplets(n, 1, &j, &[], &q, &b).unwrap_err();
-    assert!(e.to_string().contains("plant.Q") && e.to_string().contains("positive definite"), "{e}");
+    assert!(
+        e.to_string().contains("plant.Q") && e.to_string().contains("positive definite"),
+        "{e}"
+    );
     let (n, j, q, b) = string_chain(4, 1.0);
     let e = SparseLinearPlant::from_triplets(n, 1, &j, &[(0, 0, -1.0)], &q, &b).unwrap_err();
     assert!(e.to_string().contains("plant.R"), "{e}");
     let plant = SparseLinearPlant::from_triplets(n, 1, &j, &[], &q, &b).unwrap();
-    let e = LinearClosedLoop::new(&plant, Observer::none(2), &ControlLaw::OpenLoop, 0.1).unwrap_err();
+    let e =
+        LinearClosedLoop::new(&plant, Observer::none(2), &ControlLaw::OpenLoop, 0.1).unwrap_err();
     assert!(matches!(e, SimError::Invalid { .. }), "{e}");
-    let e = LinearClosedLoop::new(&plant, Observer::none(1), &ControlLaw::OpenLoop, -1.0).unwrap_err();
+    let e =
+        LinearClosedLoop::new(&plant, Observer::none(1), &ControlLaw::OpenLoop, -1.0).unwrap_err();
     assert!(e.to_string().contains("dt"));
     let lp = LinearClosedLoop::new(&plant, Observer::none(1), &ControlLaw::OpenLoop, 0.1).unwrap();
     let bad = Recording::new(1).with(Probe::new("Hc", ProbeKind::ControllerEnergy));
-    let e = lp.simulate(&vec![0.0; n], &[], 3, &Reference::Zero, &bad).unwrap_err();
+    let e = lp
+        .simulate(&vec![0.0; n], &[], 3, &Reference::Zero, &bad)
+        .unwrap_err();
     assert!(e.to_string().contains("energy matrix"), "{e}");
-    let e = lp.simulate(&[0.0], &[], 3, &Reference::Zero, &Recording::new(1)).unwrap_err();
+    let e = lp
+        .simulate(&[0.0], &[], 3, &Reference::Zero, &Recording::new(1))
+        .unwrap_err();
     assert!(e.to_string().contains("x0"), "{e}");
 }

@@ -1,4 +1,5 @@
 //! Metrics against closed forms; CSV round trip.
+#![allow(clippy::needless_range_loop, clippy::too_many_arguments, clippy::type_complexity)]
 
 use phs_sim::{Band, Metrics, Probe, ProbeKind, Recording, Settling, SettlingSpec};
 
@@ -25,18 +26,32 @@ fn damped_oscillator_overshoot_and_not_settled() {
     let t: Vec<f64> = (0..=200_000).map(|k| k as f64 * 1e-4).collect();
     let s: Vec<f64> = t
         .iter()
-        .map(|&t| 1.0 - (-z * w * t).exp() * ((wd * t).cos() + z / (1.0 - z * z).sqrt() * (wd * t).sin()))
+        .map(|&t| {
+            1.0 - (-z * w * t).exp() * ((wd * t).cos() + z / (1.0 - z * z).sqrt() * (wd * t).sin())
+        })
         .collect();
-    let spec = SettlingSpec { target: 1.0, band: Band::RelativeToInitial(0.02) };
+    let spec = SettlingSpec {
+        target: 1.0,
+        band: Band::RelativeToInitial(0.02),
+    };
     let m = Metrics::compute("s", &t, &s, spec).unwrap();
     let os = (-std::f64::consts::PI * z / (1.0 - z * z).sqrt()).exp();
-    assert!((m.overshoot_fraction.unwrap() - os).abs() < 1e-6, "{:?}", m.overshoot_fraction);
+    assert!(
+        (m.overshoot_fraction.unwrap() - os).abs() < 1e-6,
+        "{:?}",
+        m.overshoot_fraction
+    );
     assert!(m.settling.time().is_some());
     // Truncated before settling: explicit NotSettled, no number.
     let n = 30_000; // 3 s
     let m = Metrics::compute("s", &t[..n], &s[..n], spec).unwrap();
     match m.settling {
-        Settling::NotSettled { final_deviation, band, horizon, .. } => {
+        Settling::NotSettled {
+            final_deviation,
+            band,
+            horizon,
+            ..
+        } => {
             assert!(final_deviation > band);
             assert!((horizon - 2.9999).abs() < 1e-9);
         }
@@ -68,7 +83,9 @@ fn csv_has_header_and_round_trips() {
     let rec = Recording::new(5)
         .with(Probe::plant("w", vec![1.0, 0.0]))
         .with(Probe::new("H", ProbeKind::PlantEnergy));
-    let tr = lp.simulate(&[1.0, 0.0], &[], 20, &phs_sim::Reference::Zero, &rec).unwrap();
+    let tr = lp
+        .simulate(&[1.0, 0.0], &[], 20, &phs_sim::Reference::Zero, &rec)
+        .unwrap();
     let dir = std::env::temp_dir().join(format!("phs_sim_csv_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("t.csv");
@@ -76,7 +93,9 @@ fn csv_has_header_and_round_trips() {
     let text = std::fs::read_to_string(&path).unwrap();
     let mut lines = text.lines();
     assert_eq!(lines.next(), Some("t,w,H"));
-    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
     assert_eq!(rows.len(), 5);
     for (k, row) in rows.iter().enumerate() {
         assert_eq!(row[0], tr.t[k]);
@@ -84,6 +103,9 @@ fn csv_has_header_and_round_trips() {
         assert_eq!(row[2], tr.signal("H").unwrap()[k]);
     }
     std::fs::remove_dir_all(&dir).unwrap();
-    let bad = phs_sim::Trajectory { t: vec![], signals: vec![] };
+    let bad = phs_sim::Trajectory {
+        t: vec![],
+        signals: vec![],
+    };
     assert!(bad.write_csv("/nonexistent-dir/x.csv").is_err());
 }

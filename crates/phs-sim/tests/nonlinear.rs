@@ -1,5 +1,6 @@
 //! Nonlinear MEMS loop: equilibrium from the model, discrete energy balance, agreement with an
 //! independent adaptive Dormand–Prince integration over the paper's 10 ms, Newton failure.
+#![allow(clippy::needless_range_loop, clippy::too_many_arguments, clippy::type_complexity)]
 
 mod common;
 
@@ -32,7 +33,13 @@ fn setup() -> Setup {
     let l = Mat::from_fn(3, 1, |i, _| [1e-3, 0.0, 1e-6][i]);
     let obs = Observer::luenberger(&design, l.as_ref(), dc.as_ref()).unwrap();
     let k = Mat::from_fn(1, 3, |_, j| [1e4, 0.0, 1e9][j]);
-    Setup { mems, op, obs, dc, k }
+    Setup {
+        mems,
+        op,
+        obs,
+        dc,
+        k,
+    }
 }
 
 #[test]
@@ -42,7 +49,11 @@ fn equilibrium_output_is_computed_from_the_model() {
     // 2.1654e−8 is a factor 10 off).
     assert!((s.op.x[2] / 4.0363e-11 - 1.0).abs() < 1e-4);
     assert!((s.op.u[0] / 0.1083 - 1.0).abs() < 1e-3);
-    assert!((s.op.y[0] / 2.1654e-7 - 1.0).abs() < 1e-4, "y* = {}", s.op.y[0]);
+    assert!(
+        (s.op.y[0] / 2.1654e-7 - 1.0).abs() < 1e-4,
+        "y* = {}",
+        s.op.y[0]
+    );
     let drift = s.op.drift(&s.mems);
     for (d, sc) in drift.iter().zip([1e-6, 1e-12, 1e-11]) {
         assert!(d.abs() < 1e-12 * sc / 1e-6, "drift {drift:?}");
@@ -51,17 +62,29 @@ fn equilibrium_output_is_computed_from_the_model() {
     let nl = NonlinearClosedLoop::new(
         &s.mems,
         s.obs.clone(),
-        &ControlLaw::Obsf { k: s.k.clone(), dc: s.dc.clone() },
+        &ControlLaw::Obsf {
+            k: s.k.clone(),
+            dc: s.dc.clone(),
+        },
         s.op.clone(),
         1e-6,
-        NewtonOptions { scales: Some(SCALES.to_vec()), ..Default::default() },
+        NewtonOptions {
+            scales: Some(SCALES.to_vec()),
+            ..Default::default()
+        },
     )
     .unwrap();
     let rec = Recording::new(1000).with_plant_states("x", 3);
-    let tr = nl.simulate(&s.op.x, &[0.0; 3], 2000, &Reference::Zero, &rec).unwrap();
+    let tr = nl
+        .simulate(&s.op.x, &[0.0; 3], 2000, &Reference::Zero, &rec)
+        .unwrap();
     for i in 0..3 {
         let v = *tr.signal(&format!("x{i}")).unwrap().last().unwrap();
-        assert!((v - s.op.x[i]).abs() <= 1e-9 * SCALES[i], "x{i}: {v} vs {}", s.op.x[i]);
+        assert!(
+            (v - s.op.x[i]).abs() <= 1e-9 * SCALES[i],
+            "x{i}: {v} vs {}",
+            s.op.x[i]
+        );
     }
     // With the table's y* the loop is driven away from x* (D_c·Δy* = 1e4·1.9e−7 V).
     let mut wrong = s.op.clone();
@@ -72,10 +95,15 @@ fn equilibrium_output_is_computed_from_the_model() {
         &ControlLaw::FeedthroughOnly { dc: s.dc.clone() },
         wrong,
         1e-6,
-        NewtonOptions { scales: Some(SCALES.to_vec()), ..Default::default() },
+        NewtonOptions {
+            scales: Some(SCALES.to_vec()),
+            ..Default::default()
+        },
     )
     .unwrap();
-    let tr = nl.simulate(&s.op.x, &[0.0; 3], 2000, &Reference::Zero, &rec).unwrap();
+    let tr = nl
+        .simulate(&s.op.x, &[0.0; 3], 2000, &Reference::Zero, &rec)
+        .unwrap();
     let q = *tr.signal("x0").unwrap().last().unwrap();
     assert!((q - s.op.x[0]).abs() > 1e-3 * s.op.x[0], "q = {q}");
 }
@@ -92,7 +120,10 @@ fn avf_discrete_gradient_identity() {
         discrete_gradient(&m, &x0, &x1, &mut dg);
         let lhs: f64 = (0..3).map(|i| dg[i] * (x1[i] - x0[i])).sum();
         let rhs = m.hamiltonian(&x1) - m.hamiltonian(&x0);
-        assert!((lhs - rhs).abs() <= 1e-14 * m.hamiltonian(&x0), "{lhs:e} vs {rhs:e}");
+        assert!(
+            (lhs - rhs).abs() <= 1e-14 * m.hamiltonian(&x0),
+            "{lhs:e} vs {rhs:e}"
+        );
     }
 }
 
@@ -102,25 +133,40 @@ fn discrete_energy_balance_holds_every_step() {
     let nl = NonlinearClosedLoop::new(
         &s.mems,
         s.obs.clone(),
-        &ControlLaw::Obsf { k: s.k.clone(), dc: s.dc.clone() },
+        &ControlLaw::Obsf {
+            k: s.k.clone(),
+            dc: s.dc.clone(),
+        },
         s.op.clone(),
         1e-6,
-        NewtonOptions { scales: Some(SCALES.to_vec()), ..Default::default() },
+        NewtonOptions {
+            scales: Some(SCALES.to_vec()),
+            ..Default::default()
+        },
     )
     .unwrap();
     let x0 = vec![s.op.x[0], s.op.x[1], 0.9 * s.op.x[2]];
     let rec = Recording::new(1)
         .with(Probe::new("H", ProbeKind::PlantEnergy))
         .with(Probe::new("bal", ProbeKind::PowerBalanceResidual));
-    let r = Reference::Step { at: 2e-3, value: vec![5e-3] };
+    let r = Reference::Step {
+        at: 2e-3,
+        value: vec![5e-3],
+    };
     let tr = nl.simulate(&x0, &[0.0; 3], 5000, &r, &rec).unwrap();
     let h = tr.signal("H").unwrap();
     let hmax = h.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     let dhmax = h.windows(2).fold(0.0f64, |a, w| a.max((w[1] - w[0]).abs()));
     let bal = tr.signal("bal").unwrap();
     let worst = bal.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-    assert!(worst <= 1e-12 * hmax, "balance residual {worst:e}, max H {hmax:e}, max ΔH {dhmax:e}");
-    assert!(dhmax > 1e6 * worst, "the test must exercise energy exchange");
+    assert!(
+        worst <= 1e-12 * hmax,
+        "balance residual {worst:e}, max H {hmax:e}, max ΔH {dhmax:e}"
+    );
+    assert!(
+        dhmax > 1e6 * worst,
+        "the test must exercise energy exchange"
+    );
 }
 
 /// Continuous closed loop for the reference integrator (written independently of the library's
@@ -140,26 +186,37 @@ fn rhs(s: &Setup, law_k: &Mat<f64>, t: f64, r_at: f64, r_val: f64, z: &[f64], ou
     out[2] = -gh[2] / m.r + u / m.r;
     let (f, gu, gy) = (s.obs.f(), s.obs.g_u(), s.obs.g_y());
     for i in 0..3 {
-        out[3 + i] = (0..3).map(|j| f[(i, j)] * z[3 + j]).sum::<f64>() + gu[(i, 0)] * du + gy[(i, 0)] * dy;
+        out[3 + i] =
+            (0..3).map(|j| f[(i, j)] * z[3 + j]).sum::<f64>() + gu[(i, 0)] * du + gy[(i, 0)] * dy;
     }
 }
 
 /// Max over the 10 ms horizon of |x_mid − x_ref| / max|x_ref| per component.
 fn errors_vs_dopri(s: &Setup, k: &Mat<f64>, dt: f64) -> Vec<f64> {
-    let law = ControlLaw::Obsf { k: k.clone(), dc: s.dc.clone() };
+    let law = ControlLaw::Obsf {
+        k: k.clone(),
+        dc: s.dc.clone(),
+    };
     let nl = NonlinearClosedLoop::new(
         &s.mems,
         s.obs.clone(),
         &law,
         s.op.clone(),
         dt,
-        NewtonOptions { scales: Some(SCALES.to_vec()), ..Default::default() },
+        NewtonOptions {
+            scales: Some(SCALES.to_vec()),
+            ..Default::default()
+        },
     )
     .unwrap();
     let x0 = vec![s.op.x[0], s.op.x[1], 0.9 * s.op.x[2]];
     let steps = (10e-3 / dt).round() as usize;
-    let rec = Recording::new(steps / 500).with_plant_states("x", 3).with_observer_states("e", 3);
-    let tr = nl.simulate(&x0, &[0.0; 3], steps, &Reference::Zero, &rec).unwrap();
+    let rec = Recording::new(steps / 500)
+        .with_plant_states("x", 3)
+        .with_observer_states("e", 3);
+    let tr = nl
+        .simulate(&x0, &[0.0; 3], steps, &Reference::Zero, &rec)
+        .unwrap();
     let z0: Vec<f64> = x0.iter().copied().chain([0.0; 3]).collect();
     let atol: Vec<f64> = SCALES.iter().chain(&SCALES).map(|v| v * 1e-13).collect();
     let f = |t: f64, z: &[f64], o: &mut [f64]| rhs(s, k, t, f64::INFINITY, 0.0, z, o);
@@ -169,9 +226,14 @@ fn errors_vs_dopri(s: &Setup, k: &Mat<f64>, dt: f64) -> Vec<f64> {
         .enumerate()
         .map(|(c, name)| {
             let sim = tr.signal(name).unwrap();
-            let refc: Vec<f64> = std::iter::once(z0[c]).chain(refs.iter().map(|v| v[c])).collect();
+            let refc: Vec<f64> = std::iter::once(z0[c])
+                .chain(refs.iter().map(|v| v[c]))
+                .collect();
             let range = refc.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            sim.iter().zip(&refc).fold(0.0f64, |a, (x, y)| a.max((x - y).abs())) / range
+            sim.iter()
+                .zip(&refc)
+                .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()))
+                / range
         })
         .collect()
 }
@@ -200,7 +262,12 @@ fn matches_adaptive_dormand_prince_over_10ms() {
 #[test]
 fn newton_failure_is_reported_with_step_time_and_residual() {
     let s = setup();
-    let opts = NewtonOptions { scales: Some(SCALES.to_vec()), tol: 1e-30, max_iter: 3, ..Default::default() };
+    let opts = NewtonOptions {
+        scales: Some(SCALES.to_vec()),
+        tol: 1e-30,
+        max_iter: 3,
+        ..Default::default()
+    };
     let nl = NonlinearClosedLoop::new(
         &s.mems,
         s.obs.clone(),
@@ -211,9 +278,17 @@ fn newton_failure_is_reported_with_step_time_and_residual() {
     )
     .unwrap();
     let x0 = vec![s.op.x[0], s.op.x[1], 0.9 * s.op.x[2]];
-    let e = nl.simulate(&x0, &[0.0; 3], 10, &Reference::Zero, &Recording::new(1)).unwrap_err();
+    let e = nl
+        .simulate(&x0, &[0.0; 3], 10, &Reference::Zero, &Recording::new(1))
+        .unwrap_err();
     match &e {
-        SimError::NewtonFailed { step, time, residual, iterations, .. } => {
+        SimError::NewtonFailed {
+            step,
+            time,
+            residual,
+            iterations,
+            ..
+        } => {
             assert_eq!(*step, 0);
             assert_eq!(*time, 0.0);
             assert!(*residual > 0.0 && *iterations == 3);
@@ -231,6 +306,8 @@ fn newton_failure_is_reported_with_step_time_and_residual() {
         NewtonOptions::default(),
     )
     .unwrap();
-    let e = nl.simulate(&x0, &[0.0; 3], 10, &Reference::Zero, &Recording::new(1)).unwrap_err();
+    let e = nl
+        .simulate(&x0, &[0.0; 3], 10, &Reference::Zero, &Recording::new(1))
+        .unwrap_err();
     assert!(e.to_string().contains("newton.scales[1]"), "{e}");
 }

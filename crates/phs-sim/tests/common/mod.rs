@@ -10,7 +10,10 @@ use phs_core::PhsError;
 pub struct Lcg(pub u64);
 impl Lcg {
     pub fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     }
     pub fn mat(&mut self, r: usize, c: usize) -> Mat<f64> {
@@ -27,10 +30,13 @@ pub fn random_phs(g: &mut Lcg, n: usize, m: usize, rscale: f64) -> phs_core::Lin
     let x = g.mat(n, n);
     let j = Mat::from_fn(n, n, |i, k| x[(i, k)] - x[(k, i)]);
     let gg = g.mat(n, 2);
-    let r = Mat::from_fn(n, n, |i, k| rscale * (0..2).map(|l| gg[(i, l)] * gg[(k, l)]).sum::<f64>());
+    let r = Mat::from_fn(n, n, |i, k| {
+        rscale * (0..2).map(|l| gg[(i, l)] * gg[(k, l)]).sum::<f64>()
+    });
     let h = g.mat(n, n);
     let q = Mat::from_fn(n, n, |i, k| {
-        (0..n).map(|l| h[(i, l)] * h[(k, l)]).sum::<f64>() / n as f64 + if i == k { 1.0 } else { 0.0 }
+        (0..n).map(|l| h[(i, l)] * h[(k, l)]).sum::<f64>() / n as f64
+            + if i == k { 1.0 } else { 0.0 }
     });
     let b = g.mat(n, m);
     phs_core::LinearPhs::new(j, r, q, b).expect("valid random PHS")
@@ -39,7 +45,15 @@ pub fn random_phs(g: &mut Lcg, n: usize, m: usize, rscale: f64) -> phs_core::Lin
 /// Lossless string/wave chain with `ne` elements, states interleaved as
 /// (strain_1, momentum_1, …): ẋ = JQx + Bu, J = [[0, D],[−Dᵀ, 0]] in block form,
 /// Q diagonal, B acting at the free end (m = 1) — returned as triplets (n, J, Q, B).
-pub fn string_chain(ne: usize, c2: f64) -> (usize, Vec<(usize, usize, f64)>, Vec<(usize, usize, f64)>, Vec<(usize, usize, f64)>) {
+pub fn string_chain(
+    ne: usize,
+    c2: f64,
+) -> (
+    usize,
+    Vec<(usize, usize, f64)>,
+    Vec<(usize, usize, f64)>,
+    Vec<(usize, usize, f64)>,
+) {
     let n = 2 * ne;
     let dz = 1.0 / ne as f64;
     let mut j = Vec::new();
@@ -54,7 +68,9 @@ pub fn string_chain(ne: usize, c2: f64) -> (usize, Vec<(usize, usize, f64)>, Vec
             j.push((p1, e, 1.0 / dz));
         }
     }
-    let q = (0..n).map(|i| (i, i, if i % 2 == 0 { c2 * dz } else { dz })).collect();
+    let q = (0..n)
+        .map(|i| (i, i, if i % 2 == 0 { c2 * dz } else { dz }))
+        .collect();
     let b = vec![(n - 1, 0, 1.0)];
     (n, j, q, b)
 }
@@ -74,7 +90,16 @@ pub struct Mems {
 
 impl Mems {
     pub fn paper() -> Self {
-        Self { k1: 0.46, k2: 0.46, m: 2.4e-8, eps: 8.854e-12, a: 4e-4, qmax: 1e-5, b: 1e-7, r: 0.5e6 }
+        Self {
+            k1: 0.46,
+            k2: 0.46,
+            m: 2.4e-8,
+            eps: 8.854e-12,
+            a: 4e-4,
+            qmax: 1e-5,
+            b: 1e-7,
+            r: 0.5e6,
+        }
     }
     /// Equilibrium at position q*: (x*, u*) with p* = 0, k1 q + k2 q³ = Q²/(2εA), u* = ∂H/∂Q.
     pub fn equilibrium(&self, q: f64) -> (Vec<f64>, Vec<f64>) {
@@ -170,12 +195,40 @@ pub fn dopri5(
         [1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
         [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
-        [19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0],
-        [9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0],
-        [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0],
+        [
+            19372.0 / 6561.0,
+            -25360.0 / 2187.0,
+            64448.0 / 6561.0,
+            -212.0 / 729.0,
+            0.0,
+            0.0,
+        ],
+        [
+            9017.0 / 3168.0,
+            -355.0 / 33.0,
+            46732.0 / 5247.0,
+            49.0 / 176.0,
+            -5103.0 / 18656.0,
+            0.0,
+        ],
+        [
+            35.0 / 384.0,
+            0.0,
+            500.0 / 1113.0,
+            125.0 / 192.0,
+            -2187.0 / 6784.0,
+            11.0 / 84.0,
+        ],
     ];
-    const B5: [f64; 7] =
-        [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0, 0.0];
+    const B5: [f64; 7] = [
+        35.0 / 384.0,
+        0.0,
+        500.0 / 1113.0,
+        125.0 / 192.0,
+        -2187.0 / 6784.0,
+        11.0 / 84.0,
+        0.0,
+    ];
     const B4: [f64; 7] = [
         5179.0 / 57600.0,
         0.0,
