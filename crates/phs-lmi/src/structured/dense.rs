@@ -67,13 +67,17 @@ pub(crate) fn chol(a: MatRef<'_, f64>) -> Option<Mat<f64>> {
 pub(crate) fn chol_in_place(a: MatMut<'_, f64>) -> Result<(), usize> {
     use faer::linalg::cholesky::llt::factor;
     let n = a.nrows();
+    // Blocking measured fastest on this machine at m = 3000 (17 vs 14 GFlop/s for the default).
+    let mut params: faer::Spec<factor::LltParams, f64> = Default::default();
+    params.recursion_threshold = 128;
+    params.blocksize = 256;
     let mut mem = MemBuffer::new(factor::cholesky_in_place_scratch::<f64>(
         n,
         Par::Seq,
-        Default::default(),
+        params,
     ));
     let stack = MemStack::new(&mut mem);
-    factor::cholesky_in_place(a, Default::default(), Par::Seq, stack, Default::default())
+    factor::cholesky_in_place(a, Default::default(), Par::Seq, stack, params)
         .map(|_| ())
         .map_err(|e| match e {
             faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } => index,

@@ -117,6 +117,9 @@ fn blocks_norm(a: &[Mat<f64>]) -> f64 {
         .sqrt()
 }
 
+/// Maximal steps of iterative refinement of a Schur solve.
+const REFINE_STEPS: usize = 5;
+
 /// The factored Schur complement (lower triangle of `l`) and the scalings it was built with.
 struct Factored<'a> {
     model: &'a Model,
@@ -126,16 +129,23 @@ struct Factored<'a> {
 
 impl Factored<'_> {
     /// Solves `M Δy = rhs` with two steps of iterative refinement against the matrix-free `M`.
-    fn solve(&self, rhs: &[f64]) -> Vec<f64> {
+    fn solve(&self, rhs: &[f64], verbose: bool) -> Vec<f64> {
         let m = rhs.len();
         let mut x = Mat::from_fn(m, 1, |i, _| rhs[i]);
         chol_solve_in_place(self.l.as_ref(), x.as_mut());
         let mut sol: Vec<f64> = (0..m).map(|i| x[(i, 0)]).collect();
         let mut res_norm = f64::INFINITY;
-        for _ in 0..2 {
+        let rhs_norm = norm(rhs);
+        for step in 0..REFINE_STEPS {
             let ms = self.model.schur_apply(&self.w, &sol);
             let res: Vec<f64> = rhs.iter().zip(&ms).map(|(r, v)| r - v).collect();
             let rn = norm(&res);
+            if verbose {
+                eprintln!(
+                    "      refinement {step}: ‖r‖/‖rhs‖ = {:.2e}",
+                    rn / rhs_norm.max(1e-300)
+                );
+            }
             if !(rn < 0.5 * res_norm) || rn == 0.0 {
                 break;
             }
@@ -152,6 +162,22 @@ impl Factored<'_> {
 
 /// Runs the interior-point iteration.
 pub(crate) fn run(model: &Model, st: &StructuredSettings) -> IpmResult {
+    let mut timing = [0.0f64; 3];
+    let t_start = std::time::Instant::now();
+    let out = run_timed(model, st, &mut timing);
+    if st.verbose {
+        let total = t_start.elapsed().as_secs_f64();
+        eprintln!(
+            "structured: {total:.3} s (Schur assembly {:.3} s, Cholesky {:.3} s, other {:.3} s)",
+            timing[0],
+            timing[1],
+            total - timing[0] - timing[1]
+        );
+    }
+    out
+}
+
+fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> IpmResult {
     let nb = model.blocks.len();
     let n_cone = model.cone_dim() as f64;
     let m = model.m;
@@ -173,6 +199,14 @@ pub(crate) fn run(model: &Model, st: &StructuredSettings) -> IpmResult {
     }
 
     let mut schur = Mat::<f64>::zeros(m, m);
+    // Cholesky factor of 𝒜𝒜ᵀ (the Schur complement with W = I), built on first need to restore
+    // 𝒜(ΔZ) = r_p when the Schur solve has lost accuracy near the optimum.
+    let mut aat: Option<Mat<f64>> = None;
+    let eye_w: Vec<Mat<f64>> = model
+        .blocks
+        .iter()
+        .map(|b| Mat::<f64>::identity(b.size(), b.size()))
+        .collect();
     let mut out = IpmResult {
         exit: Exit::MaxIterations,
         y: y.clone(),
@@ -301,7 +335,9 @@ pub(crate) fn run(model: &Model, st: &StructuredSettings) -> IpmResult {
         // Schur complement, factored in place (with a diagonal shift if needed).
         let mut factored = false;
         for attempt in 0..6 {
+            let ta = std::time::Instant::now();
             model.assemble_schur(&w, schur.as_mut());
+            timing[0] += ta.elapsed().as_secs_f64();
             if attempt > 0 {
                 let dmax = (0..m)
                     .map(|i| schur[(i, i)].abs())
@@ -312,7 +348,16 @@ pub(crate) fn run(model: &Model, st: &StructuredSettings) -> IpmResult {
                     schur[(i, i)] += shift;
                 }
             }
-            if chol_in_place(schur.as_mut()).is_ok() && (0..m).all(|i| schur[(i, i)].is_finite()) {
+            let tc = std::time::Instant::now();
+            let ok =
+                chol_in_place(schur.as_mut()).is_ok() && (0..m).all(|i| schur[(i, i)].is_finite());
+            timing[1] += tc.elapsed().as_secs_f64();
+            if st.verbose && attempt > 0 {
+                eprintln!(
+                    "      Schur complement needed diagonal shift (attempt {attempt}, ok = {ok})"
+                );
+            }
+            if ok {
                 factored = true;
                 break;
             }
@@ -331,18 +376,50 @@ pub(crate) fn run(model: &Model, st: &StructuredSettings) -> IpmResult {
             w,
         };
 
-        let direction = |rc: &[Mat<f64>]| -> (Vec<f64>, Vec<Mat<f64>>, Vec<Mat<f64>>) {
+        let direction = |rc: &[Mat<f64>],
+                         aat: &mut Option<Mat<f64>>|
+         -> (Vec<f64>, Vec<Mat<f64>>, Vec<Mat<f64>>) {
             let t: Vec<Mat<f64>> = (0..nb)
                 .map(|k| &rc[k] - &wrw(fac.w[k].as_ref(), r_s[k].as_ref()))
                 .collect();
             let at = model.adj(&t);
             let rhs: Vec<f64> = (0..m).map(|i| at[i] - r_p[i]).collect();
-            let dy = fac.solve(&rhs);
+            let dy = fac.solve(&rhs, st.verbose);
             let ldy = model.lin(&dy);
             let ds: Vec<Mat<f64>> = (0..nb).map(|k| &r_s[k] + &ldy[k]).collect();
-            let dz: Vec<Mat<f64>> = (0..nb)
+            let mut dz: Vec<Mat<f64>> = (0..nb)
                 .map(|k| sym((&rc[k] - &wrw(fac.w[k].as_ref(), ds[k].as_ref())).as_ref()))
                 .collect();
+            // Dual-residual correction: ΔZ += 𝒜ᵀ(𝒜𝒜ᵀ)⁻¹(r_p − 𝒜ΔZ) when the error matters.
+            let adz = model.adj(&dz);
+            let e: Vec<f64> = (0..m).map(|i| r_p[i] - adz[i]).collect();
+            if norm(&e) > 0.01 * st.tol_feas * (1.0 + norm_b) {
+                if aat.is_none() {
+                    let mut a = Mat::<f64>::zeros(m, m);
+                    model.assemble_schur(&eye_w, a.as_mut());
+                    if chol_in_place(a.as_mut()).is_ok() {
+                        *aat = Some(a);
+                    }
+                }
+                if let Some(a) = aat.as_ref() {
+                    let mut v = Mat::from_fn(m, 1, |i, _| e[i]);
+                    chol_solve_in_place(a.as_ref(), v.as_mut());
+                    let vv: Vec<f64> = (0..m).map(|i| v[(i, 0)]).collect();
+                    let corr = model.lin(&vv);
+                    for k in 0..nb {
+                        dz[k] += &corr[k];
+                    }
+                    if st.verbose {
+                        let adz2 = model.adj(&dz);
+                        let e2: Vec<f64> = (0..m).map(|i| r_p[i] - adz2[i]).collect();
+                        eprintln!(
+                            "      dual correction: ‖r_p − 𝒜ΔZ‖ {:.2e} → {:.2e}",
+                            norm(&e),
+                            norm(&e2)
+                        );
+                    }
+                }
+            }
             (dy, ds, dz)
         };
         // Scaled directions and the largest feasible steps.
@@ -379,7 +456,7 @@ pub(crate) fn run(model: &Model, st: &StructuredSettings) -> IpmResult {
 
         // Predictor (affine scaling): R_c = −Z.
         let rc_aff: Vec<Mat<f64>> = z.iter().map(|zk| -zk).collect();
-        let (_, ds_a, dz_a) = direction(&rc_aff);
+        let (_, ds_a, dz_a) = direction(&rc_aff, &mut aat);
         let (dsh_a, dzh_a) = scaled(&ds_a, &dz_a);
         let Some((as_max, az_max)) = steps_of(&dsh_a, &dzh_a) else {
             out.exit = Exit::Numerical;
@@ -398,7 +475,7 @@ pub(crate) fn run(model: &Model, st: &StructuredSettings) -> IpmResult {
         let sigma = (mu_aff.max(0.0) / mu).powf(expon).clamp(0.0, 1.0);
 
         // Corrector: V∘(ΔẐ + ΔŜ) = σμI − ΔẐ_a∘ΔŜ_a − V², i.e. R̂ = L_V⁻¹(σμI − ΔẐ_a∘ΔŜ_a) − V,
-        // R_c = G R̂ Gᵀ.
+        // R_c = G R̂ Gᵀ = G L_V⁻¹(σμI − ΔẐ_a∘ΔŜ_a) Gᵀ − Z.
         let rc: Vec<Mat<f64>> = (0..nb)
             .map(|k| {
                 let lam = &nts[k].lam;
@@ -409,18 +486,15 @@ pub(crate) fn run(model: &Model, st: &StructuredSettings) -> IpmResult {
                     if i == j {
                         r += sigma * mu;
                     }
-                    let v = 2.0 * r / (lam[i] + lam[j]);
-                    if i == j {
-                        v - lam[i]
-                    } else {
-                        v
-                    }
+                    2.0 * r / (lam[i] + lam[j])
                 });
+                // −G V Gᵀ = −Z exactly: use Z itself, not its (ill-conditioned) product form.
                 let g = &nts[k].g;
-                sym(mm(mm(g.as_ref(), rhat.as_ref()).as_ref(), g.transpose()).as_ref())
+                let grg = mm(mm(g.as_ref(), rhat.as_ref()).as_ref(), g.transpose());
+                sym((&grg - &z[k]).as_ref())
             })
             .collect();
-        let (dy, ds, dz) = direction(&rc);
+        let (dy, ds, dz) = direction(&rc, &mut aat);
         let (dsh, dzh) = scaled(&ds, &dz);
         let Some((as_max, az_max)) = steps_of(&dsh, &dzh) else {
             out.exit = Exit::Numerical;

@@ -585,9 +585,29 @@ fn cong_cong(
                         + q_qr * rcs[pp]
                 };
                 if p_start < qq {
+                    let rg = p_start..qq;
                     let dst = &mut col[base + p_start..base + qq];
-                    for (d, pp) in dst.iter_mut().zip(p_start..qq) {
-                        *d += fj * f(pp);
+                    let len = dst.len();
+                    let (a1, a2, a3, a4) = (
+                        &pr[rg.clone()],
+                        &ps[rg.clone()],
+                        &ts[rg.clone()],
+                        &tr[rg.clone()],
+                    );
+                    let (a5, a6, a7, a8) =
+                        (&qs[rg.clone()], &qr[rg.clone()], &rcr[rg.clone()], &rcs[rg]);
+                    let (a1, a2, a3, a4) = (&a1[..len], &a2[..len], &a3[..len], &a4[..len]);
+                    let (a5, a6, a7, a8) = (&a5[..len], &a6[..len], &a7[..len], &a8[..len]);
+                    for i in 0..len {
+                        dst[i] += fj
+                            * (t_qs * a1[i]
+                                + t_qr * a2[i]
+                                + p_qr * a3[i]
+                                + p_qs * a4[i]
+                                + r_qr * a5[i]
+                                + r_qs * a6[i]
+                                + q_qs * a7[i]
+                                + q_qr * a8[i]);
                     }
                 }
                 if p_start <= qq {

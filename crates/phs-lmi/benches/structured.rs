@@ -1,0 +1,214 @@
+//! Structured backend vs Clarabel on Corollary-2-like LMIs (eq. Ineq:LMI1): four `n×n` blocks in
+//! one symmetric `X` plus a margin `τ` (max τ, τ ≤ 100).
+//!
+//! Plain `main` (no criterion: one Clarabel solve at n = 80 takes minutes). Prints the median wall
+//! time over `--reps` solves, iterations, status, the margin, the gap between the two backends'
+//! margins, and the process's peak RSS (`VmHWM`, monotone over the run — run one size per process
+//! for per-size memory).
+//!
+//! ```text
+//! cargo bench -p phs-lmi --bench structured -- 20 40 80 --clarabel-max 40 --reps 3
+//! cargo test  -p phs-lmi --bench structured -- 120 --reps 1 --clarabel-max 0   # test profile
+//! ```
+
+use std::time::Instant;
+
+use faer::Mat;
+use phs_lmi::clarabel_backend::{self, ClarabelSettings};
+use phs_lmi::problem::{
+    LmiBlock, LmiProblem, LmiSolution, Objective, Term, VarDecl, VarId, VarKind, VarValue,
+};
+use phs_lmi::structured::{self, StructuredSettings};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn eye(n: usize) -> Mat<f64> {
+    Mat::identity(n, n)
+}
+
+fn mm(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
+    phs_core::dense::matmul(a.as_ref(), b.as_ref())
+}
+
+/// Corollary-2-like problem: `A_L = −(GGᵀ/n + I) + (K − Kᵀ)/√n` (Hurwitz), `L`, `B` one column,
+/// `Γ₁ = 0.05 I`, `Γ₂ = 50 I`, `Δ₁⁻¹ = 10 I`, `Δ₂⁻¹ = 0.01 I`.
+pub fn corollary2_like(n: usize, seed: u64) -> LmiProblem {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let g = Mat::from_fn(n, n, |_, _| rng.gen_range(-1.0..1.0));
+    let k = Mat::from_fn(n, n, |_, _| rng.gen_range(-1.0..1.0));
+    let sn = (n as f64).sqrt();
+    let ggt = mm(&g, &g.transpose().to_owned());
+    let al = Mat::from_fn(n, n, |i, j| {
+        -ggt[(i, j)] / n as f64 - if i == j { 1.0 } else { 0.0 } + (k[(i, j)] - k[(j, i)]) / sn
+    });
+    let l = Mat::from_fn(n, 1, |_, _| rng.gen_range(-1.0..1.0));
+    let b = Mat::from_fn(n, 1, |_, _| rng.gen_range(-1.0..1.0));
+    let blt = mm(&b, &l.transpose().to_owned());
+    let s = &blt + blt.transpose();
+    let sc = |m: &Mat<f64>, c: f64| m * faer::Scale(c);
+    let tau = |n: usize| Term::Scalar {
+        var: VarId(1),
+        m: -eye(n),
+    };
+    let x = |a: Mat<f64>| Term::Congruence {
+        var: VarId(0),
+        a,
+        b: eye(n),
+    };
+    let blk = |name: &str, constant: Mat<f64>, terms: Vec<Term>| LmiBlock {
+        name: name.into(),
+        constant,
+        terms,
+    };
+    LmiProblem {
+        vars: vec![
+            VarDecl {
+                name: "X".into(),
+                kind: VarKind::Symmetric(n),
+            },
+            VarDecl {
+                name: "tau".into(),
+                kind: VarKind::Scalar,
+            },
+        ],
+        blocks: vec![
+            blk(
+                "−2Γ₁ + S − A_L X − X A_Lᵀ − τI",
+                &sc(&eye(n), -0.1) + &s,
+                vec![x(-&al), tau(n)],
+            ),
+            blk(
+                "2Γ₂ − S + A_L X + X A_Lᵀ − τI",
+                &sc(&eye(n), 100.0) - &s,
+                vec![x(al.clone()), tau(n)],
+            ),
+            blk(
+                "Δ₁⁻¹ − X − τI",
+                sc(&eye(n), 10.0),
+                vec![x(sc(&eye(n), -0.5)), tau(n)],
+            ),
+            blk(
+                "X − Δ₂⁻¹ − τI",
+                sc(&eye(n), -0.01),
+                vec![x(sc(&eye(n), 0.5)), tau(n)],
+            ),
+            blk("100 − τ", sc(&eye(1), 100.0), vec![tau(1)]),
+        ],
+        objective: Objective::Maximize(vec![(VarId(1), 1.0)]),
+    }
+}
+
+fn vm_hwm_mb() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| {
+                l.split_whitespace()
+                    .nth(1)
+                    .and_then(|v| v.parse::<f64>().ok())
+            })
+        })
+        .map(|kb| kb / 1024.0)
+        .unwrap_or(f64::NAN)
+}
+
+fn tau_of(sol: &LmiSolution) -> f64 {
+    match sol.values.get(1) {
+        Some(VarValue::Scalar(t)) => *t,
+        _ => f64::NAN,
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v[v.len() / 2]
+}
+
+fn main() {
+    let mut sizes = Vec::new();
+    let mut clarabel_max = 40usize;
+    let mut reps = 3usize;
+    let mut verbose = false;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--clarabel-max" => {
+                clarabel_max = args.next().and_then(|v| v.parse().ok()).unwrap_or(0)
+            }
+            "--reps" => reps = args.next().and_then(|v| v.parse().ok()).unwrap_or(1).max(1),
+            "--verbose" => verbose = true,
+            other => {
+                if let Ok(n) = other.parse::<usize>() {
+                    sizes.push(n);
+                }
+            }
+        }
+    }
+    if sizes.is_empty() {
+        sizes = vec![20, 40, 80];
+    }
+    println!(
+        "| n | m | backend | median s | iters | status | τ | |Δτ| vs clarabel | peak RSS MB |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for &n in &sizes {
+        let p = corollary2_like(n, n as u64);
+        let m = n * (n + 1) / 2 + 1;
+        let st = StructuredSettings {
+            verbose,
+            ..Default::default()
+        };
+        let mut times = Vec::new();
+        let mut last = None;
+        for _ in 0..reps {
+            let t0 = Instant::now();
+            let sol = structured::solve(&p, &st).expect("structured solve");
+            times.push(t0.elapsed().as_secs_f64());
+            last = Some(sol);
+        }
+        let s_sol = last.expect("at least one rep");
+        let mut c_tau = f64::NAN;
+        let c_row = if n <= clarabel_max {
+            let cst = ClarabelSettings {
+                verbose,
+                ..Default::default()
+            };
+            let mut ct = Vec::new();
+            let mut clast = None;
+            for _ in 0..reps {
+                let t0 = Instant::now();
+                let sol = clarabel_backend::solve(&p, &cst).expect("clarabel solve");
+                ct.push(t0.elapsed().as_secs_f64());
+                clast = Some(sol);
+            }
+            let c_sol = clast.expect("at least one rep");
+            c_tau = tau_of(&c_sol);
+            Some((median(ct), c_sol))
+        } else {
+            None
+        };
+        let diff = (tau_of(&s_sol) - c_tau).abs();
+        println!(
+            "| {n} | {m} | structured | {:.3} | {} | {:?} | {:.9} | {} | {:.0} |",
+            median(times),
+            s_sol.iterations,
+            s_sol.status,
+            tau_of(&s_sol),
+            if diff.is_nan() {
+                "—".to_string()
+            } else {
+                format!("{diff:.1e}")
+            },
+            vm_hwm_mb()
+        );
+        if let Some((t, c)) = c_row {
+            println!(
+                "| {n} | {m} | clarabel | {t:.3} | {} | {:?} | {:.9} | — | {:.0} |",
+                c.iterations,
+                c.status,
+                tau_of(&c),
+                vm_hwm_mb()
+            );
+        }
+    }
+}
