@@ -299,7 +299,7 @@ impl BandLu {
                 0 => true,
                 1 => self.fwd_win::<1>(bp),
                 2 => self.fwd_win::<2>(bp),
-                3 => self.fwd_win::<3>(bp),
+                3 => self.fwd3(bp),
                 4 => self.fwd_win::<4>(bp),
                 5 => self.fwd_win::<5>(bp),
                 6 => self.fwd_win::<6>(bp),
@@ -313,7 +313,7 @@ impl BandLu {
                     0 => true,
                     1 => self.bwd_win::<1>(bp),
                     2 => self.bwd_win::<2>(bp),
-                    3 => self.bwd_win::<3>(bp),
+                    3 => self.bwd3(bp),
                     4 => self.bwd_win::<4>(bp),
                     5 => self.bwd_win::<5>(bp),
                     6 => self.bwd_win::<6>(bp),
@@ -360,6 +360,48 @@ impl BandLu {
 }
 
 impl BandLu {
+    /// [`Self::fwd_win`] for `K = 3` with the window in named scalars (an array window gets
+    /// vectorized into stack stores that stall store-to-load forwarding).
+    #[inline(always)]
+    fn fwd3(&self, bp: &mut [f64]) -> bool {
+        let (n, uw) = (self.n, self.uw);
+        let b = &mut bp[uw..uw + n + 3];
+        let l = &self.lcols[..n * 3];
+        let (mut w0, mut w1, mut w2) = (b[0], b[1], b[2]);
+        for j in 0..n {
+            let bj = w0;
+            b[j] = bj;
+            let lj = &l[j * 3..j * 3 + 3];
+            w0 = w1 - lj[0] * bj;
+            w1 = w2 - lj[1] * bj;
+            w2 = b[j + 3] - lj[2] * bj;
+        }
+        true
+    }
+
+    /// [`Self::bwd_win`] for `K = 3` with the window in named scalars.
+    #[inline(always)]
+    fn bwd3(&self, bp: &mut [f64]) -> bool {
+        let n = self.n;
+        let u = &self.ucols[..n * 3];
+        // w_s = b_{j−1−s}; ucols[j*3 + t] = U'(j − 3 + t, j).
+        let mut cur = bp[3 + n - 1];
+        let (mut w0, mut w1, mut w2) = (bp[3 + n - 2], bp[3 + n - 3], bp[3 + n - 4]);
+        for j in (0..n).rev() {
+            let xj = cur;
+            bp[3 + j] = xj;
+            let uj = &u[j * 3..j * 3 + 3];
+            w0 -= uj[2] * xj;
+            w1 -= uj[1] * xj;
+            w2 -= uj[0] * xj;
+            cur = w0;
+            w0 = w1;
+            w1 = w2;
+            w2 = if j >= 1 { bp[j - 1] } else { 0.0 };
+        }
+        true
+    }
+
     /// Unit-lower forward substitution without interchanges, window of `K = k_l` entries.
     #[inline(always)]
     fn fwd_win<const K: usize>(&self, bp: &mut [f64]) -> bool {
