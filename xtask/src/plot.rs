@@ -45,7 +45,7 @@ fn range(vals: impl Iterator<Item = f64>, log: bool) -> Option<(f64, f64)> {
         lo = lo.min(v);
         hi = hi.max(v);
     }
-    if !(lo <= hi) {
+    if lo > hi || lo.is_nan() || hi.is_nan() {
         return None;
     }
     if hi - lo <= 1e-300 + 1e-12 * hi.abs() {

@@ -246,6 +246,7 @@ pub fn summary_markdown(reports: &[ConfigReport], wall: f64, jobs: usize) -> Str
         let _ = writeln!(s, "### Designs\n");
         let _ = writeln!(s, "| design | observer | certificate | error-dynamics margin | closed-loop margin | min relative bound margin | ‖K‖ | relax t | solver status | solve time [s] | wall [s] |");
         let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
+        let mut notes = Vec::new();
         for (name, d) in &r.set.designs {
             match d {
                 Ok(d) => {
@@ -282,11 +283,14 @@ pub fn summary_markdown(reports: &[ConfigReport], wall: f64, jobs: usize) -> Str
                 Err(e) => {
                     let _ = writeln!(
                         s,
-                        "| {name} | — | **failed** | — | — | — | — | — | — | — | — |"
+                        "| {name} | — | **failed** (below) | — | — | — | — | — | — | — | — |"
                     );
-                    let _ = writeln!(s, "\n> `{name}`: {}\n", e.replace('\n', " "));
+                    notes.push(format!("- `{name}` failed: {}", e.replace('\n', " ")));
                 }
             }
+        }
+        if !notes.is_empty() {
+            let _ = writeln!(s, "\n{}", notes.join("\n"));
         }
         let _ = writeln!(
             s,

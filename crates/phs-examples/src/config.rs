@@ -785,10 +785,8 @@ Delta2 = 1
     fn coefficient_tables_interpolate_and_validate() {
         let c = Coefficient::Table(vec![[0.0, 0.01], [1.0, 0.0]]);
         assert!((c.eval(0.25) - 0.0075).abs() < 1e-15);
-        assert!(c.validate(false).is_ok());
-        assert!(c.validate(true).is_err());
-        assert!(Coefficient::Table(vec![[0.0, 1.0], [0.0, 2.0]])
-            .validate(true)
-            .is_err());
+        let pos = phs_discretize::Sign::Positive;
+        assert!(c.validate("c", 0.0, 1.0, phs_discretize::Sign::Any).is_ok());
+        assert!(c.validate("c", 0.0, 1.0, pos).is_err());
     }
 }

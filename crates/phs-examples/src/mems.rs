@@ -230,7 +230,7 @@ impl NonlinearPhs for Mems {
                 reason: format!("non-finite entry in {x:?}"),
             });
         }
-        if !(x[0] < self.params.q_max) {
+        if x[0] >= self.params.q_max {
             return Err(PhsError::Invalid {
                 name: "MEMS state q".into(),
                 reason: format!(

@@ -59,7 +59,7 @@ pub enum PlantModel {
     /// A (sparse) linear PHS with named output rows and its initial state.
     Linear {
         /// The plant.
-        plant: SparseLinearPlant,
+        plant: Box<SparseLinearPlant>,
         /// Output rows (k×n flattened row by row: one Vec per row).
         outputs: BTreeMap<String, Vec<Vec<f64>>>,
         /// `x(0)`.
@@ -866,7 +866,7 @@ fn eval_param(
         let lmin = ev.iter().copied().fold(f64::INFINITY, f64::min);
         let lmax = ev.iter().copied().fold(0.0f64, |a, b| a.max(b.abs()));
         match def {
-            Def::Pd if !(lmin > 1e-14 * lmax) || dim == 0 => {
+            Def::Pd if lmin <= 1e-14 * lmax || lmin.is_nan() || dim == 0 => {
                 return Err(err(
                     loaded,
                     path,
@@ -1168,7 +1168,7 @@ fn build_plant(s: &Setup, plant_n_d: Option<usize>) -> Result<PlantModel, String
             .map(|(k, r)| (k.clone(), vec![r.clone()]))
             .collect();
         return Ok(PlantModel::Linear {
-            plant,
+            plant: Box::new(plant),
             outputs,
             x0,
             n: d.n(),
@@ -1223,7 +1223,7 @@ fn build_plant(s: &Setup, plant_n_d: Option<usize>) -> Result<PlantModel, String
         })
         .collect();
     Ok(PlantModel::Linear {
-        plant: SparseLinearPlant::from_dense(phs),
+        plant: Box::new(SparseLinearPlant::from_dense(phs)),
         outputs,
         x0,
         n,
@@ -1270,18 +1270,18 @@ pub fn design_metrics(d: &DesignOutcome) -> BTreeMap<String, f64> {
     m
 }
 
-/// A compact ASCII identifier (`A_D - L C` → `A_D-LC`).
+/// A compact ASCII identifier (`closed loop (A_D − BK, …)` → `closed_loop_A_D_BK`): runs of
+/// other characters become one `_`, trimmed at both ends.
 pub fn slug(s: &str) -> String {
-    s.chars()
-        .filter(|c| !c.is_whitespace())
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
+    let mut out = String::new();
+    for c in s.chars() {
+        if c.is_ascii_alphanumeric() || c == '.' {
+            out.push(c);
+        } else if !out.ends_with('_') {
+            out.push('_');
+        }
+    }
+    out.trim_matches('_').to_string()
 }
 
 /// Sanity helper for tests: `‖A_D − LC − BK − (J_c − R_c)Q_c‖ / ‖A_D‖` recomputed here.

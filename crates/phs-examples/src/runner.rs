@@ -188,14 +188,18 @@ pub fn regress_measure(setup: &Setup, opts: &DesignOptions) -> Result<BaselineMe
         record_every: 1,
     };
     let mut per = BTreeMap::new();
+    // A failed design or scenario is a metric too (`status = "failed"`): if it starts (or
+    // stops) failing, that is a drift.
+    let status = |ok: bool| toml::Value::String(if ok { "ok" } else { "failed" }.into());
     for (name, d) in &set.designs {
-        let d = d
-            .as_ref()
-            .map_err(|e| format!("regress: design `{name}` failed: {e}"))?;
-        let m = design_metrics(d)
-            .into_iter()
-            .map(|(k, v)| (k, toml::Value::Float(v)))
-            .collect();
+        let mut m: BTreeMap<String, toml::Value> = BTreeMap::new();
+        if let Ok(d) = d {
+            m = design_metrics(d)
+                .into_iter()
+                .map(|(k, v)| (k, toml::Value::Float(v)))
+                .collect();
+        }
+        m.insert("status".into(), status(d.is_ok()));
         per.insert(format!("design.{name}"), m);
     }
     use rayon::prelude::*;
@@ -205,8 +209,9 @@ pub fn regress_measure(setup: &Setup, opts: &DesignOptions) -> Result<BaselineMe
         .map(|s| (s.clone(), setup.run_scenario(&plant, &set, s, Some(time))))
         .collect();
     for (s, r) in sims {
-        let r = r?;
-        per.insert(format!("scenario.{s}"), sim_metrics(&r));
+        let mut m = r.as_ref().map(sim_metrics).unwrap_or_default();
+        m.insert("status".into(), status(r.is_ok()));
+        per.insert(format!("scenario.{s}"), m);
     }
     let mut out = BTreeMap::new();
     out.insert(loaded.config.name.clone(), per);

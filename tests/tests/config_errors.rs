@@ -1,0 +1,125 @@
+//! Config error messages name the file, line, column, field and what is allowed.
+
+use std::path::Path;
+
+use phs_examples::config::parse_config;
+use phs_examples::pipeline::Setup;
+use phs_integration_tests::{default_config, small};
+
+fn line_of(text: &str, needle: &str) -> usize {
+    text.lines()
+        .position(|l| l.contains(needle))
+        .expect("needle present")
+        + 1
+}
+
+#[test]
+fn unknown_key_names_file_line_and_allowed_keys() {
+    let base = small();
+    let text = base.source.replace("gamma = 1", "gama = 1");
+    let e = parse_config(&text, Path::new("tests/data/small.toml"))
+        .unwrap_err()
+        .to_string();
+    let line = line_of(&text, "gama = 1");
+    assert!(
+        e.starts_with(&format!("tests/data/small.toml:{line}:")),
+        "{e}"
+    );
+    assert!(
+        e.contains("unknown field `gama`") && e.contains("`gamma`") && e.contains("`Lambda1`"),
+        "{e}"
+    );
+}
+
+#[test]
+fn wrong_type_and_unknown_variant_are_located() {
+    let base = small();
+    let text = base.source.replace("horizon = 40.0", "horizon = \"long\"");
+    let e = parse_config(&text, Path::new("s.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with(&format!("s.toml:{}:", line_of(&text, "horizon = \"long\""))),
+        "{e}"
+    );
+    let text = base
+        .source
+        .replace("law = \"feedthrough\"", "law = \"pid\"");
+    let e = parse_config(&text, Path::new("s.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("unknown variant `pid`") && e.contains("`obsf`"),
+        "{e}"
+    );
+}
+
+#[test]
+fn semantic_errors_name_the_field_path_and_line() {
+    let base = default_config("mems");
+    let text = base.source.replace(
+        "Lambda1 = { scale = 1e-2, diag = [1, 200, 1] }",
+        "Lambda1 = { identity = -1e-3 }",
+    );
+    let mut l = parse_config(&text, Path::new("configs/mems.toml")).unwrap();
+    l.base_dir = base.base_dir.clone();
+    let setup = Setup::new(l).unwrap();
+    let e = setup
+        .design_observer("lmi", &phs_lmi::design::DesignOptions::default())
+        .unwrap_err();
+    let line = line_of(&text, "Lambda1 = { identity = -1e-3 }");
+    assert!(e.starts_with(&format!("configs/mems.toml:{line}:")), "{e}");
+    assert!(
+        e.contains("observer.lmi.Lambda1: not positive definite (eigenvalue -1.0000e-3)"),
+        "{e}"
+    );
+}
+
+#[test]
+fn unknown_output_names_the_known_ones() {
+    let base = default_config("timoshenko");
+    let text = base.source.replace("C_phi = 1000", "C_psi = 1000");
+    let mut l = parse_config(&text, Path::new("configs/timoshenko.toml")).unwrap();
+    l.base_dir = base.base_dir.clone();
+    // A 12-state model is enough to evaluate the parameter.
+    let text2 = l.source.replace("design_n_d = 10", "design_n_d = 3");
+    let mut l = parse_config(&text2, Path::new("configs/timoshenko.toml")).unwrap();
+    l.base_dir = base.base_dir.clone();
+    let setup = Setup::new(l).unwrap();
+    let e = setup
+        .design_observer("lqe", &phs_lmi::design::DesignOptions::default())
+        .unwrap_err();
+    assert!(
+        e.contains("observer.lqe.Qbar") && e.contains("unknown output `C_psi`"),
+        "{e}"
+    );
+    assert!(e.contains("`C_phi`") && e.contains("`C_w`"), "{e}");
+}
+
+#[test]
+fn mems_equilibrium_check_catches_the_table_typo() {
+    // The table's printed y* = 2.1654e−8 is 10× off: checking against it is an error that says so.
+    let base = default_config("mems");
+    let text = base.source.replace("y_eq = 2.1654e-7", "y_eq = 2.1654e-8");
+    let l = parse_config(&text, Path::new("configs/mems.toml")).unwrap();
+    let e = Setup::new(l).unwrap_err();
+    assert!(
+        e.contains("model.mems.expect.y_eq") && e.contains("2.165"),
+        "{e}"
+    );
+}
+
+#[test]
+fn missing_matrix_file_is_reported_with_its_path() {
+    let base = small();
+    let text = base.source.replace(
+        "Q = [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]",
+        "Q = { file = \"nope.npy\" }",
+    );
+    let l = parse_config(&text, Path::new("tests/data/small.toml")).unwrap();
+    let e = Setup::new(l).unwrap_err();
+    assert!(
+        e.contains("model.linear.Q") && e.contains("nope.npy"),
+        "{e}"
+    );
+}

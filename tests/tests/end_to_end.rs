@@ -1,0 +1,137 @@
+//! Config → design → certificate → simulation, end to end, on small and fast settings.
+
+use phs_examples::config::{parse_config, with_param};
+use phs_examples::pipeline::{matching_residual, Setup};
+use phs_integration_tests::{default_config, small};
+use phs_lmi::design::DesignOptions;
+
+#[test]
+fn small_linear_config_designs_certifies_and_settles() {
+    let setup = Setup::new(small()).unwrap();
+    let set = setup.design_all(&DesignOptions::default());
+    for (name, d) in &set.designs {
+        let d = d.as_ref().unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(d.record.certificate.pass, "{name}: certificate failed");
+        // The matching equation (12), recomputed here from the record.
+        let res = matching_residual(&setup, d);
+        assert!(res < 1e-8, "{name}: matching residual {res:e}");
+        // K = B_cᵀQ_c.
+        let k = phs_core::dense::matmul(d.record.bc.transpose(), d.record.qc.as_ref());
+        assert!((&k - &d.record.k).norm_max() <= 1e-9 * d.record.k.norm_max());
+    }
+    let plant = setup.plant(None).unwrap();
+    for sc in ["ft", "obsf_lmi", "obsf_cons"] {
+        let sim = setup.run_scenario(&plant, &set, sc, None).unwrap();
+        let t = sim.metrics.settling.time();
+        assert!(
+            t.is_some_and(|t| t > 0.0 && t < 40.0),
+            "{sc}: {:?}",
+            sim.metrics.settling
+        );
+        // The observer converges: the estimate of C_q1 approaches the true value.
+        let (y, yh) = (
+            sim.trajectory.signal("C_q1").unwrap(),
+            sim.trajectory.signal("C_q1_hat").unwrap(),
+        );
+        let last = y.len() - 1;
+        assert!(
+            (y[last] - yh[last]).abs() < 1e-3 * y[0].abs(),
+            "{sc}: estimate did not converge"
+        );
+    }
+}
+
+#[test]
+fn beam_on_a_coarse_grid_end_to_end() {
+    // The paper's beam tables on a 12-state design model and a 36-state plant, 3 s horizon.
+    let base = default_config("timoshenko");
+    let mut text = base.source.clone();
+    text = text
+        .replace("design_n_d = 10", "design_n_d = 3")
+        .replace("plant_n_d = 100", "plant_n_d = 9");
+    text = text
+        .replace("horizon = 15.0", "horizon = 3.0")
+        .replace("dt = 1e-4", "dt = 1e-3");
+    text = text.replace("record_every = 100", "record_every = 10");
+    let mut loaded = parse_config(&text, &base.file).unwrap();
+    loaded.base_dir = base.base_dir.clone();
+    let setup = Setup::new(loaded).unwrap();
+    assert_eq!(setup.design.phs.n(), 12);
+    let set = phs_examples::runner::design_for(
+        &setup,
+        &["obsf_lmi".to_string(), "feedthrough_lqe".to_string()],
+        &DesignOptions::default(),
+    )
+    .unwrap();
+    let d = set.designs["obsf_lmi"].as_ref().unwrap();
+    assert!(d.record.certificate.pass);
+    let plant = setup.plant(None).unwrap();
+    assert_eq!(plant.n(), 36);
+    let ft = setup
+        .run_scenario(&plant, &set, "feedthrough_lqe", None)
+        .unwrap();
+    let ob = setup.run_scenario(&plant, &set, "obsf_lmi", None).unwrap();
+    // The initial tip deflection is the static one: C_w x₀ ≈ 0.01 + 0.01/3.
+    let w0 = ft.trajectory.signal("C_w").unwrap()[0];
+    assert!((w0 - 0.04 / 3.0).abs() < 2e-3, "w(b, 0) = {w0}");
+    // Both loops dissipate: the plant energy decreases.
+    for s in [&ft, &ob] {
+        let h = s.trajectory.signal("H").unwrap();
+        assert!(h[h.len() - 1] < h[0]);
+    }
+}
+
+#[test]
+fn mems_equilibrium_linearization_and_lqe_loop() {
+    let setup = Setup::new(default_config("mems")).unwrap();
+    let (_, eq) = setup.mems.unwrap();
+    assert!((eq.y / 2.1654e-7 - 1.0).abs() < 1e-3);
+    // C₃ = (q_max − q*)/(A_s ε r) > 0 (the paper prints −q* − q_max).
+    let c = setup.design.phs.c();
+    assert!(c[(0, 2)] > 0.0);
+    let obs = setup
+        .design_observer("lqe", &DesignOptions::default())
+        .unwrap();
+    assert!(obs.gain.certificate.pass);
+    let mut set = phs_examples::pipeline::DesignSet::default();
+    set.observers.insert("lqe".into(), Ok(obs));
+    let plant = setup.plant(None).unwrap();
+    let t = phs_examples::pipeline::TimeSettings {
+        horizon: 2e-3,
+        dt: 1e-6,
+        record_every: 10,
+    };
+    let sim = setup
+        .run_scenario(&plant, &set, "feedthrough_lqe", Some(t))
+        .unwrap();
+    let q = sim.trajectory.signal("Q").unwrap();
+    // Q(0) = 0.9 Q*, driven back towards Q* by u = u* − D_c(y − y*).
+    assert!((q[0] / eq.x[2] - 0.9).abs() < 1e-12);
+    let last = q[q.len() - 1];
+    assert!((last - eq.x[2]).abs() < (q[0] - eq.x[2]).abs());
+}
+
+#[test]
+fn sweeping_a_parameter_changes_the_design() {
+    let l = small();
+    let l2 = with_param(&l, "feedback.lmi.Delta1", 0.03).unwrap();
+    let s2 = Setup::new(l2).unwrap();
+    let set =
+        phs_examples::runner::design_for(&s2, &["obsf_lmi".into()], &DesignOptions::default())
+            .unwrap();
+    let d = set.designs["lmi_lmi"].as_ref().unwrap();
+    // Q_c ⪰ Δ₁ = 0.03 I is certified.
+    let b = d
+        .record
+        .certificate
+        .feedback
+        .bounds
+        .iter()
+        .find(|b| b.name.contains("Delta1"))
+        .unwrap();
+    assert!(b.pass && b.min_eig >= -1e-9, "{b:?}");
+    let qmin = phs_core::dense::sym_eig_range("Qc", d.record.qc.as_ref())
+        .unwrap()
+        .0;
+    assert!(qmin >= 0.03 * (1.0 - 1e-6), "λ_min(Q_c) = {qmin}");
+}
