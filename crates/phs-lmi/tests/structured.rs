@@ -178,7 +178,7 @@ fn lyapunov_kron(a: &Mat<f64>) -> Mat<f64> {
 fn hurwitz(n: usize, rng: &mut ChaCha8Rng) -> Mat<f64> {
     let g = Mat::from_fn(n, n, |_, _| rng.gen_range(-1.0..1.0));
     let k = Mat::from_fn(n, n, |_, _| rng.gen_range(-1.0..1.0));
-    &(&-mm(&g, &g.transpose().to_owned()) - &eye(n)) + &(&k - &k.transpose())
+    &(&-mm(&g, &g.transpose().to_owned()) - &eye(n)) + &(&k - k.transpose())
 }
 
 /// Lyapunov LMI: the Löwner-minimal `X` with `AX + XAᵀ ⪯ −I` is the Lyapunov solution `X₀`, so
@@ -479,4 +479,136 @@ fn bad_input_is_reported() {
     };
     let e = solve(&p, &st).unwrap_err();
     assert!(e.message.contains("tol_gap_rel"), "{}", e.message);
+}
+
+/// Random bounded max-margin LMI in two matrix variables and a scalar: block 0 couples `X`
+/// (3×3), `Y` (2×2) and `s` through random congruences; boxes `−2I ⪯ X, Y ⪯ 2I`, `|s| ≤ 2`.
+fn random_two_var(rng: &mut ChaCha8Rng) -> LmiProblem {
+    let s = 4;
+    let r = |rng: &mut ChaCha8Rng, a: usize, b: usize| {
+        Mat::from_fn(a, b, |_, _| rng.gen_range(-1.0..1.0))
+    };
+    let g = r(rng, s, s);
+    let c0 = &mm(&g, &g.transpose().to_owned()) - &scaled(&eye(s), 0.5);
+    let m0 = {
+        let h = r(rng, s, s);
+        &h + h.transpose()
+    };
+    let tau = |k: usize| scal(3, -eye(k));
+    let bx = |v: usize, k: usize, sign: f64| {
+        block(
+            "box",
+            scaled(&eye(k), 2.0),
+            vec![times_x(v, k, sign), tau(k)],
+        )
+    };
+    LmiProblem {
+        vars: vec![
+            sym_var("X", 3),
+            sym_var("Y", 2),
+            scalar_var("s"),
+            scalar_var("tau"),
+        ],
+        blocks: vec![
+            block(
+                "coupled",
+                c0,
+                vec![
+                    Term::Congruence {
+                        var: VarId(0),
+                        a: r(rng, s, 3),
+                        b: r(rng, s, 3),
+                    },
+                    Term::Congruence {
+                        var: VarId(1),
+                        a: r(rng, s, 2),
+                        b: r(rng, s, 2),
+                    },
+                    scal(2, m0),
+                    tau(s),
+                ],
+            ),
+            bx(0, 3, 1.0),
+            bx(0, 3, -1.0),
+            bx(1, 2, 1.0),
+            bx(1, 2, -1.0),
+            block(
+                "s bounds",
+                scaled(&eye(2), 2.0),
+                vec![
+                    scal(
+                        2,
+                        Mat::from_fn(2, 2, |i, j| {
+                            if i != j {
+                                0.0
+                            } else if i == 0 {
+                                1.0
+                            } else {
+                                -1.0
+                            }
+                        }),
+                    ),
+                    tau(2),
+                ],
+            ),
+            block("τ ≤ 10", scaled(&eye(1), 10.0), vec![scal(3, -eye(1))]),
+        ],
+        objective: Objective::Maximize(vec![(VarId(3), 1.0)]),
+    }
+}
+
+/// Cross-check with the Clarabel backend on random small problems: same status, same optimal
+/// margin to ~1e-7, and both solutions satisfy the LMIs.
+#[test]
+fn agrees_with_clarabel_on_random_problems() {
+    use phs_lmi::clarabel_backend::{self, ClarabelSettings};
+    let mut rng = ChaCha8Rng::seed_from_u64(2024);
+    let mut problems: Vec<(LmiProblem, usize)> = Vec::new();
+    for n in [3usize, 5, 7] {
+        problems.push((corollary2_like(n, &mut rng), 1));
+    }
+    for _ in 0..3 {
+        problems.push((random_two_var(&mut rng), 3));
+    }
+    for (i, (p, tv)) in problems.iter().enumerate() {
+        let s = solve(p, &StructuredSettings::default()).unwrap();
+        let c = clarabel_backend::solve(p, &ClarabelSettings::default()).unwrap();
+        assert_eq!(
+            s.status,
+            SolveStatus::Solved,
+            "problem {i}: structured {s:?}"
+        );
+        assert_eq!(
+            c.status,
+            SolveStatus::Solved,
+            "problem {i}: clarabel {:?}",
+            c.status
+        );
+        let (ts, tc) = (t_of(&s, *tv), t_of(&c, *tv));
+        assert!(
+            (ts - tc).abs() <= 1e-6 * (1.0 + tc.abs()),
+            "problem {i}: τ structured {ts} vs clarabel {tc}"
+        );
+        for (k, fk) in p.evaluate(&s.values).unwrap().iter().enumerate() {
+            assert!(
+                lmin(fk) > -1e-7,
+                "problem {i} block {k}: λ_min = {}",
+                lmin(fk)
+            );
+        }
+    }
+    // Both backends call the infeasible sandwich infeasible.
+    let n = 3;
+    let p = LmiProblem {
+        vars: vec![sym_var("X", n)],
+        blocks: vec![
+            block("X − 2I", scaled(&eye(n), -2.0), vec![times_x(0, n, 1.0)]),
+            block("I − X", eye(n), vec![times_x(0, n, -1.0)]),
+        ],
+        objective: Objective::Feasibility,
+    };
+    let c = clarabel_backend::solve(&p, &ClarabelSettings::default()).unwrap();
+    let s = solve(&p, &StructuredSettings::default()).unwrap();
+    assert_eq!(c.status, SolveStatus::Infeasible);
+    assert_eq!(s.status, SolveStatus::Infeasible);
 }

@@ -122,41 +122,17 @@ const REFINE_STEPS: usize = 5;
 
 /// The factored Schur complement (lower triangle of `l`) and the scalings it was built with.
 struct Factored<'a> {
-    model: &'a Model,
     l: &'a Mat<f64>,
     w: Vec<Mat<f64>>,
 }
 
 impl Factored<'_> {
-    /// Solves `M Δy = rhs` with two steps of iterative refinement against the matrix-free `M`.
-    fn solve(&self, rhs: &[f64], verbose: bool) -> Vec<f64> {
+    /// Solves `M Δy = rhs` with the factor.
+    fn solve(&self, rhs: &[f64]) -> Vec<f64> {
         let m = rhs.len();
         let mut x = Mat::from_fn(m, 1, |i, _| rhs[i]);
         chol_solve_in_place(self.l.as_ref(), x.as_mut());
-        let mut sol: Vec<f64> = (0..m).map(|i| x[(i, 0)]).collect();
-        let mut res_norm = f64::INFINITY;
-        let rhs_norm = norm(rhs);
-        for step in 0..REFINE_STEPS {
-            let ms = self.model.schur_apply(&self.w, &sol);
-            let res: Vec<f64> = rhs.iter().zip(&ms).map(|(r, v)| r - v).collect();
-            let rn = norm(&res);
-            if verbose {
-                eprintln!(
-                    "      refinement {step}: ‖r‖/‖rhs‖ = {:.2e}",
-                    rn / rhs_norm.max(1e-300)
-                );
-            }
-            if !(rn < 0.5 * res_norm) || rn == 0.0 {
-                break;
-            }
-            res_norm = rn;
-            let mut c = Mat::from_fn(m, 1, |i, _| res[i]);
-            chol_solve_in_place(self.l.as_ref(), c.as_mut());
-            for (i, s) in sol.iter_mut().enumerate() {
-                *s += c[(i, 0)];
-            }
-        }
-        sol
+        (0..m).map(|i| x[(i, 0)]).collect()
     }
 }
 
@@ -199,14 +175,6 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
     }
 
     let mut schur = Mat::<f64>::zeros(m, m);
-    // Cholesky factor of 𝒜𝒜ᵀ (the Schur complement with W = I), built on first need to restore
-    // 𝒜(ΔZ) = r_p when the Schur solve has lost accuracy near the optimum.
-    let mut aat: Option<Mat<f64>> = None;
-    let eye_w: Vec<Mat<f64>> = model
-        .blocks
-        .iter()
-        .map(|b| Mat::<f64>::identity(b.size(), b.size()))
-        .collect();
     let mut out = IpmResult {
         exit: Exit::MaxIterations,
         y: y.clone(),
@@ -370,54 +338,44 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
             };
             return out;
         }
-        let fac = Factored {
-            model,
-            l: &schur,
-            w,
-        };
+        let fac = Factored { l: &schur, w };
 
-        let direction = |rc: &[Mat<f64>],
-                         aat: &mut Option<Mat<f64>>|
-         -> (Vec<f64>, Vec<Mat<f64>>, Vec<Mat<f64>>) {
+        // Newton direction. The Schur solve is refined on the dual residual itself:
+        // e = 𝒜(ΔZ) − r_p (formed from the small ΔZ, no cancellation of large terms), then
+        // M δ = e, Δy += δ, ΔS += 𝒜ᵀ(δ), ΔZ −= W 𝒜ᵀ(δ) W — classical refinement of M Δy = rhs
+        // in exact arithmetic, much more accurate near the optimum.
+        let direction = |rc: &[Mat<f64>]| -> (Vec<f64>, Vec<Mat<f64>>, Vec<Mat<f64>>) {
             let t: Vec<Mat<f64>> = (0..nb)
                 .map(|k| &rc[k] - &wrw(fac.w[k].as_ref(), r_s[k].as_ref()))
                 .collect();
             let at = model.adj(&t);
             let rhs: Vec<f64> = (0..m).map(|i| at[i] - r_p[i]).collect();
-            let dy = fac.solve(&rhs, st.verbose);
+            let mut dy = fac.solve(&rhs);
             let ldy = model.lin(&dy);
-            let ds: Vec<Mat<f64>> = (0..nb).map(|k| &r_s[k] + &ldy[k]).collect();
+            let mut ds: Vec<Mat<f64>> = (0..nb).map(|k| &r_s[k] + &ldy[k]).collect();
             let mut dz: Vec<Mat<f64>> = (0..nb)
                 .map(|k| sym((&rc[k] - &wrw(fac.w[k].as_ref(), ds[k].as_ref())).as_ref()))
                 .collect();
-            // Dual-residual correction: ΔZ += 𝒜ᵀ(𝒜𝒜ᵀ)⁻¹(r_p − 𝒜ΔZ) when the error matters.
-            let adz = model.adj(&dz);
-            let e: Vec<f64> = (0..m).map(|i| r_p[i] - adz[i]).collect();
-            if norm(&e) > 0.01 * st.tol_feas * (1.0 + norm_b) {
-                if aat.is_none() {
-                    let mut a = Mat::<f64>::zeros(m, m);
-                    model.assemble_schur(&eye_w, a.as_mut());
-                    if chol_in_place(a.as_mut()).is_ok() {
-                        *aat = Some(a);
-                    }
+            let mut e_prev = f64::INFINITY;
+            for step in 0..REFINE_STEPS {
+                let adz = model.adj(&dz);
+                let e: Vec<f64> = (0..m).map(|i| adz[i] - r_p[i]).collect();
+                let en = norm(&e);
+                if st.verbose {
+                    eprintln!("      refinement {step}: ‖𝒜ΔZ − r_p‖ = {en:.2e}");
                 }
-                if let Some(a) = aat.as_ref() {
-                    let mut v = Mat::from_fn(m, 1, |i, _| e[i]);
-                    chol_solve_in_place(a.as_ref(), v.as_mut());
-                    let vv: Vec<f64> = (0..m).map(|i| v[(i, 0)]).collect();
-                    let corr = model.lin(&vv);
-                    for k in 0..nb {
-                        dz[k] += &corr[k];
-                    }
-                    if st.verbose {
-                        let adz2 = model.adj(&dz);
-                        let e2: Vec<f64> = (0..m).map(|i| r_p[i] - adz2[i]).collect();
-                        eprintln!(
-                            "      dual correction: ‖r_p − 𝒜ΔZ‖ {:.2e} → {:.2e}",
-                            norm(&e),
-                            norm(&e2)
-                        );
-                    }
+                if en <= 1e-3 * st.tol_feas * (1.0 + norm_b) || !(en < 0.5 * e_prev) {
+                    break;
+                }
+                e_prev = en;
+                let delta = fac.solve(&e);
+                let ld = model.lin(&delta);
+                for (yi, di) in dy.iter_mut().zip(&delta) {
+                    *yi += di;
+                }
+                for k in 0..nb {
+                    ds[k] += &ld[k];
+                    dz[k] -= &wrw(fac.w[k].as_ref(), ld[k].as_ref());
                 }
             }
             (dy, ds, dz)
@@ -456,7 +414,7 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
 
         // Predictor (affine scaling): R_c = −Z.
         let rc_aff: Vec<Mat<f64>> = z.iter().map(|zk| -zk).collect();
-        let (_, ds_a, dz_a) = direction(&rc_aff, &mut aat);
+        let (_, ds_a, dz_a) = direction(&rc_aff);
         let (dsh_a, dzh_a) = scaled(&ds_a, &dz_a);
         let Some((as_max, az_max)) = steps_of(&dsh_a, &dzh_a) else {
             out.exit = Exit::Numerical;
@@ -472,7 +430,11 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
         }
         mu_aff /= n_cone;
         let expon = if a_s.min(a_z) > 0.3 { 3.0 } else { 2.0 };
-        let sigma = (mu_aff.max(0.0) / mu).powf(expon).clamp(0.0, 1.0);
+        let mut sigma = (mu_aff.max(0.0) / mu).powf(expon).clamp(0.0, 1.0);
+        // Safeguard: after a short step, re-centre more strongly.
+        if iter > 0 && steps.0.min(steps.1) < 0.2 {
+            sigma = sigma.max(0.5);
+        }
 
         // Corrector: V∘(ΔẐ + ΔŜ) = σμI − ΔẐ_a∘ΔŜ_a − V², i.e. R̂ = L_V⁻¹(σμI − ΔẐ_a∘ΔŜ_a) − V,
         // R_c = G R̂ Gᵀ = G L_V⁻¹(σμI − ΔẐ_a∘ΔŜ_a) Gᵀ − Z.
@@ -494,7 +456,7 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
                 sym((&grg - &z[k]).as_ref())
             })
             .collect();
-        let (dy, ds, dz) = direction(&rc, &mut aat);
+        let (dy, ds, dz) = direction(&rc);
         let (dsh, dzh) = scaled(&ds, &dz);
         let Some((as_max, az_max)) = steps_of(&dsh, &dzh) else {
             out.exit = Exit::Numerical;

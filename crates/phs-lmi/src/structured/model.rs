@@ -417,6 +417,7 @@ impl Model {
     }
 
     /// Matrix-free Schur product `M v = 𝒜(W 𝒜ᵀ(v) W)`.
+    #[cfg(test)]
     pub(crate) fn schur_apply(&self, w: &[Mat<f64>], v: &[f64]) -> Vec<f64> {
         let l = self.lin(v);
         let r: Vec<Mat<f64>> = l
