@@ -5,9 +5,14 @@
 //!   plant spanning `1e−11 … 1e10` makes the original-unit norm blind to its small entries —
 //!   also in the balanced coordinates `x = Tz` of [`crate::scaling`] (`T⁻¹(·)T / ‖T⁻¹A_DT‖`).
 //! * **Bounds**: for every `L ⪯ G ⪯ U` the extreme eigenvalues of `G − L` and `U − G` (in the
-//!   original units) and the **relative margin** `λ_min(V⁻¹(G − L)V⁻ᵀ)`, `W = U − L = VVᵀ`,
-//!   which is invariant under every congruence of the state. A non-strict bound passes when the
-//!   relative margin is `≥ −tol.bound`, a strict one (`≺`, `≻`) when it is `> 0`.
+//!   original units) and the **relative margin** of each side measured in the metric of the
+//!   bound it protects: `λ_min(V⁻¹(G − L)V⁻ᵀ)` with `L = VVᵀ` and `λ_min(V⁻¹(U − G)V⁻ᵀ)` with
+//!   `U = VVᵀ` (the width `W = U − L` replaces a singular bound, e.g. `Γ₁ = 0`). It is
+//!   invariant under every congruence of the state, and honest for boxes spanning many
+//!   decades: `Q_c ⪰ Δ₁` with `Δ₁ = 0.83 I` is judged relative to `Δ₁`, not to
+//!   `W = Δ₂ − Δ₁ = 10¹⁰ I` (which would accept `Q_c = Δ₁ − 10³ I`). A non-strict bound passes
+//!   when the relative margin is `≥ −tol.bound` (`G ⪰ (1 − tol)L`), a strict one (`≺`, `≻`)
+//!   when it is `> 0`.
 //! * **Hurwitz margins** `−max Re λ` of `A_D − LC`, of the controller `(J_c − R_c)Q_c` and of
 //!   the linear closed loop of Proposition 2 (`u = r − y_c`, `u_c = y`, `r = 0`):
 //!   `[ẋ; x̂̇] = [[A_D, −BK], [LC, (J_c − R_c)Q_c]] [x; x̂]` (with `y_c = B_cᵀQ_c x̂ + D_c y`,
@@ -23,6 +28,7 @@ use phs_core::dense::{matmul, sym_eig_range, sym_part};
 use phs_core::{PassivityReport, PhController};
 use serde::{Deserialize, Serialize};
 
+use crate::design::margin_metric;
 use crate::error::{Ctx, LmiError, LmiResult};
 use crate::scaling::{recip, scale};
 
@@ -53,7 +59,8 @@ pub struct BoundCheck {
     pub min_eig: f64,
     /// `λ_max` of the difference, original units.
     pub max_eig: f64,
-    /// `λ_min(V⁻¹ F V⁻ᵀ)` with the width `W = VVᵀ` (or `λ_min/λ_max` without a width).
+    /// `λ_min(V⁻¹ F V⁻ᵀ)` with `VVᵀ` the protected bound (or the width when the bound is
+    /// singular; `λ_min/λ_max` without a metric).
     pub relative_margin: f64,
     /// Strict inequality (`> 0` required).
     pub strict: bool,
@@ -283,14 +290,14 @@ pub fn certify_observer_lmi(
     bounds.push(bound_check(
         "Qd - Lambda1",
         (inp.qd.to_owned() - inp.lambda1).as_ref(),
-        Some(wl.as_ref()),
+        Some(margin_metric(&inp.lambda1.to_owned(), &wl).as_ref()),
         true,
         tol,
     )?);
     bounds.push(bound_check(
         "Lambda2 - Qd",
         (inp.lambda2.to_owned() - inp.qd).as_ref(),
-        Some(wl.as_ref()),
+        Some(margin_metric(&inp.lambda2.to_owned(), &wl).as_ref()),
         true,
         tol,
     )?);
@@ -302,14 +309,14 @@ pub fn certify_observer_lmi(
     bounds.push(bound_check(
         "M - Xi1",
         (&m - inp.xi1).as_ref(),
-        Some(wx.as_ref()),
+        Some(margin_metric(&inp.xi1.to_owned(), &wx).as_ref()),
         false,
         tol,
     )?);
     bounds.push(bound_check(
         "Xi2 - M",
         (inp.xi2.to_owned() - &m).as_ref(),
-        Some(wx.as_ref()),
+        Some(margin_metric(&inp.xi2.to_owned(), &wx).as_ref()),
         false,
         tol,
     )?);
@@ -489,28 +496,28 @@ pub fn certify_feedback(
         bound_check(
             "Rc - Gamma1",
             (&rc - inp.gamma1).as_ref(),
-            Some(wg.as_ref()),
+            Some(margin_metric(&inp.gamma1.to_owned(), &wg).as_ref()),
             false,
             tol,
         )?,
         bound_check(
             "Gamma2 - Rc",
             (inp.gamma2.to_owned() - &rc).as_ref(),
-            Some(wg.as_ref()),
+            Some(margin_metric(&inp.gamma2.to_owned(), &wg).as_ref()),
             false,
             tol,
         )?,
         bound_check(
             "Qc - Delta1",
             (&qc - inp.delta1).as_ref(),
-            Some(wd.as_ref()),
+            Some(margin_metric(&inp.delta1.to_owned(), &wd).as_ref()),
             false,
             tol,
         )?,
         bound_check(
             "Delta2 - Qc",
             (inp.delta2.to_owned() - &qc).as_ref(),
-            Some(wd.as_ref()),
+            Some(margin_metric(&inp.delta2.to_owned(), &wd).as_ref()),
             false,
             tol,
         )?,

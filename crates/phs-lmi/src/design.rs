@@ -71,6 +71,16 @@ impl Default for Centering {
     }
 }
 
+/// How each LMI block is normalized (a congruence of the block: the feasible set is the same,
+/// only the solver's view of it changes); see [`lower_normalizer`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Normalization {
+    /// Both sides of a box `L ⪯ G ⪯ U` normalized by the width `W = U − L`.
+    Width,
+    /// Lower side by the geometric mean `L # W` (when `L ≻ 0`), upper side by `W`.
+    GeometricMean,
+}
+
 /// Options of every design.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DesignOptions {
@@ -86,6 +96,15 @@ pub struct DesignOptions {
     pub min_margin: f64,
     /// Certificate tolerances.
     pub tol: crate::certificate::CertTol,
+    /// Block normalizations tried in order by every SDP design; the first one whose design
+    /// passes its certificate is returned (default `[Width, GeometricMean]`; the second is
+    /// needed by the MEMS, whose boxes span up to 18 decades).
+    #[serde(default = "default_normalizations")]
+    pub normalizations: Vec<Normalization>,
+}
+
+fn default_normalizations() -> Vec<Normalization> {
+    vec![Normalization::Width, Normalization::GeometricMean]
 }
 
 impl Default for DesignOptions {
@@ -97,6 +116,7 @@ impl Default for DesignOptions {
             scaling: Scaling::Balance,
             min_margin: 1e-9,
             tol: crate::certificate::CertTol::default(),
+            normalizations: default_normalizations(),
         }
     }
 }
@@ -128,6 +148,10 @@ pub struct SolverReport {
     pub blocks: Vec<usize>,
     /// Coordinates: `"balanced"`, `"none"` or `"diagonal"`, with `max dᵢ / min dᵢ`.
     pub scaling: String,
+    /// What else was solved to reach this result (e.g. the max-margin fallback of
+    /// [`solve_margin`]); empty when the first solve succeeded.
+    #[serde(default)]
+    pub note: String,
 }
 
 /// Solves with the selected backend.
@@ -160,12 +184,25 @@ pub(crate) fn inv_chol_factor(what: &str, w: MatRef<'_, f64>) -> LmiResult<Mat<f
     Ok(inv)
 }
 
+/// One margin block as given to [`MarginLmi::add`] (kept so that the same LMIs can be posed
+/// again with another centring, e.g. to measure the maximal margin τ* of an infeasible set).
+#[derive(Clone)]
+struct MarginEntry {
+    name: String,
+    vinv: Mat<f64>,
+    c: Mat<f64>,
+    terms: Vec<(Mat<f64>, Mat<f64>)>,
+    margin_ref: Option<Mat<f64>>,
+}
+
 /// Builder of margin-formulated LMI problems in one symmetric matrix variable `X`.
 pub(crate) struct MarginLmi {
     pub problem: LmiProblem,
     pub x: VarId,
     pub tau: Option<VarId>,
     margin: f64,
+    n: usize,
+    entries: Vec<MarginEntry>,
 }
 
 impl MarginLmi {
@@ -189,26 +226,47 @@ impl MarginLmi {
             x,
             tau,
             margin,
+            n,
+            entries: Vec::new(),
         }
     }
 
-    /// Adds `V⁻¹(C + Σ(A X Bᵀ + B X Aᵀ))V⁻ᵀ − (τ + margin) I ⪰ 0` where `W = VVᵀ`; `vinv = V⁻¹`.
-    /// With `with_margin = false` the block has no margin (`⪰ 0`).
+    /// The same margin blocks posed with another centring (blocks added directly to
+    /// `problem`, e.g. the relax block, are not carried over).
+    pub fn with_centering(&self, centering: Centering) -> Self {
+        let mut m = MarginLmi::new(self.n, centering);
+        for e in &self.entries {
+            m.add(&e.name, &e.vinv, &e.c, &e.terms, e.margin_ref.as_ref());
+        }
+        m
+    }
+
+    /// Adds `V⁻¹(C + Σ(A X Bᵀ + B X Aᵀ))V⁻ᵀ − (τ + margin)·V⁻¹ N V⁻ᵀ ⪰ 0` where `W = VVᵀ`,
+    /// `vinv = V⁻¹` and `N = margin_ref` is the metric of the margin (see [`margin_metric`]).
+    /// With `margin_ref = None` the block has no margin (`⪰ 0`).
     pub fn add(
         &mut self,
         name: &str,
         vinv: &Mat<f64>,
         c: &Mat<f64>,
         terms: &[(Mat<f64>, Mat<f64>)],
-        with_margin: bool,
+        margin_ref: Option<&Mat<f64>>,
     ) {
-        let s = vinv.nrows();
+        self.entries.push(MarginEntry {
+            name: name.into(),
+            vinv: vinv.clone(),
+            c: c.clone(),
+            terms: terms.to_vec(),
+            margin_ref: margin_ref.cloned(),
+        });
         let cc = phs_core::dense::matmul3(vinv.as_ref(), c.as_ref(), vinv.transpose());
         let mut cc = phs_core::dense::sym_part(cc.as_ref());
-        if with_margin {
-            for i in 0..s {
-                cc[(i, i)] -= self.margin;
-            }
+        let nref = margin_ref.map(|r| {
+            let g = phs_core::dense::matmul3(vinv.as_ref(), r.as_ref(), vinv.transpose());
+            phs_core::dense::sym_part(g.as_ref())
+        });
+        if let Some(g) = &nref {
+            cc -= g * faer::Scale(self.margin);
         }
         let mut blk = LmiBlock::new(name, cc);
         for (a, b) in terms {
@@ -218,16 +276,174 @@ impl MarginLmi {
                 phs_core::dense::matmul(vinv.as_ref(), b.as_ref()),
             );
         }
-        if with_margin {
-            if let Some(t) = self.tau {
-                blk = blk.scalar(t, -Mat::<f64>::identity(s, s));
-            }
+        if let (Some(t), Some(g)) = (self.tau, nref) {
+            blk = blk.scalar(t, -g);
         }
         self.problem.add_block(blk);
     }
 }
 
+/// The metric `N` in which the margin of one side of a bound `L ⪯ G ⪯ U` is measured:
+/// the bound itself when it is positive definite (`G ⪰ (1 + ε)L`, `G ⪯ (1 − ε)U`), else the
+/// width `W = U − L` (e.g. `Ξ₁ = 0`, `Γ₁ = 0`). Both are congruence-invariant, and the margin
+/// is relative to the quantity it protects: for a box spanning twelve decades
+/// (`Λ₂⁻¹ = 10⁻¹⁰ I ⪯ X ⪯ Λ₁⁻¹ = 100 I`, the MEMS) a margin `εW` at the lower side would
+/// exclude every `X₀₀ < 100ε`, i.e. the whole feasible set.
+pub(crate) fn margin_metric(bound: &Mat<f64>, width: &Mat<f64>) -> Mat<f64> {
+    match phs_core::dense::sym_eig_range("bound", bound.as_ref()) {
+        Ok((lmin, lmax)) if lmin > 1e-12 * lmax.abs() && lmax > 0.0 => bound.clone(),
+        _ => width.clone(),
+    }
+}
+
+/// `f(M)` for symmetric `M = U diag(λ) Uᵀ`: `U diag(f(λ)) Uᵀ`.
+fn sym_fn(m: &Mat<f64>, f: impl Fn(f64) -> f64) -> LmiResult<Mat<f64>> {
+    let s = phs_core::dense::sym_part(m.as_ref());
+    let e = s
+        .self_adjoint_eigen(Side::Lower)
+        .map_err(|e| LmiError::param("metric", format!("eigendecomposition failed: {e:?}")))?;
+    let u = e.U();
+    let lam = e.S().column_vector();
+    let n = s.nrows();
+    let ud = Mat::from_fn(n, n, |i, j| u[(i, j)] * f(lam[j]));
+    Ok(phs_core::dense::sym_part(
+        phs_core::dense::matmul(ud.as_ref(), u.transpose()).as_ref(),
+    ))
+}
+
+/// Matrix geometric mean `A # B = A^{1/2}(A^{−1/2} B A^{−1/2})^{1/2} A^{1/2}` of `A, B ≻ 0`
+/// (congruence-covariant: `(TATᵀ) # (TBTᵀ) = T(A # B)Tᵀ`).
+pub(crate) fn geometric_mean(a: &Mat<f64>, b: &Mat<f64>) -> LmiResult<Mat<f64>> {
+    let ah = sym_fn(a, |x| x.max(0.0).sqrt())?;
+    let aih = sym_fn(a, |x| 1.0 / x.sqrt())?;
+    let inner = phs_core::dense::matmul3(aih.as_ref(), b.as_ref(), aih.as_ref());
+    let ih = sym_fn(&inner, |x| x.max(0.0).sqrt())?;
+    Ok(phs_core::dense::sym_part(
+        phs_core::dense::matmul3(ah.as_ref(), ih.as_ref(), ah.as_ref()).as_ref(),
+    ))
+}
+
+/// `V⁻¹` normalizing the lower side `G − L ⪰ 0` of a box `L ⪯ G ⪯ U` (width `W`):
+/// `VVᵀ = L # W` when `L ≻ 0`, else `W`. The upper side is normalized by `W`. Both are
+/// congruences (the feasible set is unchanged) covariant under state scalings; the geometric
+/// mean keeps the block `O(1)` for solutions anywhere in boxes spanning many decades
+/// (MEMS: `Γ₁ = 10⁻⁶ I`, `Γ₂ = 10¹² I`), where `W` alone makes the lower side invisible
+/// to the solver's tolerances and `L` alone makes the block huge.
+pub(crate) fn lower_normalizer(
+    what: &str,
+    lower: &Mat<f64>,
+    width: &Mat<f64>,
+    norm: Normalization,
+) -> LmiResult<Mat<f64>> {
+    let m = margin_metric(lower, width);
+    if norm == Normalization::Width || m == *width {
+        return inv_chol_factor(what, width.as_ref());
+    }
+    let g = geometric_mean(lower, width)?;
+    inv_chol_factor(what, g.as_ref())
+}
+
+/// Appends `normalization = …` to a solver note.
+pub(crate) fn note_with(note: &str, norm: Normalization) -> String {
+    if note.is_empty() {
+        format!("normalization {norm:?}")
+    } else {
+        format!("{note}; normalization {norm:?}")
+    }
+}
+
+/// Runs `f` with each normalization of `opts.normalizations` in order and returns the first
+/// success (its solver note names the normalization). When every attempt fails, an
+/// [`LmiError::Infeasible`] (preferring one with a measured `τ*`) is returned if any attempt
+/// reported infeasibility, else the first error; the detail lists every attempt.
+pub(crate) fn try_normalizations<T>(
+    opts: &DesignOptions,
+    mut f: impl FnMut(Normalization) -> LmiResult<T>,
+) -> LmiResult<T> {
+    if opts.normalizations.is_empty() {
+        return Err(LmiError::param(
+            "normalizations",
+            "at least one block normalization is needed",
+        ));
+    }
+    let mut errs: Vec<(Normalization, LmiError)> = Vec::new();
+    for &nm in &opts.normalizations {
+        match f(nm) {
+            Ok(v) => return Ok(v),
+            Err(e) => errs.push((nm, e)),
+        }
+    }
+    let summary = errs
+        .iter()
+        .map(|(nm, e)| format!("[{nm:?}] {e}"))
+        .collect::<Vec<_>>()
+        .join(" | ");
+    let pick = errs
+        .iter()
+        .position(|(_, e)| {
+            matches!(
+                e,
+                LmiError::Infeasible {
+                    max_margin: Some(_),
+                    ..
+                }
+            )
+        })
+        .or_else(|| {
+            errs.iter()
+                .position(|(_, e)| matches!(e, LmiError::Infeasible { .. }))
+        })
+        .unwrap_or(0);
+    let (_, e) = errs.swap_remove(pick);
+    if errs.is_empty() {
+        return Err(e);
+    }
+    Err(match e {
+        LmiError::Infeasible {
+            problem,
+            status,
+            max_margin,
+            detail: _,
+        } => LmiError::Infeasible {
+            problem,
+            status,
+            max_margin,
+            detail: format!("every block normalization tried: {summary}"),
+        },
+        LmiError::SolverFailed {
+            problem, status, ..
+        } => LmiError::SolverFailed {
+            problem,
+            status,
+            detail: format!("every block normalization tried: {summary}"),
+        },
+        LmiError::Certificate { design, .. } => LmiError::Certificate {
+            design,
+            failures: vec![format!("every block normalization tried: {summary}")],
+        },
+        other => other,
+    })
+}
+
+/// Cap of the max-margin problem used as evidence / fallback by [`solve_margin`].
+pub const EVIDENCE_CAP: f64 = 1e-3;
+
+fn solve_detail(sol: &LmiSolution) -> String {
+    format!(
+        "{} iterations, {:.2} s, primal residual {:.2e}, dual residual {:.2e}",
+        sol.iterations, sol.seconds, sol.primal_residual, sol.dual_residual
+    )
+}
+
 /// Solves a margin problem and returns `(X, τ*)` after mapping the status honestly to errors.
+///
+/// With the feasibility centring, any outcome other than `Solved`/`AlmostSolved` (certified
+/// infeasibility, insufficient progress, iteration limit, …) is followed by **one** solve of
+/// the same LMIs in the max-margin form (`max τ ≤` [`EVIDENCE_CAP`], always strictly feasible
+/// in `(X, τ)`): `τ* < min_margin` is the evidence of infeasibility reported in
+/// [`LmiError::Infeasible::max_margin`]; `τ* ≥ min_margin` means the set is strictly feasible
+/// and the (deterministic) max-margin point is returned instead, noted in
+/// [`SolverReport::note`].
 pub(crate) fn solve_margin(
     what: &str,
     lmi: &MarginLmi,
@@ -235,14 +451,45 @@ pub(crate) fn solve_margin(
     scaling_desc: String,
 ) -> LmiResult<(Mat<f64>, Option<f64>, SolverReport)> {
     let sol = solve_problem(&lmi.problem, opts)?;
+    let first = format!("{:?} ({})", sol.status, solve_detail(&sol));
+    if lmi.tau.is_none() && !sol.status.has_solution() {
+        let ev = lmi.with_centering(Centering::MaxMargin { cap: EVIDENCE_CAP });
+        let sol2 = solve_problem(&ev.problem, opts)?;
+        let tau = ev
+            .tau
+            .and_then(|t| sol2.values.get(t.0).and_then(|v| v.as_scalar()));
+        let mut report = report_of(what, &ev.problem, &sol2, tau, scaling_desc);
+        report.iterations += sol.iterations;
+        report.seconds += sol.seconds;
+        report.note = format!(
+            "feasibility solve: {first}; then max-margin solve (τ ≤ {EVIDENCE_CAP:.0e}): {:?}",
+            sol2.status
+        );
+        return finish_margin(what, &ev, sol2, tau, report, opts, Some(&first));
+    }
     let tau = lmi
         .tau
         .and_then(|t| sol.values.get(t.0).and_then(|v| v.as_scalar()));
     let report = report_of(what, &lmi.problem, &sol, tau, scaling_desc);
-    let detail = format!(
-        "{} iterations, {:.2} s, primal residual {:.2e}, dual residual {:.2e}",
-        sol.iterations, sol.seconds, sol.primal_residual, sol.dual_residual
-    );
+    finish_margin(what, lmi, sol, tau, report, opts, None)
+}
+
+fn finish_margin(
+    what: &str,
+    lmi: &MarginLmi,
+    sol: LmiSolution,
+    tau: Option<f64>,
+    report: SolverReport,
+    opts: &DesignOptions,
+    first: Option<&str>,
+) -> LmiResult<(Mat<f64>, Option<f64>, SolverReport)> {
+    let detail = match first {
+        Some(f) => format!(
+            "feasibility formulation: {f}; max-margin formulation: {}",
+            solve_detail(&sol)
+        ),
+        None => solve_detail(&sol),
+    };
     match sol.status {
         SolveStatus::Solved | SolveStatus::AlmostSolved => {}
         SolveStatus::Infeasible => {
@@ -302,6 +549,7 @@ pub(crate) fn report_of(
         unknowns: problem.num_unknowns(),
         blocks: problem.blocks.iter().map(|b| b.size()).collect(),
         scaling,
+        note: String::new(),
     }
 }
 

@@ -27,8 +27,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::certificate::{self, FeedbackCertificate};
 use crate::design::{
-    inv_chol_factor, report_of, scaling_desc, solve_margin, solve_problem, Centering,
-    DesignOptions, MarginLmi, SolverReport,
+    inv_chol_factor, lower_normalizer, margin_metric, note_with, report_of, scaling_desc,
+    solve_margin, solve_problem, try_normalizations, Centering, DesignOptions, MarginLmi,
+    Normalization, SolverReport,
 };
 use crate::error::{Ctx, LmiError, LmiResult};
 use crate::observer::{check_definite, damped_matrix};
@@ -170,7 +171,10 @@ fn finish(
     let sz = matmul(alz.as_ref(), xz.as_ref()) - matmul(bz.as_ref(), lz.transpose());
     let jz = skew_part(sz.as_ref());
     let rz = -sym_part(sz.as_ref());
-    let qz = spd_inverse("X", xz.as_ref()).ctx(method)?;
+    let qz = spd_inverse("X", xz.as_ref()).map_err(|e| LmiError::Certificate {
+        design: method.into(),
+        failures: vec![format!("X = Q_c⁻¹ ≻ 0 fails: {e}")],
+    })?;
     let kz = matmul(lz.transpose(), qz.as_ref());
     // Back: X = T X_z T, J_c = T J_z T, R_c = T R_z T, Q_c = T⁻¹Q_zT⁻¹, K = K_z T⁻¹.
     let x = scale(xz.as_ref(), d, d);
@@ -181,8 +185,14 @@ fn finish(
     let rc = scale(rz.as_ref(), d, d);
     let qc = scale(qz.as_ref(), &di, &di);
     let k = scale_cols(kz.as_ref(), &di);
-    let controller = PhController::new(jc, rc, qc, l.to_owned(), dc.to_owned())
-        .ctx(&format!("{method}: the computed controller is not a PHS"))?;
+    // A computed (J_c, R_c, Q_c) that is not a PHS (e.g. R_c indefinite beyond the structural
+    // tolerance) is a failed certificate check, not a model error.
+    let controller = PhController::new(jc, rc, qc, l.to_owned(), dc.to_owned()).map_err(|e| {
+        LmiError::Certificate {
+            design: method.into(),
+            failures: vec![format!("the computed controller is not a PHS: {e}")],
+        }
+    })?;
     let (g1min, _) = sym_eig_range("Gamma1", p.gamma1.as_ref()).ctx(method)?;
     let cert = certificate::certify_feedback(
         method,
@@ -227,6 +237,7 @@ fn build_lmi(
     d: &[f64],
     centering: Centering,
     relax_delta1: bool,
+    norm: Normalization,
 ) -> LmiResult<MarginLmi> {
     let n = pr.a_d.nrows();
     let di = recip(d);
@@ -242,34 +253,45 @@ fn build_lmi(
     let blt = matmul(bz.as_ref(), lz.transpose());
     let k0 = &blt + blt.transpose(); // BLᵀ + LBᵀ
     let wg = (&g2z - &g1z) * faer::Scale(2.0);
-    let vg = inv_chol_factor("Gamma2 - Gamma1", wg.as_ref())?;
     let wd = &d1i - &d2i;
-    let vd = inv_chol_factor("Delta1^{-1} - Delta2^{-1}", wd.as_ref())?;
     let id = Mat::<f64>::identity(n, n);
     let half = &id * faer::Scale(0.5);
+    // Margins in the metric of the bound each side protects (design::margin_metric); blocks
+    // normalized by design::lower_normalizer (lower sides) and the width (upper sides); no margins in relax mode.
+    let g1x2 = &g1z * faer::Scale(2.0);
+    let g2x2 = &g2z * faer::Scale(2.0);
+    let mg_lo = margin_metric(&g1x2, &wg);
+    let mg_hi = margin_metric(&g2x2, &wg);
+    let md_lo = margin_metric(&d2i, &wd);
+    let md_hi = margin_metric(&d1i, &wd);
+    let vg_lo = lower_normalizer("2 Gamma1 # W", &g1x2, &wg, norm)?;
+    let vg_hi = inv_chol_factor("Gamma2 - Gamma1", wg.as_ref())?;
+    let vd_lo = lower_normalizer("Delta2^{-1} # W", &d2i, &wd, norm)?;
+    let vd_hi = inv_chol_factor("Delta1^{-1} - Delta2^{-1}", wd.as_ref())?;
+    let on = |r: &Mat<f64>| if relax_delta1 { None } else { Some(r.clone()) };
+    let (mg_lo, mg_hi, md_lo, md_hi) = (on(&mg_lo), on(&mg_hi), on(&md_lo), on(&md_hi));
     let mut lmi = MarginLmi::new(n, centering);
-    let m = !relax_delta1;
     // 2Γ₁ − BLᵀ − LBᵀ + A_L X + X A_Lᵀ ⪯ 0  ⟺  (BLᵀ+LBᵀ − 2Γ₁) + (−A_L)X + X(−A_L)ᵀ ⪰ 0.
     lmi.add(
         "2Rc - 2Gamma1 >= 0 (eq. 14a)",
-        &vg,
-        &(&k0 - &g1z * faer::Scale(2.0)),
+        &vg_lo,
+        &(&k0 - &g1x2),
         &[(-&alz, id.clone())],
-        m,
+        mg_lo.as_ref(),
     );
     lmi.add(
         "2Gamma2 - 2Rc >= 0 (eq. 14b)",
-        &vg,
-        &(&g2z * faer::Scale(2.0) - &k0),
+        &vg_hi,
+        &(&g2x2 - &k0),
         &[(alz.clone(), id.clone())],
-        m,
+        mg_hi.as_ref(),
     );
     lmi.add(
         "X - Delta2^{-1} >= 0 (eq. 14d)",
-        &vd,
+        &vd_lo,
         &(-&d2i),
         &[(half.clone(), id.clone())],
-        m,
+        md_lo.as_ref(),
     );
     if relax_delta1 {
         // s·Δ₁⁻¹ − X ⪰ 0, normalized by Δ₁⁻¹ = V Vᵀ: s·I − V⁻¹XV⁻ᵀ ⪰ 0.
@@ -284,10 +306,10 @@ fn build_lmi(
     } else {
         lmi.add(
             "Delta1^{-1} - X >= 0 (eq. 14c)",
-            &vd,
+            &vd_hi,
             &d1i,
             &[(-&half, id.clone())],
-            m,
+            md_hi.as_ref(),
         );
     }
     Ok(lmi)
@@ -305,21 +327,25 @@ pub fn feedback_lmi(
 ) -> LmiResult<FeedbackDesign> {
     let pr = prepare(plant, dc, l, params)?;
     let d = resolve(&opts.scaling, pr.a_d.as_ref(), pr.b.as_ref(), pr.c.as_ref())?;
-    let lmi = build_lmi(&pr, l, params, &d, opts.centering, false)?;
     let what = "Corollary 2 (eq. 14)";
-    let (xz, _tau, report) = solve_margin(what, &lmi, opts, scaling_desc(&opts.scaling, &d))?;
-    finish(
-        "Corollary 2 (SDP)",
-        &pr,
-        l,
-        dc,
-        params,
-        xz,
-        &d,
-        None,
-        report,
-        opts,
-    )
+    try_normalizations(opts, |nm| {
+        let lmi = build_lmi(&pr, l, params, &d, opts.centering, false, nm)?;
+        let (xz, _tau, mut report) =
+            solve_margin(what, &lmi, opts, scaling_desc(&opts.scaling, &d))?;
+        report.note = note_with(&report.note, nm);
+        finish(
+            "Corollary 2 (SDP)",
+            &pr,
+            l,
+            dc,
+            params,
+            xz,
+            &d,
+            None,
+            report,
+            opts,
+        )
+    })
 }
 
 /// How the constructive design picks `α` in `[α_lo, α_hi]`.
@@ -419,6 +445,7 @@ pub fn feedback_constructive(
         unknowns: 0,
         blocks: vec![],
         scaling: scaling_desc(&opts.scaling, &d),
+        note: String::new(),
     };
     // finish() works from X in balanced coordinates: X_z = T⁻¹XT⁻¹ (exact diagonal scaling).
     let xz = scale(x.as_ref(), &di, &di);
@@ -439,13 +466,17 @@ pub fn feedback_constructive(
 /// Result of the `relax` mode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RelaxReport {
-    /// The largest `t` such that eq. (14) with `Δ₁ → tΔ₁` is feasible: `t* = 1/s*`.
+    /// The relax SDP's value `t* = 1/s*`: the largest `t` such that eq. (14) with
+    /// `Δ₁ → tΔ₁` is feasible, to the solver's accuracy (on badly scaled plants — the MEMS —
+    /// it can be optimistic; `t_used` is the certified value).
     pub t_max: f64,
-    /// The `t` used for the returned design (`min(backoff·t*, 1)`).
+    /// The `t` of the returned certified design: `min(backoff·t*, 1)`, or that value divided
+    /// by 10, 100 or 1000 when the design at the larger `t` could not be certified (see
+    /// `relax_solver.note`).
     pub t_used: f64,
     /// Backoff factor (`0 < backoff < 1`).
     pub backoff: f64,
-    /// Whether the original parameters (`t = 1`) were feasible.
+    /// Whether a certified design exists at the original parameters (`t = 1`).
     pub original_feasible: bool,
     /// The relax SDP.
     pub relax_solver: SolverReport,
@@ -475,67 +506,132 @@ pub fn feedback_relax(
     let what = "Corollary 2 relax (min s: X ⪯ sΔ₁⁻¹)";
     let pr = prepare(plant, dc, l, params)?;
     let d = resolve(&opts.scaling, pr.a_d.as_ref(), pr.b.as_ref(), pr.c.as_ref())?;
-    let lmi = build_lmi(
-        &pr,
-        l,
-        params,
-        &d,
-        Centering::Feasibility { margin: 0.0 },
-        true,
-    )?;
-    let sol = solve_problem(&lmi.problem, opts)?;
-    let report = report_of(
-        what,
-        &lmi.problem,
-        &sol,
-        None,
-        scaling_desc(&opts.scaling, &d),
-    );
-    let detail = format!(
-        "{} iterations, {:.2} s, residuals {:.2e}/{:.2e}",
-        sol.iterations, sol.seconds, sol.primal_residual, sol.dual_residual
-    );
-    match sol.status {
-        SolveStatus::Solved | SolveStatus::AlmostSolved => {}
-        SolveStatus::Infeasible => {
-            return Err(LmiError::Infeasible {
-                problem: what.into(),
-                status: sol.status,
-                max_margin: None,
-                detail: format!(
+    try_normalizations(opts, |nm| {
+        let lmi = build_lmi(
+            &pr,
+            l,
+            params,
+            &d,
+            Centering::Feasibility { margin: 0.0 },
+            true,
+            nm,
+        )?;
+        let sol = solve_problem(&lmi.problem, opts)?;
+        let mut report = report_of(
+            what,
+            &lmi.problem,
+            &sol,
+            None,
+            scaling_desc(&opts.scaling, &d),
+        );
+        report.note = note_with(&report.note, nm);
+        let detail = format!(
+            "{} iterations, {:.2} s, residuals {:.2e}/{:.2e}",
+            sol.iterations, sol.seconds, sol.primal_residual, sol.dual_residual
+        );
+        match sol.status {
+            SolveStatus::Solved | SolveStatus::AlmostSolved => {}
+            SolveStatus::Infeasible => {
+                return Err(LmiError::Infeasible {
+                    problem: what.into(),
+                    status: sol.status,
+                    max_margin: None,
+                    detail: format!(
                 "infeasible for every scaling of Δ₁: the Γ bounds and X ⪰ Δ₂⁻¹ conflict ({detail})"
             ),
-            })
+                })
+            }
+            st => {
+                return Err(LmiError::SolverFailed {
+                    problem: what.into(),
+                    status: st,
+                    detail,
+                })
+            }
         }
-        st => {
+        let s = sol.objective;
+        if !(s > 0.0 && s.is_finite()) {
             return Err(LmiError::SolverFailed {
                 problem: what.into(),
-                status: st,
-                detail,
-            })
+                status: sol.status,
+                detail: format!("s* = {s} is not positive ({detail})"),
+            });
         }
-    }
-    let s = sol.objective;
-    if !(s > 0.0 && s.is_finite()) {
-        return Err(LmiError::SolverFailed {
-            problem: what.into(),
-            status: sol.status,
-            detail: format!("s* = {s} is not positive ({detail})"),
-        });
-    }
-    let t_max = 1.0 / s;
-    let t_used = (backoff * t_max).min(1.0);
-    let mut p2 = params.clone();
-    p2.delta1 = &params.delta1 * faer::Scale(t_used);
-    let design = feedback_lmi(plant, dc, l, &p2, opts)?;
-    Ok(RelaxReport {
-        t_max,
-        t_used,
-        backoff,
-        original_feasible: t_max >= 1.0,
-        relax_solver: report,
-        delta1_used: p2.delta1,
-        design,
+        let t_max = 1.0 / s;
+        // Certified design at t = backoff·t*, then at t/10, t/100, t/1000 if the SDP at t
+        // fails (t* comes from a margin-free SDP and may be optimistic to solver accuracy);
+        // at each t the SDP design is tried first, then the constructive one.
+        let mut t_used = (backoff * t_max).min(1.0);
+        let mut attempts = Vec::new();
+        let mut found = None;
+        let try_at = |t: f64| -> Result<(Mat<f64>, FeedbackDesign), String> {
+            let mut p2 = params.clone();
+            p2.delta1 = &params.delta1 * faer::Scale(t);
+            match feedback_lmi(plant, dc, l, &p2, opts).or_else(|e1| {
+                feedback_constructive(plant, dc, l, &p2, AlphaChoice::default(), opts)
+                    .map_err(|e2| format!("t = {t:.4e}: SDP: {e1}; constructive: {e2}"))
+            }) {
+                Ok(dsg) => Ok((p2.delta1, dsg)),
+                Err(msg) => Err(msg),
+            }
+        };
+        let mut t_fail: Option<f64> = None;
+        for _ in 0..4 {
+            match try_at(t_used) {
+                Ok(v) => {
+                    found = Some(v);
+                    break;
+                }
+                Err(msg) => {
+                    attempts.push(msg);
+                    t_fail = Some(t_used);
+                }
+            }
+            t_used *= 0.1;
+        }
+        let Some((mut delta1_used, mut design)) = found else {
+            return Err(LmiError::Infeasible {
+                problem: what.into(),
+                status: SolveStatus::Infeasible,
+                max_margin: None,
+                detail: format!(
+                    "the relax SDP gave t* = {t_max:.4e} but no certified design was found at \
+                     min(0.9t*, 1), …, /1000: {}",
+                    attempts.join(" | ")
+                ),
+            });
+        };
+        // The SDP's t* was optimistic: bisect (in log t) between the certified t and the
+        // failed one, 6 steps, keeping the largest certified design.
+        if let Some(mut hi) = t_fail {
+            for _ in 0..6 {
+                let mid = (t_used * hi).sqrt();
+                match try_at(mid) {
+                    Ok((d1, dsg)) => {
+                        t_used = mid;
+                        delta1_used = d1;
+                        design = dsg;
+                    }
+                    Err(_) => hi = mid,
+                }
+            }
+            report.note = format!(
+                "{}; the relax SDP's t* = {t_max:.4e} was not certifiable: largest certified t = \
+                 {t_used:.4e} (bisection against the failed t = {hi:.4e}); first failure: {}",
+                report.note,
+                attempts.first().map(String::as_str).unwrap_or("")
+            );
+        }
+        let original_feasible = t_fail.is_none() && t_used >= 1.0;
+        Ok(RelaxReport {
+            t_max,
+            t_used,
+            backoff,
+            original_feasible,
+            relax_solver: report,
+            delta1_used,
+            design,
+        })
     })
 }
 

@@ -39,7 +39,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::certificate::{self, ObserverCertificate};
 use crate::design::{
-    inv_chol_factor, scaling_desc, solve_margin, DesignOptions, MarginLmi, SolverReport,
+    inv_chol_factor, lower_normalizer, margin_metric, note_with, scaling_desc, solve_margin,
+    try_normalizations, DesignOptions, MarginLmi, Normalization, SolverReport,
 };
 use crate::error::{Ctx, LmiError, LmiResult};
 use crate::scaling::{recip, resolve, scale, scale_cols, scale_rows};
@@ -273,6 +274,7 @@ fn corollary1_core(
     dp: &[f64],
     opts: &DesignOptions,
     scaling: String,
+    norm: Normalization,
 ) -> LmiResult<(Corollary1Design, SolverReport)> {
     let n = a.nrows();
     let di = recip(dp);
@@ -286,42 +288,52 @@ fn corollary1_core(
     let l1i = spd_inverse("Lambda1", l1z.as_ref()).ctx(what)?;
     let l2i = spd_inverse("Lambda2", l2z.as_ref()).ctx(what)?;
     let w_l = &l1i - &l2i;
-    let v_l = inv_chol_factor("Lambda1^{-1} - Lambda2^{-1}", w_l.as_ref())?;
     let w_x = &p.xi2 - &p.xi1;
-    let v_x = inv_chol_factor("Xi2 - Xi1", w_x.as_ref())?;
     let id = Mat::<f64>::identity(n, n);
     let half = &id * faer::Scale(0.5);
     let mhalf = &id * faer::Scale(-0.5);
+    // Margins in the metric of the bound each side protects (design::margin_metric); blocks
+    // normalized by design::lower_normalizer (lower sides) and the width (upper sides): X ⪰ (1+ε)Λ₂⁻¹, X ⪯ (1−ε)Λ₁⁻¹, M ⪰ (1+ε)Ξ₁ (Ξ₁ + εW
+    // if Ξ₁ is singular), M ⪯ (1−ε)Ξ₂.
+    let n_lo = margin_metric(&l2i, &w_l);
+    let n_hi = margin_metric(&l1i, &w_l);
+    let n_xlo = margin_metric(&p.xi1, &w_x);
+    let n_xhi = margin_metric(&p.xi2, &w_x);
+    let v_lo = lower_normalizer("Lambda2^{-1} # W", &l2i, &w_l, norm)?;
+    let v_hi = inv_chol_factor("Lambda1^{-1} - Lambda2^{-1}", w_l.as_ref())?;
+    let v_xlo = lower_normalizer("Xi1 # W", &p.xi1, &w_x, norm)?;
+    let v_xhi = inv_chol_factor("Xi2 - Xi1", w_x.as_ref())?;
     let mut lmi = MarginLmi::new(n, opts.centering);
     lmi.add(
         "X - Lambda2^{-1} > 0",
-        &v_l,
+        &v_lo,
         &(-&l2i),
         &[(half.clone(), id.clone())],
-        true,
+        Some(&n_lo),
     );
     lmi.add(
         "Lambda1^{-1} - X > 0",
-        &v_l,
+        &v_hi,
         &l1i,
         &[(mhalf, id.clone())],
-        true,
+        Some(&n_hi),
     );
     lmi.add(
         "M(X) - Xi1 >= 0",
-        &v_x,
+        &v_xlo,
         &(-&p.xi1),
         &[(-&ez, bpz.clone())],
-        true,
+        Some(&n_xlo),
     );
     lmi.add(
         "Xi2 - M(X) >= 0",
-        &v_x,
+        &v_xhi,
         &p.xi2,
         &[(ez.clone(), bpz.clone())],
-        true,
+        Some(&n_xhi),
     );
-    let (xz, tau, report) = solve_margin(what, &lmi, opts, scaling)?;
+    let (xz, tau, mut report) = solve_margin(what, &lmi, opts, scaling)?;
+    report.note = note_with(&report.note, norm);
     let xz = sym_part(xz.as_ref());
     // eq. (13): S_d = [B⊥; Bᵀ]⁻¹ [E⊥X; −BᵀXE⊥ᵀ(B⊥B⊥ᵀ)⁻¹B⊥ − γBᵀ].
     let k = bpz.nrows();
@@ -402,7 +414,19 @@ pub fn corollary1(
     let bp = resolve_annihilator(&params.b_perp, b)?;
     let dp = resolve(&opts.scaling, a, b, b.transpose())?;
     let sd = scaling_desc(&opts.scaling, &dp);
-    corollary1_core("Corollary 1 (eq. 12)", a, b, params, &bp, &dp, opts, sd)
+    try_normalizations(opts, |nm| {
+        corollary1_core(
+            "Corollary 1 (eq. 12)",
+            a,
+            b,
+            params,
+            &bp,
+            &dp,
+            opts,
+            sd.clone(),
+            nm,
+        )
+    })
 }
 
 /// Observer gain by the dual of Corollary 1 (Remark 2): `A → A_Dᵀ`, `B → Cᵀ`, `L = −Fᵀ`,
@@ -429,43 +453,46 @@ pub fn observer_lmi(
     let d = resolve(&opts.scaling, a_d.as_ref(), plant.b(), c.as_ref())?;
     let dp = recip(&d);
     let what = "Corollary 1 (dual, observer, eq. 12)";
-    let (dual, report) = corollary1_core(
-        what,
-        a_d.transpose(),
-        ct.as_ref(),
-        params,
-        &bp,
-        &dp,
-        opts,
-        scaling_desc(&opts.scaling, &d),
-    )?;
-    let l = -dual.f.transpose().to_owned();
-    let cert = certificate::certify_observer_lmi(
-        &certificate::ObserverLmiInputs {
-            a_d: a_d.as_ref(),
-            c: c.as_ref(),
-            l: l.as_ref(),
-            jd: dual.jd.as_ref(),
-            rd: dual.rd.as_ref(),
-            qd: dual.qd.as_ref(),
-            x: dual.x.as_ref(),
-            b_perp: bp.as_ref(),
-            lambda1: params.lambda1.as_ref(),
-            lambda2: params.lambda2.as_ref(),
-            xi1: params.xi1.as_ref(),
-            xi2: params.xi2.as_ref(),
-            d: &d,
-        },
-        &opts.tol,
-    )?;
-    certificate::require("observer (Corollary 1, dual)", cert.pass, &cert.failures)?;
-    Ok(ObserverGain {
-        l,
-        method: "Corollary 1 (dual)".into(),
-        dual: Some(dual),
-        p: None,
-        certificate: cert,
-        solver: Some(report),
+    try_normalizations(opts, |nm| {
+        let (dual, report) = corollary1_core(
+            what,
+            a_d.transpose(),
+            ct.as_ref(),
+            params,
+            &bp,
+            &dp,
+            opts,
+            scaling_desc(&opts.scaling, &d),
+            nm,
+        )?;
+        let l = -dual.f.transpose().to_owned();
+        let cert = certificate::certify_observer_lmi(
+            &certificate::ObserverLmiInputs {
+                a_d: a_d.as_ref(),
+                c: c.as_ref(),
+                l: l.as_ref(),
+                jd: dual.jd.as_ref(),
+                rd: dual.rd.as_ref(),
+                qd: dual.qd.as_ref(),
+                x: dual.x.as_ref(),
+                b_perp: bp.as_ref(),
+                lambda1: params.lambda1.as_ref(),
+                lambda2: params.lambda2.as_ref(),
+                xi1: params.xi1.as_ref(),
+                xi2: params.xi2.as_ref(),
+                d: &d,
+            },
+            &opts.tol,
+        )?;
+        certificate::require("observer (Corollary 1, dual)", cert.pass, &cert.failures)?;
+        Ok(ObserverGain {
+            l,
+            method: "Corollary 1 (dual)".into(),
+            dual: Some(dual),
+            p: None,
+            certificate: cert,
+            solver: Some(report),
+        })
     })
 }
 

@@ -147,7 +147,7 @@ fn infeasible_parameters_and_relax() {
     let e = feedback_lmi(&plant, dc.as_ref(), obs.l.as_ref(), &p, &opts).unwrap_err();
     match &e {
         LmiError::Infeasible { max_margin, .. } => {
-            assert!(max_margin.map_or(true, |t| t < 0.0), "{e}");
+            assert!(max_margin.is_none_or(|t| t < 0.0), "{e}");
         }
         other => panic!("expected Infeasible, got {other}"),
     }

@@ -1,0 +1,236 @@
+//! Design-layer timings (plain `main`, medians of a few runs):
+//! * the beam's full design (paper Tables I/II, n = 40): Corollary 1 (dual, observer) +
+//!   Corollary 2 (eq. 14) with Clarabel, side by side with cvxpy + Clarabel on the same two
+//!   SDPs (`benches/cvxpy_baseline.py`, run in the same session through `python3`);
+//! * the constructive Corollary 2 design (proof of Corollary 2, no SDP) at n = 40, 100, 400,
+//!   with its time split (two Lyapunov solves vs. the certificate);
+//! * the LQE observer at n = 40.
+//!
+//! Run: `cargo bench -p phs-lmi --bench design` (`PHS_BENCH_RUNS`, default 3, sets the runs).
+
+use std::time::Instant;
+
+use faer::Mat;
+use phs_core::LinearPhs;
+use phs_lmi::design::DesignOptions;
+use phs_lmi::feedback::{feedback_constructive, feedback_lmi, AlphaChoice, Corollary2Params};
+use phs_lmi::observer::{damped_matrix, observer_lmi, observer_lqe, Corollary1Params, LqeParams};
+
+/// The paper's staggered-grid Timoshenko beam design model, built as in `tests/common`.
+fn beam(nd: usize) -> LinearPhs {
+    let h = 2.0 / (2.0 * nd as f64 + 1.0);
+    let n = 4 * nd;
+    let dmat = |i: usize, j: usize| {
+        if i == j {
+            1.0 / (h * h)
+        } else if i == j + 1 {
+            -1.0 / (h * h)
+        } else {
+            0.0
+        }
+    };
+    let fmat = |i: usize, j: usize| {
+        if i == j || i == j + 1 {
+            1.0 / (2.0 * h)
+        } else {
+            0.0
+        }
+    };
+    let mut j = Mat::<f64>::zeros(n, n);
+    for r in 0..nd {
+        for c in 0..nd {
+            j[(r, nd + c)] = dmat(r, c);
+            j[(nd + c, r)] = -dmat(r, c);
+            j[(r, 3 * nd + c)] = -fmat(r, c);
+            j[(3 * nd + c, r)] = fmat(r, c);
+            j[(2 * nd + r, 3 * nd + c)] = dmat(r, c);
+            j[(3 * nd + c, 2 * nd + r)] = -dmat(r, c);
+        }
+    }
+    let q = Mat::<f64>::identity(n, n) * faer::Scale(h);
+    let mut b = Mat::<f64>::zeros(n, 2);
+    b[(2 * nd - 1, 0)] = 1.0 / h;
+    b[(4 * nd - 1, 0)] = 0.5;
+    b[(4 * nd - 1, 1)] = 1.0 / h;
+    LinearPhs::new(j, Mat::zeros(n, n), q, b).expect("beam")
+}
+
+fn eye(n: usize, s: f64) -> Mat<f64> {
+    Mat::<f64>::identity(n, n) * faer::Scale(s)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    let k = v.len();
+    if k % 2 == 1 {
+        v[k / 2]
+    } else {
+        0.5 * (v[k / 2 - 1] + v[k / 2])
+    }
+}
+
+fn rows(m: &Mat<f64>) -> serde_json::Value {
+    serde_json::to_value(phs_core::dense::to_rows(m.as_ref())).expect("json")
+}
+
+fn lqe_gain(plant: &LinearPhs, dc: &Mat<f64>, opts: &DesignOptions) -> Mat<f64> {
+    let c = plant.c();
+    let q_bar = phs_core::dense::matmul(c.transpose(), c.as_ref()) * faer::Scale(100.0)
+        + eye(plant.n(), 1.0);
+    let p = LqeParams {
+        q_bar,
+        r_bar: eye(plant.m(), 1.0),
+        n_bar: None,
+    };
+    observer_lqe(plant, dc.as_ref(), &p, opts).expect("lqe").l
+}
+
+fn main() {
+    let runs: usize = std::env::var("PHS_BENCH_RUNS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3)
+        .max(1);
+    let opts = DesignOptions::default();
+    let dc = eye(2, 0.1);
+    println!("# phs-lmi design bench ({runs} runs each, medians; OPENBLAS_NUM_THREADS=1)");
+
+    // ---- Beam full design, Tables I/II (LMI column), Clarabel from Rust.
+    let plant = beam(10);
+    let n = plant.n();
+    let po = Corollary1Params::scaled_identity(n, 2, 0.1, 5000.0, 1.0, 1000.0, 10.0);
+    let pf = Corollary2Params::scaled_identity(n, 0.001, 1000.0, 0.002, 1.0);
+    let (mut t1, mut t2, mut it1, mut it2) = (Vec::new(), Vec::new(), 0, 0);
+    let mut l_obs = Mat::zeros(n, 2);
+    for _ in 0..runs {
+        let s = Instant::now();
+        let obs = observer_lmi(&plant, dc.as_ref(), &po, &opts).expect("Corollary 1");
+        t1.push(s.elapsed().as_secs_f64());
+        it1 = obs.solver.as_ref().map(|r| r.iterations).unwrap_or(0);
+        let s = Instant::now();
+        let fb =
+            feedback_lmi(&plant, dc.as_ref(), obs.l.as_ref(), &pf, &opts).expect("Corollary 2");
+        t2.push(s.elapsed().as_secs_f64());
+        it2 = fb.solver.iterations;
+        l_obs = obs.l;
+    }
+    let (r1, r2) = (median(t1), median(t2));
+    println!(
+        "beam n=40 Corollary 1 (Rust, Clarabel, incl. certificate): {r1:.3} s ({it1} iterations)"
+    );
+    println!(
+        "beam n=40 Corollary 2 (Rust, Clarabel, incl. certificate): {r2:.3} s ({it2} iterations)"
+    );
+    println!("beam n=40 full design (Rust): {:.3} s", r1 + r2);
+
+    // ---- cvxpy + Clarabel on the same SDPs (same L for Corollary 2).
+    let a_d = damped_matrix(&plant, dc.as_ref()).expect("A_D");
+    let input = serde_json::json!({
+        "runs": runs,
+        "A_D": rows(&a_d), "C": rows(&plant.c()), "B": rows(&plant.b().to_owned()),
+        "L": rows(&l_obs),
+        "Lambda1": rows(&po.lambda1), "Lambda2": rows(&po.lambda2),
+        "Xi1": rows(&po.xi1), "Xi2": rows(&po.xi2),
+        "Gamma1": rows(&pf.gamma1), "Gamma2": rows(&pf.gamma2),
+        "Delta1": rows(&pf.delta1), "Delta2": rows(&pf.delta2),
+    });
+    let path = std::env::temp_dir().join(format!("phs_lmi_bench_{}.json", std::process::id()));
+    std::fs::write(&path, input.to_string()).expect("write bench input");
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/cvxpy_baseline.py");
+    match std::process::Command::new("python3")
+        .arg(script)
+        .arg(&path)
+        .output()
+    {
+        Ok(out) if out.status.success() => {
+            let txt = String::from_utf8_lossy(&out.stdout);
+            match serde_json::from_str::<serde_json::Value>(txt.trim()) {
+                Ok(v) => {
+                    let c1 = v["corollary1"]["median_wall_s"]
+                        .as_f64()
+                        .unwrap_or(f64::NAN);
+                    let c2 = v["corollary2"]["median_wall_s"]
+                        .as_f64()
+                        .unwrap_or(f64::NAN);
+                    println!(
+                        "beam n=40 Corollary 1 (cvxpy {} + Clarabel): {c1:.3} s (Clarabel alone \
+                         {:.3} s, {})",
+                        v["cvxpy"].as_str().unwrap_or("?"),
+                        v["corollary1"]["median_clarabel_s"]
+                            .as_f64()
+                            .unwrap_or(f64::NAN),
+                        v["corollary1"]["status"].as_str().unwrap_or("?")
+                    );
+                    println!(
+                        "beam n=40 Corollary 2 (cvxpy + Clarabel): {c2:.3} s (Clarabel alone \
+                         {:.3} s, {})",
+                        v["corollary2"]["median_clarabel_s"]
+                            .as_f64()
+                            .unwrap_or(f64::NAN),
+                        v["corollary2"]["status"].as_str().unwrap_or("?")
+                    );
+                    println!(
+                        "beam n=40 full design (cvxpy + Clarabel): {:.3} s; ratio cvxpy / Rust = \
+                         {:.2}",
+                        c1 + c2,
+                        (c1 + c2) / (r1 + r2)
+                    );
+                }
+                Err(e) => println!("cvxpy baseline: unparsable output ({e}): {txt}"),
+            }
+        }
+        Ok(out) => {
+            println!(
+            "cvxpy baseline skipped: python3 failed (missing deps? `pip install cvxpy clarabel \
+             numpy`): {}",
+            String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")
+        )
+        }
+        Err(e) => println!("cvxpy baseline skipped: cannot run python3: {e}"),
+    }
+    let _ = std::fs::remove_file(&path);
+
+    // ---- LQE observer at n = 40.
+    let mut tl = Vec::new();
+    for _ in 0..runs {
+        let s = Instant::now();
+        let _ = lqe_gain(&plant, &dc, &opts);
+        tl.push(s.elapsed().as_secs_f64());
+    }
+    println!(
+        "beam n=40 LQE observer (CARE + certificate): {:.4} s",
+        median(tl)
+    );
+
+    // ---- Constructive Corollary 2 at n = 40, 100, 400.
+    for nd in [10usize, 25, 100] {
+        let plant = beam(nd);
+        let n = plant.n();
+        let l = lqe_gain(&plant, &dc, &opts);
+        let p = Corollary2Params::scaled_identity(n, 0.001, 1000.0, 1e-4, 1e4);
+        let mut tt = Vec::new();
+        let mut cert_s = 0.0;
+        for _ in 0..runs {
+            let s = Instant::now();
+            let fb = feedback_constructive(
+                &plant,
+                dc.as_ref(),
+                l.as_ref(),
+                &p,
+                AlphaChoice::default(),
+                &opts,
+            )
+            .expect("constructive");
+            tt.push(s.elapsed().as_secs_f64());
+            assert!(fb.certificate.pass);
+            // SolverReport.seconds covers the design up to (not including) the certificate.
+            cert_s = tt.last().copied().unwrap_or(0.0) - fb.solver.seconds;
+        }
+        let tot = median(tt);
+        println!(
+            "constructive Corollary 2 n={n}: {tot:.3} s total (last run: certificate {cert_s:.3} s, \
+             design {:.3} s)",
+            tot - cert_s
+        );
+    }
+}
