@@ -229,6 +229,16 @@ pub fn sweep_figures(
     Ok(())
 }
 
+/// A table-safe, shortened error message.
+fn short(e: &str) -> String {
+    let e = e.replace('|', "/").replace('\n', " ");
+    if e.chars().count() > 220 {
+        format!("{}…", e.chars().take(220).collect::<String>())
+    } else {
+        e
+    }
+}
+
 fn cell(v: Option<f64>) -> String {
     v.map(sig).unwrap_or_else(|| "—".into())
 }
@@ -335,7 +345,7 @@ pub fn summary_markdown(reports: &[ConfigReport], wall: f64, jobs: usize) -> Str
                     let _ = writeln!(
                         s,
                         "| {name} | — | — | **not run**: {} | — | — | — |",
-                        e.replace('|', "/").replace('\n', " ")
+                        short(e)
                     );
                 }
             }
@@ -369,7 +379,7 @@ pub fn summary_markdown(reports: &[ConfigReport], wall: f64, jobs: usize) -> Str
                             s,
                             "| {} | **failed**: {} | — | — | {:.2} |",
                             sig(rec.value),
-                            e.clone().unwrap_or_default().replace('|', "/"),
+                            short(&e.clone().unwrap_or_default()),
                             rec.seconds
                         );
                     }
