@@ -2,8 +2,13 @@
 //! dense PH controller, 150 000 midpoint steps of Δt = 1e−4) and the nonlinear MEMS loop
 //! (10 000 steps of 1 µs), with a SciPy sparse-LU loop of the same scheme side by side.
 //!
-//! Run: `cargo bench -p phs-sim --bench closed_loop`
-#![allow(clippy::needless_range_loop, clippy::too_many_arguments, clippy::type_complexity)]
+//! Run: `cargo bench -p phs-sim --bench closed_loop` (`PHS_SIM_BENCH_RUST_ONLY=1` stops after
+//! the Rust midpoint loop).
+#![allow(
+    clippy::needless_range_loop,
+    clippy::too_many_arguments,
+    clippy::type_complexity
+)]
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -84,6 +89,18 @@ fn controller(nc: usize) -> (PhController, Mat<f64>) {
     (PhController::new(jc, rc, qc, bc, dc).unwrap(), bd)
 }
 
+/// CPU time (user + system) of the calling thread in seconds, from `/proc/thread-self/stat`
+/// (clock ticks of 10 ms); `None` where unavailable. Reported next to the wall-clock times
+/// because the benchmark machine is shared: under load the wall clock includes time slices
+/// given to other processes.
+fn thread_cpu_s() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let (ut, st): (f64, f64) = (f.get(11)?.parse().ok()?, f.get(12)?.parse().ok()?);
+    Some((ut + st) / 100.0)
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
     v[v.len() / 2]
@@ -110,19 +127,28 @@ fn main() {
     );
     let xh0 = vec![0.0; 40];
     let mut times = Vec::new();
+    let mut cpu = Vec::new();
     let mut xf = Vec::new();
     for _ in 0..5 {
+        let c0 = thread_cpu_s();
         let t = Instant::now();
         let (x, xh) = lp.run_final(&x0, &xh0, steps).unwrap();
         times.push(t.elapsed().as_secs_f64());
+        if let (Some(a), Some(b)) = (c0, thread_cpu_s()) {
+            cpu.push(b - a);
+        }
         xf = x.into_iter().chain(xh).collect();
     }
     let rust_med = median(times.clone());
     println!(
-        "rust  midpoint loop, {steps} steps: median {:.4} s (runs: {:?})",
+        "rust  midpoint loop, {steps} steps: median {:.4} s (runs: {:?}); thread CPU time median {}",
         rust_med,
-        times.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>()
+        times.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>(),
+        if cpu.is_empty() { "n/a".to_string() } else { format!("{:.2} s", median(cpu)) }
     );
+    if std::env::var_os("PHS_SIM_BENCH_RUST_ONLY").is_some() {
+        return;
+    }
     // With recording every 10 steps (tip displacement-like functional + energies).
     let ctip: Vec<f64> = (0..plant.n())
         .map(|i| if i < 100 { 0.01 } else { 0.0 })

@@ -121,6 +121,45 @@ pub(crate) struct BandLu {
     lcols: Vec<f64>,
     uw: usize,
     ucols: Vec<f64>,
+    /// Two-chain kernel data when the matrix is in a [`twist`]ed ordering.
+    pairs: Option<Pairs>,
+}
+
+/// Solve data of the two-chain ("twisted") kernels: in the ordering of [`twist`], positions
+/// `2t` and `2t + 1` are rows `t` and `n − 1 − t` of a band matrix, so away from its middle the
+/// factors only couple positions of equal parity (lane `a` = even, lane `b` = odd): two
+/// independent recurrences that the CPU overlaps, each with half the length.
+#[derive(Debug, Clone)]
+struct Pairs {
+    /// Pairs `0..tf` are eliminated by [`BandLu::fwd_pairs`].
+    tf: usize,
+    /// Per pair `t < tf`: `L(2t+2, 2t), L(2t+3, 2t+1), L(2t+4, 2t), L(2t+5, 2t+1),
+    /// L(2t+6, 2t), L(2t+7, 2t+1), U(2t, 2t), U(2t+1, 2t+1)`.
+    fwd: Vec<f64>,
+    /// Pairs `0..tb` are back-substituted by [`BandLu::bwd_pairs`].
+    tb: usize,
+    /// Per pair `t < tb`: `U'(2t−2, 2t), U'(2t−1, 2t+1), U'(2t−4, 2t), U'(2t−3, 2t+1),
+    /// U'(2t−6, 2t), U'(2t−5, 2t+1)` (row-scaled `U`, zero for negative rows).
+    bwd: Vec<f64>,
+    /// Bandwidths `(k_l, u_w)` of each lane (in pairs).
+    lane_bw: (usize, usize),
+}
+
+/// Twisted ordering of a band ordering `perm` (new ↔ old as for [`rcm`]): new position `2t` is
+/// `perm[t]`, `2t + 1` is `perm[n − 1 − t]` (and the middle last for odd `n`). A band matrix of
+/// bandwidth `k` becomes one of bandwidth `≤ 2k + 1` whose elimination runs from both ends
+/// towards the middle (no fill beyond the original band); see [`Pairs`].
+pub(crate) fn twist(perm: &[usize]) -> Vec<usize> {
+    let n = perm.len();
+    let mut out = Vec::with_capacity(n);
+    for t in 0..n / 2 {
+        out.push(perm[t]);
+        out.push(perm[n - 1 - t]);
+    }
+    if n % 2 == 1 {
+        out.push(perm[n / 2]);
+    }
+    out
 }
 
 impl BandLu {
@@ -247,7 +286,7 @@ impl BandLu {
                 }
             }
         }
-        Ok(Self {
+        let mut lu = Self {
             n,
             kl,
             ipiv,
@@ -256,6 +295,97 @@ impl BandLu {
             lcols,
             uw,
             ucols,
+            pairs: None,
+        };
+        if !pivoted {
+            lu.pairs = lu.pair_data();
+        }
+        Ok(lu)
+    }
+
+    /// `L(i, j)` for `i > j` (zero outside the band).
+    fn l_at(&self, i: usize, j: usize) -> f64 {
+        if i < self.n && i > j && i - j <= self.kl {
+            self.lcols[j * self.kl + i - j - 1]
+        } else {
+            0.0
+        }
+    }
+
+    /// Row-scaled `U'(i, j)` for `i < j` (zero outside the band).
+    fn u_at(&self, i: usize, j: usize) -> f64 {
+        if i < j && j < self.n && j - i <= self.uw {
+            self.ucols[j * self.uw + i + self.uw - j]
+        } else {
+            0.0
+        }
+    }
+
+    /// The two-chain data if the leading columns of the factors couple equal parities only,
+    /// with lane bandwidths ≤ 3 (the [`twist`]ed RCM ordering of a 1-D chain).
+    fn pair_data(&self) -> Option<Pairs> {
+        let n = self.n;
+        if n < 16 {
+            return None;
+        }
+        // Column j is "lane-pure" if its off-diagonal entries sit at even offsets ≤ 6.
+        let l_pure =
+            |j: usize| (1..=self.kl).all(|o| (o % 2 == 0 && o <= 6) || self.l_at(j + o, j) == 0.0);
+        let u_pure = |j: usize| {
+            (1..=self.uw.min(j)).all(|o| (o % 2 == 0 && o <= 6) || self.u_at(j - o, j) == 0.0)
+        };
+        let tmax = (n - 6) / 2;
+        let tf = (0..tmax)
+            .take_while(|&t| l_pure(2 * t) && l_pure(2 * t + 1))
+            .count();
+        let tb = (0..n / 2)
+            .take_while(|&t| u_pure(2 * t) && u_pure(2 * t + 1))
+            .count();
+        if tf < 4 || tb < 4 {
+            return None;
+        }
+        let mut fwd = Vec::with_capacity(8 * tf);
+        let (mut lkl, mut lku) = (0, 0);
+        for t in 0..tf {
+            let (ja, jb) = (2 * t, 2 * t + 1);
+            for q in 1..=3 {
+                let (la, lb) = (self.l_at(ja + 2 * q, ja), self.l_at(jb + 2 * q, jb));
+                if la != 0.0 || lb != 0.0 {
+                    lkl = lkl.max(q);
+                }
+                fwd.push(la);
+                fwd.push(lb);
+            }
+            fwd.push(self.udiag[ja]);
+            fwd.push(self.udiag[jb]);
+        }
+        let mut bwd = Vec::with_capacity(6 * tb);
+        for t in 0..tb {
+            let (ja, jb) = (2 * t, 2 * t + 1);
+            for q in 1..=3 {
+                let ua = if ja >= 2 * q {
+                    self.u_at(ja - 2 * q, ja)
+                } else {
+                    0.0
+                };
+                let ub = if jb >= 2 * q {
+                    self.u_at(jb - 2 * q, jb)
+                } else {
+                    0.0
+                };
+                if ua != 0.0 || ub != 0.0 {
+                    lku = lku.max(q);
+                }
+                bwd.push(ua);
+                bwd.push(ub);
+            }
+        }
+        Some(Pairs {
+            tf,
+            fwd,
+            tb,
+            bwd,
+            lane_bw: (lkl, lku),
         })
     }
 
@@ -268,7 +398,16 @@ impl BandLu {
     /// `(k_l, u_w)`: the bandwidths of `L` and `U` (`u_w ≤ k_u + k_l`, `= k_u` without row
     /// interchanges).
     pub fn factor_bandwidths(&self) -> (usize, usize) {
-        (self.kl, self.uw)
+        match &self.pairs {
+            Some(p) => p.lane_bw,
+            None => (self.kl, self.uw),
+        }
+    }
+
+    /// Whether the two-chain kernels are used (see [`Pairs`]).
+    #[cfg(test)]
+    pub fn two_chain(&self) -> bool {
+        self.pairs.is_some()
     }
 
     /// Whether partial pivoting interchanged rows.
@@ -292,6 +431,10 @@ impl BandLu {
     pub fn solve_padded(&self, bp: &mut [f64]) {
         let (n, kl, uw) = (self.n, self.kl, self.uw);
         assert_eq!(bp.len(), uw + n + kl);
+        if let Some(p) = &self.pairs {
+            self.solve_pairs(p, bp);
+            return;
+        }
         if !self.pivoted && n > kl + uw {
             // Register-window kernels: the running entries stay in registers, so the
             // sequential dependency per column is one FMA instead of a store/load round trip.
@@ -345,9 +488,14 @@ impl BandLu {
     }
 
     fn bwd_loop(&self, bp: &mut [f64]) {
+        self.bwd_loop_from(bp, 0);
+    }
+
+    /// Back substitution over the columns `stop..n` (from the last one down).
+    fn bwd_loop_from(&self, bp: &mut [f64], stop: usize) {
         let (n, uw) = (self.n, self.uw);
         if uw > 0 {
-            for j in (0..n).rev() {
+            for j in (stop..n).rev() {
                 let xj = bp[uw + j];
                 let u = &self.ucols[j * uw..(j + 1) * uw];
                 let seg = &mut bp[j..j + uw];
@@ -453,6 +601,86 @@ impl BandLu {
     }
 }
 
+impl BandLu {
+    /// Two-chain solve (see [`Pairs`]): bulk of the forward elimination in two register
+    /// windows (lanes `a`, `b`) with the division by `U(j, j)` folded in off the dependency
+    /// chain, generic column loops over the junction in the middle, then the bulk of the back
+    /// substitution in two windows again.
+    fn solve_pairs(&self, p: &Pairs, bp: &mut [f64]) {
+        let (n, kl, uw) = (self.n, self.kl, self.uw);
+        self.fwd_pairs(p, &mut bp[uw..uw + n]);
+        if kl > 0 {
+            for j in 2 * p.tf..n {
+                let bj = bp[uw + j];
+                let l = &self.lcols[j * kl..(j + 1) * kl];
+                let seg = &mut bp[uw + j + 1..uw + j + 1 + kl];
+                for (x, &lv) in seg.iter_mut().zip(l) {
+                    *x -= lv * bj;
+                }
+            }
+        }
+        for (x, &d) in bp[uw + 2 * p.tf..uw + n]
+            .iter_mut()
+            .zip(&self.udiag[2 * p.tf..])
+        {
+            *x /= d;
+        }
+        self.bwd_loop_from(bp, 2 * p.tb);
+        self.bwd_pairs(p, &mut bp[uw..uw + n]);
+    }
+
+    /// Forward elimination of the pairs `0..tf` on the unpadded vector `b` (`2tf + 6 ≤ n`).
+    /// Leaves `b_j / U(j, j)` at the eliminated positions and the running values of the next
+    /// three pairs in place.
+    #[inline(always)]
+    fn fwd_pairs(&self, p: &Pairs, b: &mut [f64]) {
+        let tf = p.tf;
+        let c = &p.fwd[..8 * tf];
+        let b = &mut b[..2 * tf + 6];
+        let (mut a0, mut b0, mut a1, mut b1, mut a2, mut b2) = (b[0], b[1], b[2], b[3], b[4], b[5]);
+        for (t, ct) in c.chunks_exact(8).enumerate() {
+            let (xa, xb) = (a0, b0);
+            b[2 * t] = xa / ct[6];
+            b[2 * t + 1] = xb / ct[7];
+            a0 = a1 - ct[0] * xa;
+            b0 = b1 - ct[1] * xb;
+            a1 = a2 - ct[2] * xa;
+            b1 = b2 - ct[3] * xb;
+            a2 = b[2 * t + 6] - ct[4] * xa;
+            b2 = b[2 * t + 7] - ct[5] * xb;
+        }
+        b[2 * tf..2 * tf + 6].copy_from_slice(&[a0, b0, a1, b1, a2, b2]);
+    }
+
+    /// Back substitution of the pairs `tb − 1, …, 0` on the unpadded vector `b` whose entries
+    /// `≥ 2tb` are final and whose entries `< 2tb` have received the contributions of them.
+    #[inline(always)]
+    fn bwd_pairs(&self, p: &Pairs, b: &mut [f64]) {
+        let tb = p.tb;
+        let c = &p.bwd[..6 * tb];
+        let b = &mut b[..2 * tb];
+        let at = |b: &[f64], q: usize| (b[2 * q], b[2 * q + 1]);
+        // cur = pair tb − 1, w_s = pair tb − 2 − s (tb ≥ 4).
+        let (mut ca, mut cb) = at(b, tb - 1);
+        let (mut a0, mut b0) = at(b, tb - 2);
+        let (mut a1, mut b1) = at(b, tb - 3);
+        let (mut a2, mut b2) = at(b, tb - 4);
+        for t in (0..tb).rev() {
+            let (xa, xb) = (ca, cb);
+            b[2 * t] = xa;
+            b[2 * t + 1] = xb;
+            let ct = &c[6 * t..6 * t + 6];
+            ca = a0 - ct[0] * xa;
+            cb = b0 - ct[1] * xb;
+            a0 = a1 - ct[2] * xa;
+            b0 = b1 - ct[3] * xb;
+            a1 = a2 - ct[4] * xa;
+            b1 = b2 - ct[5] * xb;
+            (a2, b2) = if t >= 4 { at(b, t - 4) } else { (0.0, 0.0) };
+        }
+    }
+}
+
 /// Cholesky of a symmetric band matrix in the given ordering; returns the smallest pivot
 /// `d_j = L(j,j)²` relative to the largest diagonal entry, or `Err(j)` with the first
 /// non-positive pivot. A positive result certifies positive definiteness.
@@ -496,4 +724,73 @@ pub(crate) fn band_cholesky_min_pivot(
         }
     }
     Ok(minpiv)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Random diagonally dominant band matrix (bandwidths `kl`, `ku`), deterministic.
+    fn band(n: usize, kl: usize, ku: usize, seed: u64) -> Csr {
+        let mut s = seed;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let mut t = Vec::new();
+        for i in 0..n {
+            t.push((i, i, 1.0 + 0.1 * rnd()));
+            for o in 1..=kl.min(i) {
+                t.push((i, i - o, 0.05 * rnd()));
+            }
+            for o in 1..=ku.min(n - 1 - i) {
+                t.push((i, i + o, 0.05 * rnd()));
+            }
+        }
+        Csr::from_triplets("band", n, n, t).unwrap()
+    }
+
+    fn solve(lu: &BandLu, b: &[f64]) -> Vec<f64> {
+        let mut bp = vec![0.0; lu.padded_len()];
+        let off = lu.pad_offset();
+        bp[off..off + b.len()].copy_from_slice(b);
+        lu.solve_padded(&mut bp);
+        assert!(bp[..off]
+            .iter()
+            .chain(&bp[off + b.len()..])
+            .all(|&v| v == 0.0));
+        bp[off..off + b.len()].to_vec()
+    }
+
+    #[test]
+    fn two_chain_kernels_solve_the_twisted_system() {
+        for &(n, kl, ku) in &[(100, 3, 3), (101, 3, 3), (57, 2, 3), (64, 1, 1), (40, 3, 2)] {
+            let a = band(n, kl, ku, n as u64);
+            let perm = twist(&(0..n).collect::<Vec<_>>());
+            let at = a.permute_sym(&inverse_perm(&perm));
+            let lu = BandLu::factor("twisted", &at).unwrap();
+            assert!(
+                lu.two_chain() && !lu.pivoted(),
+                "n = {n}: pair kernels not used"
+            );
+            // Lane b runs the band backwards: its lower and upper bandwidths are swapped.
+            let k = kl.max(ku);
+            assert_eq!(lu.factor_bandwidths(), (k, k), "n = {n}");
+            // Reference: the plain band factorization of the untwisted matrix.
+            let lu0 = BandLu::factor("band", &a).unwrap();
+            assert!(!lu0.two_chain());
+            let b: Vec<f64> = (0..n).map(|i| ((i * 37 % 17) as f64 - 8.0) / 3.0).collect();
+            let bt: Vec<f64> = perm.iter().map(|&p| b[p]).collect();
+            let xt = solve(&lu, &bt);
+            let x0 = solve(&lu0, &b);
+            let mut ax = vec![0.0; n];
+            a.matvec(&x0, &mut ax);
+            for i in 0..n {
+                assert!((xt[i] - x0[perm[i]]).abs() <= 1e-14 * (1.0 + x0[perm[i]].abs()));
+                assert!((ax[i] - b[i]).abs() <= 1e-13);
+            }
+        }
+    }
 }

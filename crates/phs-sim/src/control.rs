@@ -242,3 +242,27 @@ pub(crate) fn gemv_acc(m: &[f64], rows: usize, x: &[f64], out: &mut [f64]) {
         }
     }
 }
+
+/// `out = M x` for a column-major `rows×cols` matrix, eight rows at a time in registers (same
+/// summation order over the columns as [`gemv_acc`] on a zeroed `out`).
+pub(crate) fn gemv_set(m: &[f64], rows: usize, x: &[f64], out: &mut [f64]) {
+    let mut i0 = 0;
+    while i0 + 8 <= rows {
+        let mut acc = [0.0f64; 8];
+        for (j, &xj) in x.iter().enumerate() {
+            let c = &m[j * rows + i0..j * rows + i0 + 8];
+            for r in 0..8 {
+                acc[r] += c[r] * xj;
+            }
+        }
+        out[i0..i0 + 8].copy_from_slice(&acc);
+        i0 += 8;
+    }
+    for i in i0..rows {
+        out[i] = x
+            .iter()
+            .enumerate()
+            .map(|(j, &xj)| m[j * rows + i] * xj)
+            .sum();
+    }
+}

@@ -38,13 +38,16 @@
 use faer::Mat;
 use phs_core::dense::inverse;
 
-use crate::banded::{inverse_perm, rcm, BandLu};
-use crate::control::{colmajor, gemv_acc, ControlLaw, Observer};
+use crate::banded::{inverse_perm, rcm, twist, BandLu};
+use crate::control::{colmajor, gemv_acc, gemv_set, ControlLaw, Observer};
 use crate::error::{invalid, Result, SimError};
 use crate::plant::SparseLinearPlant;
 use crate::record::{resolve, Node, Recording, Trajectory};
 use crate::reference::Reference;
-use crate::sparse::Csr;
+use crate::sparse::{Csr, Ell};
+
+/// Plant size from which the twisted ordering (two-chain band solve) is used.
+const TWIST_MIN_N: usize = 32;
 
 /// A linear closed loop with its midpoint matrix factorized (build once, simulate many times).
 #[derive(Debug, Clone)]
@@ -62,18 +65,19 @@ pub struct LinearClosedLoop {
     k: Vec<f64>,
     d: Vec<f64>,
     lu: BandLu,
-    /// `h A_p = h(J − R − BDBᵀ)Q` (internal ordering).
+    /// `h A_p = h(J − R − BDBᵀ)Q` (internal ordering), and in fixed-width rows for the step.
     hap: Csr,
+    hap_ell: Ell,
     /// `hB` as (row, col, value) in internal ordering.
     hb: Vec<(usize, usize, f64)>,
     /// `C = BᵀQ` (m×n, internal ordering).
     c: Csr,
     /// `P = M_pp⁻¹ hB` (n×m, column-major).
     p: Vec<f64>,
-    /// `W = −h(G_y − G_u D)` (n_c×m, column-major).
-    w: Vec<f64>,
-    /// `h G_u` (n_c×m, column-major).
-    hgu: Vec<f64>,
+    /// `−S⁻¹W = h S⁻¹(G_y − G_u D)` (n_c×m, column-major).
+    sw: Vec<f64>,
+    /// `S⁻¹ h G_u` (n_c×m, column-major).
+    sgu: Vec<f64>,
     /// `S⁻¹` (n_c×n_c, column-major).
     sinv: Vec<f64>,
     /// `F − G_u K` and `G_y − G_u D` (for [`LinearClosedLoop::a_cl_triplets`]).
@@ -88,9 +92,21 @@ struct Work {
     off: usize,
     mid: Vec<f64>,
     cs: Vec<f64>,
-    t: Vec<f64>,
     xhm: Vec<f64>,
     kx: Vec<f64>,
+}
+
+impl Work {
+    fn new(lu: &BandLu, n: usize, nc: usize, m: usize) -> Self {
+        Self {
+            a: vec![0.0; lu.padded_len()],
+            off: lu.pad_offset(),
+            mid: vec![0.0; n],
+            cs: vec![0.0; m],
+            xhm: vec![0.0; nc],
+            kx: vec![0.0; m],
+        }
+    }
 }
 
 impl LinearClosedLoop {
@@ -122,7 +138,10 @@ impl LinearClosedLoop {
             .add(1.0, &bdbt, -1.0)
             .matmul(&plant.q);
         let mpp0 = Csr::identity(n).add(1.0, &ap, -h);
+        // RCM band ordering, then twisted (both ends of the band towards the middle) so that
+        // the band solve runs as two independent recurrences (see `banded::Pairs`).
         let perm = rcm(&mpp0);
+        let perm = if n >= TWIST_MIN_N { twist(&perm) } else { perm };
         let inv = inverse_perm(&perm);
         let pl = SparseLinearPlant {
             j: plant.j.permute_sym(&inv),
@@ -147,6 +166,18 @@ impl LinearClosedLoop {
             lu.solve_padded(&mut buf);
             p[j * n..(j + 1) * n].copy_from_slice(&buf[off..off + n]);
         }
+        // The response P decays along the chain away from the ports and underflows to
+        // subnormal numbers, whose products cost ~100 cycles each on x86. Entries below
+        // 1e−150 of their column's largest one are set to zero: their contribution to `d` is
+        // more than 130 orders of magnitude below the rounding error of its leading terms.
+        for col in p.chunks_mut(n.max(1)) {
+            let big = col.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            for v in col.iter_mut() {
+                if v.abs() < 1e-150 * big {
+                    *v = 0.0;
+                }
+            }
+        }
         // W = −h(G_y − G_u D), h G_u.
         let gud = phs_core::dense::matmul(observer.g_u.as_ref(), d.as_ref());
         let wmat = Mat::from_fn(nc, m, |i, j| -h * (observer.g_y[(i, j)] - gud[(i, j)]));
@@ -169,7 +200,7 @@ impl LinearClosedLoop {
         });
         let fk = Mat::from_fn(nc, nc, |i, j| observer.f[(i, j)] - guk[(i, j)]);
         let gyd = Mat::from_fn(nc, m, |i, j| observer.g_y[(i, j)] - gud[(i, j)]);
-        let sinv = if nc > 0 {
+        let (sinv, sw, sgu) = if nc > 0 {
             let si = inverse("controller Schur complement S", s.as_ref())?;
             if !si.norm_max().is_finite() {
                 return Err(SimError::Singular {
@@ -177,9 +208,16 @@ impl LinearClosedLoop {
                     detail: "its inverse is not finite".into(),
                 });
             }
-            colmajor(si.as_ref())
+            let sw = phs_core::dense::matmul(si.as_ref(), wmat.as_ref());
+            let sgu = phs_core::dense::matmul(si.as_ref(), hgu.as_ref());
+            let sw = Mat::from_fn(nc, m, |i, j| -sw[(i, j)]);
+            (
+                colmajor(si.as_ref()),
+                colmajor(sw.as_ref()),
+                colmajor(sgu.as_ref()),
+            )
         } else {
-            Vec::new()
+            (Vec::new(), Vec::new(), Vec::new())
         };
         Ok(Self {
             plant: pl,
@@ -192,12 +230,13 @@ impl LinearClosedLoop {
             k: colmajor(k.as_ref()),
             d: colmajor(d.as_ref()),
             lu,
+            hap_ell: Ell::from_csr(&hap),
             hap,
             hb,
             c,
             p,
-            w: colmajor(wmat.as_ref()),
-            hgu: colmajor(hgu.as_ref()),
+            sw,
+            sgu,
             sinv,
             fk,
             gyd,
@@ -258,57 +297,92 @@ impl LinearClosedLoop {
         self.lu.pivoted()
     }
 
-    /// One midpoint step in internal ordering: `(x, x̂) ← (x_{k+1}, x̂_{k+1})`; leaves the
-    /// midpoint `(x_{k+½}, x̂_{k+½})` in `(w.mid, w.xhm)`.
+    /// One midpoint step in internal ordering: `(x, x̂) ← (x_{k+1}, x̂_{k+1})`; leaves
+    /// `x̂_{k+½}` in `w.xhm` and, if `want_mid`, `x_{k+½}` in `w.mid`.
+    ///
+    /// With `s = M_pp⁻¹ a`: `x̂_{k+½} = S⁻¹x̂_k + S⁻¹hG_u r − S⁻¹W C(x_k + s)` (the Schur
+    /// complement solve with `S⁻¹` applied to each term; `S⁻¹x̂_k` does not depend on the
+    /// plant and is formed before the band solve), then `d = s − P K x̂_{k+½}`,
+    /// `x_{k+1} = x_k + 2d` in one pass.
     #[inline]
-    fn step(&self, x: &mut [f64], xh: &mut [f64], r: &[f64], rzero: bool, w: &mut Work) {
+    fn step(
+        &self,
+        x: &mut [f64],
+        xh: &mut [f64],
+        r: &[f64],
+        rzero: bool,
+        w: &mut Work,
+        want_mid: bool,
+    ) {
         let (n, nc, m) = (self.n, self.nc, self.m);
         // a = h(A_p x + B r)
         let off = w.off;
-        self.hap.matvec(x, &mut w.a[off..off + n]);
+        self.hap_ell.matvec(x, &mut w.a[off..off + n]);
         if !rzero {
             for &(i, j, v) in &self.hb {
                 w.a[off + i] += v * r[j];
             }
         }
         if nc > 0 {
-            // b = x̂ + hG_u r − W C x   (W = −h(G_y − G_u D)), kept in w.t
+            // cs = C x, x̂_{k+½} ← S⁻¹x̂ + S⁻¹hG_u r
             for i in 0..m {
                 let (ci, vi) = self.c.row(i);
-                w.cs[i] = -ci.iter().zip(vi).map(|(&q, &v)| v * x[q]).sum::<f64>();
+                w.cs[i] = ci.iter().zip(vi).map(|(&q, &v)| v * x[q]).sum::<f64>();
             }
-            w.t.copy_from_slice(xh);
+            gemv_set(&self.sinv, nc, xh, &mut w.xhm);
             if !rzero {
-                gemv_acc(&self.hgu, nc, r, &mut w.t);
+                gemv_acc(&self.sgu, nc, r, &mut w.xhm);
             }
-            gemv_acc(&self.w, nc, &w.cs, &mut w.t);
         }
         // s = M_pp⁻¹ a
         self.lu.solve_padded(&mut w.a);
-        let a = &mut w.a[off..off + n];
+        let a = &w.a[off..off + n];
         if nc > 0 {
-            // x̂_{k+½} = S⁻¹(b − W C s)
+            // x̂_{k+½} += −S⁻¹W C(x + s), kx = K x̂_{k+½}
             for i in 0..m {
                 let (ci, vi) = self.c.row(i);
-                w.cs[i] = -ci.iter().zip(vi).map(|(&q, &v)| v * a[q]).sum::<f64>();
+                w.cs[i] += ci.iter().zip(vi).map(|(&q, &v)| v * a[q]).sum::<f64>();
             }
-            gemv_acc(&self.w, nc, &w.cs, &mut w.t);
-            w.xhm.iter_mut().for_each(|v| *v = 0.0);
-            gemv_acc(&self.sinv, nc, &w.t, &mut w.xhm);
-            // d = s − P K x̂_{k+½}
+            gemv_acc(&self.sw, nc, &w.cs, &mut w.xhm);
             w.kx.iter_mut().for_each(|v| *v = 0.0);
             gemv_acc(&self.k, m, &w.xhm, &mut w.kx);
-            for v in w.kx.iter_mut() {
-                *v = -*v;
-            }
-            gemv_acc(&self.p, n, &w.kx, a);
             for (o, &v) in xh.iter_mut().zip(&w.xhm) {
                 *o = 2.0 * v - *o;
             }
+        } else {
+            w.kx.iter_mut().for_each(|v| *v = 0.0);
         }
-        for ((o, &d), mid) in x.iter_mut().zip(a.iter()).zip(w.mid.iter_mut()) {
-            *mid = *o + d;
+        // d = s − P kx, x ← x + 2d (and x_{k+½} = x + d)
+        let mut upd = |i: usize, o: &mut f64, d: f64| {
+            if want_mid {
+                w.mid[i] = *o + d;
+            }
             *o += 2.0 * d;
+        };
+        match (m, nc > 0) {
+            (_, false) | (0, _) => {
+                for (i, (o, &s)) in x.iter_mut().zip(a).enumerate() {
+                    upd(i, o, s);
+                }
+            }
+            (2, true) => {
+                let (k0, k1) = (w.kx[0], w.kx[1]);
+                let (p0, p1) = self.p.split_at(n);
+                for (i, (o, ((&s, &q0), &q1))) in
+                    x.iter_mut().zip(a.iter().zip(p0).zip(p1)).enumerate()
+                {
+                    upd(i, o, s - q0 * k0 - q1 * k1);
+                }
+            }
+            _ => {
+                for (i, (o, &s)) in x.iter_mut().zip(a).enumerate() {
+                    let mut d = s;
+                    for (q, &kq) in w.kx.iter().enumerate() {
+                        d -= self.p[q * n + i] * kq;
+                    }
+                    upd(i, o, d);
+                }
+            }
         }
     }
 
@@ -369,15 +443,7 @@ impl LinearClosedLoop {
             .any(|p| matches!(p, crate::record::Resolved::Balance));
         let mut x: Vec<f64> = self.perm.iter().map(|&p| x0[p]).collect();
         let mut xh = xhat0.to_vec();
-        let mut w = Work {
-            a: vec![0.0; self.lu.padded_len()],
-            off: self.lu.pad_offset(),
-            mid: vec![0.0; n],
-            cs: vec![0.0; m],
-            t: vec![0.0; nc],
-            xhm: vec![0.0; nc],
-            kx: vec![0.0; m],
-        };
+        let mut w = Work::new(&self.lu, n, nc, m);
         let rzero = reference.is_zero();
         let mut r = vec![0.0; m];
         let (mut u, mut y) = (vec![0.0; m], vec![0.0; m]);
@@ -412,7 +478,14 @@ impl LinearClosedLoop {
             if need_balance && rec_next {
                 xprev.copy_from_slice(&x);
             }
-            self.step(&mut x, &mut xh, &rm, rzero, &mut w);
+            self.step(
+                &mut x,
+                &mut xh,
+                &rm,
+                rzero,
+                &mut w,
+                need_balance && rec_next,
+            );
             if rec_next {
                 if !x.iter().all(|v| v.is_finite()) {
                     return Err(SimError::InvalidState {
@@ -448,18 +521,10 @@ impl LinearClosedLoop {
         }
         let mut x: Vec<f64> = self.perm.iter().map(|&p| x0[p]).collect();
         let mut xh = xhat0.to_vec();
-        let mut w = Work {
-            a: vec![0.0; self.lu.padded_len()],
-            off: self.lu.pad_offset(),
-            mid: vec![0.0; n],
-            cs: vec![0.0; m],
-            t: vec![0.0; nc],
-            xhm: vec![0.0; nc],
-            kx: vec![0.0; m],
-        };
+        let mut w = Work::new(&self.lu, n, nc, m);
         let r = vec![0.0; m];
         for _ in 0..n_steps {
-            self.step(&mut x, &mut xh, &r, true, &mut w);
+            self.step(&mut x, &mut xh, &r, true, &mut w, false);
         }
         let mut out = vec![0.0; n];
         for (i, &p) in self.perm.iter().enumerate() {

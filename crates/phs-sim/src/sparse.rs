@@ -186,3 +186,72 @@ impl Csr {
         r
     }
 }
+
+/// Fixed-width rows ("ELLPACK"): every row padded to the widest one with zero entries that
+/// point at a valid column, so the product runs with fixed-length inner loops (no row-pointer
+/// loads, no variable trip counts). Within a row the entries keep the CSR order, so each
+/// `out_i` is the same sum as [`Csr::matvec`] plus exact `+0` terms.
+#[derive(Debug, Clone)]
+pub(crate) struct Ell {
+    nrows: usize,
+    width: usize,
+    col: Vec<u32>,
+    val: Vec<f64>,
+}
+
+impl Ell {
+    pub fn from_csr(a: &Csr) -> Self {
+        let width = (0..a.nrows)
+            .map(|i| a.row_ptr[i + 1] - a.row_ptr[i])
+            .max()
+            .unwrap_or(0);
+        let mut col = Vec::with_capacity(a.nrows * width);
+        let mut val = Vec::with_capacity(a.nrows * width);
+        for i in 0..a.nrows {
+            let (c, v) = a.row(i);
+            let pad = c.first().copied().unwrap_or(0);
+            for k in 0..width {
+                col.push(u32::try_from(*c.get(k).unwrap_or(&pad)).expect("fits u32"));
+                val.push(*v.get(k).unwrap_or(&0.0));
+            }
+        }
+        Self {
+            nrows: a.nrows,
+            width,
+            col,
+            val,
+        }
+    }
+
+    /// `out = self · x` (`x.len()` ≥ the number of columns).
+    #[inline]
+    pub fn matvec(&self, x: &[f64], out: &mut [f64]) {
+        match self.width {
+            1 => self.matvec_w::<1>(x, out),
+            2 => self.matvec_w::<2>(x, out),
+            3 => self.matvec_w::<3>(x, out),
+            4 => self.matvec_w::<4>(x, out),
+            5 => self.matvec_w::<5>(x, out),
+            6 => self.matvec_w::<6>(x, out),
+            _ => {
+                let w = self.width;
+                for (i, o) in out[..self.nrows].iter_mut().enumerate() {
+                    let (c, v) = (&self.col[i * w..(i + 1) * w], &self.val[i * w..(i + 1) * w]);
+                    *o = c.iter().zip(v).map(|(&j, &a)| a * x[j as usize]).sum();
+                }
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn matvec_w<const W: usize>(&self, x: &[f64], out: &mut [f64]) {
+        let rows = self.col.chunks_exact(W).zip(self.val.chunks_exact(W));
+        for (o, (c, v)) in out[..self.nrows].iter_mut().zip(rows) {
+            let mut s = v[0] * x[c[0] as usize];
+            for k in 1..W {
+                s += v[k] * x[c[k] as usize];
+            }
+            *o = s;
+        }
+    }
+}

@@ -1,6 +1,10 @@
 //! Linear closed loop: midpoint = Cayley map, energy conservation, discrete power balance,
 //! sparse input, validation errors.
-#![allow(clippy::needless_range_loop, clippy::too_many_arguments, clippy::type_complexity)]
+#![allow(
+    clippy::needless_range_loop,
+    clippy::too_many_arguments,
+    clippy::type_complexity
+)]
 
 mod common;
 
@@ -379,4 +383,80 @@ fn invalid_inputs_are_named() {
         .simulate(&[0.0], &[], 3, &Reference::Zero, &Recording::new(1))
         .unwrap_err();
     assert!(e.to_string().contains("x0"), "{e}");
+}
+
+#[test]
+fn long_chain_two_chain_solver_with_controller_equals_cayley_map() {
+    // n = 60 ≥ 32: the plant block is solved by the two-chain (twisted) band kernels and the
+    // m = 2 port response P is applied in the fused update; compare with the dense Cayley map.
+    let (ne, m, nc) = (30, 2, 5);
+    let (n, j, q, mut b) = string_chain(ne, 3.0);
+    b.push((0, 1, 0.5));
+    b.push((n / 2, 1, -0.25));
+    let r = vec![(4, 4, 0.2), (n - 3, n - 3, 0.1)];
+    let sp = SparseLinearPlant::from_triplets(n, m, &j, &r, &q, &b).unwrap();
+    let dense = |t: &[(usize, usize, f64)], c: usize| {
+        let mut a = Mat::<f64>::zeros(n, c);
+        for &(i, k, v) in t {
+            a[(i, k)] += v;
+        }
+        a
+    };
+    let p =
+        phs_core::LinearPhs::new(dense(&j, n), dense(&r, n), dense(&q, n), dense(&b, m)).unwrap();
+    let mut g = Lcg(31);
+    let f = Mat::from_fn(nc, nc, |i, k| g.next() - if i == k { 2.0 } else { 0.0 });
+    let gu = g.mat(nc, m);
+    let gy = g.mat(nc, m);
+    let k = g.mat(m, nc);
+    let d = Mat::from_fn(m, m, |i, k| if i == k { 0.3 } else { 0.05 });
+    let obs = Observer::from_matrices(f.clone(), gu.clone(), gy.clone()).unwrap();
+    let law = ControlLaw::Obsf {
+        k: k.clone(),
+        dc: d.clone(),
+    };
+    let dt = 2e-3;
+    let lp = LinearClosedLoop::new(&sp, obs, &law, dt).unwrap();
+    let (kl, ku) = lp.plant_factor_bandwidths();
+    assert!(kl <= 3 && ku <= 3, "per-lane bandwidths ({kl}, {ku})");
+    let x0: Vec<f64> = (0..n).map(|i| (i as f64 * 0.21).cos()).collect();
+    let xh0: Vec<f64> = (0..nc).map(|_| g.next()).collect();
+    let refsig = Reference::closure(|t, r| {
+        r[0] = (5.0 * t).sin();
+        r[1] = -0.4;
+    });
+    let steps = 400;
+    let tr = lp
+        .simulate(&x0, &xh0, steps, &refsig, &all_states(n, nc))
+        .unwrap();
+    let (acl, br) = closed_loop_dense(&p.a(), &p.b().to_owned(), &p.c(), &f, &gu, &gy, &k, &d);
+    let nn = n + nc;
+    let h = dt / 2.0;
+    let eye = |i: usize, j: usize| if i == j { 1.0 } else { 0.0 };
+    let mm = Mat::from_fn(nn, nn, |i, j| eye(i, j) - h * acl[(i, j)]);
+    let mp = Mat::from_fn(nn, nn, |i, j| eye(i, j) + h * acl[(i, j)]);
+    let lu = mm.partial_piv_lu();
+    let phi = lu.solve(&mp);
+    let gam = lu.solve(&Mat::from_fn(nn, m, |i, j| dt * br[(i, j)]));
+    let mut z = Mat::from_fn(nn, 1, |i, _| if i < n { x0[i] } else { xh0[i - n] });
+    let (mut maxerr, mut maxz) = (0.0f64, 0.0f64);
+    for kk in 0..=steps {
+        for i in 0..nn {
+            let name = if i < n {
+                format!("x{i}")
+            } else {
+                format!("xh{}", i - n)
+            };
+            let s = tr.signal(&name).unwrap()[kk];
+            maxerr = maxerr.max((s - z[(i, 0)]).abs());
+            maxz = maxz.max(z[(i, 0)].abs());
+        }
+        let tm = (kk as f64 + 0.5) * dt;
+        let rr = Mat::from_fn(m, 1, |j, _| if j == 0 { (5.0 * tm).sin() } else { -0.4 });
+        z = &phi * &z + &gam * &rr;
+    }
+    assert!(
+        maxerr <= 1e-12 * maxz,
+        "max error {maxerr:e} vs max |z| {maxz:e}"
+    );
 }
