@@ -442,11 +442,11 @@ fn sweep_into(
         &|done, _| pb.set_position(base_done + done as u64),
     )?;
     if outcome.resumed > 0 {
-        pb.println(format!(
+        eprintln!(
             "{}: resumed {} finished point(s)",
             jsonl.display(),
             outcome.resumed
-        ));
+        );
     }
     Ok(outcome.records)
 }
