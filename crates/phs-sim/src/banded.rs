@@ -134,7 +134,7 @@ struct Pairs {
     /// Pairs `0..tf` are eliminated by [`BandLu::fwd_pairs`].
     tf: usize,
     /// Per pair `t < tf`: `L(2t+2, 2t), L(2t+3, 2t+1), L(2t+4, 2t), L(2t+5, 2t+1),
-    /// L(2t+6, 2t), L(2t+7, 2t+1), U(2t, 2t), U(2t+1, 2t+1)`.
+    /// L(2t+6, 2t), L(2t+7, 2t+1), 1/U(2t, 2t), 1/U(2t+1, 2t+1)`.
     fwd: Vec<f64>,
     /// Pairs `0..tb` are back-substituted by [`BandLu::bwd_pairs`].
     tb: usize,
@@ -356,8 +356,8 @@ impl BandLu {
                 fwd.push(la);
                 fwd.push(lb);
             }
-            fwd.push(self.udiag[ja]);
-            fwd.push(self.udiag[jb]);
+            fwd.push(1.0 / self.udiag[ja]);
+            fwd.push(1.0 / self.udiag[jb]);
         }
         let mut bwd = Vec::with_capacity(6 * tb);
         for t in 0..tb {
@@ -607,8 +607,96 @@ impl BandLu {
     /// chain, generic column loops over the junction in the middle, then the bulk of the back
     /// substitution in two windows again.
     fn solve_pairs(&self, p: &Pairs, bp: &mut [f64]) {
-        let (n, kl, uw) = (self.n, self.kl, self.uw);
+        let (n, uw) = (self.n, self.uw);
         self.fwd_pairs(p, &mut bp[uw..uw + n]);
+        self.fwd_tail(p, bp);
+        self.bwd_loop_from(bp, 2 * p.tb);
+        self.bwd_pairs(p, &mut bp[uw..uw + n]);
+    }
+
+    /// Forward elimination of the pairs `0..tf` on the unpadded vector `b` (`2tf + 6 ≤ n`).
+    /// Leaves `b_j / U(j, j)` at the eliminated positions and the running values of the next
+    /// three pairs in place.
+    #[inline(always)]
+    fn fwd_pairs(&self, p: &Pairs, b: &mut [f64]) {
+        let tf = p.tf;
+        let c = &p.fwd[..8 * tf];
+        let b = &mut b[..2 * tf + 6];
+        let (mut a0, mut b0, mut a1, mut b1, mut a2, mut b2) = (b[0], b[1], b[2], b[3], b[4], b[5]);
+        for (t, ct) in c.chunks_exact(8).enumerate() {
+            let (xa, xb) = (a0, b0);
+            b[2 * t] = xa * ct[6];
+            b[2 * t + 1] = xb * ct[7];
+            a0 = a1 - ct[0] * xa;
+            b0 = b1 - ct[1] * xb;
+            a1 = a2 - ct[2] * xa;
+            b1 = b2 - ct[3] * xb;
+            a2 = b[2 * t + 6] - ct[4] * xa;
+            b2 = b[2 * t + 7] - ct[5] * xb;
+        }
+        b[2 * tf..2 * tf + 6].copy_from_slice(&[a0, b0, a1, b1, a2, b2]);
+    }
+
+    /// Solves `A s = b` like [`Self::solve_padded`] and applies `x_j ← x_j + 2(s_j − p0_j k0 −
+    /// p1_j k1)` (the midpoint update with a two-port correction). With the two-chain kernels
+    /// the update is fused into the back substitution (it fills the idle issue slots of the
+    /// recurrences); `bp` then holds no useful values on exit, but its padding stays zero.
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve_update2(
+        &self,
+        bp: &mut [f64],
+        x: &mut [f64],
+        p0: &[f64],
+        p1: &[f64],
+        k0: f64,
+        k1: f64,
+    ) {
+        let (n, kl, uw) = (self.n, self.kl, self.uw);
+        assert!(bp.len() == uw + n + kl && x.len() == n && p0.len() == n && p1.len() == n);
+        let upd = |x: &mut f64, s: f64, q0: f64, q1: f64| *x += 2.0 * (s - q0 * k0 - q1 * k1);
+        let Some(p) = &self.pairs else {
+            self.solve_padded(bp);
+            for (((o, &s), &q0), &q1) in x.iter_mut().zip(&bp[uw..uw + n]).zip(p0).zip(p1) {
+                upd(o, s, q0, q1);
+            }
+            return;
+        };
+        self.fwd_pairs(p, &mut bp[uw..uw + n]);
+        self.fwd_tail(p, bp);
+        self.bwd_loop_from(bp, 2 * p.tb);
+        let s = &bp[uw..uw + n];
+        for j in 2 * p.tb..n {
+            upd(&mut x[j], s[j], p0[j], p1[j]);
+        }
+        // Bulk: as `bwd_pairs`, without storing s.
+        let tb = p.tb;
+        let c = &p.bwd[..6 * tb];
+        let b = &bp[uw..uw + 2 * tb];
+        let (x, p0, p1) = (&mut x[..2 * tb], &p0[..2 * tb], &p1[..2 * tb]);
+        let at = |q: usize| (b[2 * q], b[2 * q + 1]);
+        let (mut ca, mut cb) = at(tb - 1);
+        let (mut a0, mut b0) = at(tb - 2);
+        let (mut a1, mut b1) = at(tb - 3);
+        let (mut a2, mut b2) = at(tb - 4);
+        for t in (0..tb).rev() {
+            let (xa, xb) = (ca, cb);
+            let ct = &c[6 * t..6 * t + 6];
+            ca = a0 - ct[0] * xa;
+            cb = b0 - ct[1] * xb;
+            a0 = a1 - ct[2] * xa;
+            b0 = b1 - ct[3] * xb;
+            a1 = a2 - ct[4] * xa;
+            b1 = b2 - ct[5] * xb;
+            (a2, b2) = if t >= 4 { at(t - 4) } else { (0.0, 0.0) };
+            upd(&mut x[2 * t], xa, p0[2 * t], p1[2 * t]);
+            upd(&mut x[2 * t + 1], xb, p0[2 * t + 1], p1[2 * t + 1]);
+        }
+    }
+
+    /// Forward elimination of the columns after the two-chain bulk, then the division by
+    /// `U(j, j)` there.
+    fn fwd_tail(&self, p: &Pairs, bp: &mut [f64]) {
+        let (n, kl, uw) = (self.n, self.kl, self.uw);
         if kl > 0 {
             for j in 2 * p.tf..n {
                 let bj = bp[uw + j];
@@ -625,31 +713,6 @@ impl BandLu {
         {
             *x /= d;
         }
-        self.bwd_loop_from(bp, 2 * p.tb);
-        self.bwd_pairs(p, &mut bp[uw..uw + n]);
-    }
-
-    /// Forward elimination of the pairs `0..tf` on the unpadded vector `b` (`2tf + 6 ≤ n`).
-    /// Leaves `b_j / U(j, j)` at the eliminated positions and the running values of the next
-    /// three pairs in place.
-    #[inline(always)]
-    fn fwd_pairs(&self, p: &Pairs, b: &mut [f64]) {
-        let tf = p.tf;
-        let c = &p.fwd[..8 * tf];
-        let b = &mut b[..2 * tf + 6];
-        let (mut a0, mut b0, mut a1, mut b1, mut a2, mut b2) = (b[0], b[1], b[2], b[3], b[4], b[5]);
-        for (t, ct) in c.chunks_exact(8).enumerate() {
-            let (xa, xb) = (a0, b0);
-            b[2 * t] = xa / ct[6];
-            b[2 * t + 1] = xb / ct[7];
-            a0 = a1 - ct[0] * xa;
-            b0 = b1 - ct[1] * xb;
-            a1 = a2 - ct[2] * xa;
-            b1 = b2 - ct[3] * xb;
-            a2 = b[2 * t + 6] - ct[4] * xa;
-            b2 = b[2 * t + 7] - ct[5] * xb;
-        }
-        b[2 * tf..2 * tf + 6].copy_from_slice(&[a0, b0, a1, b1, a2, b2]);
     }
 
     /// Back substitution of the pairs `tb − 1, …, 0` on the unpadded vector `b` whose entries

@@ -74,6 +74,9 @@ pub struct LinearClosedLoop {
     c: Csr,
     /// `P = M_pp⁻¹ hB` (n×m, column-major).
     p: Vec<f64>,
+    /// `Z = M_pp⁻ᵀ Cᵀ` (n×m, column-major; `Zᵀa = C M_pp⁻¹ a`) and `Zᵀ hB` (m×m).
+    z: Vec<f64>,
+    zhb: Vec<f64>,
     /// `−S⁻¹W = h S⁻¹(G_y − G_u D)` (n_c×m, column-major).
     sw: Vec<f64>,
     /// `S⁻¹ h G_u` (n_c×m, column-major).
@@ -166,16 +169,39 @@ impl LinearClosedLoop {
             lu.solve_padded(&mut buf);
             p[j * n..(j + 1) * n].copy_from_slice(&buf[off..off + n]);
         }
-        // The response P decays along the chain away from the ports and underflows to
+        // Z = M_pp⁻ᵀ Cᵀ (from a factorization of M_ppᵀ), so that C s = Zᵀa is known before
+        // the band solve.
+        let mut z = vec![0.0; n * m];
+        if nc > 0 {
+            let lut = BandLu::factor("transposed plant block", &mpp.transpose())?;
+            let mut buf = vec![0.0; lut.padded_len()];
+            let off = lut.pad_offset();
+            for q in 0..m {
+                let (ci, vi) = c.row(q);
+                buf.iter_mut().for_each(|v| *v = 0.0);
+                for (&i, &v) in ci.iter().zip(vi) {
+                    buf[off + i] = v;
+                }
+                lut.solve_padded(&mut buf);
+                z[q * n..(q + 1) * n].copy_from_slice(&buf[off..off + n]);
+            }
+        }
+        // The responses P and Z decay along the chain away from the ports and underflow to
         // subnormal numbers, whose products cost ~100 cycles each on x86. Entries below
-        // 1e−150 of their column's largest one are set to zero: their contribution to `d` is
-        // more than 130 orders of magnitude below the rounding error of its leading terms.
-        for col in p.chunks_mut(n.max(1)) {
+        // 1e−150 of their column's largest one are set to zero: their contribution is more
+        // than 130 orders of magnitude below the rounding error of the leading terms.
+        for col in p.chunks_mut(n.max(1)).chain(z.chunks_mut(n.max(1))) {
             let big = col.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             for v in col.iter_mut() {
                 if v.abs() < 1e-150 * big {
                     *v = 0.0;
                 }
+            }
+        }
+        let mut zhb = vec![0.0; m * m];
+        for &(i, j, v) in &hb {
+            for q in 0..m {
+                zhb[j * m + q] += z[q * n + i] * v;
             }
         }
         // W = −h(G_y − G_u D), h G_u.
@@ -235,6 +261,8 @@ impl LinearClosedLoop {
             hb,
             c,
             p,
+            z,
+            zhb,
             sw,
             sgu,
             sinv,
@@ -300,10 +328,12 @@ impl LinearClosedLoop {
     /// One midpoint step in internal ordering: `(x, x̂) ← (x_{k+1}, x̂_{k+1})`; leaves
     /// `x̂_{k+½}` in `w.xhm` and, if `want_mid`, `x_{k+½}` in `w.mid`.
     ///
-    /// With `s = M_pp⁻¹ a`: `x̂_{k+½} = S⁻¹x̂_k + S⁻¹hG_u r − S⁻¹W C(x_k + s)` (the Schur
-    /// complement solve with `S⁻¹` applied to each term; `S⁻¹x̂_k` does not depend on the
-    /// plant and is formed before the band solve), then `d = s − P K x̂_{k+½}`,
-    /// `x_{k+1} = x_k + 2d` in one pass.
+    /// With `a = h(A_p x_k + B r)`, `s = M_pp⁻¹ a`: `x̂_{k+½} = S⁻¹x̂_k + S⁻¹hG_u r −
+    /// S⁻¹W C(x_k + s)` (the Schur complement solve with `S⁻¹` applied to each term), where
+    /// `C s = Zᵀa`, `Z = M_pp⁻ᵀCᵀ`, is accumulated while `a` is formed — so the controller
+    /// half-step and `kx = K x̂_{k+½}` are known before the band solve, and `d = s − P kx`,
+    /// `x_{k+1} = x_k + 2d` are applied inside the back substitution as each `s_j` becomes
+    /// final ([`BandLu::solve_update2`]).
     #[inline]
     fn step(
         &self,
@@ -315,33 +345,36 @@ impl LinearClosedLoop {
         want_mid: bool,
     ) {
         let (n, nc, m) = (self.n, self.nc, self.m);
-        // a = h(A_p x + B r)
         let off = w.off;
-        self.hap_ell.matvec(x, &mut w.a[off..off + n]);
-        if !rzero {
-            for &(i, j, v) in &self.hb {
-                w.a[off + i] += v * r[j];
-            }
-        }
         if nc > 0 {
-            // cs = C x, x̂_{k+½} ← S⁻¹x̂ + S⁻¹hG_u r
+            // a = h A_p x and cs = Zᵀa (= C M_pp⁻¹ a, the port outputs of the solve) in one pass
+            if m == 2 {
+                let (z0, z1) = self
+                    .hap_ell
+                    .matvec_dots2(x, &mut w.a[off..off + n], &self.z);
+                w.cs[0] = z0;
+                w.cs[1] = z1;
+            } else {
+                self.hap_ell.matvec(x, &mut w.a[off..off + n]);
+                let a = &w.a[off..off + n];
+                for (q, cq) in w.cs.iter_mut().enumerate() {
+                    *cq = self.z[q * n..(q + 1) * n]
+                        .iter()
+                        .zip(a)
+                        .map(|(u, v)| u * v)
+                        .sum();
+                }
+            }
+            // cs = C(x + s) = Cx + Zᵀ(h A_p x) + Zᵀ hB r
             for i in 0..m {
                 let (ci, vi) = self.c.row(i);
-                w.cs[i] = ci.iter().zip(vi).map(|(&q, &v)| v * x[q]).sum::<f64>();
+                w.cs[i] += ci.iter().zip(vi).map(|(&q, &v)| v * x[q]).sum::<f64>();
             }
+            // x̂_{k+½} = S⁻¹x̂ + S⁻¹hG_u r − S⁻¹W cs, kx = K x̂_{k+½}
             gemv_set(&self.sinv, nc, xh, &mut w.xhm);
             if !rzero {
+                gemv_acc(&self.zhb, m, r, &mut w.cs);
                 gemv_acc(&self.sgu, nc, r, &mut w.xhm);
-            }
-        }
-        // s = M_pp⁻¹ a
-        self.lu.solve_padded(&mut w.a);
-        let a = &w.a[off..off + n];
-        if nc > 0 {
-            // x̂_{k+½} += −S⁻¹W C(x + s), kx = K x̂_{k+½}
-            for i in 0..m {
-                let (ci, vi) = self.c.row(i);
-                w.cs[i] += ci.iter().zip(vi).map(|(&q, &v)| v * a[q]).sum::<f64>();
             }
             gemv_acc(&self.sw, nc, &w.cs, &mut w.xhm);
             w.kx.iter_mut().for_each(|v| *v = 0.0);
@@ -350,38 +383,40 @@ impl LinearClosedLoop {
                 *o = 2.0 * v - *o;
             }
         } else {
+            self.hap_ell.matvec(x, &mut w.a[off..off + n]);
             w.kx.iter_mut().for_each(|v| *v = 0.0);
         }
-        // d = s − P kx, x ← x + 2d (and x_{k+½} = x + d)
+        // a += h B r
+        if !rzero {
+            for &(i, j, v) in &self.hb {
+                w.a[off + i] += v * r[j];
+            }
+        }
+        // s = M_pp⁻¹ a, d = s − P kx, x ← x + 2d (and x_{k+½} = x + d)
+        if m == 2 && nc > 0 && !want_mid {
+            let (p0, p1) = self.p.split_at(n);
+            self.lu.solve_update2(&mut w.a, x, p0, p1, w.kx[0], w.kx[1]);
+            return;
+        }
+        self.lu.solve_padded(&mut w.a);
+        let a = &w.a[off..off + n];
         let mut upd = |i: usize, o: &mut f64, d: f64| {
             if want_mid {
                 w.mid[i] = *o + d;
             }
             *o += 2.0 * d;
         };
-        match (m, nc > 0) {
-            (_, false) | (0, _) => {
-                for (i, (o, &s)) in x.iter_mut().zip(a).enumerate() {
-                    upd(i, o, s);
-                }
+        if nc == 0 || m == 0 {
+            for (i, (o, &s)) in x.iter_mut().zip(a).enumerate() {
+                upd(i, o, s);
             }
-            (2, true) => {
-                let (k0, k1) = (w.kx[0], w.kx[1]);
-                let (p0, p1) = self.p.split_at(n);
-                for (i, (o, ((&s, &q0), &q1))) in
-                    x.iter_mut().zip(a.iter().zip(p0).zip(p1)).enumerate()
-                {
-                    upd(i, o, s - q0 * k0 - q1 * k1);
+        } else {
+            for (i, (o, &s)) in x.iter_mut().zip(a).enumerate() {
+                let mut d = s;
+                for (q, &kq) in w.kx.iter().enumerate() {
+                    d -= self.p[q * n + i] * kq;
                 }
-            }
-            _ => {
-                for (i, (o, &s)) in x.iter_mut().zip(a).enumerate() {
-                    let mut d = s;
-                    for (q, &kq) in w.kx.iter().enumerate() {
-                        d -= self.p[q * n + i] * kq;
-                    }
-                    upd(i, o, d);
-                }
+                upd(i, o, d);
             }
         }
     }

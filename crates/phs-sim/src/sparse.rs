@@ -194,7 +194,9 @@ impl Csr {
 #[derive(Debug, Clone)]
 pub(crate) struct Ell {
     nrows: usize,
+    ncols: usize,
     width: usize,
+    /// Invariant: every entry is `< ncols` (see [`Ell::from_csr`]).
     col: Vec<u32>,
     val: Vec<f64>,
 }
@@ -215,8 +217,10 @@ impl Ell {
                 val.push(*v.get(k).unwrap_or(&0.0));
             }
         }
+        debug_assert!(col.iter().all(|&j| (j as usize) < a.ncols));
         Self {
             nrows: a.nrows,
+            ncols: a.ncols,
             width,
             col,
             val,
@@ -226,6 +230,7 @@ impl Ell {
     /// `out = self · x` (`x.len()` ≥ the number of columns).
     #[inline]
     pub fn matvec(&self, x: &[f64], out: &mut [f64]) {
+        assert!(x.len() >= self.ncols);
         match self.width {
             1 => self.matvec_w::<1>(x, out),
             2 => self.matvec_w::<2>(x, out),
@@ -243,13 +248,75 @@ impl Ell {
         }
     }
 
+    /// `out = self · x` and `(z_0ᵀout, z_1ᵀout)` for `z = [z_0 | z_1]` (two columns of length
+    /// `nrows`, column-major), accumulated in the same pass (two partial sums each, even and
+    /// odd rows).
+    #[inline]
+    pub fn matvec_dots2(&self, x: &[f64], out: &mut [f64], z: &[f64]) -> (f64, f64) {
+        assert!(x.len() >= self.ncols);
+        match self.width {
+            1 => self.matvec_dots2_w::<1>(x, out, z),
+            2 => self.matvec_dots2_w::<2>(x, out, z),
+            3 => self.matvec_dots2_w::<3>(x, out, z),
+            4 => self.matvec_dots2_w::<4>(x, out, z),
+            5 => self.matvec_dots2_w::<5>(x, out, z),
+            6 => self.matvec_dots2_w::<6>(x, out, z),
+            _ => {
+                self.matvec(x, out);
+                let (z0, z1) = z.split_at(self.nrows);
+                let dot = |z: &[f64]| z.iter().zip(&*out).map(|(a, b)| a * b).sum::<f64>();
+                (dot(z0), dot(&z1[..self.nrows]))
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn matvec_dots2_w<const W: usize>(&self, x: &[f64], out: &mut [f64], z: &[f64]) -> (f64, f64) {
+        let n = self.nrows;
+        let (z0, z1) = z.split_at(n);
+        let row = |i: usize| {
+            let (c, v) = (&self.col[i * W..i * W + W], &self.val[i * W..i * W + W]);
+            // SAFETY: `c` holds stored column indices, all `< self.ncols` (struct invariant),
+            // and the public entry points assert `x.len() >= self.ncols`.
+            let g = |k: usize| unsafe { *x.get_unchecked(c[k] as usize) };
+            let mut s = v[0] * g(0);
+            for k in 1..W {
+                s += v[k] * g(k);
+            }
+            s
+        };
+        let out = &mut out[..n];
+        let (mut e0, mut e1, mut o0, mut o1) = (0.0, 0.0, 0.0, 0.0);
+        let mut i = 0;
+        while i + 2 <= n {
+            let (sa, sb) = (row(i), row(i + 1));
+            out[i] = sa;
+            out[i + 1] = sb;
+            e0 += z0[i] * sa;
+            e1 += z1[i] * sa;
+            o0 += z0[i + 1] * sb;
+            o1 += z1[i + 1] * sb;
+            i += 2;
+        }
+        if i < n {
+            let sa = row(i);
+            out[i] = sa;
+            e0 += z0[i] * sa;
+            e1 += z1[i] * sa;
+        }
+        (e0 + o0, e1 + o1)
+    }
+
     #[inline(always)]
     fn matvec_w<const W: usize>(&self, x: &[f64], out: &mut [f64]) {
         let rows = self.col.chunks_exact(W).zip(self.val.chunks_exact(W));
         for (o, (c, v)) in out[..self.nrows].iter_mut().zip(rows) {
-            let mut s = v[0] * x[c[0] as usize];
+            // SAFETY: `c` holds stored column indices, all `< self.ncols` (struct invariant),
+            // and the public entry points assert `x.len() >= self.ncols`.
+            let g = |k: usize| unsafe { *x.get_unchecked(c[k] as usize) };
+            let mut s = v[0] * g(0);
             for k in 1..W {
-                s += v[k] * x[c[k] as usize];
+                s += v[k] * g(k);
             }
             *o = s;
         }
