@@ -18,7 +18,8 @@
 //!   `[ẋ; x̂̇] = [[A_D, −BK], [LC, (J_c − R_c)Q_c]] [x; x̂]` (with `y_c = B_cᵀQ_c x̂ + D_c y`,
 //!   `u = −Kx̂ − D_cCx`, so `A − BD_cC = A_D` appears in the plant block). All must be `> 0`.
 //! * `J_c` skew (`‖J_c + J_cᵀ‖_F/‖J_c‖_F ≤ tol.matching`), `Q_c X = I`, and ISP / OSP / ZSD
-//!   from [`phs_core::PhController::passivity`].
+//!   with the formulas of [`phs_core::PhController::passivity`] (ZSD margin shared with the
+//!   Hurwitz check of `(J_c − R_c)Q_c`). Eigenvalues of general matrices by LAPACK `dgeev`.
 //!
 //! A failing check makes the design an error ([`crate::LmiError::Certificate`]) naming each
 //! failed check, its value and its tolerance.
@@ -178,9 +179,24 @@ pub fn bound_check(
     })
 }
 
+/// All eigenvalues of a general real matrix, `(re, im)`, by LAPACK `dgeev` without
+/// eigenvectors (balancing + Hessenberg + multishift QR; about 3× faster than faer's
+/// eigenvalue routine at n = 800, the closed loop of the n = 400 constructive design).
+pub fn eigenvalues(name: &str, a: MatRef<'_, f64>) -> LmiResult<Vec<(f64, f64)>> {
+    phs_core::dense::check_square(name, a).ctx(name)?;
+    phs_core::dense::check_finite(name, a).ctx(name)?;
+    crate::lyapunov::lapack_util::eigenvalues(a, name).ctx(name)
+}
+
+/// Hurwitz margin `−max Re λ` (LAPACK [`eigenvalues`]).
+pub fn hurwitz_margin(name: &str, a: MatRef<'_, f64>) -> LmiResult<f64> {
+    let ev = eigenvalues(name, a)?;
+    Ok(-ev.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max))
+}
+
 /// Hurwitz margin and spectral radius.
 pub fn hurwitz_check(name: &str, a: MatRef<'_, f64>) -> LmiResult<HurwitzCheck> {
-    let ev = phs_core::dense::eigenvalues(name, a).ctx(name)?;
+    let ev = eigenvalues(name, a)?;
     let margin = -ev.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max);
     let spectral_radius = ev.iter().map(|e| e.0.hypot(e.1)).fold(0.0, f64::max);
     Ok(HurwitzCheck {
@@ -528,7 +544,7 @@ pub fn certify_feedback(
         hurwitz_check("(Jc - Rc) Qc", a_c.as_ref())?,
         hurwitz_check("closed loop [[A_D, -BK], [LC, (Jc-Rc)Qc]]", cl.as_ref())?,
     ];
-    let passivity = ctl.passivity().ctx(ctx)?;
+    let passivity = passivity_report(ctl, hurwitz[1].margin).ctx(ctx)?;
     let mut failures = Vec::new();
     for (name, v) in [
         ("matching residual (eq. 12)", matching),
@@ -581,6 +597,48 @@ pub fn certify_feedback(
         tolerances: *tol,
         pass: failures.is_empty(),
         failures,
+    })
+}
+
+/// ISP / OSP / ZSD of the controller (Appendix; Corollary 2 (ii)), the same formulas as
+/// [`phs_core::PhController::passivity`] (`δ = λ_min(sym D_c)`; `ε = 1/λ_max(N G⁻¹ Nᵀ)`,
+/// `G = blkdiag(R_c, D_c)`, `N = [B_cᵀ D_c]`; ZSD margin `−max Re λ((J_c − R_c)Q_c)`), with
+/// the ZSD margin taken from the certificate's own Hurwitz check of `(J_c − R_c)Q_c` instead
+/// of a second eigenvalue computation (0.3–0.6 s at n = 400).
+fn passivity_report(ctl: &PhController, zsd_margin: f64) -> phs_core::Result<PassivityReport> {
+    let (rc_min, _) = sym_eig_range("Rc", ctl.rc())?;
+    let (qc_min, _) = sym_eig_range("Qc", ctl.qc())?;
+    let (dmin, _) = sym_eig_range("Dc", ctl.dc())?;
+    let osp_epsilon = if rc_min > 0.0 && dmin > 0.0 {
+        let g = phs_core::dense::block_diag(&[ctl.rc(), ctl.dc()]);
+        let ginv = phs_core::dense::spd_inverse("blkdiag(Rc, Dc)", g.as_ref())?;
+        let (n, m) = (ctl.n(), ctl.m());
+        let nmat = Mat::from_fn(m, n + m, |i, j| {
+            if j < n {
+                ctl.bc()[(j, i)]
+            } else {
+                ctl.dc()[(i, j - n)]
+            }
+        });
+        let ngn = phs_core::dense::matmul3(nmat.as_ref(), ginv.as_ref(), nmat.transpose());
+        let (_, lmax) = sym_eig_range("N G⁻¹ Nᵀ", ngn.as_ref())?;
+        if lmax > 0.0 {
+            1.0 / lmax
+        } else {
+            f64::INFINITY
+        }
+    } else {
+        0.0
+    };
+    Ok(PassivityReport {
+        rc_min_eig: rc_min,
+        qc_min_eig: qc_min,
+        isp_delta: dmin,
+        osp_epsilon,
+        zsd_hurwitz_margin: zsd_margin,
+        isp: dmin > 0.0,
+        osp: osp_epsilon > 0.0,
+        zsd: zsd_margin > 0.0,
     })
 }
 

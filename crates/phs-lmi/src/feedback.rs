@@ -137,8 +137,17 @@ fn prepare(
     let a_d = damped_matrix(plant, dc)?;
     let c = plant.c();
     let al = &a_d - matmul(l, c.as_ref());
-    phs_core::analysis::require_hurwitz("A_L = A_D - L C", al.as_ref(), 0.0)
-        .ctx("Corollary 2 requires A_L = A_D − LC Hurwitz")?;
+    let margin = certificate::hurwitz_margin("A_L = A_D - L C", al.as_ref())?;
+    if !(margin > 0.0) {
+        return Err(LmiError::model(
+            "Corollary 2 requires A_L = A_D − LC Hurwitz",
+            phs_core::PhsError::NotHurwitz {
+                name: "A_L = A_D - L C".into(),
+                max_real: -margin,
+                margin: 0.0,
+            },
+        ));
+    }
     Ok(Prepared {
         a_d,
         b: plant.b().to_owned(),
@@ -639,5 +648,5 @@ pub fn feedback_relax(
 pub fn error_margin(plant: &LinearPhs, dc: MatRef<'_, f64>, l: MatRef<'_, f64>) -> LmiResult<f64> {
     let a_d = damped_matrix(plant, dc)?;
     let al = &a_d - matmul(l, plant.c().as_ref());
-    phs_core::analysis::hurwitz_margin("A_D - L C", al.as_ref()).ctx("A_L")
+    certificate::hurwitz_margin("A_D - L C", al.as_ref())
 }

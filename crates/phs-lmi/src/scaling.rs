@@ -45,12 +45,20 @@ pub enum Scaling {
 pub fn balance(a: MatRef<'_, f64>, b: MatRef<'_, f64>, c: MatRef<'_, f64>) -> Vec<f64> {
     let n = a.nrows();
     let mut d = vec![1.0f64; n];
-    // Squared entries, once.
-    let a2 = Mat::from_fn(
-        n,
-        n,
-        |i, j| if i == j { 0.0 } else { a[(i, j)] * a[(i, j)] },
-    );
+    // Squared off-diagonal entries, once, as row and column lists of the nonzeros (in
+    // ascending index order, so every sum below is the same floating-point sum as the dense
+    // loop over all j: the skipped terms are exact zeros). A sweep costs O(nnz(A)).
+    let mut rows: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
+    let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
+    for j in 0..n {
+        for i in 0..n {
+            let v = a[(i, j)];
+            if i != j && v != 0.0 {
+                rows[i].push((j, v * v));
+                cols[j].push((i, v * v));
+            }
+        }
+    }
     let b2: Vec<f64> = (0..n)
         .map(|i| (0..b.ncols()).map(|k| b[(i, k)] * b[(i, k)]).sum())
         .collect();
@@ -62,9 +70,11 @@ pub fn balance(a: MatRef<'_, f64>, b: MatRef<'_, f64>, c: MatRef<'_, f64>) -> Ve
         for i in 0..n {
             let mut r = b2[i];
             let mut cc = c2[i];
-            for j in 0..n {
-                r += a2[(i, j)] * d[j] * d[j];
-                cc += a2[(j, i)] / (d[j] * d[j]);
+            for &(j, a2) in &rows[i] {
+                r += a2 * d[j] * d[j];
+            }
+            for &(j, a2) in &cols[i] {
+                cc += a2 / (d[j] * d[j]);
             }
             if r > 0.0 && cc > 0.0 && r.is_finite() && cc.is_finite() {
                 let new = (r / cc).sqrt().sqrt();
