@@ -9,6 +9,7 @@
 //! ```text
 //! cargo bench -p phs-lmi --bench structured -- 20 40 80 --clarabel-max 40 --reps 3
 //! cargo test  -p phs-lmi --bench structured -- 120 --reps 1 --clarabel-max 0   # test profile
+//! ... --instance feasible|negative|both   (default feasible; see [`Instance`])
 //! ```
 
 use std::time::Instant;
@@ -30,9 +31,21 @@ fn mm(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
     phs_core::dense::matmul(a.as_ref(), b.as_ref())
 }
 
+/// Which family of Corollary-2-like instances to generate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Instance {
+    /// `B`, `L` with entries `U(−1,1)/√n`: `‖S‖ = O(1)`, so the LMI without the margin is
+    /// strictly feasible (`X = cI` with moderate `c`) and the optimal margin is positive at every
+    /// `n` — the fair benchmark.
+    Feasible,
+    /// `B`, `L` with entries `U(−1,1)` (the first version of this bench): `‖S‖ ≈ n/3` grows with
+    /// `n`, and from `n ≈ 70` on the LMI without `τ` is infeasible (optimal margin `< 0`).
+    Negative,
+}
+
 /// Corollary-2-like problem: `A_L = −(GGᵀ/n + I) + (K − Kᵀ)/√n` (Hurwitz), `L`, `B` one column,
-/// `Γ₁ = 0.05 I`, `Γ₂ = 50 I`, `Δ₁⁻¹ = 10 I`, `Δ₂⁻¹ = 0.01 I`.
-pub fn corollary2_like(n: usize, seed: u64) -> LmiProblem {
+/// `S = BLᵀ + LBᵀ`, `Γ₁ = 0.05 I`, `Γ₂ = 50 I`, `Δ₁⁻¹ = 10 I`, `Δ₂⁻¹ = 0.01 I`.
+pub fn corollary2_like(n: usize, seed: u64, instance: Instance) -> LmiProblem {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let g = Mat::from_fn(n, n, |_, _| rng.gen_range(-1.0..1.0));
     let k = Mat::from_fn(n, n, |_, _| rng.gen_range(-1.0..1.0));
@@ -41,8 +54,12 @@ pub fn corollary2_like(n: usize, seed: u64) -> LmiProblem {
     let al = Mat::from_fn(n, n, |i, j| {
         -ggt[(i, j)] / n as f64 - if i == j { 1.0 } else { 0.0 } + (k[(i, j)] - k[(j, i)]) / sn
     });
-    let l = Mat::from_fn(n, 1, |_, _| rng.gen_range(-1.0..1.0));
-    let b = Mat::from_fn(n, 1, |_, _| rng.gen_range(-1.0..1.0));
+    let amp = match instance {
+        Instance::Feasible => 1.0 / sn,
+        Instance::Negative => 1.0,
+    };
+    let l = Mat::from_fn(n, 1, |_, _| amp * rng.gen_range(-1.0..1.0));
+    let b = Mat::from_fn(n, 1, |_, _| amp * rng.gen_range(-1.0..1.0));
     let blt = mm(&b, &l.transpose().to_owned());
     let s = &blt + blt.transpose();
     let sc = |m: &Mat<f64>, c: f64| m * faer::Scale(c);
@@ -129,6 +146,7 @@ fn main() {
     let mut clarabel_max = 40usize;
     let mut reps = 3usize;
     let mut verbose = false;
+    let mut instances = vec![Instance::Feasible];
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -137,6 +155,13 @@ fn main() {
             }
             "--reps" => reps = args.next().and_then(|v| v.parse().ok()).unwrap_or(1).max(1),
             "--verbose" => verbose = true,
+            "--instance" => {
+                instances = match args.next().as_deref() {
+                    Some("negative") => vec![Instance::Negative],
+                    Some("both") => vec![Instance::Feasible, Instance::Negative],
+                    _ => vec![Instance::Feasible],
+                }
+            }
             other => {
                 if let Ok(n) = other.parse::<usize>() {
                     sizes.push(n);
@@ -148,11 +173,14 @@ fn main() {
         sizes = vec![20, 40, 80];
     }
     println!(
-        "| n | m | backend | median s | iters | status | τ | |Δτ| vs clarabel | peak RSS MB |"
+        "| n | m | instance | backend | median s | iters | status | τ | |Δτ| vs clarabel | peak RSS MB |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
-    for &n in &sizes {
-        let p = corollary2_like(n, n as u64);
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for (&n, &inst) in sizes
+        .iter()
+        .flat_map(|n| instances.iter().map(move |i| (n, i)))
+    {
+        let p = corollary2_like(n, n as u64, inst);
         let m = n * (n + 1) / 2 + 1;
         let st = StructuredSettings {
             verbose,
@@ -189,7 +217,7 @@ fn main() {
         };
         let diff = (tau_of(&s_sol) - c_tau).abs();
         println!(
-            "| {n} | {m} | structured | {:.3} | {} | {:?} | {:.9} | {} | {:.0} |",
+            "| {n} | {m} | {inst:?} | structured | {:.3} | {} | {:?} | {:.9} | {} | {:.0} |",
             median(times),
             s_sol.iterations,
             s_sol.status,
@@ -203,7 +231,7 @@ fn main() {
         );
         if let Some((t, c)) = c_row {
             println!(
-                "| {n} | {m} | clarabel | {t:.3} | {} | {:?} | {:.9} | — | {:.0} |",
+                "| {n} | {m} | {inst:?} | clarabel | {t:.3} | {} | {:?} | {:.9} | — | {:.0} |",
                 c.iterations,
                 c.status,
                 tau_of(&c),

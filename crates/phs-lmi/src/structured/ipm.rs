@@ -430,11 +430,7 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
         }
         mu_aff /= n_cone;
         let expon = if a_s.min(a_z) > 0.3 { 3.0 } else { 2.0 };
-        let mut sigma = (mu_aff.max(0.0) / mu).powf(expon).clamp(0.0, 1.0);
-        // Safeguard: after a short step, re-centre more strongly.
-        if iter > 0 && steps.0.min(steps.1) < 0.2 {
-            sigma = sigma.max(0.5);
-        }
+        let sigma = (mu_aff.max(0.0) / mu).powf(expon).clamp(0.0, 1.0);
 
         // Corrector: V∘(ΔẐ + ΔŜ) = σμI − ΔẐ_a∘ΔŜ_a − V², i.e. R̂ = L_V⁻¹(σμI − ΔẐ_a∘ΔŜ_a) − V,
         // R_c = G R̂ Gᵀ = G L_V⁻¹(σμI − ΔẐ_a∘ΔŜ_a) Gᵀ − Z.
