@@ -135,3 +135,21 @@ fn sweeping_a_parameter_changes_the_design() {
         .0;
     assert!(qmin >= 0.03 * (1.0 - 1e-6), "λ_min(Q_c) = {qmin}");
 }
+
+#[test]
+fn a_saved_design_simulates_exactly_like_a_fresh_one() {
+    let setup = Setup::new(small()).unwrap();
+    let set = setup.design_all(&DesignOptions::default());
+    let text = serde_json::to_string(&phs_examples::pipeline::designs_to_json(&set)).unwrap();
+    let saved = phs_examples::pipeline::designs_from_json(&text, "designs.json").unwrap();
+    let plant = setup.plant(None).unwrap();
+    for sc in ["ft", "obsf_lmi", "obsf_cons"] {
+        let a = setup.run_scenario(&plant, &set, sc, None).unwrap();
+        let b = setup.run_scenario(&plant, &saved, sc, None).unwrap();
+        assert_eq!(a.trajectory.signals, b.trajectory.signals, "{sc}");
+    }
+    // A corrupted record is an error naming the design.
+    let bad = text.replacen("\"Qc\":[[", "\"Qc\":[[-", 1);
+    let e = phs_examples::pipeline::designs_from_json(&bad, "designs.json").unwrap_err();
+    assert!(e.contains("designs.json: designs."), "{e}");
+}

@@ -14,13 +14,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 use phs_examples::config::{load_config, parse_config, LoadedConfig};
 use phs_examples::io::{write_atomic, write_json};
 use phs_examples::pipeline::{
-    controller_from_record, discretize_model, resolutions, DesignOutcome, DesignSet,
-    ObserverOutcome, Setup, SimOutcome,
+    discretize_model, resolutions, DesignSet, ObserverOutcome, Setup, SimOutcome,
 };
 use phs_examples::regress::{format_drifts, Baselines, Tolerance};
 use phs_examples::runner::{design_for, regress_measure, sim_metrics, sweep_point};
 use phs_examples::sweep::{parse_values, run_sweep, SweepRecord};
-use phs_lmi::design::{DesignOptions, DesignRecord};
+use phs_lmi::design::DesignOptions;
 
 /// The default configs, embedded so that `cargo xtask reproduce` needs no arguments.
 pub const EMBEDDED: [(&str, &str); 2] = [
@@ -219,26 +218,7 @@ fn load(path: &Path) -> Result<Setup, String> {
 }
 
 fn designs_json(set: &DesignSet) -> serde_json::Value {
-    let mut designs = serde_json::Map::new();
-    let mut failed = serde_json::Map::new();
-    for (k, d) in &set.designs {
-        match d {
-            Ok(d) => {
-                designs.insert(
-                    k.clone(),
-                    serde_json::to_value(&d.record).unwrap_or_default(),
-                );
-            }
-            Err(e) => {
-                failed.insert(k.clone(), serde_json::Value::String(e.clone()));
-            }
-        }
-    }
-    let mut v = serde_json::json!({ "designs": designs });
-    if !failed.is_empty() {
-        v["failed"] = serde_json::Value::Object(failed);
-    }
-    v
+    phs_examples::pipeline::designs_to_json(set)
 }
 
 fn cmd_design(config: &Path, out: &Path) -> Result<ExitCode, String> {
@@ -270,44 +250,7 @@ fn cmd_design(config: &Path, out: &Path) -> Result<ExitCode, String> {
 fn set_from_file(path: &Path) -> Result<DesignSet, String> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    #[derive(serde::Deserialize)]
-    struct File {
-        designs: BTreeMap<String, DesignRecord>,
-    }
-    let f: File = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut set = DesignSet::default();
-    for (name, rec) in f.designs {
-        let controller = controller_from_record(&rec)
-            .map_err(|e| format!("{}: designs.{name}: {e}", path.display()))?;
-        if let Some(obs) = rec.params.get("observer").and_then(|v| v.as_str()) {
-            let gain = phs_lmi::observer::ObserverGain {
-                l: rec.l.clone(),
-                method: rec.certificate.observer.method.clone(),
-                dual: None,
-                p: None,
-                certificate: rec.certificate.observer.clone(),
-                solver: None,
-            };
-            set.observers
-                .entry(obs.to_string())
-                .or_insert(Ok(ObserverOutcome { gain, seconds: 0.0 }));
-        }
-        let relax = rec
-            .params
-            .get("relax")
-            .and_then(|v| serde_json::from_value(v.clone()).ok())
-            .flatten();
-        set.designs.insert(
-            name,
-            Ok(DesignOutcome {
-                record: rec,
-                controller,
-                relax,
-                seconds: 0.0,
-            }),
-        );
-    }
-    Ok(set)
+    phs_examples::pipeline::designs_from_json(&text, &path.display().to_string())
 }
 
 fn write_scenario(dir: &Path, name: &str, sim: &SimOutcome) -> Result<(), String> {

@@ -1295,3 +1295,70 @@ pub fn matching_residual(s: &Setup, d: &DesignOutcome) -> f64 {
     let rhs = d.controller.a();
     (&lhs - &rhs).norm_l2() / ad.norm_l2()
 }
+
+/// The JSON written by `cargo xtask design`: `{"designs": {NAME: record}, "failed": {NAME: msg}}`.
+pub fn designs_to_json(set: &DesignSet) -> serde_json::Value {
+    let mut designs = serde_json::Map::new();
+    let mut failed = serde_json::Map::new();
+    for (k, d) in &set.designs {
+        match d {
+            Ok(d) => {
+                designs.insert(
+                    k.clone(),
+                    serde_json::to_value(&d.record).unwrap_or_default(),
+                );
+            }
+            Err(e) => {
+                failed.insert(k.clone(), serde_json::Value::String(e.clone()));
+            }
+        }
+    }
+    let mut v = serde_json::json!({ "designs": designs });
+    if !failed.is_empty() {
+        v["failed"] = serde_json::Value::Object(failed);
+    }
+    v
+}
+
+/// Rebuilds a design set from the JSON of [`designs_to_json`] (each record's controller is
+/// re-validated; the observer gains are taken from the records, keyed by their observer name).
+pub fn designs_from_json(text: &str, file: &str) -> Result<DesignSet, String> {
+    #[derive(Deserialize)]
+    struct File {
+        designs: BTreeMap<String, DesignRecord>,
+    }
+    let f: File = serde_json::from_str(text).map_err(|e| format!("{file}: {e}"))?;
+    let mut set = DesignSet::default();
+    for (name, rec) in f.designs {
+        let controller =
+            controller_from_record(&rec).map_err(|e| format!("{file}: designs.{name}: {e}"))?;
+        if let Some(obs) = rec.params.get("observer").and_then(|v| v.as_str()) {
+            let gain = ObserverGain {
+                l: rec.l.clone(),
+                method: rec.certificate.observer.method.clone(),
+                dual: None,
+                p: None,
+                certificate: rec.certificate.observer.clone(),
+                solver: None,
+            };
+            set.observers
+                .entry(obs.to_string())
+                .or_insert(Ok(ObserverOutcome { gain, seconds: 0.0 }));
+        }
+        let relax = rec
+            .params
+            .get("relax")
+            .and_then(|v| serde_json::from_value(v.clone()).ok())
+            .flatten();
+        set.designs.insert(
+            name,
+            Ok(DesignOutcome {
+                record: rec,
+                controller,
+                relax,
+                seconds: 0.0,
+            }),
+        );
+    }
+    Ok(set)
+}
