@@ -467,6 +467,9 @@ fn cmd_sweep(
     let scenario = scenario
         .or_else(|| sw.map(|s| s.scenario.clone()))
         .ok_or("--scenario is required (the config has no single [sweep.NAME])")?;
+    // A wrong parameter path fails once, before any point runs.
+    phs_examples::config::with_param(&setup.loaded, &param, values[0])
+        .map_err(|e| e.to_string())?;
     let (obs, _) = phs_examples::runner::scenario_needs(&setup, &scenario)?;
     let opts = DesignOptions::default();
     let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
