@@ -623,16 +623,25 @@ impl BandLu {
         let c = &p.fwd[..8 * tf];
         let b = &mut b[..2 * tf + 6];
         let (mut a0, mut b0, mut a1, mut b1, mut a2, mut b2) = (b[0], b[1], b[2], b[3], b[4], b[5]);
-        for (t, ct) in c.chunks_exact(8).enumerate() {
-            let (xa, xb) = (a0, b0);
-            b[2 * t] = xa * ct[6];
-            b[2 * t + 1] = xb * ct[7];
-            a0 = a1 - ct[0] * xa;
-            b0 = b1 - ct[1] * xb;
-            a1 = a2 - ct[2] * xa;
-            b1 = b2 - ct[3] * xb;
-            a2 = b[2 * t + 6] - ct[4] * xa;
-            b2 = b[2 * t + 7] - ct[5] * xb;
+        {
+            // Pair t is written while pair t + 3 is read: shared cells let both iterators
+            // run over `b` without index bounds checks.
+            let cells = std::cell::Cell::from_mut(&mut *b).as_slice_of_cells();
+            let steps = c
+                .chunks_exact(8)
+                .zip(cells.chunks_exact(2))
+                .zip(cells[6..].chunks_exact(2));
+            for ((ct, out), next) in steps {
+                let (xa, xb) = (a0, b0);
+                out[0].set(xa * ct[6]);
+                out[1].set(xb * ct[7]);
+                a0 = a1 - ct[0] * xa;
+                b0 = b1 - ct[1] * xb;
+                a1 = a2 - ct[2] * xa;
+                b1 = b2 - ct[3] * xb;
+                a2 = next[0].get() - ct[4] * xa;
+                b2 = next[1].get() - ct[5] * xb;
+            }
         }
         b[2 * tf..2 * tf + 6].copy_from_slice(&[a0, b0, a1, b1, a2, b2]);
     }
@@ -678,18 +687,30 @@ impl BandLu {
         let (mut a0, mut b0) = at(tb - 2);
         let (mut a1, mut b1) = at(tb - 3);
         let (mut a2, mut b2) = at(tb - 4);
-        for t in (0..tb).rev() {
+        // Iterators instead of indices (no bounds checks in the loop): pair t of the
+        // coefficients, of x, p0, p1, and pair t − 4 of b (zero below 0).
+        let ahead = b[..2 * (tb - 4)]
+            .chunks_exact(2)
+            .rev()
+            .map(|v| (v[0], v[1]))
+            .chain(std::iter::repeat((0.0, 0.0)));
+        let rows = c
+            .chunks_exact(6)
+            .zip(x.chunks_exact_mut(2))
+            .zip(p0.chunks_exact(2).zip(p1.chunks_exact(2)))
+            .rev()
+            .zip(ahead);
+        for (((ct, xt), (q0, q1)), (na, nb)) in rows {
             let (xa, xb) = (ca, cb);
-            let ct = &c[6 * t..6 * t + 6];
             ca = a0 - ct[0] * xa;
             cb = b0 - ct[1] * xb;
             a0 = a1 - ct[2] * xa;
             b0 = b1 - ct[3] * xb;
             a1 = a2 - ct[4] * xa;
             b1 = b2 - ct[5] * xb;
-            (a2, b2) = if t >= 4 { at(t - 4) } else { (0.0, 0.0) };
-            upd(&mut x[2 * t], xa, p0[2 * t], p1[2 * t]);
-            upd(&mut x[2 * t + 1], xb, p0[2 * t + 1], p1[2 * t + 1]);
+            (a2, b2) = (na, nb);
+            upd(&mut xt[0], xa, q0[0], q1[0]);
+            upd(&mut xt[1], xb, q0[1], q1[1]);
         }
     }
 
