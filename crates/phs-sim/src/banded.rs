@@ -647,7 +647,8 @@ impl BandLu {
     }
 
     /// Solves `A s = b` like [`Self::solve_padded`] and applies `x_j ← x_j + 2(s_j − p0_j k0 −
-    /// p1_j k1)` (the midpoint update with a two-port correction). With the two-chain kernels
+    /// p1_j k1)` (the midpoint update with a two-port correction; `p0`, `p1` are zero from
+    /// index `np` on, where the products are skipped). With the two-chain kernels
     /// the update is fused into the back substitution (it fills the idle issue slots of the
     /// recurrences); `bp` then holds no useful values on exit, but its padding stays zero.
     #[allow(clippy::too_many_arguments)]
@@ -659,9 +660,14 @@ impl BandLu {
         p1: &[f64],
         k0: f64,
         k1: f64,
+        np: usize,
     ) {
         let (n, kl, uw) = (self.n, self.kl, self.uw);
         assert!(bp.len() == uw + n + kl && x.len() == n && p0.len() == n && p1.len() == n);
+        debug_assert!(p0[np.min(n)..]
+            .iter()
+            .chain(&p1[np.min(n)..])
+            .all(|&v| v == 0.0));
         let upd = |x: &mut f64, s: f64, q0: f64, q1: f64| *x += 2.0 * (s - q0 * k0 - q1 * k1);
         let Some(p) = &self.pairs else {
             self.solve_padded(bp);
@@ -700,15 +706,30 @@ impl BandLu {
             .zip(p0.chunks_exact(2).zip(p1.chunks_exact(2)))
             .rev()
             .zip(ahead);
-        for (((ct, xt), (q0, q1)), (na, nb)) in rows {
-            let (xa, xb) = (ca, cb);
-            ca = a0 - ct[0] * xa;
-            cb = b0 - ct[1] * xb;
-            a0 = a1 - ct[2] * xa;
-            b0 = b1 - ct[3] * xb;
-            a1 = a2 - ct[4] * xa;
-            b1 = b2 - ct[5] * xb;
-            (a2, b2) = (na, nb);
+        // Pairs t ≥ tp have p0 = p1 = 0 there: the update is x ← x + 2s.
+        let tp = np.div_ceil(2).min(tb);
+        let mut rows = rows.enumerate();
+        macro_rules! pair_step {
+            ($ct:expr, $na:expr, $nb:expr) => {{
+                let ct = $ct;
+                let (xa, xb) = (ca, cb);
+                ca = a0 - ct[0] * xa;
+                cb = b0 - ct[1] * xb;
+                a0 = a1 - ct[2] * xa;
+                b0 = b1 - ct[3] * xb;
+                a1 = a2 - ct[4] * xa;
+                b1 = b2 - ct[5] * xb;
+                (a2, b2) = ($na, $nb);
+                (xa, xb)
+            }};
+        }
+        for (_, (((ct, xt), _), (na, nb))) in rows.by_ref().take(tb - tp) {
+            let (xa, xb) = pair_step!(ct, na, nb);
+            xt[0] += 2.0 * xa;
+            xt[1] += 2.0 * xb;
+        }
+        for (_, (((ct, xt), (q0, q1)), (na, nb))) in rows {
+            let (xa, xb) = pair_step!(ct, na, nb);
             upd(&mut xt[0], xa, q0[0], q1[0]);
             upd(&mut xt[1], xb, q0[1], q1[1]);
         }
@@ -846,6 +867,40 @@ mod tests {
             .chain(&bp[off + b.len()..])
             .all(|&v| v == 0.0));
         bp[off..off + b.len()].to_vec()
+    }
+
+    #[test]
+    fn fused_update_with_truncated_port_response_matches_solve_then_update() {
+        let n = 120;
+        let a = band(n, 3, 3, 9);
+        let perm = twist(&(0..n).collect::<Vec<_>>());
+        let lu = BandLu::factor("twisted", &a.permute_sym(&inverse_perm(&perm))).unwrap();
+        assert!(lu.two_chain());
+        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.3).sin()).collect();
+        let s = solve(&lu, &b);
+        for np in [0, 1, 37, 64, n] {
+            let p0: Vec<f64> = (0..n)
+                .map(|i| if i < np { 0.1 * i as f64 } else { 0.0 })
+                .collect();
+            let p1: Vec<f64> = (0..n)
+                .map(|i| if i < np { 1.0 / (1 + i) as f64 } else { 0.0 })
+                .collect();
+            let (k0, k1) = (0.7, -1.3);
+            let x0: Vec<f64> = (0..n).map(|i| (i as f64 * 0.11).cos()).collect();
+            let mut x = x0.clone();
+            let mut bp = vec![0.0; lu.padded_len()];
+            let off = lu.pad_offset();
+            bp[off..off + n].copy_from_slice(&b);
+            lu.solve_update2(&mut bp, &mut x, &p0, &p1, k0, k1, np);
+            assert!(bp[..off].iter().chain(&bp[off + n..]).all(|&v| v == 0.0));
+            for i in 0..n {
+                let want = x0[i] + 2.0 * (s[i] - p0[i] * k0 - p1[i] * k1);
+                assert!(
+                    (x[i] - want).abs() <= 1e-14 * (1.0 + want.abs()),
+                    "np = {np}, i = {i}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -77,6 +77,9 @@ pub struct LinearClosedLoop {
     /// `Z = M_pp⁻ᵀ Cᵀ` (n×m, column-major; `Zᵀa = C M_pp⁻¹ a`) and `Zᵀ hB` (m×m).
     z: Vec<f64>,
     zhb: Vec<f64>,
+    /// `P` and `Z` vanish (exactly, after the flush below) from these indices on.
+    p_len: usize,
+    z_len: usize,
     /// `−S⁻¹W = h S⁻¹(G_y − G_u D)` (n_c×m, column-major).
     sw: Vec<f64>,
     /// `S⁻¹ h G_u` (n_c×m, column-major).
@@ -198,6 +201,13 @@ impl LinearClosedLoop {
                 }
             }
         }
+        let support = |v: &[f64]| {
+            v.chunks(n.max(1))
+                .map(|col| col.iter().rposition(|&e| e != 0.0).map_or(0, |i| i + 1))
+                .max()
+                .unwrap_or(0)
+        };
+        let (p_len, z_len) = (support(&p), support(&z));
         let mut zhb = vec![0.0; m * m];
         for &(i, j, v) in &hb {
             for q in 0..m {
@@ -263,6 +273,8 @@ impl LinearClosedLoop {
             p,
             z,
             zhb,
+            p_len,
+            z_len,
             sw,
             sgu,
             sinv,
@@ -349,9 +361,9 @@ impl LinearClosedLoop {
         if nc > 0 {
             // a = h A_p x and cs = Zᵀa (= C M_pp⁻¹ a, the port outputs of the solve) in one pass
             if m == 2 {
-                let (z0, z1) = self
-                    .hap_ell
-                    .matvec_dots2(x, &mut w.a[off..off + n], &self.z);
+                let (z0, z1) =
+                    self.hap_ell
+                        .matvec_dots2(x, &mut w.a[off..off + n], &self.z, self.z_len);
                 w.cs[0] = z0;
                 w.cs[1] = z1;
             } else {
@@ -395,7 +407,8 @@ impl LinearClosedLoop {
         // s = M_pp⁻¹ a, d = s − P kx, x ← x + 2d (and x_{k+½} = x + d)
         if m == 2 && nc > 0 && !want_mid {
             let (p0, p1) = self.p.split_at(n);
-            self.lu.solve_update2(&mut w.a, x, p0, p1, w.kx[0], w.kx[1]);
+            self.lu
+                .solve_update2(&mut w.a, x, p0, p1, w.kx[0], w.kx[1], self.p_len);
             return;
         }
         self.lu.solve_padded(&mut w.a);

@@ -249,18 +249,18 @@ impl Ell {
     }
 
     /// `out = self · x` and `(z_0ᵀout, z_1ᵀout)` for `z = [z_0 | z_1]` (two columns of length
-    /// `nrows`, column-major), accumulated in the same pass (two partial sums each, even and
-    /// odd rows).
+    /// `nrows`, column-major, zero from row `nz` on), accumulated in the same pass (two
+    /// partial sums each, even and odd rows).
     #[inline]
-    pub fn matvec_dots2(&self, x: &[f64], out: &mut [f64], z: &[f64]) -> (f64, f64) {
-        assert!(x.len() >= self.ncols);
+    pub fn matvec_dots2(&self, x: &[f64], out: &mut [f64], z: &[f64], nz: usize) -> (f64, f64) {
+        assert!(x.len() >= self.ncols && nz <= self.nrows);
         match self.width {
-            1 => self.matvec_dots2_w::<1>(x, out, z),
-            2 => self.matvec_dots2_w::<2>(x, out, z),
-            3 => self.matvec_dots2_w::<3>(x, out, z),
-            4 => self.matvec_dots2_w::<4>(x, out, z),
-            5 => self.matvec_dots2_w::<5>(x, out, z),
-            6 => self.matvec_dots2_w::<6>(x, out, z),
+            1 => self.matvec_dots2_w::<1>(x, out, z, nz),
+            2 => self.matvec_dots2_w::<2>(x, out, z, nz),
+            3 => self.matvec_dots2_w::<3>(x, out, z, nz),
+            4 => self.matvec_dots2_w::<4>(x, out, z, nz),
+            5 => self.matvec_dots2_w::<5>(x, out, z, nz),
+            6 => self.matvec_dots2_w::<6>(x, out, z, nz),
             _ => {
                 self.matvec(x, out);
                 let (z0, z1) = z.split_at(self.nrows);
@@ -271,7 +271,13 @@ impl Ell {
     }
 
     #[inline(always)]
-    fn matvec_dots2_w<const W: usize>(&self, x: &[f64], out: &mut [f64], z: &[f64]) -> (f64, f64) {
+    fn matvec_dots2_w<const W: usize>(
+        &self,
+        x: &[f64],
+        out: &mut [f64],
+        z: &[f64],
+        nz: usize,
+    ) -> (f64, f64) {
         let n = self.nrows;
         let (z0, z1) = z.split_at(n);
         let row = |i: usize| {
@@ -288,7 +294,7 @@ impl Ell {
         let out = &mut out[..n];
         let (mut e0, mut e1, mut o0, mut o1) = (0.0, 0.0, 0.0, 0.0);
         let mut i = 0;
-        while i + 2 <= n {
+        while i + 2 <= nz {
             let (sa, sb) = (row(i), row(i + 1));
             out[i] = sa;
             out[i + 1] = sb;
@@ -298,11 +304,15 @@ impl Ell {
             o1 += z1[i + 1] * sb;
             i += 2;
         }
-        if i < n {
+        if i < nz {
             let sa = row(i);
             out[i] = sa;
             e0 += z0[i] * sa;
             e1 += z1[i] * sa;
+            i += 1;
+        }
+        for (k, o) in out.iter_mut().enumerate().skip(i) {
+            *o = row(k);
         }
         (e0 + o0, e1 + o1)
     }
@@ -319,6 +329,43 @@ impl Ell {
                 s += v[k] * g(k);
             }
             *o = s;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ell_products_match_csr() {
+        let n = 23;
+        let t = (0..n).flat_map(|i| {
+            let w = 1 + i % 4;
+            (0..w).map(move |k| (i, (i * 7 + 3 * k) % n, 1.0 + (i * 5 + k) as f64 * 0.1))
+        });
+        let a = Csr::from_triplets("a", n, n, t).unwrap();
+        let e = Ell::from_csr(&a);
+        let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin()).collect();
+        let z: Vec<f64> = (0..2 * n).map(|i| (i as f64 * 0.3).cos()).collect();
+        let mut want = vec![0.0; n];
+        a.matvec(&x, &mut want);
+        let mut got = vec![0.0; n];
+        e.matvec(&x, &mut got);
+        assert_eq!(got, want);
+        for nz in [0, 1, 10, n] {
+            let zt: Vec<f64> = (0..2 * n)
+                .map(|i| if i % n < nz { z[i] } else { 0.0 })
+                .collect();
+            let mut got = vec![0.0; n];
+            let (d0, d1) = e.matvec_dots2(&x, &mut got, &zt, nz);
+            assert_eq!(got, want);
+            let r0: f64 = (0..n).map(|i| zt[i] * want[i]).sum();
+            let r1: f64 = (0..n).map(|i| zt[n + i] * want[i]).sum();
+            assert!(
+                (d0 - r0).abs() <= 1e-13 && (d1 - r1).abs() <= 1e-13,
+                "nz = {nz}"
+            );
         }
     }
 }

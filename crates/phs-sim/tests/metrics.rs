@@ -1,5 +1,9 @@
 //! Metrics against closed forms; CSV round trip.
-#![allow(clippy::needless_range_loop, clippy::too_many_arguments, clippy::type_complexity)]
+#![allow(
+    clippy::needless_range_loop,
+    clippy::too_many_arguments,
+    clippy::type_complexity
+)]
 
 use phs_sim::{Band, Metrics, Probe, ProbeKind, Recording, Settling, SettlingSpec};
 

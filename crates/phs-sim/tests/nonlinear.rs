@@ -1,6 +1,10 @@
 //! Nonlinear MEMS loop: equilibrium from the model, discrete energy balance, agreement with an
 //! independent adaptive Dormand–Prince integration over the paper's 10 ms, Newton failure.
-#![allow(clippy::needless_range_loop, clippy::too_many_arguments, clippy::type_complexity)]
+#![allow(
+    clippy::needless_range_loop,
+    clippy::too_many_arguments,
+    clippy::type_complexity
+)]
 
 mod common;
 
