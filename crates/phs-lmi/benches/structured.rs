@@ -34,9 +34,10 @@ fn mm(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
 /// Which family of Corollary-2-like instances to generate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Instance {
-    /// `B`, `L` with entries `U(−1,1)/√n`: `‖S‖ = O(1)`, so the LMI without the margin is
-    /// strictly feasible (`X = cI` with moderate `c`) and the optimal margin is positive at every
-    /// `n` — the fair benchmark.
+    /// `B`, `L` with entries `U(−1,1)·6/√n`: `‖S‖ ≈ 12` at every `n` (the scale of the
+    /// `Negative` family at `n ≈ 36`), so the LMI without the margin is strictly feasible, the
+    /// optimal margin is positive and the `Γ₁` block is active at the optimum — the fair
+    /// benchmark.
     Feasible,
     /// `B`, `L` with entries `U(−1,1)` (the first version of this bench): `‖S‖ ≈ n/3` grows with
     /// `n`, and from `n ≈ 70` on the LMI without `τ` is infeasible (optimal margin `< 0`).
@@ -55,7 +56,7 @@ pub fn corollary2_like(n: usize, seed: u64, instance: Instance) -> LmiProblem {
         -ggt[(i, j)] / n as f64 - if i == j { 1.0 } else { 0.0 } + (k[(i, j)] - k[(j, i)]) / sn
     });
     let amp = match instance {
-        Instance::Feasible => 1.0 / sn,
+        Instance::Feasible => 6.0 / sn,
         Instance::Negative => 1.0,
     };
     let l = Mat::from_fn(n, 1, |_, _| amp * rng.gen_range(-1.0..1.0));

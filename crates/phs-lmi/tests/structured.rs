@@ -612,3 +612,93 @@ fn agrees_with_clarabel_on_random_problems() {
     assert_eq!(c.status, SolveStatus::Infeasible);
     assert_eq!(s.status, SolveStatus::Infeasible);
 }
+
+/// The benchmark's feasible Corollary-2-like family at n = 30 (`‖S‖ ≈ 12`, margin positive, the
+/// `Γ₁` block active): the structured solver must reach `Solved` within 20 iterations (the budget
+/// that keeps n = 120 under 3 minutes) and agree with Clarabel on the optimal margin to 1e-6.
+#[test]
+fn feasible_n30_solves_within_budget_and_matches_clarabel() {
+    use phs_lmi::clarabel_backend::{self, ClarabelSettings};
+    let n = 30;
+    let mut rng = ChaCha8Rng::seed_from_u64(30);
+    let al = {
+        let g = Mat::from_fn(n, n, |_, _| rng.gen_range(-1.0..1.0));
+        let k = Mat::from_fn(n, n, |_, _| rng.gen_range(-1.0..1.0));
+        let ggt = mm(&g, &g.transpose().to_owned());
+        let sn = (n as f64).sqrt();
+        Mat::from_fn(n, n, |i, j| {
+            -ggt[(i, j)] / n as f64 - if i == j { 1.0 } else { 0.0 } + (k[(i, j)] - k[(j, i)]) / sn
+        })
+    };
+    let amp = 6.0 / (n as f64).sqrt();
+    let l = Mat::from_fn(n, 1, |_, _| amp * rng.gen_range(-1.0..1.0));
+    let b = Mat::from_fn(n, 1, |_, _| amp * rng.gen_range(-1.0..1.0));
+    let blt = mm(&b, &l.transpose().to_owned());
+    let s = &blt + blt.transpose();
+    let p = LmiProblem {
+        vars: vec![sym_var("X", n), scalar_var("tau")],
+        blocks: vec![
+            block(
+                "−2Γ₁ + S − A_L X − X A_Lᵀ − τI",
+                &scaled(&eye(n), -0.1) + &s,
+                vec![
+                    Term::Congruence {
+                        var: VarId(0),
+                        a: -&al,
+                        b: eye(n),
+                    },
+                    scal(1, -eye(n)),
+                ],
+            ),
+            block(
+                "2Γ₂ − S + A_L X + X A_Lᵀ − τI",
+                &scaled(&eye(n), 100.0) - &s,
+                vec![
+                    Term::Congruence {
+                        var: VarId(0),
+                        a: al.clone(),
+                        b: eye(n),
+                    },
+                    scal(1, -eye(n)),
+                ],
+            ),
+            block(
+                "Δ₁⁻¹ − X − τI",
+                scaled(&eye(n), 10.0),
+                vec![times_x(0, n, -1.0), scal(1, -eye(n))],
+            ),
+            block(
+                "X − Δ₂⁻¹ − τI",
+                scaled(&eye(n), -0.01),
+                vec![times_x(0, n, 1.0), scal(1, -eye(n))],
+            ),
+            block("100 − τ", scaled(&eye(1), 100.0), vec![scal(1, -eye(1))]),
+        ],
+        objective: Objective::Maximize(vec![(VarId(1), 1.0)]),
+    };
+    let st = StructuredSettings {
+        max_iter: 20,
+        ..Default::default()
+    };
+    let sol = solve(&p, &st).unwrap();
+    assert_eq!(sol.status, SolveStatus::Solved, "{:?}", sol.status);
+    assert!(sol.iterations <= 20);
+    let tau = t_of(&sol, 1);
+    assert!(
+        tau > 0.0,
+        "margin {tau} (the instance is meant to be feasible)"
+    );
+    // The Γ₁ block is the active one (the instance is not decided by the X bounds alone).
+    let f = p.evaluate(&sol.values).unwrap();
+    assert!(lmin(&f[0]) < 1e-6, "Γ₁ block λ_min = {}", lmin(&f[0]));
+    for (k, fk) in f.iter().enumerate() {
+        assert!(lmin(fk) > -1e-7, "block {k}: λ_min = {}", lmin(fk));
+    }
+    let c = clarabel_backend::solve(&p, &ClarabelSettings::default()).unwrap();
+    assert_eq!(c.status, SolveStatus::Solved);
+    let tc = t_of(&c, 1);
+    assert!(
+        (tau - tc).abs() <= 1e-6 * (1.0 + tc.abs()),
+        "τ structured {tau} vs clarabel {tc}"
+    );
+}

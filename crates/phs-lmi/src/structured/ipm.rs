@@ -117,8 +117,12 @@ fn blocks_norm(a: &[Mat<f64>]) -> f64 {
         .sqrt()
 }
 
-/// Maximal steps of iterative refinement of a Schur solve.
-const REFINE_STEPS: usize = 5;
+/// Maximal preconditioned CG steps of a Schur solve (each costs two triangular solves with the
+/// factor and one matrix-free product, `O(m²)` — small next to the `m³/3` factorization).
+const CG_STEPS: usize = 25;
+
+/// CG stops after this many steps without a new smallest residual.
+const CG_PATIENCE: usize = 4;
 
 /// The factored Schur complement (lower triangle of `l`) and the scalings it was built with.
 struct Factored<'a> {
@@ -158,8 +162,9 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
     let n_cone = model.cone_dim() as f64;
     let m = model.m;
     let c: Vec<Mat<f64>> = model.blocks.iter().map(|b| b.c.clone()).collect();
-    let norm_c = blocks_norm(&c);
     let norm_b = norm(&model.b);
+    let b_inf = model.b.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let c_inf = c.iter().fold(0.0f64, |a, ck| a.max(ck.norm_max()));
 
     // Initial point (SDPT3-like): y = 0, S = ξ I, Z = ζ I.
     let mut y = vec![0.0; m];
@@ -205,10 +210,15 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
         let dobj = blocks_inner(&c, &z);
         let sz = blocks_inner(&s, &z);
         let mu = sz / n_cone;
-        let pres = blocks_norm(&r_s) / (1.0 + norm_c);
-        let dres = norm(&r_p) / (1.0 + norm_b);
-        let denom = 1.0 + pobj.abs() + dobj.abs();
-        let rgap = (dobj - pobj).abs().max(sz.max(0.0)) / denom;
+        // Clarabel's normalisation (`res_primal`, `res_dual`, `gap_rel` of Clarabel 0.11, with
+        // its `x, s, z, b, q` = our `y, S, Z, C, −b`): residuals relative to the data's
+        // ∞-norm plus the iterates' norms, gap relative to the smaller objective.
+        let norm_y = norm(&y);
+        let pres = blocks_norm(&r_s) / (c_inf + norm_y + blocks_norm(&s)).max(1.0);
+        let dres_scale = (b_inf + norm_y + blocks_norm(&z)).max(1.0);
+        let dres = norm(&r_p) / dres_scale;
+        let gap_abs = (dobj - pobj).abs().max(sz.max(0.0));
+        let rgap = gap_abs / pobj.abs().min(dobj.abs()).max(1.0);
         out = IpmResult {
             exit: Exit::MaxIterations,
             y: y.clone(),
@@ -229,7 +239,10 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
             out.exit = Exit::Numerical;
             return out;
         }
-        if pres <= st.tol_feas && dres <= st.tol_feas && rgap <= st.tol_gap_rel {
+        if pres <= st.tol_feas
+            && dres <= st.tol_feas
+            && (rgap <= st.tol_gap_rel || gap_abs <= st.tol_gap_abs)
+        {
             out.exit = Exit::Optimal;
             return out;
         }
@@ -340,10 +353,14 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
         }
         let fac = Factored { l: &schur, w };
 
-        // Newton direction. The Schur solve is refined on the dual residual itself:
-        // e = 𝒜(ΔZ) − r_p (formed from the small ΔZ, no cancellation of large terms), then
-        // M δ = e, Δy += δ, ΔS += 𝒜ᵀ(δ), ΔZ −= W 𝒜ᵀ(δ) W — classical refinement of M Δy = rhs
-        // in exact arithmetic, much more accurate near the optimum.
+        // Newton direction. The Schur system `M Δy = rhs` is solved by preconditioned conjugate
+        // gradients on the unshifted operator applied matrix-free, `M v = 𝒜(W 𝒜ᵀ(v) W)`, with
+        // the (possibly shifted) Cholesky factor as preconditioner. The residual is always the
+        // dual residual of the direction itself, `e = r_p − 𝒜(ΔZ) = rhs − M Δy` formed from the
+        // small `ΔZ` (no cancellation of large terms), and `Δy`, `ΔS = r_S + 𝒜ᵀ(Δy)`,
+        // `ΔZ = R_c − W ΔS W` are updated together. Without a shift the first step is the
+        // classical iterative refinement; with one, CG removes the few eigen-directions the
+        // shift distorted (each costs about one iteration) where plain refinement stalls.
         let direction = |rc: &[Mat<f64>]| -> (Vec<f64>, Vec<Mat<f64>>, Vec<Mat<f64>>) {
             let t: Vec<Mat<f64>> = (0..nb)
                 .map(|k| &rc[k] - &wrw(fac.w[k].as_ref(), r_s[k].as_ref()))
@@ -356,28 +373,64 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
             let mut dz: Vec<Mat<f64>> = (0..nb)
                 .map(|k| sym((&rc[k] - &wrw(fac.w[k].as_ref(), ds[k].as_ref())).as_ref()))
                 .collect();
-            let mut e_prev = f64::INFINITY;
-            for step in 0..REFINE_STEPS {
-                let adz = model.adj(&dz);
-                let e: Vec<f64> = (0..m).map(|i| adz[i] - r_p[i]).collect();
-                let en = norm(&e);
+            let resid = |dz: &[Mat<f64>]| -> Vec<f64> {
+                let adz = model.adj(dz);
+                (0..m).map(|i| r_p[i] - adz[i]).collect()
+            };
+            // Well below what the stopping test on the dual residual needs.
+            let target = 1e-2 * st.tol_feas * dres_scale;
+            let mut since_best = 0;
+            let mut r = resid(&dz);
+            let mut rn = norm(&r);
+            let mut best = (rn, dy.clone(), ds.clone(), dz.clone());
+            let mut zr = fac.solve(&r);
+            let mut rz = dot(&r, &zr);
+            let mut pdir = zr.clone();
+            for step in 0..CG_STEPS {
                 if st.verbose {
-                    eprintln!("      refinement {step}: ‖𝒜ΔZ − r_p‖ = {en:.2e}");
+                    eprintln!("      CG {step}: ‖r_p − 𝒜ΔZ‖ = {rn:.2e}");
                 }
-                if en <= 1e-3 * st.tol_feas * (1.0 + norm_b) || !(en < 0.5 * e_prev) {
+                if rn <= target || !(rz > 0.0) {
                     break;
                 }
-                e_prev = en;
-                let delta = fac.solve(&e);
-                let ld = model.lin(&delta);
-                for (yi, di) in dy.iter_mut().zip(&delta) {
-                    *yi += di;
+                let lp = model.lin(&pdir);
+                let wlw: Vec<Mat<f64>> = (0..nb)
+                    .map(|k| wrw(fac.w[k].as_ref(), lp[k].as_ref()))
+                    .collect();
+                let q = model.adj(&wlw);
+                let pq = dot(&pdir, &q);
+                if !(pq > 0.0) {
+                    break;
+                }
+                let alpha = rz / pq;
+                for (yi, pi) in dy.iter_mut().zip(&pdir) {
+                    *yi += alpha * pi;
                 }
                 for k in 0..nb {
-                    ds[k] += &ld[k];
-                    dz[k] -= &wrw(fac.w[k].as_ref(), ld[k].as_ref());
+                    ds[k] += &(&lp[k] * faer::Scale(alpha));
+                    dz[k] -= &(&wlw[k] * faer::Scale(alpha));
+                }
+                r = resid(&dz);
+                rn = norm(&r);
+                // CG minimises the error in the M-norm; ‖r‖ need not decrease monotonically.
+                if rn < best.0 {
+                    best = (rn, dy.clone(), ds.clone(), dz.clone());
+                    since_best = 0;
+                } else {
+                    since_best += 1;
+                    if since_best >= CG_PATIENCE {
+                        break;
+                    }
+                }
+                zr = fac.solve(&r);
+                let rz_new = dot(&r, &zr);
+                let beta = rz_new / rz;
+                rz = rz_new;
+                for (pi, zi) in pdir.iter_mut().zip(&zr) {
+                    *pi = zi + beta * *pi;
                 }
             }
+            let (_, dy, ds, dz) = best;
             (dy, ds, dz)
         };
         // Scaled directions and the largest feasible steps.

@@ -49,10 +49,15 @@ pub const BACKEND: &str = "structured";
 pub struct StructuredSettings {
     /// Iteration limit.
     pub max_iter: u32,
-    /// Relative duality gap `max(|⟨C,Z⟩ − bᵀy|, ⟨S,Z⟩) / (1 + |bᵀy| + |⟨C,Z⟩|)` to stop at.
+    /// Relative duality gap `g / max(1, min(|bᵀy|, |⟨C,Z⟩|))` to stop at, with
+    /// `g = max(|⟨C,Z⟩ − bᵀy|, ⟨S,Z⟩)` (Clarabel's `tol_gap_rel`); stopping also needs the
+    /// residuals below `tol_feas`.
     pub tol_gap_rel: f64,
-    /// Relative primal `‖C + 𝒜ᵀy − S‖/(1+‖C‖)` and dual `‖𝒜Z + b‖/(1+‖b‖)` residuals to stop at
-    /// (in the solver's block-normalised data).
+    /// Absolute duality gap `g` that also stops the iteration (Clarabel's `tol_gap_abs`).
+    pub tol_gap_abs: f64,
+    /// Relative primal `‖C + 𝒜ᵀy − S‖ / max(1, ‖C‖_∞ + ‖y‖ + ‖S‖)` and dual
+    /// `‖𝒜Z + b‖ / max(1, ‖b‖_∞ + ‖y‖ + ‖Z‖)` residuals to stop at — Clarabel's normalisation,
+    /// evaluated in the solver's block-normalised data.
     pub tol_feas: f64,
     /// Threshold for the infeasibility / unboundedness detection.
     pub tol_infeas: f64,
@@ -69,6 +74,7 @@ impl Default for StructuredSettings {
         Self {
             max_iter: 100,
             tol_gap_rel: 1e-8,
+            tol_gap_abs: 1e-8,
             tol_feas: 1e-8,
             tol_infeas: 1e-8,
             reduced_tol_gap_rel: 5e-5,
@@ -85,6 +91,7 @@ fn check_settings(st: &StructuredSettings) -> Result<(), BackendError> {
     };
     for (f, v) in [
         ("tol_gap_rel", st.tol_gap_rel),
+        ("tol_gap_abs", st.tol_gap_abs),
         ("tol_feas", st.tol_feas),
         ("tol_infeas", st.tol_infeas),
         ("reduced_tol_gap_rel", st.reduced_tol_gap_rel),
