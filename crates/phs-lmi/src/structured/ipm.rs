@@ -121,6 +121,10 @@ fn blocks_norm(a: &[Mat<f64>]) -> f64 {
 /// factor and one matrix-free product, `O(m²)` — small next to the `m³/3` factorization).
 const CG_STEPS: usize = 25;
 
+/// Iterations without progress (see `best_merit`) after which a point meeting the reduced
+/// tolerances is returned as `AlmostOptimal`.
+const STALL_ITERS: u32 = 5;
+
 /// CG stops after this many steps without a new smallest residual.
 const CG_PATIENCE: usize = 4;
 
@@ -200,6 +204,11 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
         );
     }
     let mut steps = (0.0f64, 0.0f64);
+    // Progress measure max(pres, dres)/tol_feas ∨ rgap/tol_gap_rel and the iterations since it
+    // last fell by 10 %: near a degenerate optimum the Schur complement is too ill-conditioned
+    // for further progress, and the iteration stops instead of running to `max_iter`.
+    let mut best_merit = f64::INFINITY;
+    let mut stalled = 0u32;
     for iter in 0..=st.max_iter {
         // Residuals and measures.
         let lin_y = model.lin(&y);
@@ -283,6 +292,20 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
                 out.exit = Exit::FeasiblePoint;
                 return out;
             }
+        }
+        let merit = (pres.max(dres) / st.tol_feas).max(rgap / st.tol_gap_rel);
+        if merit < 0.9 * best_merit {
+            best_merit = merit;
+            stalled = 0;
+        } else {
+            stalled += 1;
+        }
+        if stalled >= STALL_ITERS && reduced_ok(pres, dres, rgap) {
+            if st.verbose {
+                eprintln!("      no progress in {stalled} iterations: stopping");
+            }
+            out.exit = Exit::AlmostOptimal;
+            return out;
         }
         if iter == st.max_iter {
             break;
