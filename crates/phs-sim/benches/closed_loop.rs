@@ -144,7 +144,7 @@ fn main() {
         "rust  midpoint loop, {steps} steps: median {:.4} s (runs: {:?}); thread CPU time median {}",
         rust_med,
         times.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>(),
-        if cpu.is_empty() { "n/a".to_string() } else { format!("{:.2} s", median(cpu)) }
+        if cpu.is_empty() { "n/a".to_string() } else { format!("{:.2} s", median(cpu.clone())) }
     );
     if std::env::var_os("PHS_SIM_BENCH_RUST_ONLY").is_some() {
         return;
@@ -195,10 +195,14 @@ fn main() {
                 println!("{line}");
             }
             let mut py_med = None;
+            let mut py_cpu = None;
             let mut zpy: Vec<f64> = Vec::new();
             for line in text.lines() {
                 if let Some(v) = line.strip_prefix("scipy_median_s ") {
                     py_med = v.trim().parse::<f64>().ok();
+                }
+                if let Some(v) = line.strip_prefix("scipy_cpu_median_s ") {
+                    py_cpu = v.trim().parse::<f64>().ok();
                 }
                 if let Some(v) = line.strip_prefix("final ") {
                     zpy = v.split_whitespace().map(|s| s.parse().unwrap()).collect();
@@ -215,6 +219,12 @@ fn main() {
                     p / rust_med,
                     diff / scale
                 );
+                if let (Some(pc), false) = (py_cpu, cpu.is_empty()) {
+                    println!(
+                        "ratio scipy / rust on thread CPU time = {:.1}x",
+                        pc / median(cpu.clone())
+                    );
+                }
             }
         }
         Ok(out) => println!(

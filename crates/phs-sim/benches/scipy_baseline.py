@@ -1,7 +1,8 @@
 """SciPy baseline for the phs-sim benchmark: the same implicit-midpoint loop
 (I - dt/2 A) z_{k+1} = (I + dt/2 A) z_k with a sparse LU (SuperLU) factorized once.
 Input file (written by benches/closed_loop.rs): "n steps dt", nnz, nnz lines "i j v", z0.
-Prints per-run times, "scipy_median_s <t>" and "final <z>"."""
+Prints per-run times, "scipy_median_s <t>", "scipy_cpu_median_s <t>" (thread CPU time) and
+"final <z>"."""
 import sys
 import time
 
@@ -23,14 +24,19 @@ def main(path):
     lu = spla.splu((eye - h * a).tocsc())
     mplus = (eye + h * a).tocsr()
     times = []
+    cpu = []
     for _ in range(3):
         z = z0.copy()
         t0 = time.perf_counter()
+        c0 = time.thread_time()
         for _ in range(steps):
             z = lu.solve(mplus @ z)
         times.append(time.perf_counter() - t0)
-    print("scipy splu loop, %d steps: runs %s" % (steps, ["%.3f" % t for t in times]))
+        cpu.append(time.thread_time() - c0)
+    print("scipy splu loop, %d steps: runs %s; thread CPU time median %.2f s"
+          % (steps, ["%.3f" % t for t in times], sorted(cpu)[1]))
     print("scipy_median_s %.6f" % sorted(times)[1])
+    print("scipy_cpu_median_s %.6f" % sorted(cpu)[1])
     print("final " + " ".join("%.17e" % v for v in z))
 
 
