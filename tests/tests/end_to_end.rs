@@ -153,3 +153,17 @@ fn a_saved_design_simulates_exactly_like_a_fresh_one() {
     let e = phs_examples::pipeline::designs_from_json(&bad, "designs.json").unwrap_err();
     assert!(e.contains("designs.json: designs."), "{e}");
 }
+
+/// Table IV's LMI observer on the MEMS (natural annihilator) is certified. Its R_d spans
+/// 1e−7 … 1e13, so R_d ≻ 0 is only decidable through the congruence T R_d Tᵀ of Corollary 1;
+/// the direct eigenvalue test is below rounding and used to reject this design.
+#[test]
+fn mems_table_iv_lmi_observer_is_certified() {
+    let setup = Setup::new(default_config("mems")).unwrap();
+    let obs = setup
+        .design_observer("lmi", &DesignOptions::default())
+        .unwrap();
+    let cert = &obs.gain.certificate;
+    assert!(cert.pass, "{:?}", cert.failures);
+    assert!(cert.error_dynamics.margin > 0.0);
+}

@@ -277,6 +277,47 @@ pub struct ObserverLmiInputs<'a> {
     pub d: &'a [f64],
 }
 
+/// `λ_min` of the Jacobi-scaled `T R_d Tᵀ`, `T = [B⊥; C]` (see [`certify_observer_lmi`]);
+/// `None` when a diagonal entry is not positive (the test is then inconclusive and the direct
+/// one stands).
+fn congruence_rd_margin(inp: &ObserverLmiInputs<'_>) -> LmiResult<Option<f64>> {
+    let (n, m) = (inp.a_d.nrows(), inp.c.nrows());
+    let k = inp.b_perp.nrows();
+    if k + m != n {
+        return Ok(None);
+    }
+    let bpct = matmul(inp.b_perp, inp.c.transpose()); // ≈ 0
+    let cct = matmul(inp.c, inp.c.transpose());
+    let lt = inp.l.transpose();
+    // T G = [B⊥A_Dᵀ − (B⊥Cᵀ)Lᵀ; C A_Dᵀ − (CCᵀ)Lᵀ].
+    let top = matmul(inp.b_perp, inp.a_d.transpose()) - matmul(bpct.as_ref(), lt);
+    let bot = matmul(inp.c, inp.a_d.transpose()) - matmul(cct.as_ref(), lt);
+    let tg = Mat::from_fn(
+        n,
+        n,
+        |i, j| if i < k { top[(i, j)] } else { bot[(i - k, j)] },
+    );
+    let t = Mat::from_fn(n, n, |i, j| {
+        if i < k {
+            inp.b_perp[(i, j)]
+        } else {
+            inp.c[(i - k, j)]
+        }
+    });
+    let w = phs_core::dense::matmul3(tg.as_ref(), inp.x, t.transpose());
+    let z = Mat::from_fn(n, n, |i, j| -0.5 * (w[(i, j)] + w[(j, i)]));
+    if (0..n).any(|i| !(z[(i, i)] > 0.0)) {
+        return Ok(None);
+    }
+    let s: Vec<f64> = (0..n).map(|i| 1.0 / z[(i, i)].sqrt()).collect();
+    let zs = Mat::from_fn(n, n, |i, j| s[i] * z[(i, j)] * s[j]);
+    Ok(Some(
+        sym_eig_range("T R_d Tᵀ (Jacobi-scaled)", zs.as_ref())
+            .ctx("observer certificate")?
+            .0,
+    ))
+}
+
 /// Certificate of a Corollary 1 (dual) observer design.
 pub fn certify_observer_lmi(
     inp: &ObserverLmiInputs<'_>,
@@ -339,6 +380,20 @@ pub fn certify_observer_lmi(
     // R_d ≻ 0, judged in balanced coordinates (R_dz = T R_d T) where it is well scaled.
     let rd_z = scale(inp.rd, &di, &di);
     let mut rdc = bound_check("Rd", rd_z.as_ref(), None, true, tol)?;
+    if !rdc.pass {
+        // On badly scaled plants (the MEMS: ‖R_d‖ ~ γ‖C‖² ~ 1e13 while M/2 ~ 1) the smallest
+        // eigenvalue of the stored R_d is below its own rounding level, so a direct test can
+        // neither confirm nor refute R_d ≻ 0. Use the congruence of Corollary 1 instead:
+        // R_d ≻ 0 ⇔ T R_d Tᵀ ≻ 0 for T = [B⊥; C] (nonsingular since B⊥Cᵀ = 0, B⊥ full rank),
+        // where T R_d Tᵀ = −sym(T G X Tᵀ), G = A_Dᵀ − CᵀLᵀ (R_d = −sym(G X) by definition),
+        // evaluated with B⊥Cᵀ and CCᵀ formed first so that the L-terms do not cancel, and
+        // judged after Jacobi scaling.
+        if let Some(m) = congruence_rd_margin(inp)? {
+            rdc.relative_margin = m;
+            rdc.pass = m > 0.0;
+            rdc.name = "Rd (via T R_d Tᵀ, T = [B⊥; C])".into();
+        }
+    }
     let (rmin, rmax) = sym_eig_range("Rd", inp.rd).ctx(ctx)?;
     rdc.min_eig = rmin;
     rdc.max_eig = rmax;
