@@ -130,18 +130,52 @@ const CG_PATIENCE: usize = 4;
 
 /// The factored Schur complement (lower triangle of `l`) and the scalings it was built with.
 struct Factored<'a> {
+    /// Cholesky factor of the equilibrated `D⁻¹ M D⁻¹` (`D = diag(√M_ii)`), possibly shifted.
     l: &'a Mat<f64>,
+    /// `1/√M_ii`.
+    dinv: Vec<f64>,
     w: Vec<Mat<f64>>,
 }
 
 impl Factored<'_> {
-    /// Solves `M Δy = rhs` with the factor.
+    /// Solves `M Δy = rhs` with the factor: `Δy = D⁻¹ (L Lᵀ)⁻¹ D⁻¹ rhs`.
     fn solve(&self, rhs: &[f64]) -> Vec<f64> {
         let m = rhs.len();
-        let mut x = Mat::from_fn(m, 1, |i, _| rhs[i]);
+        let mut x = Mat::from_fn(m, 1, |i, _| rhs[i] * self.dinv[i]);
         chol_solve_in_place(self.l.as_ref(), x.as_mut());
-        (0..m).map(|i| x[(i, 0)]).collect()
+        (0..m).map(|i| x[(i, 0)] * self.dinv[i]).collect()
     }
+}
+
+/// Symmetric diagonal equilibration of the lower triangle of `M` in place: `M_ij ← M_ij/(d_i d_j)`
+/// with `d_i = √M_ii` (unit diagonal), so that a diagonal shift of the Cholesky is relative to
+/// each row's own size — near the optimum the `M_ii` span many orders of magnitude, and a shift
+/// relative to `max M_ii` would swamp the small rows. Returns `1/d_i`.
+fn equilibrate(mut a: faer::MatMut<'_, f64>) -> Vec<f64> {
+    let m = a.nrows();
+    let dinv: Vec<f64> = (0..m)
+        .map(|i| {
+            let d = a[(i, i)];
+            if d > 0.0 && d.is_finite() {
+                1.0 / d.sqrt()
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    for j in 0..m {
+        let col = a
+            .as_mut()
+            .col_mut(j)
+            .try_as_col_major_mut()
+            .expect("column-major")
+            .as_slice_mut();
+        let dj = dinv[j];
+        for i in j..m {
+            col[i] *= dinv[i] * dj;
+        }
+    }
+    dinv
 }
 
 /// Runs the interior-point iteration.
@@ -338,16 +372,15 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
 
         // Schur complement, factored in place (with a diagonal shift if needed).
         let mut factored = false;
+        let mut dinv = Vec::new();
         for attempt in 0..6 {
             let ta = std::time::Instant::now();
             model.assemble_schur(&w, schur.as_mut());
+            dinv = equilibrate(schur.as_mut());
             timing[0] += ta.elapsed().as_secs_f64();
             if attempt > 0 {
-                let dmax = (0..m)
-                    .map(|i| schur[(i, i)].abs())
-                    .fold(0.0f64, f64::max)
-                    .max(1e-300);
-                let shift = dmax * 1e-14 * 100f64.powi(attempt - 1);
+                // Unit diagonal after equilibration: the shift is relative to every row.
+                let shift = 1e-14 * 100f64.powi(attempt - 1);
                 for i in 0..m {
                     schur[(i, i)] += shift;
                 }
@@ -374,7 +407,7 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
             };
             return out;
         }
-        let fac = Factored { l: &schur, w };
+        let fac = Factored { l: &schur, dinv, w };
 
         // Newton direction. The Schur system `M Δy = rhs` is solved by preconditioned conjugate
         // gradients on the unshifted operator applied matrix-free, `M v = 𝒜(W 𝒜ᵀ(v) W)`, with
