@@ -138,6 +138,9 @@ enum ModelChoice {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Every numerical kernel runs sequentially: parallelism is across independent designs and
+    // sweep points only, so the numbers do not depend on --jobs or on the machine's cores.
+    faer::set_global_parallelism(faer::Par::Seq);
     let res = match cli.cmd {
         Cmd::Reproduce { out, jobs } => with_pool(jobs, || reproduce(&out)),
         Cmd::Design { config, out } => with_pool(None, || cmd_design(&config, &out)),
