@@ -254,7 +254,7 @@ pub fn summary_markdown(reports: &[ConfigReport], wall: f64, jobs: usize) -> Str
     for r in reports {
         let _ = writeln!(s, "## {} (`{}`)\n", r.name, r.file);
         let _ = writeln!(s, "### Designs\n");
-        let _ = writeln!(s, "| design | observer | certificate | error-dynamics margin | closed-loop margin | min relative bound margin | ‖K‖ | relax t | solver status | solve time [s] | wall [s] |");
+        let _ = writeln!(s, "| design | observer | certificate | error-dynamics margin | closed-loop margin | min relative bound margin | ‖K‖ | relax t (certified) | solver status | solve time [s] | wall [s] |");
         let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
         let mut notes = Vec::new();
         for (name, d) in &r.set.designs {
@@ -283,7 +283,7 @@ pub fn summary_markdown(reports: &[ConfigReport], wall: f64, jobs: usize) -> Str
                         cell(m.get("margin.min_relative_bound").copied()),
                         cell(m.get("norm_K").copied()),
                         d.relax
-                            .map(|x| format!("{:.4} (t* = {:.4})", x.t_used, x.t_max))
+                            .map(|x| format!("{:.4} (SDP estimate {:.4})", x.t_used, x.t_max))
                             .unwrap_or_else(|| "—".into()),
                         d.record.solver.status,
                         d.record.solver.seconds,
@@ -437,7 +437,7 @@ pub fn summary_table(reports: &[ConfigReport]) -> String {
                 if let Some(x) = d.relax {
                     let _ = writeln!(
                         s,
-                        "{:<12} {:<22} relax: Δ₁ scaled by t = {:.4} (largest feasible t* = {:.4})",
+                        "{:<12} {:<22} relax: Δ₁ scaled by the largest certified t = {:.4} (relax-SDP estimate t* = {:.4})",
                         r.name, name, x.t_used, x.t_max
                     );
                 }
