@@ -16,44 +16,9 @@ use phs_lmi::design::DesignOptions;
 use phs_lmi::feedback::{feedback_constructive, feedback_lmi, AlphaChoice, Corollary2Params};
 use phs_lmi::observer::{damped_matrix, observer_lmi, observer_lqe, Corollary1Params, LqeParams};
 
-/// The paper's staggered-grid Timoshenko beam design model, built as in `tests/common`.
-fn beam(nd: usize) -> LinearPhs {
-    let h = 2.0 / (2.0 * nd as f64 + 1.0);
-    let n = 4 * nd;
-    let dmat = |i: usize, j: usize| {
-        if i == j {
-            1.0 / (h * h)
-        } else if i == j + 1 {
-            -1.0 / (h * h)
-        } else {
-            0.0
-        }
-    };
-    let fmat = |i: usize, j: usize| {
-        if i == j || i == j + 1 {
-            1.0 / (2.0 * h)
-        } else {
-            0.0
-        }
-    };
-    let mut j = Mat::<f64>::zeros(n, n);
-    for r in 0..nd {
-        for c in 0..nd {
-            j[(r, nd + c)] = dmat(r, c);
-            j[(nd + c, r)] = -dmat(r, c);
-            j[(r, 3 * nd + c)] = -fmat(r, c);
-            j[(3 * nd + c, r)] = fmat(r, c);
-            j[(2 * nd + r, 3 * nd + c)] = dmat(r, c);
-            j[(3 * nd + c, 2 * nd + r)] = -dmat(r, c);
-        }
-    }
-    let q = Mat::<f64>::identity(n, n) * faer::Scale(h);
-    let mut b = Mat::<f64>::zeros(n, 2);
-    b[(2 * nd - 1, 0)] = 1.0 / h;
-    b[(4 * nd - 1, 0)] = 0.5;
-    b[(4 * nd - 1, 1)] = 1.0 / h;
-    LinearPhs::new(j, Mat::zeros(n, n), q, b).expect("beam")
-}
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::beam;
 
 fn eye(n: usize, s: f64) -> Mat<f64> {
     Mat::<f64>::identity(n, n) * faer::Scale(s)
