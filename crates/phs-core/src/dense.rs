@@ -42,6 +42,22 @@ pub fn max_abs(m: MatRef<'_, f64>) -> f64 {
     r
 }
 
+/// `max_i |v_i| / s_i` (`s = None`: `max_i |v_i|`), **NaN if any term is NaN**.
+///
+/// `f64::max` silently drops NaN (`a.max(NaN) = a`), so a plain fold would let a residual that
+/// contains NaN pass a convergence test; every convergence test in the workspace uses this.
+pub fn scaled_max_abs(v: &[f64], s: Option<&[f64]>) -> f64 {
+    let mut r = 0.0f64;
+    for (i, x) in v.iter().enumerate() {
+        let t = (x / s.map_or(1.0, |s| s[i])).abs();
+        if t.is_nan() {
+            return f64::NAN;
+        }
+        r = r.max(t);
+    }
+    r
+}
+
 /// Frobenius norm.
 pub fn norm_fro(m: MatRef<'_, f64>) -> f64 {
     m.norm_l2()
@@ -258,4 +274,18 @@ pub fn to_rows(m: MatRef<'_, f64>) -> Vec<Vec<f64>> {
     (0..m.nrows())
         .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::scaled_max_abs;
+
+    #[test]
+    fn scaled_max_abs_propagates_nan() {
+        assert_eq!(scaled_max_abs(&[1.0, -3.0], None), 3.0);
+        assert_eq!(scaled_max_abs(&[1.0, -3.0], Some(&[0.5, 3.0])), 2.0);
+        assert!(scaled_max_abs(&[1.0, f64::NAN, 2.0], None).is_nan());
+        assert!(scaled_max_abs(&[f64::NAN], Some(&[1.0])).is_nan());
+        assert_eq!(scaled_max_abs(&[f64::INFINITY], None), f64::INFINITY);
+    }
 }

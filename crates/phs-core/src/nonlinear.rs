@@ -500,7 +500,7 @@ pub fn equilibrium<S: NonlinearPhs + ?Sized>(
             .collect()
     };
     let scaled = |f: &[f64]| -> Vec<f64> { f.iter().zip(&rho).map(|(a, b)| a / b).collect() };
-    let inf = |v: &[f64]| v.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    let inf = |v: &[f64]| crate::dense::scaled_max_abs(v, None);
     let mut f = f_init;
     let mut r = scaled(&f);
     let mut jac = jac0;

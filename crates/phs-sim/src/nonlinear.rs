@@ -457,11 +457,8 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
             traj.push(t, &probes, &nd);
         };
         record(0, &z, 0.0, &mut traj);
-        let snorm = |f: &[f64]| -> f64 {
-            f.iter()
-                .zip(&scale)
-                .fold(0.0f64, |a, (v, s)| a.max((v / s).abs()))
-        };
+        // NaN-propagating: a residual with NaN must never count as converged.
+        let snorm = |f: &[f64]| -> f64 { phs_core::dense::scaled_max_abs(f, Some(&scale)) };
         for k in 0..n_steps {
             let tk = k as f64 * self.dt;
             reference.eval(tk + 0.5 * self.dt, &mut rm);
