@@ -633,8 +633,14 @@ impl DenseLu {
     fn solve(&self, b: &mut [f64]) {
         let n = self.n;
         let a = &self.a;
+        // `factor` swaps whole rows (LAPACK storage: the multipliers of earlier columns move
+        // with later pivots), so every interchange is applied to `b` before the forward
+        // substitution. Interleaving them (LINPACK order) is only right when the earlier
+        // multipliers are left in place.
         for k in 0..n {
             b.swap(k, self.piv[k]);
+        }
+        for k in 0..n {
             for i in k + 1..n {
                 b[i] -= a[i + k * n] * b[k];
             }
@@ -644,6 +650,44 @@ impl DenseLu {
             for i in 0..k {
                 b[i] -= a[i + k * n] * b[k];
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::DenseLu;
+
+    /// `A x = b` with interchanges in every column (entries below the diagonal dominate, as in
+    /// the MEMS Jacobian whose observer rows carry `Δt·L·∂y/∂x ≈ 200`): the solve must apply the
+    /// row interchanges of later columns to the earlier multipliers' rows.
+    #[test]
+    fn dense_lu_solves_systems_that_pivot_in_every_column() {
+        let n = 7;
+        let mut lu = DenseLu::new(n);
+        let mut a = vec![0.0; n * n];
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        for (idx, v) in a.iter_mut().enumerate() {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            let (i, j) = (idx % n, idx / n);
+            let u = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            *v = if i > j { 100.0 * (i - j) as f64 * u } else { u };
+        }
+        lu.a.copy_from_slice(&a);
+        lu.factor().expect("nonsingular");
+        assert!(
+            lu.piv.iter().enumerate().filter(|(k, &p)| p != *k).count() >= 3,
+            "the test matrix must pivot"
+        );
+        let x: Vec<f64> = (0..n).map(|i| 1.0 + i as f64).collect();
+        let mut b: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| a[i + j * n] * x[j]).sum())
+            .collect();
+        lu.solve(&mut b);
+        for (xi, bi) in x.iter().zip(&b) {
+            assert!((xi - bi).abs() <= 1e-10 * xi.abs(), "{xi} vs {bi}");
         }
     }
 }
