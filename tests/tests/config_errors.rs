@@ -123,3 +123,23 @@ fn missing_matrix_file_is_reported_with_its_path() {
         "{e}"
     );
 }
+
+/// A scenario step that does not divide the recording interval is an error naming the field.
+#[test]
+fn scenario_dt_must_divide_the_recording_interval() {
+    let base = default_config("mems");
+    let text = base.source.replacen("dt = 1e-7\n", "dt = 3e-7\n", 1);
+    assert_ne!(text, base.source);
+    let mut l = parse_config(&text, Path::new("configs/mems.toml")).unwrap();
+    l.base_dir = base.base_dir.clone();
+    let setup = Setup::new(l).unwrap();
+    let plant = setup.plant(None).unwrap();
+    let set = phs_examples::pipeline::DesignSet::default();
+    let e = setup
+        .run_scenario(&plant, &set, "feedthrough_lmi", None)
+        .unwrap_err();
+    assert!(
+        e.contains("simulation.scenarios.feedthrough_lmi.dt") && e.contains("whole multiple"),
+        "{e}"
+    );
+}

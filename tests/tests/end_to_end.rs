@@ -111,6 +111,46 @@ fn mems_equilibrium_linearization_and_lqe_loop() {
     assert!((last - eq.x[2]).abs() < (q[0] - eq.x[2]).abs());
 }
 
+/// The MEMS loops with Table IV's LMI observer (fastest error mode −6.5e7 s⁻¹, `L` up to
+/// 2.2e8): the nonlinear Newton step converges (its dense LU pivots in every column here), the
+/// estimate converges to the state, and the relaxed OBSF loop settles. On the scenario's own step
+/// (0.1 µs, resolving the stiff mode), over 5 ms: the certified error-dynamics margin 705 s⁻¹
+/// bounds the decay of the slowest error mode by e^(−3.5) ≈ 0.03 over that horizon.
+#[test]
+fn mems_lmi_observer_loops_run_and_the_estimate_converges() {
+    let setup = Setup::new(default_config("mems")).unwrap();
+    let (_, eq) = setup.mems.unwrap();
+    let set = phs_examples::runner::design_for(
+        &setup,
+        &["feedthrough_lmi".into(), "obsf_lmi_relaxed".into()],
+        &DesignOptions::default(),
+    )
+    .unwrap();
+    let plant = setup.plant(None).unwrap();
+    let t = phs_examples::pipeline::TimeSettings {
+        horizon: 5e-3,
+        dt: 1e-6,
+        record_every: 10,
+    };
+    for sc in ["feedthrough_lmi", "obsf_lmi_relaxed"] {
+        let sim = setup
+            .run_scenario(&plant, &set, sc, Some(t))
+            .unwrap_or_else(|e| panic!("{sc}: {e}"));
+        assert_eq!(sim.dt, 1e-7, "{sc}: the scenario's dt override applies");
+        let (q, qh) = (
+            sim.trajectory.signal("Q").unwrap(),
+            sim.trajectory.signal("Q_hat").unwrap(),
+        );
+        // Recorded every 10 µs as configured (dt·record_every kept): 5 ms → 501 samples.
+        assert_eq!(q.len(), 501, "{sc}");
+        let last = q.len() - 1;
+        let (e0, e1) = (q[0] - qh[0], q[last] - qh[last]);
+        assert!(e0.abs() > 0.05 * eq.x[2], "{sc}: initial error {e0:e}");
+        assert!(e1.abs() < 0.05 * e0.abs(), "{sc}: Q − Q̂ = {e0:e} → {e1:e}");
+        assert!((q[last] - eq.x[2]).abs() < (q[0] - eq.x[2]).abs(), "{sc}");
+    }
+}
+
 #[test]
 fn sweeping_a_parameter_changes_the_design() {
     let l = small();

@@ -430,6 +430,12 @@ pub struct ScenarioConfig {
     /// Horizon override [s] (labelled a deviation in the summary when set).
     #[serde(default)]
     pub horizon: Option<f64>,
+    /// Step override [s], for loops whose fastest mode the config's `dt` does not resolve (the
+    /// midpoint rule is A-stable but not L-stable: a mode with `dt·|λ| ≫ 1` rings with factor
+    /// `(1 + dtλ/2)/(1 − dtλ/2) ≈ −1` per step). The recording interval `dt·record_every` of
+    /// `[simulation]` is kept, so it must be a whole multiple of this step.
+    #[serde(default)]
+    pub dt: Option<f64>,
     /// Legend label.
     #[serde(default)]
     pub label: Option<String>,

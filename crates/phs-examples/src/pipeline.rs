@@ -156,6 +156,27 @@ pub struct TimeSettings {
     pub record_every: usize,
 }
 
+/// `time` with step `dt` and the same recording interval `time.dt · time.record_every`.
+fn with_step(time: TimeSettings, dt: f64) -> Result<TimeSettings, String> {
+    if !(dt > 0.0 && dt.is_finite()) {
+        return Err(format!("{dt} is not a positive finite step"));
+    }
+    let interval = time.dt * time.record_every as f64;
+    let every_f = interval / dt;
+    let every = every_f.round();
+    if every < 1.0 || (every_f - every).abs() > 1e-6 * every_f {
+        return Err(format!(
+            "the recording interval dt·record_every = {interval:e} s of [simulation] is not a \
+             whole multiple of {dt:e} s"
+        ));
+    }
+    Ok(TimeSettings {
+        dt,
+        record_every: every as usize,
+        ..time
+    })
+}
+
 fn err(loaded: &LoadedConfig, path: &str, msg: impl Into<String>) -> String {
     loaded.error(path, msg).to_string()
 }
@@ -612,6 +633,12 @@ impl Setup {
         let time = match time {
             Some(t) => t,
             None => self.time_settings(sc.horizon)?,
+        };
+        let time = match sc.dt {
+            None => time,
+            Some(dt) => {
+                with_step(time, dt).map_err(|m| err(&self.loaded, &format!("{path}.dt"), m))?
+            }
         };
         match sc.law {
             Law::Feedthrough => {
