@@ -60,11 +60,54 @@ fn main() {
     let dc = eye(2, 0.1);
     println!("# phs-lmi design bench ({runs} runs each, medians; OPENBLAS_NUM_THREADS=1)");
 
-    // ---- Beam full design, Tables I/II (LMI column), Clarabel from Rust.
     let plant = beam(10);
     let n = plant.n();
     let po = Corollary1Params::scaled_identity(n, 2, 0.1, 5000.0, 1.0, 1000.0, 10.0);
     let pf = Corollary2Params::scaled_identity(n, 0.001, 1000.0, 0.002, 1.0);
+
+    // ---- Beam full design, Tables I/II (LMI column), structured backend (issue 7's target:
+    // Corollary 1 + Corollary 2 ≤ 0.5 s). Solver time = SolverReport::seconds; "total" adds
+    // the model set-up, balancing and the certificate.
+    let sopts = DesignOptions {
+        solver: phs_lmi::design::Solver::Structured,
+        ..DesignOptions::default()
+    };
+    let sruns = (2 * runs + 1).max(5);
+    let (mut s1, mut s2, mut w1, mut w2, mut si) = (vec![], vec![], vec![], vec![], (0, 0));
+    for _ in 0..sruns {
+        let s = Instant::now();
+        let obs = observer_lmi(&plant, dc.as_ref(), &po, &sopts).expect("Corollary 1");
+        w1.push(s.elapsed().as_secs_f64());
+        let rep = obs
+            .solver
+            .as_ref()
+            .expect("an SDP design reports its solve");
+        s1.push(rep.seconds);
+        let s = Instant::now();
+        let fb =
+            feedback_lmi(&plant, dc.as_ref(), obs.l.as_ref(), &pf, &sopts).expect("Corollary 2");
+        w2.push(s.elapsed().as_secs_f64());
+        s2.push(fb.solver.seconds);
+        si = (rep.iterations, fb.solver.iterations);
+    }
+    let sum: Vec<f64> = s1.iter().zip(&s2).map(|(a, b)| a + b).collect();
+    let wsum: Vec<f64> = w1.iter().zip(&w2).map(|(a, b)| a + b).collect();
+    let structured_total = median(wsum.clone());
+    println!(
+        "beam n=40 structured ({sruns} runs): Corollary 1 solver {:.3} s ({} it.), Corollary 2 \
+         solver {:.3} s ({} it.), sum of solver times {:.3} s (min {:.3}, max {:.3}); with \
+         set-up and certificates {:.3} s",
+        median(s1),
+        si.0,
+        median(s2),
+        si.1,
+        median(sum.clone()),
+        sum.iter().copied().fold(f64::INFINITY, f64::min),
+        sum.iter().copied().fold(0.0, f64::max),
+        structured_total,
+    );
+
+    // ---- The same pair with Clarabel from Rust.
     let (mut t1, mut t2, mut it1, mut it2) = (Vec::new(), Vec::new(), 0, 0);
     let mut l_obs = Mat::zeros(n, 2);
     for _ in 0..runs {
@@ -87,6 +130,10 @@ fn main() {
         "beam n=40 Corollary 2 (Rust, Clarabel, incl. certificate): {r2:.3} s ({it2} iterations)"
     );
     println!("beam n=40 full design (Rust): {:.3} s", r1 + r2);
+    println!(
+        "beam n=40 full design, Clarabel / structured (same run, incl. certificates): {:.1}×",
+        (r1 + r2) / structured_total
+    );
 
     // ---- cvxpy + Clarabel on the same SDPs (same L for Corollary 2).
     let a_d = damped_matrix(&plant, dc.as_ref()).expect("A_D");

@@ -79,7 +79,7 @@ impl Default for StructuredSettings {
             tol_infeas: 1e-8,
             reduced_tol_gap_rel: 5e-5,
             reduced_tol_feas: 1e-4,
-            verbose: false,
+            verbose: std::env::var_os("DBGS").is_some(),
         }
     }
 }

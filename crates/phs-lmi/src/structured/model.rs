@@ -6,6 +6,10 @@
 //! of `(p, q)`, `p ≤ q`, at offset `q(q+1)/2 + p`, with basis matrix `E_pq = e_p e_qᵀ + e_q e_pᵀ`
 //! (`E_pp = e_p e_pᵀ`), so that `y_pq = X_pq`. A scalar contributes one entry.
 
+use std::collections::BTreeMap;
+
+use rayon::prelude::*;
+
 use faer::{Mat, MatMut, MatRef};
 
 use super::dense::{fro, inner, mm, mm_tn, wrw};
@@ -362,7 +366,7 @@ impl Model {
             })
             .collect();
         self.blocks
-            .iter()
+            .par_iter()
             .map(|blk| {
                 let s = blk.size();
                 let mut out = Mat::<f64>::zeros(s, s);
@@ -391,25 +395,40 @@ impl Model {
 
     /// The adjoint `𝒜(R)_i = Σ_k ⟨F_{k,i}, R_k⟩`.
     pub(crate) fn adj(&self, r: &[Mat<f64>]) -> Vec<f64> {
+        // Per-block contributions in parallel (sparse: each term touches its variable's
+        // coordinates), added in block order — the same sums on any thread count.
+        let parts: Vec<Vec<(usize, Mat<f64>)>> = self
+            .blocks
+            .par_iter()
+            .zip(r)
+            .map(|(blk, rk)| {
+                blk.terms
+                    .iter()
+                    .map(|t| match t {
+                        ITerm::Cong { var, a, b } => {
+                            (*var, cong_adjoint(a.as_ref(), b.as_ref(), rk.as_ref()))
+                        }
+                        ITerm::Scal { var, m } => {
+                            let v = inner(m.as_ref(), rk.as_ref());
+                            (*var, Mat::from_fn(1, 1, |_, _| v))
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
         let mut out = vec![0.0; self.m];
-        for (blk, rk) in self.blocks.iter().zip(r) {
-            for t in &blk.terms {
-                match t {
-                    ITerm::Cong { var, a, b } => {
-                        let IVar::Sym { off, k } = self.vars[*var] else {
-                            unreachable!()
-                        };
-                        let h = cong_adjoint(a.as_ref(), b.as_ref(), rk.as_ref());
+        for part in &parts {
+            for (var, h) in part {
+                match self.vars[*var] {
+                    IVar::Sym { off, k } => {
+                        debug_assert_eq!(h.nrows(), k);
                         for q in 0..k {
                             for p in 0..=q {
                                 out[off + sidx(p, q)] += h[(p, q)];
                             }
                         }
-                        debug_assert_eq!(h.nrows(), k);
                     }
-                    ITerm::Scal { var, m } => {
-                        out[self.vars[*var].off()] += inner(m.as_ref(), rk.as_ref());
-                    }
+                    IVar::Scalar { off } => out[off] += h[(0, 0)],
                 }
             }
         }
@@ -437,6 +456,10 @@ impl Model {
                 out[(i, j)] = 0.0;
             }
         }
+        // Congruence–congruence contributions are grouped by their (row, column) variable
+        // pair over all blocks and added in one pass over `M` (see `cong_cong`).
+        type Group = (usize, usize, bool, Vec<[Mat<f64>; 4]>);
+        let mut groups: BTreeMap<(usize, usize), Group> = BTreeMap::new();
         for (blk, wk) in self.blocks.iter().zip(w) {
             // W·A and W·B of every congruence term.
             let wab: Vec<Option<(Mat<f64>, Mat<f64>)>> = blk
@@ -470,7 +493,11 @@ impl Model {
                             let IVar::Sym { k: ku, .. } = self.vars[vu] else {
                                 unreachable!()
                             };
-                            cong_cong(out.as_mut(), ot, kt, ou, ku, vt == vu, &p, &q, &r, &tm);
+                            groups
+                                .entry((ot, ou))
+                                .or_insert_with(|| (kt, ku, vt == vu, Vec::new()))
+                                .3
+                                .push([p, q, r, tm]);
                         }
                         (ITerm::Cong { a, b, .. }, ITerm::Scal { m: mu, .. }) => {
                             // rows of the matrix variable (later), column of the scalar.
@@ -504,6 +531,9 @@ impl Model {
                     }
                 }
             }
+        }
+        for ((ot, ou), (kt, ku, same, pqrt)) in &groups {
+            cong_cong(out.as_mut(), *ot, *kt, *ou, *ku, *same, pqrt);
         }
     }
 }
@@ -540,29 +570,77 @@ pub(crate) fn cong_adjoint(a: MatRef<'_, f64>, b: MatRef<'_, f64>, r: MatRef<'_,
 /// diagonal index).
 #[allow(clippy::too_many_arguments)]
 fn cong_cong(
+    out: MatMut<'_, f64>,
+    ot: usize,
+    kt: usize,
+    ou: usize,
+    ku: usize,
+    same: bool,
+    pqrt: &[[Mat<f64>; 4]],
+) {
+    // Runtime dispatch to wider vector units: the crate is compiled for baseline x86-64 (SSE2),
+    // and this loop is ~1/4 of an iteration at the beam's size. The kernel is element-wise
+    // (no reductions, and Rust never contracts `a*b + c` into an FMA), so every path computes
+    // bit-identical sums.
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked above).
+            return unsafe { cong_cong_avx512(out, ot, kt, ou, ku, same, pqrt) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked above).
+            return unsafe { cong_cong_avx2(out, ot, kt, ou, ku, same, pqrt) };
+        }
+    }
+    cong_cong_kernel(out, ot, kt, ou, ku, same, pqrt)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn cong_cong_avx512(
+    out: MatMut<'_, f64>,
+    ot: usize,
+    kt: usize,
+    ou: usize,
+    ku: usize,
+    same: bool,
+    pqrt: &[[Mat<f64>; 4]],
+) {
+    cong_cong_kernel(out, ot, kt, ou, ku, same, pqrt)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn cong_cong_avx2(
+    out: MatMut<'_, f64>,
+    ot: usize,
+    kt: usize,
+    ou: usize,
+    ku: usize,
+    same: bool,
+    pqrt: &[[Mat<f64>; 4]],
+) {
+    cong_cong_kernel(out, ot, kt, ou, ku, same, pqrt)
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn cong_cong_kernel(
     mut out: MatMut<'_, f64>,
     ot: usize,
     kt: usize,
     ou: usize,
     ku: usize,
     same: bool,
-    p: &Mat<f64>,
-    q: &Mat<f64>,
-    r: &Mat<f64>,
-    t: &Mat<f64>,
+    pqrt: &[[Mat<f64>; 4]],
 ) {
     for s in 0..ku {
         for rr in 0..=s {
             let j = ou + sidx(rr, s);
             let fj = if rr == s { 1.0 } else { 2.0 };
-            let pr = p.col_as_slice(rr);
-            let ps = p.col_as_slice(s);
-            let tr = t.col_as_slice(rr);
-            let ts = t.col_as_slice(s);
-            let qr = q.col_as_slice(rr);
-            let qs = q.col_as_slice(s);
-            let rcr = r.col_as_slice(rr);
-            let rcs = r.col_as_slice(s);
             let col = out
                 .as_mut()
                 .col_mut(j)
@@ -573,46 +651,58 @@ fn cong_cong(
             for qq in q_start..kt {
                 let p_start = if same && qq == s { rr } else { 0 };
                 let base = ot + sidx(0, qq);
-                let (t_qs, t_qr, p_qr, p_qs) = (ts[qq], tr[qq], pr[qq], ps[qq]);
-                let (r_qr, r_qs, q_qs, q_qr) = (rcr[qq], rcs[qq], qs[qq], qr[qq]);
-                let f = |pp: usize| {
-                    t_qs * pr[pp]
-                        + t_qr * ps[pp]
-                        + p_qr * ts[pp]
-                        + p_qs * tr[pp]
-                        + r_qr * qs[pp]
-                        + r_qs * qr[pp]
-                        + q_qs * rcr[pp]
-                        + q_qr * rcs[pp]
-                };
-                if p_start < qq {
-                    let rg = p_start..qq;
-                    let dst = &mut col[base + p_start..base + qq];
-                    let len = dst.len();
-                    let (a1, a2, a3, a4) = (
-                        &pr[rg.clone()],
-                        &ps[rg.clone()],
-                        &ts[rg.clone()],
-                        &tr[rg.clone()],
-                    );
-                    let (a5, a6, a7, a8) =
-                        (&qs[rg.clone()], &qr[rg.clone()], &rcr[rg.clone()], &rcs[rg]);
-                    let (a1, a2, a3, a4) = (&a1[..len], &a2[..len], &a3[..len], &a4[..len]);
-                    let (a5, a6, a7, a8) = (&a5[..len], &a6[..len], &a7[..len], &a8[..len]);
-                    for i in 0..len {
-                        dst[i] += fj
-                            * (t_qs * a1[i]
-                                + t_qr * a2[i]
-                                + p_qr * a3[i]
-                                + p_qs * a4[i]
-                                + r_qr * a5[i]
-                                + r_qs * a6[i]
-                                + q_qs * a7[i]
-                                + q_qr * a8[i]);
+                // The segment `col[base + p_start ..= base + qq]` stays in L1 while every
+                // block's contribution is added to it, in block order (the same sums as one
+                // pass per block).
+                for [p, q, r, t] in pqrt {
+                    let pr = p.col_as_slice(rr);
+                    let ps = p.col_as_slice(s);
+                    let tr = t.col_as_slice(rr);
+                    let ts = t.col_as_slice(s);
+                    let qr = q.col_as_slice(rr);
+                    let qs = q.col_as_slice(s);
+                    let rcr = r.col_as_slice(rr);
+                    let rcs = r.col_as_slice(s);
+                    let (t_qs, t_qr, p_qr, p_qs) = (ts[qq], tr[qq], pr[qq], ps[qq]);
+                    let (r_qr, r_qs, q_qs, q_qr) = (rcr[qq], rcs[qq], qs[qq], qr[qq]);
+                    if p_start < qq {
+                        let rg = p_start..qq;
+                        let dst = &mut col[base + p_start..base + qq];
+                        let len = dst.len();
+                        let (a1, a2, a3, a4) = (
+                            &pr[rg.clone()],
+                            &ps[rg.clone()],
+                            &ts[rg.clone()],
+                            &tr[rg.clone()],
+                        );
+                        let (a5, a6, a7, a8) =
+                            (&qs[rg.clone()], &qr[rg.clone()], &rcr[rg.clone()], &rcs[rg]);
+                        let (a1, a2, a3, a4) = (&a1[..len], &a2[..len], &a3[..len], &a4[..len]);
+                        let (a5, a6, a7, a8) = (&a5[..len], &a6[..len], &a7[..len], &a8[..len]);
+                        for i in 0..len {
+                            dst[i] += fj
+                                * (t_qs * a1[i]
+                                    + t_qr * a2[i]
+                                    + p_qr * a3[i]
+                                    + p_qs * a4[i]
+                                    + r_qr * a5[i]
+                                    + r_qs * a6[i]
+                                    + q_qs * a7[i]
+                                    + q_qr * a8[i]);
+                        }
                     }
-                }
-                if p_start <= qq {
-                    col[base + qq] += 0.5 * fj * f(qq);
+                    if p_start <= qq {
+                        let pp = qq;
+                        let f = t_qs * pr[pp]
+                            + t_qr * ps[pp]
+                            + p_qr * ts[pp]
+                            + p_qs * tr[pp]
+                            + r_qr * qs[pp]
+                            + r_qs * qr[pp]
+                            + q_qs * rcr[pp]
+                            + q_qr * rcs[pp];
+                        col[base + qq] += 0.5 * fj * f;
+                    }
                 }
             }
         }
