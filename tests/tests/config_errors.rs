@@ -143,3 +143,38 @@ fn scenario_dt_must_divide_the_recording_interval() {
         "{e}"
     );
 }
+
+/// A centering outside (0, 1) is an error naming the field; an unknown kind lists the allowed ones.
+#[test]
+fn feedback_centering_is_validated_and_used() {
+    let base = default_config("timoshenko");
+    let bad = base.source.replacen(
+        "[feedback.lmi]\n",
+        "[feedback.lmi]\ncentering = { max_margin = 2.0 }\n",
+        1,
+    );
+    assert_ne!(bad, base.source);
+    let mut l = parse_config(&bad, Path::new("configs/timoshenko.toml")).unwrap();
+    l.base_dir = base.base_dir.clone();
+    let setup = Setup::new(l).unwrap();
+    let e = phs_examples::runner::design_for(
+        &setup,
+        &["obsf_lmi".into()],
+        &phs_lmi::design::DesignOptions::default(),
+    )
+    .map(|set| set.designs["obsf_lmi"].clone().err().unwrap_or_default())
+    .unwrap_or_else(|e| e);
+    assert!(
+        e.contains("feedback.lmi.centering") && e.contains("max_margin = 2"),
+        "{e}"
+    );
+    let unknown = base.source.replacen(
+        "[feedback.lmi]\n",
+        "[feedback.lmi]\ncentering = { central = 1e-3 }\n",
+        1,
+    );
+    let e = parse_config(&unknown, Path::new("configs/timoshenko.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("max_margin") && e.contains("feasibility"), "{e}");
+}

@@ -285,6 +285,20 @@ pub struct ObserverConfig {
     /// Solver backend for the LMI (`"clarabel"` default, or `"structured"`).
     #[serde(default)]
     pub solver: Option<SolverChoice>,
+    /// Which feasible point the LMI design returns (default `{ feasibility = 1e-6 }`).
+    #[serde(default)]
+    pub centering: Option<CenteringChoice>,
+}
+
+/// Which feasible point of an LMI is returned (phs-lmi's `Centering`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum CenteringChoice {
+    /// `{ max_margin = CAP }`: maximize the uniform relative margin τ of every block, τ ≤ CAP
+    /// (unique optimum when the cap is not active).
+    MaxMargin(f64),
+    /// `{ feasibility = MARGIN }`: any point with relative margin ≥ MARGIN on every block.
+    Feasibility(f64),
 }
 
 /// SDP backend.
@@ -333,6 +347,9 @@ pub struct FeedbackConfig {
     /// Solver backend (`"clarabel"` default, or `"structured"`).
     #[serde(default)]
     pub solver: Option<SolverChoice>,
+    /// Which feasible point the SDP returns (default `{ feasibility = 1e-6 }`).
+    #[serde(default)]
+    pub centering: Option<CenteringChoice>,
 }
 
 /// An OBSF design: an observer and a feedback parameter set, both by name.

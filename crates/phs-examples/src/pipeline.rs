@@ -10,7 +10,7 @@ use faer::Mat;
 use phs_core::dense::{matmul, sym_eigenvalues};
 use phs_core::{LinearPhs, PhController};
 use phs_discretize::{Discretized, PointQuantity};
-use phs_lmi::design::{DesignOptions, DesignRecord, Solver};
+use phs_lmi::design::{Centering, DesignOptions, DesignRecord, Solver};
 use phs_lmi::feedback::{AlphaChoice, Corollary2Params, FeedbackDesign};
 use phs_lmi::observer::{BPerp, Corollary1Params, LqeParams, ObserverGain};
 use phs_sim::{
@@ -21,8 +21,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{
-    BPerpChoice, BPerpNamed, FeedbackMethod, InitialState, Law, LoadedConfig, ModelConfig,
-    ObserverInit, ObserverMethod, OutputRowConfig, SolverChoice,
+    BPerpChoice, BPerpNamed, CenteringChoice, FeedbackMethod, InitialState, Law, LoadedConfig,
+    ModelConfig, ObserverInit, ObserverMethod, OutputRowConfig, SolverChoice,
 };
 use crate::matexpr::{MatContext, MatExpr};
 use crate::mems::{Mems, MemsEquilibrium, MemsParams};
@@ -177,6 +177,21 @@ fn with_step(time: TimeSettings, dt: f64) -> Result<TimeSettings, String> {
     })
 }
 
+/// The design layer's [`Centering`] of a config choice (the value must be in (0, 1)).
+fn centering_of(c: CenteringChoice) -> Result<Centering, String> {
+    let (name, v) = match c {
+        CenteringChoice::MaxMargin(v) => ("max_margin", v),
+        CenteringChoice::Feasibility(v) => ("feasibility", v),
+    };
+    if !(v > 0.0 && v < 1.0) {
+        return Err(format!("{name} = {v}: must be a relative margin in (0, 1)"));
+    }
+    Ok(match c {
+        CenteringChoice::MaxMargin(cap) => Centering::MaxMargin { cap },
+        CenteringChoice::Feasibility(margin) => Centering::Feasibility { margin },
+    })
+}
+
 fn err(loaded: &LoadedConfig, path: &str, msg: impl Into<String>) -> String {
     loaded.error(path, msg).to_string()
 }
@@ -249,6 +264,10 @@ impl Setup {
         let mut opts = base.clone();
         if let Some(s) = o.solver {
             opts.solver = solver_of(s);
+        }
+        if let Some(c) = o.centering {
+            opts.centering =
+                centering_of(c).map_err(|m| err(&self.loaded, &format!("{path}.centering"), m))?;
         }
         let req = |field: &str, v: &Option<MatExpr>| -> Result<MatExpr, String> {
             v.clone().ok_or_else(|| {
@@ -421,6 +440,10 @@ impl Setup {
         let mut opts = base.clone();
         if let Some(s) = f.solver {
             opts.solver = solver_of(s);
+        }
+        if let Some(c) = f.centering {
+            opts.centering =
+                centering_of(c).map_err(|m| err(&self.loaded, &format!("{fpath}.centering"), m))?;
         }
         let params = Corollary2Params {
             gamma1: self.param(
