@@ -13,7 +13,6 @@
 //! `r_S = C + 𝒜ᵀ(y) − S`, `r_p = −b − 𝒜(Z)`, `M = 𝒜(W 𝒜ᵀ(·) W)`.
 
 use faer::Mat;
-use rayon::prelude::*;
 
 use super::dense::{
     chol, chol_in_place, chol_solve_in_place, fro, inner, lambda_min, mm, solve_lt, svd_u, sym, wrw,
@@ -355,10 +354,7 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
         }
 
         // NT scaling.
-        let nt_all: Vec<Option<Nt>> = (0..nb)
-            .into_par_iter()
-            .map(|k| nt_scaling(&s[k], &z[k]))
-            .collect();
+        let nt_all: Vec<Option<Nt>> = (0..nb).map(|k| nt_scaling(&s[k], &z[k])).collect();
         let mut nts = Vec::with_capacity(nb);
         for nt in nt_all {
             match nt {
@@ -424,7 +420,6 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
         // shift distorted (each costs about one iteration) where plain refinement stalls.
         let direction = |rc: &[Mat<f64>]| -> (Vec<f64>, Vec<Mat<f64>>, Vec<Mat<f64>>) {
             let t: Vec<Mat<f64>> = (0..nb)
-                .into_par_iter()
                 .map(|k| &rc[k] - &wrw(fac.w[k].as_ref(), r_s[k].as_ref()))
                 .collect();
             let at = model.adj(&t);
@@ -433,7 +428,6 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
             let ldy = model.lin(&dy);
             let mut ds: Vec<Mat<f64>> = (0..nb).map(|k| &r_s[k] + &ldy[k]).collect();
             let mut dz: Vec<Mat<f64>> = (0..nb)
-                .into_par_iter()
                 .map(|k| sym((&rc[k] - &wrw(fac.w[k].as_ref(), ds[k].as_ref())).as_ref()))
                 .collect();
             let resid = |dz: &[Mat<f64>]| -> Vec<f64> {
@@ -458,7 +452,6 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
                 }
                 let lp = model.lin(&pdir);
                 let wlw: Vec<Mat<f64>> = (0..nb)
-                    .into_par_iter()
                     .map(|k| wrw(fac.w[k].as_ref(), lp[k].as_ref()))
                     .collect();
                 let q = model.adj(&wlw);
@@ -500,7 +493,6 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
         // Scaled directions and the largest feasible steps.
         let scaled = |ds: &[Mat<f64>], dz: &[Mat<f64>]| -> (Vec<Mat<f64>>, Vec<Mat<f64>>) {
             let dsh = (0..nb)
-                .into_par_iter()
                 .map(|k| {
                     sym(mm(
                         mm(nts[k].g.transpose(), ds[k].as_ref()).as_ref(),
@@ -510,7 +502,6 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
                 })
                 .collect();
             let dzh = (0..nb)
-                .into_par_iter()
                 .map(|k| {
                     sym(mm(
                         mm(nts[k].ginv.as_ref(), dz[k].as_ref()).as_ref(),
@@ -523,7 +514,6 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
         };
         let steps_of = |dsh: &[Mat<f64>], dzh: &[Mat<f64>]| -> Option<(f64, f64)> {
             let per: Vec<Option<(f64, f64)>> = (0..nb)
-                .into_par_iter()
                 .map(|k| {
                     Some((
                         max_step(&nts[k].lam, &dsh[k])?,
@@ -564,7 +554,6 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
         // Corrector: V∘(ΔẐ + ΔŜ) = σμI − ΔẐ_a∘ΔŜ_a − V², i.e. R̂ = L_V⁻¹(σμI − ΔẐ_a∘ΔŜ_a) − V,
         // R_c = G R̂ Gᵀ = G L_V⁻¹(σμI − ΔẐ_a∘ΔŜ_a) Gᵀ − Z.
         let rc: Vec<Mat<f64>> = (0..nb)
-            .into_par_iter()
             .map(|k| {
                 let lam = &nts[k].lam;
                 let kk = lam.len();

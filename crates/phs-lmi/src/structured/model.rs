@@ -8,8 +8,6 @@
 
 use std::collections::BTreeMap;
 
-use rayon::prelude::*;
-
 use faer::{Mat, MatMut, MatRef};
 
 use super::dense::{fro, inner, mm, mm_tn, wrw};
@@ -366,7 +364,7 @@ impl Model {
             })
             .collect();
         self.blocks
-            .par_iter()
+            .iter()
             .map(|blk| {
                 let s = blk.size();
                 let mut out = Mat::<f64>::zeros(s, s);
@@ -395,40 +393,25 @@ impl Model {
 
     /// The adjoint `𝒜(R)_i = Σ_k ⟨F_{k,i}, R_k⟩`.
     pub(crate) fn adj(&self, r: &[Mat<f64>]) -> Vec<f64> {
-        // Per-block contributions in parallel (sparse: each term touches its variable's
-        // coordinates), added in block order — the same sums on any thread count.
-        let parts: Vec<Vec<(usize, Mat<f64>)>> = self
-            .blocks
-            .par_iter()
-            .zip(r)
-            .map(|(blk, rk)| {
-                blk.terms
-                    .iter()
-                    .map(|t| match t {
-                        ITerm::Cong { var, a, b } => {
-                            (*var, cong_adjoint(a.as_ref(), b.as_ref(), rk.as_ref()))
-                        }
-                        ITerm::Scal { var, m } => {
-                            let v = inner(m.as_ref(), rk.as_ref());
-                            (*var, Mat::from_fn(1, 1, |_, _| v))
-                        }
-                    })
-                    .collect()
-            })
-            .collect();
         let mut out = vec![0.0; self.m];
-        for part in &parts {
-            for (var, h) in part {
-                match self.vars[*var] {
-                    IVar::Sym { off, k } => {
-                        debug_assert_eq!(h.nrows(), k);
+        for (blk, rk) in self.blocks.iter().zip(r) {
+            for t in &blk.terms {
+                match t {
+                    ITerm::Cong { var, a, b } => {
+                        let IVar::Sym { off, k } = self.vars[*var] else {
+                            unreachable!()
+                        };
+                        let h = cong_adjoint(a.as_ref(), b.as_ref(), rk.as_ref());
                         for q in 0..k {
                             for p in 0..=q {
                                 out[off + sidx(p, q)] += h[(p, q)];
                             }
                         }
+                        debug_assert_eq!(h.nrows(), k);
                     }
-                    IVar::Scalar { off } => out[off] += h[(0, 0)],
+                    ITerm::Scal { var, m } => {
+                        out[self.vars[*var].off()] += inner(m.as_ref(), rk.as_ref());
+                    }
                 }
             }
         }
