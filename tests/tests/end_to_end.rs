@@ -207,3 +207,82 @@ fn mems_table_iv_lmi_observer_is_certified() {
     assert!(cert.pass, "{:?}", cert.failures);
     assert!(cert.error_dynamics.margin > 0.0);
 }
+
+/// Issue 7: on a max-margin objective with an inactive cap (a unique optimum, so both backends
+/// must return the same point up to their tolerances) Clarabel and the structured backend give
+/// certified designs whose gains and closed-loop settling times agree. The paper's beam with the
+/// LQE observer (unique: a CARE) and Table II's LQE column for Corollary 2; the loop is simulated
+/// on an n_d = 30 plant with 1 ms steps for the paper's 15 s.
+#[test]
+fn structured_and_clarabel_agree_on_the_max_margin_design() {
+    use phs_lmi::design::{Centering, Solver};
+    let base = default_config("timoshenko");
+    // Let the options choose the backend (the config pins `solver = "structured"`).
+    let text = base.source.replace("solver = \"structured\"", "");
+    let mut l = parse_config(&text, std::path::Path::new("configs/timoshenko.toml")).unwrap();
+    l.base_dir = base.base_dir.clone();
+    let setup = Setup::new(l).unwrap();
+    let plant = setup.plant(Some(30)).unwrap();
+    let time = phs_examples::pipeline::TimeSettings {
+        horizon: 15.0,
+        dt: 1e-3,
+        record_every: 10,
+    };
+    let mut runs = Vec::new();
+    for solver in [Solver::Clarabel, Solver::Structured] {
+        let opts = DesignOptions {
+            solver,
+            centering: Centering::MaxMargin { cap: 0.9 },
+            ..DesignOptions::default()
+        };
+        let set = phs_examples::runner::design_for(&setup, &["obsf_lqe".into()], &opts).unwrap();
+        let d = set.designs["obsf_lqe"]
+            .as_ref()
+            .unwrap_or_else(|e| panic!("{solver:?}: {e}"));
+        assert!(d.record.certificate.pass, "{solver:?}: certificate failed");
+        let want = match solver {
+            Solver::Clarabel => "clarabel",
+            Solver::Structured => "structured",
+        };
+        let stages = &d.record.solver.stages;
+        assert!(
+            stages.iter().any(|s| s.backend == want),
+            "{solver:?}: {stages:?}"
+        );
+        let tau: Vec<f64> = stages.iter().filter_map(|s| s.margin).collect();
+        assert!(
+            tau.iter().all(|&t| t > 0.0 && t < 0.5),
+            "{solver:?}: the cap must be inactive, τ* = {tau:?}"
+        );
+        let sim = setup
+            .run_scenario(&plant, &set, "obsf_lqe", Some(time))
+            .unwrap();
+        let w = sim.trajectory.signal("C_w").unwrap().to_vec();
+        runs.push((d.record.k.clone(), tau, sim.metrics.settling.time(), w));
+    }
+    let (k0, tau0, t0, w0) = &runs[0];
+    let (k1, tau1, t1, w1) = &runs[1];
+    let dk = (k0 - k1).norm_max() / k0.norm_max();
+    assert!(
+        (tau0[0] - tau1[0]).abs() <= 1e-6 * tau0[0],
+        "τ* {tau0:?} vs {tau1:?}"
+    );
+    // The optimal margin is unique (τ* agrees to 1e−9) but the objective is flat along some
+    // directions of X at the solvers' 1e−8 gap: measured ‖K_c − K_s‖/‖K‖ = 5.7e−3, settling
+    // times 8.6420 vs 8.6414 s.
+    assert!(dk < 2e-2, "K differs by {dk:e}");
+    let dw = w0
+        .iter()
+        .zip(w1)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        dw <= 1e-3 * w0[0].abs(),
+        "tip displacements differ by {dw:e}"
+    );
+    match (t0, t1) {
+        (Some(a), Some(b)) => assert!((a - b).abs() <= 1e-3 * a, "settling {a} vs {b}"),
+        (None, None) => {}
+        _ => panic!("one loop settles, the other does not: {t0:?} vs {t1:?}"),
+    }
+}
