@@ -515,8 +515,16 @@ impl Model {
                 }
             }
         }
-        for ((ot, ou), (kt, ku, same, pqrt)) in &groups {
-            cong_cong(out.as_mut(), *ot, *kt, *ou, *ku, *same, pqrt);
+        for (&(ot, ou), (kt, ku, same, pqrt)) in &groups {
+            let g = CongGroup {
+                ot,
+                kt: *kt,
+                ou,
+                ku: *ku,
+                same: *same,
+                pqrt,
+            };
+            cong_cong(out.as_mut(), &g);
         }
     }
 }
@@ -551,16 +559,7 @@ pub(crate) fn cong_adjoint(a: MatRef<'_, f64>, b: MatRef<'_, f64>, r: MatRef<'_,
 /// `⟨a_p b_qᵀ + b_q a_pᵀ, W (c_r d_sᵀ + d_s c_rᵀ) W⟩ = 2 (P_pr T_qs + Q_ps R_qr)`, summed over
 /// the symmetrisations `(p,q),(q,p)` and `(r,s),(s,r)` of the basis elements (halved on a
 /// diagonal index).
-#[allow(clippy::too_many_arguments)]
-fn cong_cong(
-    out: MatMut<'_, f64>,
-    ot: usize,
-    kt: usize,
-    ou: usize,
-    ku: usize,
-    same: bool,
-    pqrt: &[[Mat<f64>; 4]],
-) {
+fn cong_cong(out: MatMut<'_, f64>, g: &CongGroup<'_>) {
     // Runtime dispatch to wider vector units: the crate is compiled for baseline x86-64 (SSE2),
     // and this loop is ~1/4 of an iteration at the beam's size. The kernel is element-wise
     // (no reductions, and Rust never contracts `a*b + c` into an FMA), so every path computes
@@ -569,57 +568,50 @@ fn cong_cong(
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU supports AVX-512F (checked above).
-            return unsafe { cong_cong_avx512(out, ot, kt, ou, ku, same, pqrt) };
+            return unsafe { cong_cong_avx512(out, g) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2 (checked above).
-            return unsafe { cong_cong_avx2(out, ot, kt, ou, ku, same, pqrt) };
+            return unsafe { cong_cong_avx2(out, g) };
         }
     }
-    cong_cong_kernel(out, ot, kt, ou, ku, same, pqrt)
+    cong_cong_kernel(out, g)
+}
+
+/// One group of congruence–congruence contributions: variable offsets and sizes of the row
+/// (`t`) and column (`u`) variables, whether they are the same variable (lower triangle only),
+/// and `[P, Q, R, T]` of every block.
+struct CongGroup<'a> {
+    ot: usize,
+    kt: usize,
+    ou: usize,
+    ku: usize,
+    same: bool,
+    pqrt: &'a [[Mat<f64>; 4]],
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn cong_cong_avx512(
-    out: MatMut<'_, f64>,
-    ot: usize,
-    kt: usize,
-    ou: usize,
-    ku: usize,
-    same: bool,
-    pqrt: &[[Mat<f64>; 4]],
-) {
-    cong_cong_kernel(out, ot, kt, ou, ku, same, pqrt)
+unsafe fn cong_cong_avx512(out: MatMut<'_, f64>, g: &CongGroup<'_>) {
+    cong_cong_kernel(out, g)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn cong_cong_avx2(
-    out: MatMut<'_, f64>,
-    ot: usize,
-    kt: usize,
-    ou: usize,
-    ku: usize,
-    same: bool,
-    pqrt: &[[Mat<f64>; 4]],
-) {
-    cong_cong_kernel(out, ot, kt, ou, ku, same, pqrt)
+unsafe fn cong_cong_avx2(out: MatMut<'_, f64>, g: &CongGroup<'_>) {
+    cong_cong_kernel(out, g)
 }
 
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn cong_cong_kernel(
-    mut out: MatMut<'_, f64>,
-    ot: usize,
-    kt: usize,
-    ou: usize,
-    ku: usize,
-    same: bool,
-    pqrt: &[[Mat<f64>; 4]],
-) {
+fn cong_cong_kernel(mut out: MatMut<'_, f64>, g: &CongGroup<'_>) {
+    let CongGroup {
+        ot,
+        kt,
+        ou,
+        ku,
+        same,
+        pqrt,
+    } = *g;
     for s in 0..ku {
         for rr in 0..=s {
             let j = ou + sidx(rr, s);
