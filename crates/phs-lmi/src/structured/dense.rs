@@ -398,68 +398,48 @@ pub(crate) fn lambda_min(a: MatRef<'_, f64>) -> Option<f64> {
     let mut w = vec![0.0; n];
     let mut z = [0.0f64; 1];
     let mut isuppz = [0i32; 2];
+    // First pass: workspace query (lwork = liwork = −1); second pass: the computation.
     let (mut lwork, mut liwork) = (-1i32, -1i32);
-    let (mut wq, mut iwq) = ([0.0f64; 1], [0i32; 1]);
-    // SAFETY (both calls): `buf` is n×n column-major (lda = n), `w` has n entries; with
-    // jobz = 'N' the eigenvector array is not referenced (ldz = 1 is allowed); the first call
-    // is a workspace query.
-    unsafe {
-        lapack::dsyevr(
-            b'N',
-            b'I',
-            b'L',
-            ni,
-            &mut buf,
-            ni,
-            0.0,
-            0.0,
-            1,
-            1,
-            0.0,
-            &mut m_found,
-            &mut w,
-            &mut z,
-            1,
-            &mut isuppz,
-            &mut wq,
-            lwork,
-            &mut iwq,
-            liwork,
-            &mut info,
-        )
-    };
-    if info != 0 {
-        return None;
+    let (mut work, mut iwork) = (vec![0.0f64; 1], vec![0i32; 1]);
+    for pass in 0..2 {
+        // SAFETY: `buf` is n×n column-major (lda = n), `w` has n entries, `work`/`iwork` have
+        // `lwork`/`liwork` entries (or 1 for the query); with jobz = 'N' the eigenvector array
+        // is not referenced (ldz = 1 is allowed).
+        unsafe {
+            lapack::dsyevr(
+                b'N',
+                b'I',
+                b'L',
+                ni,
+                &mut buf,
+                ni,
+                0.0,
+                0.0,
+                1,
+                1,
+                0.0,
+                &mut m_found,
+                &mut w,
+                &mut z,
+                1,
+                &mut isuppz,
+                &mut work,
+                lwork,
+                &mut iwork,
+                liwork,
+                &mut info,
+            )
+        };
+        if info != 0 {
+            return None;
+        }
+        if pass == 0 {
+            lwork = (work[0] as i32).max(1);
+            liwork = iwork[0].max(1);
+            work = vec![0.0; lwork as usize];
+            iwork = vec![0; liwork as usize];
+        }
     }
-    lwork = wq[0] as i32;
-    liwork = iwq[0];
-    let mut work = vec![0.0; lwork.max(1) as usize];
-    let mut iwork = vec![0i32; liwork.max(1) as usize];
-    unsafe {
-        lapack::dsyevr(
-            b'N',
-            b'I',
-            b'L',
-            ni,
-            &mut buf,
-            ni,
-            0.0,
-            0.0,
-            1,
-            1,
-            0.0,
-            &mut m_found,
-            &mut w,
-            &mut z,
-            1,
-            &mut isuppz,
-            &mut work,
-            lwork,
-            &mut iwork,
-            liwork,
-            &mut info,
-        )
-    };
     (info == 0 && m_found == 1 && w[0].is_finite()).then_some(w[0])
 }
 
