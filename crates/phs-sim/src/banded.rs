@@ -143,6 +143,9 @@ struct Pairs {
     bwd: Vec<f64>,
     /// Bandwidths `(k_l, u_w)` of each lane (in pairs).
     lane_bw: (usize, usize),
+    /// Whether the bulk recurrences run as fused multiply-adds on both lanes at once
+    /// ([`pairs_fma`]; x86-64 with FMA, detected at run time).
+    fma: bool,
 }
 
 /// Twisted ordering of a band ordering `perm` (new ↔ old as for [`rcm`]): new position `2t` is
@@ -386,6 +389,7 @@ impl BandLu {
             tb,
             bwd,
             lane_bw: (lkl, lku),
+            fma: pairs_fma::available(),
         })
     }
 
@@ -622,6 +626,12 @@ impl BandLu {
         let tf = p.tf;
         let c = &p.fwd[..8 * tf];
         let b = &mut b[..2 * tf + 6];
+        #[cfg(target_arch = "x86_64")]
+        if p.fma {
+            // SAFETY: `p.fma` is only set where the CPU has FMA (`pairs_fma::available`).
+            unsafe { pairs_fma::fwd(c, b) };
+            return;
+        }
         let (mut a0, mut b0, mut a1, mut b1, mut a2, mut b2) = (b[0], b[1], b[2], b[3], b[4], b[5]);
         {
             // Pair t is written while pair t + 3 is read: shared cells let both iterators
@@ -646,33 +656,17 @@ impl BandLu {
         b[2 * tf..2 * tf + 6].copy_from_slice(&[a0, b0, a1, b1, a2, b2]);
     }
 
-    /// Solves `A s = b` like [`Self::solve_padded`] and applies `x_j ← x_j + 2(s_j − p0_j k0 −
-    /// p1_j k1)` (the midpoint update with a two-port correction; `p0`, `p1` are zero from
-    /// index `np` on, where the products are skipped). With the two-chain kernels
-    /// the update is fused into the back substitution (it fills the idle issue slots of the
-    /// recurrences); `bp` then holds no useful values on exit, but its padding stays zero.
-    #[allow(clippy::too_many_arguments)]
-    pub fn solve_update2(
-        &self,
-        bp: &mut [f64],
-        x: &mut [f64],
-        p0: &[f64],
-        p1: &[f64],
-        k0: f64,
-        k1: f64,
-        np: usize,
-    ) {
+    /// Solves `A s = b` like [`Self::solve_padded`] and applies the midpoint update
+    /// `x ← x + 2s`. With the two-chain kernels the update is fused into the back substitution
+    /// (each `s_j` is added to `x_j` as it becomes final, so `s` is never stored); `bp` then
+    /// holds no useful values on exit, but its padding stays zero.
+    pub fn solve_add_twice(&self, bp: &mut [f64], x: &mut [f64]) {
         let (n, kl, uw) = (self.n, self.kl, self.uw);
-        assert!(bp.len() == uw + n + kl && x.len() == n && p0.len() == n && p1.len() == n);
-        debug_assert!(p0[np.min(n)..]
-            .iter()
-            .chain(&p1[np.min(n)..])
-            .all(|&v| v == 0.0));
-        let upd = |x: &mut f64, s: f64, q0: f64, q1: f64| *x += 2.0 * (s - q0 * k0 - q1 * k1);
+        assert!(bp.len() == uw + n + kl && x.len() == n);
         let Some(p) = &self.pairs else {
             self.solve_padded(bp);
-            for (((o, &s), &q0), &q1) in x.iter_mut().zip(&bp[uw..uw + n]).zip(p0).zip(p1) {
-                upd(o, s, q0, q1);
+            for (o, &s) in x.iter_mut().zip(&bp[uw..uw + n]) {
+                *o += 2.0 * s;
             }
             return;
         };
@@ -681,20 +675,26 @@ impl BandLu {
         self.bwd_loop_from(bp, 2 * p.tb);
         let s = &bp[uw..uw + n];
         for j in 2 * p.tb..n {
-            upd(&mut x[j], s[j], p0[j], p1[j]);
+            x[j] += 2.0 * s[j];
         }
         // Bulk: as `bwd_pairs`, without storing s.
         let tb = p.tb;
         let c = &p.bwd[..6 * tb];
         let b = &bp[uw..uw + 2 * tb];
-        let (x, p0, p1) = (&mut x[..2 * tb], &p0[..2 * tb], &p1[..2 * tb]);
+        let x = &mut x[..2 * tb];
+        #[cfg(target_arch = "x86_64")]
+        if p.fma {
+            // SAFETY: `p.fma` is only set where the CPU has FMA (`pairs_fma::available`).
+            unsafe { pairs_fma::bwd_add_twice(c, b, x) };
+            return;
+        }
         let at = |q: usize| (b[2 * q], b[2 * q + 1]);
         let (mut ca, mut cb) = at(tb - 1);
         let (mut a0, mut b0) = at(tb - 2);
         let (mut a1, mut b1) = at(tb - 3);
         let (mut a2, mut b2) = at(tb - 4);
         // Iterators instead of indices (no bounds checks in the loop): pair t of the
-        // coefficients, of x, p0, p1, and pair t − 4 of b (zero below 0).
+        // coefficients and of x, and pair t − 4 of b (zero below 0).
         let ahead = b[..2 * (tb - 4)]
             .chunks_exact(2)
             .rev()
@@ -703,35 +703,19 @@ impl BandLu {
         let rows = c
             .chunks_exact(6)
             .zip(x.chunks_exact_mut(2))
-            .zip(p0.chunks_exact(2).zip(p1.chunks_exact(2)))
             .rev()
             .zip(ahead);
-        // Pairs t ≥ tp have p0 = p1 = 0 there: the update is x ← x + 2s.
-        let tp = np.div_ceil(2).min(tb);
-        let mut rows = rows.enumerate();
-        macro_rules! pair_step {
-            ($ct:expr, $na:expr, $nb:expr) => {{
-                let ct = $ct;
-                let (xa, xb) = (ca, cb);
-                ca = a0 - ct[0] * xa;
-                cb = b0 - ct[1] * xb;
-                a0 = a1 - ct[2] * xa;
-                b0 = b1 - ct[3] * xb;
-                a1 = a2 - ct[4] * xa;
-                b1 = b2 - ct[5] * xb;
-                (a2, b2) = ($na, $nb);
-                (xa, xb)
-            }};
-        }
-        for (_, (((ct, xt), _), (na, nb))) in rows.by_ref().take(tb - tp) {
-            let (xa, xb) = pair_step!(ct, na, nb);
+        for ((ct, xt), (na, nb)) in rows {
+            let (xa, xb) = (ca, cb);
+            ca = a0 - ct[0] * xa;
+            cb = b0 - ct[1] * xb;
+            a0 = a1 - ct[2] * xa;
+            b0 = b1 - ct[3] * xb;
+            a1 = a2 - ct[4] * xa;
+            b1 = b2 - ct[5] * xb;
+            (a2, b2) = (na, nb);
             xt[0] += 2.0 * xa;
             xt[1] += 2.0 * xb;
-        }
-        for (_, (((ct, xt), (q0, q1)), (na, nb))) in rows {
-            let (xa, xb) = pair_step!(ct, na, nb);
-            upd(&mut xt[0], xa, q0[0], q1[0]);
-            upd(&mut xt[1], xb, q0[1], q1[1]);
         }
     }
 
@@ -764,6 +748,12 @@ impl BandLu {
         let tb = p.tb;
         let c = &p.bwd[..6 * tb];
         let b = &mut b[..2 * tb];
+        #[cfg(target_arch = "x86_64")]
+        if p.fma {
+            // SAFETY: `p.fma` is only set where the CPU has FMA (`pairs_fma::available`).
+            unsafe { pairs_fma::bwd(c, b) };
+            return;
+        }
         let at = |b: &[f64], q: usize| (b[2 * q], b[2 * q + 1]);
         // cur = pair tb − 1, w_s = pair tb − 2 − s (tb ≥ 4).
         let (mut ca, mut cb) = at(b, tb - 1);
@@ -782,6 +772,126 @@ impl BandLu {
             a1 = a2 - ct[4] * xa;
             b1 = b2 - ct[5] * xb;
             (a2, b2) = if t >= 4 { at(b, t - 4) } else { (0.0, 0.0) };
+        }
+    }
+}
+
+/// The two-chain bulk recurrences with both lanes in one 128-bit register and one fused
+/// multiply-add per band entry.
+///
+/// Each pair step of the forward elimination and of the back substitution has a loop-carried
+/// dependency `x_{t+1} = w − c·x_t`: as a multiply then a subtraction it costs the sum of both
+/// latencies per step, as one `vfnmadd` one latency. The portable kernels cannot use it (Rust
+/// never contracts `w − c·x` on its own, and with `f64::mul_add` LLVM packs two pairs into one
+/// 256-bit register with lane shuffles on the dependency chain). With FMA the computed
+/// solution differs from the portable kernels' by rounding only (one rounding per entry
+/// instead of two); it is the same on every CPU that has FMA.
+mod pairs_fma {
+    /// Whether this CPU runs the kernels of this module.
+    pub(super) fn available() -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            std::arch::is_x86_feature_detected!("fma")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    pub(super) use kernels::*;
+
+    #[cfg(target_arch = "x86_64")]
+    mod kernels {
+        use std::arch::x86_64::{
+            __m128d, _mm_add_pd, _mm_fnmadd_pd, _mm_loadu_pd, _mm_mul_pd, _mm_setzero_pd,
+            _mm_storeu_pd,
+        };
+
+        /// Forward elimination as [`super::super::BandLu::fwd_pairs`] (`c`: 8 entries per
+        /// pair, `b`: `2·tf + 6` entries).
+        ///
+        /// # Safety
+        /// The CPU must support FMA.
+        #[target_feature(enable = "fma")]
+        pub(in super::super) unsafe fn fwd(c: &[f64], b: &mut [f64]) {
+            let tf = c.len() / 8;
+            assert!(c.len() == 8 * tf && b.len() == 2 * tf + 6);
+            let (c, b) = (c.as_ptr(), b.as_mut_ptr());
+            // SAFETY (all pointer accesses): pair t reads c[8t..8t+8] and b[2t+6..2t+8] and
+            // writes b[2t..2t+2], t < tf; the lengths were asserted above.
+            unsafe {
+                let (mut w0, mut w1, mut w2) = (
+                    _mm_loadu_pd(b),
+                    _mm_loadu_pd(b.add(2)),
+                    _mm_loadu_pd(b.add(4)),
+                );
+                for t in 0..tf {
+                    let ct = c.add(8 * t);
+                    let x = w0;
+                    _mm_storeu_pd(b.add(2 * t), _mm_mul_pd(x, _mm_loadu_pd(ct.add(6))));
+                    w0 = _mm_fnmadd_pd(_mm_loadu_pd(ct), x, w1);
+                    w1 = _mm_fnmadd_pd(_mm_loadu_pd(ct.add(2)), x, w2);
+                    w2 = _mm_fnmadd_pd(_mm_loadu_pd(ct.add(4)), x, _mm_loadu_pd(b.add(2 * t + 6)));
+                }
+                _mm_storeu_pd(b.add(2 * tf), w0);
+                _mm_storeu_pd(b.add(2 * tf + 2), w1);
+                _mm_storeu_pd(b.add(2 * tf + 4), w2);
+            }
+        }
+
+        /// Back substitution as [`super::super::BandLu::bwd_pairs`] (`c`: 6 entries per pair,
+        /// `b`: `2·tb` entries, `tb ≥ 4`); with `add_twice` the solution is not stored but
+        /// added twice to `x` instead (`x` then has `2·tb` entries).
+        ///
+        /// # Safety
+        /// The CPU must support FMA; `b` and `x` are valid for `2·c.len()/6` entries, `x` only
+        /// read and written when `add_twice`, `b` only written when not.
+        #[inline(always)]
+        unsafe fn bwd_impl(c: &[f64], b: *mut f64, x: *mut f64, add_twice: bool) {
+            let tb = c.len() / 6;
+            assert!(c.len() == 6 * tb && tb >= 4);
+            let c = c.as_ptr();
+            // SAFETY (all pointer accesses): pair t reads c[6t..6t+6] and b[2t−8..2t−6] (when
+            // t ≥ 4) and reads/writes b or x at [2t..2t+2], t < tb (caller's contract).
+            unsafe {
+                let at = |q: usize| _mm_loadu_pd(b.add(2 * q));
+                let (mut cur, mut w0, mut w1, mut w2) =
+                    (at(tb - 1), at(tb - 2), at(tb - 3), at(tb - 4));
+                for t in (0..tb).rev() {
+                    let ct = c.add(6 * t);
+                    let s: __m128d = cur;
+                    if add_twice {
+                        let xt = x.add(2 * t);
+                        _mm_storeu_pd(xt, _mm_add_pd(_mm_loadu_pd(xt), _mm_add_pd(s, s)));
+                    } else {
+                        _mm_storeu_pd(b.add(2 * t), s);
+                    }
+                    cur = _mm_fnmadd_pd(_mm_loadu_pd(ct), s, w0);
+                    w0 = _mm_fnmadd_pd(_mm_loadu_pd(ct.add(2)), s, w1);
+                    w1 = _mm_fnmadd_pd(_mm_loadu_pd(ct.add(4)), s, w2);
+                    w2 = if t >= 4 { at(t - 4) } else { _mm_setzero_pd() };
+                }
+            }
+        }
+
+        /// # Safety
+        /// The CPU must support FMA.
+        #[target_feature(enable = "fma")]
+        pub(in super::super) unsafe fn bwd(c: &[f64], b: &mut [f64]) {
+            assert_eq!(b.len(), c.len() / 3);
+            // SAFETY: `b` has the 2·tb entries `bwd_impl` accesses; `x` is not used.
+            unsafe { bwd_impl(c, b.as_mut_ptr(), std::ptr::null_mut(), false) }
+        }
+
+        /// # Safety
+        /// The CPU must support FMA.
+        #[target_feature(enable = "fma")]
+        pub(in super::super) unsafe fn bwd_add_twice(c: &[f64], b: &[f64], x: &mut [f64]) {
+            assert!(b.len() == c.len() / 3 && x.len() == b.len());
+            // SAFETY: `b` (only read) and `x` have the 2·tb entries `bwd_impl` accesses.
+            unsafe { bwd_impl(c, b.as_ptr().cast_mut(), x.as_mut_ptr(), true) }
         }
     }
 }
@@ -870,36 +980,59 @@ mod tests {
     }
 
     #[test]
-    fn fused_update_with_truncated_port_response_matches_solve_then_update() {
-        let n = 120;
-        let a = band(n, 3, 3, 9);
-        let perm = twist(&(0..n).collect::<Vec<_>>());
-        let lu = BandLu::factor("twisted", &a.permute_sym(&inverse_perm(&perm))).unwrap();
-        assert!(lu.two_chain());
-        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.3).sin()).collect();
-        let s = solve(&lu, &b);
-        for np in [0, 1, 37, 64, n] {
-            let p0: Vec<f64> = (0..n)
-                .map(|i| if i < np { 0.1 * i as f64 } else { 0.0 })
-                .collect();
-            let p1: Vec<f64> = (0..n)
-                .map(|i| if i < np { 1.0 / (1 + i) as f64 } else { 0.0 })
-                .collect();
-            let (k0, k1) = (0.7, -1.3);
+    fn fused_midpoint_update_matches_solve_then_update() {
+        for (n, twisted) in [(120, true), (121, true), (40, false)] {
+            let a = band(n, 3, 3, 9);
+            let a = if twisted {
+                let perm = twist(&(0..n).collect::<Vec<_>>());
+                a.permute_sym(&inverse_perm(&perm))
+            } else {
+                a
+            };
+            let lu = BandLu::factor("band", &a).unwrap();
+            assert_eq!(lu.two_chain(), twisted);
+            let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.3).sin()).collect();
+            let s = solve(&lu, &b);
             let x0: Vec<f64> = (0..n).map(|i| (i as f64 * 0.11).cos()).collect();
             let mut x = x0.clone();
             let mut bp = vec![0.0; lu.padded_len()];
             let off = lu.pad_offset();
             bp[off..off + n].copy_from_slice(&b);
-            lu.solve_update2(&mut bp, &mut x, &p0, &p1, k0, k1, np);
+            lu.solve_add_twice(&mut bp, &mut x);
             assert!(bp[..off].iter().chain(&bp[off + n..]).all(|&v| v == 0.0));
             for i in 0..n {
-                let want = x0[i] + 2.0 * (s[i] - p0[i] * k0 - p1[i] * k1);
-                assert!(
-                    (x[i] - want).abs() <= 1e-14 * (1.0 + want.abs()),
-                    "np = {np}, i = {i}"
-                );
+                // Same operations in the same order as solve-then-update: bit-identical.
+                assert_eq!(x[i], x0[i] + 2.0 * s[i], "n = {n}, i = {i}");
             }
+        }
+    }
+
+    #[test]
+    fn fma_and_portable_two_chain_kernels_agree_to_rounding() {
+        let n = 200;
+        let a = band(n, 3, 3, 5);
+        let perm = twist(&(0..n).collect::<Vec<_>>());
+        let lu = BandLu::factor("twisted", &a.permute_sym(&inverse_perm(&perm))).unwrap();
+        assert!(lu.two_chain());
+        let mut portable = lu.clone();
+        portable.pairs.as_mut().unwrap().fma = false;
+        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).cos()).collect();
+        let (s, s0) = (solve(&lu, &b), solve(&portable, &b));
+        for i in 0..n {
+            assert!(
+                (s[i] - s0[i]).abs() <= 1e-14 * (1.0 + s0[i].abs()),
+                "i = {i}"
+            );
+        }
+        // The fused update uses the same kernels as the plain solve on either path.
+        for f in [&lu, &portable] {
+            let mut x = vec![1.0; n];
+            let mut bp = vec![0.0; f.padded_len()];
+            let off = f.pad_offset();
+            bp[off..off + n].copy_from_slice(&b);
+            f.solve_add_twice(&mut bp, &mut x);
+            let s = solve(f, &b);
+            assert!((0..n).all(|i| x[i] == 1.0 + 2.0 * s[i]));
         }
     }
 

@@ -243,26 +243,101 @@ pub(crate) fn gemv_acc(m: &[f64], rows: usize, x: &[f64], out: &mut [f64]) {
     }
 }
 
-/// `out = M x` for a column-major `rows×cols` matrix, eight rows at a time in registers (same
-/// summation order over the columns as [`gemv_acc`] on a zeroed `out`).
+/// `out = M x` for a column-major `rows×cols` matrix, a block of rows at a time with the
+/// block's sums in registers (same summation order over the columns as [`gemv_acc`] on a
+/// zeroed `out`, and no fused multiply-add: every path gives the same bits).
+///
+/// On x86-64 CPUs with AVX the blocks are 32 rows wide (eight 4-wide accumulators, enough
+/// independent additions to hide their latency); the baseline SSE2 build has registers for
+/// eight rows only. The controller's `S⁻¹x̂` (40×40 on the beam bench) is the largest dense
+/// product of a closed-loop step.
 pub(crate) fn gemv_set(m: &[f64], rows: usize, x: &[f64], out: &mut [f64]) {
-    let mut i0 = 0;
-    while i0 + 8 <= rows {
-        let mut acc = [0.0f64; 8];
+    assert!(m.len() >= rows * x.len() && out.len() >= rows);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: AVX is available on this CPU (checked just above).
+        unsafe { gemv_set_avx(m, rows, x, out) };
+        return;
+    }
+    let i0 = gemv_blocks::<8>(m, rows, x, out, 0);
+    gemv_rest(m, rows, x, out, i0);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn gemv_set_avx(m: &[f64], rows: usize, x: &[f64], out: &mut [f64]) {
+    let i0 = gemv_blocks::<32>(m, rows, x, out, 0);
+    let i0 = gemv_blocks::<8>(m, rows, x, out, i0);
+    gemv_rest(m, rows, x, out, i0);
+}
+
+/// Rows `i0..` of `out = M x` in blocks of `B`; returns the first row not done.
+#[inline(always)]
+fn gemv_blocks<const B: usize>(
+    m: &[f64],
+    rows: usize,
+    x: &[f64],
+    out: &mut [f64],
+    mut i0: usize,
+) -> usize {
+    while i0 + B <= rows {
+        let mut acc = [0.0f64; B];
         for (j, &xj) in x.iter().enumerate() {
-            let c = &m[j * rows + i0..j * rows + i0 + 8];
-            for r in 0..8 {
+            let c: &[f64; B] = m[j * rows + i0..j * rows + i0 + B]
+                .try_into()
+                .expect("B entries");
+            for r in 0..B {
                 acc[r] += c[r] * xj;
             }
         }
-        out[i0..i0 + 8].copy_from_slice(&acc);
-        i0 += 8;
+        out[i0..i0 + B].copy_from_slice(&acc);
+        i0 += B;
     }
+    i0
+}
+
+#[inline(always)]
+fn gemv_rest(m: &[f64], rows: usize, x: &[f64], out: &mut [f64], i0: usize) {
     for i in i0..rows {
         out[i] = x
             .iter()
             .enumerate()
-            .map(|(j, &xj)| m[j * rows + i] * xj)
-            .sum();
+            .fold(0.0, |acc, (j, &xj)| acc + m[j * rows + i] * xj);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gemv_set_gives_the_bits_of_the_sequential_sum_on_every_path() {
+        let cols = 13;
+        for rows in [1, 7, 8, 9, 31, 32, 33, 40, 45, 72] {
+            let m: Vec<f64> = (0..rows * cols)
+                .map(|k| ((k * 7919 % 1013) as f64 - 506.0) / 97.0)
+                .collect();
+            let x: Vec<f64> = (0..cols).map(|j| (j as f64 * 0.37).sin()).collect();
+            // Reference: out_i = ((0 + m_i0 x_0) + m_i1 x_1) + …, one rounding per operation.
+            let want: Vec<f64> = (0..rows)
+                .map(|i| {
+                    let mut s = 0.0;
+                    for (j, &xj) in x.iter().enumerate() {
+                        s += m[j * rows + i] * xj;
+                    }
+                    s
+                })
+                .collect();
+            let mut out = vec![f64::NAN; rows];
+            gemv_set(&m, rows, &x, &mut out);
+            assert_eq!(out, want, "rows = {rows}: dispatched path");
+            let mut out = vec![f64::NAN; rows];
+            let i0 = gemv_blocks::<8>(&m, rows, &x, &mut out, 0);
+            gemv_rest(&m, rows, &x, &mut out, i0);
+            assert_eq!(out, want, "rows = {rows}: portable path");
+            let mut acc = vec![0.0; rows];
+            gemv_acc(&m, rows, &x, &mut acc);
+            assert_eq!(acc, want, "rows = {rows}: gemv_acc");
+        }
     }
 }

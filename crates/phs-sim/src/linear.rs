@@ -20,8 +20,12 @@
 //! dense `n_c×n_c` Schur complement `S = M_cc − W C M_pp⁻¹ hB K`, `W = −h(G_y − G_uD)`:
 //!
 //! ```text
-//! s = M_pp⁻¹ a,   x̂_{k+½} = S⁻¹(b − W C s),   x_{k+½} = s − (M_pp⁻¹ hB) K x̂_{k+½}.
+//! s = M_pp⁻¹ a,   x̂_{k+½} = S⁻¹(b − W C s),   x_{k+½} = M_pp⁻¹(a − hB K x̂_{k+½}).
 //! ```
+//!
+//! `C s` is needed before `s` itself: it is `Zᵀa` with the precomputed port response
+//! `Z = M_pp⁻ᵀCᵀ`, so each step makes one band solve (with `hBKx̂_{k+½}` already on the port
+//! rows of its right-hand side).
 //!
 //! **Increment form for the plant.** Writing `x_{k+½} = x_k + d` the plant rows become
 //! `M_pp d + hBK x̂_{k+½} = h(A_p x_k + B r_{k+½})` with `A_p = (J − R − BDBᵀ)Q` (same matrix `M`,
@@ -72,13 +76,10 @@ pub struct LinearClosedLoop {
     hb: Vec<(usize, usize, f64)>,
     /// `C = BᵀQ` (m×n, internal ordering).
     c: Csr,
-    /// `P = M_pp⁻¹ hB` (n×m, column-major).
-    p: Vec<f64>,
     /// `Z = M_pp⁻ᵀ Cᵀ` (n×m, column-major; `Zᵀa = C M_pp⁻¹ a`) and `Zᵀ hB` (m×m).
     z: Vec<f64>,
     zhb: Vec<f64>,
-    /// `P` and `Z` vanish (exactly, after the flush below) from these indices on.
-    p_len: usize,
+    /// `Z` vanishes (exactly, after the flush in [`LinearClosedLoop::new`]) from this index on.
     z_len: usize,
     /// `−S⁻¹W = h S⁻¹(G_y − G_u D)` (n_c×m, column-major).
     sw: Vec<f64>,
@@ -160,7 +161,8 @@ impl LinearClosedLoop {
         let lu = BandLu::factor("plant block I − (dt/2)(J − R − BDBᵀ)Q", &mpp)?;
         let hb: Vec<_> = pl.b.triplets().map(|(i, j, v)| (i, j, h * v)).collect();
         let c = pl.b.transpose().matmul(&pl.q);
-        // P = M_pp⁻¹ hB.
+        // P = M_pp⁻¹ hB (for the Schur complement only: the step solves with hBKx̂ moved to
+        // the right-hand side instead).
         let mut p = vec![0.0; n * m];
         for &(i, j, v) in &hb {
             p[j * n + i] += v;
@@ -189,25 +191,27 @@ impl LinearClosedLoop {
                 z[q * n..(q + 1) * n].copy_from_slice(&buf[off..off + n]);
             }
         }
-        // The responses P and Z decay along the chain away from the ports and underflow to
-        // subnormal numbers, whose products cost ~100 cycles each on x86. Entries below
-        // 1e−150 of their column's largest one are set to zero: their contribution is more
-        // than 130 orders of magnitude below the rounding error of the leading terms.
-        for col in p.chunks_mut(n.max(1)).chain(z.chunks_mut(n.max(1))) {
+        // The port response Z decays geometrically along the chain away from the ports (for
+        // the 400-state beam-like bench by ~1.6 decades per pair of the twisted ordering) and
+        // would underflow to subnormal numbers, whose products cost ~100 cycles each on x86.
+        // Entries below ε² ≈ 4.9e−32 of their column's largest one are set to zero: this
+        // perturbs the map a ↦ Zᵀa by at most ε²‖Z‖_max‖a‖₁, sixteen orders of magnitude
+        // below the ε-level backward error of the band solve that Zᵀa stands for, and the dot
+        // products then stop at the last nonzero entry (`z_len`; 50 of 400 on that bench).
+        let tiny = f64::EPSILON * f64::EPSILON;
+        for col in z.chunks_mut(n.max(1)) {
             let big = col.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             for v in col.iter_mut() {
-                if v.abs() < 1e-150 * big {
+                if v.abs() < tiny * big {
                     *v = 0.0;
                 }
             }
         }
-        let support = |v: &[f64]| {
-            v.chunks(n.max(1))
-                .map(|col| col.iter().rposition(|&e| e != 0.0).map_or(0, |i| i + 1))
-                .max()
-                .unwrap_or(0)
-        };
-        let (p_len, z_len) = (support(&p), support(&z));
+        let z_len = z
+            .chunks(n.max(1))
+            .map(|col| col.iter().rposition(|&e| e != 0.0).map_or(0, |i| i + 1))
+            .max()
+            .unwrap_or(0);
         let mut zhb = vec![0.0; m * m];
         for &(i, j, v) in &hb {
             for q in 0..m {
@@ -270,10 +274,8 @@ impl LinearClosedLoop {
             hap,
             hb,
             c,
-            p,
             z,
             zhb,
-            p_len,
             z_len,
             sw,
             sgu,
@@ -343,9 +345,10 @@ impl LinearClosedLoop {
     /// With `a = h(A_p x_k + B r)`, `s = M_pp⁻¹ a`: `x̂_{k+½} = S⁻¹x̂_k + S⁻¹hG_u r −
     /// S⁻¹W C(x_k + s)` (the Schur complement solve with `S⁻¹` applied to each term), where
     /// `C s = Zᵀa`, `Z = M_pp⁻ᵀCᵀ`, is accumulated while `a` is formed — so the controller
-    /// half-step and `kx = K x̂_{k+½}` are known before the band solve, and `d = s − P kx`,
-    /// `x_{k+1} = x_k + 2d` are applied inside the back substitution as each `s_j` becomes
-    /// final ([`BandLu::solve_update2`]).
+    /// half-step and `kx = K x̂_{k+½}` are known before the band solve. The plant rows then
+    /// read `M_pp d = a − hB kx` (a change of the `m` port entries of `a`), and
+    /// `x_{k+1} = x_k + 2d` is applied inside the back substitution as each `d_j` becomes final
+    /// ([`BandLu::solve_add_twice`]).
     #[inline]
     fn step(
         &self,
@@ -368,9 +371,9 @@ impl LinearClosedLoop {
                 w.cs[1] = z1;
             } else {
                 self.hap_ell.matvec(x, &mut w.a[off..off + n]);
-                let a = &w.a[off..off + n];
+                let a = &w.a[off..off + self.z_len];
                 for (q, cq) in w.cs.iter_mut().enumerate() {
-                    *cq = self.z[q * n..(q + 1) * n]
+                    *cq = self.z[q * n..q * n + self.z_len]
                         .iter()
                         .zip(a)
                         .map(|(u, v)| u * v)
@@ -398,39 +401,20 @@ impl LinearClosedLoop {
             self.hap_ell.matvec(x, &mut w.a[off..off + n]);
             w.kx.iter_mut().for_each(|v| *v = 0.0);
         }
-        // a += h B r
-        if !rzero {
-            for &(i, j, v) in &self.hb {
-                w.a[off + i] += v * r[j];
-            }
+        // a += h B (r − kx): the reference and the controller's action on the plant rows
+        for &(i, j, v) in &self.hb {
+            let uj = if rzero { -w.kx[j] } else { r[j] - w.kx[j] };
+            w.a[off + i] += v * uj;
         }
-        // s = M_pp⁻¹ a, d = s − P kx, x ← x + 2d (and x_{k+½} = x + d)
-        if m == 2 && nc > 0 && !want_mid {
-            let (p0, p1) = self.p.split_at(n);
-            self.lu
-                .solve_update2(&mut w.a, x, p0, p1, w.kx[0], w.kx[1], self.p_len);
+        // d = M_pp⁻¹ a, x ← x + 2d (and x_{k+½} = x + d)
+        if !want_mid {
+            self.lu.solve_add_twice(&mut w.a, x);
             return;
         }
         self.lu.solve_padded(&mut w.a);
-        let a = &w.a[off..off + n];
-        let mut upd = |i: usize, o: &mut f64, d: f64| {
-            if want_mid {
-                w.mid[i] = *o + d;
-            }
+        for ((o, mo), &d) in x.iter_mut().zip(&mut w.mid).zip(&w.a[off..off + n]) {
+            *mo = *o + d;
             *o += 2.0 * d;
-        };
-        if nc == 0 || m == 0 {
-            for (i, (o, &s)) in x.iter_mut().zip(a).enumerate() {
-                upd(i, o, s);
-            }
-        } else {
-            for (i, (o, &s)) in x.iter_mut().zip(a).enumerate() {
-                let mut d = s;
-                for (q, &kq) in w.kx.iter().enumerate() {
-                    d -= self.p[q * n + i] * kq;
-                }
-                upd(i, o, d);
-            }
         }
     }
 

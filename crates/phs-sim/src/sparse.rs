@@ -249,8 +249,7 @@ impl Ell {
     }
 
     /// `out = self · x` and `(z_0ᵀout, z_1ᵀout)` for `z = [z_0 | z_1]` (two columns of length
-    /// `nrows`, column-major, zero from row `nz` on), accumulated in the same pass (two
-    /// partial sums each, even and odd rows).
+    /// `nrows`, column-major, zero from row `nz` on), accumulated in the same pass.
     #[inline]
     pub fn matvec_dots2(&self, x: &[f64], out: &mut [f64], z: &[f64], nz: usize) -> (f64, f64) {
         assert!(x.len() >= self.ncols && nz <= self.nrows);
@@ -280,41 +279,37 @@ impl Ell {
     ) -> (f64, f64) {
         let n = self.nrows;
         let (z0, z1) = z.split_at(n);
-        let row = |i: usize| {
-            let (c, v) = (&self.col[i * W..i * W + W], &self.val[i * W..i * W + W]);
-            // SAFETY: `c` holds stored column indices, all `< self.ncols` (struct invariant),
-            // and the public entry points assert `x.len() >= self.ncols`.
-            let g = |k: usize| unsafe { *x.get_unchecked(c[k] as usize) };
-            let mut s = v[0] * g(0);
-            for k in 1..W {
-                s += v[k] * g(k);
-            }
-            s
-        };
-        let out = &mut out[..n];
-        let (mut e0, mut e1, mut o0, mut o1) = (0.0, 0.0, 0.0, 0.0);
-        let mut i = 0;
-        while i + 2 <= nz {
-            let (sa, sb) = (row(i), row(i + 1));
-            out[i] = sa;
-            out[i + 1] = sb;
-            e0 += z0[i] * sa;
-            e1 += z1[i] * sa;
-            o0 += z0[i + 1] * sb;
-            o1 += z1[i + 1] * sb;
-            i += 2;
+        // Iterators over fixed-width chunks: no index bounds checks in the loops.
+        let mut rows = self
+            .col
+            .chunks_exact(W)
+            .zip(self.val.chunks_exact(W))
+            .zip(out[..n].iter_mut());
+        let (mut e0, mut e1) = (0.0, 0.0);
+        for (((c, v), o), (&za, &zb)) in rows.by_ref().take(nz).zip(z0[..nz].iter().zip(&z1[..nz]))
+        {
+            let s = Self::row_w::<W>(x, c, v);
+            *o = s;
+            e0 += za * s;
+            e1 += zb * s;
         }
-        if i < nz {
-            let sa = row(i);
-            out[i] = sa;
-            e0 += z0[i] * sa;
-            e1 += z1[i] * sa;
-            i += 1;
+        for ((c, v), o) in rows {
+            *o = Self::row_w::<W>(x, c, v);
         }
-        for (k, o) in out.iter_mut().enumerate().skip(i) {
-            *o = row(k);
+        (e0, e1)
+    }
+
+    /// `Σ_k v_k x_{c_k}` over one stored row (`W` entries).
+    #[inline(always)]
+    fn row_w<const W: usize>(x: &[f64], c: &[u32], v: &[f64]) -> f64 {
+        // SAFETY: `c` holds stored column indices, all `< self.ncols` (struct invariant),
+        // and the public entry points assert `x.len() >= self.ncols`.
+        let g = |k: usize| unsafe { *x.get_unchecked(c[k] as usize) };
+        let mut s = v[0] * g(0);
+        for k in 1..W {
+            s += v[k] * g(k);
         }
-        (e0 + o0, e1 + o1)
+        s
     }
 
     #[inline(always)]

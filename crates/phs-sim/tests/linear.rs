@@ -387,8 +387,9 @@ fn invalid_inputs_are_named() {
 
 #[test]
 fn long_chain_two_chain_solver_with_controller_equals_cayley_map() {
-    // n = 60 ≥ 32: the plant block is solved by the two-chain (twisted) band kernels and the
-    // m = 2 port response P is applied in the fused update; compare with the dense Cayley map.
+    // n = 60 ≥ 32: the plant block is solved by the two-chain (twisted) band kernels with the
+    // controller's action on the port rows and the fused midpoint update; compare with the
+    // dense Cayley map.
     let (ne, m, nc) = (30, 2, 5);
     let (n, j, q, mut b) = string_chain(ne, 3.0);
     b.push((0, 1, 0.5));
