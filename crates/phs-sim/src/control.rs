@@ -230,9 +230,38 @@ pub(crate) fn colmajor(m: MatRef<'_, f64>) -> Vec<f64> {
     v
 }
 
-/// `out += M x` for a column-major `rows×cols` matrix.
+/// `aᵀb` with four partial sums (independent additions instead of one chain).
+#[inline]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let mut acc = [0.0f64; 4];
+    let (ac, bc) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ac
+        .remainder()
+        .iter()
+        .zip(bc.remainder())
+        .map(|(u, v)| u * v)
+        .sum();
+    for (u, v) in ac.zip(bc) {
+        for l in 0..4 {
+            acc[l] += u[l] * v[l];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// `out += M x` for a column-major `rows×cols` matrix (sums over the columns in order).
 #[inline]
 pub(crate) fn gemv_acc(m: &[f64], rows: usize, x: &[f64], out: &mut [f64]) {
+    // A few rows (the port gains K x̂, Zᵀ hB r): the sums stay in registers instead of making
+    // a store/load round trip through `out` per column.
+    match rows {
+        1 => return gemv_acc_rows::<1>(m, x, out),
+        2 => return gemv_acc_rows::<2>(m, x, out),
+        3 => return gemv_acc_rows::<3>(m, x, out),
+        4 => return gemv_acc_rows::<4>(m, x, out),
+        _ => {}
+    }
     for (j, &xj) in x.iter().enumerate() {
         if xj != 0.0 {
             let col = &m[j * rows..(j + 1) * rows];
@@ -241,6 +270,19 @@ pub(crate) fn gemv_acc(m: &[f64], rows: usize, x: &[f64], out: &mut [f64]) {
             }
         }
     }
+}
+
+#[inline(always)]
+fn gemv_acc_rows<const R: usize>(m: &[f64], x: &[f64], out: &mut [f64]) {
+    let mut acc: [f64; R] = out[..R].try_into().expect("R entries");
+    for (col, &xj) in m.chunks_exact(R).zip(x) {
+        if xj != 0.0 {
+            for r in 0..R {
+                acc[r] += col[r] * xj;
+            }
+        }
+    }
+    out[..R].copy_from_slice(&acc);
 }
 
 /// `out = M x` for a column-major `rows×cols` matrix, a block of rows at a time with the
@@ -311,9 +353,20 @@ mod tests {
     use super::*;
 
     #[test]
+    fn dot_with_partial_sums_matches_the_exact_sum() {
+        for len in [0, 1, 3, 4, 5, 8, 50, 51] {
+            // Integers: every partial sum is exact, so any summation order gives the same bits.
+            let a: Vec<f64> = (0..len).map(|i| (i % 7) as f64 - 3.0).collect();
+            let b: Vec<f64> = (0..len).map(|i| (i % 5) as f64 + 1.0).collect();
+            let want: f64 = a.iter().zip(&b).map(|(u, v)| u * v).sum();
+            assert_eq!(dot(&a, &b), want, "len = {len}");
+        }
+    }
+
+    #[test]
     fn gemv_set_gives_the_bits_of_the_sequential_sum_on_every_path() {
         let cols = 13;
-        for rows in [1, 7, 8, 9, 31, 32, 33, 40, 45, 72] {
+        for rows in [1, 2, 3, 4, 5, 7, 8, 9, 31, 32, 33, 40, 45, 72] {
             let m: Vec<f64> = (0..rows * cols)
                 .map(|k| ((k * 7919 % 1013) as f64 - 506.0) / 97.0)
                 .collect();

@@ -43,12 +43,12 @@ use faer::Mat;
 use phs_core::dense::inverse;
 
 use crate::banded::{inverse_perm, rcm, twist, BandLu};
-use crate::control::{colmajor, gemv_acc, gemv_set, ControlLaw, Observer};
+use crate::control::{colmajor, dot, gemv_acc, gemv_set, ControlLaw, Observer};
 use crate::error::{invalid, Result, SimError};
 use crate::plant::SparseLinearPlant;
 use crate::record::{resolve, Node, Recording, Trajectory};
 use crate::reference::Reference;
-use crate::sparse::{Csr, Ell};
+use crate::sparse::{Csr, Ell, PairDia};
 
 /// Plant size from which the twisted ordering (two-chain band solve) is used.
 const TWIST_MIN_N: usize = 32;
@@ -72,6 +72,8 @@ pub struct LinearClosedLoop {
     /// `h A_p = h(J − R − BDBᵀ)Q` (internal ordering), and in fixed-width rows for the step.
     hap: Csr,
     hap_ell: Ell,
+    /// `h A_p` in pair-diagonal form when the ordering is twisted (the faster product).
+    hap_dia: Option<PairDia>,
     /// `hB` as (row, col, value) in internal ordering.
     hb: Vec<(usize, usize, f64)>,
     /// `C = BᵀQ` (m×n, internal ordering).
@@ -271,6 +273,11 @@ impl LinearClosedLoop {
             d: colmajor(d.as_ref()),
             lu,
             hap_ell: Ell::from_csr(&hap),
+            hap_dia: if n >= TWIST_MIN_N {
+                PairDia::from_csr(&hap)
+            } else {
+                None
+            },
             hap,
             hb,
             c,
@@ -362,8 +369,11 @@ impl LinearClosedLoop {
         let (n, nc, m) = (self.n, self.nc, self.m);
         let off = w.off;
         if nc > 0 {
-            // a = h A_p x and cs = Zᵀa (= C M_pp⁻¹ a, the port outputs of the solve) in one pass
-            if m == 2 {
+            // a = h A_p x and cs = Zᵀa (= C M_pp⁻¹ a, the port outputs of the solve)
+            if let Some(pd) = &self.hap_dia {
+                pd.matvec(x, &mut w.a[off..off + n]);
+                self.port_dots(&w.a[off..off + n], &mut w.cs);
+            } else if m == 2 {
                 let (z0, z1) =
                     self.hap_ell
                         .matvec_dots2(x, &mut w.a[off..off + n], &self.z, self.z_len);
@@ -371,14 +381,7 @@ impl LinearClosedLoop {
                 w.cs[1] = z1;
             } else {
                 self.hap_ell.matvec(x, &mut w.a[off..off + n]);
-                let a = &w.a[off..off + self.z_len];
-                for (q, cq) in w.cs.iter_mut().enumerate() {
-                    *cq = self.z[q * n..q * n + self.z_len]
-                        .iter()
-                        .zip(a)
-                        .map(|(u, v)| u * v)
-                        .sum();
-                }
+                self.port_dots(&w.a[off..off + n], &mut w.cs);
             }
             // cs = C(x + s) = Cx + Zᵀ(h A_p x) + Zᵀ hB r
             for i in 0..m {
@@ -398,7 +401,10 @@ impl LinearClosedLoop {
                 *o = 2.0 * v - *o;
             }
         } else {
-            self.hap_ell.matvec(x, &mut w.a[off..off + n]);
+            match &self.hap_dia {
+                Some(pd) => pd.matvec(x, &mut w.a[off..off + n]),
+                None => self.hap_ell.matvec(x, &mut w.a[off..off + n]),
+            }
             w.kx.iter_mut().for_each(|v| *v = 0.0);
         }
         // a += h B (r − kx): the reference and the controller's action on the plant rows
@@ -415,6 +421,15 @@ impl LinearClosedLoop {
         for ((o, mo), &d) in x.iter_mut().zip(&mut w.mid).zip(&w.a[off..off + n]) {
             *mo = *o + d;
             *o += 2.0 * d;
+        }
+    }
+
+    /// `cs = Zᵀa` over the support of `Z`.
+    #[inline]
+    fn port_dots(&self, a: &[f64], cs: &mut [f64]) {
+        let (n, len) = (self.n, self.z_len);
+        for (q, cq) in cs.iter_mut().enumerate() {
+            *cq = dot(&self.z[q * n..q * n + len], &a[..len]);
         }
     }
 

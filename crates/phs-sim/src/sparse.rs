@@ -328,6 +328,172 @@ impl Ell {
     }
 }
 
+/// Pair-diagonal storage of a matrix in the [`twist`](crate::banded::twist)ed ordering of a band
+/// matrix: positions `2t` and `2t + 1` are the rows `t` and `n − 1 − t` of the band, so away
+/// from the ends of the ordering each row only touches positions of its own parity at pair
+/// offsets `δ = −k..k`. On the interior rows `2k ≤ i < 2(n/2 − k)` the product is
+///
+/// ```text
+/// out_i = Σ_{d=0}^{2k} D_d[i] · x[i + 2(d − k)]     (+ the few entries of other parity)
+/// ```
+///
+/// with contiguous loads of `D_d` and of `x` (four rows at a time, as fused multiply-adds
+/// where the CPU has FMA; 8-row AVX-512 blocks measured no faster),
+/// instead of an index, a value and a gather per stored entry. The remaining rows (the
+/// first `2k`, the last `2k + 1` with the junction of the two lanes) use their CSR rows.
+/// Zero entries of `D_d` cost an exact `+0`; each interior sum is taken over `d` in order.
+#[derive(Debug, Clone)]
+pub(crate) struct PairDia {
+    n: usize,
+    k: usize,
+    /// Interior rows `lo..hi`, `lo = 2k`, `hi = 2(⌊n/2⌋ − k)`.
+    lo: usize,
+    hi: usize,
+    /// `D_d[i] = diag[d·n + i]`, zero outside the interior rows.
+    diag: Vec<f64>,
+    /// Entries of interior rows that are not on a pair diagonal (row, column, value).
+    rest: Vec<(usize, usize, f64)>,
+    /// The whole matrix, for the non-interior rows.
+    csr: Csr,
+}
+
+impl PairDia {
+    /// Largest pair offset stored on diagonals.
+    const K_MAX: usize = 4;
+
+    /// The pair-diagonal form of the square `a`, or `None` if its same-parity entries reach
+    /// beyond pair offset 4, it has fewer than 8 interior rows, or more than `n/16` entries
+    /// of interior rows lie off the pair diagonals (it is then not a twisted band matrix).
+    pub fn from_csr(a: &Csr) -> Option<Self> {
+        let n = a.nrows;
+        if a.ncols != n || n < 16 {
+            return None;
+        }
+        let np = n / 2;
+        let mut k = 0usize;
+        for (i, j, _) in a.triplets() {
+            if i < 2 * np && j < 2 * np && i % 2 == j % 2 {
+                k = k.max((i / 2).abs_diff(j / 2));
+            }
+        }
+        if k > Self::K_MAX || np < 2 * k + 4 {
+            return None;
+        }
+        let (lo, hi) = (2 * k, 2 * (np - k));
+        let nd = 2 * k + 1;
+        let mut diag = vec![0.0; nd * n];
+        let mut rest = Vec::new();
+        for (i, j, v) in a.triplets() {
+            if i < lo || i >= hi {
+                continue;
+            }
+            if j < 2 * np && i % 2 == j % 2 {
+                let d = (j / 2 + k) - i / 2;
+                diag[d * n + i] = v;
+            } else {
+                rest.push((i, j, v));
+            }
+        }
+        if rest.len() > n / 16 {
+            return None;
+        }
+        Some(Self {
+            n,
+            k,
+            lo,
+            hi,
+            diag,
+            rest,
+            csr: a.clone(),
+        })
+    }
+
+    /// `out = self · x`.
+    pub fn matvec(&self, x: &[f64], out: &mut [f64]) {
+        let n = self.n;
+        assert!(x.len() >= n && out.len() >= n);
+        for i in (0..self.lo).chain(self.hi..n) {
+            let (c, v) = self.csr.row(i);
+            out[i] = c.iter().zip(v).map(|(&j, &a)| a * x[j]).sum();
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: FMA (which implies AVX) is available on this CPU (checked above).
+            unsafe { self.interior_fma(x, out) };
+            self.add_rest(x, out);
+            return;
+        }
+        self.interior::<4, false>(x, out);
+        self.add_rest(x, out);
+    }
+
+    #[inline(always)]
+    fn add_rest(&self, x: &[f64], out: &mut [f64]) {
+        for &(i, j, v) in &self.rest {
+            out[i] += v * x[j];
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx,fma")]
+    unsafe fn interior_fma(&self, x: &[f64], out: &mut [f64]) {
+        self.interior::<4, true>(x, out);
+    }
+
+    #[inline(always)]
+    fn interior<const B: usize, const FUSED: bool>(&self, x: &[f64], out: &mut [f64]) {
+        match self.k {
+            0 => self.interior_k::<1, B, FUSED>(x, out),
+            1 => self.interior_k::<3, B, FUSED>(x, out),
+            2 => self.interior_k::<5, B, FUSED>(x, out),
+            3 => self.interior_k::<7, B, FUSED>(x, out),
+            _ => self.interior_k::<9, B, FUSED>(x, out),
+        }
+    }
+
+    /// Interior rows with `ND = 2k + 1` pair diagonals, `B` rows per block; `FUSED`: one
+    /// multiply-add per term (only where the CPU has FMA: `f64::mul_add` is a slow library
+    /// call otherwise).
+    #[inline(always)]
+    fn interior_k<const ND: usize, const B: usize, const FUSED: bool>(
+        &self,
+        x: &[f64],
+        out: &mut [f64],
+    ) {
+        let (n, lo, hi) = (self.n, self.lo, self.hi);
+        debug_assert_eq!(ND, 2 * self.k + 1);
+        assert!(x.len() >= n && out.len() >= n && self.diag.len() == ND * n && lo == ND - 1);
+        let (xp, dp) = (x.as_ptr(), self.diag.as_ptr());
+        // SAFETY: for lo ≤ i < hi and d < ND the reads are diag[d·n + i] (< ND·n) and
+        // x[i + 2d − 2k] with 0 ≤ lo − 2k = 0 and hi − 1 + 2k = 2⌊n/2⌋ − 1 < n.
+        let term = |s: f64, d: usize, i: usize| {
+            // SAFETY: see above (lo ≤ i < hi, d < ND).
+            let (a, v) = unsafe { (*dp.add(d * n + i), *xp.add(i + 2 * d - (ND - 1))) };
+            if FUSED {
+                a.mul_add(v, s)
+            } else {
+                s + a * v
+            }
+        };
+        let row = |i: usize| -> f64 { (0..ND).fold(0.0, |s, d| term(s, d, i)) };
+        let mut i = lo;
+        while i + B <= hi {
+            let mut acc = [0.0f64; B];
+            for d in 0..ND {
+                for (l, a) in acc.iter_mut().enumerate() {
+                    *a = term(*a, d, i + l);
+                }
+            }
+            out[i..i + B].copy_from_slice(&acc);
+            i += B;
+        }
+        while i < hi {
+            out[i] = row(i);
+            i += 1;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -362,5 +528,46 @@ mod tests {
                 "nz = {nz}"
             );
         }
+    }
+
+    #[test]
+    fn pair_diagonal_product_matches_csr_on_twisted_band_matrices() {
+        use crate::banded::{inverse_perm, twist};
+        for &(n, kb) in &[(40usize, 1usize), (41, 2), (100, 3), (57, 4), (400, 3)] {
+            let mut t = Vec::new();
+            for i in 0..n {
+                for j in i.saturating_sub(kb)..(i + kb + 1).min(n) {
+                    if (i * 3 + j * 5) % 7 != 0 {
+                        t.push((i, j, 1.0 + ((i * 31 + j * 17) % 23) as f64 / 7.0));
+                    }
+                }
+            }
+            let a = Csr::from_triplets("band", n, n, t).unwrap();
+            let perm = twist(&(0..n).collect::<Vec<_>>());
+            let at = a.permute_sym(&inverse_perm(&perm));
+            let pd = PairDia::from_csr(&at).expect("a twisted band matrix");
+            assert!(pd.rest.is_empty() && pd.k <= kb, "n = {n}: k = {}", pd.k);
+            let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.77).sin()).collect();
+            let (mut y0, mut y1) = (vec![0.0; n], vec![f64::NAN; n]);
+            at.matvec(&x, &mut y0);
+            pd.matvec(&x, &mut y1);
+            for i in 0..n {
+                assert!(
+                    (y0[i] - y1[i]).abs() <= 1e-14 * (1.0 + y0[i].abs()),
+                    "n = {n}, i = {i}"
+                );
+            }
+            let mut y2 = vec![f64::NAN; n];
+            pd.interior::<4, false>(&x, &mut y2);
+            for i in pd.lo..pd.hi {
+                assert!(
+                    (y1[i] - y2[i]).abs() <= 1e-14 * (1.0 + y2[i].abs()),
+                    "i = {i}"
+                );
+            }
+        }
+        // Not a twisted band: a long-range entry in every row.
+        let t = (0..64).flat_map(|i| [(i, i, 2.0), (i, (i + 20) % 64, 1.0)]);
+        assert!(PairDia::from_csr(&Csr::from_triplets("far", 64, 64, t).unwrap()).is_none());
     }
 }
