@@ -341,6 +341,15 @@ impl LinearClosedLoop {
     pub fn plant_factor_bandwidths(&self) -> (usize, usize) {
         self.lu.factor_bandwidths()
     }
+    /// Storage of the plant product `hA_p x` in the step: `"pair-diagonal"` (twisted
+    /// ordering of a band) or `"ell"` (fixed-width rows).
+    pub fn plant_product_storage(&self) -> &'static str {
+        if self.hap_dia.is_some() {
+            "pair-diagonal"
+        } else {
+            "ell"
+        }
+    }
     /// Whether the band LU of the plant block needed row interchanges.
     pub fn plant_factor_pivoted(&self) -> bool {
         self.lu.pivoted()

@@ -418,6 +418,7 @@ fn long_chain_two_chain_solver_with_controller_equals_cayley_map() {
     };
     let dt = 2e-3;
     let lp = LinearClosedLoop::new(&sp, obs, &law, dt).unwrap();
+    assert_eq!(lp.plant_product_storage(), "pair-diagonal");
     let (kl, ku) = lp.plant_factor_bandwidths();
     assert!(kl <= 3 && ku <= 3, "per-lane bandwidths ({kl}, {ku})");
     let x0: Vec<f64> = (0..n).map(|i| (i as f64 * 0.21).cos()).collect();
