@@ -688,35 +688,14 @@ impl BandLu {
             unsafe { pairs_fma::bwd_add_twice(c, b, x) };
             return;
         }
-        let at = |q: usize| (b[2 * q], b[2 * q + 1]);
-        let (mut ca, mut cb) = at(tb - 1);
-        let (mut a0, mut b0) = at(tb - 2);
-        let (mut a1, mut b1) = at(tb - 3);
-        let (mut a2, mut b2) = at(tb - 4);
-        // Iterators instead of indices (no bounds checks in the loop): pair t of the
-        // coefficients and of x, and pair t − 4 of b (zero below 0).
-        let ahead = b[..2 * (tb - 4)]
-            .chunks_exact(2)
-            .rev()
-            .map(|v| (v[0], v[1]))
-            .chain(std::iter::repeat((0.0, 0.0)));
-        let rows = c
-            .chunks_exact(6)
-            .zip(x.chunks_exact_mut(2))
-            .rev()
-            .zip(ahead);
-        for ((ct, xt), (na, nb)) in rows {
-            let (xa, xb) = (ca, cb);
-            ca = a0 - ct[0] * xa;
-            cb = b0 - ct[1] * xb;
-            a0 = a1 - ct[2] * xa;
-            b0 = b1 - ct[3] * xb;
-            a1 = a2 - ct[4] * xa;
-            b1 = b2 - ct[5] * xb;
-            (a2, b2) = (na, nb);
-            xt[0] += 2.0 * xa;
-            xt[1] += 2.0 * xb;
-        }
+        bwd_bulk(
+            c,
+            |q| (b[2 * q], b[2 * q + 1]),
+            |t, sa, sb| {
+                x[2 * t] += 2.0 * sa;
+                x[2 * t + 1] += 2.0 * sb;
+            },
+        );
     }
 
     /// Forward elimination of the columns after the two-chain bulk, then the division by
@@ -754,25 +733,40 @@ impl BandLu {
             unsafe { pairs_fma::bwd(c, b) };
             return;
         }
-        let at = |b: &[f64], q: usize| (b[2 * q], b[2 * q + 1]);
-        // cur = pair tb − 1, w_s = pair tb − 2 − s (tb ≥ 4).
-        let (mut ca, mut cb) = at(b, tb - 1);
-        let (mut a0, mut b0) = at(b, tb - 2);
-        let (mut a1, mut b1) = at(b, tb - 3);
-        let (mut a2, mut b2) = at(b, tb - 4);
-        for t in (0..tb).rev() {
-            let (xa, xb) = (ca, cb);
-            b[2 * t] = xa;
-            b[2 * t + 1] = xb;
-            let ct = &c[6 * t..6 * t + 6];
-            ca = a0 - ct[0] * xa;
-            cb = b0 - ct[1] * xb;
-            a0 = a1 - ct[2] * xa;
-            b0 = b1 - ct[3] * xb;
-            a1 = a2 - ct[4] * xa;
-            b1 = b2 - ct[5] * xb;
-            (a2, b2) = if t >= 4 { at(b, t - 4) } else { (0.0, 0.0) };
-        }
+        // Pair t − 4 is read after pair t is stored (not yet overwritten): shared cells.
+        let cells = std::cell::Cell::from_mut(b).as_slice_of_cells();
+        bwd_bulk(
+            c,
+            |q| (cells[2 * q].get(), cells[2 * q + 1].get()),
+            |t, sa, sb| {
+                cells[2 * t].set(sa);
+                cells[2 * t + 1].set(sb);
+            },
+        );
+    }
+}
+
+/// Portable bulk of the two-chain back substitution: pairs `tb − 1, …, 0` (`tb = c.len()/6 ≥ 4`)
+/// from the running values `get(q)` (pair `t − 4` is read after pair `t` is emitted), each final
+/// pair passed to `emit(t, s_a, s_b)`.
+#[inline(always)]
+fn bwd_bulk(c: &[f64], get: impl Fn(usize) -> (f64, f64), mut emit: impl FnMut(usize, f64, f64)) {
+    let tb = c.len() / 6;
+    let (mut ca, mut cb) = get(tb - 1);
+    let (mut a0, mut b0) = get(tb - 2);
+    let (mut a1, mut b1) = get(tb - 3);
+    let (mut a2, mut b2) = get(tb - 4);
+    for t in (0..tb).rev() {
+        let (xa, xb) = (ca, cb);
+        emit(t, xa, xb);
+        let ct = &c[6 * t..6 * t + 6];
+        ca = a0 - ct[0] * xa;
+        cb = b0 - ct[1] * xb;
+        a0 = a1 - ct[2] * xa;
+        b0 = b1 - ct[3] * xb;
+        a1 = a2 - ct[4] * xa;
+        b1 = b2 - ct[5] * xb;
+        (a2, b2) = if t >= 4 { get(t - 4) } else { (0.0, 0.0) };
     }
 }
 
