@@ -1,0 +1,74 @@
+//! The paper's fine beam plant (Timoshenko, n_d = 100, 400 states) runs on the simulator's fast
+//! kernels (twisted two-chain band solve, pair-diagonal plant product), and those kernels give
+//! the closed form of the midpoint map on it.
+
+use faer::Mat;
+use phs_discretize::instances::TimoshenkoParams;
+use phs_sim::{ControlLaw, LinearClosedLoop, Observer, SparseLinearPlant};
+
+#[test]
+fn paper_beam_plant_uses_the_fast_kernels_and_equals_the_cayley_map() {
+    let d = TimoshenkoParams::paper(100).discretize().unwrap();
+    let plant = SparseLinearPlant::new(d.j(), d.r(), &d.q(), d.b()).unwrap();
+    let (n, m, nc) = (plant.n(), plant.m(), 6);
+    assert_eq!(n, 400);
+    // A small stable controller with deterministic entries (the coupling is what matters).
+    let val = |i: usize, j: usize, s: usize| (((i * 31 + j * 17 + s * 7) % 13) as f64 - 6.0) / 6.0;
+    let f = Mat::from_fn(
+        nc,
+        nc,
+        |i, j| {
+            if i == j {
+                -3.0
+            } else {
+                0.5 * val(i, j, 1)
+            }
+        },
+    );
+    let gu = Mat::from_fn(nc, m, |i, j| val(i, j, 2));
+    let gy = Mat::from_fn(nc, m, |i, j| val(i, j, 3));
+    let k = Mat::from_fn(m, nc, |i, j| 0.5 * val(i, j, 4));
+    let dc = Mat::from_fn(m, m, |i, j| if i == j { 0.5 } else { 0.0 });
+    let obs = Observer::from_matrices(f, gu, gy).unwrap();
+    let dt = 1e-4;
+    let lp = LinearClosedLoop::new(&plant, obs, &ControlLaw::Obsf { k, dc }, dt).unwrap();
+    assert_eq!(lp.plant_product_storage(), "pair-diagonal");
+    assert!(!lp.plant_factor_pivoted());
+
+    // Dense reference: z_{k+1} = (I − hA_cl)⁻¹(I + hA_cl) z_k.
+    let nn = n + nc;
+    let (a_cl, _) = lp.a_cl_triplets();
+    let mut a = Mat::<f64>::zeros(nn, nn);
+    for (i, j, v) in a_cl {
+        a[(i, j)] += v;
+    }
+    let h = 0.5 * dt;
+    let minus = Mat::from_fn(nn, nn, |i, j| f64::from(u8::from(i == j)) - h * a[(i, j)]);
+    let plus = Mat::from_fn(nn, nn, |i, j| f64::from(u8::from(i == j)) + h * a[(i, j)]);
+    let phi = phs_core::dense::matmul(
+        phs_core::dense::inverse("I − hA_cl", minus.as_ref())
+            .unwrap()
+            .as_ref(),
+        plus.as_ref(),
+    );
+    let x0: Vec<f64> = (0..n).map(|i| 1e-2 * (i as f64 * 0.13).sin()).collect();
+    let xh0: Vec<f64> = (0..nc).map(|i| 1e-3 * i as f64).collect();
+    let steps = 400;
+    let mut z: Vec<f64> = x0.iter().chain(&xh0).copied().collect();
+    for _ in 0..steps {
+        z = (0..nn)
+            .map(|i| (0..nn).map(|j| phi[(i, j)] * z[j]).sum())
+            .collect();
+    }
+    let (x, xh) = lp.run_final(&x0, &xh0, steps).unwrap();
+    let scale = z.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+    let err = x
+        .iter()
+        .chain(&xh)
+        .zip(&z)
+        .fold(0.0f64, |s, (u, v)| s.max((u - v).abs()));
+    assert!(
+        err <= 1e-11 * scale,
+        "fast kernels vs dense Cayley map after {steps} steps: {err:e} (scale {scale:e})"
+    );
+}
