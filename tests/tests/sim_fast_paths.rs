@@ -33,6 +33,9 @@ fn paper_beam_plant_uses_the_fast_kernels_and_equals_the_cayley_map() {
     let dt = 1e-4;
     let lp = LinearClosedLoop::new(&plant, obs, &ControlLaw::Obsf { k, dc }, dt).unwrap();
     assert_eq!(lp.plant_product_storage(), "pair-diagonal");
+    assert_eq!(lp.plant_solve_kernel(), "two-chain");
+    // RCM bandwidth 4 (wider than the bench's chain): lanes of 4 pairs.
+    assert_eq!(lp.plant_factor_bandwidths(), (4, 4));
     assert!(!lp.plant_factor_pivoted());
 
     // Dense reference: z_{k+1} = (I − hA_cl)⁻¹(I + hA_cl) z_k.

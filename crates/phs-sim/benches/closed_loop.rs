@@ -117,12 +117,13 @@ fn main() {
     let setup = t_setup.elapsed().as_secs_f64();
     let (a_cl, br) = lp.a_cl_triplets();
     println!(
-        "beam-like loop: n = {}, n_c = 40, m = 2, nnz(A_cl) = {}, nnz(J,R,Q,B) = {}, band LU (k_l, u_w) = {:?} pivoted = {}, plant product {}, setup {:.2} ms",
+        "beam-like loop: n = {}, n_c = 40, m = 2, nnz(A_cl) = {}, nnz(J,R,Q,B) = {}, band LU (k_l, u_w) = {:?} pivoted = {}, kernels {} + {}, setup {:.2} ms",
         plant.n(),
         a_cl.len(),
         plant.nnz(),
         lp.plant_factor_bandwidths(),
         lp.plant_factor_pivoted(),
+        lp.plant_solve_kernel(),
         lp.plant_product_storage(),
         setup * 1e3
     );

@@ -131,15 +131,18 @@ pub(crate) struct BandLu {
 /// independent recurrences that the CPU overlaps, each with half the length.
 #[derive(Debug, Clone)]
 struct Pairs {
+    /// Lane bandwidth in pairs (`1 ≤ k ≤ 6`): the leading columns couple positions `2q` apart,
+    /// `q ≤ k`, within a lane.
+    k: usize,
     /// Pairs `0..tf` are eliminated by [`BandLu::fwd_pairs`].
     tf: usize,
-    /// Per pair `t < tf`: `L(2t+2, 2t), L(2t+3, 2t+1), L(2t+4, 2t), L(2t+5, 2t+1),
-    /// L(2t+6, 2t), L(2t+7, 2t+1), 1/U(2t, 2t), 1/U(2t+1, 2t+1)`.
+    /// Per pair `t < tf`, `2k + 2` entries: `L(2t+2q, 2t), L(2t+2q+1, 2t+1)` for `q = 1..k`, then
+    /// `1/U(2t, 2t), 1/U(2t+1, 2t+1)`.
     fwd: Vec<f64>,
     /// Pairs `0..tb` are back-substituted by [`BandLu::bwd_pairs`].
     tb: usize,
-    /// Per pair `t < tb`: `U'(2t−2, 2t), U'(2t−1, 2t+1), U'(2t−4, 2t), U'(2t−3, 2t+1),
-    /// U'(2t−6, 2t), U'(2t−5, 2t+1)` (row-scaled `U`, zero for negative rows).
+    /// Per pair `t < tb`, `2k` entries: `U'(2t−2q, 2t), U'(2t−2q+1, 2t+1)` for `q = 1..k`
+    /// (row-scaled `U`, zero for negative rows).
     bwd: Vec<f64>,
     /// Bandwidths `(k_l, u_w)` of each lane (in pairs).
     lane_bw: (usize, usize),
@@ -325,33 +328,37 @@ impl BandLu {
     }
 
     /// The two-chain data if the leading columns of the factors couple equal parities only,
-    /// with lane bandwidths ≤ 3 (the [`twist`]ed RCM ordering of a 1-D chain).
+    /// with lane bandwidths ≤ 6 pairs (the [`twist`]ed RCM ordering of a 1-D chain).
     fn pair_data(&self) -> Option<Pairs> {
         let n = self.n;
-        if n < 16 {
+        // Entries at odd offsets (between the lanes) only occur at the junction, so the lane
+        // bandwidth is half the largest even offset: ⌊max(k_l, u_w)/2⌋.
+        let k = self.kl.max(self.uw) / 2;
+        if n < 16 || k == 0 || k > 6 {
             return None;
         }
-        // Column j is "lane-pure" if its off-diagonal entries sit at even offsets ≤ 6.
-        let l_pure =
-            |j: usize| (1..=self.kl).all(|o| (o % 2 == 0 && o <= 6) || self.l_at(j + o, j) == 0.0);
-        let u_pure = |j: usize| {
-            (1..=self.uw.min(j)).all(|o| (o % 2 == 0 && o <= 6) || self.u_at(j - o, j) == 0.0)
+        // Column j is "lane-pure" if its off-diagonal entries sit at even offsets ≤ 2k.
+        let l_pure = |j: usize| {
+            (1..=self.kl).all(|o| (o % 2 == 0 && o <= 2 * k) || self.l_at(j + o, j) == 0.0)
         };
-        let tmax = (n - 6) / 2;
+        let u_pure = |j: usize| {
+            (1..=self.uw.min(j)).all(|o| (o % 2 == 0 && o <= 2 * k) || self.u_at(j - o, j) == 0.0)
+        };
+        let tmax = (n - 2 * k) / 2;
         let tf = (0..tmax)
             .take_while(|&t| l_pure(2 * t) && l_pure(2 * t + 1))
             .count();
         let tb = (0..n / 2)
             .take_while(|&t| u_pure(2 * t) && u_pure(2 * t + 1))
             .count();
-        if tf < 4 || tb < 4 {
+        if tf < (k + 1).max(4) || tb < (k + 1).max(4) {
             return None;
         }
-        let mut fwd = Vec::with_capacity(8 * tf);
+        let mut fwd = Vec::with_capacity((2 * k + 2) * tf);
         let (mut lkl, mut lku) = (0, 0);
         for t in 0..tf {
             let (ja, jb) = (2 * t, 2 * t + 1);
-            for q in 1..=3 {
+            for q in 1..=k {
                 let (la, lb) = (self.l_at(ja + 2 * q, ja), self.l_at(jb + 2 * q, jb));
                 if la != 0.0 || lb != 0.0 {
                     lkl = lkl.max(q);
@@ -362,10 +369,10 @@ impl BandLu {
             fwd.push(1.0 / self.udiag[ja]);
             fwd.push(1.0 / self.udiag[jb]);
         }
-        let mut bwd = Vec::with_capacity(6 * tb);
+        let mut bwd = Vec::with_capacity(2 * k * tb);
         for t in 0..tb {
             let (ja, jb) = (2 * t, 2 * t + 1);
-            for q in 1..=3 {
+            for q in 1..=k {
                 let ua = if ja >= 2 * q {
                     self.u_at(ja - 2 * q, ja)
                 } else {
@@ -384,6 +391,7 @@ impl BandLu {
             }
         }
         Some(Pairs {
+            k,
             tf,
             fwd,
             tb,
@@ -409,7 +417,6 @@ impl BandLu {
     }
 
     /// Whether the two-chain kernels are used (see [`Pairs`]).
-    #[cfg(test)]
     pub fn two_chain(&self) -> bool {
         self.pairs.is_some()
     }
@@ -618,42 +625,28 @@ impl BandLu {
         self.bwd_pairs(p, &mut bp[uw..uw + n]);
     }
 
-    /// Forward elimination of the pairs `0..tf` on the unpadded vector `b` (`2tf + 6 ≤ n`).
+    /// Forward elimination of the pairs `0..tf` on the unpadded vector `b` (`2tf + 2k ≤ n`).
     /// Leaves `b_j / U(j, j)` at the eliminated positions and the running values of the next
-    /// three pairs in place.
+    /// `k` pairs in place.
     #[inline(always)]
     fn fwd_pairs(&self, p: &Pairs, b: &mut [f64]) {
-        let tf = p.tf;
-        let c = &p.fwd[..8 * tf];
-        let b = &mut b[..2 * tf + 6];
+        let (tf, k) = (p.tf, p.k);
+        let c = &p.fwd[..(2 * k + 2) * tf];
+        let b = &mut b[..2 * tf + 2 * k];
         #[cfg(target_arch = "x86_64")]
         if p.fma {
             // SAFETY: `p.fma` is only set where the CPU has FMA (`pairs_fma::available`).
-            unsafe { pairs_fma::fwd(c, b) };
+            unsafe { pairs_fma::fwd(c, b, k) };
             return;
         }
-        let (mut a0, mut b0, mut a1, mut b1, mut a2, mut b2) = (b[0], b[1], b[2], b[3], b[4], b[5]);
-        {
-            // Pair t is written while pair t + 3 is read: shared cells let both iterators
-            // run over `b` without index bounds checks.
-            let cells = std::cell::Cell::from_mut(&mut *b).as_slice_of_cells();
-            let steps = c
-                .chunks_exact(8)
-                .zip(cells.chunks_exact(2))
-                .zip(cells[6..].chunks_exact(2));
-            for ((ct, out), next) in steps {
-                let (xa, xb) = (a0, b0);
-                out[0].set(xa * ct[6]);
-                out[1].set(xb * ct[7]);
-                a0 = a1 - ct[0] * xa;
-                b0 = b1 - ct[1] * xb;
-                a1 = a2 - ct[2] * xa;
-                b1 = b2 - ct[3] * xb;
-                a2 = next[0].get() - ct[4] * xa;
-                b2 = next[1].get() - ct[5] * xb;
-            }
+        match k {
+            1 => fwd_bulk::<1>(c, b),
+            2 => fwd_bulk::<2>(c, b),
+            3 => fwd_bulk::<3>(c, b),
+            4 => fwd_bulk::<4>(c, b),
+            5 => fwd_bulk::<5>(c, b),
+            _ => fwd_bulk::<6>(c, b),
         }
-        b[2 * tf..2 * tf + 6].copy_from_slice(&[a0, b0, a1, b1, a2, b2]);
     }
 
     /// Solves `A s = b` like [`Self::solve_padded`] and applies the midpoint update
@@ -678,22 +671,23 @@ impl BandLu {
             x[j] += 2.0 * s[j];
         }
         // Bulk: as `bwd_pairs`, without storing s.
-        let tb = p.tb;
-        let c = &p.bwd[..6 * tb];
+        let (tb, k) = (p.tb, p.k);
+        let c = &p.bwd[..2 * k * tb];
         let b = &bp[uw..uw + 2 * tb];
         let x = &mut x[..2 * tb];
         #[cfg(target_arch = "x86_64")]
         if p.fma {
             // SAFETY: `p.fma` is only set where the CPU has FMA (`pairs_fma::available`).
-            unsafe { pairs_fma::bwd_add_twice(c, b, x) };
+            unsafe { pairs_fma::bwd_add_twice(c, b, x, k) };
             return;
         }
-        bwd_bulk(
+        bwd_bulk_k(
+            k,
             c,
-            |q| (b[2 * q], b[2 * q + 1]),
-            |t, sa, sb| {
-                x[2 * t] += 2.0 * sa;
-                x[2 * t + 1] += 2.0 * sb;
+            |q| [b[2 * q], b[2 * q + 1]],
+            |t, s| {
+                x[2 * t] += 2.0 * s[0];
+                x[2 * t + 1] += 2.0 * s[1];
             },
         );
     }
@@ -724,49 +718,107 @@ impl BandLu {
     /// `≥ 2tb` are final and whose entries `< 2tb` have received the contributions of them.
     #[inline(always)]
     fn bwd_pairs(&self, p: &Pairs, b: &mut [f64]) {
-        let tb = p.tb;
-        let c = &p.bwd[..6 * tb];
+        let (tb, k) = (p.tb, p.k);
+        let c = &p.bwd[..2 * k * tb];
         let b = &mut b[..2 * tb];
         #[cfg(target_arch = "x86_64")]
         if p.fma {
             // SAFETY: `p.fma` is only set where the CPU has FMA (`pairs_fma::available`).
-            unsafe { pairs_fma::bwd(c, b) };
+            unsafe { pairs_fma::bwd(c, b, k) };
             return;
         }
-        // Pair t − 4 is read after pair t is stored (not yet overwritten): shared cells.
+        // Pair t − 1 − k is read after pair t is stored (not yet overwritten): shared cells.
         let cells = std::cell::Cell::from_mut(b).as_slice_of_cells();
-        bwd_bulk(
+        bwd_bulk_k(
+            k,
             c,
-            |q| (cells[2 * q].get(), cells[2 * q + 1].get()),
-            |t, sa, sb| {
-                cells[2 * t].set(sa);
-                cells[2 * t + 1].set(sb);
+            |q| [cells[2 * q].get(), cells[2 * q + 1].get()],
+            |t, s| {
+                cells[2 * t].set(s[0]);
+                cells[2 * t + 1].set(s[1]);
             },
         );
     }
 }
 
-/// Portable bulk of the two-chain back substitution: pairs `tb − 1, …, 0` (`tb = c.len()/6 ≥ 4`)
-/// from the running values `get(q)` (pair `t − 4` is read after pair `t` is emitted), each final
-/// pair passed to `emit(t, s_a, s_b)`.
+/// Portable bulk of the two-chain forward elimination with lane bandwidth `K` (pairs):
+/// `c` holds `2K + 2` entries per pair, `b` has `2·tf + 2K` entries (see [`Pairs`]).
 #[inline(always)]
-fn bwd_bulk(c: &[f64], get: impl Fn(usize) -> (f64, f64), mut emit: impl FnMut(usize, f64, f64)) {
-    let tb = c.len() / 6;
-    let (mut ca, mut cb) = get(tb - 1);
-    let (mut a0, mut b0) = get(tb - 2);
-    let (mut a1, mut b1) = get(tb - 3);
-    let (mut a2, mut b2) = get(tb - 4);
+fn fwd_bulk<const K: usize>(c: &[f64], b: &mut [f64]) {
+    let tf = c.len() / (2 * K + 2);
+    assert!(c.len() == (2 * K + 2) * tf && b.len() == 2 * tf + 2 * K);
+    // w[q] = running value of pair t + q (both lanes).
+    let mut w = [[0.0f64; 2]; K];
+    for (q, wq) in w.iter_mut().enumerate() {
+        *wq = [b[2 * q], b[2 * q + 1]];
+    }
+    for t in 0..tf {
+        let ct = &c[(2 * K + 2) * t..(2 * K + 2) * (t + 1)];
+        let x = w[0];
+        b[2 * t] = x[0] * ct[2 * K];
+        b[2 * t + 1] = x[1] * ct[2 * K + 1];
+        for q in 0..K - 1 {
+            for l in 0..2 {
+                w[q][l] = w[q + 1][l] - ct[2 * q + l] * x[l];
+            }
+        }
+        for l in 0..2 {
+            w[K - 1][l] = b[2 * t + 2 * K + l] - ct[2 * K - 2 + l] * x[l];
+        }
+    }
+    for (q, wq) in w.iter().enumerate() {
+        b[2 * tf + 2 * q..2 * tf + 2 * q + 2].copy_from_slice(wq);
+    }
+}
+
+/// [`bwd_bulk`] for the lane bandwidth `k` (1 ≤ k ≤ 6).
+#[inline(always)]
+fn bwd_bulk_k(
+    k: usize,
+    c: &[f64],
+    get: impl Fn(usize) -> [f64; 2],
+    emit: impl FnMut(usize, [f64; 2]),
+) {
+    match k {
+        1 => bwd_bulk::<1>(c, get, emit),
+        2 => bwd_bulk::<2>(c, get, emit),
+        3 => bwd_bulk::<3>(c, get, emit),
+        4 => bwd_bulk::<4>(c, get, emit),
+        5 => bwd_bulk::<5>(c, get, emit),
+        _ => bwd_bulk::<6>(c, get, emit),
+    }
+}
+
+/// Portable bulk of the two-chain back substitution with lane bandwidth `K`: pairs
+/// `tb − 1, …, 0` (`tb = c.len()/2K ≥ K + 1`) from the running values `get(q)` (pair
+/// `t − 1 − K` is read after pair `t` is emitted), each final pair passed to `emit(t, s)`.
+#[inline(always)]
+fn bwd_bulk<const K: usize>(
+    c: &[f64],
+    get: impl Fn(usize) -> [f64; 2],
+    mut emit: impl FnMut(usize, [f64; 2]),
+) {
+    let tb = c.len() / (2 * K);
+    assert!(c.len() == 2 * K * tb && tb > K);
+    // cur = pair t, w[s] = pair t − 1 − s.
+    let mut cur = get(tb - 1);
+    let mut w = [[0.0f64; 2]; K];
+    for (s, ws) in w.iter_mut().enumerate() {
+        *ws = get(tb - 2 - s);
+    }
     for t in (0..tb).rev() {
-        let (xa, xb) = (ca, cb);
-        emit(t, xa, xb);
-        let ct = &c[6 * t..6 * t + 6];
-        ca = a0 - ct[0] * xa;
-        cb = b0 - ct[1] * xb;
-        a0 = a1 - ct[2] * xa;
-        b0 = b1 - ct[3] * xb;
-        a1 = a2 - ct[4] * xa;
-        b1 = b2 - ct[5] * xb;
-        (a2, b2) = if t >= 4 { get(t - 4) } else { (0.0, 0.0) };
+        let x = cur;
+        emit(t, x);
+        let ct = &c[2 * K * t..2 * K * (t + 1)];
+        for l in 0..2 {
+            cur[l] = w[0][l] - ct[l] * x[l];
+        }
+        for q in 0..K - 1 {
+            for l in 0..2 {
+                w[q][l] = w[q + 1][l] - ct[2 * q + 2 + l] * x[l];
+            }
+        }
+        w[K - 1] = if t > K { get(t - 1 - K) } else { [0.0; 2] };
     }
 }
 
@@ -803,58 +855,84 @@ mod pairs_fma {
             _mm_storeu_pd,
         };
 
-        /// Forward elimination as [`super::super::BandLu::fwd_pairs`] (`c`: 8 entries per
-        /// pair, `b`: `2·tf + 6` entries).
+        /// Forward elimination as [`super::super::fwd_bulk`] (`c`: `2k + 2` entries per pair,
+        /// `b`: `2·tf + 2k` entries, `1 ≤ k ≤ 6`).
         ///
         /// # Safety
         /// The CPU must support FMA.
         #[target_feature(enable = "fma")]
-        pub(in super::super) unsafe fn fwd(c: &[f64], b: &mut [f64]) {
-            let tf = c.len() / 8;
-            assert!(c.len() == 8 * tf && b.len() == 2 * tf + 6);
+        pub(in super::super) unsafe fn fwd(c: &[f64], b: &mut [f64], k: usize) {
+            let tf = c.len() / (2 * k + 2);
+            assert!(
+                (1..=6).contains(&k) && c.len() == (2 * k + 2) * tf && b.len() == 2 * tf + 2 * k
+            );
             let (c, b) = (c.as_ptr(), b.as_mut_ptr());
-            // SAFETY (all pointer accesses): pair t reads c[8t..8t+8] and b[2t+6..2t+8] and
-            // writes b[2t..2t+2], t < tf; the lengths were asserted above.
+            // SAFETY: the lengths were asserted above (see `fwd_k`).
             unsafe {
-                let (mut w0, mut w1, mut w2) = (
-                    _mm_loadu_pd(b),
-                    _mm_loadu_pd(b.add(2)),
-                    _mm_loadu_pd(b.add(4)),
-                );
-                for t in 0..tf {
-                    let ct = c.add(8 * t);
-                    let x = w0;
-                    _mm_storeu_pd(b.add(2 * t), _mm_mul_pd(x, _mm_loadu_pd(ct.add(6))));
-                    w0 = _mm_fnmadd_pd(_mm_loadu_pd(ct), x, w1);
-                    w1 = _mm_fnmadd_pd(_mm_loadu_pd(ct.add(2)), x, w2);
-                    w2 = _mm_fnmadd_pd(_mm_loadu_pd(ct.add(4)), x, _mm_loadu_pd(b.add(2 * t + 6)));
+                match k {
+                    1 => fwd_k::<1>(c, b, tf),
+                    2 => fwd_k::<2>(c, b, tf),
+                    3 => fwd_k::<3>(c, b, tf),
+                    4 => fwd_k::<4>(c, b, tf),
+                    5 => fwd_k::<5>(c, b, tf),
+                    _ => fwd_k::<6>(c, b, tf),
                 }
-                _mm_storeu_pd(b.add(2 * tf), w0);
-                _mm_storeu_pd(b.add(2 * tf + 2), w1);
-                _mm_storeu_pd(b.add(2 * tf + 4), w2);
             }
         }
 
-        /// Back substitution as [`super::super::BandLu::bwd_pairs`] (`c`: 6 entries per pair,
-        /// `b`: `2·tb` entries, `tb ≥ 4`); with `add_twice` the solution is not stored but
-        /// added twice to `x` instead (`x` then has `2·tb` entries).
+        /// # Safety
+        /// FMA; `c` valid for `(2K + 2)·tf` reads, `b` for `2·tf + 2K` reads and writes.
+        #[inline(always)]
+        unsafe fn fwd_k<const K: usize>(c: *const f64, b: *mut f64, tf: usize) {
+            // SAFETY (all pointer accesses): pair t reads c[(2K+2)t..(2K+2)(t+1)] and
+            // b[2t+2K..2t+2K+2] and writes b[2t..2t+2], t < tf (caller's contract).
+            unsafe {
+                let mut w = [_mm_setzero_pd(); K];
+                for (q, wq) in w.iter_mut().enumerate() {
+                    *wq = _mm_loadu_pd(b.add(2 * q));
+                }
+                for t in 0..tf {
+                    let ct = c.add((2 * K + 2) * t);
+                    let x = w[0];
+                    _mm_storeu_pd(b.add(2 * t), _mm_mul_pd(x, _mm_loadu_pd(ct.add(2 * K))));
+                    for q in 0..K - 1 {
+                        w[q] = _mm_fnmadd_pd(_mm_loadu_pd(ct.add(2 * q)), x, w[q + 1]);
+                    }
+                    w[K - 1] = _mm_fnmadd_pd(
+                        _mm_loadu_pd(ct.add(2 * K - 2)),
+                        x,
+                        _mm_loadu_pd(b.add(2 * t + 2 * K)),
+                    );
+                }
+                for (q, wq) in w.iter().enumerate() {
+                    _mm_storeu_pd(b.add(2 * tf + 2 * q), *wq);
+                }
+            }
+        }
+
+        /// Back substitution as [`super::super::bwd_bulk`] (`c`: `2K` entries per pair, `b`:
+        /// `2·tb` entries, `tb > K`); with `add_twice` the solution is not stored but added
+        /// twice to `x` instead (`x` then has `2·tb` entries).
         ///
         /// # Safety
-        /// The CPU must support FMA; `b` and `x` are valid for `2·c.len()/6` entries, `x` only
-        /// read and written when `add_twice`, `b` only written when not.
+        /// The CPU must support FMA; `b` and `x` are valid for `2·tb` entries, `x` only read
+        /// and written when `add_twice`, `b` only written when not.
         #[inline(always)]
-        unsafe fn bwd_impl(c: &[f64], b: *mut f64, x: *mut f64, add_twice: bool) {
-            let tb = c.len() / 6;
-            assert!(c.len() == 6 * tb && tb >= 4);
+        unsafe fn bwd_k<const K: usize>(c: &[f64], b: *mut f64, x: *mut f64, add_twice: bool) {
+            let tb = c.len() / (2 * K);
+            assert!(c.len() == 2 * K * tb && tb > K);
             let c = c.as_ptr();
-            // SAFETY (all pointer accesses): pair t reads c[6t..6t+6] and b[2t−8..2t−6] (when
-            // t ≥ 4) and reads/writes b or x at [2t..2t+2], t < tb (caller's contract).
+            // SAFETY (all pointer accesses): pair t reads c[2Kt..2K(t+1)] and b[2(t−1−K)..]
+            // (when t > K) and reads/writes b or x at [2t..2t+2], t < tb (caller's contract).
             unsafe {
                 let at = |q: usize| _mm_loadu_pd(b.add(2 * q));
-                let (mut cur, mut w0, mut w1, mut w2) =
-                    (at(tb - 1), at(tb - 2), at(tb - 3), at(tb - 4));
+                let mut cur = at(tb - 1);
+                let mut w = [_mm_setzero_pd(); K];
+                for (s, ws) in w.iter_mut().enumerate() {
+                    *ws = at(tb - 2 - s);
+                }
                 for t in (0..tb).rev() {
-                    let ct = c.add(6 * t);
+                    let ct = c.add(2 * K * t);
                     let s: __m128d = cur;
                     if add_twice {
                         let xt = x.add(2 * t);
@@ -862,10 +940,32 @@ mod pairs_fma {
                     } else {
                         _mm_storeu_pd(b.add(2 * t), s);
                     }
-                    cur = _mm_fnmadd_pd(_mm_loadu_pd(ct), s, w0);
-                    w0 = _mm_fnmadd_pd(_mm_loadu_pd(ct.add(2)), s, w1);
-                    w1 = _mm_fnmadd_pd(_mm_loadu_pd(ct.add(4)), s, w2);
-                    w2 = if t >= 4 { at(t - 4) } else { _mm_setzero_pd() };
+                    cur = _mm_fnmadd_pd(_mm_loadu_pd(ct), s, w[0]);
+                    for q in 0..K - 1 {
+                        w[q] = _mm_fnmadd_pd(_mm_loadu_pd(ct.add(2 * q + 2)), s, w[q + 1]);
+                    }
+                    w[K - 1] = if t > K {
+                        at(t - 1 - K)
+                    } else {
+                        _mm_setzero_pd()
+                    };
+                }
+            }
+        }
+
+        /// # Safety
+        /// FMA, and the pointer contract of [`bwd_k`].
+        #[inline(always)]
+        unsafe fn bwd_dispatch(k: usize, c: &[f64], b: *mut f64, x: *mut f64, add_twice: bool) {
+            // SAFETY: forwarded contract.
+            unsafe {
+                match k {
+                    1 => bwd_k::<1>(c, b, x, add_twice),
+                    2 => bwd_k::<2>(c, b, x, add_twice),
+                    3 => bwd_k::<3>(c, b, x, add_twice),
+                    4 => bwd_k::<4>(c, b, x, add_twice),
+                    5 => bwd_k::<5>(c, b, x, add_twice),
+                    _ => bwd_k::<6>(c, b, x, add_twice),
                 }
             }
         }
@@ -873,19 +973,24 @@ mod pairs_fma {
         /// # Safety
         /// The CPU must support FMA.
         #[target_feature(enable = "fma")]
-        pub(in super::super) unsafe fn bwd(c: &[f64], b: &mut [f64]) {
-            assert_eq!(b.len(), c.len() / 3);
-            // SAFETY: `b` has the 2·tb entries `bwd_impl` accesses; `x` is not used.
-            unsafe { bwd_impl(c, b.as_mut_ptr(), std::ptr::null_mut(), false) }
+        pub(in super::super) unsafe fn bwd(c: &[f64], b: &mut [f64], k: usize) {
+            assert!((1..=6).contains(&k) && b.len() * k == c.len());
+            // SAFETY: `b` has the 2·tb entries `bwd_k` accesses; `x` is not used.
+            unsafe { bwd_dispatch(k, c, b.as_mut_ptr(), std::ptr::null_mut(), false) }
         }
 
         /// # Safety
         /// The CPU must support FMA.
         #[target_feature(enable = "fma")]
-        pub(in super::super) unsafe fn bwd_add_twice(c: &[f64], b: &[f64], x: &mut [f64]) {
-            assert!(b.len() == c.len() / 3 && x.len() == b.len());
-            // SAFETY: `b` (only read) and `x` have the 2·tb entries `bwd_impl` accesses.
-            unsafe { bwd_impl(c, b.as_ptr().cast_mut(), x.as_mut_ptr(), true) }
+        pub(in super::super) unsafe fn bwd_add_twice(
+            c: &[f64],
+            b: &[f64],
+            x: &mut [f64],
+            k: usize,
+        ) {
+            assert!((1..=6).contains(&k) && b.len() * k == c.len() && x.len() == b.len());
+            // SAFETY: `b` (only read) and `x` have the 2·tb entries `bwd_k` accesses.
+            unsafe { bwd_dispatch(k, c, b.as_ptr().cast_mut(), x.as_mut_ptr(), true) }
         }
     }
 }
@@ -1003,8 +1108,13 @@ mod tests {
 
     #[test]
     fn fma_and_portable_two_chain_kernels_agree_to_rounding() {
-        let n = 200;
-        let a = band(n, 3, 3, 5);
+        for kb in [1, 3, 4, 6] {
+            fma_and_portable_agree(200, kb);
+        }
+    }
+
+    fn fma_and_portable_agree(n: usize, kb: usize) {
+        let a = band(n, kb, kb, 5);
         let perm = twist(&(0..n).collect::<Vec<_>>());
         let lu = BandLu::factor("twisted", &a.permute_sym(&inverse_perm(&perm))).unwrap();
         assert!(lu.two_chain());
@@ -1032,7 +1142,17 @@ mod tests {
 
     #[test]
     fn two_chain_kernels_solve_the_twisted_system() {
-        for &(n, kl, ku) in &[(100, 3, 3), (101, 3, 3), (57, 2, 3), (64, 1, 1), (40, 3, 2)] {
+        for &(n, kl, ku) in &[
+            (100, 3, 3),
+            (101, 3, 3),
+            (57, 2, 3),
+            (64, 1, 1),
+            (40, 3, 2),
+            (120, 4, 4),
+            (121, 5, 4),
+            (150, 6, 6),
+            (90, 4, 2),
+        ] {
             let a = band(n, kl, ku, n as u64);
             let perm = twist(&(0..n).collect::<Vec<_>>());
             let at = a.permute_sym(&inverse_perm(&perm));

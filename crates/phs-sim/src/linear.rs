@@ -341,6 +341,15 @@ impl LinearClosedLoop {
     pub fn plant_factor_bandwidths(&self) -> (usize, usize) {
         self.lu.factor_bandwidths()
     }
+    /// Kernel of the plant block's band solve: `"two-chain"` (twisted ordering, two
+    /// independent recurrences) or `"band"` (one band recurrence, or pivoted).
+    pub fn plant_solve_kernel(&self) -> &'static str {
+        if self.lu.two_chain() {
+            "two-chain"
+        } else {
+            "band"
+        }
+    }
     /// Storage of the plant product `hA_p x` in the step: `"pair-diagonal"` (twisted
     /// ordering of a band) or `"ell"` (fixed-width rows).
     pub fn plant_product_storage(&self) -> &'static str {
