@@ -4,7 +4,10 @@
 
 use faer::Mat;
 use phs_discretize::instances::TimoshenkoParams;
-use phs_sim::{ControlLaw, LinearClosedLoop, Observer, SparseLinearPlant};
+use phs_sim::{
+    ControlLaw, LinearClosedLoop, Observer, Probe, ProbeKind, Recording, Reference,
+    SparseLinearPlant,
+};
 
 #[test]
 fn paper_beam_plant_uses_the_fast_kernels_and_equals_the_cayley_map() {
@@ -74,4 +77,31 @@ fn paper_beam_plant_uses_the_fast_kernels_and_equals_the_cayley_map() {
         err <= 1e-11 * scale,
         "fast kernels vs dense Cayley map after {steps} steps: {err:e} (scale {scale:e})"
     );
+}
+
+#[test]
+fn paper_beam_plant_conserves_energy_on_the_fast_kernels() {
+    // The paper's beam is lossless (no damping): with u = 0 the midpoint rule conserves the
+    // discrete energy to rounding, here over 1e5 steps of the two-chain / pair-diagonal step.
+    let d = TimoshenkoParams::paper(100).discretize().unwrap();
+    let plant = SparseLinearPlant::new(d.j(), d.r(), &d.q(), d.b()).unwrap();
+    assert_eq!(plant.dissipation(&vec![1.0; plant.n()]), 0.0);
+    let m = plant.m();
+    let lp = LinearClosedLoop::new(&plant, Observer::none(m), &ControlLaw::OpenLoop, 1e-4).unwrap();
+    assert_eq!(
+        (lp.plant_solve_kernel(), lp.plant_product_storage()),
+        ("two-chain", "pair-diagonal")
+    );
+    let x0: Vec<f64> = (0..plant.n())
+        .map(|i| ((i * 7 % 11) as f64 - 5.0) / 5.0)
+        .collect();
+    let rec = Recording::new(10_000).with(Probe::new("H", ProbeKind::PlantEnergy));
+    let tr = lp
+        .simulate(&x0, &[], 100_000, &Reference::Zero, &rec)
+        .unwrap();
+    let h = tr.signal("H").unwrap();
+    assert_eq!(h.len(), 11);
+    let drift = h.iter().map(|v| (v - h[0]).abs()).fold(0.0, f64::max) / h[0];
+    eprintln!("paper beam, 1e5 lossless steps: relative energy drift {drift:e}");
+    assert!(drift <= 1e-12, "relative energy drift {drift:e}");
 }
