@@ -837,7 +837,9 @@ mod pairs_fma {
     pub(super) fn available() -> bool {
         #[cfg(target_arch = "x86_64")]
         {
-            std::arch::is_x86_feature_detected!("fma")
+            // The VEX-encoded FMA instructions also need the OS to save AVX state, which
+            // the "avx" check includes.
+            std::arch::is_x86_feature_detected!("avx") && std::arch::is_x86_feature_detected!("fma")
         }
         #[cfg(not(target_arch = "x86_64"))]
         {

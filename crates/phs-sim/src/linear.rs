@@ -369,7 +369,7 @@ impl LinearClosedLoop {
     ///
     /// With `a = h(A_p x_k + B r)`, `s = M_pp⁻¹ a`: `x̂_{k+½} = S⁻¹x̂_k + S⁻¹hG_u r −
     /// S⁻¹W C(x_k + s)` (the Schur complement solve with `S⁻¹` applied to each term), where
-    /// `C s = Zᵀa`, `Z = M_pp⁻ᵀCᵀ`, is accumulated while `a` is formed — so the controller
+    /// `C s = Zᵀa`, `Z = M_pp⁻ᵀCᵀ`, is taken as soon as `a` is formed — so the controller
     /// half-step and `kx = K x̂_{k+½}` are known before the band solve. The plant rows then
     /// read `M_pp d = a − hB kx` (a change of the `m` port entries of `a`), and
     /// `x_{k+1} = x_k + 2d` is applied inside the back substitution as each `d_j` becomes final

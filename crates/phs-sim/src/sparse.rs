@@ -340,7 +340,8 @@ impl Ell {
 /// with contiguous loads of `D_d` and of `x` (four rows at a time, as fused multiply-adds
 /// where the CPU has FMA; 8-row AVX-512 blocks measured no faster),
 /// instead of an index, a value and a gather per stored entry. The remaining rows (the
-/// first `2k`, the last `2k + 1` with the junction of the two lanes) use their CSR rows.
+/// first `2k`, the last `2k` or `2k + 1`, with the junction of the two lanes) use their CSR
+/// rows.
 /// Zero entries of `D_d` cost an exact `+0`; each interior sum is taken over `d` in order.
 #[derive(Debug, Clone)]
 pub(crate) struct PairDia {
@@ -417,8 +418,9 @@ impl PairDia {
             out[i] = c.iter().zip(v).map(|(&j, &a)| a * x[j]).sum();
         }
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("fma") {
-            // SAFETY: FMA (which implies AVX) is available on this CPU (checked above).
+        if std::arch::is_x86_feature_detected!("avx") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: AVX and FMA are available on this CPU (checked just above).
             unsafe { self.interior_fma(x, out) };
             self.add_rest(x, out);
             return;
