@@ -3,7 +3,8 @@
 //! (10 000 steps of 1 µs), with a SciPy sparse-LU loop of the same scheme side by side.
 //!
 //! Run: `cargo bench -p phs-sim --bench closed_loop` (`PHS_SIM_BENCH_RUST_ONLY=1` stops after
-//! the Rust midpoint loop).
+//! the Rust midpoint loop). Besides the two medians and their ratio it prints three interleaved
+//! rounds (Rust, then SciPy, back to back) and the median of their ratios.
 #![allow(
     clippy::needless_range_loop,
     clippy::too_many_arguments,
@@ -239,6 +240,50 @@ fn main() {
         Err(e) => {
             println!("SciPy baseline unavailable (no python3: {e}); Rust timing above stands alone")
         }
+    }
+    // Interleaved rounds: the VM's speed drifts by up to ±25 % over minutes, so a Rust run
+    // and a SciPy run taken back to back (seconds apart) give a ratio less exposed to it than
+    // two medians taken a minute apart. Each round: the Rust loop (median of 3), then one
+    // SciPy loop in a fresh python3 (its start-up, parsing and factorization are not timed).
+    let mut round_ratios = Vec::new();
+    for _ in 0..3 {
+        let rust = median(
+            (0..3)
+                .map(|_| {
+                    let t = Instant::now();
+                    lp.run_final(&x0, &xh0, steps).unwrap();
+                    t.elapsed().as_secs_f64()
+                })
+                .collect(),
+        );
+        let Ok(out) = Command::new("python3")
+            .arg(script)
+            .arg(&file)
+            .arg("1")
+            .output()
+        else {
+            break;
+        };
+        let text = String::from_utf8_lossy(&out.stdout);
+        let Some(py) = text
+            .lines()
+            .find_map(|l| l.strip_prefix("scipy_median_s "))
+            .and_then(|v| v.trim().parse::<f64>().ok())
+        else {
+            break;
+        };
+        round_ratios.push((rust, py, py / rust));
+    }
+    if !round_ratios.is_empty() {
+        println!(
+            "interleaved rounds (rust median of 3, then scipy once): {}; median ratio {:.1}x",
+            round_ratios
+                .iter()
+                .map(|(r, p, q)| format!("{r:.4} s / {p:.3} s = {q:.1}x"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            median(round_ratios.iter().map(|v| v.2).collect())
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 

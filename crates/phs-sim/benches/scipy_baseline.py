@@ -1,7 +1,7 @@
 """SciPy baseline for the phs-sim benchmark: the same implicit-midpoint loop
 (I - dt/2 A) z_{k+1} = (I + dt/2 A) z_k with a sparse LU (SuperLU) factorized once.
 Input file (written by benches/closed_loop.rs): "n steps dt", nnz, nnz lines "i j v", z0.
-Prints per-run times, "scipy_median_s <t>", "scipy_cpu_median_s <t>" (thread CPU time) and
+Optional second argument: the number of timed runs (default 3). Prints per-run times, "scipy_median_s <t>", "scipy_cpu_median_s <t>" (thread CPU time) and
 "final <z>"."""
 import sys
 import time
@@ -11,7 +11,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 
-def main(path):
+def main(path, reps):
     with open(path) as f:
         n, steps, dt = f.readline().split()
         n, steps, dt = int(n), int(steps), float(dt)
@@ -25,7 +25,7 @@ def main(path):
     mplus = (eye + h * a).tocsr()
     times = []
     cpu = []
-    for _ in range(3):
+    for _ in range(reps):
         z = z0.copy()
         t0 = time.perf_counter()
         c0 = time.thread_time()
@@ -33,12 +33,13 @@ def main(path):
             z = lu.solve(mplus @ z)
         times.append(time.perf_counter() - t0)
         cpu.append(time.thread_time() - c0)
+    mid = len(times) // 2
     print("scipy splu loop, %d steps: runs %s; thread CPU time median %.2f s"
-          % (steps, ["%.3f" % t for t in times], sorted(cpu)[1]))
-    print("scipy_median_s %.6f" % sorted(times)[1])
-    print("scipy_cpu_median_s %.6f" % sorted(cpu)[1])
+          % (steps, ["%.3f" % t for t in times], sorted(cpu)[mid]))
+    print("scipy_median_s %.6f" % sorted(times)[mid])
+    print("scipy_cpu_median_s %.6f" % sorted(cpu)[mid])
     print("final " + " ".join("%.17e" % v for v in z))
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    main(sys.argv[1], int(sys.argv[2]) if len(sys.argv) > 2 else 3)
