@@ -105,6 +105,21 @@ pub(crate) fn bandwidths(a: &Csr) -> (usize, usize) {
     (kl, ku)
 }
 
+/// Calls `f::<K>(args)` for the lane bandwidth `k` of the two-chain kernels (`1 ≤ k ≤ 6`; the
+/// kernels are const-generic so that their windows stay in registers).
+macro_rules! with_lane_bandwidth {
+    ($k:expr, $f:ident($($arg:expr),*)) => {
+        match $k {
+            1 => $f::<1>($($arg),*),
+            2 => $f::<2>($($arg),*),
+            3 => $f::<3>($($arg),*),
+            4 => $f::<4>($($arg),*),
+            5 => $f::<5>($($arg),*),
+            _ => $f::<6>($($arg),*),
+        }
+    };
+}
+
 /// LU factorization with partial pivoting of a band matrix (LAPACK `dgbtrf` layout:
 /// `ab[kv + i − j + j·ldab] = A(i, j)`, `kv = k_l + k_u`, `ldab = 2k_l + k_u + 1`).
 #[derive(Debug, Clone)]
@@ -639,14 +654,7 @@ impl BandLu {
             unsafe { pairs_fma::fwd(c, b, k) };
             return;
         }
-        match k {
-            1 => fwd_bulk::<1>(c, b),
-            2 => fwd_bulk::<2>(c, b),
-            3 => fwd_bulk::<3>(c, b),
-            4 => fwd_bulk::<4>(c, b),
-            5 => fwd_bulk::<5>(c, b),
-            _ => fwd_bulk::<6>(c, b),
-        }
+        with_lane_bandwidth!(k, fwd_bulk(c, b))
     }
 
     /// Solves `A s = b` like [`Self::solve_padded`] and applies the midpoint update
@@ -779,14 +787,7 @@ fn bwd_bulk_k(
     get: impl Fn(usize) -> [f64; 2],
     emit: impl FnMut(usize, [f64; 2]),
 ) {
-    match k {
-        1 => bwd_bulk::<1>(c, get, emit),
-        2 => bwd_bulk::<2>(c, get, emit),
-        3 => bwd_bulk::<3>(c, get, emit),
-        4 => bwd_bulk::<4>(c, get, emit),
-        5 => bwd_bulk::<5>(c, get, emit),
-        _ => bwd_bulk::<6>(c, get, emit),
-    }
+    with_lane_bandwidth!(k, bwd_bulk(c, get, emit))
 }
 
 /// Portable bulk of the two-chain back substitution with lane bandwidth `K`: pairs
@@ -870,16 +871,7 @@ mod pairs_fma {
             );
             let (c, b) = (c.as_ptr(), b.as_mut_ptr());
             // SAFETY: the lengths were asserted above (see `fwd_k`).
-            unsafe {
-                match k {
-                    1 => fwd_k::<1>(c, b, tf),
-                    2 => fwd_k::<2>(c, b, tf),
-                    3 => fwd_k::<3>(c, b, tf),
-                    4 => fwd_k::<4>(c, b, tf),
-                    5 => fwd_k::<5>(c, b, tf),
-                    _ => fwd_k::<6>(c, b, tf),
-                }
-            }
+            unsafe { with_lane_bandwidth!(k, fwd_k(c, b, tf)) }
         }
 
         /// # Safety
@@ -960,16 +952,7 @@ mod pairs_fma {
         #[inline(always)]
         unsafe fn bwd_dispatch(k: usize, c: &[f64], b: *mut f64, x: *mut f64, add_twice: bool) {
             // SAFETY: forwarded contract.
-            unsafe {
-                match k {
-                    1 => bwd_k::<1>(c, b, x, add_twice),
-                    2 => bwd_k::<2>(c, b, x, add_twice),
-                    3 => bwd_k::<3>(c, b, x, add_twice),
-                    4 => bwd_k::<4>(c, b, x, add_twice),
-                    5 => bwd_k::<5>(c, b, x, add_twice),
-                    _ => bwd_k::<6>(c, b, x, add_twice),
-                }
-            }
+            unsafe { with_lane_bandwidth!(k, bwd_k(c, b, x, add_twice)) }
         }
 
         /// # Safety
