@@ -199,7 +199,7 @@ impl LinearClosedLoop {
         // Entries below ε² ≈ 4.9e−32 of their column's largest one are set to zero: this
         // perturbs the map a ↦ Zᵀa by at most ε²‖Z‖_max‖a‖₁, sixteen orders of magnitude
         // below the ε-level backward error of the band solve that Zᵀa stands for, and the dot
-        // products then stop at the last nonzero entry (`z_len`; 50 of 400 on that bench).
+        // products then stop at the last nonzero entry (`z_len`; 44 of 400 on that bench).
         let tiny = f64::EPSILON * f64::EPSILON;
         for col in z.chunks_mut(n.max(1)) {
             let big = col.iter().fold(0.0f64, |a, v| a.max(v.abs()));
@@ -388,19 +388,8 @@ impl LinearClosedLoop {
         let off = w.off;
         if nc > 0 {
             // a = h A_p x and cs = Zᵀa (= C M_pp⁻¹ a, the port outputs of the solve)
-            if let Some(pd) = &self.hap_dia {
-                pd.matvec(x, &mut w.a[off..off + n]);
-                self.port_dots(&w.a[off..off + n], &mut w.cs);
-            } else if m == 2 {
-                let (z0, z1) =
-                    self.hap_ell
-                        .matvec_dots2(x, &mut w.a[off..off + n], &self.z, self.z_len);
-                w.cs[0] = z0;
-                w.cs[1] = z1;
-            } else {
-                self.hap_ell.matvec(x, &mut w.a[off..off + n]);
-                self.port_dots(&w.a[off..off + n], &mut w.cs);
-            }
+            self.plant_product(x, &mut w.a[off..off + n]);
+            self.port_dots(&w.a[off..off + n], &mut w.cs);
             // cs = C(x + s) = Cx + Zᵀ(h A_p x) + Zᵀ hB r
             for i in 0..m {
                 let (ci, vi) = self.c.row(i);
@@ -419,10 +408,7 @@ impl LinearClosedLoop {
                 *o = 2.0 * v - *o;
             }
         } else {
-            match &self.hap_dia {
-                Some(pd) => pd.matvec(x, &mut w.a[off..off + n]),
-                None => self.hap_ell.matvec(x, &mut w.a[off..off + n]),
-            }
+            self.plant_product(x, &mut w.a[off..off + n]);
             w.kx.iter_mut().for_each(|v| *v = 0.0);
         }
         // a += h B (r − kx): the reference and the controller's action on the plant rows
@@ -439,6 +425,15 @@ impl LinearClosedLoop {
         for ((o, mo), &d) in x.iter_mut().zip(&mut w.mid).zip(&w.a[off..off + n]) {
             *mo = *o + d;
             *o += 2.0 * d;
+        }
+    }
+
+    /// `a = hA_p x` (pair-diagonal storage where available, else fixed-width rows).
+    #[inline]
+    fn plant_product(&self, x: &[f64], a: &mut [f64]) {
+        match &self.hap_dia {
+            Some(pd) => pd.matvec(x, a),
+            None => self.hap_ell.matvec(x, a),
         }
     }
 

@@ -248,58 +248,8 @@ impl Ell {
         }
     }
 
-    /// `out = self · x` and `(z_0ᵀout, z_1ᵀout)` for `z = [z_0 | z_1]` (two columns of length
-    /// `nrows`, column-major, zero from row `nz` on), accumulated in the same pass.
-    #[inline]
-    pub fn matvec_dots2(&self, x: &[f64], out: &mut [f64], z: &[f64], nz: usize) -> (f64, f64) {
-        assert!(x.len() >= self.ncols && nz <= self.nrows);
-        match self.width {
-            1 => self.matvec_dots2_w::<1>(x, out, z, nz),
-            2 => self.matvec_dots2_w::<2>(x, out, z, nz),
-            3 => self.matvec_dots2_w::<3>(x, out, z, nz),
-            4 => self.matvec_dots2_w::<4>(x, out, z, nz),
-            5 => self.matvec_dots2_w::<5>(x, out, z, nz),
-            6 => self.matvec_dots2_w::<6>(x, out, z, nz),
-            _ => {
-                self.matvec(x, out);
-                let (z0, z1) = z.split_at(self.nrows);
-                let dot = |z: &[f64]| z.iter().zip(&*out).map(|(a, b)| a * b).sum::<f64>();
-                (dot(z0), dot(&z1[..self.nrows]))
-            }
-        }
-    }
-
-    #[inline(always)]
-    fn matvec_dots2_w<const W: usize>(
-        &self,
-        x: &[f64],
-        out: &mut [f64],
-        z: &[f64],
-        nz: usize,
-    ) -> (f64, f64) {
-        let n = self.nrows;
-        let (z0, z1) = z.split_at(n);
-        // Iterators over fixed-width chunks: no index bounds checks in the loops.
-        let mut rows = self
-            .col
-            .chunks_exact(W)
-            .zip(self.val.chunks_exact(W))
-            .zip(out[..n].iter_mut());
-        let (mut e0, mut e1) = (0.0, 0.0);
-        for (((c, v), o), (&za, &zb)) in rows.by_ref().take(nz).zip(z0[..nz].iter().zip(&z1[..nz]))
-        {
-            let s = Self::row_w::<W>(x, c, v);
-            *o = s;
-            e0 += za * s;
-            e1 += zb * s;
-        }
-        for ((c, v), o) in rows {
-            *o = Self::row_w::<W>(x, c, v);
-        }
-        (e0, e1)
-    }
-
-    /// `Σ_k v_k x_{c_k}` over one stored row (`W` entries).
+    /// `Σ_k v_k x_{c_k}` over one stored row (`W` entries; the caller asserted
+    /// `x.len() >= self.ncols`).
     #[inline(always)]
     fn row_w<const W: usize>(x: &[f64], c: &[u32], v: &[f64]) -> f64 {
         // SAFETY: `c` holds stored column indices, all `< self.ncols` (struct invariant),
@@ -316,14 +266,7 @@ impl Ell {
     fn matvec_w<const W: usize>(&self, x: &[f64], out: &mut [f64]) {
         let rows = self.col.chunks_exact(W).zip(self.val.chunks_exact(W));
         for (o, (c, v)) in out[..self.nrows].iter_mut().zip(rows) {
-            // SAFETY: `c` holds stored column indices, all `< self.ncols` (struct invariant),
-            // and the public entry points assert `x.len() >= self.ncols`.
-            let g = |k: usize| unsafe { *x.get_unchecked(c[k] as usize) };
-            let mut s = v[0] * g(0);
-            for k in 1..W {
-                s += v[k] * g(k);
-            }
-            *o = s;
+            *o = Self::row_w::<W>(x, c, v);
         }
     }
 }
@@ -510,26 +453,11 @@ mod tests {
         let a = Csr::from_triplets("a", n, n, t).unwrap();
         let e = Ell::from_csr(&a);
         let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin()).collect();
-        let z: Vec<f64> = (0..2 * n).map(|i| (i as f64 * 0.3).cos()).collect();
         let mut want = vec![0.0; n];
         a.matvec(&x, &mut want);
         let mut got = vec![0.0; n];
         e.matvec(&x, &mut got);
         assert_eq!(got, want);
-        for nz in [0, 1, 10, n] {
-            let zt: Vec<f64> = (0..2 * n)
-                .map(|i| if i % n < nz { z[i] } else { 0.0 })
-                .collect();
-            let mut got = vec![0.0; n];
-            let (d0, d1) = e.matvec_dots2(&x, &mut got, &zt, nz);
-            assert_eq!(got, want);
-            let r0: f64 = (0..n).map(|i| zt[i] * want[i]).sum();
-            let r1: f64 = (0..n).map(|i| zt[n + i] * want[i]).sum();
-            assert!(
-                (d0 - r0).abs() <= 1e-13 && (d1 - r1).abs() <= 1e-13,
-                "nz = {nz}"
-            );
-        }
     }
 
     #[test]
