@@ -1,0 +1,34 @@
+//! `design`: every `[designs.NAME]` of a config, written as one JSON file.
+
+use std::path::Path;
+use std::process::ExitCode;
+
+use phs_examples::io::write_json;
+use phs_lmi::design::DesignOptions;
+
+use crate::{designs_json, load};
+
+pub(crate) fn cmd_design(config: &Path, out: &Path) -> Result<ExitCode, String> {
+    let setup = load(config)?;
+    let set = setup.design_all(&DesignOptions::default());
+    write_json(out, &designs_json(&set))?;
+    let mut code = ExitCode::SUCCESS;
+    for (k, d) in &set.designs {
+        match d {
+            Ok(d) => println!(
+                "{k}: certified (solver {:?}, {:.2} s){}",
+                d.record.solver.status,
+                d.record.solver.seconds,
+                d.relax
+                    .map(|r| format!(", relax t = {:.4}", r.t_used))
+                    .unwrap_or_default()
+            ),
+            Err(e) => {
+                eprintln!("{k}: FAILED: {e}");
+                code = ExitCode::from(2);
+            }
+        }
+    }
+    println!("wrote {}", out.display());
+    Ok(code)
+}

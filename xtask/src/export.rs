@@ -1,0 +1,58 @@
+//! `export`: the design model or the simulation plant as JSON.
+
+use std::path::Path;
+use std::process::ExitCode;
+
+use phs_examples::config::load_config;
+use phs_examples::io::write_json;
+use phs_examples::pipeline::{discretize_model, resolutions, Setup};
+
+use crate::ModelChoice;
+
+pub(crate) fn cmd_export(
+    config: &Path,
+    model: ModelChoice,
+    out: &Path,
+) -> Result<ExitCode, String> {
+    let loaded = load_config(config).map_err(|e| e.to_string())?;
+    let v = match resolutions(&loaded) {
+        Some((dn, pn)) => {
+            let n_d = match model {
+                ModelChoice::Design => dn,
+                ModelChoice::Plant => pn,
+            };
+            let d = discretize_model(&loaded, n_d)?.ok_or("not a BC-PHS model")?;
+            phs_discretize::export_json(&d)
+        }
+        None => {
+            if matches!(model, ModelChoice::Plant)
+                && matches!(
+                    loaded.config.model,
+                    phs_examples::config::ModelConfig::Mems(_)
+                )
+            {
+                return Err(format!(
+                    "{}: model.mems: the MEMS plant is nonlinear (eq. (15)); only --model design (its linearization, eq. (16)) can be exported",
+                    config.display()
+                ));
+            }
+            let setup = Setup::new(loaded)?;
+            let p = &setup.design.phs;
+            let rows = |m: faer::MatRef<'_, f64>| phs_core::dense::to_rows(m);
+            let mut v = serde_json::json!({
+                "J": rows(p.j()), "R": rows(p.r()), "Q": rows(p.q()), "B": rows(p.b()),
+                "A": rows(p.a().as_ref()), "C": rows(p.c().as_ref()),
+            });
+            for (k, m) in &setup.design.outputs {
+                v[k] = serde_json::to_value(rows(m.as_ref())).unwrap_or_default();
+            }
+            if let Some((_, eq)) = &setup.mems {
+                v["equilibrium"] = serde_json::to_value(eq).unwrap_or_default();
+            }
+            v
+        }
+    };
+    write_json(out, &v)?;
+    println!("wrote {}", out.display());
+    Ok(ExitCode::SUCCESS)
+}

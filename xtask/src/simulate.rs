@@ -1,0 +1,73 @@
+//! `simulate`: the scenarios of a config (CSV series and metrics JSON per scenario).
+
+use std::path::Path;
+use std::process::ExitCode;
+
+use phs_examples::io::{write_atomic, write_json};
+use phs_examples::pipeline::{DesignSet, SimOutcome};
+use phs_examples::runner::{design_for, sim_metrics};
+use phs_lmi::design::DesignOptions;
+
+use crate::{load, report};
+
+/// Rebuilds a design set from a `design --out` file.
+pub(crate) fn set_from_file(path: &Path) -> Result<DesignSet, String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    phs_examples::pipeline::designs_from_json(&text, &path.display().to_string())
+}
+
+pub(crate) fn write_scenario(dir: &Path, name: &str, sim: &SimOutcome) -> Result<(), String> {
+    write_atomic(
+        &dir.join(format!("{name}.csv")),
+        sim.trajectory.to_csv().as_bytes(),
+    )?;
+    let v = serde_json::json!({
+        "scenario": name,
+        "metrics": sim.metrics,
+        "summary": sim_metrics(sim),
+        "horizon": sim.horizon,
+        "dt": sim.dt,
+        "sim_seconds": sim.seconds,
+    });
+    write_json(&dir.join(format!("{name}.metrics.json")), &v)
+}
+
+pub(crate) fn cmd_simulate(
+    config: &Path,
+    design: Option<&Path>,
+    out: &Path,
+    only: &[String],
+) -> Result<ExitCode, String> {
+    let setup = load(config)?;
+    let sim = setup.loaded.config.simulation.as_ref().ok_or_else(|| {
+        setup
+            .loaded
+            .error("simulation", "the config has no [simulation] table")
+            .to_string()
+    })?;
+    let names: Vec<String> = if only.is_empty() {
+        sim.scenarios.keys().cloned().collect()
+    } else {
+        only.to_vec()
+    };
+    let set = match design {
+        Some(p) => set_from_file(p)?,
+        None => design_for(&setup, &names, &DesignOptions::default())?,
+    };
+    let plant = setup.plant(None)?;
+    let mut code = ExitCode::SUCCESS;
+    for name in &names {
+        match setup.run_scenario(&plant, &set, name, None) {
+            Ok(s) => {
+                write_scenario(out, name, &s)?;
+                println!("{name}: {} ({:.2} s)", report::settling_text(&s), s.seconds);
+            }
+            Err(e) => {
+                eprintln!("{name}: FAILED: {e}");
+                code = ExitCode::from(2);
+            }
+        }
+    }
+    Ok(code)
+}
