@@ -60,14 +60,29 @@ pub enum Centering {
         /// Fixed relative margin (e.g. `1e-6`).
         margin: f64,
     },
+    /// The analytic centre of the LMIs without margins (each block with weight one), by
+    /// damped Newton ([`crate::analytic_centre`]) from the max-margin point
+    /// (`τ ≤` [`EVIDENCE_CAP`]); independent of the backend, of the block normalization and of
+    /// the state balancing.
+    Analytic,
 }
 
 impl Default for Centering {
-    /// `Feasibility { margin: 1e-6 }` — measured on the beam (Table I/II): this point gives
-    /// `‖L‖_F = 30` and a feasible Corollary 2, while `MaxMargin { cap: 1e-3 }` gives
-    /// `‖L‖_F = 341` for which Corollary 2 (Table II) is infeasible (τ* = −7.9e−3).
+    /// `Analytic`: a point determined by the LMIs alone (not by a solver's stopping point),
+    /// the same on every backend.
     fn default() -> Self {
-        Centering::Feasibility { margin: 1e-6 }
+        Centering::Analytic
+    }
+}
+
+impl Centering {
+    /// Short description for reports (`"analytic"`, `"feasibility 1e-6"`, `"max_margin 1e-3"`).
+    pub fn describe(&self) -> String {
+        match self {
+            Centering::Analytic => "analytic".into(),
+            Centering::Feasibility { margin } => format!("feasibility {margin:e}"),
+            Centering::MaxMargin { cap } => format!("max_margin {cap:e}"),
+        }
     }
 }
 
@@ -152,6 +167,15 @@ pub struct SolverReport {
     /// [`solve_margin`]); empty when the first solve succeeded.
     #[serde(default)]
     pub note: String,
+    /// Which point was returned ([`Centering::describe`]; empty for closed-form designs).
+    #[serde(default)]
+    pub centering: String,
+    /// Newton decrement `λ` of the returned point (analytic centring only).
+    #[serde(default)]
+    pub newton_decrement: Option<f64>,
+    /// Newton iterations of the analytic centring (0 otherwise).
+    #[serde(default)]
+    pub newton_iterations: u32,
 }
 
 /// Solves with the selected backend.
@@ -200,6 +224,7 @@ pub(crate) struct MarginLmi {
     pub problem: LmiProblem,
     pub x: VarId,
     pub tau: Option<VarId>,
+    centering: Centering,
     margin: f64,
     n: usize,
     entries: Vec<MarginEntry>,
@@ -220,11 +245,13 @@ impl MarginLmi {
                 (Some(t), 0.0)
             }
             Centering::Feasibility { margin } => (None, margin),
+            Centering::Analytic => (None, 0.0),
         };
         Self {
             problem,
             x,
             tau,
+            centering,
             margin,
             n,
             entries: Vec::new(),
@@ -450,6 +477,9 @@ pub(crate) fn solve_margin(
     opts: &DesignOptions,
     scaling_desc: String,
 ) -> LmiResult<(Mat<f64>, Option<f64>, SolverReport)> {
+    if lmi.centering == Centering::Analytic {
+        return solve_analytic(what, lmi, opts, scaling_desc);
+    }
     let sol = solve_problem(&lmi.problem, opts)?;
     let first = format!("{:?} ({})", sol.status, solve_detail(&sol));
     if lmi.tau.is_none() && !sol.status.has_solution() {
@@ -459,6 +489,7 @@ pub(crate) fn solve_margin(
             .tau
             .and_then(|t| sol2.values.get(t.0).and_then(|v| v.as_scalar()));
         let mut report = report_of(what, &ev.problem, &sol2, tau, scaling_desc);
+        report.centering = lmi.centering.describe();
         report.iterations += sol.iterations;
         report.seconds += sol.seconds;
         report.note = format!(
@@ -470,9 +501,75 @@ pub(crate) fn solve_margin(
     let tau = lmi
         .tau
         .and_then(|t| sol.values.get(t.0).and_then(|v| v.as_scalar()));
-    let report = report_of(what, &lmi.problem, &sol, tau, scaling_desc);
+    let mut report = report_of(what, &lmi.problem, &sol, tau, scaling_desc);
+    report.centering = lmi.centering.describe();
     finish_margin(what, lmi, sol, tau, report, opts, None)
 }
+
+/// The analytic centre of `lmi`'s margin-free blocks: the max-margin solve
+/// (`τ ≤` [`EVIDENCE_CAP`], on the selected backend) gives a strictly feasible start — or, with
+/// `τ* < min_margin`, the evidence of infeasibility, reported as by [`solve_margin`] — and
+/// [`crate::analytic_centre::analytic_centre`] moves it to the centre. The report adds the
+/// Newton iterations and time to the start solve's and records the final decrement.
+fn solve_analytic(
+    what: &str,
+    lmi: &MarginLmi,
+    opts: &DesignOptions,
+    scaling_desc: String,
+) -> LmiResult<(Mat<f64>, Option<f64>, SolverReport)> {
+    let ev = lmi.with_centering(Centering::MaxMargin { cap: EVIDENCE_CAP });
+    let sol = solve_problem(&ev.problem, opts)?;
+    let tau = ev
+        .tau
+        .and_then(|t| sol.values.get(t.0).and_then(|v| v.as_scalar()));
+    let start_report = report_of(what, &ev.problem, &sol, tau, scaling_desc);
+    let (x0, tau, mut report) = finish_margin(what, &ev, sol, tau, start_report, opts, None)?;
+    let settings = crate::analytic_centre::NewtonSettings::default();
+    let start = vec![crate::problem::VarValue::Symmetric(x0)];
+    let centre =
+        crate::analytic_centre::analytic_centre(&lmi.problem, &start, &settings).map_err(|e| {
+            LmiError::SolverFailed {
+                problem: what.into(),
+                status: SolveStatus::NumericalError,
+                detail: format!(
+                    "{e} (start: max-margin point, τ* = {tau:.3e})",
+                    tau = tau.unwrap_or(f64::NAN)
+                ),
+            }
+        })?;
+    if centre.status != crate::analytic_centre::CentreStatus::Converged
+        && !(centre.decrement <= ANALYTIC_ACCEPT_DECREMENT)
+    {
+        return Err(LmiError::SolverFailed {
+            problem: what.into(),
+            status: SolveStatus::InsufficientProgress,
+            detail: format!(
+                "analytic centring stopped ({:?}) after {} Newton steps with decrement {:.3e}                  > {ANALYTIC_ACCEPT_DECREMENT:.0e}",
+                centre.status, centre.iterations, centre.decrement
+            ),
+        });
+    }
+    report.seconds += centre.seconds;
+    report.centering = Centering::Analytic.describe();
+    report.newton_decrement = Some(centre.decrement);
+    report.newton_iterations = centre.iterations;
+    report.note = format!(
+        "start: max-margin solve (τ ≤ {EVIDENCE_CAP:.0e}, τ* = {:.4e}); analytic centre: {:?}          after {} Newton steps, decrement {:.3e}",
+        tau.unwrap_or(f64::NAN),
+        centre.status,
+        centre.iterations,
+        centre.decrement
+    );
+    let x = centre.values[lmi.x.0]
+        .as_matrix()
+        .cloned()
+        .ok_or_else(|| LmiError::param("X", "analytic centre returned no matrix value"))?;
+    Ok((x, tau, report))
+}
+
+/// A Newton iteration that stalls at the rounding floor is accepted when its decrement is at
+/// most this (`φ − φ* ≲ λ²`).
+pub const ANALYTIC_ACCEPT_DECREMENT: f64 = 1e-6;
 
 fn finish_margin(
     what: &str,
@@ -550,6 +647,9 @@ pub(crate) fn report_of(
         blocks: problem.blocks.iter().map(|b| b.size()).collect(),
         scaling,
         note: String::new(),
+        centering: String::new(),
+        newton_decrement: None,
+        newton_iterations: 0,
     }
 }
 

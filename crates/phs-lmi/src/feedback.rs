@@ -455,6 +455,9 @@ pub fn feedback_constructive(
         blocks: vec![],
         scaling: scaling_desc(&opts.scaling, &d),
         note: String::new(),
+        centering: String::new(),
+        newton_decrement: None,
+        newton_iterations: 0,
     };
     // finish() works from X in balanced coordinates: X_z = T⁻¹XT⁻¹ (exact diagonal scaling).
     let xz = scale(x.as_ref(), &di, &di);

@@ -1,5 +1,7 @@
 //! # phs-lmi — the design layer of the paper (Section II)
 //!
+//! * [`analytic_centre`] — the analytic centre of an LMI system (damped Newton on the
+//!   log-det barrier), the default design point.
 //! * [`problem`] — backend-neutral LMI problems (`C + Σ A X Bᵀ + B X Aᵀ ⪰ 0`).
 //! * [`clarabel_backend`] — compiles an [`problem::LmiProblem`] to Clarabel's conic form.
 //! * [`structured`] — a primal–dual interior-point SDP solver that exploits the structure of
@@ -16,6 +18,7 @@
 // `!(x > tol)` is used on purpose throughout: it is true for NaN, so a NaN never passes a check.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod analytic_centre;
 pub mod certificate;
 pub mod clarabel_backend;
 pub mod design;

@@ -151,7 +151,7 @@ impl Factored<'_> {
 /// with `d_i = √M_ii` (unit diagonal), so that a diagonal shift of the Cholesky is relative to
 /// each row's own size — near the optimum the `M_ii` span many orders of magnitude, and a shift
 /// relative to `max M_ii` would swamp the small rows. Returns `1/d_i`.
-fn equilibrate(mut a: faer::MatMut<'_, f64>) -> Vec<f64> {
+pub(crate) fn equilibrate(mut a: faer::MatMut<'_, f64>) -> Vec<f64> {
     let m = a.nrows();
     let dinv: Vec<f64> = (0..m)
         .map(|i| {

@@ -24,10 +24,10 @@
 //! Deterministic: sequential faer kernels only (`Par::Seq`), fixed iteration logic.
 //! See `docs/structured-solver.md` for the formulas, complexity and measured timings.
 
-mod dense;
+pub(crate) mod dense;
 mod farkas;
 mod ipm;
-mod model;
+pub(crate) mod model;
 
 use std::time::Instant;
 
@@ -38,6 +38,7 @@ pub use farkas::{verify_farkas, verify_farkas_with_radius, FarkasCheck, FARKAS_M
 use crate::problem::{
     BackendError, LmiProblem, LmiSolution, Objective, SolveStatus, VarKind, VarValue,
 };
+pub(crate) use ipm::equilibrate;
 use ipm::Exit;
 use model::{IVar, Model};
 
