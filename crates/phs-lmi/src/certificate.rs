@@ -102,6 +102,10 @@ pub struct ObserverCertificate {
     /// Relative residual of the Riccati equation (LQE only), as reported by the solver and
     /// recomputed here.
     pub riccati_residual: Option<f64>,
+    /// Requested and achieved poles, their distances and the eigenvector conditioning (pole
+    /// placement only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement: Option<crate::placement::PoleCheck>,
     /// Tolerances used.
     pub tolerances: CertTol,
     /// All checks passed.
@@ -427,6 +431,7 @@ pub fn certify_observer_lmi(
         bounds,
         error_dynamics,
         riccati_residual: None,
+        placement: None,
         tolerances: *tol,
         pass: failures.is_empty(),
         failures,
@@ -493,6 +498,7 @@ pub fn certify_observer_lqe(
         bounds: vec![pb],
         error_dynamics,
         riccati_residual: Some(ric),
+        placement: None,
         tolerances: *tol,
         pass: failures.is_empty(),
         failures,

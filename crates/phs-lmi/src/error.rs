@@ -65,6 +65,36 @@ pub enum LmiError {
         /// One message per failed check, each with the measured value and the tolerance.
         failures: Vec<String>,
     },
+    /// A pole-placement request cannot be met (see [`crate::placement::PlacementError`]).
+    #[error("{context}: {source}")]
+    Placement {
+        /// Which design.
+        context: String,
+        /// What is impossible about the request, with the values.
+        #[source]
+        source: crate::placement::PlacementError,
+    },
+    /// A Hurwitz pre-check found a mode whose stability margin is below the rounding level of
+    /// the matrix (relative to its spectral radius): the design would hinge on rounding.
+    #[error(
+        "{matrix} is marginally stable: mode λ = {mode} has margin −Re λ = {margin:.3e},          {relative:.3e} of the spectral radius {spectral_radius:.3e} (required > {required:.1e});          {hint}"
+    )]
+    Marginal {
+        /// Which matrix (e.g. `"A_L = A_D − LC"`).
+        matrix: String,
+        /// The slowest mode, formatted `re ± im i`.
+        mode: String,
+        /// `−Re λ` of that mode.
+        margin: f64,
+        /// `margin / spectral_radius`.
+        relative: f64,
+        /// Spectral radius.
+        spectral_radius: f64,
+        /// The relative margin required.
+        required: f64,
+        /// What to change.
+        hint: String,
+    },
     /// The requested backend is not available in this build.
     #[error("solver {0} is not available: {1}")]
     Unavailable(String, String),
