@@ -16,7 +16,8 @@
 //! * **Hurwitz margins** `−max Re λ` of `A_D − LC`, of the controller `(J_c − R_c)Q_c` and of
 //!   the linear closed loop of Proposition 2 (`u = r − y_c`, `u_c = y`, `r = 0`):
 //!   `[ẋ; x̂̇] = [[A_D, −BK], [LC, (J_c − R_c)Q_c]] [x; x̂]` (with `y_c = B_cᵀQ_c x̂ + D_c y`,
-//!   `u = −Kx̂ − D_cCx`, so `A − BD_cC = A_D` appears in the plant block). All must be `> 0`.
+//!   `u = −Kx̂ − D_cCx`, so `A − BD_cC = A_D` appears in the plant block). Each must exceed
+//!   [`HURWITZ_REL_MARGIN`]` = 10⁻¹²` times the spectral radius (a smaller margin is rounding).
 //! * `J_c` skew (`‖J_c + J_cᵀ‖_F/‖J_c‖_F ≤ tol.matching`), `Q_c X = I`, and ISP / OSP / ZSD
 //!   with the formulas of [`phs_core::PhController::passivity`] (ZSD margin shared with the
 //!   Hurwitz check of `(J_c − R_c)Q_c`). Eigenvalues of general matrices by LAPACK `dgeev`.
@@ -74,13 +75,25 @@ pub struct BoundCheck {
 pub struct HurwitzCheck {
     /// E.g. `"A_D - L C"`.
     pub name: String,
-    /// `−max Re λ` (> 0 required).
+    /// `−max Re λ` (> [`HURWITZ_REL_MARGIN`]` · spectral_radius` required).
     pub margin: f64,
     /// Spectral radius, for scale.
     pub spectral_radius: f64,
+    /// The slowest mode `[re, im]` (the eigenvalue with the largest real part).
+    #[serde(default)]
+    pub slowest_mode: [f64; 2],
     /// Passed.
     pub pass: bool,
 }
+
+/// Smallest accepted Hurwitz margin relative to the spectral radius, `−max Re λ > 10⁻¹² ρ`.
+///
+/// A computed eigenvalue of `A` carries an error of order `ε‖A‖` times its condition number
+/// (`ε ≈ 2.2·10⁻¹⁶`), so a margin below `≈ 10³ε ρ` cannot be told apart from a mode on the
+/// imaginary axis: a design built on it (e.g. Corollary 2, whose LMIs degenerate as `A_L`
+/// approaches the axis) hinges on rounding. Measured margins of the shipped designs are
+/// `≥ 10⁻⁸ ρ`.
+pub const HURWITZ_REL_MARGIN: f64 = 1e-12;
 
 /// Certificate of an observer gain.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -198,17 +211,66 @@ pub fn hurwitz_margin(name: &str, a: MatRef<'_, f64>) -> LmiResult<f64> {
     Ok(-ev.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max))
 }
 
-/// Hurwitz margin and spectral radius.
+/// Hurwitz margin, spectral radius and slowest mode; passes when the margin exceeds
+/// [`HURWITZ_REL_MARGIN`] times the spectral radius.
 pub fn hurwitz_check(name: &str, a: MatRef<'_, f64>) -> LmiResult<HurwitzCheck> {
     let ev = eigenvalues(name, a)?;
-    let margin = -ev.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max);
+    let slowest = ev
+        .iter()
+        .cloned()
+        .max_by(|x, y| x.0.total_cmp(&y.0).then(y.1.abs().total_cmp(&x.1.abs())))
+        .unwrap_or((f64::NEG_INFINITY, 0.0));
+    let margin = -slowest.0;
     let spectral_radius = ev.iter().map(|e| e.0.hypot(e.1)).fold(0.0, f64::max);
     Ok(HurwitzCheck {
         name: name.into(),
         margin,
         spectral_radius,
-        pass: margin > 0.0,
+        slowest_mode: [slowest.0, slowest.1.abs()],
+        pass: margin > HURWITZ_REL_MARGIN * spectral_radius,
     })
+}
+
+/// The failure message of a Hurwitz check: the slowest mode, its margin and the margin
+/// relative to the spectral radius.
+pub fn hurwitz_failure(h: &HurwitzCheck) -> String {
+    format!(
+        "{} is not Hurwitz with a margin above rounding: slowest mode λ = {}, margin −Re λ = \
+         {:.4e} = {:.3e} of the spectral radius {:.3e} (required > {:.0e})",
+        h.name,
+        crate::placement::format_pole(h.slowest_mode[0], h.slowest_mode[1]),
+        h.margin,
+        h.margin / h.spectral_radius,
+        h.spectral_radius,
+        HURWITZ_REL_MARGIN
+    )
+}
+
+/// The error of a failed Hurwitz pre-check: [`LmiError::Marginal`] when the slowest mode is
+/// within rounding of the imaginary axis (`|Re λ| ≤ 10⁻¹²ρ`), else a
+/// [`phs_core::PhsError::NotHurwitz`] naming `max Re λ`.
+pub fn hurwitz_error(context: &str, h: &HurwitzCheck, hint: &str) -> LmiError {
+    let rho = h.spectral_radius;
+    if h.margin > -HURWITZ_REL_MARGIN * rho {
+        LmiError::Marginal {
+            matrix: h.name.clone(),
+            mode: crate::placement::format_pole(h.slowest_mode[0], h.slowest_mode[1]),
+            margin: h.margin,
+            relative: h.margin / rho,
+            spectral_radius: rho,
+            required: HURWITZ_REL_MARGIN,
+            hint: hint.into(),
+        }
+    } else {
+        LmiError::model(
+            context,
+            phs_core::PhsError::NotHurwitz {
+                name: h.name.clone(),
+                max_real: -h.margin,
+                margin: HURWITZ_REL_MARGIN * rho,
+            },
+        )
+    }
 }
 
 fn bound_failures(bounds: &[BoundCheck], tol: &CertTol, out: &mut Vec<String>) {
@@ -417,10 +479,7 @@ pub fn certify_observer_lmi(
     }
     bound_failures(&bounds, tol, &mut failures);
     if !error_dynamics.pass {
-        failures.push(format!(
-            "A_D − LC is not Hurwitz: margin {:.4e}",
-            error_dynamics.margin
-        ));
+        failures.push(hurwitz_failure(&error_dynamics));
     }
     Ok(ObserverCertificate {
         method: "Corollary 1 (dual)".into(),
@@ -483,10 +542,7 @@ pub fn certify_observer_lqe(
         ));
     }
     if !error_dynamics.pass {
-        failures.push(format!(
-            "A_D − LC is not Hurwitz: margin {:.4e}",
-            error_dynamics.margin
-        ));
+        failures.push(hurwitz_failure(&error_dynamics));
     }
     bound_failures(std::slice::from_ref(&pb), tol, &mut failures);
     Ok(ObserverCertificate {
@@ -621,10 +677,7 @@ pub fn certify_feedback(
     bound_failures(&bounds, tol, &mut failures);
     for h in &hurwitz {
         if !h.pass {
-            failures.push(format!(
-                "{} is not Hurwitz: margin {:.4e}",
-                h.name, h.margin
-            ));
+            failures.push(hurwitz_failure(h));
         }
     }
     if !passivity.isp {

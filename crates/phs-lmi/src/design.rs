@@ -628,6 +628,9 @@ pub struct DesignRecord {
     pub certificate: RecordCertificate,
     /// Solver summary.
     pub solver: RecordSolver,
+    /// The observer's own structure (see [`crate::observer_structure`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub observer_structure: Option<crate::observer_structure::ObserverStructure>,
 }
 
 fn severity(s: SolveStatus) -> u8 {
@@ -681,6 +684,7 @@ impl DesignRecord {
                 seconds: stages.iter().map(|s| s.seconds).sum(),
                 stages,
             },
+            observer_structure: crate::observer_structure::ObserverStructure::of(observer),
         }
     }
 }

@@ -77,7 +77,9 @@ pub enum LmiError {
     /// A Hurwitz pre-check found a mode whose stability margin is below the rounding level of
     /// the matrix (relative to its spectral radius): the design would hinge on rounding.
     #[error(
-        "{matrix} is marginally stable: mode λ = {mode} has margin −Re λ = {margin:.3e},          {relative:.3e} of the spectral radius {spectral_radius:.3e} (required > {required:.1e});          {hint}"
+        "{matrix} is marginally stable: mode λ = {mode} has margin −Re λ = {margin:.3e}, \
+         {relative:.3e} of the spectral radius {spectral_radius:.3e} (required > {required:.1e}); \
+         {hint}"
     )]
     Marginal {
         /// Which matrix (e.g. `"A_L = A_D − LC"`).

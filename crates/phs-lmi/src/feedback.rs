@@ -117,6 +117,25 @@ pub fn check_corollary2_params(p: &Corollary2Params, n: usize) -> LmiResult<()> 
     Ok(())
 }
 
+/// What to change when `A_L` is marginal.
+const MARGINAL_HINT: &str = "Corollary 2's LMIs degenerate as A_L approaches the imaginary \
+    axis; give this mode damping (an observer whose error dynamics move it, or plant damping / \
+    D_c acting on it; a mode unobservable from y cannot be moved by L)";
+
+/// The slowest mode of `A_L`, for the diagnosis of a failed SDP.
+fn al_diagnosis(pr: &Prepared) -> String {
+    match certificate::hurwitz_check("A_L = A_D - L C", pr.al.as_ref()) {
+        Ok(h) => format!(
+            "A_L's slowest mode λ = {} has margin {:.4e} = {:.3e} of its spectral radius {:.3e}",
+            crate::placement::format_pole(h.slowest_mode[0], h.slowest_mode[1]),
+            h.margin,
+            h.margin / h.spectral_radius,
+            h.spectral_radius
+        ),
+        Err(e) => format!("A_L's eigenvalues could not be computed: {e}"),
+    }
+}
+
 struct Prepared {
     a_d: Mat<f64>,
     b: Mat<f64>,
@@ -137,15 +156,12 @@ fn prepare(
     let a_d = damped_matrix(plant, dc)?;
     let c = plant.c();
     let al = &a_d - matmul(l, c.as_ref());
-    let margin = certificate::hurwitz_margin("A_L = A_D - L C", al.as_ref())?;
-    if !(margin > 0.0) {
-        return Err(LmiError::model(
+    let h = certificate::hurwitz_check("A_L = A_D - L C", al.as_ref())?;
+    if !h.pass {
+        return Err(certificate::hurwitz_error(
             "Corollary 2 requires A_L = A_D − LC Hurwitz",
-            phs_core::PhsError::NotHurwitz {
-                name: "A_L = A_D - L C".into(),
-                max_real: -margin,
-                margin: 0.0,
-            },
+            &h,
+            MARGINAL_HINT,
         ));
     }
     Ok(Prepared {
@@ -340,7 +356,20 @@ pub fn feedback_lmi(
     try_normalizations(opts, |nm| {
         let lmi = build_lmi(&pr, l, params, &d, opts.centering, false, nm)?;
         let (xz, _tau, mut report) =
-            solve_margin(what, &lmi, opts, scaling_desc(&opts.scaling, &d))?;
+            solve_margin(what, &lmi, opts, scaling_desc(&opts.scaling, &d)).map_err(
+                |e| match e {
+                    LmiError::SolverFailed {
+                        problem,
+                        status,
+                        detail,
+                    } => LmiError::SolverFailed {
+                        problem,
+                        status,
+                        detail: format!("{detail}; {}", al_diagnosis(&pr)),
+                    },
+                    other => other,
+                },
+            )?;
         report.note = note_with(&report.note, nm);
         finish(
             "Corollary 2 (SDP)",
@@ -554,7 +583,7 @@ pub fn feedback_relax(
                 return Err(LmiError::SolverFailed {
                     problem: what.into(),
                     status: st,
-                    detail,
+                    detail: format!("{detail}; {}", al_diagnosis(&pr)),
                 })
             }
         }
@@ -563,7 +592,7 @@ pub fn feedback_relax(
             return Err(LmiError::SolverFailed {
                 problem: what.into(),
                 status: sol.status,
-                detail: format!("s* = {s} is not positive ({detail})"),
+                detail: format!("s* = {s} is not positive ({detail}); {}", al_diagnosis(&pr)),
             });
         }
         let t_max = 1.0 / s;

@@ -7,6 +7,8 @@
 //! * [`lyapunov`], [`riccati`] — dense Lyapunov (Bartels–Stewart) and CARE solvers, LQE / LQR.
 //! * [`observer`] — Proposition 1 / Corollary 1 (eqs. (7)–(9), (12)–(13)) and its dual for the
 //!   observer gain `L` (Remark 2), and the LQE observer.
+//! * [`observer_structure`] — the observer's own structure (`X_d … S_d`, `P`, poles) as
+//!   recorded beside `L` in a design file.
 //! * [`placement`] — eigenvalue assignment with robust eigenvectors (Kautsky–Nichols–Van
 //!   Dooren) and the pole-placement observer.
 //! * [`feedback`] — Corollary 2 (eq. (14)): the PH controller `(J_c, R_c, Q_c, B_c = L, D_c)`
@@ -25,6 +27,7 @@ pub mod error;
 pub mod feedback;
 pub mod lyapunov;
 pub mod observer;
+pub mod observer_structure;
 pub mod placement;
 pub mod problem;
 pub mod riccati;

@@ -127,6 +127,9 @@ pub struct Corollary1Design {
     pub b_perp: Mat<f64>,
     /// Relative margin τ* reached (margin formulation).
     pub margin: Option<f64>,
+    /// The parameters `Λ₁, Λ₂, Ξ₁, Ξ₂, γ` the design satisfies.
+    #[serde(default)]
+    pub params: Option<Corollary1Params>,
 }
 
 /// An observer gain with its certificate.
@@ -379,6 +382,7 @@ fn corollary1_core(
         f: scale_cols(fz.as_ref(), &di),
         b_perp: b_perp.clone(),
         margin: tau,
+        params: Some(p.clone()),
     };
     Ok((design, report))
 }

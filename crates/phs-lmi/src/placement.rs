@@ -862,10 +862,7 @@ pub fn certify_observer_place(
         ));
     }
     if !error_dynamics.pass {
-        failures.push(format!(
-            "A_D − LC is not Hurwitz: margin {:.4e}",
-            error_dynamics.margin
-        ));
+        failures.push(certificate::hurwitz_failure(&error_dynamics));
     }
     Ok(ObserverCertificate {
         method: "pole placement".into(),
