@@ -226,6 +226,29 @@ pub enum ObserverMethod {
     Lmi,
     /// Linear quadratic estimator (Riccati).
     Lqe,
+    /// Pole placement of `A_D − LC` (robust eigenvectors, Kautsky–Nichols–Van Dooren).
+    Place,
+}
+
+/// One requested pole: a real number, or `[re, im]` for `re + i·im` (its conjugate
+/// `[re, −im]` must be listed as well).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum PoleEntry {
+    /// A real pole.
+    Real(f64),
+    /// `[re, im]`.
+    Complex([f64; 2]),
+}
+
+impl PoleEntry {
+    /// `(re, im)`.
+    pub fn parts(self) -> (f64, f64) {
+        match self {
+            PoleEntry::Real(re) => (re, 0.0),
+            PoleEntry::Complex([re, im]) => (re, im),
+        }
+    }
 }
 
 /// The choice of the annihilator B⊥ in Corollary 1 (of Cᵀ in the dual problem).
@@ -253,7 +276,7 @@ pub enum BPerpNamed {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObserverConfig {
-    /// `"lmi"` or `"lqe"`.
+    /// `"lmi"`, `"lqe"` or `"place"`.
     pub method: ObserverMethod,
     /// LMI: lower bound Λ₁ of Q_d (n×n).
     #[serde(rename = "Lambda1", default)]
@@ -282,6 +305,9 @@ pub struct ObserverConfig {
     /// LQE: cross weight N̄ (n×m); only 0 is supported (the paper's value).
     #[serde(rename = "Nbar", default)]
     pub nbar: Option<f64>,
+    /// Place: the n poles of `A_D − LC` (real numbers and `[re, im]` entries).
+    #[serde(default)]
+    pub poles: Option<Vec<PoleEntry>>,
     /// Solver backend for the LMI (`"clarabel"` default, or `"structured"`).
     #[serde(default)]
     pub solver: Option<SolverChoice>,

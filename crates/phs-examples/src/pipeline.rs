@@ -297,6 +297,7 @@ impl Setup {
                     ("Qbar", o.qbar.is_some()),
                     ("Rbar", o.rbar.is_some()),
                     ("Nbar", o.nbar.is_some()),
+                    ("poles", o.poles.is_some()),
                 ])?;
                 let l1 = self.param(
                     &format!("{path}.Lambda1"),
@@ -370,6 +371,7 @@ impl Setup {
                     ("Xi2", o.xi2.is_some()),
                     ("gamma", o.gamma.is_some()),
                     ("B_perp", o.b_perp.is_some()),
+                    ("poles", o.poles.is_some()),
                 ])?;
                 let qbar = self.param(
                     &format!("{path}.Qbar"),
@@ -402,11 +404,58 @@ impl Setup {
                 phs_lmi::observer::observer_lqe(&self.design.phs, self.dc.as_ref(), &params, &opts)
                     .map_err(|e| err(&self.loaded, &path, e.to_string()))?
             }
+            ObserverMethod::Place => self.design_observer_place(o, &path, &opts)?,
         };
         Ok(ObserverOutcome {
             gain,
             seconds: t0.elapsed().as_secs_f64(),
         })
+    }
+
+    /// The pole-placement branch of [`Self::design_observer`]: only `poles` may be given.
+    fn design_observer_place(
+        &self,
+        o: &crate::config::ObserverConfig,
+        path: &str,
+        opts: &DesignOptions,
+    ) -> Result<ObserverGain, String> {
+        for (f, present) in [
+            ("Lambda1", o.lambda1.is_some()),
+            ("Lambda2", o.lambda2.is_some()),
+            ("Xi1", o.xi1.is_some()),
+            ("Xi2", o.xi2.is_some()),
+            ("gamma", o.gamma.is_some()),
+            ("B_perp", o.b_perp.is_some()),
+            ("Qbar", o.qbar.is_some()),
+            ("Rbar", o.rbar.is_some()),
+            ("Nbar", o.nbar.is_some()),
+            ("centering", o.centering.is_some()),
+            ("solver", o.solver.is_some()),
+        ] {
+            if present {
+                return Err(err(
+                    &self.loaded,
+                    &format!("{path}.{f}"),
+                    "not used by method = \"place\"",
+                ));
+            }
+        }
+        let poles: Vec<(f64, f64)> = o
+            .poles
+            .as_ref()
+            .ok_or_else(|| {
+                err(
+                    &self.loaded,
+                    path,
+                    "`poles` is required for method = \"place\"",
+                )
+            })?
+            .iter()
+            .map(|p| p.parts())
+            .collect();
+        let params = phs_lmi::placement::PlaceParams::new(poles);
+        phs_lmi::placement::observer_place(&self.design.phs, self.dc.as_ref(), &params, opts)
+            .map_err(|e| err(&self.loaded, &format!("{path}.poles"), e.to_string()))
     }
 
     /// The Corollary 2 design `design_name` on an already designed observer.
@@ -873,6 +922,7 @@ fn method_name(m: ObserverMethod) -> &'static str {
     match m {
         ObserverMethod::Lmi => "lmi",
         ObserverMethod::Lqe => "lqe",
+        ObserverMethod::Place => "place",
     }
 }
 
