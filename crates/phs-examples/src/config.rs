@@ -44,6 +44,9 @@ pub struct Config {
     /// Parameter sweeps by name (`[sweep.NAME]`).
     #[serde(default)]
     pub sweep: BTreeMap<String, SweepConfig>,
+    /// Searches of design parameters for the best closed loop (`[tune.NAME]`, `cargo xtask tune`).
+    #[serde(default)]
+    pub tune: BTreeMap<String, TuneConfig>,
     /// Figures by name (`[figures.NAME]`).
     #[serde(default)]
     pub figures: BTreeMap<String, FigureConfig>,
@@ -471,6 +474,68 @@ pub struct SweepConfig {
     /// Label of the parameter in plots (e.g. `"Δ₁ = δ·I"`).
     #[serde(default)]
     pub label: Option<String>,
+}
+
+/// A search of design parameters for the best closed loop of one scenario (`cargo xtask tune`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TuneConfig {
+    /// The scenario designed and simulated at each evaluation.
+    pub scenario: String,
+    /// The parameters searched (one or more).
+    pub params: Vec<TuneParamConfig>,
+    /// What is minimized (default `settling_time`).
+    #[serde(default)]
+    pub objective: TuneObjective,
+    /// Constraints on the closed loop, e.g. `"overshoot <= 0.1"` or `"closed_loop_margin >= 0.05"`.
+    #[serde(default)]
+    pub constraints: Vec<String>,
+    /// Maximum number of evaluations (default: 30 for one parameter, 49 for two, 80 for more).
+    #[serde(default)]
+    pub budget: Option<usize>,
+}
+
+/// One searched parameter: a numeric config path and its range.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TuneParamConfig {
+    /// Dotted path of a numeric config value (as for `[sweep.NAME]`).
+    pub path: String,
+    /// `[lo, hi]`, lo < hi (both > 0 on a log scale).
+    pub range: [f64; 2],
+    /// `"log"` (default) or `"linear"`.
+    #[serde(default)]
+    pub scale: TuneScale,
+    /// Label in tables and plots (default: the path).
+    #[serde(default)]
+    pub label: Option<String>,
+}
+
+/// How a parameter's range is searched.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum TuneScale {
+    /// Uniform in log(value).
+    #[default]
+    Log,
+    /// Uniform in value.
+    Linear,
+}
+
+/// What a tune minimizes (measured on the scenario's settling signal).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum TuneObjective {
+    /// The settling time; a loop that does not settle within the horizon scores
+    /// `horizon · (1 + final relative deviation)`.
+    #[default]
+    SettlingTime,
+    /// The overshoot, relative to the initial deviation.
+    Overshoot,
+    /// `∫ |e(t)| dt / |e(0)|`, e the deviation of the settling signal from its target.
+    Iae,
+    /// `∫ e(t)² dt / e(0)²`.
+    Ise,
 }
 
 /// What a figure shows.

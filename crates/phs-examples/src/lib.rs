@@ -5,6 +5,8 @@
 //! * [`config`] — typed configs (TOML) with file/line/column error reporting.
 //! * [`matexpr`] — parameter matrices as combinations of I, diag, CᵀC and named CᵢᵀCᵢ terms.
 //! * [`sources`] — matrices inline or from JSON / CSV / NPY files.
+//! * [`sweep`], [`tune`] — parallel, resumable parameter sweeps and the search of design
+//!   parameters for the best certified closed loop.
 
 pub mod config;
 pub mod io;
@@ -15,3 +17,4 @@ pub mod regress;
 pub mod runner;
 pub mod sources;
 pub mod sweep;
+pub mod tune;

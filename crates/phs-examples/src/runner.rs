@@ -124,6 +124,60 @@ pub fn sweep_point(
     opts: &DesignOptions,
 ) -> Result<serde_json::Value, String> {
     let loaded = with_param(&base.loaded, param, value).map_err(|e| e.to_string())?;
+    Ok(point_run(base, base_observers, loaded, scenario, opts)?.to_json())
+}
+
+/// One design + simulation of a scenario on a modified config (a sweep or tune point).
+#[derive(Debug, Clone)]
+pub struct PointRun {
+    /// The designs the scenario needed (certified, or the design's error).
+    pub set: DesignSet,
+    /// The scenario's OBSF design, if it has one.
+    pub design: Option<String>,
+    /// The simulation.
+    pub sim: SimOutcome,
+}
+
+impl PointRun {
+    /// The certificate margins of the scenario's design (empty for a feedthrough scenario).
+    pub fn margins(&self) -> BTreeMap<String, f64> {
+        match self.design.as_ref().and_then(|d| self.set.designs.get(d)) {
+            Some(Ok(d)) => design_metrics(d),
+            _ => BTreeMap::new(),
+        }
+    }
+
+    /// Metrics, design margins, relax details and the settling signal, as a sweep stores them.
+    pub fn to_json(&self) -> serde_json::Value {
+        let sim = &self.sim;
+        let relax = match self.design.as_ref().and_then(|d| self.set.designs.get(d)) {
+            Some(Ok(d)) => serde_json::to_value(d.relax).unwrap_or_default(),
+            _ => serde_json::Value::Null,
+        };
+        let signal = &sim.metrics.signal;
+        let s = sim.trajectory.signal(signal).unwrap_or(&[]);
+        json!({
+            "metrics": serde_json::to_value(sim_metrics(sim)).unwrap_or_default(),
+            "settling_time": sim.metrics.settling.time(),
+            "design": self.margins(),
+            "relax": relax,
+            "signal": signal,
+            "t": sim.trajectory.t,
+            "s": s,
+            "sim_seconds": sim.seconds,
+        })
+    }
+}
+
+/// Designs what `scenario` needs on `loaded` (re-using `base_observers` when the observer's
+/// inputs did not change) and simulates it on the configured plant.
+pub fn point_run(
+    base: &Setup,
+    base_observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
+    loaded: LoadedConfig,
+    scenario: &str,
+    opts: &DesignOptions,
+) -> Result<PointRun, String> {
     let setup = Setup::new(loaded)?;
     let (obs_name, design_name) = scenario_needs(&setup, scenario)?;
     let mut observers = BTreeMap::new();
@@ -147,28 +201,11 @@ pub fn sweep_point(
     let set = DesignSet { observers, designs };
     let plant = setup.plant(None)?;
     let sim = setup.run_scenario(&plant, &set, scenario, None)?;
-    let mut margins = serde_json::Map::new();
-    let mut relax = serde_json::Value::Null;
-    if let Some(d) = &design_name {
-        if let Some(Ok(d)) = set.designs.get(d) {
-            for (k, v) in design_metrics(d) {
-                margins.insert(k, json!(v));
-            }
-            relax = serde_json::to_value(d.relax).unwrap_or_default();
-        }
-    }
-    let signal = &sim.metrics.signal;
-    let s = sim.trajectory.signal(signal).unwrap_or(&[]);
-    Ok(json!({
-        "metrics": serde_json::to_value(sim_metrics(&sim)).unwrap_or_default(),
-        "settling_time": sim.metrics.settling.time(),
-        "design": margins,
-        "relax": relax,
-        "signal": signal,
-        "t": sim.trajectory.t,
-        "s": s,
-        "sim_seconds": sim.seconds,
-    }))
+    Ok(PointRun {
+        set,
+        design: design_name,
+        sim,
+    })
 }
 
 /// Recomputes the designs and closed loops of `[regress]` (fixed horizon, step and plant

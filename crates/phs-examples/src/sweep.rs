@@ -23,8 +23,11 @@ pub struct SweepRecord {
     pub index: usize,
     /// The swept parameter path.
     pub param: String,
-    /// The value.
+    /// The value (the first coordinate of a point of several parameters).
     pub value: f64,
+    /// All coordinates of a point of several parameters (a tune); empty for a sweep.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub point: Vec<f64>,
     /// The result (if the point succeeded).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub result: Option<serde_json::Value>,
@@ -59,6 +62,19 @@ pub fn read_finished(
     param: &str,
     values: &[f64],
 ) -> Result<BTreeMap<usize, SweepRecord>, String> {
+    read_finished_points(jsonl, param, &as_points(values))
+}
+
+fn as_points(values: &[f64]) -> Vec<Vec<f64>> {
+    values.iter().map(|&v| vec![v]).collect()
+}
+
+/// [`read_finished`] for points of several coordinates (same index, same coordinates bit for bit).
+pub fn read_finished_points(
+    jsonl: &Path,
+    param: &str,
+    points: &[Vec<f64>],
+) -> Result<BTreeMap<usize, SweepRecord>, String> {
     let mut done = BTreeMap::new();
     if !jsonl.exists() {
         return Ok(done);
@@ -86,14 +102,29 @@ pub fn read_finished(
             continue;
         };
         if rec.param == param
-            && values
+            && points
                 .get(rec.index)
-                .is_some_and(|v| v.to_bits() == rec.value.to_bits())
+                .is_some_and(|p| same_bits(&rec.coordinates(), p))
         {
             done.insert(rec.index, rec);
         }
     }
     Ok(done)
+}
+
+impl SweepRecord {
+    /// The point's coordinates (`[value]` for a sweep).
+    pub fn coordinates(&self) -> Vec<f64> {
+        if self.point.is_empty() {
+            vec![self.value]
+        } else {
+            self.point.clone()
+        }
+    }
+}
+
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
 /// Runs the points not yet in `jsonl` on a pool of `jobs` threads. `eval(index, value)` computes
@@ -109,11 +140,42 @@ pub fn run_sweep<F>(
 where
     F: Fn(usize, f64) -> Result<serde_json::Value, String> + Sync,
 {
+    run_points(
+        param,
+        &as_points(values),
+        jobs,
+        jsonl,
+        |i, p| eval(i, p[0]),
+        &|done, total, _| progress(done, total),
+    )
+}
+
+/// [`run_sweep`] for points of one or several coordinates (a point of one coordinate is stored
+/// exactly as a sweep's value). `progress(done, total, record)` is called once before the first
+/// new point (with `None`, `done` counting the resumed points) and after every newly finished
+/// point with its record.
+pub fn run_points<F>(
+    param: &str,
+    points: &[Vec<f64>],
+    jobs: usize,
+    jsonl: &Path,
+    eval: F,
+    progress: &(dyn Fn(usize, usize, Option<&SweepRecord>) + Sync),
+) -> Result<SweepOutcome, String>
+where
+    F: Fn(usize, &[f64]) -> Result<serde_json::Value, String> + Sync,
+{
     if jobs == 0 {
         return Err("--jobs must be at least 1".into());
     }
-    if let Some((i, v)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(format!("value {i} of the sweep is not finite: {v}"));
+    if let Some((i, p)) = points
+        .iter()
+        .enumerate()
+        .find(|(_, p)| p.is_empty() || p.iter().any(|v| !v.is_finite()))
+    {
+        return Err(format!(
+            "point {i} of the sweep is empty or not finite: {p:?}"
+        ));
     }
     if let Some(dir) = jsonl.parent() {
         if !dir.as_os_str().is_empty() {
@@ -121,11 +183,11 @@ where
                 .map_err(|e| format!("cannot create directory {}: {e}", dir.display()))?;
         }
     }
-    let finished = read_finished(jsonl, param, values)?;
+    let finished = read_finished_points(jsonl, param, points)?;
     let resumed = finished.len();
-    let todo: Vec<(usize, f64)> = values
+    let todo: Vec<(usize, &[f64])> = points
         .iter()
-        .copied()
+        .map(Vec::as_slice)
         .enumerate()
         .filter(|(i, _)| !finished.contains_key(i))
         .collect();
@@ -136,17 +198,17 @@ where
         .map_err(|e| format!("cannot open {}: {e}", jsonl.display()))?;
     let sink = Mutex::new(file);
     let counter = Mutex::new(resumed);
-    let total = values.len();
-    progress(resumed, total);
+    let total = points.len();
+    progress(resumed, total, None);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
         .build()
         .map_err(|e| format!("cannot build a pool of {jobs} threads: {e}"))?;
     let new: Vec<Result<SweepRecord, String>> = pool.install(|| {
         todo.par_iter()
-            .map(|&(index, value)| {
+            .map(|&(index, point)| {
                 let t0 = Instant::now();
-                let outcome = catch_unwind(AssertUnwindSafe(|| eval(index, value)))
+                let outcome = catch_unwind(AssertUnwindSafe(|| eval(index, point)))
                     .unwrap_or_else(|p| Err(format!("panicked: {}", panic_message(&p))));
                 let (result, error) = match outcome {
                     Ok(v) => (Some(v), None),
@@ -155,7 +217,12 @@ where
                 let rec = SweepRecord {
                     index,
                     param: param.to_string(),
-                    value,
+                    value: point[0],
+                    point: if point.len() > 1 {
+                        point.to_vec()
+                    } else {
+                        Vec::new()
+                    },
                     result,
                     error,
                     seconds: t0.elapsed().as_secs_f64(),
@@ -171,7 +238,7 @@ where
                 }
                 let mut c = counter.lock().unwrap_or_else(|p| p.into_inner());
                 *c += 1;
-                progress(*c, total);
+                progress(*c, total, Some(&rec));
                 Ok(rec)
             })
             .collect()
