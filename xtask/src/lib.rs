@@ -1,5 +1,5 @@
 //! `cargo xtask …` — the project's command line: reproduce the paper, design, simulate, export,
-//! sweep, regress.
+//! sweep, tune, regress.
 
 mod design;
 mod export;
@@ -9,6 +9,7 @@ mod report;
 mod reproduce;
 mod simulate;
 mod sweep;
+mod tune;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -110,6 +111,40 @@ enum Cmd {
         #[arg(long, default_value = "results/sweep")]
         out: PathBuf,
     },
+    /// Search design parameters for the best certified closed loop of a scenario (parallel
+    /// grid-and-refine; resumable JSON lines, best design JSON, summary and SVG figure).
+    Tune {
+        /// Config file (TOML).
+        #[arg(long)]
+        config: PathBuf,
+        /// A `[tune.NAME]` of the config (default: its only one); flags override its keys.
+        #[arg(long)]
+        name: Option<String>,
+        /// Dotted path of a parameter (repeatable, one --range each).
+        #[arg(long)]
+        param: Vec<String>,
+        /// Range `lo,hi[,log|linear]` of the --param at the same position (log by default).
+        #[arg(long)]
+        range: Vec<String>,
+        /// Scenario designed and simulated at each evaluation.
+        #[arg(long)]
+        scenario: Option<String>,
+        /// settling_time (default), overshoot, iae or ise.
+        #[arg(long)]
+        objective: Option<String>,
+        /// Constraint such as "overshoot <= 0.1" or "closed_loop_margin >= 0.05" (repeatable).
+        #[arg(long)]
+        constraint: Vec<String>,
+        /// Maximum number of evaluations (default 30 for one parameter, 49 for two).
+        #[arg(long)]
+        budget: Option<usize>,
+        /// Worker threads (the result does not depend on it).
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Output directory.
+        #[arg(long, default_value = "results/tune")]
+        out: PathBuf,
+    },
     /// Recompute the embedded configs' [regress] designs and closed loops and compare with
     /// configs/baselines.toml; non-zero exit on drift.
     Regress {
@@ -160,6 +195,31 @@ pub fn run() -> ExitCode {
             jobs,
             out,
         } => sweep::cmd_sweep(&config, param, values, name, scenario, jobs, &out),
+        Cmd::Tune {
+            config,
+            name,
+            param,
+            range,
+            scenario,
+            objective,
+            constraint,
+            budget,
+            jobs,
+            out,
+        } => tune::cmd_tune(
+            &config,
+            tune::TuneArgs {
+                name,
+                param,
+                range,
+                scenario,
+                objective,
+                constraint,
+                budget,
+            },
+            jobs,
+            &out,
+        ),
         Cmd::Regress {
             bless,
             baseline,

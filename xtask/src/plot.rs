@@ -141,6 +141,160 @@ pub fn write(fig: &Figure<'_>, path: &Path) -> Result<(), String> {
     phs_examples::io::write_atomic(path, svg.as_bytes())
 }
 
+/// Marker shape of a [`Scatter`] group.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub enum Shape {
+    /// A filled dot.
+    Dot,
+    /// A cross (e.g. points without a value).
+    Cross,
+    /// A large ring (e.g. the best point).
+    Ring,
+}
+
+/// A group of points of one style.
+pub struct Group {
+    /// Legend label.
+    pub label: String,
+    /// Points (x, y).
+    pub points: Vec<(f64, f64)>,
+    /// Colour.
+    pub color: RGBColor,
+    /// Marker.
+    pub shape: Shape,
+    /// Join the points (in the given order) by a line.
+    pub line: bool,
+}
+
+/// A scatter figure: groups of markers on linear or logarithmic axes.
+pub struct Scatter<'a> {
+    /// Title.
+    pub title: &'a str,
+    /// x-axis label (with unit).
+    pub x_label: &'a str,
+    /// y-axis label (with unit).
+    pub y_label: &'a str,
+    /// Logarithmic x axis.
+    pub log_x: bool,
+    /// Logarithmic y axis.
+    pub log_y: bool,
+    /// The groups, drawn in order (later on top).
+    pub groups: Vec<Group>,
+}
+
+/// Renders a scatter figure as an SVG document.
+pub fn render_scatter(fig: &Scatter<'_>) -> Result<String, String> {
+    let no_data = || format!("figure `{}`: no finite data to plot", fig.title);
+    let all = || fig.groups.iter().flat_map(|g| g.points.iter());
+    let xr = range(all().map(|p| p.0), fig.log_x).ok_or_else(no_data)?;
+    let yr = range(all().map(|p| p.1), fig.log_y).ok_or_else(no_data)?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let mut b = ChartBuilder::on(&root);
+        b.caption(fig.title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(90);
+        macro_rules! draw {
+            ($chart:expr) => {{
+                let mut chart = $chart;
+                chart
+                    .configure_mesh()
+                    .x_desc(fig.x_label)
+                    .y_desc(fig.y_label)
+                    .y_label_formatter(&|v| format_tick(*v))
+                    .x_label_formatter(&|v| format_tick(*v))
+                    .draw()
+                    .map_err(|e| e.to_string())?;
+                for g in &fig.groups {
+                    let color = g.color;
+                    let pts: Vec<(f64, f64)> = g
+                        .points
+                        .iter()
+                        .copied()
+                        .filter(|p| {
+                            p.0.is_finite()
+                                && p.1.is_finite()
+                                && (!fig.log_x || p.0 > 0.0)
+                                && (!fig.log_y || p.1 > 0.0)
+                        })
+                        .collect();
+                    if pts.is_empty() {
+                        continue;
+                    }
+                    if g.line {
+                        chart
+                            .draw_series(LineSeries::new(pts.clone(), color.stroke_width(1)))
+                            .map_err(|e| e.to_string())?;
+                    }
+                    let shape = g.shape;
+                    let series = chart
+                        .draw_series(pts.iter().map(
+                            |&p| -> DynElement<'static, SVGBackend, (f64, f64)> {
+                                match shape {
+                                    Shape::Dot => Circle::new(p, 4, color.filled()).into_dyn(),
+                                    Shape::Cross => {
+                                        Cross::new(p, 5, color.stroke_width(2)).into_dyn()
+                                    }
+                                    Shape::Ring => {
+                                        Circle::new(p, 10, color.stroke_width(3)).into_dyn()
+                                    }
+                                }
+                            },
+                        ))
+                        .map_err(|e| e.to_string())?;
+                    series.label(g.label.clone()).legend(
+                        move |(x, y)| -> DynElement<'static, SVGBackend, (i32, i32)> {
+                            match shape {
+                                Shape::Dot => {
+                                    Circle::new((x + 10, y), 4, color.filled()).into_dyn()
+                                }
+                                Shape::Cross => {
+                                    Cross::new((x + 10, y), 5, color.stroke_width(2)).into_dyn()
+                                }
+                                Shape::Ring => {
+                                    Circle::new((x + 10, y), 7, color.stroke_width(3)).into_dyn()
+                                }
+                            }
+                        },
+                    );
+                }
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .position(SeriesLabelPosition::UpperRight)
+                    .draw()
+                    .map_err(|e| e.to_string())?;
+            }};
+        }
+        match (fig.log_x, fig.log_y) {
+            (true, true) => draw!(b
+                .build_cartesian_2d((xr.0..xr.1).log_scale(), (yr.0..yr.1).log_scale())
+                .map_err(|e| e.to_string())?),
+            (true, false) => draw!(b
+                .build_cartesian_2d((xr.0..xr.1).log_scale(), yr.0..yr.1)
+                .map_err(|e| e.to_string())?),
+            (false, true) => draw!(b
+                .build_cartesian_2d(xr.0..xr.1, (yr.0..yr.1).log_scale())
+                .map_err(|e| e.to_string())?),
+            (false, false) => draw!(b
+                .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+                .map_err(|e| e.to_string())?),
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(svg)
+}
+
+/// Renders a scatter figure and writes it atomically.
+pub fn write_scatter(fig: &Scatter<'_>, path: &Path) -> Result<(), String> {
+    let svg = render_scatter(fig)?;
+    phs_examples::io::write_atomic(path, svg.as_bytes())
+}
+
 fn format_tick(v: f64) -> String {
     let a = v.abs();
     if v == 0.0 {
@@ -175,5 +329,32 @@ mod tests {
         let svg = render(&fig).unwrap();
         assert!(svg.contains("<svg") && svg.contains("a curve") && svg.contains("t [s]"));
         assert!(svg.contains("<polyline") || svg.contains("<path"));
+    }
+
+    #[test]
+    fn scatter_draws_every_shape_on_log_axes() {
+        let group = |label: &str, shape, points| Group {
+            label: label.into(),
+            points,
+            color: PALETTE[0],
+            shape,
+            line: false,
+        };
+        let fig = Scatter {
+            title: "map",
+            x_label: "x",
+            y_label: "y",
+            log_x: true,
+            log_y: true,
+            groups: vec![
+                group("dots", Shape::Dot, vec![(1e-3, 1.0), (1e-2, 2.0)]),
+                group("failed", Shape::Cross, vec![(1e-1, 3.0)]),
+                group("best", Shape::Ring, vec![(1e-3, 1.0)]),
+            ],
+        };
+        let svg = render_scatter(&fig).unwrap();
+        for l in ["dots", "failed", "best", "<circle"] {
+            assert!(svg.contains(l), "{l}");
+        }
     }
 }

@@ -1,0 +1,632 @@
+//! `tune`: the search of design parameters for the best certified closed loop of a scenario
+//! (phs-examples' `tune` engine), its files (evaluations, best design, summary, figure) and the
+//! progress lines.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use phs_examples::config::{TuneConfig, TuneObjective, TuneParamConfig, TuneScale};
+use phs_examples::io::{write_atomic, write_json};
+use phs_examples::pipeline::{designs_to_json, ObserverOutcome, Setup};
+use phs_examples::tune::{
+    apply_params, config_fingerprint, design_at, evaluate_point, search, Evaluation, Measured,
+    Standing, TuneOutcome, TuneProgress, TuneSpec,
+};
+use phs_lmi::design::DesignOptions;
+use plotters::style::RGBColor;
+
+use crate::load;
+use crate::plot::{write_scatter, Group, Scatter, Shape};
+
+/// The command-line form of a tune (each given flag overrides the `[tune.NAME]` table).
+pub(crate) struct TuneArgs {
+    pub name: Option<String>,
+    pub param: Vec<String>,
+    pub range: Vec<String>,
+    pub scenario: Option<String>,
+    pub objective: Option<String>,
+    pub constraint: Vec<String>,
+    pub budget: Option<usize>,
+}
+
+/// A finished tune and the files it wrote.
+pub(crate) struct TuneReport {
+    /// The tune's name.
+    pub name: String,
+    /// Its definition.
+    pub config: TuneConfig,
+    /// The search.
+    pub outcome: TuneOutcome,
+    /// The best point's certificate margins (recomputed design).
+    pub margins: BTreeMap<String, f64>,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// Wall time [s].
+    pub wall: f64,
+    /// Jobs used.
+    pub jobs: usize,
+}
+
+pub(crate) fn cmd_tune(
+    config: &Path,
+    args: TuneArgs,
+    jobs: usize,
+    out: &Path,
+) -> Result<ExitCode, String> {
+    let setup = load(config)?;
+    let (name, tc) = resolve(&setup, args)?;
+    let (obs, _) = phs_examples::runner::scenario_needs(&setup, &tc.scenario)?;
+    let opts = DesignOptions::default();
+    let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
+        .into_iter()
+        .collect();
+    let report = tune_into(&setup, &observers, &name, &tc, jobs, out)?;
+    println!("{}", summary_markdown(&setup, &report));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The tune to run: the config's `[tune.NAME]` (or its only one) with the flags applied.
+fn resolve(setup: &Setup, a: TuneArgs) -> Result<(String, TuneConfig), String> {
+    let cfg = &setup.loaded.config;
+    let table = match &a.name {
+        Some(n) => Some(cfg.tune.get(n).ok_or_else(|| {
+            setup
+                .loaded
+                .error(
+                    "tune",
+                    format!(
+                        "no tune `{n}`; defined: {}",
+                        cfg.tune.keys().cloned().collect::<Vec<_>>().join(", ")
+                    ),
+                )
+                .to_string()
+        })?),
+        None if a.param.is_empty() && cfg.tune.len() == 1 => cfg.tune.values().next(),
+        None => None,
+    };
+    let params = if a.param.is_empty() {
+        table.map(|t| t.params.clone()).ok_or(
+            "--param and --range are required (the config has no single [tune.NAME]; give --name)",
+        )?
+    } else {
+        flag_params(&a.param, &a.range)?
+    };
+    let scenario = a
+        .scenario
+        .or_else(|| table.map(|t| t.scenario.clone()))
+        .ok_or("--scenario is required (no [tune.NAME] given)")?;
+    let objective = match a.objective {
+        Some(o) => parse_objective(&o)?,
+        None => table.map(|t| t.objective).unwrap_or_default(),
+    };
+    let constraints = if a.constraint.is_empty() {
+        table.map(|t| t.constraints.clone()).unwrap_or_default()
+    } else {
+        a.constraint
+    };
+    let budget = a.budget.or_else(|| table.and_then(|t| t.budget));
+    let name = a
+        .name
+        .clone()
+        .unwrap_or_else(|| match cfg.tune.iter().next() {
+            Some((n, _)) if table.is_some() => n.clone(),
+            _ => phs_examples::pipeline::slug(
+                &params
+                    .iter()
+                    .map(|p| p.path.as_str())
+                    .collect::<Vec<_>>()
+                    .join("_"),
+            ),
+        });
+    Ok((
+        name,
+        TuneConfig {
+            scenario,
+            params,
+            objective,
+            constraints,
+            budget,
+        },
+    ))
+}
+
+/// `--param P --range lo,hi[,log|linear]`, paired in order.
+fn flag_params(paths: &[String], ranges: &[String]) -> Result<Vec<TuneParamConfig>, String> {
+    if paths.len() != ranges.len() {
+        return Err(format!(
+            "{} --param but {} --range: give one `--range lo,hi[,log|linear]` per --param",
+            paths.len(),
+            ranges.len()
+        ));
+    }
+    paths
+        .iter()
+        .zip(ranges)
+        .map(|(p, r)| {
+            let parts: Vec<&str> = r.split(',').map(str::trim).collect();
+            let num = |s: &str| {
+                s.parse::<f64>()
+                    .map_err(|e| format!("--range {r}: `{s}` is not a number ({e})"))
+            };
+            let scale = match parts.get(2) {
+                None | Some(&"log") => TuneScale::Log,
+                Some(&"linear") => TuneScale::Linear,
+                Some(s) => {
+                    return Err(format!(
+                        "--range {r}: scale `{s}` is neither `log` nor `linear`"
+                    ))
+                }
+            };
+            if !(2..=3).contains(&parts.len()) {
+                return Err(format!("--range {r}: expected lo,hi[,log|linear]"));
+            }
+            Ok(TuneParamConfig {
+                path: p.clone(),
+                range: [num(parts[0])?, num(parts[1])?],
+                scale,
+                label: None,
+            })
+        })
+        .collect()
+}
+
+fn parse_objective(s: &str) -> Result<TuneObjective, String> {
+    serde_json::from_value(serde_json::Value::String(s.to_string())).map_err(|_| {
+        format!("--objective `{s}`: expected one of settling_time, overshoot, iae, ise")
+    })
+}
+
+/// Runs a tune into `dir`: `tune_NAME.jsonl` (evaluations, resumable), `tune_NAME.csv`,
+/// `tune_NAME_design.json` (the best design), `tune_NAME.md` and `tune_NAME.svg`.
+pub(crate) fn tune_into(
+    setup: &Setup,
+    observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
+    name: &str,
+    tc: &TuneConfig,
+    jobs: usize,
+    dir: &Path,
+) -> Result<TuneReport, String> {
+    let t0 = Instant::now();
+    let loaded = &setup.loaded;
+    let at = format!("tune.{name}");
+    let spec = TuneSpec::from_config(tc, config_fingerprint(loaded))
+        .map_err(|e| loaded.error(&at, e.to_string()).to_string())?;
+    let paths: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
+    // A wrong path or scenario fails once, before any evaluation.
+    apply_params(loaded, &paths, &spec.values(&vec![0.0; paths.len()]))?;
+    phs_examples::runner::scenario_needs(setup, &spec.scenario)?;
+    let opts = DesignOptions::default();
+    let jsonl = dir.join(format!("tune_{name}.jsonl"));
+    let labels: Vec<String> = spec.params.iter().map(|p| p.label.clone()).collect();
+    let progress = |p: TuneProgress<'_>| progress_line(name, &labels, spec.objective, p);
+    let outcome = search(
+        &spec,
+        jobs,
+        &jsonl,
+        |x| evaluate_point(setup, observers, &spec.scenario, &paths, x, &opts),
+        &progress,
+    )
+    .map_err(|e| format!("{}: {at}: {e}", loaded.file.display()))?;
+    let best = outcome.best();
+    let set = design_at(setup, &spec.scenario, &paths, &best.point, &opts)?;
+    let design_name = phs_examples::runner::scenario_needs(setup, &spec.scenario)?.1;
+    let margins = match design_name.as_ref().and_then(|d| set.designs.get(d)) {
+        Some(Ok(d)) => phs_examples::pipeline::design_metrics(d),
+        Some(Err(e)) => return Err(format!("the best point's design failed when redone: {e}")),
+        None => BTreeMap::new(),
+    };
+    let mut files = vec![jsonl.clone()];
+    if design_name.is_some() {
+        let p = dir.join(format!("tune_{name}_design.json"));
+        write_json(&p, &designs_to_json(&set))?;
+        files.push(p);
+    }
+    let csv = dir.join(format!("tune_{name}.csv"));
+    write_atomic(&csv, evaluations_csv(&spec, &outcome).as_bytes())?;
+    files.push(csv);
+    let svg = dir.join(format!("tune_{name}.svg"));
+    let title = format!(
+        "{}: tune `{name}` ({} evaluations)",
+        loaded.config.name,
+        outcome.evaluations.len()
+    );
+    let obj = objective_name(spec.objective);
+    write_scatter(&figure(&title, &spec, &outcome, obj), &svg)?;
+    files.push(svg);
+    let mut report = TuneReport {
+        name: name.to_string(),
+        config: tc.clone(),
+        outcome,
+        margins,
+        files,
+        wall: 0.0,
+        jobs,
+    };
+    report.wall = t0.elapsed().as_secs_f64();
+    let md = dir.join(format!("tune_{name}.md"));
+    report.files.push(md.clone());
+    write_atomic(&md, summary_markdown(setup, &report).as_bytes())?;
+    Ok(report)
+}
+
+/// One line on stderr per finished evaluation (plain text: readable in a batch log).
+fn progress_line(name: &str, labels: &[String], obj: TuneObjective, p: TuneProgress<'_>) {
+    match p {
+        TuneProgress::Resumed { count } => {
+            eprintln!("tune {name}: resumed {count} finished evaluation(s) from the file")
+        }
+        TuneProgress::Finished {
+            done,
+            budget,
+            point,
+            standing,
+            best,
+        } => {
+            let what = match standing {
+                Standing::Admissible { objective } => {
+                    format!("{} {}", objective_name(obj), num(*objective))
+                }
+                Standing::Violating {
+                    what, objective, ..
+                } => format!(
+                    "{} {}, violates {what}",
+                    objective_name(obj),
+                    num(*objective)
+                ),
+                Standing::Failed { reason } => format!("failed: {}", first_line(reason, 120)),
+            };
+            let best = match best {
+                Some((p, o)) => format!("{} at {}", num(o), point_text(labels, &p)),
+                None => "none yet".into(),
+            };
+            eprintln!(
+                "tune {name} [{done}/{budget}, {} left] {}: {what} | best {best}",
+                budget.saturating_sub(done),
+                point_text(labels, point)
+            );
+        }
+    }
+}
+
+fn objective_name(o: TuneObjective) -> &'static str {
+    match o {
+        TuneObjective::SettlingTime => "settling time [s]",
+        TuneObjective::Overshoot => "overshoot",
+        TuneObjective::Iae => "∫|e|dt/|e(0)| [s]",
+        TuneObjective::Ise => "∫e²dt/e(0)² [s]",
+    }
+}
+
+fn num(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if (1e-2..1e4).contains(&v.abs()) {
+        format!("{v:.4}")
+    } else {
+        format!("{v:.4e}")
+    }
+}
+
+fn point_text(labels: &[String], p: &[f64]) -> String {
+    labels
+        .iter()
+        .zip(p)
+        .map(|(l, v)| format!("{l} = {v:.4e}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn first_line(s: &str, n: usize) -> String {
+    let l = s.lines().next().unwrap_or("").replace('|', "/");
+    if l.chars().count() > n {
+        format!("{}…", l.chars().take(n).collect::<String>())
+    } else {
+        l
+    }
+}
+
+fn measured(e: &Evaluation) -> Option<Measured> {
+    serde_json::from_value(e.record.result.as_ref()?.get("tune")?.clone()).ok()
+}
+
+fn evaluations_csv(spec: &TuneSpec, o: &TuneOutcome) -> String {
+    let mut s = String::from("index,round");
+    for p in &spec.params {
+        let _ = write!(s, ",{}", p.path);
+    }
+    s.push_str(",standing,objective,settled,settling_time,overshoot,final_deviation_rel,iae,ise,closed_loop_margin,seconds,reason\n");
+    for e in &o.evaluations {
+        let _ = write!(s, "{},{}", e.index, e.round);
+        for v in &e.point {
+            let _ = write!(s, ",{v:e}");
+        }
+        let m = measured(e);
+        let f = |v: Option<f64>| v.map(|v| format!("{v:.9e}")).unwrap_or_default();
+        let (kind, reason) = match &e.standing {
+            Standing::Admissible { .. } => ("admissible", String::new()),
+            Standing::Violating { what, .. } => ("violating", what.clone()),
+            Standing::Failed { reason } => ("failed", reason.clone()),
+        };
+        let _ = writeln!(
+            s,
+            ",{kind},{},{},{},{},{},{},{},{},{:.3},\"{}\"",
+            f(e.standing.objective()),
+            m.as_ref()
+                .map(|m| m.settling_time.is_some().to_string())
+                .unwrap_or_default(),
+            f(m.as_ref().and_then(|m| m.settling_time)),
+            f(m.as_ref().map(|m| m.overshoot)),
+            f(m.as_ref().map(|m| m.final_deviation_rel)),
+            f(m.as_ref().map(|m| m.iae)),
+            f(m.as_ref().map(|m| m.ise)),
+            f(m.as_ref().and_then(|m| m.closed_loop_margin)),
+            e.record.seconds,
+            reason.replace(['"', '\n'], "'")
+        );
+    }
+    s
+}
+
+const ADMISSIBLE: RGBColor = RGBColor(31, 119, 180);
+const VIOLATING: RGBColor = RGBColor(230, 171, 2);
+const FAILED: RGBColor = RGBColor(214, 39, 40);
+const BEST: RGBColor = RGBColor(44, 160, 44);
+/// Light to dark: objective quartiles of the two-parameter map.
+const BANDS: [RGBColor; 4] = [
+    RGBColor(253, 231, 37),
+    RGBColor(94, 201, 98),
+    RGBColor(33, 145, 140),
+    RGBColor(59, 82, 139),
+];
+
+/// Objective against the parameter (one parameter), or the map of the evaluations (two or more:
+/// the first two parameters), with the best point ringed and the failed points crossed.
+fn figure<'a>(title: &'a str, spec: &'a TuneSpec, o: &TuneOutcome, obj: &'a str) -> Scatter<'a> {
+    let p0 = &spec.params[0];
+    let best = o.best();
+    let failed: Vec<&Evaluation> = o
+        .evaluations
+        .iter()
+        .filter(|e| matches!(e.standing, Standing::Failed { .. }))
+        .collect();
+    let pick = |violating: bool| -> Vec<&Evaluation> {
+        o.evaluations
+            .iter()
+            .filter(|e| {
+                matches!(
+                    (&e.standing, violating),
+                    (Standing::Admissible { .. }, false) | (Standing::Violating { .. }, true)
+                )
+            })
+            .collect()
+    };
+    let group = |label: String, points: Vec<(f64, f64)>, color, shape, line| Group {
+        label,
+        points,
+        color,
+        shape,
+        line,
+    };
+    let mut groups = Vec::new();
+    if spec.params.len() == 1 {
+        let xy = |es: &[&Evaluation]| -> Vec<(f64, f64)> {
+            let mut v: Vec<(f64, f64)> = es
+                .iter()
+                .filter_map(|e| Some((e.point[0], e.standing.objective()?)))
+                .collect();
+            v.sort_by(|a, b| a.0.total_cmp(&b.0));
+            v
+        };
+        let top = o
+            .evaluations
+            .iter()
+            .filter_map(|e| e.standing.objective())
+            .fold(f64::NEG_INFINITY, f64::max);
+        groups.push(group(
+            "admissible".into(),
+            xy(&pick(false)),
+            ADMISSIBLE,
+            Shape::Dot,
+            true,
+        ));
+        groups.push(group(
+            "violates a constraint".into(),
+            xy(&pick(true)),
+            VIOLATING,
+            Shape::Dot,
+            false,
+        ));
+        groups.push(group(
+            "no certified design / failed (drawn at the top)".into(),
+            failed.iter().map(|e| (e.point[0], top)).collect(),
+            FAILED,
+            Shape::Cross,
+            false,
+        ));
+        let bo = best.standing.objective().unwrap_or(top);
+        groups.push(group(
+            format!("best: {}", num(bo)),
+            vec![(best.point[0], bo)],
+            BEST,
+            Shape::Ring,
+            false,
+        ));
+        return Scatter {
+            title,
+            x_label: &p0.label,
+            y_label: obj,
+            log_x: p0.scale == TuneScale::Log,
+            log_y: false,
+            groups,
+        };
+    }
+    let p1 = &spec.params[1];
+    let adm = pick(false);
+    let mut vals: Vec<f64> = adm.iter().filter_map(|e| e.standing.objective()).collect();
+    vals.sort_by(f64::total_cmp);
+    let q = |f: f64| {
+        vals.get(((vals.len().saturating_sub(1)) as f64 * f) as usize)
+            .copied()
+            .unwrap_or(0.0)
+    };
+    let cuts = [q(0.25), q(0.5), q(0.75), f64::INFINITY];
+    let mut lo = f64::NEG_INFINITY;
+    for (k, &hi) in cuts.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = adm
+            .iter()
+            .filter(|e| e.standing.objective().is_some_and(|v| v > lo && v <= hi))
+            .map(|e| (e.point[0], e.point[1]))
+            .collect();
+        let label = if hi.is_finite() {
+            format!("objective ≤ {}", num(hi))
+        } else {
+            format!("objective > {}", num(lo))
+        };
+        groups.push(group(label, pts, BANDS[k], Shape::Dot, false));
+        lo = hi;
+    }
+    groups.push(group(
+        "violates a constraint".into(),
+        pick(true)
+            .iter()
+            .map(|e| (e.point[0], e.point[1]))
+            .collect(),
+        VIOLATING,
+        Shape::Dot,
+        false,
+    ));
+    groups.push(group(
+        "no certified design / failed".into(),
+        failed.iter().map(|e| (e.point[0], e.point[1])).collect(),
+        FAILED,
+        Shape::Cross,
+        false,
+    ));
+    groups.push(group(
+        format!(
+            "best: {} = {}",
+            obj,
+            num(best.standing.objective().unwrap_or(f64::NAN))
+        ),
+        vec![(best.point[0], best.point[1])],
+        BEST,
+        Shape::Ring,
+        false,
+    ));
+    Scatter {
+        title,
+        x_label: &p0.label,
+        y_label: &p1.label,
+        log_x: p0.scale == TuneScale::Log,
+        log_y: p1.scale == TuneScale::Log,
+        groups,
+    }
+}
+
+/// The summary: best point, objective, certificate margins, evaluations used.
+pub(crate) fn summary_markdown(setup: &Setup, r: &TuneReport) -> String {
+    let o = &r.outcome;
+    let best = o.best();
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "### Tune `{}` ({}, scenario `{}`)\n",
+        r.name,
+        setup.loaded.file.display(),
+        r.config.scenario
+    );
+    let params: Vec<String> = r
+        .config
+        .params
+        .iter()
+        .map(|p| {
+            format!(
+                "`{}` in [{:e}, {:e}] ({})",
+                p.path,
+                p.range[0],
+                p.range[1],
+                if p.scale == TuneScale::Log {
+                    "log"
+                } else {
+                    "linear"
+                }
+            )
+        })
+        .collect();
+    let _ = writeln!(
+        s,
+        "Parameters: {}; objective: {}{}.\n",
+        params.join(", "),
+        objective_name(r.config.objective),
+        if r.config.constraints.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; constraints: {}",
+                r.config
+                    .constraints
+                    .iter()
+                    .map(|c| format!("`{c}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        }
+    );
+    let failed = o
+        .evaluations
+        .iter()
+        .filter(|e| matches!(e.standing, Standing::Failed { .. }))
+        .count();
+    let violating = o
+        .evaluations
+        .iter()
+        .filter(|e| matches!(e.standing, Standing::Violating { .. }))
+        .count();
+    let _ = writeln!(s, "| best point | {} | certified | closed-loop margin | error-dynamics margin | min relative bound margin | evaluations (failed, violating) | rounds | stopped | wall [s] |", objective_name(r.config.objective));
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
+    let m = |k: &str| {
+        r.margins
+            .iter()
+            .find(|(n, _)| n.starts_with(k))
+            .map(|(_, v)| num(*v))
+            .unwrap_or_else(|| "—".into())
+    };
+    let labels: Vec<String> = r
+        .config
+        .params
+        .iter()
+        .map(|p| p.label.clone().unwrap_or_else(|| p.path.clone()))
+        .collect();
+    let _ = writeln!(
+        s,
+        "| {} | {} | {} | {} | {} | {} | {} ({failed}, {violating}) | {} | {} | {:.1} on {} job(s) |",
+        point_text(&labels, &best.point),
+        best.standing.objective().map(num).unwrap_or_default(),
+        if r.margins.is_empty() { "observer only (feedthrough)" } else { "pass" },
+        m("margin.hurwitz.closed_loop"),
+        m("margin.error_dynamics"),
+        m("margin.min_relative_bound"),
+        o.evaluations.len(),
+        o.rounds,
+        o.stop,
+        r.wall,
+        r.jobs,
+    );
+    if o.resumed > 0 {
+        let _ = writeln!(
+            s,
+            "\n{} evaluation(s) resumed from the JSON-lines file.",
+            o.resumed
+        );
+    }
+    let files: Vec<String> = r
+        .files
+        .iter()
+        .map(|f| format!("`{}`", f.display()))
+        .collect();
+    let _ = writeln!(s, "\nFiles: {}", files.join(", "));
+    s
+}
