@@ -12,7 +12,7 @@ use phs_lmi::design::DesignOptions;
 
 use crate::simulate::write_scenario;
 use crate::sweep::{sweep_into, write_sweep_csv};
-use crate::{designs_json, embedded, progress, report};
+use crate::{designs_json, embedded, progress, report, tune};
 
 pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
     let t_all = Instant::now();
@@ -26,10 +26,12 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
         total += (c.observer.len() + c.designs.len()) as u64;
         total += c.simulation.as_ref().map_or(0, |s| s.scenarios.len()) as u64;
         total += c.sweep.values().map(|s| s.values.len()).sum::<usize>() as u64;
+        total += one_parameter_tunes(c).count() as u64;
         setups.push(s);
     }
     let pb = progress(total, "reproduce");
     let mut reports = Vec::new();
+    let mut tunes = Vec::new();
     for setup in &setups {
         let cfg = &setup.loaded.config;
         let dir = out.join(&cfg.name);
@@ -78,6 +80,17 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
             write_sweep_csv(&dir.join(format!("sweep_{sname}.csv")), &recs)?;
             sweeps.insert(sname.clone(), recs);
         }
+        for (tname, tc) in one_parameter_tunes(cfg) {
+            pb.set_message(format!("{}: tune {tname}", cfg.name));
+            let _ = std::fs::remove_file(dir.join(format!("tune_{tname}.jsonl")));
+            let svg = out
+                .join("figures")
+                .join(format!("{}_tune_{tname}.svg", cfg.name));
+            let log = |l: &str| pb.suspend(|| eprintln!("{l}"));
+            let r = tune::tune_into(setup, &set.observers, tname, tc, jobs, &dir, &svg, &log)?;
+            pb.inc(1);
+            tunes.push(tune::summary_markdown(setup, &r));
+        }
         pb.set_message(format!("{}: figures", cfg.name));
         let figs = report::figures(setup, &sims, &sweeps, &out.join("figures"))?;
         reports.push(report::ConfigReport {
@@ -91,7 +104,13 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
         });
     }
     pb.finish_and_clear();
-    let md = report::summary_markdown(&reports, t_all.elapsed().as_secs_f64(), jobs);
+    let mut md = report::summary_markdown(&reports, t_all.elapsed().as_secs_f64(), jobs);
+    if !tunes.is_empty() {
+        md.push_str(
+            "\n## Tunes (`cargo xtask tune`, the paper's step \"tune Γ₁, Γ₂, Δ₁, Δ₂\")\n\n",
+        );
+        md.push_str(&tunes.join("\n"));
+    }
     write_atomic(&out.join("summary.md"), md.as_bytes())?;
     println!("{}", report::summary_table(&reports));
     println!(
@@ -102,4 +121,11 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
         t_all.elapsed().as_secs_f64()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The config's `[tune.NAME]` tables of one parameter (`reproduce` runs these).
+fn one_parameter_tunes(
+    c: &phs_examples::config::Config,
+) -> impl Iterator<Item = (&String, &phs_examples::config::TuneConfig)> {
+    c.tune.iter().filter(|(_, t)| t.params.len() == 1)
 }

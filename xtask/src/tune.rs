@@ -63,7 +63,9 @@ pub(crate) fn cmd_tune(
     let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
         .into_iter()
         .collect();
-    let report = tune_into(&setup, &observers, &name, &tc, jobs, out)?;
+    let svg = out.join(format!("tune_{name}.svg"));
+    let log = |l: &str| eprintln!("{l}");
+    let report = tune_into(&setup, &observers, &name, &tc, jobs, out, &svg, &log)?;
     println!("{}", summary_markdown(&setup, &report));
     Ok(ExitCode::SUCCESS)
 }
@@ -180,7 +182,9 @@ fn parse_objective(s: &str) -> Result<TuneObjective, String> {
 }
 
 /// Runs a tune into `dir`: `tune_NAME.jsonl` (evaluations, resumable), `tune_NAME.csv`,
-/// `tune_NAME_design.json` (the best design), `tune_NAME.md` and `tune_NAME.svg`.
+/// `tune_NAME_design.json` (the best design), `tune_NAME.md`, and the figure `svg`. `log`
+/// receives one progress line per finished evaluation.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn tune_into(
     setup: &Setup,
     observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
@@ -188,6 +192,8 @@ pub(crate) fn tune_into(
     tc: &TuneConfig,
     jobs: usize,
     dir: &Path,
+    svg: &Path,
+    log: &(dyn Fn(&str) + Sync),
 ) -> Result<TuneReport, String> {
     let t0 = Instant::now();
     let loaded = &setup.loaded;
@@ -201,7 +207,7 @@ pub(crate) fn tune_into(
     let opts = DesignOptions::default();
     let jsonl = dir.join(format!("tune_{name}.jsonl"));
     let labels: Vec<String> = spec.params.iter().map(|p| p.label.clone()).collect();
-    let progress = |p: TuneProgress<'_>| progress_line(name, &labels, spec.objective, p);
+    let progress = |p: TuneProgress<'_>| log(&progress_line(name, &labels, spec.objective, p));
     let outcome = search(
         &spec,
         jobs,
@@ -227,15 +233,14 @@ pub(crate) fn tune_into(
     let csv = dir.join(format!("tune_{name}.csv"));
     write_atomic(&csv, evaluations_csv(&spec, &outcome).as_bytes())?;
     files.push(csv);
-    let svg = dir.join(format!("tune_{name}.svg"));
     let title = format!(
         "{}: tune `{name}` ({} evaluations)",
         loaded.config.name,
         outcome.evaluations.len()
     );
     let obj = objective_name(spec.objective);
-    write_scatter(&figure(&title, &spec, &outcome, obj), &svg)?;
-    files.push(svg);
+    write_scatter(&figure(&title, &spec, &outcome, obj), svg)?;
+    files.push(svg.to_path_buf());
     let mut report = TuneReport {
         name: name.to_string(),
         config: tc.clone(),
@@ -252,11 +257,11 @@ pub(crate) fn tune_into(
     Ok(report)
 }
 
-/// One line on stderr per finished evaluation (plain text: readable in a batch log).
-fn progress_line(name: &str, labels: &[String], obj: TuneObjective, p: TuneProgress<'_>) {
+/// The progress line of a finished evaluation (plain text: readable in a batch log).
+fn progress_line(name: &str, labels: &[String], obj: TuneObjective, p: TuneProgress<'_>) -> String {
     match p {
         TuneProgress::Resumed { count } => {
-            eprintln!("tune {name}: resumed {count} finished evaluation(s) from the file")
+            format!("tune {name}: resumed {count} finished evaluation(s) from the file")
         }
         TuneProgress::Finished {
             done,
@@ -282,11 +287,11 @@ fn progress_line(name: &str, labels: &[String], obj: TuneObjective, p: TuneProgr
                 Some((p, o)) => format!("{} at {}", num(o), point_text(labels, &p)),
                 None => "none yet".into(),
             };
-            eprintln!(
+            format!(
                 "tune {name} [{done}/{budget}, {} left] {}: {what} | best {best}",
                 budget.saturating_sub(done),
                 point_text(labels, point)
-            );
+            )
         }
     }
 }

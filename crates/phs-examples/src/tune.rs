@@ -793,11 +793,16 @@ fn check_some_certified(evals: &[Evaluation]) -> Result<(), TuneError> {
         return Ok(());
     }
     let mut reasons: Vec<(String, usize, Vec<f64>)> = Vec::new();
+    let mut shapes: Vec<String> = Vec::new();
     for e in evals {
         if let Standing::Failed { reason } = &e.standing {
-            match reasons.iter_mut().find(|(r, _, _)| r == reason) {
-                Some(r) => r.1 += 1,
-                None => reasons.push((reason.clone(), 1, e.point.clone())),
+            let shape = without_numbers(reason);
+            match shapes.iter().position(|s| *s == shape) {
+                Some(k) => reasons[k].1 += 1,
+                None => {
+                    shapes.push(shape);
+                    reasons.push((reason.clone(), 1, e.point.clone()));
+                }
             }
         }
     }
@@ -805,6 +810,25 @@ fn check_some_certified(evals: &[Evaluation]) -> Result<(), TuneError> {
         evaluations: evals.len(),
         reasons,
     })
+}
+
+/// A message with its numbers replaced by `#`, so that failures differing only in measured
+/// values count as one reason.
+fn without_numbers(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    let mut in_num = false;
+    for c in s.chars() {
+        let numeric = c.is_ascii_digit() || (in_num && matches!(c, '.' | 'e' | 'E' | '+' | '-'));
+        if numeric {
+            if !in_num {
+                out.push('#');
+            }
+        } else {
+            out.push(c);
+        }
+        in_num = numeric;
+    }
+    out
 }
 
 /// The round-0 grid: `g` points per axis, the first axis fastest.
