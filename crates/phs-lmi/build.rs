@@ -1,10 +1,12 @@
-//! Build script: makes sure the system OpenBLAS that Clarabel's PSD cones link against is there.
+//! Build script: links the system OpenBLAS that Clarabel's PSD cones and our LAPACK kernels call,
+//! after making sure it is there.
 //!
-//! Clarabel's `sdp` feature needs BLAS/LAPACK; we take them from Debian's `libopenblas-dev`
-//! (`openblas-src` with feature `system` only emits `-lopenblas`). Without the library the link
-//! of every binary fails with an obscure linker error, so this script checks first and, when it
-//! runs as root on a Debian/Ubuntu machine, installs the package; otherwise it stops with the
-//! exact command to run. Set `PHS_OBSF_NO_SYSDEPS=1` to skip the check (e.g. OpenBLAS in a
+//! Clarabel's `sdp` feature needs BLAS/LAPACK; we take them from Debian's `libopenblas-dev` and
+//! link it here (`-lopenblas`, propagated to every binary that links phs-lmi) instead of through
+//! `openblas-src`, whose default features build a download client that a system library never
+//! uses. Without the library the link of every binary fails with an obscure linker error, so
+//! this script checks first and, when it runs as root on a Debian/Ubuntu machine, installs the
+//! package; otherwise it stops with the exact command to run. Set `PHS_OBSF_NO_SYSDEPS=1` to skip the check (e.g. OpenBLAS in a
 //! custom location given through `LIBRARY_PATH` / `RUSTFLAGS`).
 
 use std::path::Path;
@@ -53,6 +55,7 @@ fn apt_install() -> bool {
 fn main() {
     println!("cargo:rerun-if-env-changed=PHS_OBSF_NO_SYSDEPS");
     println!("cargo:rerun-if-env-changed=LIBRARY_PATH");
+    println!("cargo:rustc-link-lib=dylib=openblas");
     if std::env::var_os("PHS_OBSF_NO_SYSDEPS").is_some()
         || std::env::var("CARGO_CFG_TARGET_OS").as_deref() != Ok("linux")
         || have_openblas()

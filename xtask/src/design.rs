@@ -4,13 +4,12 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use phs_examples::io::write_json;
-use phs_lmi::design::DesignOptions;
 
-use crate::{designs_json, load};
+use crate::{design_options, designs_json, load};
 
 pub(crate) fn cmd_design(config: &Path, out: &Path) -> Result<ExitCode, String> {
     let setup = load(config)?;
-    let set = setup.design_all(&DesignOptions::default());
+    let set = setup.design_all(&design_options(None));
     write_json(out, &designs_json(&set))?;
     let mut code = ExitCode::SUCCESS;
     for (k, d) in &set.designs {

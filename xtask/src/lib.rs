@@ -1,6 +1,11 @@
-//! `cargo xtask …` — the project's command line: reproduce the paper, design, simulate, export,
-//! sweep, regress.
+//! The project's command line: reproduce the paper, design, simulate, export, sweep, regress.
+//!
+//! Two binaries run it: `phs-obsf` (installed by `cargo install --path xtask`, works from any
+//! directory: the built-in configs and baselines are embedded) and `xtask`, the in-repo front
+//! door behind `cargo xtask`. Relative paths are relative to the current directory; nothing is
+//! written outside the paths given on the command line (`--out`, `--baseline`, …).
 
+mod configs;
 mod design;
 mod export;
 mod plot;
@@ -8,15 +13,18 @@ mod regress;
 mod report;
 mod reproduce;
 mod simulate;
+mod solver_progress;
 mod sweep;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use phs_examples::config::{load_config, parse_config, LoadedConfig};
 use phs_examples::pipeline::{DesignSet, Setup};
+use phs_lmi::design::DesignOptions;
 
 /// The default configs, embedded so that `cargo xtask reproduce` needs no arguments.
 pub const EMBEDDED: [(&str, &str); 2] = [
@@ -27,12 +35,22 @@ pub const EMBEDDED: [(&str, &str); 2] = [
     ("configs/mems.toml", include_str!("../../configs/mems.toml")),
 ];
 
+/// The regression baseline of the embedded configs.
+pub const BASELINES: (&str, &str) = (
+    "configs/baselines.toml",
+    include_str!("../../configs/baselines.toml"),
+);
+
 #[derive(Parser)]
 #[command(
-    name = "cargo xtask",
+    name = "phs-obsf",
+    version,
     about = "Design, certify and simulate OBSF controllers for port-Hamiltonian systems (Toledo et al.)"
 )]
 struct Cli {
+    /// No progress on stderr (solver iterations, progress bars).
+    #[arg(short, long, global = true)]
+    quiet: bool,
     #[command(subcommand)]
     cmd: Cmd,
 }
@@ -110,18 +128,39 @@ enum Cmd {
         #[arg(long, default_value = "results/sweep")]
         out: PathBuf,
     },
-    /// Recompute the embedded configs' [regress] designs and closed loops and compare with
-    /// configs/baselines.toml; non-zero exit on drift.
+    /// Recompute the [regress] designs and closed loops and compare with a baseline; non-zero
+    /// exit on drift.
     Regress {
         /// Rewrite the baseline with the measured values.
         #[arg(long)]
         bless: bool,
-        /// Baseline file.
-        #[arg(long, default_value = "configs/baselines.toml")]
-        baseline: PathBuf,
+        /// Baseline file (default: `baselines.toml` next to the first --config; for the
+        /// embedded configs, the embedded baseline, and `configs/baselines.toml` in the current
+        /// directory for --bless).
+        #[arg(long)]
+        baseline: Option<PathBuf>,
         /// Configs to check (default: the embedded ones).
         #[arg(long)]
         config: Vec<PathBuf>,
+    },
+    /// The built-in configs (the ones `reproduce` runs) and their baseline.
+    Configs {
+        #[command(subcommand)]
+        cmd: ConfigsCmd,
+    },
+}
+
+#[derive(Subcommand)]
+enum ConfigsCmd {
+    /// List the built-in files.
+    List,
+    /// Write the built-in configs and baselines.toml into DIR for editing.
+    Export {
+        /// Target directory (created if needed).
+        dir: PathBuf,
+        /// Overwrite existing files.
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -133,12 +172,27 @@ pub(crate) enum ModelChoice {
     Plant,
 }
 
-/// Parses the command line and runs the command (the body of both binaries).
+static QUIET: AtomicBool = AtomicBool::new(false);
+
+/// Parses the command line and runs the command, named `cargo xtask` in help and errors.
 pub fn run() -> ExitCode {
-    let cli = Cli::parse();
-    // Every numerical kernel runs sequentially: parallelism is across independent designs and
-    // sweep points only, so the numbers do not depend on --jobs or on the machine's cores.
-    faer::set_global_parallelism(faer::Par::Seq);
+    run_as("cargo xtask")
+}
+
+/// Parses the command line and runs the command; `name` is how help and errors call the
+/// program (the body of both binaries).
+pub fn run_as(name: &'static str) -> ExitCode {
+    let matches = Cli::command().name(name).bin_name(name).get_matches();
+    let cli = match Cli::from_arg_matches(&matches) {
+        Ok(c) => c,
+        Err(e) => e.exit(),
+    };
+    QUIET.store(cli.quiet, Ordering::Relaxed);
+    // Every numerical kernel runs sequentially (OpenBLAS pinned to one thread whatever
+    // OPENBLAS_NUM_THREADS says, faer sequential): parallelism is across independent designs
+    // and sweep points only, on pools sized from --jobs, so the numbers do not depend on the
+    // environment or on the machine's cores.
+    phs_lmi::threads::sequential_kernels();
     let res = match cli.cmd {
         Cmd::Reproduce { out, jobs } => with_pool(jobs, || reproduce::reproduce(&out)),
         Cmd::Design { config, out } => with_pool(None, || design::cmd_design(&config, &out)),
@@ -164,7 +218,13 @@ pub fn run() -> ExitCode {
             bless,
             baseline,
             config,
-        } => with_pool(None, || regress::cmd_regress(bless, &baseline, &config)),
+        } => with_pool(None, || {
+            regress::cmd_regress(bless, baseline.as_deref(), &config)
+        }),
+        Cmd::Configs { cmd } => match cmd {
+            ConfigsCmd::List => configs::cmd_list(),
+            ConfigsCmd::Export { dir, force } => configs::cmd_export(&dir, force),
+        },
     };
     match res {
         Ok(code) => code,
@@ -194,23 +254,31 @@ pub(crate) fn with_pool<T: Send>(
         .install(f)
 }
 
-/// The workspace root (configs and results are relative to it for embedded configs).
-pub(crate) fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .map(Path::to_path_buf)
-        .unwrap_or_default()
-}
-
+/// The embedded configs; files they name (matrix sources) are relative to the current
+/// directory.
 pub(crate) fn embedded() -> Result<Vec<LoadedConfig>, String> {
     EMBEDDED
         .iter()
         .map(|(p, text)| {
             let mut l = parse_config(text, Path::new(p)).map_err(|e| e.to_string())?;
-            l.base_dir = root().join("configs");
+            l.base_dir = PathBuf::from(".");
             Ok(l)
         })
         .collect()
+}
+
+/// Whether `-q` was given.
+pub(crate) fn quiet() -> bool {
+    QUIET.load(Ordering::Relaxed)
+}
+
+/// The design options of every command: the defaults, with solver progress on stderr unless
+/// `-q` (as `bar`'s message when the command shows a bar).
+pub(crate) fn design_options(bar: Option<&ProgressBar>) -> DesignOptions {
+    DesignOptions {
+        progress: solver_progress::observer(quiet(), bar),
+        ..DesignOptions::default()
+    }
 }
 
 pub(crate) fn load(path: &Path) -> Result<Setup, String> {
@@ -223,6 +291,9 @@ pub(crate) fn designs_json(set: &DesignSet) -> serde_json::Value {
 }
 
 pub(crate) fn progress(total: u64, msg: &str) -> ProgressBar {
+    if quiet() {
+        return ProgressBar::hidden();
+    }
     let pb = ProgressBar::new(total);
     pb.set_style(
         ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} {msg}")

@@ -1,4 +1,4 @@
-//! `cargo xtask …`: the project's command line (see [`xtask::run`]).
+//! `cargo xtask …`: the in-repo front door of the command line (see [`xtask::run`]).
 
 fn main() -> std::process::ExitCode {
     xtask::run()

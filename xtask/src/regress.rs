@@ -5,14 +5,12 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
+use crate::{design_options, embedded, BASELINES};
 use phs_examples::config::{load_config, LoadedConfig};
 use phs_examples::io::write_atomic;
 use phs_examples::pipeline::Setup;
 use phs_examples::regress::{format_drifts, Baselines, Tolerance};
 use phs_examples::runner::regress_measure;
-use phs_lmi::design::DesignOptions;
-
-use crate::{embedded, root};
 
 fn default_tolerances() -> BTreeMap<String, Tolerance> {
     [
@@ -78,15 +76,61 @@ fn default_tolerances() -> BTreeMap<String, Tolerance> {
     .collect()
 }
 
+/// Where the baseline is: the `--baseline` file (relative to the current directory), else
+/// `baselines.toml` next to the first `--config`, else the copy embedded with the configs —
+/// which `--bless` cannot rewrite, so it writes `configs/baselines.toml` of the current
+/// directory (a checkout's root) and refuses when there is none.
+enum BaselineSource {
+    File(PathBuf),
+    Embedded,
+}
+
+fn baseline_source(
+    bless: bool,
+    baseline: Option<&Path>,
+    configs: &[PathBuf],
+) -> Result<BaselineSource, String> {
+    if let Some(b) = baseline {
+        return Ok(BaselineSource::File(b.to_path_buf()));
+    }
+    if let Some(c) = configs.first() {
+        let dir = c.parent().unwrap_or(Path::new(""));
+        return Ok(BaselineSource::File(dir.join("baselines.toml")));
+    }
+    if !bless {
+        return Ok(BaselineSource::Embedded);
+    }
+    let checkout = PathBuf::from(BASELINES.0);
+    if checkout.is_file() {
+        Ok(BaselineSource::File(checkout))
+    } else {
+        Err(format!(
+            "regress --bless: the embedded baseline cannot be rewritten and there is no {} \
+             in the current directory; give the file to write with --baseline FILE",
+            BASELINES.0
+        ))
+    }
+}
+
+fn load_baselines(src: &BaselineSource) -> Result<Baselines, String> {
+    match src {
+        BaselineSource::File(p) => Baselines::load(p),
+        BaselineSource::Embedded => Baselines::parse(
+            BASELINES.1,
+            Path::new(&format!("{} (embedded)", BASELINES.0)),
+        ),
+    }
+}
+
 pub(crate) fn cmd_regress(
     bless: bool,
-    baseline: &Path,
+    baseline: Option<&Path>,
     configs: &[PathBuf],
 ) -> Result<ExitCode, String> {
-    let baseline = if baseline.is_relative() && !baseline.exists() {
-        root().join(baseline)
-    } else {
-        baseline.to_path_buf()
+    let src = baseline_source(bless, baseline, configs)?;
+    let shown = match &src {
+        BaselineSource::File(p) => p.display().to_string(),
+        BaselineSource::Embedded => format!("{} (embedded)", BASELINES.0),
     };
     let loaded: Vec<LoadedConfig> = if configs.is_empty() {
         embedded()?
@@ -101,8 +145,8 @@ pub(crate) fn cmd_regress(
     for l in loaded {
         let name = l.file.display().to_string();
         let setup = Setup::new(l)?;
-        let m = regress_measure(&setup, &DesignOptions::default())
-            .map_err(|e| format!("{name}: {e}"))?;
+        let m =
+            regress_measure(&setup, &design_options(None)).map_err(|e| format!("{name}: {e}"))?;
         measured.extend(m);
     }
     println!(
@@ -111,18 +155,21 @@ pub(crate) fn cmd_regress(
         t0.elapsed().as_secs_f64()
     );
     if bless {
-        let tolerances = Baselines::load(&baseline)
+        let BaselineSource::File(path) = &src else {
+            return Err("regress --bless needs a baseline file".into());
+        };
+        let tolerances = Baselines::load(path)
             .map(|b| b.tolerances)
             .unwrap_or_else(|_| default_tolerances());
         let b = Baselines {
             tolerances,
             metrics: measured,
         };
-        write_atomic(&baseline, b.to_toml()?.as_bytes())?;
-        println!("blessed {}", baseline.display());
+        write_atomic(path, b.to_toml()?.as_bytes())?;
+        println!("blessed {}", path.display());
         return Ok(ExitCode::SUCCESS);
     }
-    let b = Baselines::load(&baseline)?;
+    let b = load_baselines(&src)?;
     let drifts = b.compare(&measured);
     if drifts.is_empty() {
         let n: usize = measured
@@ -130,16 +177,12 @@ pub(crate) fn cmd_regress(
             .flat_map(|s| s.values())
             .map(|m| m.len())
             .sum();
-        println!(
-            "regress: {n} metrics within tolerance of {}",
-            baseline.display()
-        );
+        println!("regress: {n} metrics within tolerance of {shown}");
         Ok(ExitCode::SUCCESS)
     } else {
         eprintln!(
-            "regress: {} metric(s) drifted from {}:\n{}",
+            "regress: {} metric(s) drifted from {shown}:\n{}",
             drifts.len(),
-            baseline.display(),
             format_drifts(&drifts)
         );
         eprintln!("(run `cargo xtask regress --bless` to accept the new values)");

@@ -8,11 +8,10 @@ use std::time::Instant;
 use phs_examples::io::write_atomic;
 use phs_examples::io::write_json;
 use phs_examples::pipeline::{Setup, SimOutcome};
-use phs_lmi::design::DesignOptions;
 
 use crate::simulate::write_scenario;
 use crate::sweep::{sweep_into, write_sweep_csv};
-use crate::{designs_json, embedded, progress, report};
+use crate::{design_options, designs_json, embedded, progress, report};
 
 pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
     let t_all = Instant::now();
@@ -35,7 +34,7 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
         let dir = out.join(&cfg.name);
         pb.set_message(format!("{}: designs", cfg.name));
         let t0 = Instant::now();
-        let set = setup.design_all(&DesignOptions::default());
+        let set = setup.design_all(&design_options(Some(&pb)));
         let design_wall = t0.elapsed().as_secs_f64();
         pb.inc((cfg.observer.len() + cfg.designs.len()) as u64);
         write_json(&dir.join("designs.json"), &designs_json(&set))?;
@@ -91,12 +90,15 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
         });
     }
     pb.finish_and_clear();
-    let md = report::summary_markdown(&reports, t_all.elapsed().as_secs_f64(), jobs);
+    let md = report::summary_markdown(&reports);
     write_atomic(&out.join("summary.md"), md.as_bytes())?;
+    let timings = report::timings_markdown(&reports, t_all.elapsed().as_secs_f64(), jobs);
+    write_atomic(&out.join("timings.md"), timings.as_bytes())?;
     println!("{}", report::summary_table(&reports));
     println!(
-        "wrote {} and {} figure(s) in {}/figures ({:.1} s on {jobs} thread(s))",
+        "wrote {}, {} and {} figure(s) in {}/figures ({:.1} s on {jobs} thread(s))",
         out.join("summary.md").display(),
+        out.join("timings.md").display(),
         reports.iter().map(|r| r.figures.len()).sum::<usize>(),
         out.display(),
         t_all.elapsed().as_secs_f64()

@@ -6,9 +6,8 @@ use std::process::ExitCode;
 use phs_examples::io::{write_atomic, write_json};
 use phs_examples::pipeline::{DesignSet, SimOutcome};
 use phs_examples::runner::{design_for, sim_metrics};
-use phs_lmi::design::DesignOptions;
 
-use crate::{load, report};
+use crate::{design_options, load, report};
 
 /// Rebuilds a design set from a `design --out` file.
 pub(crate) fn set_from_file(path: &Path) -> Result<DesignSet, String> {
@@ -53,7 +52,7 @@ pub(crate) fn cmd_simulate(
     };
     let set = match design {
         Some(p) => set_from_file(p)?,
-        None => design_for(&setup, &names, &DesignOptions::default())?,
+        None => design_for(&setup, &names, &design_options(None))?,
     };
     let plant = setup.plant(None)?;
     let mut code = ExitCode::SUCCESS;

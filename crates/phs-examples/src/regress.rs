@@ -64,20 +64,25 @@ impl Baselines {
     pub fn load(path: &Path) -> Result<Self, String> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("cannot read baseline {}: {e}", path.display()))?;
-        let b: Baselines = toml::from_str(&text).map_err(|e| {
+        Self::parse(&text, path)
+    }
+
+    /// Parses a baseline file's text; errors name `origin`, line and column.
+    pub fn parse(text: &str, origin: &Path) -> Result<Self, String> {
+        let b: Baselines = toml::from_str(text).map_err(|e| {
             let loc = e
                 .span()
                 .map(|s| {
-                    let (l, c) = crate::config::line_col(&text, s.start);
+                    let (l, c) = crate::config::line_col(text, s.start);
                     format!(":{l}:{c}")
                 })
                 .unwrap_or_default();
-            format!("{}{loc}: {}", path.display(), e.message().trim())
+            format!("{}{loc}: {}", origin.display(), e.message().trim())
         })?;
         if !b.tolerances.contains_key("default") {
             return Err(format!(
                 "{}: tolerances.default is required",
-                path.display()
+                origin.display()
             ));
         }
         Ok(b)

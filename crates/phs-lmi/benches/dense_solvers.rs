@@ -3,7 +3,7 @@
 //!
 //! Run: `cargo bench -p phs-lmi --bench dense_solvers`.
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::{criterion_group, BenchmarkId, Criterion};
 use faer::Mat;
 use phs_core::dense::{eigenvalues, matmul};
 use phs_lmi::lyapunov::solve_continuous_lyapunov;
@@ -87,4 +87,9 @@ fn bench_lqe(c: &mut Criterion) {
 }
 
 criterion_group!(benches, bench_lyapunov, bench_lqe);
-criterion_main!(benches);
+// `criterion_main!` with the kernels' thread pools fixed first (see `phs_lmi::threads`).
+fn main() {
+    phs_lmi::threads::sequential_kernels();
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

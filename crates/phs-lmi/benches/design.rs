@@ -51,6 +51,7 @@ fn lqe_gain(plant: &LinearPhs, dc: &Mat<f64>, opts: &DesignOptions) -> Mat<f64> 
 }
 
 fn main() {
+    phs_lmi::threads::sequential_kernels();
     let runs: usize = std::env::var("PHS_BENCH_RUNS")
         .ok()
         .and_then(|s| s.parse().ok())
@@ -58,7 +59,7 @@ fn main() {
         .max(1);
     let opts = DesignOptions::default();
     let dc = eye(2, 0.1);
-    println!("# phs-lmi design bench ({runs} runs each, medians; OPENBLAS_NUM_THREADS=1)");
+    println!("# phs-lmi design bench ({runs} runs each, medians; OpenBLAS pinned to one thread)");
 
     let plant = beam(10);
     let n = plant.n();

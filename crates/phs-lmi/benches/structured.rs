@@ -143,6 +143,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() {
+    phs_lmi::threads::sequential_kernels();
     let mut sizes = Vec::new();
     let mut clarabel_max = 40usize;
     let mut reps = 3usize;

@@ -16,9 +16,11 @@
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+    DefaultInfo, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 use faer::Mat;
+
+use crate::progress::{Iteration, Progress};
 
 use crate::problem::{
     BackendError, LmiProblem, LmiSolution, Objective, SolveStatus, Term, VarKind, VarValue,
@@ -358,6 +360,15 @@ pub fn solve_with_report(
     problem: &LmiProblem,
     settings: &ClarabelSettings,
 ) -> Result<(LmiSolution, ClarabelReport), BackendError> {
+    solve_observed(problem, settings, &Progress::none())
+}
+
+/// [`solve_with_report`], reporting every iteration to `progress`.
+pub fn solve_observed(
+    problem: &LmiProblem,
+    settings: &ClarabelSettings,
+    progress: &Progress,
+) -> Result<(LmiSolution, ClarabelReport), BackendError> {
     let err = |m: String| BackendError {
         backend: "clarabel",
         message: m,
@@ -379,8 +390,25 @@ pub fn solve_with_report(
         .chordal_decomposition_enable(false)
         .build()
         .map_err(|e| err(format!("settings: {e}")))?;
+    crate::threads::single_threaded_blas();
     let mut solver = DefaultSolver::new(&p, &form.q, &form.a, &form.b, &form.cones, cs)
         .map_err(|e| err(format!("setup: {e}")))?;
+    if progress.is_some() {
+        let (progress, max_iter) = (progress.clone(), settings.max_iter);
+        // The termination callback runs once per iteration; returning `false` never stops it.
+        solver.set_termination_callback(move |info: &DefaultInfo<f64>| {
+            progress.report(&Iteration {
+                solver: "clarabel",
+                iteration: info.iterations,
+                max_iter,
+                gap_rel: info.gap_rel,
+                res_primal: info.res_primal,
+                res_dual: info.res_dual,
+                elapsed: start.elapsed().as_secs_f64(),
+            });
+            false
+        });
+    }
     solver.solve();
     let sol = &solver.solution;
     let status = map_status(sol.status);

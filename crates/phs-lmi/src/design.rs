@@ -101,6 +101,9 @@ pub struct DesignOptions {
     /// needed by the MEMS, whose boxes span up to 18 decades).
     #[serde(default = "default_normalizations")]
     pub normalizations: Vec<Normalization>,
+    /// Observer of the SDP solvers' iterations (not serialized; default: none).
+    #[serde(skip)]
+    pub progress: crate::progress::Progress,
 }
 
 fn default_normalizations() -> Vec<Normalization> {
@@ -117,6 +120,7 @@ impl Default for DesignOptions {
             min_margin: 1e-9,
             tol: crate::certificate::CertTol::default(),
             normalizations: default_normalizations(),
+            progress: crate::progress::Progress::none(),
         }
     }
 }
@@ -157,12 +161,17 @@ pub struct SolverReport {
 /// Solves with the selected backend.
 pub fn solve_problem(problem: &LmiProblem, opts: &DesignOptions) -> LmiResult<LmiSolution> {
     match opts.solver {
-        Solver::Clarabel => clarabel_backend::solve(problem, &opts.clarabel)
-            .map_err(|e| LmiError::backend("clarabel", e)),
-        Solver::Structured => {
-            crate::structured::solve(problem, &crate::structured::StructuredSettings::default())
-                .map_err(|e| LmiError::backend("structured", e))
+        Solver::Clarabel => {
+            clarabel_backend::solve_observed(problem, &opts.clarabel, &opts.progress)
+                .map(|(s, _)| s)
+                .map_err(|e| LmiError::backend("clarabel", e))
         }
+        Solver::Structured => crate::structured::solve_observed(
+            problem,
+            &crate::structured::StructuredSettings::default(),
+            &opts.progress,
+        )
+        .map_err(|e| LmiError::backend("structured", e)),
     }
 }
 

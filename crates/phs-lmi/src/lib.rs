@@ -24,8 +24,10 @@ pub mod feedback;
 pub mod lyapunov;
 pub mod observer;
 pub mod problem;
+pub mod progress;
 pub mod riccati;
 pub mod scaling;
 pub mod structured;
+pub mod threads;
 
 pub use error::{LmiError, LmiResult};

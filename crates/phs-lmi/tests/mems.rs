@@ -323,8 +323,8 @@ fn feedback_lqe_observer_table_v_lqe_column() {
     feedback_case("LQE observer, Table V LQE column", &obs.l, &table_v_lqe());
 }
 
-/// Determinism: the same design twice gives bit-identical `L` and `K` (one thread everywhere;
-/// `OPENBLAS_NUM_THREADS=1` is set in `.cargo/config.toml` `[env]`).
+/// Determinism: the same design twice gives bit-identical `L` and `K` (one thread everywhere:
+/// `phs_lmi::threads` pins OpenBLAS before the first BLAS call).
 #[test]
 fn designs_are_bit_identical_across_runs() {
     let (plant, _, _) = mems_linear();

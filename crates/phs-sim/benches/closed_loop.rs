@@ -108,6 +108,8 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() {
+    // The command line runs faer sequentially; so does the bench it is compared with.
+    faer::set_global_parallelism(faer::Par::Seq);
     let steps = 150_000;
     let dt = 1e-4;
     let (plant, x0) = timoshenko_like(100);

@@ -5,6 +5,8 @@
 use faer::{Mat, MatRef};
 use phs_core::{PhsError, Result};
 
+use crate::threads::single_threaded_blas;
+
 /// Copies a matrix into a dense column-major buffer (`lda = nrows`).
 pub(crate) fn to_col_major(m: MatRef<'_, f64>) -> Vec<f64> {
     let (r, c) = (m.nrows(), m.ncols());
@@ -33,6 +35,7 @@ fn lapack_int(n: usize, what: &str) -> Result<i32> {
 /// Diagonal scaling of `dgebal(job = 'S')`: `D⁻¹ A D` has rows and columns of comparable norms.
 /// Returns the diagonal of `D` (exact powers of two, so scaling introduces no rounding).
 pub(crate) fn balance_scaling(a: MatRef<'_, f64>, what: &str) -> Result<Vec<f64>> {
+    single_threaded_blas();
     let n = a.nrows();
     if n == 0 {
         return Ok(vec![]);
@@ -91,6 +94,7 @@ extern "C" fn select_open_left_half_plane(wr: *const f64, _wi: *const f64) -> i3
 
 /// Real Schur form by `dgees` (Hessenberg reduction + multishift QR, optional reordering).
 pub(crate) fn schur(a: MatRef<'_, f64>, order: SchurOrder, what: &str) -> Result<Schur> {
+    single_threaded_blas();
     let n = a.nrows();
     if n == 0 {
         return Ok(Schur {
@@ -174,6 +178,7 @@ pub(crate) fn schur(a: MatRef<'_, f64>, order: SchurOrder, what: &str) -> Result
 
 /// Eigenvalues of a general real matrix by `dgeev` (with LAPACK's balancing), as `(re, im)`.
 pub(crate) fn eigenvalues(a: MatRef<'_, f64>, what: &str) -> Result<Vec<(f64, f64)>> {
+    single_threaded_blas();
     let n = a.nrows();
     if n == 0 {
         return Ok(vec![]);
@@ -225,6 +230,7 @@ pub(crate) fn trsyl(
     mut c: Vec<f64>,
     what: &str,
 ) -> Result<Vec<f64>> {
+    single_threaded_blas();
     if m == 0 || n == 0 {
         return Ok(c);
     }

@@ -5,6 +5,8 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
+use crate::threads::single_threaded_blas;
+
 /// `A·B`, by BLAS `dgemm` (OpenBLAS, single-threaded) when both operands are plain or
 /// transposed column-major views — 1.8 µs vs 4.8 µs for faer 0.21 at 40×40 on this machine,
 /// and an interior-point iteration makes a few hundred such products — else by faer.
@@ -294,20 +296,6 @@ fn lapack_int(n: usize) -> i32 {
     // The Schur matrices here have m ≤ ~13 000 (n = 160); beyond i32 the dense m×m Cholesky
     // would need > 10¹⁹ bytes anyway.
     i32::try_from(n).expect("dimension exceeds the LAPACK integer range")
-}
-
-/// OpenBLAS runs its level-3 kernels on a thread pool sized by `OPENBLAS_NUM_THREADS` (default:
-/// all cores). The solver is sequential by design — deterministic whatever the environment, and
-/// parallel only across sweep points (rayon) — so the pool is pinned to one thread before the
-/// first LAPACK call of the process.
-fn single_threaded_blas() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    extern "C" {
-        fn openblas_set_num_threads(num_threads: std::ffi::c_int);
-    }
-    // SAFETY: an OpenBLAS API function without preconditions (the library is linked by
-    // `openblas-src`, see the crate's build.rs).
-    ONCE.call_once(|| unsafe { openblas_set_num_threads(1) });
 }
 
 /// Solves `L Lᵀ x = b` in place, `L` lower triangular (only its lower triangle is read).

@@ -19,6 +19,7 @@ use super::dense::{
 };
 use super::model::Model;
 use super::StructuredSettings;
+use crate::progress::{Iteration, Progress};
 
 /// How the iteration ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -179,10 +180,10 @@ fn equilibrate(mut a: faer::MatMut<'_, f64>) -> Vec<f64> {
 }
 
 /// Runs the interior-point iteration.
-pub(crate) fn run(model: &Model, st: &StructuredSettings) -> IpmResult {
+pub(crate) fn run(model: &Model, st: &StructuredSettings, progress: &Progress) -> IpmResult {
     let mut timing = [0.0f64; 3];
     let t_start = std::time::Instant::now();
-    let out = run_timed(model, st, &mut timing);
+    let out = run_timed(model, st, progress, &mut timing);
     if st.verbose {
         let total = t_start.elapsed().as_secs_f64();
         eprintln!(
@@ -195,7 +196,13 @@ pub(crate) fn run(model: &Model, st: &StructuredSettings) -> IpmResult {
     out
 }
 
-fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> IpmResult {
+fn run_timed(
+    model: &Model,
+    st: &StructuredSettings,
+    progress: &Progress,
+    timing: &mut [f64; 3],
+) -> IpmResult {
+    let t_start = std::time::Instant::now();
     let nb = model.blocks.len();
     let n_cone = model.cone_dim() as f64;
     let m = model.m;
@@ -272,6 +279,15 @@ fn run_timed(model: &Model, st: &StructuredSettings, timing: &mut [f64; 3]) -> I
             rgap,
             pobj,
         };
+        progress.report(&Iteration {
+            solver: "structured",
+            iteration: iter,
+            max_iter: st.max_iter,
+            gap_rel: rgap,
+            res_primal: pres,
+            res_dual: dres,
+            elapsed: t_start.elapsed().as_secs_f64(),
+        });
         if st.verbose {
             eprintln!(
                 "{iter:4}  {pobj:+.6e}  {dobj:+.6e}  {pres:.2e}  {dres:.2e}  {rgap:.2e}  {mu:.2e}  {:.2e}  {:.2e}",

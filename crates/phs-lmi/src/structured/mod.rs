@@ -33,6 +33,8 @@ use std::time::Instant;
 
 use faer::Mat;
 
+use crate::progress::Progress;
+
 pub use farkas::{verify_farkas, verify_farkas_with_radius, FarkasCheck, FARKAS_MIN_RADIUS};
 
 use crate::problem::{
@@ -112,10 +114,19 @@ pub fn solve(
     problem: &LmiProblem,
     settings: &StructuredSettings,
 ) -> Result<LmiSolution, BackendError> {
+    solve_observed(problem, settings, &Progress::none())
+}
+
+/// [`solve`], reporting every iteration to `progress`.
+pub fn solve_observed(
+    problem: &LmiProblem,
+    settings: &StructuredSettings,
+    progress: &Progress,
+) -> Result<LmiSolution, BackendError> {
     let t0 = Instant::now();
     check_settings(settings)?;
     let model = Model::compile(problem)?;
-    let res = ipm::run(&model, settings);
+    let res = ipm::run(&model, settings, progress);
 
     let values: Vec<VarValue> = problem
         .vars

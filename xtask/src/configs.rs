@@ -1,0 +1,47 @@
+//! `configs`: the built-in configs and their regression baseline, listed or written out for
+//! editing.
+
+use std::path::Path;
+use std::process::ExitCode;
+
+use phs_examples::io::write_atomic;
+
+use crate::{BASELINES, EMBEDDED};
+
+/// The embedded files under their exported names (`timoshenko.toml`, …, `baselines.toml`).
+fn files() -> impl Iterator<Item = (&'static str, &'static str)> {
+    EMBEDDED
+        .iter()
+        .chain(std::iter::once(&BASELINES))
+        .map(|(path, text)| (path.rsplit('/').next().unwrap_or(path), *text))
+}
+
+pub(crate) fn cmd_list() -> Result<ExitCode, String> {
+    for (name, text) in files() {
+        println!("{name} ({} bytes)", text.len());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Writes every embedded file into `dir` (created if needed). Existing files are left alone
+/// unless `force`: the check runs before anything is written.
+pub(crate) fn cmd_export(dir: &Path, force: bool) -> Result<ExitCode, String> {
+    if !force {
+        let existing: Vec<String> = files()
+            .map(|(name, _)| dir.join(name))
+            .filter(|p| p.exists())
+            .map(|p| p.display().to_string())
+            .collect();
+        if !existing.is_empty() {
+            return Err(format!(
+                "configs export: {} already exist(s); pass --force to overwrite",
+                existing.join(", ")
+            ));
+        }
+    }
+    for (name, text) in files() {
+        write_atomic(&dir.join(name), text.as_bytes())?;
+        println!("wrote {}", dir.join(name).display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

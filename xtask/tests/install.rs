@@ -1,0 +1,98 @@
+//! `cargo install` puts a working `phs-obsf` on disk that runs from an empty directory: the
+//! built-in configs come out of the binary (`configs export`), the baseline is found next to
+//! the exported configs, and nothing but what was asked for is written.
+//!
+//! The install reuses this test's target directory and the dev profile (`--debug`), so it only
+//! links the binary the test harness has already compiled.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn target_dir() -> PathBuf {
+    // CARGO_BIN_EXE_phs-obsf is <target>/<profile>/phs-obsf.
+    let bin = Path::new(env!("CARGO_BIN_EXE_phs-obsf"));
+    bin.parent().and_then(Path::parent).unwrap().to_path_buf()
+}
+
+fn listing(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn installed_binary_works_in_an_empty_directory() {
+    let tmp = std::env::temp_dir().join(format!("phs-obsf-install-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let (root, work) = (tmp.join("root"), tmp.join("work"));
+    std::fs::create_dir_all(&work).unwrap();
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let st = Command::new(cargo)
+        .args(["install", "--debug", "--locked", "--offline", "--quiet"])
+        .args([
+            "--bin",
+            "phs-obsf",
+            "--path",
+            env!("CARGO_MANIFEST_DIR"),
+            "--root",
+        ])
+        .arg(&root)
+        .env("CARGO_TARGET_DIR", target_dir())
+        .status()
+        .expect("run cargo install");
+    assert!(st.success(), "cargo install failed");
+    let bin = root.join("bin").join("phs-obsf");
+    assert!(bin.is_file());
+
+    let run = |args: &[&str]| {
+        let out = Command::new(&bin)
+            .args(args)
+            .current_dir(&work)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "phs-obsf {args:?} failed:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let help = run(&["--help"]);
+    assert!(help.contains("Usage: phs-obsf"), "{help}");
+    run(&["configs", "export", "cfg"]);
+    assert_eq!(
+        listing(&work.join("cfg")),
+        ["baselines.toml", "mems.toml", "timoshenko.toml"]
+    );
+    let exported = std::fs::read_to_string(work.join("cfg/timoshenko.toml")).unwrap();
+    let source = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/timoshenko.toml"),
+    )
+    .unwrap();
+    assert_eq!(exported, source);
+    // The baseline next to the configs is found without --baseline.
+    let out = run(&[
+        "-q",
+        "regress",
+        "--config",
+        "cfg/timoshenko.toml",
+        "--config",
+        "cfg/mems.toml",
+    ]);
+    assert!(
+        out.contains("within tolerance of cfg/baselines.toml"),
+        "{out}"
+    );
+    // A second export refuses to overwrite.
+    let again = Command::new(&bin)
+        .args(["configs", "export", "cfg"])
+        .current_dir(&work)
+        .output()
+        .unwrap();
+    assert!(!again.status.success());
+    assert_eq!(listing(&work), ["cfg"], "nothing else written");
+    let _ = std::fs::remove_dir_all(&tmp);
+}
