@@ -33,8 +33,10 @@ pub mod observer;
 pub mod observer_structure;
 pub mod placement;
 pub mod problem;
+pub mod progress;
 pub mod riccati;
 pub mod scaling;
 pub mod structured;
+pub mod threads;
 
 pub use error::{LmiError, LmiResult};
