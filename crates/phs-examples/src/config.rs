@@ -285,7 +285,7 @@ pub struct ObserverConfig {
     /// Solver backend for the LMI (`"clarabel"` default, or `"structured"`).
     #[serde(default)]
     pub solver: Option<SolverChoice>,
-    /// Which feasible point the LMI design returns (default `{ feasibility = 1e-6 }`).
+    /// Which feasible point the LMI design returns (default `"analytic"`).
     #[serde(default)]
     pub centering: Option<CenteringChoice>,
 }
@@ -299,6 +299,9 @@ pub enum CenteringChoice {
     MaxMargin(f64),
     /// `{ feasibility = MARGIN }`: any point with relative margin ≥ MARGIN on every block.
     Feasibility(f64),
+    /// `"analytic"` (default): the analytic centre of the LMIs (no margins, each block with
+    /// weight one) — the same point on every backend.
+    Analytic,
 }
 
 /// SDP backend.
@@ -347,7 +350,7 @@ pub struct FeedbackConfig {
     /// Solver backend (`"clarabel"` default, or `"structured"`).
     #[serde(default)]
     pub solver: Option<SolverChoice>,
-    /// Which feasible point the SDP returns (default `{ feasibility = 1e-6 }`).
+    /// Which feasible point the SDP returns (default `"analytic"`).
     #[serde(default)]
     pub centering: Option<CenteringChoice>,
 }

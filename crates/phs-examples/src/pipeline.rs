@@ -182,6 +182,7 @@ fn centering_of(c: CenteringChoice) -> Result<Centering, String> {
     let (name, v) = match c {
         CenteringChoice::MaxMargin(v) => ("max_margin", v),
         CenteringChoice::Feasibility(v) => ("feasibility", v),
+        CenteringChoice::Analytic => return Ok(Centering::Analytic),
     };
     if !(v > 0.0 && v < 1.0) {
         return Err(format!("{name} = {v}: must be a relative margin in (0, 1)"));
@@ -189,6 +190,7 @@ fn centering_of(c: CenteringChoice) -> Result<Centering, String> {
     Ok(match c {
         CenteringChoice::MaxMargin(cap) => Centering::MaxMargin { cap },
         CenteringChoice::Feasibility(margin) => Centering::Feasibility { margin },
+        CenteringChoice::Analytic => Centering::Analytic,
     })
 }
 
