@@ -532,8 +532,17 @@ fn solve_analytic(
                 problem: what.into(),
                 status: SolveStatus::NumericalError,
                 detail: format!(
-                    "{e} (start: max-margin point, τ* = {tau:.3e})",
-                    tau = tau.unwrap_or(f64::NAN)
+                    "{e} (start: the {} backend's max-margin point, reported τ* = {:.3e}{})",
+                    report.backend,
+                    tau.unwrap_or(f64::NAN),
+                    if matches!(
+                        e,
+                        crate::analytic_centre::CentreError::StartNotInterior { .. }
+                    ) {
+                        ": the backend's point is less accurate than its reported margin"
+                    } else {
+                        ""
+                    }
                 ),
             }
         })?;
