@@ -1,0 +1,79 @@
+//! The analytic centre makes the closed loop independent of the SDP backend: the same config
+//! solved on Clarabel and on the structured backend gives the same designs and the same
+//! settling times (to 0.1 %).
+
+use phs_examples::config::{parse_config, LoadedConfig};
+use phs_examples::pipeline::Setup;
+use phs_integration_tests::{default_config, small};
+use phs_lmi::design::DesignOptions;
+
+fn reparse(base: &LoadedConfig, text: &str) -> LoadedConfig {
+    let mut l = parse_config(text, &base.file).unwrap();
+    l.base_dir = base.base_dir.clone();
+    l
+}
+
+/// The settling time of each scenario.
+fn settle(loaded: LoadedConfig, scenarios: &[&str]) -> Vec<f64> {
+    let setup = Setup::new(loaded).unwrap();
+    let names: Vec<String> = scenarios.iter().map(|s| s.to_string()).collect();
+    let set = phs_examples::runner::design_for(&setup, &names, &DesignOptions::default()).unwrap();
+    let plant = setup.plant(None).unwrap();
+    scenarios
+        .iter()
+        .map(|sc| {
+            let sim = setup.run_scenario(&plant, &set, sc, None).unwrap();
+            sim.metrics
+                .settling
+                .time()
+                .unwrap_or_else(|| panic!("{sc}: {:?}", sim.metrics.settling))
+        })
+        .collect()
+}
+
+fn assert_same(a: &[f64], b: &[f64], what: &str) {
+    assert_eq!(a.len(), b.len());
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        let e = (x - y).abs() / y;
+        eprintln!(
+            "{what} scenario {i}: settling {x:.6} s (clarabel) vs {y:.6} s (structured), rel {e:.2e}"
+        );
+        assert!(e <= 1e-3, "{what} scenario {i}: {x} vs {y}");
+    }
+}
+
+#[test]
+fn beam_settling_times_agree_across_backends() {
+    // The paper's tables; the 400-state plant replaced by 120 states and dt = 1 ms (15 000
+    // steps) to keep the test short; the designs (n = 40) are the paper's.
+    let base = default_config("timoshenko");
+    let text = base
+        .source
+        .replace("plant_n_d = 100", "plant_n_d = 30")
+        .replace("dt = 1e-4", "dt = 1e-3")
+        .replace("record_every = 100", "record_every = 10");
+    let structured = reparse(&base, &text);
+    let clarabel = reparse(
+        &base,
+        &text.replace("solver = \"structured\"", "solver = \"clarabel\""),
+    );
+    let scen = ["obsf_lmi", "obsf_lqe"];
+    let s = settle(structured, &scen);
+    let c = settle(clarabel, &scen);
+    assert_same(&c, &s, "beam");
+}
+
+#[test]
+fn small_system_settling_times_agree_across_backends() {
+    let base = small();
+    let clarabel = reparse(&base, &base.source);
+    let text = base
+        .source
+        .replace("gamma = 1\n", "gamma = 1\nsolver = \"structured\"\n")
+        .replace("Delta2 = 100\n", "Delta2 = 100\nsolver = \"structured\"\n");
+    assert_eq!(text.matches("structured").count(), 2);
+    let structured = reparse(&base, &text);
+    let s = settle(structured, &["obsf_lmi"]);
+    let c = settle(clarabel, &["obsf_lmi"]);
+    assert_same(&c, &s, "small");
+}
