@@ -93,6 +93,26 @@ fn main() {
     let sum: Vec<f64> = s1.iter().zip(&s2).map(|(a, b)| a + b).collect();
     let wsum: Vec<f64> = w1.iter().zip(&w2).map(|(a, b)| a + b).collect();
     let structured_total = median(wsum.clone());
+    // The same pair at the `Feasibility { margin: 1e-6 }` point (no analytic centring), run
+    // after the analytic pairs above: the cost of the max-margin start + Newton steps.
+    let fopts = DesignOptions {
+        centering: phs_lmi::design::Centering::Feasibility { margin: 1e-6 },
+        ..sopts.clone()
+    };
+    let feas: Vec<f64> = (0..sruns)
+        .map(|_| {
+            let s = Instant::now();
+            let obs = observer_lmi(&plant, dc.as_ref(), &po, &fopts).expect("Corollary 1");
+            feedback_lmi(&plant, dc.as_ref(), obs.l.as_ref(), &pf, &fopts).expect("Corollary 2");
+            s.elapsed().as_secs_f64()
+        })
+        .collect();
+    println!(
+        "beam n=40 structured, feasibility centring (no Newton), with set-up and certificates: \
+         {:.3} s; analytic / feasibility = {:.2}",
+        median(feas.clone()),
+        structured_total / median(feas)
+    );
     println!(
         "beam n=40 structured ({sruns} runs): Corollary 1 solver {:.3} s ({} it.), Corollary 2 \
          solver {:.3} s ({} it.), sum of solver times {:.3} s (min {:.3}, max {:.3}); with \

@@ -10,6 +10,9 @@
 //! cargo bench -p phs-lmi --bench structured -- 20 40 80 --clarabel-max 40 --reps 3
 //! cargo test  -p phs-lmi --bench structured -- 120 --reps 1 --clarabel-max 0   # test profile
 //! ... --instance feasible|negative|both   (default feasible; see [`Instance`])
+//! ... --analytic   (also: the analytic centre of the four blocks without τ, by
+//!                   phs_lmi::analytic_centre from the structured max-τ point — the design
+//!                   layer's default point; its row adds the start solve's time)
 //! ```
 
 use std::time::Instant;
@@ -142,8 +145,52 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// The four blocks of [`corollary2_like`] without `τ` (and without the cap `τ ≤ 100`), in `X`
+/// alone: the LMIs whose analytic centre the design layer returns.
+fn margin_free(p: &LmiProblem) -> LmiProblem {
+    LmiProblem {
+        vars: p.vars[..1].to_vec(),
+        blocks: p.blocks[..4]
+            .iter()
+            .map(|b| LmiBlock {
+                name: b.name.clone(),
+                constant: b.constant.clone(),
+                terms: b
+                    .terms
+                    .iter()
+                    .filter(|t| matches!(t, Term::Congruence { .. }))
+                    .cloned()
+                    .collect(),
+            })
+            .collect(),
+        objective: Objective::Feasibility,
+    }
+}
+
+/// Median time of `start + analytic centre` and the last centre.
+fn centre_rows(
+    p: &LmiProblem,
+    sol: &LmiSolution,
+    start_seconds: f64,
+    reps: usize,
+) -> (f64, phs_lmi::analytic_centre::AnalyticCentre) {
+    let q = margin_free(p);
+    let start = vec![sol.values[0].clone()];
+    let mut times = Vec::new();
+    let mut last = None;
+    for _ in 0..reps {
+        let t0 = Instant::now();
+        let c = phs_lmi::analytic_centre::analytic_centre(&q, &start, &Default::default())
+            .expect("analytic centre");
+        times.push(start_seconds + t0.elapsed().as_secs_f64());
+        last = Some(c);
+    }
+    (median(times), last.expect("at least one rep"))
+}
+
 fn main() {
     let mut sizes = Vec::new();
+    let mut analytic = false;
     let mut clarabel_max = 40usize;
     let mut reps = 3usize;
     let mut verbose = false;
@@ -156,6 +203,7 @@ fn main() {
             }
             "--reps" => reps = args.next().and_then(|v| v.parse().ok()).unwrap_or(1).max(1),
             "--verbose" => verbose = true,
+            "--analytic" => analytic = true,
             "--instance" => {
                 instances = match args.next().as_deref() {
                     Some("negative") => vec![Instance::Negative],
@@ -219,7 +267,7 @@ fn main() {
         let diff = (tau_of(&s_sol) - c_tau).abs();
         println!(
             "| {n} | {m} | {inst:?} | structured | {:.3} | {} | {:?} | {:.9} | {} | {:.0} |",
-            median(times),
+            median(times.clone()),
             s_sol.iterations,
             s_sol.status,
             tau_of(&s_sol),
@@ -230,6 +278,18 @@ fn main() {
             },
             vm_hwm_mb()
         );
+        if analytic {
+            let (t, c) = centre_rows(&p, &s_sol, median(times.clone()), reps);
+            println!(
+                "| {n} | {m} | {inst:?} | structured + analytic centre | {t:.3} | {} + {} Newton | \
+                 {:?} (λ = {:.1e}) | — | — | {:.0} |",
+                s_sol.iterations,
+                c.iterations,
+                c.status,
+                c.decrement,
+                vm_hwm_mb()
+            );
+        }
         if let Some((t, c)) = c_row {
             println!(
                 "| {n} | {m} | {inst:?} | clarabel | {t:.3} | {} | {:?} | {:.9} | — | {:.0} |",
