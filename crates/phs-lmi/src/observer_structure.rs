@@ -24,40 +24,7 @@ use crate::observer::ObserverGain;
 pub enum ObserverStructure {
     /// Corollary 1 on the dual problem (Remark 2).
     #[serde(rename = "Corollary 1 (dual)")]
-    Corollary1 {
-        /// `X_d = Q_d⁻¹` (the LMI variable).
-        #[serde(rename = "X_d", with = "phs_core::serde_mat")]
-        x_d: Mat<f64>,
-        /// `Q_d`.
-        #[serde(rename = "Q_d", with = "phs_core::serde_mat")]
-        q_d: Mat<f64>,
-        /// `J_d = ½(S_d − S_dᵀ)`.
-        #[serde(rename = "J_d", with = "phs_core::serde_mat")]
-        j_d: Mat<f64>,
-        /// `R_d = −½(S_d + S_dᵀ)`.
-        #[serde(rename = "R_d", with = "phs_core::serde_mat")]
-        r_d: Mat<f64>,
-        /// `S_d` of eq. (13).
-        #[serde(rename = "S_d", with = "phs_core::serde_mat")]
-        s_d: Mat<f64>,
-        /// The annihilator `B⊥` of `Cᵀ` used.
-        #[serde(rename = "B_perp", with = "phs_core::serde_mat")]
-        b_perp: Mat<f64>,
-        /// `Λ₁`.
-        #[serde(rename = "Lambda1", with = "phs_core::serde_mat")]
-        lambda1: Mat<f64>,
-        /// `Λ₂`.
-        #[serde(rename = "Lambda2", with = "phs_core::serde_mat")]
-        lambda2: Mat<f64>,
-        /// `Ξ₁`.
-        #[serde(rename = "Xi1", with = "phs_core::serde_mat")]
-        xi1: Mat<f64>,
-        /// `Ξ₂`.
-        #[serde(rename = "Xi2", with = "phs_core::serde_mat")]
-        xi2: Mat<f64>,
-        /// `γ` of eq. (13).
-        gamma: f64,
-    },
+    Corollary1(Box<Corollary1Structure>),
     /// The LQE observer.
     #[serde(rename = "LQE")]
     Lqe {
@@ -77,25 +44,64 @@ pub enum ObserverStructure {
     },
 }
 
+/// The dual PHS of a Corollary 1 observer and the parameters it satisfies.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Corollary1Structure {
+    /// `X_d = Q_d⁻¹` (the LMI variable).
+    #[serde(rename = "X_d", with = "phs_core::serde_mat")]
+    pub x_d: Mat<f64>,
+    /// `Q_d`.
+    #[serde(rename = "Q_d", with = "phs_core::serde_mat")]
+    pub q_d: Mat<f64>,
+    /// `J_d = ½(S_d − S_dᵀ)`.
+    #[serde(rename = "J_d", with = "phs_core::serde_mat")]
+    pub j_d: Mat<f64>,
+    /// `R_d = −½(S_d + S_dᵀ)`.
+    #[serde(rename = "R_d", with = "phs_core::serde_mat")]
+    pub r_d: Mat<f64>,
+    /// `S_d` of eq. (13).
+    #[serde(rename = "S_d", with = "phs_core::serde_mat")]
+    pub s_d: Mat<f64>,
+    /// The annihilator `B⊥` of `Cᵀ` used.
+    #[serde(rename = "B_perp", with = "phs_core::serde_mat")]
+    pub b_perp: Mat<f64>,
+    /// `Λ₁`.
+    #[serde(rename = "Lambda1", with = "phs_core::serde_mat")]
+    pub lambda1: Mat<f64>,
+    /// `Λ₂`.
+    #[serde(rename = "Lambda2", with = "phs_core::serde_mat")]
+    pub lambda2: Mat<f64>,
+    /// `Ξ₁`.
+    #[serde(rename = "Xi1", with = "phs_core::serde_mat")]
+    pub xi1: Mat<f64>,
+    /// `Ξ₂`.
+    #[serde(rename = "Xi2", with = "phs_core::serde_mat")]
+    pub xi2: Mat<f64>,
+    /// `γ` of eq. (13).
+    pub gamma: f64,
+}
+
 impl ObserverStructure {
     /// The structure of a designed observer (`None` for a gain without one, e.g. a gain read
     /// back from a file that did not record it).
     pub fn of(gain: &ObserverGain) -> Option<Self> {
         if let Some(d) = &gain.dual {
             let p = d.params.as_ref()?;
-            return Some(ObserverStructure::Corollary1 {
-                x_d: d.x.clone(),
-                q_d: d.qd.clone(),
-                j_d: d.jd.clone(),
-                r_d: d.rd.clone(),
-                s_d: d.sd.clone(),
-                b_perp: d.b_perp.clone(),
-                lambda1: p.lambda1.clone(),
-                lambda2: p.lambda2.clone(),
-                xi1: p.xi1.clone(),
-                xi2: p.xi2.clone(),
-                gamma: p.gamma,
-            });
+            return Some(ObserverStructure::Corollary1(Box::new(
+                Corollary1Structure {
+                    x_d: d.x.clone(),
+                    q_d: d.qd.clone(),
+                    j_d: d.jd.clone(),
+                    r_d: d.rd.clone(),
+                    s_d: d.sd.clone(),
+                    b_perp: d.b_perp.clone(),
+                    lambda1: p.lambda1.clone(),
+                    lambda2: p.lambda2.clone(),
+                    xi1: p.xi1.clone(),
+                    xi2: p.xi2.clone(),
+                    gamma: p.gamma,
+                },
+            )));
         }
         if let Some(p) = &gain.p {
             return Some(ObserverStructure::Lqe { p: p.clone() });

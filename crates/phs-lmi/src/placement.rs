@@ -229,13 +229,16 @@ fn same(a: (f64, f64), b: (f64, f64)) -> bool {
     (a.0 - b.0).hypot(a.1 - b.1) <= SAME_POLE_RTOL * scale
 }
 
+/// A distinct pole `(re, im)` and how often it is requested.
+pub type PoleMultiplicity = ((f64, f64), usize);
+
 /// Checks the pole list: finite, count n, closed under conjugation, multiplicity ≤ m; returns
 /// the distinct poles with `Im ≥ 0` and their multiplicities.
 pub fn check_poles(
     poles: &[(f64, f64)],
     n: usize,
     m: usize,
-) -> Result<Vec<((f64, f64), usize)>, PlacementError> {
+) -> Result<Vec<PoleMultiplicity>, PlacementError> {
     if poles.len() != n {
         return Err(PlacementError::WrongCount {
             got: poles.len(),
@@ -334,9 +337,16 @@ pub fn format_pole(re: f64, im: f64) -> String {
     }
 }
 
-/// `B = U₀Z` with `U = [U₀ U₁]` orthogonal (from the SVD `B = UΣWᵀ`, `Z = ΣWᵀ`); returns
-/// `(U₀, U₁, Z⁻¹ = WΣ⁻¹)`.
-fn split_input(b: MatRef<'_, f64>) -> Result<(Mat<f64>, Mat<f64>, Mat<f64>), PlacementError> {
+/// `B = U₀Z` with `U = [U₀ U₁]` orthogonal.
+struct InputSplit {
+    u0: Mat<f64>,
+    u1: Mat<f64>,
+    /// `Z⁻¹`.
+    zinv: Mat<f64>,
+}
+
+/// [`InputSplit`] from the SVD `B = UΣWᵀ`: `Z = ΣWᵀ`, `Z⁻¹ = WΣ⁻¹`.
+fn split_input(b: MatRef<'_, f64>) -> Result<InputSplit, PlacementError> {
     let (n, m) = (b.nrows(), b.ncols());
     let svd = b.svd().map_err(|e| phs_core::PhsError::Decomposition {
         what: "SVD of B".into(),
@@ -359,7 +369,7 @@ fn split_input(b: MatRef<'_, f64>) -> Result<(Mat<f64>, Mat<f64>, Mat<f64>), Pla
     let u0 = Mat::from_fn(n, m, |i, j| u[(i, j)]);
     let u1 = Mat::from_fn(n, n - m, |i, j| u[(i, m + j)]);
     let zinv = Mat::from_fn(m, m, |i, j| w[(i, j)] / s[j]);
-    Ok((u0, u1, zinv))
+    Ok(InputSplit { u0, u1, zinv })
 }
 
 /// Orthonormal basis (n×m) of `ker U₁ᵀ(A − λI)` for a real `λ`.
@@ -487,7 +497,7 @@ fn build_slots(
 
 /// Initial `X`: a fixed pseudo-random unit vector in each subspace.
 fn initial_x(slots: &[(Slot, usize)], n: usize) -> Mat<f64> {
-    let mut rng = SplitMix(0x5EED_0F_1C_0DE);
+    let mut rng = SplitMix(0x05EE_D0F1_C0DE);
     let mut x = Mat::<f64>::zeros(n, n);
     for (slot, _) in slots {
         match slot {
@@ -701,7 +711,7 @@ pub fn place_poles(
     check_finite("B", b)?;
     let m = b.ncols();
     let distinct = check_poles(poles, n, m)?;
-    let (u0, u1, zinv) = split_input(b)?;
+    let InputSplit { u0, u1, zinv } = split_input(b)?;
     let slots = build_slots(a, &u1, &distinct, m)?;
     let mut x = initial_x(&slots, n);
     let (mut ld, ratio) = log_det(&x)?;

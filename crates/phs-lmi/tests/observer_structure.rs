@@ -50,7 +50,12 @@ fn record_json(obs: &ObserverGain) -> Value {
     )
     .unwrap();
     let rec = DesignRecord::new(&plant, dc.as_ref(), obs, &fb, serde_json::json!({}));
-    serde_json::from_str(&serde_json::to_string(&rec).unwrap()).unwrap()
+    let text = serde_json::to_string(&rec).unwrap();
+    // The structure reads back exactly (as `xtask simulate --designs FILE` reads records).
+    let back: DesignRecord = serde_json::from_str(&text).unwrap();
+    assert!(rec.observer_structure.is_some());
+    assert_eq!(back.observer_structure, rec.observer_structure);
+    serde_json::from_str(&text).unwrap()
 }
 
 /// `A_D = A − B D_c C` from the file.
