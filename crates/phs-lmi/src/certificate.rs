@@ -98,7 +98,7 @@ pub const HURWITZ_REL_MARGIN: f64 = 1e-12;
 /// Certificate of an observer gain.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ObserverCertificate {
-    /// `"Corollary 1 (dual)"` or `"LQE"`.
+    /// `"Corollary 1 (dual)"`, `"LQE"` or `"pole placement"`.
     pub method: String,
     /// `‖A_Dᵀ − CᵀLᵀ − (J_d − R_d)Q_d‖_F/‖A_D‖_F` (Corollary 1 only).
     pub matching_residual: Option<f64>,

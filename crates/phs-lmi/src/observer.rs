@@ -1,5 +1,6 @@
 //! Observer gain `L` (Section II-A): Proposition 1 / Corollary 1 (Prajna, van der Schaft,
-//! Meinsma 2002) applied to the dual problem (Remark 2), and the LQE alternative.
+//! Meinsma 2002) applied to the dual problem (Remark 2), and the LQE alternative (pole
+//! placement: [`crate::placement`]).
 //!
 //! ## Corollary 1 in primal form (`(J_d − R_d)Q_d = A + BF`)
 //! With `B⊥` a full-rank `(n−m)×n` annihilator (`B⊥B = 0`) and `E⊥ = B⊥A` (Proposition 1),
@@ -138,7 +139,7 @@ pub struct ObserverGain {
     /// `L` (n×m).
     #[serde(rename = "L", with = "phs_core::serde_mat")]
     pub l: Mat<f64>,
-    /// `"Corollary 1 (dual)"` or `"LQE"`.
+    /// `"Corollary 1 (dual)"`, `"LQE"` or `"pole placement"`.
     pub method: String,
     /// The dual PHS `(J_d − R_d)Q_d = A_Dᵀ − CᵀLᵀ` (Corollary 1 only).
     pub dual: Option<Corollary1Design>,
