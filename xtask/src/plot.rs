@@ -188,6 +188,12 @@ pub fn render_scatter(fig: &Scatter<'_>) -> Result<String, String> {
     let all = || fig.groups.iter().flat_map(|g| g.points.iter());
     let xr = range(all().map(|p| p.0), fig.log_x).ok_or_else(no_data)?;
     let yr = range(all().map(|p| p.1), fig.log_y).ok_or_else(no_data)?;
+    // Headroom above the data for the legend (upper right).
+    let yr = if fig.log_y {
+        (yr.0, yr.1 * (yr.1 / yr.0).powf(0.3))
+    } else {
+        (yr.0, yr.1 + 0.3 * (yr.1 - yr.0))
+    };
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
@@ -204,6 +210,8 @@ pub fn render_scatter(fig: &Scatter<'_>) -> Result<String, String> {
                     .configure_mesh()
                     .x_desc(fig.x_label)
                     .y_desc(fig.y_label)
+                    .x_labels(8)
+                    .y_labels(8)
                     .y_label_formatter(&|v| format_tick(*v))
                     .x_label_formatter(&|v| format_tick(*v))
                     .draw()

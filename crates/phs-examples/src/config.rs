@@ -490,7 +490,8 @@ pub struct TuneConfig {
     /// Constraints on the closed loop, e.g. `"overshoot <= 0.1"` or `"closed_loop_margin >= 0.05"`.
     #[serde(default)]
     pub constraints: Vec<String>,
-    /// Maximum number of evaluations (default: 30 for one parameter, 49 for two, 80 for more).
+    /// Maximum number of evaluations (default: 30 for one parameter, 49 for two; see
+    /// [`crate::tune::default_budget`]).
     #[serde(default)]
     pub budget: Option<usize>,
 }
