@@ -115,13 +115,7 @@ fn resolve(setup: &Setup, a: TuneArgs) -> Result<(String, TuneConfig), String> {
         .clone()
         .unwrap_or_else(|| match cfg.tune.iter().next() {
             Some((n, _)) if table.is_some() => n.clone(),
-            _ => phs_examples::pipeline::slug(
-                &params
-                    .iter()
-                    .map(|p| p.path.as_str())
-                    .collect::<Vec<_>>()
-                    .join("_"),
-            ),
+            _ => flag_name(&params),
         });
     Ok((
         name,
@@ -133,6 +127,21 @@ fn resolve(setup: &Setup, a: TuneArgs) -> Result<(String, TuneConfig), String> {
             budget,
         },
     ))
+}
+
+/// The name of a tune given by flags: the parameters' last path components other than
+/// `identity` (`feedback.lmi.Delta1.identity` → `Delta1`), joined by `_`.
+fn flag_name(params: &[TuneParamConfig]) -> String {
+    let parts: Vec<&str> = params
+        .iter()
+        .map(|p| {
+            p.path
+                .rsplit('.')
+                .find(|c| *c != "identity")
+                .unwrap_or(p.path.as_str())
+        })
+        .collect();
+    phs_examples::pipeline::slug(&parts.join("_"))
 }
 
 /// `--param P --range lo,hi[,log|linear]`, paired in order.
@@ -486,9 +495,9 @@ fn figure<'a>(title: &'a str, spec: &'a TuneSpec, o: &TuneOutcome, obj: &'a str)
             .map(|e| (e.point[0], e.point[1]))
             .collect();
         let label = if hi.is_finite() {
-            format!("objective ≤ {}", num(hi))
+            format!("quartile {}: objective ≤ {hi:.6e}", k + 1)
         } else {
-            format!("objective > {}", num(lo))
+            format!("quartile 4: objective > {lo:.6e}")
         };
         groups.push(group(label, pts, BANDS[k], Shape::Dot, false));
         lo = hi;
