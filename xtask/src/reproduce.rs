@@ -89,7 +89,9 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
             let log = |l: &str| pb.suspend(|| eprintln!("{l}"));
             let r = tune::tune_into(setup, &set.observers, tname, tc, jobs, &dir, &svg, &log)?;
             pb.inc(1);
-            tunes.push(tune::summary_markdown(setup, &r));
+            let mut md = tune::summary_markdown(setup, &r);
+            md.push_str(&sweep_comparison(cfg, tc, &sweeps));
+            tunes.push(md);
         }
         pb.set_message(format!("{}: figures", cfg.name));
         let figs = report::figures(setup, &sims, &sweeps, &out.join("figures"))?;
@@ -128,4 +130,30 @@ fn one_parameter_tunes(
     c: &phs_examples::config::Config,
 ) -> impl Iterator<Item = (&String, &phs_examples::config::TuneConfig)> {
     c.tune.iter().filter(|(_, t)| t.params.len() == 1)
+}
+
+/// "Best point of `[sweep.S]`: …" for the sweeps over the tune's parameter and scenario.
+fn sweep_comparison(
+    c: &phs_examples::config::Config,
+    tc: &phs_examples::config::TuneConfig,
+    sweeps: &BTreeMap<String, Vec<phs_examples::sweep::SweepRecord>>,
+) -> String {
+    let mut out = String::new();
+    for (name, sw) in &c.sweep {
+        if sw.param != tc.params[0].path || sw.scenario != tc.scenario {
+            continue;
+        }
+        let best = sweeps.get(name).and_then(|recs| {
+            recs.iter()
+                .filter_map(|r| Some((r.result.as_ref()?["settling_time"].as_f64()?, r.value)))
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+        });
+        if let Some((t, v)) = best {
+            out.push_str(&format!(
+                "\nFor comparison, the best point of `[sweep.{name}]` ({} values): settling time {t:.6e} s at {v:e}.\n",
+                sw.values.len()
+            ));
+        }
+    }
+    out
 }

@@ -269,8 +269,10 @@ pub(crate) fn tune_into(
 /// The progress line of a finished evaluation (plain text: readable in a batch log).
 fn progress_line(name: &str, labels: &[String], obj: TuneObjective, p: TuneProgress<'_>) -> String {
     match p {
-        TuneProgress::Resumed { count } => {
-            format!("tune {name}: resumed {count} finished evaluation(s) from the file")
+        TuneProgress::Resumed { round, count } => {
+            format!(
+                "tune {name}: round {round}: {count} finished evaluation(s) taken from the file"
+            )
         }
         TuneProgress::Finished {
             done,

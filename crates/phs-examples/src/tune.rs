@@ -601,8 +601,10 @@ impl TuneOutcome {
 /// What the progress callback is told.
 #[derive(Debug, Clone)]
 pub enum TuneProgress<'a> {
-    /// Evaluations taken from the file at the start of a round.
+    /// Evaluations of a round taken from the file instead of recomputed.
     Resumed {
+        /// The round (0: the grid).
+        round: usize,
         /// How many.
         count: usize,
     },
@@ -724,6 +726,7 @@ where
         None => {
             if done > start {
                 progress(TuneProgress::Resumed {
+                    round,
                     count: done - start,
                 });
             }
