@@ -207,3 +207,24 @@ fn an_all_infeasible_range_names_the_reasons() {
     assert_eq!(lines.lines().filter(|l| l.contains("\"error\"")).count(), 9);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_embedded_configs_tunes_are_well_formed() {
+    for name in ["timoshenko", "mems"] {
+        let l = phs_integration_tests::default_config(name);
+        assert!(l.config.tune.contains_key("delta1"), "{name}");
+        for (t, tc) in &l.config.tune {
+            let spec = TuneSpec::from_config(tc, config_fingerprint(&l))
+                .unwrap_or_else(|e| panic!("{name}.{t}: {e}"));
+            let paths: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
+            for end in [0.0, 1.0] {
+                let u = vec![end; paths.len()];
+                phs_examples::tune::apply_params(&l, &paths, &spec.values(&u))
+                    .unwrap_or_else(|e| panic!("{name}.{t}: {e}"));
+            }
+            let setup = Setup::new(l.clone()).unwrap();
+            phs_examples::runner::scenario_needs(&setup, &spec.scenario)
+                .unwrap_or_else(|e| panic!("{name}.{t}: {e}"));
+        }
+    }
+}

@@ -646,3 +646,69 @@ pub(crate) fn summary_markdown(setup: &Setup, r: &TuneReport) -> String {
     let _ = writeln!(s, "\nFiles: {}", files.join(", "));
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn writes_the_files_and_the_best_design_replays() {
+        let root = crate::root();
+        let setup = load(&root.join("tests/data/small.toml")).unwrap();
+        let dir = std::env::temp_dir().join(format!("phs-xtask-tune-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let tc = TuneConfig {
+            scenario: "obsf_lmi".into(),
+            params: flag_params(&["feedback.lmi.Delta1".into()], &["1e-3,3e-2".into()]).unwrap(),
+            objective: TuneObjective::SettlingTime,
+            constraints: vec![],
+            budget: Some(13),
+        };
+        let lines = std::sync::Mutex::new(Vec::new());
+        let log = |l: &str| lines.lock().unwrap().push(l.to_string());
+        let svg = dir.join("t.svg");
+        let r = tune_into(&setup, &BTreeMap::new(), "d1", &tc, 2, &dir, &svg, &log).unwrap();
+        assert_eq!(r.outcome.evaluations.len(), 13);
+        // One progress line per evaluation, with the best so far and the evaluations left.
+        let lines = lines.into_inner().unwrap();
+        assert_eq!(lines.iter().filter(|l| l.contains("left]")).count(), 13);
+        assert!(lines
+            .iter()
+            .any(|l| l.contains("[13/13, 0 left]") && l.contains("| best")));
+        for f in [
+            "tune_d1.jsonl",
+            "tune_d1.csv",
+            "tune_d1.md",
+            "tune_d1_design.json",
+            "t.svg",
+        ] {
+            assert!(dir.join(f).exists(), "{f}");
+        }
+        let csv = std::fs::read_to_string(dir.join("tune_d1.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 14);
+        // `simulate --design` reads the best design and reproduces the best closed loop.
+        let set = crate::simulate::set_from_file(&dir.join("tune_d1_design.json")).unwrap();
+        let plant = setup.plant(None).unwrap();
+        let sim = setup.run_scenario(&plant, &set, "obsf_lmi", None).unwrap();
+        let best = r.outcome.best().standing.objective().unwrap();
+        assert_eq!(sim.metrics.settling.time(), Some(best));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn flag_ranges_and_names() {
+        let p = flag_params(&["a.b.identity".into()], &["1,2,linear".into()]).unwrap();
+        assert_eq!(p[0].scale, TuneScale::Linear);
+        assert_eq!(flag_name(&p), "b");
+        assert!(flag_params(&["a".into()], &[])
+            .unwrap_err()
+            .contains("--range"));
+        assert!(flag_params(&["a".into()], &["1,x".into()])
+            .unwrap_err()
+            .contains("`x`"));
+        assert!(flag_params(&["a".into()], &["1,2,cubic".into()])
+            .unwrap_err()
+            .contains("cubic"));
+        assert!(parse_objective("ise").is_ok() && parse_objective("fast").is_err());
+    }
+}
