@@ -401,86 +401,108 @@ const BANDS: [RGBColor; 4] = [
 /// Objective against the parameter (one parameter), or the map of the evaluations (two or more:
 /// the first two parameters), with the best point ringed and the failed points crossed.
 fn figure<'a>(title: &'a str, spec: &'a TuneSpec, o: &TuneOutcome, obj: &'a str) -> Scatter<'a> {
-    let p0 = &spec.params[0];
-    let best = o.best();
-    let failed: Vec<&Evaluation> = o
-        .evaluations
-        .iter()
-        .filter(|e| matches!(e.standing, Standing::Failed { .. }))
-        .collect();
-    let pick = |violating: bool| -> Vec<&Evaluation> {
-        o.evaluations
-            .iter()
-            .filter(|e| {
-                matches!(
-                    (&e.standing, violating),
-                    (Standing::Admissible { .. }, false) | (Standing::Violating { .. }, true)
-                )
-            })
-            .collect()
-    };
-    let group = |label: String, points: Vec<(f64, f64)>, color, shape, line| Group {
+    if spec.params.len() == 1 {
+        objective_curve(title, spec, o, obj)
+    } else {
+        evaluation_map(title, spec, o, obj)
+    }
+}
+
+fn group(label: String, points: Vec<(f64, f64)>, color: RGBColor, shape: Shape) -> Group {
+    Group {
         label,
         points,
         color,
         shape,
-        line,
-    };
-    let mut groups = Vec::new();
-    if spec.params.len() == 1 {
-        let xy = |es: &[&Evaluation]| -> Vec<(f64, f64)> {
-            let mut v: Vec<(f64, f64)> = es
-                .iter()
-                .filter_map(|e| Some((e.point[0], e.standing.objective()?)))
-                .collect();
-            v.sort_by(|a, b| a.0.total_cmp(&b.0));
-            v
-        };
-        let top = o
-            .evaluations
+        line: false,
+    }
+}
+
+/// The evaluations of one kind: admissible, violating, or failed.
+fn of_kind(o: &TuneOutcome, kind: u8) -> Vec<&Evaluation> {
+    o.evaluations
+        .iter()
+        .filter(|e| {
+            kind == match e.standing {
+                Standing::Admissible { .. } => 0,
+                Standing::Violating { .. } => 1,
+                Standing::Failed { .. } => 2,
+            }
+        })
+        .collect()
+}
+
+fn objective_curve<'a>(
+    title: &'a str,
+    spec: &'a TuneSpec,
+    o: &TuneOutcome,
+    obj: &'a str,
+) -> Scatter<'a> {
+    let p0 = &spec.params[0];
+    let xy = |es: &[&Evaluation]| -> Vec<(f64, f64)> {
+        let mut v: Vec<(f64, f64)> = es
             .iter()
-            .filter_map(|e| e.standing.objective())
-            .fold(f64::NEG_INFINITY, f64::max);
-        groups.push(group(
-            "admissible".into(),
-            xy(&pick(false)),
-            ADMISSIBLE,
-            Shape::Dot,
-            true,
-        ));
-        groups.push(group(
+            .filter_map(|e| Some((e.point[0], e.standing.objective()?)))
+            .collect();
+        v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        v
+    };
+    let top = o
+        .evaluations
+        .iter()
+        .filter_map(|e| e.standing.objective())
+        .fold(f64::NEG_INFINITY, f64::max);
+    let best = o.best();
+    let bo = best.standing.objective().unwrap_or(top);
+    let mut admissible = group(
+        "admissible".into(),
+        xy(&of_kind(o, 0)),
+        ADMISSIBLE,
+        Shape::Dot,
+    );
+    admissible.line = true;
+    let groups = vec![
+        admissible,
+        group(
             "violates a constraint".into(),
-            xy(&pick(true)),
+            xy(&of_kind(o, 1)),
             VIOLATING,
             Shape::Dot,
-            false,
-        ));
-        groups.push(group(
+        ),
+        group(
             "no certified design / failed (drawn at the top)".into(),
-            failed.iter().map(|e| (e.point[0], top)).collect(),
+            of_kind(o, 2).iter().map(|e| (e.point[0], top)).collect(),
             FAILED,
             Shape::Cross,
-            false,
-        ));
-        let bo = best.standing.objective().unwrap_or(top);
-        groups.push(group(
+        ),
+        group(
             format!("best: {}", num(bo)),
             vec![(best.point[0], bo)],
             BEST,
             Shape::Ring,
-            false,
-        ));
-        return Scatter {
-            title,
-            x_label: &p0.label,
-            y_label: obj,
-            log_x: p0.scale == TuneScale::Log,
-            log_y: false,
-            groups,
-        };
+        ),
+    ];
+    Scatter {
+        title,
+        x_label: &p0.label,
+        y_label: obj,
+        log_x: p0.scale == TuneScale::Log,
+        log_y: false,
+        groups,
     }
-    let p1 = &spec.params[1];
-    let adm = pick(false);
+}
+
+fn evaluation_map<'a>(
+    title: &'a str,
+    spec: &'a TuneSpec,
+    o: &TuneOutcome,
+    obj: &'a str,
+) -> Scatter<'a> {
+    let (p0, p1) = (&spec.params[0], &spec.params[1]);
+    let at = |es: &[&Evaluation]| -> Vec<(f64, f64)> {
+        es.iter().map(|e| (e.point[0], e.point[1])).collect()
+    };
+    let adm = of_kind(o, 0);
     let mut vals: Vec<f64> = adm.iter().filter_map(|e| e.standing.objective()).collect();
     vals.sort_by(f64::total_cmp);
     let q = |f: f64| {
@@ -489,48 +511,41 @@ fn figure<'a>(title: &'a str, spec: &'a TuneSpec, o: &TuneOutcome, obj: &'a str)
             .unwrap_or(0.0)
     };
     let cuts = [q(0.25), q(0.5), q(0.75), f64::INFINITY];
+    let mut groups = Vec::new();
     let mut lo = f64::NEG_INFINITY;
     for (k, &hi) in cuts.iter().enumerate() {
-        let pts: Vec<(f64, f64)> = adm
+        let band: Vec<&Evaluation> = adm
             .iter()
+            .copied()
             .filter(|e| e.standing.objective().is_some_and(|v| v > lo && v <= hi))
-            .map(|e| (e.point[0], e.point[1]))
             .collect();
         let label = if hi.is_finite() {
             format!("quartile {}: objective ≤ {hi:.6e}", k + 1)
         } else {
             format!("quartile 4: objective > {lo:.6e}")
         };
-        groups.push(group(label, pts, BANDS[k], Shape::Dot, false));
+        groups.push(group(label, at(&band), BANDS[k], Shape::Dot));
         lo = hi;
     }
+    let best = o.best();
+    let bo = best.standing.objective().unwrap_or(f64::NAN);
     groups.push(group(
         "violates a constraint".into(),
-        pick(true)
-            .iter()
-            .map(|e| (e.point[0], e.point[1]))
-            .collect(),
+        at(&of_kind(o, 1)),
         VIOLATING,
         Shape::Dot,
-        false,
     ));
     groups.push(group(
         "no certified design / failed".into(),
-        failed.iter().map(|e| (e.point[0], e.point[1])).collect(),
+        at(&of_kind(o, 2)),
         FAILED,
         Shape::Cross,
-        false,
     ));
     groups.push(group(
-        format!(
-            "best: {} = {}",
-            obj,
-            num(best.standing.objective().unwrap_or(f64::NAN))
-        ),
+        format!("best: {obj} = {}", num(bo)),
         vec![(best.point[0], best.point[1])],
         BEST,
         Shape::Ring,
-        false,
     ));
     Scatter {
         title,

@@ -57,7 +57,7 @@ use thiserror::Error;
 use crate::config::{with_param, LoadedConfig, TuneConfig, TuneObjective, TuneScale};
 use crate::pipeline::{DesignSet, ObserverOutcome, Setup, SimOutcome};
 use crate::runner::{point_run, scenario_needs};
-use crate::sweep::{run_points, SweepRecord};
+use crate::sweep::{read_finished_points, run_points, SweepRecord};
 
 /// Refinement stops when the grid spacing in `u ∈ [0, 1]` falls below this.
 pub const TOLERANCE: f64 = 1e-4;
@@ -733,15 +733,7 @@ where
         }
         Some(rec) => {
             let standing = spec.standing(rec);
-            let best = {
-                let mut b = best_so_far.lock().unwrap_or_else(|p| p.into_inner());
-                if let Standing::Admissible { objective } = standing {
-                    if b.is_none_or(|(i, o)| (objective, rec.index) < (o, i)) {
-                        *b = Some((rec.index, objective));
-                    }
-                }
-                *b
-            };
+            let best = note_best(best_so_far, rec.index, &standing);
             let point = rec.coordinates();
             progress(TuneProgress::Finished {
                 done,
@@ -752,17 +744,18 @@ where
             });
         }
     };
+    // Evaluations of this round already in the file count for the best so far at once.
+    for rec in read_finished_points(jsonl, key, &points)
+        .map_err(TuneError::Store)?
+        .values()
+    {
+        note_best(best_so_far, rec.index, &spec.standing(rec));
+    }
     let outcome =
         run_points(key, &points, jobs, jsonl, |_, p| eval(p), &note).map_err(TuneError::Store)?;
     *resumed += outcome.resumed.saturating_sub(start);
-    let mut best = best_so_far.lock().unwrap_or_else(|p| p.into_inner());
     for (rec, u) in outcome.records[start..].iter().zip(fresh) {
         let standing = spec.standing(rec);
-        if let Standing::Admissible { objective } = standing {
-            if best.is_none_or(|(i, o)| (objective, rec.index) < (o, i)) {
-                *best = Some((rec.index, objective));
-            }
-        }
         evals.push(Evaluation {
             index: rec.index,
             round,
@@ -773,6 +766,22 @@ where
         });
     }
     Ok(())
+}
+
+/// Records an evaluation in the best-so-far of the progress lines (smallest objective, then
+/// index) and returns the best.
+fn note_best(
+    best: &Mutex<Option<(usize, f64)>>,
+    index: usize,
+    standing: &Standing,
+) -> Option<(usize, f64)> {
+    let mut b = best.lock().unwrap_or_else(|p| p.into_inner());
+    if let Standing::Admissible { objective } = *standing {
+        if b.is_none_or(|(i, o)| (objective, index) < (o, i)) {
+            *b = Some((index, objective));
+        }
+    }
+    *b
 }
 
 /// The evaluation ranked first: smallest (class, value), then smallest index.
