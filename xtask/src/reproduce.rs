@@ -157,3 +157,51 @@ fn sweep_comparison(
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use phs_examples::sweep::SweepRecord;
+
+    #[test]
+    fn compares_a_tune_with_the_best_point_of_its_sweep() {
+        let setup = crate::load(&crate::root().join("tests/data/small.toml")).unwrap();
+        let cfg = &setup.loaded.config;
+        let sw = &cfg.sweep["delta1"];
+        let tc = phs_examples::config::TuneConfig {
+            scenario: sw.scenario.clone(),
+            params: vec![phs_examples::config::TuneParamConfig {
+                path: sw.param.clone(),
+                range: [1e-3, 3e-2],
+                scale: Default::default(),
+                label: None,
+            }],
+            objective: Default::default(),
+            constraints: vec![],
+            budget: None,
+        };
+        let rec = |index, value, t: Option<f64>| SweepRecord {
+            index,
+            param: sw.param.clone(),
+            value,
+            point: vec![],
+            result: Some(serde_json::json!({ "settling_time": t })),
+            error: None,
+            seconds: 0.0,
+        };
+        let recs = vec![
+            rec(0, 1e-3, Some(5.0)),
+            rec(1, 3e-3, Some(4.0)),
+            rec(2, 1e-2, None),
+        ];
+        let sweeps: BTreeMap<_, _> = [("delta1".to_string(), recs)].into_iter().collect();
+        let s = sweep_comparison(cfg, &tc, &sweeps);
+        assert!(
+            s.contains("`[sweep.delta1]`") && s.contains("4.000000e0 s at 3e-3"),
+            "{s}"
+        );
+        let mut other = tc.clone();
+        other.scenario = "ft".into();
+        assert!(sweep_comparison(cfg, &other, &sweeps).is_empty());
+    }
+}
