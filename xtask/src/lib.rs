@@ -363,3 +363,12 @@ pub(crate) fn progress(total: u64, msg: &str) -> ProgressBar {
     pb.set_message(msg.to_string());
     pb
 }
+
+/// The workspace root, for tests that read the checkout's files (`tests/data/…`).
+#[cfg(test)]
+pub(crate) fn root() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(std::path::Path::to_path_buf)
+        .unwrap_or_default()
+}

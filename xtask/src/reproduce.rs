@@ -88,7 +88,9 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
             let log = |l: &str| pb.suspend(|| eprintln!("{l}"));
             let r = tune::tune_into(setup, &set.observers, tname, tc, jobs, &dir, &svg, &log)?;
             pb.inc(1);
-            tunes.push(tune::summary_markdown(setup, &r));
+            let mut md = tune::summary_markdown(setup, &r);
+            md.push_str(&sweep_comparison(cfg, tc, &sweeps));
+            tunes.push(md);
         }
         pb.set_message(format!("{}: figures", cfg.name));
         let figs = report::figures(setup, &sims, &sweeps, &out.join("figures"))?;
@@ -130,4 +132,78 @@ fn one_parameter_tunes(
     c: &phs_examples::config::Config,
 ) -> impl Iterator<Item = (&String, &phs_examples::config::TuneConfig)> {
     c.tune.iter().filter(|(_, t)| t.params.len() == 1)
+}
+
+/// "Best point of `[sweep.S]`: …" for the sweeps over the tune's parameter and scenario.
+fn sweep_comparison(
+    c: &phs_examples::config::Config,
+    tc: &phs_examples::config::TuneConfig,
+    sweeps: &BTreeMap<String, Vec<phs_examples::sweep::SweepRecord>>,
+) -> String {
+    let mut out = String::new();
+    for (name, sw) in &c.sweep {
+        if sw.param != tc.params[0].path || sw.scenario != tc.scenario {
+            continue;
+        }
+        let best = sweeps.get(name).and_then(|recs| {
+            recs.iter()
+                .filter_map(|r| Some((r.result.as_ref()?["settling_time"].as_f64()?, r.value)))
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+        });
+        if let Some((t, v)) = best {
+            out.push_str(&format!(
+                "\nFor comparison, the best point of `[sweep.{name}]` ({} values): settling time {t:.6e} s at {v:e}.\n",
+                sw.values.len()
+            ));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use phs_examples::sweep::SweepRecord;
+
+    #[test]
+    fn compares_a_tune_with_the_best_point_of_its_sweep() {
+        let setup = crate::load(&crate::root().join("tests/data/small.toml")).unwrap();
+        let cfg = &setup.loaded.config;
+        let sw = &cfg.sweep["delta1"];
+        let tc = phs_examples::config::TuneConfig {
+            scenario: sw.scenario.clone(),
+            params: vec![phs_examples::config::TuneParamConfig {
+                path: sw.param.clone(),
+                range: [1e-3, 3e-2],
+                scale: Default::default(),
+                label: None,
+            }],
+            objective: Default::default(),
+            constraints: vec![],
+            budget: None,
+        };
+        let rec = |index, value, t: Option<f64>| SweepRecord {
+            index,
+            param: sw.param.clone(),
+            value,
+            point: vec![],
+            result: Some(serde_json::json!({ "settling_time": t })),
+            error: None,
+            seconds: 0.0,
+        };
+        let recs = vec![
+            rec(0, 1e-3, Some(5.0)),
+            rec(1, 3e-3, Some(4.0)),
+            rec(2, 1e-2, None),
+        ];
+        let sweeps: BTreeMap<_, _> = [("delta1".to_string(), recs)].into_iter().collect();
+        let s = sweep_comparison(cfg, &tc, &sweeps);
+        assert!(
+            s.contains("`[sweep.delta1]`") && s.contains("4.000000e0 s at 3e-3"),
+            "{s}"
+        );
+        let mut other = tc.clone();
+        other.scenario = "ft".into();
+        assert!(sweep_comparison(cfg, &other, &sweeps).is_empty());
+    }
 }

@@ -115,13 +115,7 @@ fn resolve(setup: &Setup, a: TuneArgs) -> Result<(String, TuneConfig), String> {
         .clone()
         .unwrap_or_else(|| match cfg.tune.iter().next() {
             Some((n, _)) if table.is_some() => n.clone(),
-            _ => phs_examples::pipeline::slug(
-                &params
-                    .iter()
-                    .map(|p| p.path.as_str())
-                    .collect::<Vec<_>>()
-                    .join("_"),
-            ),
+            _ => flag_name(&params),
         });
     Ok((
         name,
@@ -133,6 +127,21 @@ fn resolve(setup: &Setup, a: TuneArgs) -> Result<(String, TuneConfig), String> {
             budget,
         },
     ))
+}
+
+/// The name of a tune given by flags: the parameters' last path components other than
+/// `identity` (`feedback.lmi.Delta1.identity` → `Delta1`), joined by `_`.
+fn flag_name(params: &[TuneParamConfig]) -> String {
+    let parts: Vec<&str> = params
+        .iter()
+        .map(|p| {
+            p.path
+                .rsplit('.')
+                .find(|c| *c != "identity")
+                .unwrap_or(p.path.as_str())
+        })
+        .collect();
+    phs_examples::pipeline::slug(&parts.join("_"))
 }
 
 /// `--param P --range lo,hi[,log|linear]`, paired in order.
@@ -260,8 +269,10 @@ pub(crate) fn tune_into(
 /// The progress line of a finished evaluation (plain text: readable in a batch log).
 fn progress_line(name: &str, labels: &[String], obj: TuneObjective, p: TuneProgress<'_>) -> String {
     match p {
-        TuneProgress::Resumed { count } => {
-            format!("tune {name}: resumed {count} finished evaluation(s) from the file")
+        TuneProgress::Resumed { round, count } => {
+            format!(
+                "tune {name}: round {round}: {count} finished evaluation(s) taken from the file"
+            )
         }
         TuneProgress::Finished {
             done,
@@ -390,86 +401,108 @@ const BANDS: [RGBColor; 4] = [
 /// Objective against the parameter (one parameter), or the map of the evaluations (two or more:
 /// the first two parameters), with the best point ringed and the failed points crossed.
 fn figure<'a>(title: &'a str, spec: &'a TuneSpec, o: &TuneOutcome, obj: &'a str) -> Scatter<'a> {
-    let p0 = &spec.params[0];
-    let best = o.best();
-    let failed: Vec<&Evaluation> = o
-        .evaluations
-        .iter()
-        .filter(|e| matches!(e.standing, Standing::Failed { .. }))
-        .collect();
-    let pick = |violating: bool| -> Vec<&Evaluation> {
-        o.evaluations
-            .iter()
-            .filter(|e| {
-                matches!(
-                    (&e.standing, violating),
-                    (Standing::Admissible { .. }, false) | (Standing::Violating { .. }, true)
-                )
-            })
-            .collect()
-    };
-    let group = |label: String, points: Vec<(f64, f64)>, color, shape, line| Group {
+    if spec.params.len() == 1 {
+        objective_curve(title, spec, o, obj)
+    } else {
+        evaluation_map(title, spec, o, obj)
+    }
+}
+
+fn group(label: String, points: Vec<(f64, f64)>, color: RGBColor, shape: Shape) -> Group {
+    Group {
         label,
         points,
         color,
         shape,
-        line,
-    };
-    let mut groups = Vec::new();
-    if spec.params.len() == 1 {
-        let xy = |es: &[&Evaluation]| -> Vec<(f64, f64)> {
-            let mut v: Vec<(f64, f64)> = es
-                .iter()
-                .filter_map(|e| Some((e.point[0], e.standing.objective()?)))
-                .collect();
-            v.sort_by(|a, b| a.0.total_cmp(&b.0));
-            v
-        };
-        let top = o
-            .evaluations
+        line: false,
+    }
+}
+
+/// The evaluations of one kind: admissible, violating, or failed.
+fn of_kind(o: &TuneOutcome, kind: u8) -> Vec<&Evaluation> {
+    o.evaluations
+        .iter()
+        .filter(|e| {
+            kind == match e.standing {
+                Standing::Admissible { .. } => 0,
+                Standing::Violating { .. } => 1,
+                Standing::Failed { .. } => 2,
+            }
+        })
+        .collect()
+}
+
+fn objective_curve<'a>(
+    title: &'a str,
+    spec: &'a TuneSpec,
+    o: &TuneOutcome,
+    obj: &'a str,
+) -> Scatter<'a> {
+    let p0 = &spec.params[0];
+    let xy = |es: &[&Evaluation]| -> Vec<(f64, f64)> {
+        let mut v: Vec<(f64, f64)> = es
             .iter()
-            .filter_map(|e| e.standing.objective())
-            .fold(f64::NEG_INFINITY, f64::max);
-        groups.push(group(
-            "admissible".into(),
-            xy(&pick(false)),
-            ADMISSIBLE,
-            Shape::Dot,
-            true,
-        ));
-        groups.push(group(
+            .filter_map(|e| Some((e.point[0], e.standing.objective()?)))
+            .collect();
+        v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        v
+    };
+    let top = o
+        .evaluations
+        .iter()
+        .filter_map(|e| e.standing.objective())
+        .fold(f64::NEG_INFINITY, f64::max);
+    let best = o.best();
+    let bo = best.standing.objective().unwrap_or(top);
+    let mut admissible = group(
+        "admissible".into(),
+        xy(&of_kind(o, 0)),
+        ADMISSIBLE,
+        Shape::Dot,
+    );
+    admissible.line = true;
+    let groups = vec![
+        admissible,
+        group(
             "violates a constraint".into(),
-            xy(&pick(true)),
+            xy(&of_kind(o, 1)),
             VIOLATING,
             Shape::Dot,
-            false,
-        ));
-        groups.push(group(
+        ),
+        group(
             "no certified design / failed (drawn at the top)".into(),
-            failed.iter().map(|e| (e.point[0], top)).collect(),
+            of_kind(o, 2).iter().map(|e| (e.point[0], top)).collect(),
             FAILED,
             Shape::Cross,
-            false,
-        ));
-        let bo = best.standing.objective().unwrap_or(top);
-        groups.push(group(
+        ),
+        group(
             format!("best: {}", num(bo)),
             vec![(best.point[0], bo)],
             BEST,
             Shape::Ring,
-            false,
-        ));
-        return Scatter {
-            title,
-            x_label: &p0.label,
-            y_label: obj,
-            log_x: p0.scale == TuneScale::Log,
-            log_y: false,
-            groups,
-        };
+        ),
+    ];
+    Scatter {
+        title,
+        x_label: &p0.label,
+        y_label: obj,
+        log_x: p0.scale == TuneScale::Log,
+        log_y: false,
+        groups,
     }
-    let p1 = &spec.params[1];
-    let adm = pick(false);
+}
+
+fn evaluation_map<'a>(
+    title: &'a str,
+    spec: &'a TuneSpec,
+    o: &TuneOutcome,
+    obj: &'a str,
+) -> Scatter<'a> {
+    let (p0, p1) = (&spec.params[0], &spec.params[1]);
+    let at = |es: &[&Evaluation]| -> Vec<(f64, f64)> {
+        es.iter().map(|e| (e.point[0], e.point[1])).collect()
+    };
+    let adm = of_kind(o, 0);
     let mut vals: Vec<f64> = adm.iter().filter_map(|e| e.standing.objective()).collect();
     vals.sort_by(f64::total_cmp);
     let q = |f: f64| {
@@ -478,48 +511,41 @@ fn figure<'a>(title: &'a str, spec: &'a TuneSpec, o: &TuneOutcome, obj: &'a str)
             .unwrap_or(0.0)
     };
     let cuts = [q(0.25), q(0.5), q(0.75), f64::INFINITY];
+    let mut groups = Vec::new();
     let mut lo = f64::NEG_INFINITY;
     for (k, &hi) in cuts.iter().enumerate() {
-        let pts: Vec<(f64, f64)> = adm
+        let band: Vec<&Evaluation> = adm
             .iter()
+            .copied()
             .filter(|e| e.standing.objective().is_some_and(|v| v > lo && v <= hi))
-            .map(|e| (e.point[0], e.point[1]))
             .collect();
         let label = if hi.is_finite() {
-            format!("objective ≤ {}", num(hi))
+            format!("quartile {}: objective ≤ {hi:.6e}", k + 1)
         } else {
-            format!("objective > {}", num(lo))
+            format!("quartile 4: objective > {lo:.6e}")
         };
-        groups.push(group(label, pts, BANDS[k], Shape::Dot, false));
+        groups.push(group(label, at(&band), BANDS[k], Shape::Dot));
         lo = hi;
     }
+    let best = o.best();
+    let bo = best.standing.objective().unwrap_or(f64::NAN);
     groups.push(group(
         "violates a constraint".into(),
-        pick(true)
-            .iter()
-            .map(|e| (e.point[0], e.point[1]))
-            .collect(),
+        at(&of_kind(o, 1)),
         VIOLATING,
         Shape::Dot,
-        false,
     ));
     groups.push(group(
         "no certified design / failed".into(),
-        failed.iter().map(|e| (e.point[0], e.point[1])).collect(),
+        at(&of_kind(o, 2)),
         FAILED,
         Shape::Cross,
-        false,
     ));
     groups.push(group(
-        format!(
-            "best: {} = {}",
-            obj,
-            num(best.standing.objective().unwrap_or(f64::NAN))
-        ),
+        format!("best: {obj} = {}", num(bo)),
         vec![(best.point[0], best.point[1])],
         BEST,
         Shape::Ring,
-        false,
     ));
     Scatter {
         title,
@@ -634,4 +660,70 @@ pub(crate) fn summary_markdown(setup: &Setup, r: &TuneReport) -> String {
         .collect();
     let _ = writeln!(s, "\nFiles: {}", files.join(", "));
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn writes_the_files_and_the_best_design_replays() {
+        let root = crate::root();
+        let setup = load(&root.join("tests/data/small.toml")).unwrap();
+        let dir = std::env::temp_dir().join(format!("phs-xtask-tune-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let tc = TuneConfig {
+            scenario: "obsf_lmi".into(),
+            params: flag_params(&["feedback.lmi.Delta1".into()], &["1e-3,3e-2".into()]).unwrap(),
+            objective: TuneObjective::SettlingTime,
+            constraints: vec![],
+            budget: Some(13),
+        };
+        let lines = std::sync::Mutex::new(Vec::new());
+        let log = |l: &str| lines.lock().unwrap().push(l.to_string());
+        let svg = dir.join("t.svg");
+        let r = tune_into(&setup, &BTreeMap::new(), "d1", &tc, 2, &dir, &svg, &log).unwrap();
+        assert_eq!(r.outcome.evaluations.len(), 13);
+        // One progress line per evaluation, with the best so far and the evaluations left.
+        let lines = lines.into_inner().unwrap();
+        assert_eq!(lines.iter().filter(|l| l.contains("left]")).count(), 13);
+        assert!(lines
+            .iter()
+            .any(|l| l.contains("[13/13, 0 left]") && l.contains("| best")));
+        for f in [
+            "tune_d1.jsonl",
+            "tune_d1.csv",
+            "tune_d1.md",
+            "tune_d1_design.json",
+            "t.svg",
+        ] {
+            assert!(dir.join(f).exists(), "{f}");
+        }
+        let csv = std::fs::read_to_string(dir.join("tune_d1.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 14);
+        // `simulate --design` reads the best design and reproduces the best closed loop.
+        let set = crate::simulate::set_from_file(&dir.join("tune_d1_design.json")).unwrap();
+        let plant = setup.plant(None).unwrap();
+        let sim = setup.run_scenario(&plant, &set, "obsf_lmi", None).unwrap();
+        let best = r.outcome.best().standing.objective().unwrap();
+        assert_eq!(sim.metrics.settling.time(), Some(best));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn flag_ranges_and_names() {
+        let p = flag_params(&["a.b.identity".into()], &["1,2,linear".into()]).unwrap();
+        assert_eq!(p[0].scale, TuneScale::Linear);
+        assert_eq!(flag_name(&p), "b");
+        assert!(flag_params(&["a".into()], &[])
+            .unwrap_err()
+            .contains("--range"));
+        assert!(flag_params(&["a".into()], &["1,x".into()])
+            .unwrap_err()
+            .contains("`x`"));
+        assert!(flag_params(&["a".into()], &["1,2,cubic".into()])
+            .unwrap_err()
+            .contains("cubic"));
+        assert!(parse_objective("ise").is_ok() && parse_objective("fast").is_err());
+    }
 }
