@@ -84,6 +84,10 @@ const MAX_NEWTON_STEPS: usize = 10;
 const ACCEPT_TOL: f64 = 1e-8;
 /// `σ_min(U₁₁)` below which the stable invariant subspace is not a graph `[I; P]`.
 const U11_TOL: f64 = 1e-12;
+/// A Hamiltonian eigenvalue with `|Re λ| ≤ AXIS_TOL·‖H‖` is "within rounding of" the imaginary
+/// axis: an uncontrollable (undetectable) mode on the axis is a repeated eigenvalue of `H`, which
+/// rounding moves by `O(√ε·‖H‖)`, not `O(ε·‖H‖)`.
+const AXIS_TOL: f64 = 1e-6;
 
 /// Names of the arguments in error messages.
 struct Names {
@@ -326,8 +330,8 @@ fn care_core(
         SchurOrder::StableFirst,
         "the Hamiltonian matrix",
     )?;
+    let min_abs_re = sch.wr.iter().map(|v| v.abs()).fold(f64::INFINITY, f64::min);
     if sch.sdim != nx {
-        let min_abs_re = sch.wr.iter().map(|v| v.abs()).fold(f64::INFINITY, f64::min);
         return Err(PhsError::Uncontrollable {
             what: names.pair.into(),
             property: names.property.into(),
@@ -390,6 +394,20 @@ fn care_core(
     check_finite("Riccati solution P", p.as_ref())?;
     let (relative_residual, k) = original_residual(a, b, q, &r_llt, n, p.as_ref());
     if relative_residual.is_nan() || relative_residual > ACCEPT_TOL {
+        let h_norm = h_hat.norm_l2();
+        if min_abs_re <= AXIS_TOL * h_norm {
+            return Err(PhsError::Uncontrollable {
+                what: names.pair.into(),
+                property: names.property.into(),
+                detail: format!(
+                    "the CARE residual stays at {relative_residual:.3e} > {ACCEPT_TOL:.0e} and \
+                     the Hamiltonian matrix has an eigenvalue within rounding of the imaginary \
+                     axis (|Re λ| = {min_abs_re:.3e} ≤ {AXIS_TOL:.0e}·‖H‖, ‖H‖ = {h_norm:.3e}, \
+                     scaled units): {}",
+                    names.bad_mode
+                ),
+            });
+        }
         return Err(PhsError::NoConvergence {
             method: "CARE (ordered Schur + Newton–Kleinman)".into(),
             detail: format!(
