@@ -24,7 +24,8 @@
 //! i.e. `g = −𝒜(W)` and `H` the Schur complement of the structured backend with the scaling
 //! `W_k = F_k⁻¹` — both assembled by [`crate::structured`]'s Kronecker formulas (the `F_{k,i}`
 //! are never formed) and `H` factored by LAPACK Cholesky after diagonal equilibration. The step
-//! `Δ = −H⁻¹g` is refined once against the assembled `H`; the Newton decrement is
+//! `Δ = −H⁻¹g` is refined once against the matrix-free product `H v = 𝒜(W 𝒜ᵀ(v) W)`; the
+//! Newton decrement is
 //! `λ = (−gᵀΔ)^{1/2} = ‖Δ‖_H`.
 //!
 //! ## Damping: exact line search
@@ -32,9 +33,9 @@
 //! `φ(y + αΔ) − φ(y) = −Σ log(1 + αμ_{k,j})` exactly: a convex scalar function on
 //! `[0, α_max)`, `α_max = min 1/(−μ) over μ < 0`. Its minimiser is found by safeguarded Newton
 //! on the derivative. The step decreases `φ` at least as much as the classical damped step
-//! `α = 1/(1 + λ)` (which it includes as a candidate), so the self-concordance bounds hold:
-//! at most `(φ(y₀) − φ*)/0.0284` damped steps, then quadratic convergence (`λ⁺ ≤ 2λ²` once
-//! `λ ≤ ¼`).
+//! `α = 1/(1 + λ)`, so the self-concordance bound on the damped phase holds (at most
+//! `(φ(y₀) − φ*)/0.0284` steps with `λ > ¼`); near the centre the exact step tends to the full
+//! Newton step (`α → 1`), which converges quadratically (`λ⁺ ≤ (λ/(1 − λ))²`).
 //!
 //! ## Stopping
 //! `λ ≤ tol_decrement` ([`NewtonSettings`], default `1e-9`): then `φ(y) − φ* ≤ λ²` (to first
@@ -46,7 +47,9 @@ use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::{Mat, Par};
 
 use crate::problem::{BackendError, LmiProblem, Objective, VarValue};
-use crate::structured::dense::{chol, chol_in_place, chol_solve_in_place, mm_tn, sym, sym_eig};
+use crate::structured::dense::{
+    chol, chol_in_place, chol_solve_in_place, mm_tn, sym, sym_eig, wrw,
+};
 use crate::structured::model::{sidx, IVar, Model};
 
 /// Settings of the Newton iteration.
@@ -272,7 +275,8 @@ fn factor_blocks(model: &Model, y: &[f64]) -> Result<Factored, usize> {
     })
 }
 
-/// `Δ = H⁻¹𝒜(W)` (one refinement step) and `λ = (𝒜(W)ᵀΔ)^{1/2}`.
+/// `Δ = H⁻¹𝒜(W)` (one refinement step against the matrix-free `H`) and
+/// `λ = (𝒜(W)ᵀΔ)^{1/2}`.
 fn newton_direction(
     model: &Model,
     fac: &Factored,
@@ -282,7 +286,6 @@ fn newton_direction(
     let rhs = model.adj(&fac.w); // −g
     let mut h = Mat::<f64>::zeros(m, m);
     model.assemble_schur(&fac.w, h.as_mut());
-    let hmat = h.clone();
     let dinv = crate::structured::equilibrate(h.as_mut());
     chol_in_place(h.as_mut()).map_err(|_| CentreError::SingularHessian { iteration })?;
     let solve = |r: &[f64]| -> Vec<f64> {
@@ -291,7 +294,7 @@ fn newton_direction(
         (0..m).map(|i| x[(i, 0)] * dinv[i]).collect()
     };
     let mut dir = solve(&rhs);
-    let hd = sym_lower_apply(&hmat, &dir);
+    let hd = hessian_apply(model, &fac.w, &dir);
     let res: Vec<f64> = rhs.iter().zip(&hd).map(|(r, a)| r - a).collect();
     for (d, c) in dir.iter_mut().zip(solve(&res)) {
         *d += c;
@@ -303,19 +306,15 @@ fn newton_direction(
     Ok((dir, lam2.max(0.0).sqrt()))
 }
 
-/// `H v` from the lower triangle of `H`.
-fn sym_lower_apply(h: &Mat<f64>, v: &[f64]) -> Vec<f64> {
-    let m = v.len();
-    let mut out = vec![0.0; m];
-    for j in 0..m {
-        let col = h.col_as_slice(j);
-        out[j] += col[j] * v[j];
-        for i in j + 1..m {
-            out[i] += col[i] * v[j];
-            out[j] += col[i] * v[i];
-        }
-    }
-    out
+/// `H v = 𝒜(W 𝒜ᵀ(v) W)` matrix-free (`O(s³)` per block; no copy of the `m×m` matrix).
+fn hessian_apply(model: &Model, w: &[Mat<f64>], v: &[f64]) -> Vec<f64> {
+    let r: Vec<Mat<f64>> = model
+        .lin(v)
+        .iter()
+        .zip(w)
+        .map(|(lk, wk)| wrw(wk.as_ref(), lk.as_ref()))
+        .collect();
+    model.adj(&r)
 }
 
 /// The step length minimising `φ(y + αΔ)` exactly (see the module docs), or `None` when no

@@ -22,10 +22,14 @@
 //! the plain feasibility problem with a fixed relative margin `ε` (`F_k ⪰ εW_k`), for which
 //! Clarabel returns its central (analytic-centre-like) point of the set.
 //!
-//! **Default: `Feasibility { margin: 1e-6 }`.** Measured on the beam with the paper's Table I
-//! observer parameters: the central point gives `‖L‖_F = 30.0` and Table II's Corollary 2 is
-//! then feasible; the capped max-margin point (`cap = 1e-3`) gives `‖L‖_F = 341` and Table II's
-//! Corollary 2 becomes infeasible (`τ* = −7.9·10⁻³`). Both are deterministic (one thread).
+//! **Default: [`Centering::Analytic`]** — the analytic centre of the blocks without margins
+//! (each block with weight one), computed by [`crate::analytic_centre`] from the max-margin point
+//! (`τ ≤` [`EVIDENCE_CAP`]). It is a point of the LMIs alone: block normalizations, the state
+//! balancing and the backend do not move it (measured on the beam, Tables I/II: `X` of both
+//! stages agrees to ≤ 4.4·10⁻¹² relative between Clarabel and the structured backend).
+//! The other centrings depend on the solver's path: on the beam the feasibility point gives
+//! `‖L‖_F = 30.0` (Clarabel), the capped max-margin point `‖L‖_F = 341` with Table II's
+//! Corollary 2 infeasible (`τ* = −7.9·10⁻³`).
 
 use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::{Mat, MatRef, Par, Side};
