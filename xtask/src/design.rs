@@ -13,6 +13,20 @@ pub(crate) fn cmd_design(config: &Path, out: &Path) -> Result<ExitCode, String> 
     let set = setup.design_all(&DesignOptions::default());
     write_json(out, &designs_json(&set))?;
     let mut code = ExitCode::SUCCESS;
+    // An observer that no design uses is still designed; its failure is reported too.
+    let used: std::collections::BTreeSet<&str> = setup
+        .loaded
+        .config
+        .designs
+        .values()
+        .map(|d| d.observer.as_str())
+        .collect();
+    for (k, o) in &set.observers {
+        if let (Err(e), false) = (o, used.contains(k.as_str())) {
+            eprintln!("observer {k}: FAILED: {e}");
+            code = ExitCode::from(2);
+        }
+    }
     for (k, d) in &set.designs {
         match d {
             Ok(d) => println!(

@@ -215,6 +215,9 @@ pub(crate) fn embedded() -> Result<Vec<LoadedConfig>, String> {
 
 pub(crate) fn load(path: &Path) -> Result<Setup, String> {
     let l = load_config(path).map_err(|e| e.to_string())?;
+    for w in phs_examples::validate::warnings(&l) {
+        eprintln!("{w}");
+    }
     Setup::new(l)
 }
 

@@ -4,17 +4,17 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use phs_examples::io::{write_atomic, write_json};
-use phs_examples::pipeline::{DesignSet, SimOutcome};
+use phs_examples::pipeline::{DesignSet, Setup, SimOutcome};
 use phs_examples::runner::{design_for, sim_metrics};
 use phs_lmi::design::DesignOptions;
 
 use crate::{load, report};
 
-/// Rebuilds a design set from a `design --out` file.
-pub(crate) fn set_from_file(path: &Path) -> Result<DesignSet, String> {
+/// Rebuilds a design set from a `design --out` file, checked against the config's model.
+pub(crate) fn set_from_file(setup: &Setup, path: &Path) -> Result<DesignSet, String> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    phs_examples::pipeline::designs_from_json(&text, &path.display().to_string())
+    phs_examples::design_file::read_designs(setup, &text, &path.display().to_string())
 }
 
 pub(crate) fn write_scenario(dir: &Path, name: &str, sim: &SimOutcome) -> Result<(), String> {
@@ -52,7 +52,7 @@ pub(crate) fn cmd_simulate(
         only.to_vec()
     };
     let set = match design {
-        Some(p) => set_from_file(p)?,
+        Some(p) => set_from_file(&setup, p)?,
         None => design_for(&setup, &names, &DesignOptions::default())?,
     };
     let plant = setup.plant(None)?;

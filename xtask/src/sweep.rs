@@ -119,9 +119,11 @@ pub(crate) fn cmd_sweep(
     let scenario = scenario
         .or_else(|| sw.map(|s| s.scenario.clone()))
         .ok_or("--scenario is required (the config has no single [sweep.NAME])")?;
+    let first = *values
+        .first()
+        .ok_or("the sweep has no values (give at least one)")?;
     // A wrong parameter path fails once, before any point runs.
-    phs_examples::config::with_param(&setup.loaded, &param, values[0])
-        .map_err(|e| e.to_string())?;
+    phs_examples::config::with_param(&setup.loaded, &param, first).map_err(|e| e.to_string())?;
     let (obs, _) = phs_examples::runner::scenario_needs(&setup, &scenario)?;
     let opts = DesignOptions::default();
     let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
@@ -163,7 +165,7 @@ pub(crate) fn cmd_sweep(
     for r in &records {
         let st = r.result.as_ref().and_then(|v| v["settling_time"].as_f64());
         match (&r.error, st) {
-            (Some(e), _) => println!("  {param} = {:e}: FAILED: {e}", r.value),
+            (Some(e), _) => eprintln!("  {param} = {:e}: FAILED: {e}", r.value),
             (None, Some(t)) => println!("  {param} = {:e}: settling time {t:.4} s", r.value),
             (None, None) => println!("  {param} = {:e}: not settled within the horizon", r.value),
         }

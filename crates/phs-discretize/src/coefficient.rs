@@ -10,13 +10,48 @@ use crate::error::{DiscretizeError, Result};
 /// In TOML/JSON it is either a number (`t = 1.0`) or an array of `[ζ, value]` pairs with strictly
 /// increasing ζ (`t = [[0.0, 1.0], [0.5, 2.0], [1.0, 1.5]]`). A table used as a model coefficient
 /// must cover the domain `[a, b]`; it is never extrapolated.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum Coefficient {
     /// The same value everywhere.
     Constant(f64),
     /// Piecewise-linear interpolation of `(ζ, value)` points.
     Table(Vec<[f64; 2]>),
+}
+
+/// Hand-written so that a wrong value says what is accepted (serde's untagged enums only say
+/// "did not match any variant").
+impl<'de> Deserialize<'de> for Coefficient {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        use serde::de::{self, SeqAccess, Visitor};
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Coefficient;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str(
+                    "a coefficient: a number (`1.5`) or an array of [ζ, value] pairs \
+                     (`[[0.0, 1.0], [1.0, 2.0]]`)",
+                )
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> std::result::Result<Coefficient, E> {
+                Ok(Coefficient::Constant(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> std::result::Result<Coefficient, E> {
+                Ok(Coefficient::Constant(v as f64))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> std::result::Result<Coefficient, E> {
+                Ok(Coefficient::Constant(v as f64))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(
+                self,
+                seq: A,
+            ) -> std::result::Result<Coefficient, A::Error> {
+                Vec::<[f64; 2]>::deserialize(de::value::SeqAccessDeserializer::new(seq))
+                    .map(Coefficient::Table)
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 /// An initial profile `z_k(ζ, 0)`: same representation as a [`Coefficient`], any sign allowed.

@@ -616,19 +616,37 @@ pub fn locate(src: &str, path: &str) -> Option<(usize, usize)> {
 
 /// Parses TOML text into a [`Config`], with file/line/column on errors.
 pub fn parse_config(text: &str, file: &Path) -> Result<LoadedConfig, ConfigError> {
-    let config: Config = toml::from_str(text).map_err(|e| ConfigError {
-        file: file.to_path_buf(),
-        location: e.span().map(|s| line_col(text, s.start)),
-        path: None,
-        message: e.message().trim().to_string(),
-    })?;
+    let config: Config = toml::from_str(text).map_err(|e| parse_error(text, file, &e))?;
     let base_dir = file.parent().map(Path::to_path_buf).unwrap_or_default();
-    Ok(LoadedConfig {
+    let loaded = LoadedConfig {
         config,
         file: file.to_path_buf(),
         source: text.to_string(),
         base_dir,
-    })
+    };
+    crate::validate::check(&loaded)?;
+    Ok(loaded)
+}
+
+/// A TOML/serde error located in `text`, with a clearer message where serde's is cryptic.
+fn parse_error(text: &str, file: &Path, e: &toml::de::Error) -> ConfigError {
+    let message = e.message().trim();
+    if message.contains("wanted exactly 1 element") {
+        if let Some((path, offset, msg)) = crate::validate::explain_enum_count(text) {
+            return ConfigError {
+                file: file.to_path_buf(),
+                location: Some(line_col(text, offset)),
+                path: Some(path),
+                message: msg,
+            };
+        }
+    }
+    ConfigError {
+        file: file.to_path_buf(),
+        location: e.span().map(|s| line_col(text, s.start)),
+        path: None,
+        message: message.to_string(),
+    }
 }
 
 /// Reads and parses a config file.
@@ -643,21 +661,28 @@ pub fn load_config(file: &Path) -> Result<LoadedConfig, ConfigError> {
 }
 
 /// Sets a numeric value at a dotted path of a config's TOML and re-parses it (for sweeps).
-/// Errors name the path and the keys that exist where it failed.
+///
+/// The value is replaced in place in the user's text (formatting, comments and line numbers are
+/// kept), so errors at a sweep point cite the user's file and line. Errors name the path and the
+/// keys that exist where it failed.
 pub fn with_param(
     loaded: &LoadedConfig,
     path: &str,
     value: f64,
 ) -> Result<LoadedConfig, ConfigError> {
-    let mut root: toml::Table = toml::from_str(&loaded.source).map_err(|e| ConfigError {
-        file: loaded.file.clone(),
-        location: e.span().map(|s| line_col(&loaded.source, s.start)),
-        path: None,
-        message: e.message().to_string(),
-    })?;
+    let mut doc: toml_edit::DocumentMut =
+        loaded
+            .source
+            .parse()
+            .map_err(|e: toml_edit::TomlError| ConfigError {
+                file: loaded.file.clone(),
+                location: e.span().map(|s| line_col(&loaded.source, s.start)),
+                path: None,
+                message: e.message().to_string(),
+            })?;
     let err = |msg: String| ConfigError {
         file: loaded.file.clone(),
-        location: None,
+        location: locate(&loaded.source, path),
         path: Some(path.to_string()),
         message: msg,
     };
@@ -665,49 +690,54 @@ pub fn with_param(
     if keys.iter().any(|k| k.is_empty()) {
         return Err(err("empty component in the parameter path".into()));
     }
-    let mut table = &mut root;
-    for (i, key) in keys.iter().enumerate() {
-        let last = i + 1 == keys.len();
-        let known = || table_keys(table);
-        if last {
-            match table.get(*key) {
-                Some(toml::Value::Float(_)) | Some(toml::Value::Integer(_)) => {}
-                Some(other) => {
-                    return Err(err(format!(
-                        "`{key}` is a {}, not a number (a matrix written as a number `c` is \
-                         c·I; to sweep a table entry name it, e.g. `…{key}.identity`)",
-                        other.type_str()
-                    )))
-                }
-                None => {
-                    return Err(err(format!(
-                        "no key `{key}` here; keys present: {}",
-                        known()
-                    )))
-                }
+    let (last, parents) = keys.split_last().ok_or_else(|| err("empty path".into()))?;
+    let mut table: &mut dyn toml_edit::TableLike = doc.as_table_mut();
+    for key in parents {
+        let keys_here = table_keys(table);
+        match table.get_mut(key) {
+            Some(item) if item.is_table_like() => {
+                table = item
+                    .as_table_like_mut()
+                    .ok_or_else(|| err(format!("`{key}` is not a table")))?;
             }
-            table.insert(key.to_string(), toml::Value::Float(value));
-        } else {
-            let keys_here = known();
-            match table.get_mut(*key) {
-                Some(toml::Value::Table(t)) => table = t,
-                Some(_) => return Err(err(format!("`{key}` is not a table"))),
-                None => {
-                    return Err(err(format!(
-                        "no key `{key}` here; keys present: {keys_here}"
-                    )))
-                }
+            Some(_) => return Err(err(format!("`{key}` is not a table"))),
+            None => {
+                return Err(err(format!(
+                    "no key `{key}` here; keys present: {keys_here}"
+                )))
             }
         }
     }
-    let text = toml::to_string(&root).map_err(|e| err(format!("cannot re-serialize: {e}")))?;
-    let mut out = parse_config(&text, &loaded.file)?;
+    let keys_here = table_keys(table);
+    match table.get_mut(last) {
+        Some(item) if item.is_float() || item.is_integer() => {
+            let decor = item.as_value().map(|v| v.decor().clone());
+            let mut v = toml_edit::Value::from(value);
+            if let Some(d) = decor {
+                *v.decor_mut() = d;
+            }
+            *item = toml_edit::Item::Value(v);
+        }
+        Some(other) => {
+            return Err(err(format!(
+                "`{last}` is a {}, not a number (a matrix written as a number `c` is c·I; to \
+                 sweep a table entry name it, e.g. `…{last}.identity`)",
+                other.type_name()
+            )))
+        }
+        None => {
+            return Err(err(format!(
+                "no key `{last}` here; keys present: {keys_here}"
+            )))
+        }
+    }
+    let mut out = parse_config(&doc.to_string(), &loaded.file)?;
     out.base_dir = loaded.base_dir.clone();
     Ok(out)
 }
 
-fn table_keys(t: &toml::Table) -> String {
-    let k: Vec<_> = t.keys().map(|k| format!("`{k}`")).collect();
+fn table_keys(t: &dyn toml_edit::TableLike) -> String {
+    let k: Vec<_> = t.iter().map(|(k, _)| format!("`{k}`")).collect();
     if k.is_empty() {
         "(none)".into()
     } else {

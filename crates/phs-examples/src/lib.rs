@@ -4,14 +4,20 @@
 //!   equilibrium and linearization (eq. (16)).
 //! * [`config`] — typed configs (TOML) with file/line/column error reporting.
 //! * [`matexpr`] — parameter matrices as combinations of I, diag, CᵀC and named CᵢᵀCᵢ terms.
-//! * [`sources`] — matrices inline or from JSON / CSV / NPY files.
+//! * [`sources`] — matrices inline or from JSON / CSV / NPY / NPZ files.
+//! * [`validate`], [`limits`], [`names`] — checks run when a config is read: finite numbers,
+//!   safe names, resource limits estimated before any allocation.
 
 pub mod config;
+pub mod design_file;
 pub mod io;
+pub mod limits;
 pub mod matexpr;
 pub mod mems;
+pub mod names;
 pub mod pipeline;
 pub mod regress;
 pub mod runner;
 pub mod sources;
 pub mod sweep;
+pub mod validate;

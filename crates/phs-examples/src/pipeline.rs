@@ -742,7 +742,7 @@ impl Setup {
             return Err(err(
                 &self.loaded,
                 "simulation",
-                format!("needs horizon > 0 and dt > 0, got {horizon}, {dt}"),
+                format!("needs horizon > 0 and dt > 0, got {horizon:e}, {dt:e}"),
             ));
         }
         let steps_f = horizon / dt;
@@ -751,15 +751,24 @@ impl Setup {
             return Err(err(
                 &self.loaded,
                 "simulation.dt",
-                format!("horizon {horizon} is not a whole number of steps of {dt}"),
+                format!("horizon {horizon:e} s is not a whole number of steps of {dt:e} s"),
             ));
         }
+        let limits = crate::limits::Limits::from_env().map_err(|e| e.to_string())?;
+        limits
+            .check(
+                crate::limits::Limit::Steps,
+                n_steps as f64,
+                format!("horizon / dt = {horizon:e} s / {dt:e} s"),
+            )
+            .map_err(|e| err(&self.loaded, "simulation.horizon", e.to_string()))?;
         if record_every == 0 {
             return Err(err(&self.loaded, "simulation.record_every", "must be ≥ 1"));
         }
         let nd = self.design.phs.n();
         let mut rec = Recording::new(record_every);
         let t0 = Instant::now();
+        let limits_rec = (limits, n_steps / record_every + 1);
         let (traj, target) = match plant {
             PlantModel::Linear {
                 plant, outputs, x0, ..
@@ -783,6 +792,7 @@ impl Setup {
                 let xh0 = vec![0.0; nd];
                 let lp = phs_sim::LinearClosedLoop::new(plant, observer, law, dt)
                     .map_err(|e| e.to_string())?;
+                check_recording(&self.loaded, limits_rec, &rec)?;
                 let tr = lp
                     .simulate(x0, &xh0, n_steps, &Reference::Zero, &rec)
                     .map_err(|e| e.to_string())?;
@@ -810,6 +820,7 @@ impl Setup {
                 };
                 let lp = NonlinearClosedLoop::new(mems, observer, law, op, dt, opts)
                     .map_err(|e| e.to_string())?;
+                check_recording(&self.loaded, limits_rec, &rec)?;
                 let tr = lp
                     .simulate(x0, &dxh0, n_steps, &Reference::Zero, &rec)
                     .map_err(|e| e.to_string())?;
@@ -851,6 +862,22 @@ impl Setup {
             seconds,
         })
     }
+}
+
+/// The recorded values (samples × (signals + time)) against the limit, before the run.
+fn check_recording(
+    loaded: &LoadedConfig,
+    (limits, samples): (crate::limits::Limits, usize),
+    rec: &Recording,
+) -> Result<(), String> {
+    let signals = rec.probes.len() + 1;
+    limits
+        .check(
+            crate::limits::Limit::Recorded,
+            samples as f64 * signals as f64,
+            format!("{samples} samples × {signals} signals"),
+        )
+        .map_err(|e| err(loaded, "simulation.record_every", e.to_string()))
 }
 
 fn add_io_probes(mut rec: Recording, m: usize) -> Recording {

@@ -123,6 +123,18 @@ pub fn sweep_point(
     value: f64,
     opts: &DesignOptions,
 ) -> Result<serde_json::Value, String> {
+    let at = |e: String| format!("at {param} = {value:e}: {e}");
+    sweep_point_at(base, base_observers, scenario, param, value, opts).map_err(at)
+}
+
+fn sweep_point_at(
+    base: &Setup,
+    base_observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
+    scenario: &str,
+    param: &str,
+    value: f64,
+    opts: &DesignOptions,
+) -> Result<serde_json::Value, String> {
     let loaded = with_param(&base.loaded, param, value).map_err(|e| e.to_string())?;
     let setup = Setup::new(loaded)?;
     let (obs_name, design_name) = scenario_needs(&setup, scenario)?;
@@ -199,6 +211,9 @@ pub fn regress_measure(setup: &Setup, opts: &DesignOptions) -> Result<BaselineMe
                 .map(|(k, v)| (k, toml::Value::Float(v)))
                 .collect();
         }
+        if let Err(e) = d {
+            eprintln!("regress: design `{name}` failed: {e}");
+        }
         m.insert("status".into(), status(d.is_ok()));
         per.insert(format!("design.{name}"), m);
     }
@@ -210,6 +225,9 @@ pub fn regress_measure(setup: &Setup, opts: &DesignOptions) -> Result<BaselineMe
         .collect();
     for (s, r) in sims {
         let mut m = r.as_ref().map(sim_metrics).unwrap_or_default();
+        if let Err(e) = &r {
+            eprintln!("regress: scenario `{s}` failed: {e}");
+        }
         m.insert("status".into(), status(r.is_ok()));
         per.insert(format!("scenario.{s}"), m);
     }

@@ -2,14 +2,24 @@
 //!
 //! ```toml
 //! J = [[0, 1], [-1, 0]]                       # inline, row-major
-//! Q = { file = "Q.npy" }                      # NumPy .npy (f64, C or Fortran order)
-//! B = { file = "B.csv" }                      # CSV: one row per line, `#` comments
-//! R = { file = "model.json", key = "R" }      # JSON: a nested array, or an object and a key
+//! Q = { file = "Q.npy" }                      # NumPy .npy
+//! R = { file = "model.npz", key = "R" }       # NumPy .npz archive (np.savez), array by name
+//! B = { file = "B.csv" }                      # text: one row per line, `#` comments
+//! D = { file = "model.json", key = "D" }      # JSON: a nested array, or an object and a key
 //! ```
+//!
+//! * `.npy` / `.npz` are read with the `npyz` crate: float64, float32 and every integer dtype,
+//!   either byte order, C or Fortran order, 1-D (a column) or 2-D; `.npz` archives may be stored
+//!   (`np.savez`) or deflated (`np.savez_compressed`).
+//! * `.csv` / `.txt`: entries separated by `,`, `;`, tabs or runs of spaces (what `np.savetxt`
+//!   writes by default).
+//! * Every entry must be finite, and a matrix has at most
+//!   [`crate::limits::Limits::matrix_entries`] entries (checked from the header before reading).
 //!
 //! Relative paths are resolved against the directory of the config file.
 
 use std::fmt;
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use faer::Mat;
@@ -90,7 +100,7 @@ fn rows_to_mat(rows: &[Vec<f64>]) -> Result<Mat<f64>, String> {
     Ok(Mat::from_fn(rows.len(), nc, |i, j| rows[i][j]))
 }
 
-/// Loads a matrix from a `.json`, `.csv` or `.npy` file (chosen by extension).
+/// Loads a matrix from a `.json`, `.csv`/`.txt`, `.npy` or `.npz` file (chosen by extension).
 pub fn load_file(path: &Path, key: Option<&str>) -> Result<Mat<f64>, String> {
     let ext = path
         .extension()
@@ -98,86 +108,186 @@ pub fn load_file(path: &Path, key: Option<&str>) -> Result<Mat<f64>, String> {
         .unwrap_or("")
         .to_ascii_lowercase();
     let shown = path.display();
-    match ext.as_str() {
-        "json" => {
+    let no_key = || match key {
+        Some(_) => Err(format!(
+            "{shown}: `key` is only meaningful for .json objects and .npz archives"
+        )),
+        None => Ok(()),
+    };
+    let m = match ext.as_str() {
+        "json" => load_json(path, key)?,
+        "csv" | "txt" => {
+            no_key()?;
             let text =
                 std::fs::read_to_string(path).map_err(|e| format!("cannot read {shown}: {e}"))?;
-            let v: serde_json::Value =
-                serde_json::from_str(&text).map_err(|e| format!("{shown}: invalid JSON: {e}"))?;
-            let v = match key {
-                Some(k) => v.get(k).cloned().ok_or_else(|| {
-                    let keys = v
-                        .as_object()
-                        .map(|o| {
-                            o.keys()
-                                .map(|k| format!("`{k}`"))
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        })
-                        .unwrap_or_else(|| "(not an object)".into());
-                    format!("{shown}: no key `{k}`; keys present: {keys}")
-                })?,
-                None => v,
-            };
-            let rows: Vec<Vec<f64>> = serde_json::from_value(v).map_err(|e| {
-                format!(
-                    "{shown}{}: expected a nested array of numbers: {e}",
-                    key_suffix(key)
-                )
-            })?;
-            rows_to_mat(&rows).map_err(|e| format!("{shown}{}: {e}", key_suffix(key)))
-        }
-        "csv" => {
-            if key.is_some() {
-                return Err(format!("{shown}: `key` is only meaningful for JSON files"));
-            }
-            let text =
-                std::fs::read_to_string(path).map_err(|e| format!("cannot read {shown}: {e}"))?;
-            let mut rows = Vec::new();
-            for (ln, line) in text.lines().enumerate() {
-                let line = line.split('#').next().unwrap_or("").trim();
-                if line.is_empty() {
-                    continue;
-                }
-                let row: Result<Vec<f64>, String> = line
-                    .split([',', ';'])
-                    .map(|s| {
-                        s.trim().parse::<f64>().map_err(|e| {
-                            format!("{shown}:{}: `{}` is not a number ({e})", ln + 1, s.trim())
-                        })
-                    })
-                    .collect();
-                rows.push(row?);
-            }
-            rows_to_mat(&rows).map_err(|e| format!("{shown}: {e}"))
+            parse_text(&text).map_err(|e| format!("{shown}{e}"))?
         }
         "npy" => {
-            if key.is_some() {
-                return Err(format!("{shown}: `key` is only meaningful for JSON files"));
-            }
+            no_key()?;
             let bytes = std::fs::read(path).map_err(|e| format!("cannot read {shown}: {e}"))?;
-            let m = parse_npy(&bytes).map_err(|e| format!("{shown}: {e}"))?;
-            if let Some((i, j)) = (0..m.nrows())
-                .flat_map(|i| (0..m.ncols()).map(move |j| (i, j)))
-                .find(|&(i, j)| !m[(i, j)].is_finite())
-            {
-                return Err(format!("{shown}: non-finite entry at ({i}, {j})"));
-            }
-            Ok(m)
+            parse_npy(&bytes).map_err(|e| format!("{shown}: {e}"))?
         }
-        other => Err(format!(
-            "{shown}: unsupported extension `{other}`; allowed: .json, .csv, .npy"
-        )),
-    }
+        "npz" => {
+            let key = key.ok_or_else(|| {
+                format!("{shown}: an .npz archive needs `key = \"NAME\"` (the array's name)")
+            })?;
+            read_npz(path, key).map_err(|e| format!("{shown} key `{key}`: {e}"))?
+        }
+        other => {
+            return Err(format!(
+                "{shown}: unsupported extension `{other}`; allowed: .json, .csv, .txt, .npy, .npz"
+            ))
+        }
+    };
+    check_entries(&m).map_err(|e| format!("{shown}{}: {e}", key_suffix(key)))?;
+    Ok(m)
 }
 
-/// Parses a NumPy `.npy` buffer holding a 1-D or 2-D little-endian float64 array (format
-/// versions 1–3). Written here because faer 0.21.9's `io::npy` maps `<f8` to a complex type.
-pub fn parse_npy(bytes: &[u8]) -> Result<Mat<f64>, String> {
+/// Every entry finite and of a magnitude that keeps products finite.
+fn check_entries(m: &Mat<f64>) -> Result<(), String> {
+    let (_, hi) = crate::validate::MAGNITUDE_RANGE;
+    for j in 0..m.ncols() {
+        for i in 0..m.nrows() {
+            let v = m[(i, j)];
+            if !v.is_finite() {
+                return Err(format!("non-finite entry {v} at ({i}, {j})"));
+            }
+            if v.abs() > hi {
+                return Err(format!(
+                    "entry {v:e} at ({i}, {j}) exceeds {hi:e} in magnitude: products with it \
+                     overflow f64; rescale the units"
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn load_json(path: &Path, key: Option<&str>) -> Result<Mat<f64>, String> {
+    let shown = path.display();
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {shown}: {e}"))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| format!("{shown}: invalid JSON: {e}"))?;
+    let v = match key {
+        Some(k) => v.get(k).cloned().ok_or_else(|| {
+            let keys = v
+                .as_object()
+                .map(|o| {
+                    o.keys()
+                        .map(|k| format!("`{k}`"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                })
+                .unwrap_or_else(|| "(not an object)".into());
+            format!("{shown}: no key `{k}`; keys present: {keys}")
+        })?,
+        None => v,
+    };
+    let rows: Vec<Vec<f64>> = serde_json::from_value(v).map_err(|e| {
+        format!(
+            "{shown}{}: expected a nested array of numbers: {e}",
+            key_suffix(key)
+        )
+    })?;
+    rows_to_mat(&rows).map_err(|e| format!("{shown}{}: {e}", key_suffix(key)))
+}
+
+/// Parses delimited text: one row per line, `#` starts a comment, entries separated by `,`,
+/// `;`, tabs or runs of spaces (one delimiter kind per file; spaces around `,`/`;` are allowed).
+/// Errors start with `:LINE: ` (to follow the file name).
+pub fn parse_text(text: &str) -> Result<Mat<f64>, String> {
+    let mut rows = Vec::new();
+    for (ln, line) in text.lines().enumerate() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if line.is_empty() {
+            continue;
+        }
+        let fields: Vec<&str> = if line.contains([',', ';']) {
+            line.split([',', ';']).map(str::trim).collect()
+        } else {
+            line.split_whitespace().collect()
+        };
+        let row: Result<Vec<f64>, String> = fields
+            .iter()
+            .map(|s| {
+                s.parse::<f64>().map_err(|e| {
+                    if s.is_empty() {
+                        format!(":{}: empty entry (two separators in a row?)", ln + 1)
+                    } else {
+                        format!(":{}: `{s}` is not a number ({e})", ln + 1)
+                    }
+                })
+            })
+            .collect();
+        rows.push(row?);
+        let limit = crate::limits::Limits::from_env()
+            .map_err(|e| format!(": {e}"))?
+            .matrix_entries;
+        let entries: usize = rows.iter().map(Vec::len).sum();
+        if entries as u64 > limit {
+            return Err(format!(
+                ":{}: more than {limit} entries (set {} to raise the limit)",
+                ln + 1,
+                crate::limits::Limit::MatrixEntries.env_var()
+            ));
+        }
+    }
+    rows_to_mat(&rows).map_err(|e| format!(": {e}"))
+}
+
+/// Reads array `key` of an `.npz` archive (a zip of `.npy` files, stored or deflated).
+fn read_npz(path: &Path, key: &str) -> Result<Mat<f64>, String> {
+    let file = std::fs::File::open(path).map_err(|e| format!("cannot read: {e}"))?;
+    let mut zip =
+        zip::ZipArchive::new(file).map_err(|e| format!("not an .npz (zip) archive: {e}"))?;
+    let name = npyz::npz::file_name_from_array_name(key);
+    let names: Vec<String> = zip
+        .file_names()
+        .filter_map(npyz::npz::array_name_from_file_name)
+        .map(|n| format!("`{n}`"))
+        .collect();
+    let mut entry = match zip.by_name(&name) {
+        Ok(e) => e,
+        Err(_) => {
+            return Err(format!(
+                "no array `{key}`; arrays present: {}",
+                if names.is_empty() {
+                    "(none)".to_string()
+                } else {
+                    names.join(", ")
+                }
+            ))
+        }
+    };
+    let limit = crate::limits::Limits::from_env()
+        .map_err(|e| e.to_string())?
+        .matrix_entries;
+    // The member's declared size bounds what is read (an .npy of more entries than the limit
+    // allows is rejected from its header anyway).
+    let cap = limit.saturating_mul(8).saturating_add(1 << 16);
+    if entry.size() > cap {
+        return Err(format!(
+            "the member is {} bytes, more than a matrix of {limit} entries (set {} to raise the \
+             limit)",
+            entry.size(),
+            crate::limits::Limit::MatrixEntries.env_var()
+        ));
+    }
+    let mut bytes = Vec::new();
+    (&mut entry)
+        .take(cap)
+        .read_to_end(&mut bytes)
+        .map_err(|e| format!("cannot decompress: {e}"))?;
+    parse_npy(&bytes)
+}
+
+/// The shape of an `.npy` header, read with checked arithmetic before the `npyz` crate sees it
+/// (a hostile shape such as `(2**40, 2**40)` must be an error, not an overflow).
+fn npy_shape(bytes: &[u8]) -> Result<Vec<u64>, String> {
     if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
         return Err("not a .npy file (bad magic)".into());
     }
-    let (hlen, start) = match bytes[6] {
+    let (hlen, start): (usize, usize) = match bytes[6] {
         1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
         2 | 3 if bytes.len() >= 12 => (
             u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
@@ -186,36 +296,33 @@ pub fn parse_npy(bytes: &[u8]) -> Result<Mat<f64>, String> {
         v => return Err(format!("unsupported .npy format version {v}")),
     };
     let header = bytes
-        .get(start..start + hlen)
+        .get(start..start.saturating_add(hlen))
         .ok_or("truncated .npy header")?;
-    let header = std::str::from_utf8(header).map_err(|_| "the .npy header is not text")?;
-    let field = |name: &str| -> Result<&str, String> {
-        let key = format!("'{name}':");
-        let at = header
-            .find(&key)
-            .ok_or(format!("the .npy header has no '{name}'"))?;
-        Ok(header[at + key.len()..].trim_start())
-    };
-    let descr = field("descr")?;
-    if !(descr.starts_with("'<f8'") || descr.starts_with("'float64'")) {
-        let shown: String = descr.chars().take_while(|c| *c != ',').collect();
-        return Err(format!(
-            "dtype {shown} is not supported; save the array as little-endian float64"
-        ));
-    }
-    let fortran = field("fortran_order")?.starts_with("True");
-    let shape = field("shape")?;
+    let header = String::from_utf8_lossy(header);
+    let at = header
+        .find("'shape':")
+        .ok_or("the .npy header has no 'shape'")?;
+    let shape = header[at + 8..].trim_start();
     let shape = shape
         .strip_prefix('(')
         .and_then(|s| s.split(')').next())
         .ok_or("malformed shape in the .npy header")?;
-    let dims: Result<Vec<usize>, _> = shape
+    shape
         .split(',')
         .map(str::trim)
         .filter(|s| !s.is_empty())
-        .map(str::parse)
-        .collect();
-    let dims = dims.map_err(|_| format!("malformed shape ({shape})"))?;
+        .map(|s| {
+            s.trim_end_matches('L')
+                .parse::<u64>()
+                .map_err(|_| format!("malformed shape ({shape}) in the .npy header"))
+        })
+        .collect()
+}
+
+/// Parses a NumPy `.npy` buffer holding a 1-D (a column) or 2-D array of float64, float32 or
+/// any integer dtype, in either byte order and either memory order.
+pub fn parse_npy(bytes: &[u8]) -> Result<Mat<f64>, String> {
+    let dims = npy_shape(bytes)?;
     let (nr, nc) = match dims.as_slice() {
         [n] => (*n, 1),
         [r, c] => (*r, *c),
@@ -226,21 +333,85 @@ pub fn parse_npy(bytes: &[u8]) -> Result<Mat<f64>, String> {
             ))
         }
     };
-    let data = &bytes[start + hlen..];
-    if data.len() < nr * nc * 8 {
+    let limit = crate::limits::Limits::from_env()
+        .map_err(|e| e.to_string())?
+        .matrix_entries;
+    let entries = nr.checked_mul(nc).filter(|e| *e <= limit).ok_or_else(|| {
+        format!(
+            "a {nr}×{nc} array has more than {limit} entries (set {} to raise the limit)",
+            crate::limits::Limit::MatrixEntries.env_var()
+        )
+    })?;
+    let npy = npyz::NpyFile::new(bytes).map_err(|e| format!("invalid .npy header: {e}"))?;
+    let (nr, nc, entries) = (nr as usize, nc as usize, entries as usize);
+    let dtype = npy.dtype();
+    let item = dtype.num_bytes().unwrap_or(0).max(1);
+    let data_len = bytes.len().saturating_sub(npy_data_offset(bytes));
+    if data_len < entries.saturating_mul(item) {
         return Err(format!(
-            "truncated data: {} bytes for a {nr}×{nc} float64 array",
-            data.len()
+            "truncated data: {data_len} bytes for a {nr}×{nc} array of {} ({item} bytes each)",
+            dtype.descr()
         ));
     }
-    let at = |k: usize| f64::from_le_bytes(data[8 * k..8 * k + 8].try_into().unwrap_or([0; 8]));
+    let fortran = npy.order() == npyz::Order::Fortran;
+    let flat = read_as_f64(npy, &dtype)?;
     Ok(Mat::from_fn(nr, nc, |i, j| {
         if fortran {
-            at(j * nr + i)
+            flat[j * nr + i]
         } else {
-            at(i * nc + j)
+            flat[i * nc + j]
         }
     }))
+}
+
+/// Offset of the data after the header (validated by [`npy_shape`] before).
+fn npy_data_offset(bytes: &[u8]) -> usize {
+    match bytes.get(6) {
+        Some(1) => 10 + u16::from_le_bytes([bytes[8], bytes[9]]) as usize,
+        _ if bytes.len() >= 12 => {
+            12 + u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize
+        }
+        _ => bytes.len(),
+    }
+}
+
+/// The elements of an `.npy` file as f64 (integers above 2⁵³ lose precision, as in NumPy's
+/// `astype(float)`).
+fn read_as_f64(npy: npyz::NpyFile<&[u8]>, dtype: &npyz::DType) -> Result<Vec<f64>, String> {
+    use npyz::TypeChar;
+    let npyz::DType::Plain(ts) = dtype else {
+        return Err(format!(
+            "dtype {} is a structured type; save a plain numeric array",
+            dtype.descr()
+        ));
+    };
+    let rd = |e: std::io::Error| format!("cannot read the data: {e}");
+    fn conv<T: npyz::Deserialize + Copy>(
+        npy: npyz::NpyFile<&[u8]>,
+        f: impl Fn(T) -> f64,
+    ) -> Result<Vec<f64>, std::io::Error> {
+        Ok(npy.into_vec::<T>()?.into_iter().map(f).collect())
+    }
+    let v = match (ts.type_char(), ts.size_field()) {
+        (TypeChar::Float, 8) => conv::<f64>(npy, |x| x),
+        (TypeChar::Float, 4) => conv::<f32>(npy, f64::from),
+        (TypeChar::Int, 1) => conv::<i8>(npy, f64::from),
+        (TypeChar::Int, 2) => conv::<i16>(npy, f64::from),
+        (TypeChar::Int, 4) => conv::<i32>(npy, f64::from),
+        (TypeChar::Int, 8) => conv::<i64>(npy, |x| x as f64),
+        (TypeChar::Uint, 1) => conv::<u8>(npy, f64::from),
+        (TypeChar::Uint, 2) => conv::<u16>(npy, f64::from),
+        (TypeChar::Uint, 4) => conv::<u32>(npy, f64::from),
+        (TypeChar::Uint, 8) => conv::<u64>(npy, |x| x as f64),
+        _ => {
+            return Err(format!(
+                "dtype {} is not supported; accepted: float64, float32 and integer arrays \
+                 (either byte order)",
+                ts
+            ))
+        }
+    };
+    v.map_err(rd)
 }
 
 fn key_suffix(key: Option<&str>) -> String {

@@ -203,6 +203,13 @@ pub fn parse_values(s: &str) -> Result<Vec<f64>, String> {
         .map(|t| {
             t.parse::<f64>()
                 .map_err(|e| format!("`{t}` is not a number ({e})"))
+                .and_then(|v| {
+                    if v.is_finite() {
+                        Ok(v)
+                    } else {
+                        Err(format!("`{t}` is not a finite number"))
+                    }
+                })
         })
         .collect();
     let vals = vals?;

@@ -1,0 +1,174 @@
+//! Reading a `design --out` file back for `simulate --design`, checked against the config's
+//! model: a design made for another model (or a stale one) is an error, not a simulation.
+//!
+//! For every record `designs.NAME`:
+//!
+//! * every matrix has the shape the config's model implies (n states, m inputs):
+//!   `A, Jc, Rc, Qc` n×n, `B, L, Bc` n×m, `C, K` m×n, `Dc` m×m;
+//! * the recorded plant `A, B, C` and `Dc` equal the config's within [`MODEL_RTOL`]
+//!   (`max |X_rec − X| ≤ MODEL_RTOL · max(max |X|, f64::MIN_POSITIVE)`).
+//!
+//! Errors name the file, the record, the field and the measured discrepancy.
+
+use faer::{Mat, MatRef};
+use phs_lmi::design::DesignRecord;
+
+use crate::pipeline::{designs_from_json, DesignSet, Setup};
+
+/// Relative tolerance of the recorded model matrices against the config's (the JSON round trip
+/// of f64 is exact; the slack covers a model rebuilt on another machine).
+pub const MODEL_RTOL: f64 = 1e-9;
+
+/// A design record that does not fit the config.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DesignFileError {
+    /// The file is not a design file.
+    #[error("{file}: {reason}")]
+    Malformed {
+        /// The file.
+        file: String,
+        /// Why.
+        reason: String,
+    },
+    /// A matrix of the wrong shape.
+    #[error(
+        "{file}: designs.{design}.{field}: has shape {got_r}×{got_c}, the config's model needs \
+         {want_r}×{want_c} (n = {n} states, m = {m} inputs)"
+    )]
+    Shape {
+        /// The file.
+        file: String,
+        /// The record.
+        design: String,
+        /// The matrix.
+        field: &'static str,
+        /// Its rows and columns.
+        got_r: usize,
+        /// Its columns.
+        got_c: usize,
+        /// Expected rows.
+        want_r: usize,
+        /// Expected columns.
+        want_c: usize,
+        /// States of the config's model.
+        n: usize,
+        /// Inputs of the config's model.
+        m: usize,
+    },
+    /// A recorded model matrix that differs from the config's.
+    #[error(
+        "{file}: designs.{design}.{field}: differs from the config's model by {diff:.3e} \
+         (relative, tolerance {MODEL_RTOL:e}): the design was made for another model or \
+         parameters; run `design` again"
+    )]
+    Model {
+        /// The file.
+        file: String,
+        /// The record.
+        design: String,
+        /// The matrix.
+        field: &'static str,
+        /// `max |X_rec − X| / max |X|`.
+        diff: f64,
+    },
+}
+
+/// Parses a design file and checks every record against `setup`'s model.
+pub fn read_designs(setup: &Setup, text: &str, file: &str) -> Result<DesignSet, String> {
+    check_designs(setup, text, file).map_err(|e| e.to_string())?;
+    designs_from_json(text, file)
+}
+
+/// The checks of [`read_designs`] alone.
+pub fn check_designs(setup: &Setup, text: &str, file: &str) -> Result<(), DesignFileError> {
+    let malformed = |reason: String| DesignFileError::Malformed {
+        file: file.to_string(),
+        reason,
+    };
+    let v: serde_json::Value =
+        serde_json::from_str(text).map_err(|e| malformed(format!("invalid JSON: {e}")))?;
+    let designs = v
+        .get("designs")
+        .and_then(|d| d.as_object())
+        .ok_or_else(|| malformed("no `designs` object (not a `design --out` file)".into()))?;
+    for (name, rec) in designs {
+        let rec: DesignRecord = serde_json::from_value(rec.clone())
+            .map_err(|e| malformed(format!("designs.{name}: {e}")))?;
+        check_record(setup, &rec, name, file)?;
+    }
+    Ok(())
+}
+
+fn check_record(
+    setup: &Setup,
+    rec: &DesignRecord,
+    design: &str,
+    file: &str,
+) -> Result<(), DesignFileError> {
+    let phs = &setup.design.phs;
+    let (n, m) = (phs.n(), phs.m());
+    let shapes: [(&'static str, &Mat<f64>, usize, usize); 10] = [
+        ("A", &rec.a, n, n),
+        ("B", &rec.b, n, m),
+        ("C", &rec.c, m, n),
+        ("Dc", &rec.dc, m, m),
+        ("L", &rec.l, n, m),
+        ("K", &rec.k, m, n),
+        ("Jc", &rec.jc, n, n),
+        ("Rc", &rec.rc, n, n),
+        ("Qc", &rec.qc, n, n),
+        ("Bc", &rec.bc, n, m),
+    ];
+    for (field, x, want_r, want_c) in shapes {
+        if (x.nrows(), x.ncols()) != (want_r, want_c) {
+            return Err(DesignFileError::Shape {
+                file: file.to_string(),
+                design: design.to_string(),
+                field,
+                got_r: x.nrows(),
+                got_c: x.ncols(),
+                want_r,
+                want_c,
+                n,
+                m,
+            });
+        }
+    }
+    let a = phs.a();
+    let c = phs.c();
+    let model: [(&'static str, &Mat<f64>, MatRef<'_, f64>); 4] = [
+        ("A", &rec.a, a.as_ref()),
+        ("B", &rec.b, phs.b()),
+        ("C", &rec.c, c.as_ref()),
+        ("Dc", &rec.dc, setup.dc.as_ref()),
+    ];
+    for (field, x, want) in model {
+        let diff = relative_max_diff(x.as_ref(), want);
+        if !(diff <= MODEL_RTOL) {
+            return Err(DesignFileError::Model {
+                file: file.to_string(),
+                design: design.to_string(),
+                field,
+                diff,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// `max |x − y| / max(max |y|, f64::MIN_POSITIVE)` (same shapes; NaN propagates as a failure).
+fn relative_max_diff(x: MatRef<'_, f64>, y: MatRef<'_, f64>) -> f64 {
+    let mut diff = 0.0_f64;
+    let mut scale = f64::MIN_POSITIVE;
+    for j in 0..y.ncols() {
+        for i in 0..y.nrows() {
+            let d = (x[(i, j)] - y[(i, j)]).abs();
+            if d.is_nan() {
+                return f64::NAN;
+            }
+            diff = diff.max(d);
+            scale = scale.max(y[(i, j)].abs());
+        }
+    }
+    diff / scale
+}

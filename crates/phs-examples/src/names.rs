@@ -1,0 +1,63 @@
+//! Names that become parts of file paths (the config's `name`, scenario, design, observer,
+//! feedback, sweep and figure names) are restricted to a safe alphabet:
+//!
+//! * ASCII letters, digits, `_`, `-` and `.`;
+//! * 1 to 64 characters, starting with a letter or a digit (so never `.`, `..` or `-flag`).
+//!
+//! A name with `/`, `\`, a space, a leading dot or any other character is an error when the
+//! config is read, so nothing derived from a name can point outside the output directory.
+
+/// Longest accepted name.
+pub const MAX_NAME_LEN: usize = 64;
+
+/// Why a name is not accepted (`None` when it is).
+pub fn name_problem(name: &str) -> Option<String> {
+    if name.is_empty() {
+        return Some("is empty".into());
+    }
+    if name.len() > MAX_NAME_LEN {
+        return Some(format!(
+            "has {} bytes, at most {MAX_NAME_LEN} are allowed",
+            name.len()
+        ));
+    }
+    if !name.starts_with(|c: char| c.is_ascii_alphanumeric()) {
+        return Some("must start with an ASCII letter or digit".into());
+    }
+    if let Some(c) = name
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.')))
+    {
+        return Some(format!(
+            "contains {c:?}; allowed are ASCII letters, digits, `_`, `-` and `.`"
+        ));
+    }
+    None
+}
+
+/// `Err("name `…` reason")` for a name outside the alphabet.
+pub fn check_name(name: &str) -> Result<(), String> {
+    match name_problem(name) {
+        None => Ok(()),
+        Some(p) => Err(format!("name {name:?} {p} (names become file names)")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn accepts_identifiers_and_rejects_paths() {
+        for ok in ["obsf_lmi", "a", "Delta1-0.5", "x2", "9lives"] {
+            assert!(check_name(ok).is_ok(), "{ok}");
+        }
+        for bad in [
+            "", "../../x", "..", ".hidden", "a/b", "a\\b", "a b", "-rf", "é", "a\0", "_x",
+        ] {
+            assert!(check_name(bad).is_err(), "{bad:?}");
+        }
+        assert!(check_name(&"a".repeat(65)).is_err());
+        assert!(check_name(&"a".repeat(64)).is_ok());
+    }
+}

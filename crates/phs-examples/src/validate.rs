@@ -1,0 +1,517 @@
+//! Checks of a parsed config that need no model: run by [`crate::config::parse_config`], so a
+//! config that passes them has
+//!
+//! * only finite numbers (TOML's `nan` and `inf` are rejected at their key);
+//! * names from the safe alphabet of [`crate::names`];
+//! * resolutions `n_d ≥ 1` and model sizes, step counts and recorded samples within
+//!   [`crate::limits`] (estimated from the config before anything is allocated);
+//! * model parameters whose magnitudes keep every product of the discretization and the LMIs
+//!   finite in f64 ([`MAGNITUDE_RANGE`]);
+//! * time settings, settling band, MEMS check tolerance and sweep values that make sense.
+//!
+//! Every error names the key and is located in the user's file.
+
+use crate::config::{
+    Config, ConfigError, InitialState, LoadedConfig, ModelConfig, SimulationConfig,
+};
+use crate::limits::{Limit, Limits};
+use crate::names::check_name;
+
+/// Model parameters (coefficients, lengths, MEMS constants) must have magnitudes in this range
+/// (or be exactly 0 where 0 is allowed): the discretization and the LMIs multiply a few of them
+/// together (`A = (J − R)Q`, `QᵀΛQ`, `1/h²`), and `(1e100)³` is still a finite f64.
+pub const MAGNITUDE_RANGE: (f64, f64) = (1e-100, 1e100);
+
+/// Runs every check; the first failure is returned.
+pub fn check(loaded: &LoadedConfig) -> Result<(), ConfigError> {
+    check_finite(loaded)?;
+    check_names(loaded)?;
+    let limits = Limits::from_env().map_err(|e| ConfigError {
+        file: loaded.file.clone(),
+        location: None,
+        path: None,
+        message: e.to_string(),
+    })?;
+    check_model(loaded, &limits)?;
+    if let Some(sim) = &loaded.config.simulation {
+        check_simulation(loaded, sim, &limits)?;
+    }
+    check_regress(loaded, &limits)?;
+    check_sweeps(loaded)?;
+    Ok(())
+}
+
+/// Non-fatal remarks on a valid config (printed by the command line on stderr).
+pub fn warnings(loaded: &LoadedConfig) -> Vec<String> {
+    let mut w = Vec::new();
+    if let Some((path, design, plant)) = resolution_keys(&loaded.config) {
+        if plant < design {
+            w.push(
+                loaded
+                    .error(
+                        &format!("{path}.plant_n_d"),
+                        format!(
+                            "warning: the simulation plant ({plant} elements) is coarser than \
+                             the design model ({design} elements)"
+                        ),
+                    )
+                    .to_string(),
+            );
+        }
+    }
+    w
+}
+
+/// The first non-finite float of the raw TOML, with its dotted path.
+fn check_finite(loaded: &LoadedConfig) -> Result<(), ConfigError> {
+    let Ok(doc) = toml_edit::ImDocument::parse(loaded.source.as_str()) else {
+        return Ok(());
+    };
+    let mut found = None;
+    walk_item(doc.as_item(), &mut Vec::new(), &mut found);
+    match found {
+        None => Ok(()),
+        Some((path, v)) => Err(loaded.error(
+            &path,
+            format!("{v} is not a finite number (nan and inf are not accepted)"),
+        )),
+    }
+}
+
+fn walk_item(item: &toml_edit::Item, path: &mut Vec<String>, found: &mut Option<(String, f64)>) {
+    if found.is_some() {
+        return;
+    }
+    match item {
+        toml_edit::Item::Value(v) => walk_value(v, path, found),
+        toml_edit::Item::Table(t) => {
+            for (k, it) in t.iter() {
+                path.push(k.to_string());
+                walk_item(it, path, found);
+                path.pop();
+            }
+        }
+        toml_edit::Item::ArrayOfTables(a) => {
+            for t in a.iter() {
+                for (k, it) in t.iter() {
+                    path.push(k.to_string());
+                    walk_item(it, path, found);
+                    path.pop();
+                }
+            }
+        }
+        toml_edit::Item::None => {}
+    }
+}
+
+fn walk_value(v: &toml_edit::Value, path: &mut Vec<String>, found: &mut Option<(String, f64)>) {
+    if found.is_some() {
+        return;
+    }
+    match v {
+        toml_edit::Value::Float(f) if !f.value().is_finite() => {
+            *found = Some((path.join("."), *f.value()));
+        }
+        toml_edit::Value::Array(a) => {
+            for e in a.iter() {
+                walk_value(e, path, found);
+            }
+        }
+        toml_edit::Value::InlineTable(t) => {
+            for (k, e) in t.iter() {
+                path.push(k.to_string());
+                walk_value(e, path, found);
+                path.pop();
+            }
+        }
+        _ => {}
+    }
+}
+
+fn check_names(loaded: &LoadedConfig) -> Result<(), ConfigError> {
+    let c = &loaded.config;
+    check_name(&c.name).map_err(|m| loaded.error("name", m))?;
+    let tables: [(&str, Vec<&String>); 5] = [
+        ("observer", c.observer.keys().collect()),
+        ("feedback", c.feedback.keys().collect()),
+        ("designs", c.designs.keys().collect()),
+        ("sweep", c.sweep.keys().collect()),
+        ("figures", c.figures.keys().collect()),
+    ];
+    for (table, names) in tables {
+        for n in names {
+            check_name(n).map_err(|m| loaded.error(&format!("{table}.{n}"), m))?;
+        }
+    }
+    if let Some(sim) = &c.simulation {
+        for n in sim.scenarios.keys() {
+            check_name(n).map_err(|m| loaded.error(&format!("simulation.scenarios.{n}"), m))?;
+        }
+    }
+    Ok(())
+}
+
+/// `(table path, design n_d, plant n_d)` of a BC-PHS model.
+fn resolution_keys(c: &Config) -> Option<(&'static str, usize, usize)> {
+    match &c.model {
+        ModelConfig::Timoshenko(t) => Some(("model.timoshenko", t.design_n_d, t.plant_n_d)),
+        ModelConfig::String(s) => Some(("model.string", s.design_n_d, s.plant_n_d)),
+        ModelConfig::Bcphs(b) => Some(("model.bcphs", b.spec.n_d, b.plant_n_d)),
+        _ => None,
+    }
+}
+
+/// Number of state variables of a BC-PHS model (states = variables × n_d).
+fn variables(c: &Config) -> usize {
+    match &c.model {
+        ModelConfig::Timoshenko(_) => 4,
+        ModelConfig::String(_) => 2,
+        ModelConfig::Bcphs(b) => b.spec.variables.len().max(1),
+        _ => 1,
+    }
+}
+
+fn check_model(loaded: &LoadedConfig, limits: &Limits) -> Result<(), ConfigError> {
+    let c = &loaded.config;
+    if let Some((path, design, plant)) = resolution_keys(c) {
+        let design_key = if matches!(c.model, ModelConfig::Bcphs(_)) {
+            format!("{path}.spec.n_d")
+        } else {
+            format!("{path}.design_n_d")
+        };
+        let plant_key = format!("{path}.plant_n_d");
+        let vars = variables(c);
+        check_resolution(
+            loaded,
+            limits,
+            &design_key,
+            design,
+            vars,
+            Limit::DesignStates,
+        )?;
+        check_resolution(loaded, limits, &plant_key, plant, vars, Limit::PlantStates)?;
+    }
+    check_magnitudes(loaded)
+}
+
+fn check_resolution(
+    loaded: &LoadedConfig,
+    limits: &Limits,
+    key: &str,
+    n_d: usize,
+    vars: usize,
+    limit: Limit,
+) -> Result<(), ConfigError> {
+    if n_d == 0 {
+        return Err(loaded.error(key, "must be ≥ 1 (elements per state variable)"));
+    }
+    let estimate = vars as f64 * n_d as f64;
+    limits
+        .check(
+            limit,
+            estimate,
+            format!("{vars} variables × {n_d} elements"),
+        )
+        .map_err(|e| loaded.error(key, e.to_string()))
+}
+
+/// Model parameters by key, for the magnitude check.
+fn model_scalars(c: &Config) -> Vec<(String, Vec<f64>)> {
+    use phs_discretize::Coefficient;
+    let coef = |k: &str, c: &Coefficient| -> (String, Vec<f64>) {
+        let v = match c {
+            Coefficient::Constant(v) => vec![*v],
+            Coefficient::Table(t) => t.iter().map(|p| p[1]).collect(),
+        };
+        (k.to_string(), v)
+    };
+    match &c.model {
+        ModelConfig::Timoshenko(t) => vec![
+            coef("model.timoshenko.T", &t.t),
+            coef("model.timoshenko.rho", &t.rho),
+            coef("model.timoshenko.EI", &t.ei),
+            coef("model.timoshenko.I_rho", &t.i_rho),
+            ("model.timoshenko.a".into(), vec![t.a]),
+            ("model.timoshenko.b".into(), vec![t.b]),
+        ],
+        ModelConfig::String(s) => vec![
+            coef("model.string.T", &s.t),
+            coef("model.string.rho", &s.rho),
+            ("model.string.a".into(), vec![s.a]),
+            ("model.string.b".into(), vec![s.b]),
+        ],
+        ModelConfig::Mems(m) => [
+            ("k1", m.k1),
+            ("k2", m.k2),
+            ("m", m.m),
+            ("epsilon", m.epsilon),
+            ("A_s", m.a_s),
+            ("q_max", m.q_max),
+            ("b", m.b),
+            ("r", m.r),
+            ("q_eq", m.q_eq),
+        ]
+        .into_iter()
+        .map(|(k, v)| (format!("model.mems.{k}"), vec![v]))
+        .collect(),
+        _ => Vec::new(),
+    }
+}
+
+fn check_magnitudes(loaded: &LoadedConfig) -> Result<(), ConfigError> {
+    let (lo, hi) = MAGNITUDE_RANGE;
+    for (key, values) in model_scalars(&loaded.config) {
+        if let Some(v) = values
+            .iter()
+            .find(|v| **v != 0.0 && !(lo..=hi).contains(&v.abs()))
+        {
+            return Err(loaded.error(
+                &key,
+                format!(
+                    "|{v:e}| is outside [{lo:e}, {hi:e}]: products of the model's parameters \
+                     would overflow or underflow f64, which makes the problem ill-posed; \
+                     rescale the units"
+                ),
+            ));
+        }
+    }
+    if let ModelConfig::Mems(m) = &loaded.config.model {
+        if let Some(x) = &m.expect {
+            if !(x.rtol >= 0.0) {
+                return Err(loaded.error(
+                    "model.mems.expect.rtol",
+                    format!("must be a relative tolerance ≥ 0, got {:e}", x.rtol),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A positive finite time (horizon or step) at `key`.
+fn positive_time(loaded: &LoadedConfig, key: &str, v: f64) -> Result<f64, ConfigError> {
+    if v > 0.0 && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(loaded.error(
+            key,
+            format!("must be a positive finite time in s, got {v:e}"),
+        ))
+    }
+}
+
+/// Steps and recorded samples of a run of `horizon` with step `dt` recording every
+/// `interval` seconds, against the limits.
+fn check_run_size(
+    loaded: &LoadedConfig,
+    limits: &Limits,
+    key: &str,
+    horizon: f64,
+    dt: f64,
+    interval: f64,
+) -> Result<(), ConfigError> {
+    let steps = (horizon / dt).round();
+    limits
+        .check(
+            Limit::Steps,
+            steps,
+            format!("horizon / dt = {horizon:e} s / {dt:e} s"),
+        )
+        .map_err(|e| loaded.error(key, e.to_string()))?;
+    let samples = (horizon / interval).floor() + 1.0;
+    limits
+        .check(
+            Limit::Recorded,
+            samples,
+            "horizon / (dt·record_every) (samples of one signal)",
+        )
+        .map_err(|e| loaded.error(key, e.to_string()))
+}
+
+fn check_simulation(
+    loaded: &LoadedConfig,
+    sim: &SimulationConfig,
+    limits: &Limits,
+) -> Result<(), ConfigError> {
+    let horizon = positive_time(loaded, "simulation.horizon", sim.horizon)?;
+    let dt = positive_time(loaded, "simulation.dt", sim.dt)?;
+    if sim.record_every == 0 {
+        return Err(loaded.error("simulation.record_every", "must be ≥ 1"));
+    }
+    if !(sim.settle_band > 0.0 && sim.settle_band < 1.0) {
+        return Err(loaded.error(
+            "simulation.settle_band",
+            format!(
+                "must be a relative band in (0, 1) (0.02 is ±2 % of the initial deviation), got {:e}",
+                sim.settle_band
+            ),
+        ));
+    }
+    let interval = dt * sim.record_every as f64;
+    check_run_size(loaded, limits, "simulation.horizon", horizon, dt, interval)?;
+    check_initial_state(loaded, &sim.initial_state)?;
+    for (name, sc) in &sim.scenarios {
+        let path = format!("simulation.scenarios.{name}");
+        let h = match sc.horizon {
+            Some(h) => positive_time(loaded, &format!("{path}.horizon"), h)?,
+            None => horizon,
+        };
+        let d = match sc.dt {
+            Some(d) => positive_time(loaded, &format!("{path}.dt"), d)?,
+            None => dt,
+        };
+        let key = if sc.horizon.is_some() {
+            format!("{path}.horizon")
+        } else if sc.dt.is_some() {
+            format!("{path}.dt")
+        } else {
+            continue;
+        };
+        check_run_size(loaded, limits, &key, h, d, interval)?;
+    }
+    Ok(())
+}
+
+fn check_initial_state(loaded: &LoadedConfig, s: &InitialState) -> Result<(), ConfigError> {
+    let (key, len) = match s {
+        InitialState::Profile(p) => ("simulation.initial_state.profile", p.len()),
+        InitialState::EquilibriumScale(v) => {
+            ("simulation.initial_state.equilibrium_scale", v.len())
+        }
+        InitialState::Values(v) => ("simulation.initial_state.values", v.len()),
+    };
+    if len == 0 {
+        return Err(loaded.error(key, "is empty"));
+    }
+    Ok(())
+}
+
+fn check_regress(loaded: &LoadedConfig, limits: &Limits) -> Result<(), ConfigError> {
+    let Some(r) = &loaded.config.regress else {
+        return Ok(());
+    };
+    let horizon = positive_time(loaded, "regress.horizon", r.horizon)?;
+    let dt = positive_time(loaded, "regress.dt", r.dt)?;
+    // `regress` records every step.
+    check_run_size(loaded, limits, "regress.horizon", horizon, dt, dt)?;
+    if let Some(pnd) = r.plant_n_d {
+        let vars = variables(&loaded.config);
+        check_resolution(
+            loaded,
+            limits,
+            "regress.plant_n_d",
+            pnd,
+            vars,
+            Limit::PlantStates,
+        )?;
+    }
+    if r.scenarios.is_empty() {
+        return Err(loaded.error("regress.scenarios", "is empty"));
+    }
+    Ok(())
+}
+
+fn check_sweeps(loaded: &LoadedConfig) -> Result<(), ConfigError> {
+    for (name, s) in &loaded.config.sweep {
+        let path = format!("sweep.{name}");
+        if s.values.is_empty() {
+            return Err(loaded.error(
+                &format!("{path}.values"),
+                "is empty; give at least one value",
+            ));
+        }
+        if s.param.is_empty() || s.param.split('.').any(str::is_empty) {
+            return Err(loaded.error(
+                &format!("{path}.param"),
+                format!("`{}` is not a dotted key path", s.param),
+            ));
+        }
+        let known = loaded
+            .config
+            .simulation
+            .as_ref()
+            .is_some_and(|sim| sim.scenarios.contains_key(&s.scenario));
+        if !known {
+            return Err(loaded.error(
+                &format!("{path}.scenario"),
+                format!(
+                    "no scenario `{}` in [simulation.scenarios]; defined: {}",
+                    s.scenario,
+                    scenario_list(&loaded.config)
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn scenario_list(c: &Config) -> String {
+    let names: Vec<String> = c
+        .simulation
+        .iter()
+        .flat_map(|s| s.scenarios.keys())
+        .map(|k| format!("`{k}`"))
+        .collect();
+    if names.is_empty() {
+        "(none)".into()
+    } else {
+        names.join(", ")
+    }
+}
+
+/// A clearer message for serde's "wanted exactly 1 element" on an externally tagged enum
+/// (`[model]` or `initial_state` with two kinds), located at the table; `None` when the raw
+/// text shows no such case.
+pub fn explain_enum_count(text: &str) -> Option<(String, usize, String)> {
+    let doc = toml_edit::ImDocument::parse(text).ok()?;
+    let root = doc.as_table();
+    let cases: [(&[&str], &str); 2] = [
+        (
+            &["model"],
+            "`timoshenko`, `mems`, `linear`, `string`, `bcphs`",
+        ),
+        (
+            &["simulation", "initial_state"],
+            "`profile`, `equilibrium_scale`, `values`",
+        ),
+    ];
+    for (path, allowed) in cases {
+        let mut item: &dyn toml_edit::TableLike = root;
+        let mut span = None;
+        let mut ok = true;
+        for k in path.iter() {
+            match item.get_key_value(k) {
+                Some((key, v)) => {
+                    span = v.span().or_else(|| key.span()).or(span);
+                    match v.as_table_like() {
+                        Some(t) => item = t,
+                        None => {
+                            ok = false;
+                            break;
+                        }
+                    }
+                }
+                None => {
+                    ok = false;
+                    break;
+                }
+            }
+        }
+        if !ok || item.len() == 1 {
+            continue;
+        }
+        let found: Vec<String> = item.iter().map(|(k, _)| format!("`{k}`")).collect();
+        let offset = span.map_or(0, |s| s.start);
+        let msg = if found.is_empty() {
+            format!("needs exactly one of {allowed}; found none")
+        } else {
+            format!(
+                "needs exactly one of {allowed}; found {}: {}",
+                found.len(),
+                found.join(", ")
+            )
+        };
+        return Some((path.join("."), offset, msg));
+    }
+    None
+}
