@@ -644,7 +644,9 @@ fn parse_error(text: &str, file: &Path, e: &toml::de::Error) -> ConfigError {
     ConfigError {
         file: file.to_path_buf(),
         location: e.span().map(|s| line_col(text, s.start)),
-        path: None,
+        path: e
+            .span()
+            .and_then(|s| crate::validate::key_at(text, s.start)),
         message: message.to_string(),
     }
 }

@@ -196,6 +196,16 @@ fn err(loaded: &LoadedConfig, path: &str, msg: impl Into<String>) -> String {
     loaded.error(path, msg).to_string()
 }
 
+/// `e` if it is already located in the config's file, else `e` located at `path`.
+fn located(loaded: &LoadedConfig, path: &str, e: impl ToString) -> String {
+    let e = e.to_string();
+    if e.starts_with(&loaded.file.display().to_string()) {
+        e
+    } else {
+        err(loaded, path, e)
+    }
+}
+
 /// Required definiteness of a parameter matrix.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Def {
@@ -346,10 +356,24 @@ impl Setup {
                         natural_annihilator(&self.design.phs.c())
                             .map_err(|e| err(&self.loaded, &format!("{path}.B_perp"), e))?,
                     ),
-                    Some(BPerpChoice::Matrix(src)) => BPerp::Given(
-                        src.load(&self.loaded.base_dir)
-                            .map_err(|e| err(&self.loaded, &format!("{path}.B_perp"), e))?,
-                    ),
+                    Some(BPerpChoice::Matrix(src)) => {
+                        let bp = src
+                            .load(&self.loaded.base_dir)
+                            .map_err(|e| err(&self.loaded, &format!("{path}.B_perp"), e))?;
+                        if (bp.nrows(), bp.ncols()) != (n - m, n) {
+                            return Err(err(
+                                &self.loaded,
+                                &format!("{path}.B_perp"),
+                                format!(
+                                    "has shape {}×{}, the annihilator of C needs (n − m)×n = {}×{n}",
+                                    bp.nrows(),
+                                    bp.ncols(),
+                                    n - m
+                                ),
+                            ));
+                        }
+                        BPerp::Given(bp)
+                    }
                 };
                 let params = Corollary1Params {
                     lambda1: l1,
@@ -681,15 +705,15 @@ impl Setup {
                 })?;
                 let obs = obs
                     .as_ref()
-                    .map_err(|e| format!("{path}: observer `{o}` failed: {e}"))?;
+                    .map_err(|e| err(&self.loaded, &path, format!("observer `{o}` failed: {e}")))?;
                 let observer =
                     Observer::luenberger(&self.design.phs, obs.gain.l.as_ref(), self.dc.as_ref())
-                        .map_err(|e| format!("{path}: {e}"))?;
+                        .map_err(|e| located(&self.loaded, &path, e))?;
                 let law = ControlLaw::FeedthroughOnly {
                     dc: self.dc.clone(),
                 };
                 self.simulate(plant, observer, &law, time)
-                    .map_err(|e| format!("{path}: {e}"))
+                    .map_err(|e| located(&self.loaded, &path, e))
             }
             Law::Obsf => {
                 let dn = sc.design.as_ref().ok_or_else(|| {
@@ -708,12 +732,12 @@ impl Setup {
                 })?;
                 let d = d
                     .as_ref()
-                    .map_err(|e| format!("{path}: design `{dn}` failed: {e}"))?;
+                    .map_err(|e| err(&self.loaded, &path, format!("design `{dn}` failed: {e}")))?;
                 let observer = Observer::from_controller(&d.controller, self.design.phs.b())
-                    .map_err(|e| format!("{path}: {e}"))?;
+                    .map_err(|e| located(&self.loaded, &path, e))?;
                 let law = ControlLaw::obsf(&d.controller);
                 self.simulate(plant, observer, &law, time)
-                    .map_err(|e| format!("{path}: {e}"))
+                    .map_err(|e| located(&self.loaded, &path, e))
             }
         }
     }

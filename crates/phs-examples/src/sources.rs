@@ -74,7 +74,11 @@ impl MatrixSource {
     /// Loads the matrix; errors are reasons naming the file and what is wrong.
     pub fn load(&self, base_dir: &Path) -> Result<Mat<f64>, String> {
         match self {
-            MatrixSource::Inline(rows) => rows_to_mat(rows),
+            MatrixSource::Inline(rows) => {
+                let m = rows_to_mat(rows)?;
+                check_entries(&m)?;
+                Ok(m)
+            }
             MatrixSource::File(f) => {
                 let path = if f.file.is_absolute() {
                     f.file.clone()
@@ -474,8 +478,194 @@ mod tests {
         std::fs::write(dir.join("bad.csv"), "1, 2\n3, x\n").unwrap();
         let err = load_file(&dir.join("bad.csv"), None).unwrap_err();
         assert!(err.contains("bad.csv:2") && err.contains("`x`"), "{err}");
-        let err = load_file(&dir.join("m.txt"), None).unwrap_err();
-        assert!(err.contains("allowed: .json, .csv, .npy"), "{err}");
+        let err = load_file(&dir.join("m.mat"), None).unwrap_err();
+        assert!(
+            err.contains("allowed: .json, .csv, .txt, .npy, .npz"),
+            "{err}"
+        );
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// An .npy of `descr` with raw data bytes (NEP 1 layout, format version `v`).
+    fn npy_bytes(descr: &str, fortran: bool, shape: &str, data: &[u8], v: u8) -> Vec<u8> {
+        let f = if fortran { "True" } else { "False" };
+        let mut h = format!("{{'descr': '{descr}', 'fortran_order': {f}, 'shape': {shape}, }}");
+        let pre = if v == 1 { 10 } else { 12 };
+        while (pre + h.len() + 1) % 64 != 0 {
+            h.push(' ');
+        }
+        h.push('\n');
+        let mut b = b"\x93NUMPY".to_vec();
+        b.extend_from_slice(&[v, 0]);
+        if v == 1 {
+            b.extend_from_slice(&(h.len() as u16).to_le_bytes());
+        } else {
+            b.extend_from_slice(&(h.len() as u32).to_le_bytes());
+        }
+        b.extend_from_slice(h.as_bytes());
+        b.extend_from_slice(data);
+        b
+    }
+
+    fn expect_1234(m: &Mat<f64>, what: &str) {
+        assert_eq!((m.nrows(), m.ncols()), (2, 2), "{what}");
+        let got = [m[(0, 0)], m[(0, 1)], m[(1, 0)], m[(1, 1)]];
+        assert_eq!(got, [1.0, 2.0, 3.0, 4.0], "{what}");
+    }
+
+    #[test]
+    fn reads_every_numpy_dtype_byte_order_and_memory_order() {
+        let c_order = [1.0, 2.0, 3.0, 4.0];
+        let f_order = [1.0, 3.0, 2.0, 4.0];
+        let cases: Vec<(&str, Vec<u8>, bool)> = vec![
+            (
+                "<f8",
+                c_order.iter().flat_map(|v: &f64| v.to_le_bytes()).collect(),
+                false,
+            ),
+            (
+                ">f8",
+                c_order.iter().flat_map(|v: &f64| v.to_be_bytes()).collect(),
+                false,
+            ),
+            (
+                "<f8",
+                f_order.iter().flat_map(|v: &f64| v.to_le_bytes()).collect(),
+                true,
+            ),
+            (
+                "<f4",
+                c_order
+                    .iter()
+                    .flat_map(|v| (*v as f32).to_le_bytes())
+                    .collect(),
+                false,
+            ),
+            (
+                ">f4",
+                f_order
+                    .iter()
+                    .flat_map(|v| (*v as f32).to_be_bytes())
+                    .collect(),
+                true,
+            ),
+            (
+                "<i8",
+                c_order
+                    .iter()
+                    .flat_map(|v| (*v as i64).to_le_bytes())
+                    .collect(),
+                false,
+            ),
+            (
+                ">i4",
+                c_order
+                    .iter()
+                    .flat_map(|v| (*v as i32).to_be_bytes())
+                    .collect(),
+                false,
+            ),
+            (
+                "<i2",
+                c_order
+                    .iter()
+                    .flat_map(|v| (*v as i16).to_le_bytes())
+                    .collect(),
+                false,
+            ),
+            (
+                "|i1",
+                c_order.iter().map(|v| *v as i8 as u8).collect(),
+                false,
+            ),
+            ("|u1", c_order.iter().map(|v| *v as u8).collect(), false),
+            (
+                "<u2",
+                c_order
+                    .iter()
+                    .flat_map(|v| (*v as u16).to_le_bytes())
+                    .collect(),
+                false,
+            ),
+            (
+                ">u8",
+                c_order
+                    .iter()
+                    .flat_map(|v| (*v as u64).to_be_bytes())
+                    .collect(),
+                false,
+            ),
+        ];
+        for (descr, data, fortran) in cases {
+            for v in [1, 2] {
+                let b = npy_bytes(descr, fortran, "(2, 2)", &data, v);
+                let m = parse_npy(&b).unwrap_or_else(|e| panic!("{descr} v{v}: {e}"));
+                expect_1234(&m, descr);
+            }
+        }
+        let col = npy_bytes(
+            "<i8",
+            false,
+            "(3,)",
+            &[7i64, 8, 9].map(i64::to_le_bytes).concat(),
+            1,
+        );
+        let m = parse_npy(&col).unwrap();
+        assert_eq!((m.nrows(), m.ncols(), m[(2, 0)]), (3, 1, 9.0));
+        let huge = npy_bytes("<f8", false, "(1099511627776, 1099511627776)", &[], 1);
+        let e = parse_npy(&huge).unwrap_err();
+        assert!(e.contains("PHS_OBSF_MAX_MATRIX_ENTRIES"), "{e}");
+        let overflow = npy_bytes("<f8", false, "(18446744073709551615, 3)", &[], 1);
+        assert!(parse_npy(&overflow).is_err());
+    }
+
+    #[test]
+    fn reads_npz_archives_stored_and_deflated() {
+        let dir = std::env::temp_dir().join(format!("phs-examples-npz-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let data: Vec<u8> = [1.0f64, 2.0, 3.0, 4.0]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        for (name, method) in [
+            ("stored.npz", zip::CompressionMethod::Stored),
+            ("deflated.npz", zip::CompressionMethod::Deflated),
+        ] {
+            let f = std::fs::File::create(dir.join(name)).unwrap();
+            let mut z = zip::ZipWriter::new(f);
+            let opts = zip::write::SimpleFileOptions::default().compression_method(method);
+            for key in ["Q", "R"] {
+                z.start_file(format!("{key}.npy"), opts).unwrap();
+                std::io::Write::write_all(&mut z, &npy_bytes("<f8", false, "(2, 2)", &data, 1))
+                    .unwrap();
+            }
+            z.finish().unwrap();
+            let m = load_file(&dir.join(name), Some("R")).unwrap();
+            expect_1234(&m, name);
+            let e = load_file(&dir.join(name), Some("B")).unwrap_err();
+            assert!(e.contains("no array `B`; arrays present: `Q`, `R`"), "{e}");
+            let e = load_file(&dir.join(name), None).unwrap_err();
+            assert!(e.contains("needs `key"), "{e}");
+        }
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn text_matrices_accept_commas_semicolons_tabs_and_spaces() {
+        for text in [
+            "1, 2\n3, 4\n",
+            "1;2\n3;4\n",
+            "1\t2\n3\t4\n",
+            "1 2\n3 4\n",
+            "# np.savetxt\n1.000000000000000000e+00 2.000000000000000000e+00\n3e0    4e0\n",
+            "  1 ,\t2\n3 ; 4  # comment\n",
+        ] {
+            let m = parse_text(text).unwrap_or_else(|e| panic!("{text:?}: {e}"));
+            expect_1234(&m, text);
+        }
+        let e = parse_text("1,,2\n").unwrap_err();
+        assert!(e.contains(":1: empty entry"), "{e}");
+        let e = parse_text("1 2\n3\n").unwrap_err();
+        assert!(e.contains("row 1 has 1 entries"), "{e}");
     }
 }

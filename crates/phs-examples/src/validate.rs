@@ -1,12 +1,11 @@
 //! Checks of a parsed config that need no model: run by [`crate::config::parse_config`], so a
 //! config that passes them has
 //!
-//! * only finite numbers (TOML's `nan` and `inf` are rejected at their key);
+//! * only finite numbers (TOML's `nan` and `inf` are rejected at their key), each 0 or of a
+//!   magnitude in [`MAGNITUDE_RANGE`], so that products of parameters stay finite;
 //! * names from the safe alphabet of [`crate::names`];
 //! * resolutions `n_d ≥ 1` and model sizes, step counts and recorded samples within
 //!   [`crate::limits`] (estimated from the config before anything is allocated);
-//! * model parameters whose magnitudes keep every product of the discretization and the LMIs
-//!   finite in f64 ([`MAGNITUDE_RANGE`]);
 //! * time settings, settling band, MEMS check tolerance and sweep values that make sense.
 //!
 //! Every error names the key and is located in the user's file.
@@ -17,9 +16,9 @@ use crate::config::{
 use crate::limits::{Limit, Limits};
 use crate::names::check_name;
 
-/// Model parameters (coefficients, lengths, MEMS constants) must have magnitudes in this range
-/// (or be exactly 0 where 0 is allowed): the discretization and the LMIs multiply a few of them
-/// together (`A = (J − R)Q`, `QᵀΛQ`, `1/h²`), and `(1e100)³` is still a finite f64.
+/// Every number of a config (and every matrix entry) must be 0 or have a magnitude in this
+/// range: the discretization and the LMIs multiply a few of them together (`A = (J − R)Q`,
+/// `QᵀΛQ`, `1/h²`), and `(1e100)³` is still a finite f64.
 pub const MAGNITUDE_RANGE: (f64, f64) = (1e-100, 1e100);
 
 /// Runs every check; the first failure is returned.
@@ -69,13 +68,73 @@ fn check_finite(loaded: &LoadedConfig) -> Result<(), ConfigError> {
     };
     let mut found = None;
     walk_item(doc.as_item(), &mut Vec::new(), &mut found);
+    let (lo, hi) = MAGNITUDE_RANGE;
     match found {
         None => Ok(()),
+        Some((path, v)) if !v.is_finite() => Err(loaded.error(
+            &path,
+            format!(
+                "{} is not a finite number (nan and inf are not accepted)",
+                toml_spelling(v)
+            ),
+        )),
         Some((path, v)) => Err(loaded.error(
             &path,
-            format!("{v} is not a finite number (nan and inf are not accepted)"),
+            format!(
+                "|{v:e}| is outside [{lo:e}, {hi:e}]: products with it overflow or underflow \
+                 f64, which makes the problem ill-posed; rescale the units"
+            ),
         )),
     }
+}
+
+/// `nan`, `inf`, `-inf` as written in TOML.
+fn toml_spelling(v: f64) -> &'static str {
+    if v.is_nan() {
+        "nan"
+    } else if v > 0.0 {
+        "inf"
+    } else {
+        "-inf"
+    }
+}
+
+/// The dotted path of the innermost key whose value spans `offset` in `text` (for serde errors,
+/// which carry a span but not the key).
+pub fn key_at(text: &str, offset: usize) -> Option<String> {
+    let doc = toml_edit::ImDocument::parse(text).ok()?;
+    let mut best: Option<(usize, String)> = None;
+    key_at_table(doc.as_table(), offset, &mut Vec::new(), &mut best);
+    best.map(|(_, p)| p)
+}
+
+fn key_at_table(
+    t: &dyn toml_edit::TableLike,
+    offset: usize,
+    path: &mut Vec<String>,
+    best: &mut Option<(usize, String)>,
+) {
+    for (k, item) in t.iter() {
+        path.push(k.to_string());
+        if let Some(span) = item.span() {
+            if span.contains(&offset) || span.start == offset {
+                let len = span.end - span.start;
+                if best.as_ref().is_none_or(|(l, _)| len <= *l) {
+                    *best = Some((len, path.join(".")));
+                }
+            }
+        }
+        if let Some(inner) = item.as_table_like() {
+            key_at_table(inner, offset, path, best);
+        }
+        path.pop();
+    }
+}
+
+/// Finite, and 0 or of a magnitude in [`MAGNITUDE_RANGE`].
+fn acceptable(v: f64) -> bool {
+    let (lo, hi) = MAGNITUDE_RANGE;
+    v.is_finite() && (v == 0.0 || (lo..=hi).contains(&v.abs()))
 }
 
 fn walk_item(item: &toml_edit::Item, path: &mut Vec<String>, found: &mut Option<(String, f64)>) {
@@ -109,7 +168,7 @@ fn walk_value(v: &toml_edit::Value, path: &mut Vec<String>, found: &mut Option<(
         return;
     }
     match v {
-        toml_edit::Value::Float(f) if !f.value().is_finite() => {
+        toml_edit::Value::Float(f) if !acceptable(*f.value()) => {
             *found = Some((path.join("."), *f.value()));
         }
         toml_edit::Value::Array(a) => {
@@ -128,6 +187,29 @@ fn walk_value(v: &toml_edit::Value, path: &mut Vec<String>, found: &mut Option<(
     }
 }
 
+/// An error at `table.NAME`, located at the name's key (or its table when the name itself,
+/// e.g. one containing dots, cannot be looked up as a path).
+fn name_error(loaded: &LoadedConfig, table: &str, name: &str, message: String) -> ConfigError {
+    let full = format!("{table}.{name}");
+    let location = crate::config::locate(&loaded.source, &full)
+        .or_else(|| locate_quoted_key(&loaded.source, name))
+        .or_else(|| crate::config::locate(&loaded.source, table));
+    ConfigError {
+        file: loaded.file.clone(),
+        location,
+        path: Some(format!("{table}.{name:?}")),
+        message,
+    }
+}
+
+/// The first line and column where `name` appears as a quoted key.
+fn locate_quoted_key(src: &str, name: &str) -> Option<(usize, usize)> {
+    let quoted = format!("{name:?}");
+    src.find(&quoted)
+        .or_else(|| src.find(&format!("'{name}'")))
+        .map(|o| crate::config::line_col(src, o))
+}
+
 fn check_names(loaded: &LoadedConfig) -> Result<(), ConfigError> {
     let c = &loaded.config;
     check_name(&c.name).map_err(|m| loaded.error("name", m))?;
@@ -140,12 +222,12 @@ fn check_names(loaded: &LoadedConfig) -> Result<(), ConfigError> {
     ];
     for (table, names) in tables {
         for n in names {
-            check_name(n).map_err(|m| loaded.error(&format!("{table}.{n}"), m))?;
+            check_name(n).map_err(|m| name_error(loaded, table, n, m))?;
         }
     }
     if let Some(sim) = &c.simulation {
         for n in sim.scenarios.keys() {
-            check_name(n).map_err(|m| loaded.error(&format!("simulation.scenarios.{n}"), m))?;
+            check_name(n).map_err(|m| name_error(loaded, "simulation.scenarios", n, m))?;
         }
     }
     Ok(())
@@ -191,7 +273,15 @@ fn check_model(loaded: &LoadedConfig, limits: &Limits) -> Result<(), ConfigError
         )?;
         check_resolution(loaded, limits, &plant_key, plant, vars, Limit::PlantStates)?;
     }
-    check_magnitudes(loaded)
+    if let ModelConfig::Linear(l) = &c.model {
+        if let crate::sources::MatrixSource::Inline(rows) = &l.j {
+            let n = rows.len();
+            limits
+                .check(Limit::DesignStates, n as f64, format!("J has {n} rows"))
+                .map_err(|e| loaded.error("model.linear.J", e.to_string()))?;
+        }
+    }
+    check_tolerances(loaded)
 }
 
 fn check_resolution(
@@ -215,66 +305,8 @@ fn check_resolution(
         .map_err(|e| loaded.error(key, e.to_string()))
 }
 
-/// Model parameters by key, for the magnitude check.
-fn model_scalars(c: &Config) -> Vec<(String, Vec<f64>)> {
-    use phs_discretize::Coefficient;
-    let coef = |k: &str, c: &Coefficient| -> (String, Vec<f64>) {
-        let v = match c {
-            Coefficient::Constant(v) => vec![*v],
-            Coefficient::Table(t) => t.iter().map(|p| p[1]).collect(),
-        };
-        (k.to_string(), v)
-    };
-    match &c.model {
-        ModelConfig::Timoshenko(t) => vec![
-            coef("model.timoshenko.T", &t.t),
-            coef("model.timoshenko.rho", &t.rho),
-            coef("model.timoshenko.EI", &t.ei),
-            coef("model.timoshenko.I_rho", &t.i_rho),
-            ("model.timoshenko.a".into(), vec![t.a]),
-            ("model.timoshenko.b".into(), vec![t.b]),
-        ],
-        ModelConfig::String(s) => vec![
-            coef("model.string.T", &s.t),
-            coef("model.string.rho", &s.rho),
-            ("model.string.a".into(), vec![s.a]),
-            ("model.string.b".into(), vec![s.b]),
-        ],
-        ModelConfig::Mems(m) => [
-            ("k1", m.k1),
-            ("k2", m.k2),
-            ("m", m.m),
-            ("epsilon", m.epsilon),
-            ("A_s", m.a_s),
-            ("q_max", m.q_max),
-            ("b", m.b),
-            ("r", m.r),
-            ("q_eq", m.q_eq),
-        ]
-        .into_iter()
-        .map(|(k, v)| (format!("model.mems.{k}"), vec![v]))
-        .collect(),
-        _ => Vec::new(),
-    }
-}
-
-fn check_magnitudes(loaded: &LoadedConfig) -> Result<(), ConfigError> {
-    let (lo, hi) = MAGNITUDE_RANGE;
-    for (key, values) in model_scalars(&loaded.config) {
-        if let Some(v) = values
-            .iter()
-            .find(|v| **v != 0.0 && !(lo..=hi).contains(&v.abs()))
-        {
-            return Err(loaded.error(
-                &key,
-                format!(
-                    "|{v:e}| is outside [{lo:e}, {hi:e}]: products of the model's parameters \
-                     would overflow or underflow f64, which makes the problem ill-posed; \
-                     rescale the units"
-                ),
-            ));
-        }
-    }
+/// Magnitudes are checked on the raw text by [`check_finite`]; the MEMS check tolerance here.
+fn check_tolerances(loaded: &LoadedConfig) -> Result<(), ConfigError> {
     if let ModelConfig::Mems(m) = &loaded.config.model {
         if let Some(x) = &m.expect {
             if !(x.rtol >= 0.0) {
