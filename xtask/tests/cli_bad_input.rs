@@ -158,7 +158,7 @@ fn regress_with_a_zero_step_names_the_key() {
     ]);
     let err = text(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    let line = line_of(&cfg, "dt = 0\n");
+    let line = cfg.lines().position(|l| l == "dt = 0").expect("dt line") + 1;
     assert!(
         err.contains(&format!("cfg.toml:{line}:")) && err.contains("regress.dt"),
         "{err}"
