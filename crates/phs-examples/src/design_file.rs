@@ -144,7 +144,7 @@ fn check_record(
     ];
     for (field, x, want) in model {
         let diff = relative_max_diff(x.as_ref(), want);
-        if !(diff <= MODEL_RTOL) {
+        if diff.is_nan() || diff > MODEL_RTOL {
             return Err(DesignFileError::Model {
                 file: file.to_string(),
                 design: design.to_string(),

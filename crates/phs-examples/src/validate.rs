@@ -309,7 +309,7 @@ fn check_resolution(
 fn check_tolerances(loaded: &LoadedConfig) -> Result<(), ConfigError> {
     if let ModelConfig::Mems(m) = &loaded.config.model {
         if let Some(x) = &m.expect {
-            if !(x.rtol >= 0.0) {
+            if x.rtol.is_nan() || x.rtol < 0.0 {
                 return Err(loaded.error(
                     "model.mems.expect.rtol",
                     format!("must be a relative tolerance ≥ 0, got {:e}", x.rtol),
