@@ -344,6 +344,9 @@ pub(crate) fn design_options(bar: Option<&ProgressBar>) -> DesignOptions {
 
 pub(crate) fn load(path: &Path) -> Result<Setup, String> {
     let l = load_config(path).map_err(|e| e.to_string())?;
+    for w in phs_examples::validate::warnings(&l) {
+        eprintln!("{w}");
+    }
     Setup::new(l)
 }
 

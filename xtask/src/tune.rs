@@ -702,7 +702,7 @@ mod tests {
         let csv = std::fs::read_to_string(dir.join("tune_d1.csv")).unwrap();
         assert_eq!(csv.lines().count(), 14);
         // `simulate --design` reads the best design and reproduces the best closed loop.
-        let set = crate::simulate::set_from_file(&dir.join("tune_d1_design.json")).unwrap();
+        let set = crate::simulate::set_from_file(&setup, &dir.join("tune_d1_design.json")).unwrap();
         let plant = setup.plant(None).unwrap();
         let sim = setup.run_scenario(&plant, &set, "obsf_lmi", None).unwrap();
         let best = r.outcome.best().standing.objective().unwrap();

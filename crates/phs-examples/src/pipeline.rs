@@ -198,6 +198,16 @@ fn err(loaded: &LoadedConfig, path: &str, msg: impl Into<String>) -> String {
     loaded.error(path, msg).to_string()
 }
 
+/// `e` if it is already located in the config's file, else `e` located at `path`.
+fn located(loaded: &LoadedConfig, path: &str, e: impl ToString) -> String {
+    let e = e.to_string();
+    if e.starts_with(&loaded.file.display().to_string()) {
+        e
+    } else {
+        err(loaded, path, e)
+    }
+}
+
 /// Required definiteness of a parameter matrix.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Def {
@@ -349,10 +359,24 @@ impl Setup {
                         natural_annihilator(&self.design.phs.c())
                             .map_err(|e| err(&self.loaded, &format!("{path}.B_perp"), e))?,
                     ),
-                    Some(BPerpChoice::Matrix(src)) => BPerp::Given(
-                        src.load(&self.loaded.base_dir)
-                            .map_err(|e| err(&self.loaded, &format!("{path}.B_perp"), e))?,
-                    ),
+                    Some(BPerpChoice::Matrix(src)) => {
+                        let bp = src
+                            .load(&self.loaded.base_dir)
+                            .map_err(|e| err(&self.loaded, &format!("{path}.B_perp"), e))?;
+                        if (bp.nrows(), bp.ncols()) != (n - m, n) {
+                            return Err(err(
+                                &self.loaded,
+                                &format!("{path}.B_perp"),
+                                format!(
+                                    "has shape {}×{}, the annihilator of C needs (n − m)×n = {}×{n}",
+                                    bp.nrows(),
+                                    bp.ncols(),
+                                    n - m
+                                ),
+                            ));
+                        }
+                        BPerp::Given(bp)
+                    }
                 };
                 let params = Corollary1Params {
                     lambda1: l1,
@@ -732,15 +756,15 @@ impl Setup {
                 })?;
                 let obs = obs
                     .as_ref()
-                    .map_err(|e| format!("{path}: observer `{o}` failed: {e}"))?;
+                    .map_err(|e| err(&self.loaded, &path, format!("observer `{o}` failed: {e}")))?;
                 let observer =
                     Observer::luenberger(&self.design.phs, obs.gain.l.as_ref(), self.dc.as_ref())
-                        .map_err(|e| format!("{path}: {e}"))?;
+                        .map_err(|e| located(&self.loaded, &path, e))?;
                 let law = ControlLaw::FeedthroughOnly {
                     dc: self.dc.clone(),
                 };
                 self.simulate(plant, observer, &law, time)
-                    .map_err(|e| format!("{path}: {e}"))
+                    .map_err(|e| located(&self.loaded, &path, e))
             }
             Law::Obsf => {
                 let dn = sc.design.as_ref().ok_or_else(|| {
@@ -759,12 +783,12 @@ impl Setup {
                 })?;
                 let d = d
                     .as_ref()
-                    .map_err(|e| format!("{path}: design `{dn}` failed: {e}"))?;
+                    .map_err(|e| err(&self.loaded, &path, format!("design `{dn}` failed: {e}")))?;
                 let observer = Observer::from_controller(&d.controller, self.design.phs.b())
-                    .map_err(|e| format!("{path}: {e}"))?;
+                    .map_err(|e| located(&self.loaded, &path, e))?;
                 let law = ControlLaw::obsf(&d.controller);
                 self.simulate(plant, observer, &law, time)
-                    .map_err(|e| format!("{path}: {e}"))
+                    .map_err(|e| located(&self.loaded, &path, e))
             }
         }
     }
@@ -793,7 +817,7 @@ impl Setup {
             return Err(err(
                 &self.loaded,
                 "simulation",
-                format!("needs horizon > 0 and dt > 0, got {horizon}, {dt}"),
+                format!("needs horizon > 0 and dt > 0, got {horizon:e}, {dt:e}"),
             ));
         }
         let steps_f = horizon / dt;
@@ -802,15 +826,24 @@ impl Setup {
             return Err(err(
                 &self.loaded,
                 "simulation.dt",
-                format!("horizon {horizon} is not a whole number of steps of {dt}"),
+                format!("horizon {horizon:e} s is not a whole number of steps of {dt:e} s"),
             ));
         }
+        let limits = crate::limits::Limits::from_env().map_err(|e| e.to_string())?;
+        limits
+            .check(
+                crate::limits::Limit::Steps,
+                n_steps as f64,
+                format!("horizon / dt = {horizon:e} s / {dt:e} s"),
+            )
+            .map_err(|e| err(&self.loaded, "simulation.horizon", e.to_string()))?;
         if record_every == 0 {
             return Err(err(&self.loaded, "simulation.record_every", "must be ≥ 1"));
         }
         let nd = self.design.phs.n();
         let mut rec = Recording::new(record_every);
         let t0 = Instant::now();
+        let limits_rec = (limits, n_steps / record_every + 1);
         let (traj, target) = match plant {
             PlantModel::Linear {
                 plant, outputs, x0, ..
@@ -834,6 +867,7 @@ impl Setup {
                 let xh0 = vec![0.0; nd];
                 let lp = phs_sim::LinearClosedLoop::new(plant, observer, law, dt)
                     .map_err(|e| e.to_string())?;
+                check_recording(&self.loaded, limits_rec, &rec)?;
                 let tr = lp
                     .simulate(x0, &xh0, n_steps, &Reference::Zero, &rec)
                     .map_err(|e| e.to_string())?;
@@ -861,6 +895,7 @@ impl Setup {
                 };
                 let lp = NonlinearClosedLoop::new(mems, observer, law, op, dt, opts)
                     .map_err(|e| e.to_string())?;
+                check_recording(&self.loaded, limits_rec, &rec)?;
                 let tr = lp
                     .simulate(x0, &dxh0, n_steps, &Reference::Zero, &rec)
                     .map_err(|e| e.to_string())?;
@@ -902,6 +937,22 @@ impl Setup {
             seconds,
         })
     }
+}
+
+/// The recorded values (samples × (signals + time)) against the limit, before the run.
+fn check_recording(
+    loaded: &LoadedConfig,
+    (limits, samples): (crate::limits::Limits, usize),
+    rec: &Recording,
+) -> Result<(), String> {
+    let signals = rec.probes.len() + 1;
+    limits
+        .check(
+            crate::limits::Limit::Recorded,
+            samples as f64 * signals as f64,
+            format!("{samples} samples × {signals} signals"),
+        )
+        .map_err(|e| err(loaded, "simulation.record_every", e.to_string()))
 }
 
 fn add_io_probes(mut rec: Recording, m: usize) -> Recording {

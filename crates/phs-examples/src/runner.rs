@@ -123,6 +123,18 @@ pub fn sweep_point(
     value: f64,
     opts: &DesignOptions,
 ) -> Result<serde_json::Value, String> {
+    let at = |e: String| format!("at {param} = {value:e}: {e}");
+    sweep_point_at(base, base_observers, scenario, param, value, opts).map_err(at)
+}
+
+fn sweep_point_at(
+    base: &Setup,
+    base_observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
+    scenario: &str,
+    param: &str,
+    value: f64,
+    opts: &DesignOptions,
+) -> Result<serde_json::Value, String> {
     let loaded = with_param(&base.loaded, param, value).map_err(|e| e.to_string())?;
     Ok(point_run(base, base_observers, loaded, scenario, opts)?.to_json())
 }
@@ -236,6 +248,9 @@ pub fn regress_measure(setup: &Setup, opts: &DesignOptions) -> Result<BaselineMe
                 .map(|(k, v)| (k, toml::Value::Float(v)))
                 .collect();
         }
+        if let Err(e) = d {
+            eprintln!("regress: design `{name}` failed: {e}");
+        }
         m.insert("status".into(), status(d.is_ok()));
         per.insert(format!("design.{name}"), m);
     }
@@ -247,6 +262,9 @@ pub fn regress_measure(setup: &Setup, opts: &DesignOptions) -> Result<BaselineMe
         .collect();
     for (s, r) in sims {
         let mut m = r.as_ref().map(sim_metrics).unwrap_or_default();
+        if let Err(e) = &r {
+            eprintln!("regress: scenario `{s}` failed: {e}");
+        }
         m.insert("status".into(), status(r.is_ok()));
         per.insert(format!("scenario.{s}"), m);
     }
