@@ -230,8 +230,23 @@ pub fn sweep_figures(
 }
 
 /// A table-safe, shortened error message.
+/// `text` without its wall-clock fragments: the comma-separated items that are a number of
+/// seconds alone (`…, 35 iterations, 0.04 s, primal residual …` loses `0.04 s`), as solver
+/// errors carry them, so that the tracked summary does not change from run to run.
+fn without_seconds(text: &str) -> String {
+    let is_seconds = |item: &str| {
+        item.strip_suffix(" s").is_some_and(|n| {
+            !n.is_empty() && n.contains('.') && n.chars().all(|c| c.is_ascii_digit() || c == '.')
+        })
+    };
+    text.split(", ")
+        .filter(|item| !is_seconds(item))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 fn short(e: &str) -> String {
-    let e = e.replace('|', "/").replace('\n', " ");
+    let e = without_seconds(e).replace('|', "/").replace('\n', " ");
     if e.chars().count() > 220 {
         format!("{}…", e.chars().take(220).collect::<String>())
     } else {
@@ -294,7 +309,10 @@ pub fn summary_markdown(reports: &[ConfigReport]) -> String {
                         s,
                         "| {name} | — | **failed** (below) | — | — | — | — | — | — |"
                     );
-                    notes.push(format!("- `{name}` failed: {}", e.replace('\n', " ")));
+                    notes.push(format!(
+                        "- `{name}` failed: {}",
+                        without_seconds(e).replace('\n', " ")
+                    ));
                 }
             }
         }
@@ -484,4 +502,25 @@ pub fn summary_table(reports: &[ConfigReport]) -> String {
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::without_seconds;
+
+    #[test]
+    fn wall_clock_items_are_dropped_and_nothing_else() {
+        let e =
+            "Infeasible (35 iterations, 0.07 s, primal residual 1.08e-4, dual residual 3.03e-15); \
+                 max-margin formulation: 25 iterations, 12.50 s, residuals 1e-9/2e-9";
+        assert_eq!(
+            without_seconds(e),
+            "Infeasible (35 iterations, primal residual 1.08e-4, dual residual 3.03e-15); \
+             max-margin formulation: 25 iterations, residuals 1e-9/2e-9"
+        );
+        assert_eq!(
+            without_seconds("settled at 6.2447 s, overshoot 0.0 %"),
+            "settled at 6.2447 s, overshoot 0.0 %"
+        );
+    }
 }
