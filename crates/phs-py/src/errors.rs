@@ -1,0 +1,179 @@
+//! The exceptions of `phs_obsf` and the mapping of the Rust errors onto them.
+//!
+//! The hierarchy is defined in Python (so that an exception can derive from both the package's
+//! base class and `ValueError`, which `pyo3::create_exception!` cannot express):
+//!
+//! ```text
+//! Error(Exception)
+//! ├── ModelError(Error, ValueError)      a matrix or model property (shape, skewness, R ⪰ 0, …)
+//! ├── ParameterError(Error, ValueError)  a design parameter (Λ₁ ≺ Λ₂, Γ₁ ⪰ 0, α, …)
+//! ├── ConfigError(Error, ValueError)     a config file (file:line:col: key: reason)
+//! ├── Infeasible(Error)                  the LMIs have no solution; .max_margin, .problem, .status
+//! ├── CertificateError(Error)            a design whose independent certificate failed
+//! ├── SolverError(Error)                 the SDP backend stopped without an answer
+//! ├── DesignError(Error)                 a config design failed; .failed, .designs
+//! └── SimulationError(Error)             a scenario could not be simulated
+//! ```
+
+use phs_core::PhsError;
+use phs_lmi::LmiError;
+use pyo3::prelude::*;
+use pyo3::sync::GILOnceCell;
+use pyo3::types::{PyDict, PyModule};
+
+const HIERARCHY: &str = r#"
+class Error(Exception):
+    """Base class of every phs_obsf error."""
+
+class ModelError(Error, ValueError):
+    """A model matrix or a model property is wrong (shape, finiteness, J = -J^T, R >= 0, Q > 0, rank B)."""
+
+class ParameterError(Error, ValueError):
+    """A design parameter is invalid (its shape, symmetry or ordering, e.g. Gamma1 < Gamma2)."""
+
+class ConfigError(Error, ValueError):
+    """A config file is invalid; the message names the file, line, key and reason."""
+
+class Infeasible(Error):
+    """The LMIs of a design have no solution.
+
+    Attributes: problem (which LMI system), status (the solver's status), max_margin (the
+    largest relative margin tau* reached, or None when the solver certified infeasibility
+    without a margin formulation).
+    """
+
+    def __init__(self, message, problem=None, status=None, max_margin=None):
+        super().__init__(message)
+        self.problem = problem
+        self.status = status
+        self.max_margin = max_margin
+
+class CertificateError(Error):
+    """A design was computed but its solver-independent certificate failed.
+
+    Attribute: failures (one message per failed check).
+    """
+
+    def __init__(self, message, failures=()):
+        super().__init__(message)
+        self.failures = list(failures)
+
+class SolverError(Error):
+    """The SDP backend stopped without a usable answer."""
+
+class DesignError(Error):
+    """Designs of a config failed.
+
+    Attributes: failed (name -> message), designs (name -> Controller, the designs that passed).
+    """
+
+    def __init__(self, message, failed=None, designs=None):
+        super().__init__(message)
+        self.failed = dict(failed or {})
+        self.designs = dict(designs or {})
+
+class SimulationError(Error):
+    """A scenario of a config could not be simulated."""
+"#;
+
+/// The names of the exception classes, in [`HIERARCHY`].
+pub const NAMES: [&str; 9] = [
+    "Error",
+    "ModelError",
+    "ParameterError",
+    "ConfigError",
+    "Infeasible",
+    "CertificateError",
+    "SolverError",
+    "DesignError",
+    "SimulationError",
+];
+
+static CLASSES: GILOnceCell<Py<PyModule>> = GILOnceCell::new();
+
+fn classes(py: Python<'_>) -> PyResult<&Bound<'_, PyModule>> {
+    CLASSES
+        .get_or_try_init(py, || {
+            PyModule::from_code(
+                py,
+                &std::ffi::CString::new(HIERARCHY).expect("no NUL in the hierarchy source"),
+                c"phs_obsf/errors.py",
+                c"phs_obsf.errors",
+            )
+            .map(|m| m.unbind())
+        })
+        .map(|m| m.bind(py))
+}
+
+/// Adds the exception classes to the module `m` (and re-homes them as `phs_obsf.NAME`).
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let c = classes(m.py())?;
+    for name in NAMES {
+        let cls = c.getattr(name)?;
+        cls.setattr("__module__", "phs_obsf")?;
+        m.add(name, cls)?;
+    }
+    Ok(())
+}
+
+/// An exception of class `name` built with `args` and keyword arguments `kwargs`.
+pub fn new_err(
+    py: Python<'_>,
+    name: &str,
+    message: String,
+    kwargs: Option<&Bound<'_, PyDict>>,
+) -> PyErr {
+    let build = || -> PyResult<PyErr> {
+        let cls = classes(py)?.getattr(name)?;
+        let value = cls.call((message.clone(),), kwargs)?;
+        Ok(PyErr::from_value(value))
+    };
+    build().unwrap_or_else(|e| e)
+}
+
+/// A model error (`ModelError`).
+pub fn model_err(py: Python<'_>, e: &PhsError) -> PyErr {
+    new_err(py, "ModelError", e.to_string(), None)
+}
+
+/// The exception of a design-layer error.
+pub fn lmi_err(py: Python<'_>, e: &LmiError) -> PyErr {
+    let message = e.to_string();
+    match e {
+        LmiError::Model { .. } => new_err(py, "ModelError", message, None),
+        LmiError::Parameter { .. } => new_err(py, "ParameterError", message, None),
+        LmiError::Infeasible {
+            problem,
+            status,
+            max_margin,
+            ..
+        } => {
+            let kw = PyDict::new(py);
+            let set = || -> PyResult<()> {
+                kw.set_item("problem", problem)?;
+                kw.set_item("status", format!("{status:?}"))?;
+                kw.set_item("max_margin", *max_margin)?;
+                Ok(())
+            };
+            match set() {
+                Ok(()) => new_err(py, "Infeasible", message, Some(&kw)),
+                Err(err) => err,
+            }
+        }
+        LmiError::Certificate { failures, .. } => {
+            let kw = PyDict::new(py);
+            match kw.set_item("failures", failures.clone()) {
+                Ok(()) => new_err(py, "CertificateError", message, Some(&kw)),
+                Err(err) => err,
+            }
+        }
+        LmiError::Backend { .. } | LmiError::SolverFailed { .. } | LmiError::Unavailable(..) => {
+            new_err(py, "SolverError", message, None)
+        }
+    }
+}
+
+/// A config error (`ConfigError`), from the located message of the config layer.
+pub fn config_err(py: Python<'_>, message: String) -> PyErr {
+    new_err(py, "ConfigError", message, None)
+}

@@ -1,0 +1,46 @@
+//! # phs-py — the Python package `phs_obsf`
+//!
+//! PyO3 bindings of the design, certificates and simulation (built with maturin as an abi3
+//! wheel for CPython ≥ 3.9; see `docs/python.md`):
+//!
+//! * [`model`] — `LinearPhs(J, R, Q, B)` from NumPy arrays (validated by `phs_core`), and
+//!   `LinearPhs.from_config(path)` for every model kind of the configs;
+//! * [`design`] — `observer_lmi`, `observer_lqe`, `feedback_lmi`, `feedback_constructive` with
+//!   the paper's keyword names (`Lambda1`, `Xi2`, `gamma`, `Gamma1`, `Delta1`, …; a scalar `c`
+//!   means `c·I`), returning `ObserverGain` / `Controller` objects whose matrices are NumPy
+//!   arrays and whose `certificate` is a dict; `Controller.closed_loop()` (Proposition 2);
+//! * [`pipeline`] — `design(config_path)`, `simulate(config_path, design=None)` and
+//!   `sweep(…, jobs=…)`, the functions behind `cargo xtask design / simulate / sweep`;
+//! * [`statespace`] — `to_statespace()` into python-control (imported on demand);
+//! * [`convert`] — the NumPy input policy (dtype, layout, shape, finiteness);
+//! * [`errors`] — the exception hierarchy (`ModelError`, `Infeasible` with its `max_margin`, …).
+//!
+//! The Rust designs run with the GIL released.
+
+pub mod convert;
+pub mod design;
+pub mod errors;
+pub mod model;
+pub mod pipeline;
+pub mod statespace;
+
+use pyo3::prelude::*;
+
+/// The Python module `phs_obsf`.
+#[pymodule]
+fn phs_obsf(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    errors::register(m)?;
+    m.add_class::<model::PyLinearPhs>()?;
+    m.add_class::<design::PyObserverGain>()?;
+    m.add_class::<design::PyController>()?;
+    m.add_class::<design::PyClosedLoop>()?;
+    m.add_function(wrap_pyfunction!(design::observer_lmi, m)?)?;
+    m.add_function(wrap_pyfunction!(design::observer_lqe, m)?)?;
+    m.add_function(wrap_pyfunction!(design::feedback_lmi, m)?)?;
+    m.add_function(wrap_pyfunction!(design::feedback_constructive, m)?)?;
+    m.add_function(wrap_pyfunction!(pipeline::design, m)?)?;
+    m.add_function(wrap_pyfunction!(pipeline::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(pipeline::sweep, m)?)?;
+    Ok(())
+}
