@@ -26,9 +26,23 @@ pub mod statespace;
 
 use pyo3::prelude::*;
 
+/// Pins OpenBLAS (Clarabel's PSD cones, the LAPACK Schur solvers, the structured solver's
+/// dense kernels) to one thread, as `cargo xtask` runs it (`OPENBLAS_NUM_THREADS = 1` in
+/// `.cargo/config.toml`): its multi-threaded kernels round differently, and a design from
+/// Python must equal the CLI's bit for bit whatever the caller's environment.
+fn single_threaded_blas() {
+    extern "C" {
+        fn openblas_set_num_threads(num_threads: std::ffi::c_int);
+    }
+    // SAFETY: an OpenBLAS API function without preconditions (the library is linked through
+    // phs-lmi's `openblas-src`).
+    unsafe { openblas_set_num_threads(1) };
+}
+
 /// The Python module `phs_obsf`.
 #[pymodule]
 fn phs_obsf(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    single_threaded_blas();
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     errors::register(m)?;
     m.add_class::<model::PyLinearPhs>()?;

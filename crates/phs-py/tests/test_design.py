@@ -138,7 +138,7 @@ def test_feedback_constructive_certificate_recomputed(chain_plant, lmi_gain):
     params = dict(Gamma1=0.0, Gamma2=1e3, Delta1=1e-4, Delta2=1e3)
     ctl = phs_obsf.feedback_constructive(chain_plant, lmi_gain.L, Dc=DC, **params)
     assert ctl.method == "Corollary 2 (constructive)"
-    assert np.allclose(ctl.Rc, ctl.alpha / 2 * np.eye(8), rtol=1e-12, atol=0)
+    assert np.allclose(ctl.Rc, ctl.alpha / 2 * np.eye(8), rtol=0, atol=1e-12 * ctl.alpha)
     check_controller(chain_plant, ctl, params)
     mid = phs_obsf.feedback_constructive(chain_plant, lmi_gain.L, Dc=DC, alpha="midpoint", **params)
     assert mid.alpha != ctl.alpha
@@ -167,7 +167,7 @@ def test_parameter_errors(chain_plant, lqe):
         phs_obsf.feedback_lmi(chain_plant, lqe, Dc=DC, **dict(FB, Gamma1=1e4))
     with pytest.raises(ValueError, match=r"L has shape \(8, 2\), expected \(8, 1\)"):
         phs_obsf.feedback_lmi(chain_plant, np.ones((8, 2)), Dc=DC, **FB)
-    with pytest.raises(ValueError, match="gamma = nan is not finite"):
+    with pytest.raises(ValueError, match="(?i)gamma = nan is not finite"):
         phs_obsf.observer_lmi(chain_plant, Dc=DC, **dict(OBS, gamma=float("nan")))
     with pytest.raises(TypeError, match="bool"):
         phs_obsf.observer_lmi(chain_plant, Dc=DC, **dict(OBS, gamma=True))

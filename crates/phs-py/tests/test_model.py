@@ -74,9 +74,9 @@ def test_non_real_dtypes_are_rejected(make, needle):
 
 
 def test_conversions_integer_float32_lists_and_layouts():
-    J, R, Q, B = chain()
+    J, R, Q, B = chain(c=0.25)
     ref = phs_obsf.LinearPhs(J, R, Q, B)
-    # Integer dtype, float32 (exactly representable entries), nested lists.
+    # Integer dtype, float32 (0.25 is exact in float32), nested lists.
     p = phs_obsf.LinearPhs(J.astype(np.int64), R.astype(np.float32), Q.tolist(), B.astype(np.int32))
     assert np.array_equal(p.A, ref.A)
     # Fortran order, a strided view and a negative-stride view hold the same values.
@@ -123,9 +123,9 @@ def test_from_config_linear_and_string(tmp_path):
 
 def test_config_errors_name_file_line_and_key(tmp_path):
     bad = tmp_path / "bad.toml"
-    bad.write_text('name = "x"\nDc = 1.0\n[model.linear]\nJ = [[0, 1], [1, 0]]\nR = 0\nQ = 1\nB = [[1], [0]]\n')
+    bad.write_text('name = "x"\nDc = 1.0\n[model.linear]\nJ = [[0, 1], [1, 0]]\nR = [[0, 0], [0, 0]]\nQ = [[1, 0], [0, 1]]\nB = [[1], [0]]\n')
     with pytest.raises(phs_obsf.ConfigError, match="bad.toml") as e:
         phs_obsf.LinearPhs.from_config(bad)
-    assert "skew" in str(e.value)
+    assert "skew" in str(e.value) and "J" in str(e.value)
     with pytest.raises(phs_obsf.ConfigError, match="missing.toml"):
         phs_obsf.LinearPhs.from_config(tmp_path / "missing.toml")
