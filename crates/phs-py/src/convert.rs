@@ -56,7 +56,7 @@ fn as_float_array<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<Bound<'p
             )));
         }
     }
-    if dtype.str()?.to_string() == "float64" {
+    if dtype.str()?.to_cow()? == "float64" {
         Ok(arr)
     } else {
         arr.call_method1("astype", ("float64",))
@@ -178,7 +178,7 @@ pub fn rect_param(
     cols: usize,
 ) -> PyResult<Mat<f64>> {
     match scalar(name, obj)? {
-        Some(c) if c == 0.0 => Ok(Mat::zeros(rows, cols)),
+        Some(0.0) => Ok(Mat::zeros(rows, cols)),
         Some(c) => Err(PyValueError::new_err(format!(
             "{name} is {rows}×{cols}: a scalar stands for a multiple of the identity only for \
              square parameters (0 means the zero matrix), got {c}"
