@@ -8,6 +8,7 @@ mod regress;
 mod report;
 mod reproduce;
 mod simulate;
+mod slurm;
 mod sweep;
 
 use std::path::{Path, PathBuf};
@@ -85,11 +86,15 @@ enum Cmd {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Sweep a numeric config parameter in parallel (JSON lines, resumable, summary CSV and plots).
+    /// Sweep numeric config parameters in parallel (JSON lines, resumable, summary CSV and
+    /// plots); `--shard K/N` runs one share, `sweep merge DIR` combines the shards.
+    #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
     Sweep {
+        #[command(subcommand)]
+        action: Option<sweep::SweepAction>,
         /// Config file (TOML).
-        #[arg(long)]
-        config: PathBuf,
+        #[arg(long, required = true)]
+        config: Option<PathBuf>,
         /// Dotted path of the parameter (e.g. feedback.lmi.Delta1.identity); default: the
         /// config's `[sweep.NAME]` given by --name (or its only sweep).
         #[arg(long)]
@@ -109,7 +114,14 @@ enum Cmd {
         /// Output directory.
         #[arg(long, default_value = "results/sweep")]
         out: PathBuf,
+        /// Run only shard K of N (K from 0) into its own `…shard-K-of-N.jsonl`; default:
+        /// SLURM_ARRAY_TASK_ID / SLURM_ARRAY_TASK_COUNT when set.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
     },
+    /// Write a Slurm job array (one shard per task) and a merge job for a `[sweep.NAME]`;
+    /// `--submit` submits them with sbatch.
+    Slurm(slurm::SlurmArgs),
     /// Recompute the embedded configs' [regress] designs and closed loops and compare with
     /// configs/baselines.toml; non-zero exit on drift.
     Regress {
@@ -152,6 +164,11 @@ pub fn run() -> ExitCode {
         }),
         Cmd::Export { config, model, out } => export::cmd_export(&config, model, &out),
         Cmd::Sweep {
+            action: Some(sweep::SweepAction::Merge { dir, sweep, out }),
+            ..
+        } => sweep::cmd_merge(&dir, sweep.as_deref(), out.as_deref()),
+        Cmd::Sweep {
+            action: None,
             config,
             param,
             values,
@@ -159,7 +176,18 @@ pub fn run() -> ExitCode {
             scenario,
             jobs,
             out,
-        } => sweep::cmd_sweep(&config, param, values, name, scenario, jobs, &out),
+            shard,
+        } => sweep::cmd_sweep(
+            &config.unwrap_or_default(),
+            param,
+            values,
+            name,
+            scenario,
+            jobs,
+            &out,
+            shard.as_deref(),
+        ),
+        Cmd::Slurm(args) => slurm::cmd_slurm(&args),
         Cmd::Regress {
             bless,
             baseline,

@@ -160,7 +160,7 @@ fn family<'a>(
             let t = v["t"].as_array()?;
             let s = v["s"].as_array()?;
             Some(Curve {
-                label: format!("δ = {}", phs_examples::matexpr::fmt_num(r.value)),
+                label: point_label(r),
                 points: t
                     .iter()
                     .zip(s)
@@ -179,6 +179,30 @@ fn family<'a>(
     })
 }
 
+/// The legend label of a sweep point: `δ = v` for one parameter, `NAME = v, …` (the last
+/// path component that is not `identity`) for several.
+fn point_label(r: &SweepRecord) -> String {
+    if r.point.len() <= 1 {
+        return format!("δ = {}", phs_examples::matexpr::fmt_num(r.value));
+    }
+    short_point(&r.point)
+}
+
+/// `NAME = v, …` with NAME the last path component that is not `identity`.
+fn short_point(point: &[(String, f64)]) -> String {
+    point
+        .iter()
+        .map(|(p, v)| {
+            let name = p
+                .rsplit('.')
+                .find(|k| *k != "identity")
+                .unwrap_or(p.as_str());
+            format!("{name} = {}", phs_examples::matexpr::fmt_num(*v))
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 fn settling_fig<'a>(
     title: &'a str,
     x: &'a str,
@@ -186,24 +210,45 @@ fn settling_fig<'a>(
     recs: &[SweepRecord],
     signal: &str,
 ) -> Option<Figure<'a>> {
-    let pts: Vec<(f64, f64)> = recs
-        .iter()
-        .filter_map(|r| Some((r.value, r.result.as_ref()?["settling_time"].as_f64()?)))
-        .collect();
-    if pts.is_empty() {
+    // Against the first parameter; one curve per combination of the others (in index order).
+    let mut groups: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for r in recs {
+        let Some(t) = r.result.as_ref().and_then(|v| v["settling_time"].as_f64()) else {
+            continue;
+        };
+        let rest = rest_label(r);
+        match groups.iter_mut().find(|(k, _)| *k == rest) {
+            Some((_, pts)) => pts.push((r.value, t)),
+            None => groups.push((rest, vec![(r.value, t)])),
+        }
+    }
+    if groups.is_empty() {
         return None;
     }
+    let curves = groups
+        .into_iter()
+        .map(|(rest, points)| Curve {
+            label: if rest.is_empty() {
+                format!("2 % settling time of {signal}")
+            } else {
+                format!("2 % settling time of {signal}, {rest}")
+            },
+            points,
+            markers: true,
+        })
+        .collect();
     Some(Figure {
         title,
         x_label: x,
         y_label: y,
         log_x: true,
-        curves: vec![Curve {
-            label: format!("2 % settling time of {signal}"),
-            points: pts,
-            markers: true,
-        }],
+        curves,
     })
+}
+
+/// `NAME = v, …` of the coordinates after the first (empty for one parameter).
+fn rest_label(r: &SweepRecord) -> String {
+    short_point(r.point.get(1..).unwrap_or(&[]))
 }
 
 /// Figures of a standalone sweep (`cargo xtask sweep`).

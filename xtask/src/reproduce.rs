@@ -13,6 +13,8 @@ use phs_lmi::design::DesignOptions;
 use crate::simulate::write_scenario;
 use crate::sweep::{sweep_into, write_sweep_csv};
 use crate::{designs_json, embedded, progress, report};
+use phs_examples::grid::{config_hash, SweepSpace};
+use phs_examples::sweep::SweepPlan;
 
 pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
     let t_all = Instant::now();
@@ -65,12 +67,14 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
             pb.set_message(format!("{}: sweep {sname}", cfg.name));
             let jsonl = dir.join(format!("sweep_{sname}.jsonl"));
             let _ = std::fs::remove_file(&jsonl);
+            let space = SweepSpace::of_config(&setup.loaded, sname)?;
+            let hash = config_hash(&setup.loaded.source, &sw.scenario, &space);
+            let plan = SweepPlan::all(&space, hash);
             let recs = sweep_into(
                 setup,
                 &set.observers,
                 &sw.scenario,
-                &sw.param,
-                &sw.values,
+                &plan,
                 jobs,
                 &jsonl,
                 &pb,

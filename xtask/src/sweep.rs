@@ -1,39 +1,61 @@
-//! `sweep`: one numeric config parameter over a list of values, in parallel and resumable.
+//! `sweep`: config parameters over a list of values, a grid or a points file, in parallel and
+//! resumable; `--shard K/N` runs one share of the points (see `phs_examples::shard`), and
+//! `sweep merge DIR` turns a complete set of shards into the outputs of a one-machine run.
 
-use std::collections::BTreeMap;
-use std::path::Path;
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
+use clap::Subcommand;
 use indicatif::ProgressBar;
-use phs_examples::io::write_atomic;
+use phs_examples::grid::{config_hash, describe_point, SweepSpace};
+use phs_examples::io::{write_atomic, write_json};
 use phs_examples::pipeline::{ObserverOutcome, Setup};
-use phs_examples::runner::sweep_point;
-use phs_examples::sweep::{parse_values, run_sweep, SweepRecord};
+use phs_examples::runner::sweep_point_at;
+use phs_examples::shard::{merge_dir, Shard, ShardManifest};
+use phs_examples::sweep::{parse_values, run_plan, SweepPlan, SweepRecord};
 use phs_lmi::design::DesignOptions;
 
 use crate::{load, progress, report};
 
-/// Runs a sweep into `dir` (JSON lines, CSV, plots); returns its records.
+/// `sweep merge`.
+#[derive(Subcommand)]
+pub(crate) enum SweepAction {
+    /// Check the shard files of a directory (every point exactly once, one config hash) and
+    /// write the CSV, summary and figures of the whole sweep.
+    Merge {
+        /// Directory holding the `sweep_SLUG.shard-K-of-N.{json,jsonl}` files.
+        dir: PathBuf,
+        /// The sweep's slug, when the directory holds shards of several sweeps.
+        #[arg(long)]
+        sweep: Option<String>,
+        /// Output directory (default: DIR).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// Runs a sweep plan into `jsonl`; returns its records.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_into(
     setup: &Setup,
     observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
     scenario: &str,
-    param: &str,
-    values: &[f64],
+    plan: &SweepPlan,
     jobs: usize,
     jsonl: &Path,
     pb: &ProgressBar,
 ) -> Result<Vec<SweepRecord>, String> {
     let opts = DesignOptions::default();
     let base_done = pb.position();
-    let outcome = run_sweep(
-        param,
-        values,
+    let space = plan.space;
+    let outcome = run_plan(
+        plan,
         jobs,
         jsonl,
-        |_, v| sweep_point(setup, observers, scenario, param, v, &opts),
+        |i, _| sweep_point_at(setup, observers, scenario, &space.identity(i), &opts),
         &|done, _| pb.set_position(base_done + done as u64),
     )?;
     if outcome.resumed > 0 {
@@ -46,9 +68,17 @@ pub(crate) fn sweep_into(
     Ok(outcome.records)
 }
 
+/// The summary CSV: one row per point (`index,value,…` for one parameter, `index,PATH…,…` for
+/// several).
 pub(crate) fn write_sweep_csv(path: &Path, records: &[SweepRecord]) -> Result<(), String> {
-    let mut s =
-        String::from("index,value,ok,settled,settling_time,overshoot,final_deviation_rel,error\n");
+    let params: Vec<String> = match records.first() {
+        Some(r) if r.point.len() > 1 => r.point.iter().map(|(p, _)| p.clone()).collect(),
+        _ => vec!["value".into()],
+    };
+    let mut s = format!(
+        "index,{},ok,settled,settling_time,overshoot,final_deviation_rel,error\n",
+        params.join(",")
+    );
     for r in records {
         let m = r.result.as_ref().map(|v| &v["metrics"]);
         let num = |k: &str| {
@@ -67,10 +97,15 @@ pub(crate) fn write_sweep_csv(path: &Path, records: &[SweepRecord]) -> Result<()
             .clone()
             .unwrap_or_default()
             .replace(['"', '\n'], "'");
+        let coords: Vec<String> = if r.point.len() > 1 {
+            r.point.iter().map(|(_, v)| format!("{v:e}")).collect()
+        } else {
+            vec![format!("{:e}", r.value)]
+        };
         s.push_str(&format!(
-            "{},{:e},{},{},{},{},{},\"{}\"\n",
+            "{},{},{},{},{},{},{},\"{}\"\n",
             r.index,
-            r.value,
+            coords.join(","),
             r.ok(),
             settled,
             num("settling_time"),
@@ -82,20 +117,25 @@ pub(crate) fn write_sweep_csv(path: &Path, records: &[SweepRecord]) -> Result<()
     write_atomic(path, s.as_bytes())
 }
 
-pub(crate) fn cmd_sweep(
-    config: &Path,
+/// What a sweep is, resolved from the command line and the config.
+struct Resolved {
+    space: SweepSpace,
+    scenario: String,
+    label: String,
+    slug: String,
+}
+
+fn resolve(
+    setup: &Setup,
     param: Option<String>,
     values: Option<String>,
     name: Option<String>,
     scenario: Option<String>,
-    jobs: usize,
-    out: &Path,
-) -> Result<ExitCode, String> {
-    let setup = load(config)?;
+) -> Result<Resolved, String> {
     let cfg = &setup.loaded.config;
-    let sw = match &name {
-        Some(n) => Some(cfg.sweep.get(n).ok_or_else(|| {
-            setup
+    let name = match name {
+        Some(n) if !cfg.sweep.contains_key(&n) => {
+            return Err(setup
                 .loaded
                 .error(
                     "sweep",
@@ -104,54 +144,287 @@ pub(crate) fn cmd_sweep(
                         cfg.sweep.keys().cloned().collect::<Vec<_>>().join(", ")
                     ),
                 )
-                .to_string()
-        })?),
-        None if cfg.sweep.len() == 1 => cfg.sweep.values().next(),
+                .to_string())
+        }
+        Some(n) => Some(n),
+        None if cfg.sweep.len() == 1 => cfg.sweep.keys().next().cloned(),
         None => None,
     };
-    let param = param
-        .or_else(|| sw.map(|s| s.param.clone()))
-        .ok_or("--param is required (the config has no single [sweep.NAME])")?;
-    let values = match values {
-        Some(v) => parse_values(&v)?,
-        None => sw.map(|s| s.values.clone()).ok_or("--values is required")?,
-    };
+    let sw = name.as_ref().and_then(|n| cfg.sweep.get(n));
+    let space = match (param, values) {
+        (Some(p), Some(v)) => SweepSpace::single(&p, &parse_values(&v)?),
+        (Some(p), None) => match sw {
+            Some(s) if !s.values.is_empty() => SweepSpace::single(&p, &s.values),
+            _ => return Err("--values is required".into()),
+        },
+        (None, Some(v)) => match sw.and_then(|s| s.param.clone()) {
+            Some(p) => SweepSpace::single(&p, &parse_values(&v)?),
+            None => {
+                return Err(
+                    "--param is required (the config has no single [sweep.NAME] with `param`)"
+                        .into(),
+                )
+            }
+        },
+        (None, None) => match &name {
+            Some(n) => {
+                return finish(
+                    setup,
+                    SweepSpace::of_config(&setup.loaded, n)?,
+                    sw,
+                    scenario,
+                    n,
+                )
+            }
+            None => {
+                return Err("--param is required (the config has no single [sweep.NAME])".into())
+            }
+        },
+    }
+    .map_err(|e| e.to_string())?;
+    finish(
+        setup,
+        space,
+        sw,
+        scenario,
+        name.as_deref().unwrap_or("sweep"),
+    )
+}
+
+fn finish(
+    setup: &Setup,
+    space: SweepSpace,
+    sw: Option<&phs_examples::config::SweepConfig>,
+    scenario: Option<String>,
+    name: &str,
+) -> Result<Resolved, String> {
     let scenario = scenario
         .or_else(|| sw.map(|s| s.scenario.clone()))
         .ok_or("--scenario is required (the config has no single [sweep.NAME])")?;
     // A wrong parameter path fails once, before any point runs.
-    phs_examples::config::with_param(&setup.loaded, &param, values[0])
-        .map_err(|e| e.to_string())?;
-    let (obs, _) = phs_examples::runner::scenario_needs(&setup, &scenario)?;
-    let opts = DesignOptions::default();
-    let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
-        .into_iter()
-        .collect();
-    let slug = phs_examples::pipeline::slug(&param);
-    let jsonl = out.join(format!("sweep_{slug}.jsonl"));
-    let pb = progress(values.len() as u64, &format!("sweep {param}"));
-    let t0 = Instant::now();
-    let records = sweep_into(
-        &setup, &observers, &scenario, &param, &values, jobs, &jsonl, &pb,
-    )?;
-    pb.finish_and_clear();
-    write_sweep_csv(&out.join(format!("sweep_{slug}.csv")), &records)?;
+    let mut probe = setup.loaded.clone();
+    for (p, v) in space.identity(0) {
+        probe = phs_examples::config::with_param(&probe, &p, v).map_err(|e| e.to_string())?;
+    }
     let label = sw
         .and_then(|s| s.label.clone())
-        .unwrap_or_else(|| param.clone());
-    report::sweep_figures(
-        out,
-        &format!("{}_{slug}", cfg.name),
-        &cfg.name,
-        &label,
-        &records,
-        1.0,
-        "t [s]",
-        &cfg.simulation
+        .unwrap_or_else(|| space.params.join(", "));
+    let slug = space.slug(name);
+    Ok(Resolved {
+        space,
+        scenario,
+        label,
+        slug,
+    })
+}
+
+/// The shard to run: `--shard K/N`, else the Slurm array task's, else none.
+fn shard_of(spec: Option<&str>) -> Result<Option<Shard>, String> {
+    if let Some(s) = spec {
+        return Shard::parse(s).map(Some).map_err(|e| e.to_string());
+    }
+    match Shard::from_slurm(|v| std::env::var(v).ok()) {
+        Some(Ok(s)) => {
+            eprintln!(
+                "sweep: shard {}/{} from SLURM_ARRAY_TASK_ID / SLURM_ARRAY_TASK_COUNT",
+                s.k, s.n
+            );
+            Ok(Some(s))
+        }
+        Some(Err(e)) => Err(e.to_string()),
+        None => Ok(None),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn cmd_sweep(
+    config: &Path,
+    param: Option<String>,
+    values: Option<String>,
+    name: Option<String>,
+    scenario: Option<String>,
+    jobs: usize,
+    out: &Path,
+    shard: Option<&str>,
+) -> Result<ExitCode, String> {
+    let setup = load(config)?;
+    let shard = shard_of(shard)?;
+    let sw = resolve(&setup, param, values, name, scenario)?;
+    let cfg = &setup.loaded.config;
+    let manifest = ShardManifest {
+        slug: sw.slug.clone(),
+        config_name: cfg.name.clone(),
+        config_hash: config_hash(&setup.loaded.source, &sw.scenario, &sw.space),
+        scenario: sw.scenario.clone(),
+        label: sw.label.clone(),
+        signal: cfg
+            .simulation
             .as_ref()
             .map(|s| s.settle_signal.clone())
             .unwrap_or_default(),
+        space: sw.space.clone(),
+        shard_k: shard.map_or(0, |s| s.k),
+        shard_n: shard.map_or(0, |s| s.n),
+    };
+    let (obs, _) = phs_examples::runner::scenario_needs(&setup, &sw.scenario)?;
+    let opts = DesignOptions::default();
+    let t0 = Instant::now();
+    let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
+        .into_iter()
+        .collect();
+    let mut plan = SweepPlan::all(&sw.space, manifest.config_hash.clone());
+    let jsonl = match shard {
+        Some(s) => {
+            plan.indices = s.indices(sw.space.len());
+            plan.exclusive = true;
+            write_json(
+                &out.join(manifest.file_name()),
+                &serde_json::to_value(&manifest).map_err(|e| e.to_string())?,
+            )?;
+            out.join(manifest.jsonl_name())
+        }
+        None => out.join(format!("{}.jsonl", manifest.stem())),
+    };
+    let what = match shard {
+        Some(s) => format!("sweep {} [{}]", sw.slug, s.tag()),
+        None => format!("sweep {}", sw.label),
+    };
+    let pb = progress(plan.indices.len() as u64, &what);
+    let records = sweep_into(&setup, &observers, &sw.scenario, &plan, jobs, &jsonl, &pb)?;
+    pb.finish_and_clear();
+    if shard.is_none() {
+        write_outputs(out, &manifest, &records)?;
+    }
+    print_records(&records, t0, jobs, &jsonl);
+    Ok(exit_code(&records))
+}
+
+/// `sweep merge DIR`.
+pub(crate) fn cmd_merge(
+    dir: &Path,
+    sweep: Option<&str>,
+    out: Option<&Path>,
+) -> Result<ExitCode, String> {
+    let t0 = Instant::now();
+    let merged = merge_dir(dir, sweep).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let out = out.unwrap_or(dir);
+    let m = &merged.manifest;
+    let mut all = String::new();
+    for r in &merged.records {
+        all.push_str(&serde_json::to_string(r).map_err(|e| e.to_string())?);
+        all.push('\n');
+    }
+    let jsonl = out.join(format!("{}.jsonl", m.stem()));
+    write_atomic(&jsonl, all.as_bytes())?;
+    write_outputs(out, m, &merged.records)?;
+    println!(
+        "merged {} shard file(s) of {} ({} points, config hash {})",
+        merged.files.len(),
+        m.stem(),
+        merged.records.len(),
+        m.config_hash
+    );
+    print_records(&merged.records, t0, 1, &jsonl);
+    Ok(exit_code(&merged.records))
+}
+
+/// The CSV, the markdown summary and the figures of a whole sweep (a one-machine run and a
+/// merge write the same bytes for the same records).
+fn write_outputs(out: &Path, m: &ShardManifest, records: &[SweepRecord]) -> Result<(), String> {
+    write_sweep_csv(&out.join(format!("{}.csv", m.stem())), records)?;
+    write_atomic(
+        &out.join(format!("{}.md", m.stem())),
+        summary_markdown(m, records).as_bytes(),
     )?;
+    report::sweep_figures(
+        out,
+        &format!("{}_{}", m.config_name, m.slug),
+        &m.config_name,
+        &m.label,
+        records,
+        1.0,
+        "t [s]",
+        &m.signal,
+    )
+}
+
+/// The sweep's summary (no timings: it depends only on the records' numbers and provenance).
+fn summary_markdown(m: &ShardManifest, records: &[SweepRecord]) -> String {
+    let mut s = String::new();
+    let failed = records.iter().filter(|r| !r.ok()).count();
+    let _ = writeln!(s, "# Sweep `{}` of `{}`\n", m.slug, m.config_name);
+    let _ = writeln!(
+        s,
+        "Scenario `{}`, {} point(s) over {}, {failed} failed; config hash `{}`.\n",
+        m.scenario,
+        records.len(),
+        m.space
+            .params
+            .iter()
+            .map(|p| format!("`{p}`"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        m.config_hash
+    );
+    let machines: BTreeSet<String> = records
+        .iter()
+        .map(|r| {
+            format!(
+                "{} ({})",
+                r.host.as_deref().unwrap_or("unknown host"),
+                r.cpu.as_deref().unwrap_or("unknown CPU features")
+            )
+        })
+        .collect();
+    let _ = writeln!(
+        s,
+        "Computed on: {}. Results are bit-identical only between machines with the same CPU features.\n",
+        machines.into_iter().collect::<Vec<_>>().join(", ")
+    );
+    let cols: Vec<String> = m.space.params.iter().map(|p| format!("`{p}`")).collect();
+    let _ = writeln!(
+        s,
+        "| index | {} | settling time of {} [s] | overshoot | error |",
+        cols.join(" | "),
+        m.signal
+    );
+    let _ = writeln!(s, "|---|{}---|---|---|", "---|".repeat(cols.len()));
+    for r in records {
+        let res = r.result.as_ref();
+        let st = res
+            .and_then(|v| v["settling_time"].as_f64())
+            .map(|t| format!("{t:.6}"))
+            .unwrap_or_else(|| {
+                if r.ok() {
+                    "not settled".into()
+                } else {
+                    "—".into()
+                }
+            });
+        let ov = res
+            .and_then(|v| v["metrics"]["overshoot"].as_f64())
+            .map(|o| format!("{:.2} %", 100.0 * o))
+            .unwrap_or_else(|| "—".into());
+        let coords: Vec<String> = m.space.points[r.index]
+            .iter()
+            .map(|v| phs_examples::matexpr::fmt_num(*v))
+            .collect();
+        let err = r
+            .error
+            .as_deref()
+            .map(|e| e.replace(['|', '\n'], " "))
+            .unwrap_or_default();
+        let _ = writeln!(
+            s,
+            "| {} | {} | {st} | {ov} | {err} |",
+            r.index,
+            coords.join(" | ")
+        );
+    }
+    s
+}
+
+fn print_records(records: &[SweepRecord], t0: Instant, jobs: usize, jsonl: &Path) {
     let failed = records.iter().filter(|r| !r.ok()).count();
     println!(
         "{} points ({} failed) in {:.2} s on {jobs} job(s); wrote {}",
@@ -160,17 +433,25 @@ pub(crate) fn cmd_sweep(
         t0.elapsed().as_secs_f64(),
         jsonl.display()
     );
-    for r in &records {
+    for r in records {
+        let id = if r.point.len() > 1 {
+            describe_point(&r.point)
+        } else {
+            format!("{} = {:e}", r.param, r.value)
+        };
         let st = r.result.as_ref().and_then(|v| v["settling_time"].as_f64());
         match (&r.error, st) {
-            (Some(e), _) => println!("  {param} = {:e}: FAILED: {e}", r.value),
-            (None, Some(t)) => println!("  {param} = {:e}: settling time {t:.4} s", r.value),
-            (None, None) => println!("  {param} = {:e}: not settled within the horizon", r.value),
+            (Some(e), _) => println!("  {id}: FAILED: {e}"),
+            (None, Some(t)) => println!("  {id}: settling time {t:.4} s"),
+            (None, None) => println!("  {id}: not settled within the horizon"),
         }
     }
-    Ok(if failed > 0 {
+}
+
+fn exit_code(records: &[SweepRecord]) -> ExitCode {
+    if records.iter().any(|r| !r.ok()) {
         ExitCode::from(2)
     } else {
         ExitCode::SUCCESS
-    })
+    }
 }

@@ -458,14 +458,24 @@ pub struct ScenarioConfig {
     pub label: Option<String>,
 }
 
-/// A parameter sweep: one scenario re-designed and re-simulated for each value.
+/// A parameter sweep: one scenario re-designed and re-simulated at each point. The points are
+/// one of: `param` over `values`, the cartesian product `grid`, or the rows of `points` (see
+/// [`crate::grid::SweepSpace`] for their order).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SweepConfig {
     /// Dotted path of a numeric config value (e.g. `feedback.lmi.Delta1.identity`).
-    pub param: String,
-    /// The values.
+    #[serde(default)]
+    pub param: Option<String>,
+    /// The values of `param`.
+    #[serde(default)]
     pub values: Vec<f64>,
+    /// Several parameters: path → values (cartesian product).
+    #[serde(default)]
+    pub grid: BTreeMap<String, Vec<f64>>,
+    /// A CSV file (relative to the config) with one column per parameter path, one row per point.
+    #[serde(default)]
+    pub points: Option<PathBuf>,
     /// The scenario to run at each point.
     pub scenario: String,
     /// Label of the parameter in plots (e.g. `"Δ₁ = δ·I"`).

@@ -7,11 +7,13 @@
 //! * [`sources`] — matrices inline or from JSON / CSV / NPY files.
 
 pub mod config;
+pub mod grid;
 pub mod io;
 pub mod matexpr;
 pub mod mems;
 pub mod pipeline;
 pub mod regress;
 pub mod runner;
+pub mod shard;
 pub mod sources;
 pub mod sweep;

@@ -123,7 +123,22 @@ pub fn sweep_point(
     value: f64,
     opts: &DesignOptions,
 ) -> Result<serde_json::Value, String> {
-    let loaded = with_param(&base.loaded, param, value).map_err(|e| e.to_string())?;
+    let point = [(param.to_string(), value)];
+    sweep_point_at(base, base_observers, scenario, &point, opts)
+}
+
+/// [`sweep_point`] at a point of several parameters (each `(path, value)` set in turn).
+pub fn sweep_point_at(
+    base: &Setup,
+    base_observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
+    scenario: &str,
+    point: &[(String, f64)],
+    opts: &DesignOptions,
+) -> Result<serde_json::Value, String> {
+    let mut loaded = base.loaded.clone();
+    for (param, value) in point {
+        loaded = with_param(&loaded, param, *value).map_err(|e| e.to_string())?;
+    }
     let setup = Setup::new(loaded)?;
     let (obs_name, design_name) = scenario_needs(&setup, scenario)?;
     let mut observers = BTreeMap::new();

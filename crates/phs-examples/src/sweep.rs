@@ -2,11 +2,18 @@
 //! finished point appended at once to a JSON-lines file, so an interrupted sweep resumes without
 //! recomputing. A failed (or panicking) point is recorded with its error; the others continue.
 //!
+//! A run covers a share of the points of a [`SweepSpace`] (all of them, or one shard's, see
+//! [`crate::shard`]). Each record carries the point's global index and identity, the config
+//! hash, the host and the CPU features of the kernels. Each record is one `write` of a whole
+//! line followed by `fsync`; a torn last line (a killed run) is dropped when the file is
+//! resumed. The file is locked (`flock`) while a run appends to it, so two processes never
+//! write the same file.
+//!
 //! Determinism: each point is evaluated independently with sequential kernels, and the records
-//! are returned sorted by index, so the numbers do not depend on the number of jobs.
+//! are returned sorted by index, so the numbers do not depend on the number of jobs or shards.
 
 use std::collections::BTreeMap;
-use std::fs::OpenOptions;
+use std::fs::{File, OpenOptions};
 use std::io::{BufRead, Write};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
@@ -16,14 +23,16 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::grid::{config_hash, SweepSpace};
+
 /// One finished point, as stored on one line of the JSON-lines file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct SweepRecord {
-    /// Position in the value list.
+    /// Global index of the point (its position in the sweep's order).
     pub index: usize,
-    /// The swept parameter path.
+    /// The swept parameter path (the first one of a grid or points file).
     pub param: String,
-    /// The value.
+    /// The value of `param` at this point.
     pub value: f64,
     /// The result (if the point succeeded).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -33,6 +42,18 @@ pub struct SweepRecord {
     pub error: Option<String>,
     /// Wall time of the point [s] (not part of the numbers compared across runs).
     pub seconds: f64,
+    /// The point's identity: (parameter path, value) for every coordinate.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub point: Vec<(String, f64)>,
+    /// Hash of the inputs ([`config_hash`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub config_hash: Option<String>,
+    /// The machine that computed the point.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub host: Option<String>,
+    /// The CPU features its kernels used ([`phs_sim::cpu::kernel_features`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<String>,
 }
 
 impl SweepRecord {
@@ -45,10 +66,61 @@ impl SweepRecord {
 /// What a sweep run did.
 #[derive(Debug, Clone)]
 pub struct SweepOutcome {
-    /// All records (resumed and new), sorted by index.
+    /// All records of the run's share (resumed and new), sorted by index.
     pub records: Vec<SweepRecord>,
     /// How many points were taken from the file instead of recomputed.
     pub resumed: usize,
+}
+
+/// The points one run evaluates.
+#[derive(Debug, Clone)]
+pub struct SweepPlan<'a> {
+    /// All points of the sweep.
+    pub space: &'a SweepSpace,
+    /// The global indices this run covers (ascending).
+    pub indices: Vec<usize>,
+    /// The inputs' hash, stored in every record; records of other hashes are never resumed.
+    pub config_hash: String,
+    /// Refuse a file holding records of another config or of points outside `indices` (shard
+    /// files, which must merge cleanly) instead of ignoring those records.
+    pub exclusive: bool,
+}
+
+impl<'a> SweepPlan<'a> {
+    /// Every point of `space`.
+    pub fn all(space: &'a SweepSpace, config_hash: String) -> Self {
+        Self {
+            space,
+            indices: (0..space.len()).collect(),
+            config_hash,
+            exclusive: false,
+        }
+    }
+}
+
+/// Where a run happens: the host and the CPU features of the kernels.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Provenance {
+    /// Host name (`/proc/sys/kernel/hostname`, else `$HOSTNAME`, else `unknown`).
+    pub host: String,
+    /// [`phs_sim::cpu::kernel_features`].
+    pub cpu: String,
+}
+
+impl Provenance {
+    /// This machine.
+    pub fn detect() -> Self {
+        let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+            .ok()
+            .map(|h| h.trim().to_string())
+            .filter(|h| !h.is_empty())
+            .or_else(|| std::env::var("HOSTNAME").ok())
+            .unwrap_or_else(|| "unknown".into());
+        Self {
+            host,
+            cpu: phs_sim::cpu::kernel_features(),
+        }
+    }
 }
 
 /// Reads the finished points of a JSON-lines file that belong to this sweep (same parameter, same
@@ -59,16 +131,25 @@ pub fn read_finished(
     param: &str,
     values: &[f64],
 ) -> Result<BTreeMap<usize, SweepRecord>, String> {
+    let space = SweepSpace::single(param, values).map_err(|e| e.to_string())?;
+    let hash = config_hash("", "", &space);
+    read_finished_plan(jsonl, &SweepPlan::all(&space, hash))
+}
+
+/// The finished points of `plan` in `jsonl` (see [`read_finished`]). A record matches when its
+/// index is in the plan, its identity is that point's (records without one: same parameter and
+/// value) and its config hash (when it has one) is the plan's.
+pub fn read_finished_plan(
+    jsonl: &Path,
+    plan: &SweepPlan,
+) -> Result<BTreeMap<usize, SweepRecord>, String> {
     let mut done = BTreeMap::new();
     if !jsonl.exists() {
         return Ok(done);
     }
     let bytes =
         std::fs::read(jsonl).map_err(|e| format!("cannot read {}: {e}", jsonl.display()))?;
-    let complete = match bytes.iter().rposition(|&b| b == b'\n') {
-        Some(p) => p + 1,
-        None => 0,
-    };
+    let complete = complete_len(&bytes);
     if complete < bytes.len() {
         let f = OpenOptions::new()
             .write(true)
@@ -77,7 +158,8 @@ pub fn read_finished(
         f.set_len(complete as u64)
             .map_err(|e| format!("cannot truncate {}: {e}", jsonl.display()))?;
     }
-    for line in bytes[..complete].lines() {
+    let share: std::collections::BTreeSet<usize> = plan.indices.iter().copied().collect();
+    for (n, line) in bytes[..complete].lines().enumerate() {
         let line = line.map_err(|e| format!("{}: {e}", jsonl.display()))?;
         if line.trim().is_empty() {
             continue;
@@ -85,15 +167,62 @@ pub fn read_finished(
         let Ok(rec) = serde_json::from_str::<SweepRecord>(&line) else {
             continue;
         };
-        if rec.param == param
-            && values
-                .get(rec.index)
-                .is_some_and(|v| v.to_bits() == rec.value.to_bits())
-        {
+        let same_config = rec
+            .config_hash
+            .as_ref()
+            .is_none_or(|h| *h == plan.config_hash);
+        let matches = share.contains(&rec.index) && same_config && same_point(plan.space, &rec);
+        if !matches && plan.exclusive {
+            return Err(foreign_record(jsonl, n + 1, &rec, plan));
+        }
+        if matches {
             done.insert(rec.index, rec);
         }
     }
     Ok(done)
+}
+
+/// Length of the complete lines of a JSON-lines file (a torn last line excluded).
+pub fn complete_len(bytes: &[u8]) -> usize {
+    match bytes.iter().rposition(|&b| b == b'\n') {
+        Some(p) => p + 1,
+        None => 0,
+    }
+}
+
+fn same_point(space: &SweepSpace, rec: &SweepRecord) -> bool {
+    if rec.point.is_empty() {
+        space.params.len() == 1
+            && rec.param == space.params[0]
+            && space
+                .points
+                .get(rec.index)
+                .is_some_and(|p| p[0].to_bits() == rec.value.to_bits())
+    } else {
+        space.is_point(rec.index, &rec.point)
+    }
+}
+
+fn foreign_record(jsonl: &Path, line: usize, rec: &SweepRecord, plan: &SweepPlan) -> String {
+    let why = match &rec.config_hash {
+        Some(h) if *h != plan.config_hash => format!(
+            "was computed from another config (hash {h}; this run: {})",
+            plan.config_hash
+        ),
+        _ if !plan.indices.contains(&rec.index) => {
+            format!("is point {}, which is not in this run's share", rec.index)
+        }
+        _ => format!(
+            "is not point {} of this sweep ({})",
+            rec.index,
+            plan.space.describe(rec.index)
+        ),
+    };
+    format!(
+        "{}:{line}: this record {why}; remove the file (or use another --out) to start this \
+         share afresh",
+        jsonl.display()
+    )
 }
 
 /// Runs the points not yet in `jsonl` on a pool of `jobs` threads. `eval(index, value)` computes
@@ -109,34 +238,49 @@ pub fn run_sweep<F>(
 where
     F: Fn(usize, f64) -> Result<serde_json::Value, String> + Sync,
 {
-    if jobs == 0 {
-        return Err("--jobs must be at least 1".into());
-    }
     if let Some((i, v)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
         return Err(format!("value {i} of the sweep is not finite: {v}"));
     }
-    if let Some(dir) = jsonl.parent() {
-        if !dir.as_os_str().is_empty() {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| format!("cannot create directory {}: {e}", dir.display()))?;
-        }
+    let space = SweepSpace::single(param, values).map_err(|e| e.to_string())?;
+    let hash = config_hash("", "", &space);
+    run_plan(
+        &SweepPlan::all(&space, hash),
+        jobs,
+        jsonl,
+        |i, p| eval(i, p[0]),
+        progress,
+    )
+}
+
+/// Runs the points of `plan` not yet in `jsonl` on a pool of `jobs` threads. `eval(index,
+/// point)` computes one point (one value per parameter of the space); `progress(done, total)`
+/// is called after every finished point of the plan.
+pub fn run_plan<F>(
+    plan: &SweepPlan,
+    jobs: usize,
+    jsonl: &Path,
+    eval: F,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<SweepOutcome, String>
+where
+    F: Fn(usize, &[f64]) -> Result<serde_json::Value, String> + Sync,
+{
+    if jobs == 0 {
+        return Err("--jobs must be at least 1".into());
     }
-    let finished = read_finished(jsonl, param, values)?;
+    let file = open_locked(jsonl)?;
+    let finished = read_finished_plan(jsonl, plan)?;
     let resumed = finished.len();
-    let todo: Vec<(usize, f64)> = values
+    let todo: Vec<usize> = plan
+        .indices
         .iter()
         .copied()
-        .enumerate()
-        .filter(|(i, _)| !finished.contains_key(i))
+        .filter(|i| !finished.contains_key(i))
         .collect();
-    let file = OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(jsonl)
-        .map_err(|e| format!("cannot open {}: {e}", jsonl.display()))?;
     let sink = Mutex::new(file);
     let counter = Mutex::new(resumed);
-    let total = values.len();
+    let total = plan.indices.len();
+    let here = Provenance::detect();
     progress(resumed, total);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
@@ -144,31 +288,9 @@ where
         .map_err(|e| format!("cannot build a pool of {jobs} threads: {e}"))?;
     let new: Vec<Result<SweepRecord, String>> = pool.install(|| {
         todo.par_iter()
-            .map(|&(index, value)| {
-                let t0 = Instant::now();
-                let outcome = catch_unwind(AssertUnwindSafe(|| eval(index, value)))
-                    .unwrap_or_else(|p| Err(format!("panicked: {}", panic_message(&p))));
-                let (result, error) = match outcome {
-                    Ok(v) => (Some(v), None),
-                    Err(e) => (None, Some(e)),
-                };
-                let rec = SweepRecord {
-                    index,
-                    param: param.to_string(),
-                    value,
-                    result,
-                    error,
-                    seconds: t0.elapsed().as_secs_f64(),
-                };
-                let mut line = serde_json::to_string(&rec)
-                    .map_err(|e| format!("cannot serialize point {index}: {e}"))?;
-                line.push('\n');
-                {
-                    let mut f = sink.lock().unwrap_or_else(|p| p.into_inner());
-                    f.write_all(line.as_bytes())
-                        .and_then(|_| f.flush())
-                        .map_err(|e| format!("cannot append to {}: {e}", jsonl.display()))?;
-                }
+            .map(|&index| {
+                let rec = evaluate(plan, index, &here, &eval);
+                append_record(&sink, jsonl, &rec)?;
                 let mut c = counter.lock().unwrap_or_else(|p| p.into_inner());
                 *c += 1;
                 progress(*c, total);
@@ -182,6 +304,68 @@ where
     }
     records.sort_by_key(|r| r.index);
     Ok(SweepOutcome { records, resumed })
+}
+
+/// Opens `jsonl` for appending (creating its directory) and takes an exclusive lock on it.
+fn open_locked(jsonl: &Path) -> Result<File, String> {
+    if let Some(dir) = jsonl.parent() {
+        if !dir.as_os_str().is_empty() {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| format!("cannot create directory {}: {e}", dir.display()))?;
+        }
+    }
+    let file = OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(jsonl)
+        .map_err(|e| format!("cannot open {}: {e}", jsonl.display()))?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => Err(format!(
+            "{} is being written by another process (another run of the same sweep or shard?)",
+            jsonl.display()
+        )),
+        // A file system without locks: go on unlocked.
+        Err(std::fs::TryLockError::Error(_)) => Ok(file),
+    }
+}
+
+/// Evaluates point `index`, catching a panic as a failure.
+fn evaluate<F>(plan: &SweepPlan, index: usize, here: &Provenance, eval: &F) -> SweepRecord
+where
+    F: Fn(usize, &[f64]) -> Result<serde_json::Value, String> + Sync,
+{
+    let point = &plan.space.points[index];
+    let t0 = Instant::now();
+    let outcome = catch_unwind(AssertUnwindSafe(|| eval(index, point)))
+        .unwrap_or_else(|p| Err(format!("panicked: {}", panic_message(&p))));
+    let (result, error) = match outcome {
+        Ok(v) => (Some(v), None),
+        Err(e) => (None, Some(e)),
+    };
+    SweepRecord {
+        index,
+        param: plan.space.params[0].clone(),
+        value: point[0],
+        result,
+        error,
+        seconds: t0.elapsed().as_secs_f64(),
+        point: plan.space.identity(index),
+        config_hash: Some(plan.config_hash.clone()),
+        host: Some(here.host.clone()),
+        cpu: Some(here.cpu.clone()),
+    }
+}
+
+/// Appends one record as a single write of a whole line, then syncs it to disk.
+fn append_record(sink: &Mutex<File>, jsonl: &Path, rec: &SweepRecord) -> Result<(), String> {
+    let mut line = serde_json::to_string(rec)
+        .map_err(|e| format!("cannot serialize point {}: {e}", rec.index))?;
+    line.push('\n');
+    let mut f = sink.lock().unwrap_or_else(|p| p.into_inner());
+    f.write_all(line.as_bytes())
+        .and_then(|_| f.sync_data())
+        .map_err(|e| format!("cannot append to {}: {e}", jsonl.display()))
 }
 
 fn panic_message(p: &Box<dyn std::any::Any + Send>) -> String {

@@ -18,6 +18,7 @@
 
 pub(crate) mod banded;
 pub mod control;
+pub mod cpu;
 pub mod error;
 pub mod linear;
 pub mod metrics;
