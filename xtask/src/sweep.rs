@@ -324,6 +324,7 @@ pub(crate) fn cmd_merge(
         merged.records.len(),
         m.config_hash
     );
+    print_machines(&merged.records);
     print_records(&merged.records, t0, 1, &jsonl);
     Ok(exit_code(&merged.records))
 }
@@ -366,21 +367,6 @@ fn summary_markdown(m: &ShardManifest, records: &[SweepRecord]) -> String {
             .join(", "),
         m.config_hash
     );
-    let machines: BTreeSet<String> = records
-        .iter()
-        .map(|r| {
-            format!(
-                "{} ({})",
-                r.host.as_deref().unwrap_or("unknown host"),
-                r.cpu.as_deref().unwrap_or("unknown CPU features")
-            )
-        })
-        .collect();
-    let _ = writeln!(
-        s,
-        "Computed on: {}. Results are bit-identical only between machines with the same CPU features.\n",
-        machines.into_iter().collect::<Vec<_>>().join(", ")
-    );
     let cols: Vec<String> = m.space.params.iter().map(|p| format!("`{p}`")).collect();
     let _ = writeln!(
         s,
@@ -422,6 +408,27 @@ fn summary_markdown(m: &ShardManifest, records: &[SweepRecord]) -> String {
         );
     }
     s
+}
+
+/// The hosts and CPU features of the records, with a warning when the CPU features differ.
+fn print_machines(records: &[SweepRecord]) {
+    let mut hosts: BTreeMap<&str, BTreeSet<&str>> = BTreeMap::new();
+    for r in records {
+        hosts
+            .entry(r.cpu.as_deref().unwrap_or("unknown CPU features"))
+            .or_default()
+            .insert(r.host.as_deref().unwrap_or("unknown host"));
+    }
+    for (cpu, h) in &hosts {
+        let h: Vec<&str> = h.iter().copied().collect();
+        println!("computed with {cpu} kernels on {}", h.join(", "));
+    }
+    if hosts.len() > 1 {
+        println!(
+            "warning: the points were computed with different CPU features; results are \
+             bit-identical only between machines with the same features"
+        );
+    }
 }
 
 fn print_records(records: &[SweepRecord], t0: Instant, jobs: usize, jsonl: &Path) {
