@@ -27,7 +27,11 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
         let c = &s.loaded.config;
         total += (c.observer.len() + c.designs.len()) as u64;
         total += c.simulation.as_ref().map_or(0, |s| s.scenarios.len()) as u64;
-        total += c.sweep.values().map(|s| s.values.len()).sum::<usize>() as u64;
+        total += c
+            .sweep
+            .keys()
+            .map(|n| SweepSpace::of_config(&s.loaded, n).map_or(0, |sp| sp.len()))
+            .sum::<usize>() as u64;
         setups.push(s);
     }
     let pb = progress(total, "reproduce");

@@ -319,15 +319,31 @@ fn open_locked(jsonl: &Path) -> Result<File, String> {
         .append(true)
         .open(jsonl)
         .map_err(|e| format!("cannot open {}: {e}", jsonl.display()))?;
-    match file.try_lock() {
-        Ok(()) => Ok(file),
-        Err(std::fs::TryLockError::WouldBlock) => Err(format!(
+    match lock_exclusive(&file) {
+        Err(true) => Err(format!(
             "{} is being written by another process (another run of the same sweep or shard?)",
             jsonl.display()
         )),
-        // A file system without locks: go on unlocked.
-        Err(std::fs::TryLockError::Error(_)) => Ok(file),
+        _ => Ok(file),
     }
+}
+
+/// A non-blocking exclusive `flock` on `file`, held until it is closed. `Err(true)`: another
+/// process holds it; `Err(false)`: the file system has no locks (the run goes on unlocked).
+#[cfg(unix)]
+fn lock_exclusive(file: &File) -> Result<(), bool> {
+    use std::os::unix::io::AsRawFd;
+    // SAFETY: flock on a file descriptor owned by `file`, which outlives the call.
+    let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+    if rc == 0 {
+        return Ok(());
+    }
+    Err(std::io::Error::last_os_error().raw_os_error() == Some(libc::EWOULDBLOCK))
+}
+
+#[cfg(not(unix))]
+fn lock_exclusive(_: &File) -> Result<(), bool> {
+    Ok(())
 }
 
 /// Evaluates point `index`, catching a panic as a failure.
@@ -489,6 +505,18 @@ mod tests {
         .unwrap();
         assert!(out.records[1].error.as_deref().unwrap().contains("boom"));
         assert!(out.records[0].ok());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_file_being_written_is_refused() {
+        let dir = std::env::temp_dir().join(format!("phs-sweep-lock-{}", std::process::id()));
+        let p = dir.join("s.jsonl");
+        let held = open_locked(&p).unwrap();
+        let e = run_sweep("x", &[1.0], 1, &p, f, &|_, _| {}).unwrap_err();
+        assert!(e.contains("being written by another process"), "{e}");
+        drop(held);
+        assert!(run_sweep("x", &[1.0], 1, &p, f, &|_, _| {}).is_ok());
         std::fs::remove_dir_all(&dir).ok();
     }
 
