@@ -353,6 +353,68 @@ mod tests {
         std::fs::remove_dir_all(&dir).ok();
     }
 
+    const CFG: &str = r#"
+name = "mini"
+Dc = 1.0
+
+[model.linear]
+J = [[0, 1], [-1, 0]]
+R = [[0, 0], [0, 1]]
+Q = [[1, 0], [0, 1]]
+B = [[0], [1]]
+
+[observer.lqe]
+method = "lqe"
+Qbar = { identity = 1 }
+Rbar = 1
+
+[feedback.lmi]
+Gamma1 = 0.001
+Gamma2 = { identity = 1000 }
+Delta1 = 0.002
+Delta2 = 1
+
+[sweep.file]
+points = "pts.csv"
+scenario = "s"
+
+[sweep.both]
+param = "feedback.lmi.Delta1"
+values = [1.0]
+grid = { "feedback.lmi.Delta2" = [1.0] }
+scenario = "s"
+
+[sweep.empty]
+grid = { "feedback.lmi.Delta2" = [] }
+scenario = "s"
+"#;
+
+    #[test]
+    fn config_sweeps_resolve_files_and_name_bad_keys() {
+        let dir = std::env::temp_dir().join(format!("phs-grid-cfg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("pts.csv"), "feedback.lmi.Delta1\n0.001\n0.002\n").unwrap();
+        let mut l = crate::config::parse_config(CFG, Path::new("m.toml")).unwrap();
+        l.base_dir = dir.clone();
+        let s = SweepSpace::of_config(&l, "file").unwrap();
+        assert_eq!(s.points, vec![vec![0.001], vec![0.002]]);
+        assert_eq!(s.slug("file"), "feedback.lmi.Delta1");
+        let e = SweepSpace::of_config(&l, "both").unwrap_err();
+        assert!(
+            e.contains("sweep.both") && e.contains("exactly one of"),
+            "{e}"
+        );
+        let e = SweepSpace::of_config(&l, "empty").unwrap_err();
+        assert!(
+            e.contains("sweep.empty.grid") && e.contains("has no values"),
+            "{e}"
+        );
+        assert!(SweepSpace::of_config(&l, "nope")
+            .unwrap_err()
+            .contains("no sweep `nope`"));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
     #[test]
     fn hash_depends_on_every_input() {
         let s = SweepSpace::single("p", &[1.0, 2.0]).unwrap();
