@@ -38,7 +38,6 @@ pub(crate) enum SweepAction {
 }
 
 /// Runs a sweep plan into `jsonl`; returns its records.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_into(
     setup: &Setup,
     observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
@@ -151,7 +150,32 @@ fn resolve(
         None => None,
     };
     let sw = name.as_ref().and_then(|n| cfg.sweep.get(n));
+    let space = space_of(setup, param, values, name.as_deref())?;
+    finish(
+        setup,
+        space,
+        sw,
+        scenario,
+        name.as_deref().unwrap_or("sweep"),
+    )
+}
+
+/// The points: `--param`/`--values` (each defaulting to the named sweep's), else the sweep's
+/// `param`/`values`, `grid` or `points`.
+fn space_of(
+    setup: &Setup,
+    param: Option<String>,
+    values: Option<String>,
+    name: Option<&str>,
+) -> Result<SweepSpace, String> {
+    let sw = name.and_then(|n| setup.loaded.config.sweep.get(n));
     let space = match (param, values) {
+        (None, None) => match name {
+            Some(n) => return SweepSpace::of_config(&setup.loaded, n),
+            None => {
+                return Err("--param is required (the config has no single [sweep.NAME])".into())
+            }
+        },
         (Some(p), Some(v)) => SweepSpace::single(&p, &parse_values(&v)?),
         (Some(p), None) => match sw {
             Some(s) if !s.values.is_empty() => SweepSpace::single(&p, &s.values),
@@ -160,35 +184,11 @@ fn resolve(
         (None, Some(v)) => match sw.and_then(|s| s.param.clone()) {
             Some(p) => SweepSpace::single(&p, &parse_values(&v)?),
             None => {
-                return Err(
-                    "--param is required (the config has no single [sweep.NAME] with `param`)"
-                        .into(),
-                )
+                return Err("--param is required (the sweep has no `param`)".into());
             }
         },
-        (None, None) => match &name {
-            Some(n) => {
-                return finish(
-                    setup,
-                    SweepSpace::of_config(&setup.loaded, n)?,
-                    sw,
-                    scenario,
-                    n,
-                )
-            }
-            None => {
-                return Err("--param is required (the config has no single [sweep.NAME])".into())
-            }
-        },
-    }
-    .map_err(|e| e.to_string())?;
-    finish(
-        setup,
-        space,
-        sw,
-        scenario,
-        name.as_deref().unwrap_or("sweep"),
-    )
+    };
+    space.map_err(|e| e.to_string())
 }
 
 fn finish(
