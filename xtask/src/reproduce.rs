@@ -12,6 +12,8 @@ use phs_examples::pipeline::{Setup, SimOutcome};
 use crate::simulate::write_scenario;
 use crate::sweep::{sweep_into, write_sweep_csv};
 use crate::{design_options, designs_json, embedded, progress, report, tune};
+use phs_examples::grid::{config_hash, SweepSpace};
+use phs_examples::sweep::SweepPlan;
 
 pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
     let t_all = Instant::now();
@@ -24,7 +26,11 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
         let c = &s.loaded.config;
         total += (c.observer.len() + c.designs.len()) as u64;
         total += c.simulation.as_ref().map_or(0, |s| s.scenarios.len()) as u64;
-        total += c.sweep.values().map(|s| s.values.len()).sum::<usize>() as u64;
+        total += c
+            .sweep
+            .keys()
+            .map(|n| SweepSpace::of_config(&s.loaded, n).map_or(0, |sp| sp.len()))
+            .sum::<usize>() as u64;
         total += one_parameter_tunes(c).count() as u64;
         setups.push(s);
     }
@@ -66,12 +72,14 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
             pb.set_message(format!("{}: sweep {sname}", cfg.name));
             let jsonl = dir.join(format!("sweep_{sname}.jsonl"));
             let _ = std::fs::remove_file(&jsonl);
+            let space = SweepSpace::of_config(&setup.loaded, sname)?;
+            let hash = config_hash(&setup.loaded.source, &sw.scenario, &space);
+            let plan = SweepPlan::all(&space, hash);
             let recs = sweep_into(
                 setup,
                 &set.observers,
                 &sw.scenario,
-                &sw.param,
-                &sw.values,
+                &plan,
                 jobs,
                 &jsonl,
                 &pb,
@@ -142,7 +150,7 @@ fn sweep_comparison(
 ) -> String {
     let mut out = String::new();
     for (name, sw) in &c.sweep {
-        if sw.param != tc.params[0].path || sw.scenario != tc.scenario {
+        if sw.param.as_deref() != Some(tc.params[0].path.as_str()) || sw.scenario != tc.scenario {
             continue;
         }
         let best = sweeps.get(name).and_then(|recs| {
@@ -173,7 +181,7 @@ mod tests {
         let tc = phs_examples::config::TuneConfig {
             scenario: sw.scenario.clone(),
             params: vec![phs_examples::config::TuneParamConfig {
-                path: sw.param.clone(),
+                path: sw.param.clone().unwrap(),
                 range: [1e-3, 3e-2],
                 scale: Default::default(),
                 label: None,
@@ -184,12 +192,10 @@ mod tests {
         };
         let rec = |index, value, t: Option<f64>| SweepRecord {
             index,
-            param: sw.param.clone(),
+            param: sw.param.clone().unwrap(),
             value,
-            point: vec![],
             result: Some(serde_json::json!({ "settling_time": t })),
-            error: None,
-            seconds: 0.0,
+            ..Default::default()
         };
         let recs = vec![
             rec(0, 1e-3, Some(5.0)),

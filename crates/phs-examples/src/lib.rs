@@ -12,6 +12,7 @@
 
 pub mod config;
 pub mod design_file;
+pub mod grid;
 pub mod io;
 pub mod limits;
 pub mod matexpr;
@@ -20,6 +21,7 @@ pub mod names;
 pub mod pipeline;
 pub mod regress;
 pub mod runner;
+pub mod shard;
 pub mod sources;
 pub mod sweep;
 pub mod tune;

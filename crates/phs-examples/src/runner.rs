@@ -123,20 +123,30 @@ pub fn sweep_point(
     value: f64,
     opts: &DesignOptions,
 ) -> Result<serde_json::Value, String> {
-    let at = |e: String| format!("at {param} = {value:e}: {e}");
-    sweep_point_at(base, base_observers, scenario, param, value, opts).map_err(at)
+    let point = [(param.to_string(), value)];
+    sweep_point_at(base, base_observers, scenario, &point, opts)
 }
 
-fn sweep_point_at(
+/// [`sweep_point`] at a point of several parameters (each `(path, value)` set in turn); errors
+/// start with the point (`at PATH = VALUE, …:`).
+pub fn sweep_point_at(
     base: &Setup,
     base_observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
     scenario: &str,
-    param: &str,
-    value: f64,
+    point: &[(String, f64)],
     opts: &DesignOptions,
 ) -> Result<serde_json::Value, String> {
-    let loaded = with_param(&base.loaded, param, value).map_err(|e| e.to_string())?;
-    Ok(point_run(base, base_observers, loaded, scenario, opts)?.to_json())
+    let at = |e: String| {
+        let coords: Vec<String> = point.iter().map(|(p, v)| format!("{p} = {v:e}")).collect();
+        format!("at {}: {e}", coords.join(", "))
+    };
+    let mut loaded = base.loaded.clone();
+    for (param, value) in point {
+        loaded = with_param(&loaded, param, *value).map_err(|e| at(e.to_string()))?;
+    }
+    point_run(base, base_observers, loaded, scenario, opts)
+        .map(|r| r.to_json())
+        .map_err(at)
 }
 
 /// One design + simulation of a scenario on a modified config (a sweep or tune point).

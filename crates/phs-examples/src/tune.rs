@@ -745,14 +745,15 @@ where
         }
     };
     // Evaluations of this round already in the file count for the best so far at once.
-    for rec in read_finished_points(jsonl, key, &points)
+    let params: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
+    for rec in read_finished_points(jsonl, key, &params, &points)
         .map_err(TuneError::Store)?
         .values()
     {
         note_best(best_so_far, rec.index, &spec.standing(rec));
     }
-    let outcome =
-        run_points(key, &points, jobs, jsonl, |_, p| eval(p), &note).map_err(TuneError::Store)?;
+    let outcome = run_points(key, &params, &points, jobs, jsonl, |_, p| eval(p), &note)
+        .map_err(TuneError::Store)?;
     *resumed += outcome.resumed.saturating_sub(start);
     for (rec, u) in outcome.records[start..].iter().zip(fresh) {
         let standing = spec.standing(rec);

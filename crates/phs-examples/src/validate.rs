@@ -445,19 +445,36 @@ fn check_regress(loaded: &LoadedConfig, limits: &Limits) -> Result<(), ConfigErr
 }
 
 fn check_sweeps(loaded: &LoadedConfig) -> Result<(), ConfigError> {
+    let not_a_path = |p: &str| p.is_empty() || p.split('.').any(str::is_empty);
     for (name, s) in &loaded.config.sweep {
         let path = format!("sweep.{name}");
-        if s.values.is_empty() {
-            return Err(loaded.error(
-                &format!("{path}.values"),
-                "is empty; give at least one value",
-            ));
+        if let Some(param) = &s.param {
+            if s.values.is_empty() {
+                return Err(loaded.error(
+                    &format!("{path}.values"),
+                    "is empty; give at least one value",
+                ));
+            }
+            if not_a_path(param) {
+                return Err(loaded.error(
+                    &format!("{path}.param"),
+                    format!("`{param}` is not a dotted key path"),
+                ));
+            }
         }
-        if s.param.is_empty() || s.param.split('.').any(str::is_empty) {
-            return Err(loaded.error(
-                &format!("{path}.param"),
-                format!("`{}` is not a dotted key path", s.param),
-            ));
+        for (param, values) in &s.grid {
+            if not_a_path(param) {
+                return Err(loaded.error(
+                    &format!("{path}.grid"),
+                    format!("`{param}` is not a dotted key path"),
+                ));
+            }
+            if values.is_empty() {
+                return Err(loaded.error(
+                    &format!("{path}.grid"),
+                    format!("`{param}` has no values; give at least one"),
+                ));
+            }
         }
         let known = loaded
             .config

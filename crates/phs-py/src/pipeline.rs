@@ -211,7 +211,7 @@ fn sweep_spec(
         None => None,
     };
     let param = param
-        .or_else(|| sw.map(|s| s.param.clone()))
+        .or_else(|| sw.and_then(|s| s.param.clone()))
         .ok_or("param is required (the config has no single [sweep.NAME]; or pass name=)")?;
     let values = values
         .or_else(|| sw.map(|s| s.values.clone()))
