@@ -374,37 +374,46 @@ Gamma2 = { identity = 1000 }
 Delta1 = 0.002
 Delta2 = 1
 
-[sweep.file]
-points = "pts.csv"
-scenario = "s"
+[simulation]
+horizon = 1.0
+dt = 0.01
+settle_signal = "y"
+initial_state = { values = [0.1, 0.0] }
 
-[sweep.both]
-param = "feedback.lmi.Delta1"
-values = [1.0]
-grid = { "feedback.lmi.Delta2" = [1.0] }
-scenario = "s"
-
-[sweep.empty]
-grid = { "feedback.lmi.Delta2" = [] }
-scenario = "s"
+[simulation.scenarios.s]
+law = "feedthrough"
+observer = "lqe"
 "#;
+
+    /// `CFG` with one more `[sweep.NAME]` table.
+    fn with_sweep(table: &str) -> Result<crate::config::LoadedConfig, String> {
+        crate::config::parse_config(&format!("{CFG}\n{table}"), Path::new("m.toml"))
+            .map_err(|e| e.to_string())
+    }
 
     #[test]
     fn config_sweeps_resolve_files_and_name_bad_keys() {
         let dir = std::env::temp_dir().join(format!("phs-grid-cfg-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         std::fs::write(dir.join("pts.csv"), "feedback.lmi.Delta1\n0.001\n0.002\n").unwrap();
-        let mut l = crate::config::parse_config(CFG, Path::new("m.toml")).unwrap();
+        let mut l = with_sweep("[sweep.file]\npoints = \"pts.csv\"\nscenario = \"s\"\n").unwrap();
         l.base_dir = dir.clone();
         let s = SweepSpace::of_config(&l, "file").unwrap();
         assert_eq!(s.points, vec![vec![0.001], vec![0.002]]);
         assert_eq!(s.slug("file"), "feedback.lmi.Delta1");
-        let e = SweepSpace::of_config(&l, "both").unwrap_err();
+        let e = with_sweep(
+            "[sweep.both]\nparam = \"feedback.lmi.Delta1\"\nvalues = [1.0]\n\
+             grid = { \"feedback.lmi.Delta2\" = [1.0] }\nscenario = \"s\"\n",
+        )
+        .unwrap_err();
         assert!(
             e.contains("sweep.both") && e.contains("exactly one of"),
             "{e}"
         );
-        let e = SweepSpace::of_config(&l, "empty").unwrap_err();
+        let e = with_sweep(
+            "[sweep.empty]\ngrid = { \"feedback.lmi.Delta2\" = [] }\nscenario = \"s\"\n",
+        )
+        .unwrap_err();
         assert!(
             e.contains("sweep.empty.grid") && e.contains("has no values"),
             "{e}"

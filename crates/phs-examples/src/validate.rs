@@ -448,6 +448,18 @@ fn check_sweeps(loaded: &LoadedConfig) -> Result<(), ConfigError> {
     let not_a_path = |p: &str| p.is_empty() || p.split('.').any(str::is_empty);
     for (name, s) in &loaded.config.sweep {
         let path = format!("sweep.{name}");
+        let given = [
+            s.param.is_some() || !s.values.is_empty(),
+            !s.grid.is_empty(),
+            s.points.is_some(),
+        ];
+        if given.iter().filter(|&&g| g).count() != 1 {
+            return Err(loaded.error(
+                &path,
+                "give exactly one of `param` with `values`, `grid = { \"PATH\" = [...], … }` \
+                 or `points = \"FILE.csv\"`",
+            ));
+        }
         if let Some(param) = &s.param {
             if s.values.is_empty() {
                 return Err(loaded.error(
