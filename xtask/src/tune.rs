@@ -67,6 +67,7 @@ pub(crate) fn cmd_tune(
     let log = |l: &str| eprintln!("{l}");
     let report = tune_into(&setup, &observers, &name, &tc, jobs, out, &svg, &log)?;
     println!("{}", summary_markdown(&setup, &report));
+    println!("wall time {:.1} s on {} job(s)", report.wall, report.jobs);
     Ok(ExitCode::SUCCESS)
 }
 
@@ -616,8 +617,8 @@ pub(crate) fn summary_markdown(setup: &Setup, r: &TuneReport) -> String {
         .iter()
         .filter(|e| matches!(e.standing, Standing::Violating { .. }))
         .count();
-    let _ = writeln!(s, "| best point | {} | certified | closed-loop margin | error-dynamics margin | min relative bound margin | evaluations (failed, violating) | rounds | stopped | wall [s] |", objective_name(r.config.objective));
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "| best point | {} | certified | closed-loop margin | error-dynamics margin | min relative bound margin | evaluations (failed, violating) | rounds | stopped |", objective_name(r.config.objective));
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
     let m = |k: &str| {
         r.margins
             .iter()
@@ -633,18 +634,20 @@ pub(crate) fn summary_markdown(setup: &Setup, r: &TuneReport) -> String {
         .collect();
     let _ = writeln!(
         s,
-        "| {} | {} | {} | {} | {} | {} | {} ({failed}, {violating}) | {} | {} | {:.1} on {} job(s) |",
+        "| {} | {} | {} | {} | {} | {} | {} ({failed}, {violating}) | {} | {} |",
         point_text(&labels, &best.point),
         best.standing.objective().map(num).unwrap_or_default(),
-        if r.margins.is_empty() { "observer only (feedthrough)" } else { "pass" },
+        if r.margins.is_empty() {
+            "observer only (feedthrough)"
+        } else {
+            "pass"
+        },
         m("margin.hurwitz.closed_loop"),
         m("margin.error_dynamics"),
         m("margin.min_relative_bound"),
         o.evaluations.len(),
         o.rounds,
         o.stop,
-        r.wall,
-        r.jobs,
     );
     if o.resumed > 0 {
         let _ = writeln!(
