@@ -186,3 +186,35 @@ pub fn rect_param(
         None => matrix_of(name, obj, rows, cols),
     }
 }
+
+/// A list of poles (`poles` of `observer_place`): anything `numpy.asarray` reads as a 1-D
+/// array of numbers, each a Python/NumPy real or complex number; complex poles come with their
+/// conjugates listed too, as in `scipy.signal.place_poles`. Returns `(re, im)` in the order
+/// given; the checks on the list itself (count, conjugates, repeats, finiteness) are the Rust
+/// design's.
+pub fn poles(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<(f64, f64)>> {
+    let np = obj.py().import("numpy")?;
+    let arr = np.call_method1("asarray", (obj,)).map_err(|e| {
+        PyTypeError::new_err(format!("{name}: cannot be read as a list of numbers ({e})"))
+    })?;
+    let dtype = arr.getattr("dtype")?;
+    let kind: String = dtype.getattr("kind")?.extract()?;
+    if !matches!(kind.as_str(), "f" | "i" | "u" | "c") {
+        return Err(PyTypeError::new_err(format!(
+            "{name}: expected real or complex numbers, got an array of dtype {}",
+            dtype.str()?
+        )));
+    }
+    let shape = shape_of(&arr)?;
+    if shape.len() != 1 {
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected a 1-D list of poles (complex numbers, conjugates both listed), got \
+             shape {}",
+            fmt_shape(&shape)
+        )));
+    }
+    let arr = arr.call_method1("astype", ("complex128",))?;
+    let re: Vec<f64> = arr.getattr("real")?.call_method0("tolist")?.extract()?;
+    let im: Vec<f64> = arr.getattr("imag")?.call_method0("tolist")?.extract()?;
+    Ok(re.into_iter().zip(im).collect())
+}

@@ -12,12 +12,13 @@ use phs_examples::pipeline::DesignOutcome;
 use phs_lmi::design::{DesignOptions, Solver};
 use phs_lmi::feedback::{AlphaChoice, Corollary2Params, FeedbackDesign};
 use phs_lmi::observer::{BPerp, Corollary1Params, LqeParams, ObserverGain};
+use phs_lmi::placement::{PlaceOptions, PlaceParams};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyString;
 use pythonize::pythonize;
 
-use crate::convert::{matrix_of, real, rect_param, square_param, to_numpy};
+use crate::convert::{matrix_of, poles as pole_list, real, rect_param, square_param, to_numpy};
 use crate::errors::{lmi_err, model_err};
 use crate::model::PyLinearPhs;
 use crate::statespace::state_space;
@@ -42,7 +43,8 @@ fn to_py<'py, T: serde::Serialize>(py: Python<'py>, v: &T) -> PyResult<Bound<'py
     pythonize(py, v).map_err(PyErr::from)
 }
 
-/// An observer gain ``L`` with its certificate (``observer_lmi`` / ``observer_lqe``).
+/// An observer gain ``L`` with its certificate (``observer_lmi`` / ``observer_lqe`` /
+/// ``observer_place``).
 #[pyclass(name = "ObserverGain", module = "phs_obsf", frozen)]
 pub struct PyObserverGain {
     pub(crate) inner: ObserverGain,
@@ -56,7 +58,7 @@ impl PyObserverGain {
         to_numpy(py, self.inner.l.as_ref())
     }
 
-    /// ``"Corollary 1 (dual)"`` or ``"LQE"``.
+    /// ``"Corollary 1 (dual)"``, ``"LQE"`` or ``"pole placement"``.
     #[getter]
     fn method(&self) -> &str {
         &self.inner.method
@@ -91,7 +93,11 @@ impl PyObserverGain {
         Ok(Some(out))
     }
 
-    /// The certificate: a dict of the measured margins and residuals.
+    /// The certificate: a dict of the measured margins and residuals. For ``observer_place``
+    /// its ``"placement"`` entry holds ``requested`` and ``achieved`` (``(re, im)`` pairs, the
+    /// eigenvalues of ``A_D − LC`` matched to the requested order), ``distance``,
+    /// ``max_relative_distance``, ``tolerance``, ``eigenvector_condition`` (``κ₂`` of the
+    /// unit-column eigenvector matrix), ``iterations`` and ``converged``.
     #[getter]
     fn certificate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         to_py(py, &self.inner.certificate)
@@ -452,6 +458,52 @@ pub fn observer_lqe(
         .allow_threads(|| phs_lmi::observer::observer_lqe(p, dc.as_ref(), &params, &opts))
         .map_err(|e| lmi_err(py, &e))?;
     Ok(PyObserverGain { inner: g })
+}
+
+/// The pole-placement observer: ``L`` with ``eig(A_D − LC)`` = ``poles`` (KNV robust
+/// eigenvector selection on the dual pair ``(A_Dᵀ, Cᵀ)``, as ``scipy.signal.place_poles``).
+/// ``poles``: n numbers, real or complex, each with ``Re < 0``; a complex pole is listed with
+/// its conjugate, and one pole at most m (the number of outputs) times. ``max_iter``, ``rtol``:
+/// the KNV sweeps; ``pole_tol``: the largest accepted relative distance between achieved and
+/// requested poles in the certificate. An impossible request (wrong count, missing conjugate,
+/// too many repeats, unstable pole, unobservable ``(A_D, C)``) raises ``ParameterError``.
+#[pyfunction]
+#[pyo3(signature = (plant, poles, *, Dc, max_iter=None, rtol=None, pole_tol=None))]
+#[allow(non_snake_case)]
+pub fn observer_place(
+    py: Python<'_>,
+    plant: &PyLinearPhs,
+    poles: &Bound<'_, PyAny>,
+    Dc: &Bound<'_, PyAny>,
+    max_iter: Option<usize>,
+    rtol: Option<&Bound<'_, PyAny>>,
+    pole_tol: Option<&Bound<'_, PyAny>>,
+) -> PyResult<PyObserverGain> {
+    let m = plant.inner.m();
+    let dc = square_param("Dc", Dc, m)?;
+    let mut params = PlaceParams::new(pole_list("poles", poles)?);
+    let defaults = PlaceOptions::default();
+    params.options = PlaceOptions {
+        max_iter: max_iter.unwrap_or(defaults.max_iter),
+        rtol: optional_real("rtol", rtol)?.unwrap_or(defaults.rtol),
+    };
+    if let Some(t) = optional_real("pole_tol", pole_tol)? {
+        params.pole_tol = t;
+    }
+    let opts = DesignOptions::default();
+    let p = &plant.inner;
+    let g = py
+        .allow_threads(|| phs_lmi::placement::observer_place(p, dc.as_ref(), &params, &opts))
+        .map_err(|e| lmi_err(py, &e))?;
+    Ok(PyObserverGain { inner: g })
+}
+
+/// A real keyword argument that may be omitted or ``None``.
+fn optional_real(name: &str, obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<f64>> {
+    match obj {
+        Some(v) if !v.is_none() => real(name, v).map(Some),
+        _ => Ok(None),
+    }
 }
 
 fn corollary2_params(

@@ -5,7 +5,7 @@
 //!
 //! * [`model`] — `LinearPhs(J, R, Q, B)` from NumPy arrays (validated by `phs_core`), and
 //!   `LinearPhs.from_config(path)` for every model kind of the configs;
-//! * [`design`] — `observer_lmi`, `observer_lqe`, `feedback_lmi`, `feedback_constructive` with
+//! * [`design`] — `observer_lmi`, `observer_lqe`, `observer_place`, `feedback_lmi`, `feedback_constructive` with
 //!   the paper's keyword names (`Lambda1`, `Xi2`, `gamma`, `Gamma1`, `Delta1`, …; a scalar `c`
 //!   means `c·I`), returning `ObserverGain` / `Controller` objects whose matrices are NumPy
 //!   arrays and whose `certificate` is a dict; `Controller.closed_loop()` (Proposition 2);
@@ -51,6 +51,7 @@ fn phs_obsf(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<design::PyClosedLoop>()?;
     m.add_function(wrap_pyfunction!(design::observer_lmi, m)?)?;
     m.add_function(wrap_pyfunction!(design::observer_lqe, m)?)?;
+    m.add_function(wrap_pyfunction!(design::observer_place, m)?)?;
     m.add_function(wrap_pyfunction!(design::feedback_lmi, m)?)?;
     m.add_function(wrap_pyfunction!(design::feedback_constructive, m)?)?;
     m.add_function(wrap_pyfunction!(pipeline::design, m)?)?;
