@@ -118,3 +118,14 @@ def test_iteration_and_tolerance_keywords(chain_plant):
     assert pl["iterations"] == 1 and pl["tolerance"] == 1e-7
     with pytest.raises(TypeError, match="rtol: expected a real number"):
         phs_obsf.observer_place(chain_plant, POLES_8, Dc=DC, rtol=[1.0, 2.0])
+
+
+def test_an_unobservable_pair_is_a_parameter_error():
+    # Two uncoupled one-mass chains, sensor/actuator on the first only: the second is unobservable.
+    import scipy.linalg as sla
+
+    J1, R1, Q1, B1 = chain(N=1)
+    B = np.vstack([B1, np.zeros_like(B1)])
+    p = phs_obsf.LinearPhs(sla.block_diag(J1, J1), sla.block_diag(R1, R1), sla.block_diag(Q1, Q1), B)
+    with pytest.raises(phs_obsf.ParameterError, match=r"\(A_D, C\) observable\) is not controllable"):
+        phs_obsf.observer_place(p, [-1.0, -2.0, -3.0, -4.0], Dc=DC)
