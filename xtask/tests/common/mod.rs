@@ -85,6 +85,12 @@ pub fn assert_same_outputs(a: &Path, b: &Path, cfg: &str) {
         } else {
             f.to_string()
         };
+        // A figure is only written when it has data (the settling figure needs a settled
+        // point): then it must be missing from both runs.
+        let figure = f.ends_with(".svg");
+        if figure && !a.join(&name).exists() && !b.join(&name).exists() {
+            continue;
+        }
         let x = std::fs::read(a.join(&name))
             .unwrap_or_else(|e| panic!("{}: {e}", a.join(&name).display()));
         let y = std::fs::read(b.join(&name))
