@@ -14,6 +14,8 @@
 //!   `q ~ 1e−6 m`, `Q ~ 1e−11 C`, so one absolute step cannot serve all coordinates);
 //! * [`equilibrium`] — Newton's method with a backtracking (Armijo) line search on
 //!   `f(x, u) = 0`, in scaled coordinates, for a given input or a given partial state;
+//! * [`energy_definiteness`] — the spectrum of `∇²H` at a point, with the direction of its
+//!   smallest eigenvalue (the energy must be positive definite at the operating point);
 //! * [`linearize`] — the linear PHS of eq. (1) at an equilibrium `x*`:
 //!   `J = J(x*)`, `R = R(x*)`, `Q = ∇²H(x*)`, `B = g(x*)`, hence `A = (J − R)∇²H(x*)` and
 //!   `C = Bᵀ∇²H(x*)` (the MEMS linearization, eq. (22)).
@@ -21,7 +23,7 @@
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 
-use crate::dense::{check_finite, sym_eig_range, sym_part, sym_residual};
+use crate::dense::{check_finite, sym_part, sym_residual};
 use crate::error::{PhsError, Result};
 use crate::linear::LinearPhs;
 
@@ -50,6 +52,23 @@ pub trait NonlinearPhs: Send + Sync {
     /// `g(x)`, n×m.
     fn g(&self, x: &[f64]) -> Mat<f64>;
 
+    /// Whether `J`, `R` and `g` do not depend on `x`. Then `∂f/∂x = (J − R)∇²H(x)` and
+    /// `∂f/∂u = g` exactly, which the default [`NonlinearPhs::rhs_jacobian`] and the nonlinear
+    /// simulation's Newton steps use with [`NonlinearPhs::hessian`].
+    fn constant_structure(&self) -> bool {
+        false
+    }
+    /// Exact Jacobians `(∂f/∂x, ∂f/∂u)` of the vector field at `(x, u)`, if known; `None`
+    /// selects finite differences ([`fd_rhs_jacobians`]). The default is exact when
+    /// [`NonlinearPhs::constant_structure`] holds and [`NonlinearPhs::hessian`] is analytic.
+    fn rhs_jacobian(&self, x: &[f64], _u: &[f64]) -> Option<(Mat<f64>, Mat<f64>)> {
+        if !self.constant_structure() {
+            return None;
+        }
+        let h = self.hessian(x)?;
+        let jr = &self.j(x) - &self.r(x);
+        Some((crate::dense::matmul(jr.as_ref(), h.as_ref()), self.g(x)))
+    }
     /// Typical magnitudes `s_i > 0` of the state components, used for finite-difference steps
     /// and Newton scaling (default all ones). Override for badly scaled models.
     fn state_scale(&self) -> Vec<f64> {
@@ -313,6 +332,92 @@ struct Unknowns {
 }
 
 impl Unknowns {
+    /// The unknowns of `spec`, with scales validated and capped by the initial guess.
+    fn new<S: NonlinearPhs + ?Sized>(
+        sys: &S,
+        spec: &EquilibriumSpec,
+        x0: &[f64],
+        u0: Option<&[f64]>,
+        opts: &NewtonOptions,
+    ) -> Result<Self> {
+        let (n, m) = (sys.n(), sys.m());
+        check_len("x0", x0, n)?;
+        let sx = opts
+            .state_scale
+            .clone()
+            .unwrap_or_else(|| sys.state_scale());
+        let su = opts
+            .input_scale
+            .clone()
+            .unwrap_or_else(|| sys.input_scale());
+        check_scale("state_scale", &sx, n)?;
+        check_scale("input_scale", &su, m)?;
+        if !(opts.ftol > 0.0) {
+            return Err(PhsError::Invalid {
+                name: "NewtonOptions.ftol".into(),
+                reason: format!("must be > 0, got {}", opts.ftol),
+            });
+        }
+        let mut unk = match spec {
+            EquilibriumSpec::Input(u) => {
+                check_len("u", u, m)?;
+                Unknowns {
+                    x0: x0.to_vec(),
+                    u0: u.clone(),
+                    free_x: (0..n).collect(),
+                    solve_u: false,
+                    sx,
+                    su,
+                }
+            }
+            EquilibriumSpec::PartialState(fixed) => {
+                let (x_init, free_x) = fix_states(fixed, x0)?;
+                let u_init = match u0 {
+                    Some(u) => {
+                        check_len("u0", u, m)?;
+                        u.to_vec()
+                    }
+                    None => vec![0.0; m],
+                };
+                Unknowns {
+                    x0: x_init,
+                    u0: u_init,
+                    free_x,
+                    solve_u: true,
+                    sx,
+                    su,
+                }
+            }
+        };
+        unk.cap_scales();
+        if unk.dim() == 0 {
+            return Err(PhsError::Invalid {
+                name: "EquilibriumSpec".into(),
+                reason: "no unknowns left to solve for".into(),
+            });
+        }
+        Ok(unk)
+    }
+
+    /// Caps the scales by the magnitudes of the (nonzero) initial guess: an over-large scale
+    /// (e.g. the default 1 for a state of size 1e−6) would make a poor guess look converged.
+    fn cap_scales(&mut self) {
+        for &i in &self.free_x {
+            let g = self.x0[i].abs();
+            if g > 0.0 && g < self.sx[i] {
+                self.sx[i] = g;
+            }
+        }
+        if self.solve_u {
+            for k in 0..self.u0.len() {
+                let g = self.u0[k].abs();
+                if g > 0.0 && g < self.su[k] {
+                    self.su[k] = g;
+                }
+            }
+        }
+    }
+
     fn dim(&self) -> usize {
         self.free_x.len() + if self.solve_u { self.u0.len() } else { 0 }
     }
@@ -343,6 +448,185 @@ impl Unknowns {
     }
 }
 
+/// The initial state with the fixed components of a [`EquilibriumSpec::PartialState`] written
+/// in, and the indices left free.
+fn fix_states(fixed: &[(usize, f64)], x0: &[f64]) -> Result<(Vec<f64>, Vec<usize>)> {
+    let n = x0.len();
+    let mut x_init = x0.to_vec();
+    let mut is_fixed = vec![false; n];
+    for &(i, v) in fixed {
+        let bad = |reason: String| PhsError::Invalid {
+            name: "PartialState".into(),
+            reason,
+        };
+        if i >= n {
+            return Err(bad(format!("index {i} out of range (n = {n})")));
+        }
+        if is_fixed[i] {
+            return Err(bad(format!("index {i} fixed twice")));
+        }
+        if !v.is_finite() {
+            return Err(bad(format!("value of x[{i}] is not finite ({v})")));
+        }
+        is_fixed[i] = true;
+        x_init[i] = v;
+    }
+    Ok((x_init, (0..n).filter(|&i| !is_fixed[i]).collect()))
+}
+
+/// One Newton solve of `f(x(w), u(w)) = 0` in the scaled unknowns `w`.
+struct NewtonSolve<'a, S: NonlinearPhs + ?Sized> {
+    sys: &'a S,
+    unk: Unknowns,
+    ftol: f64,
+    /// Equation scales `D_f`.
+    rho: Vec<f64>,
+    w: Vec<f64>,
+    /// `f` and `D_f⁻¹ f` at `w`.
+    f: Vec<f64>,
+    r: Vec<f64>,
+}
+
+impl<'a, S: NonlinearPhs + ?Sized> NewtonSolve<'a, S> {
+    /// Evaluates the initial guess and the equation scales `D_f = diag(max_j |∂f_i/∂w_j|)`.
+    fn start(sys: &'a S, unk: Unknowns, ftol: f64) -> Result<(Self, Mat<f64>)> {
+        let w = unk.to_w();
+        let mut solve = NewtonSolve {
+            sys,
+            unk,
+            ftol,
+            rho: Vec::new(),
+            w,
+            f: Vec::new(),
+            r: Vec::new(),
+        };
+        solve.f = solve.residual(&solve.w).map_err(|e| PhsError::Invalid {
+            name: "initial guess".into(),
+            reason: format!("f(x0, u0) cannot be evaluated: {e}"),
+        })?;
+        let jac0 = solve.jacobian(&solve.w)?;
+        let n = sys.n();
+        let raw: Vec<f64> = (0..n)
+            .map(|i| {
+                (0..jac0.ncols())
+                    .map(|j| jac0[(i, j)].abs())
+                    .fold(0.0, f64::max)
+            })
+            .collect();
+        let big = raw.iter().cloned().fold(0.0, f64::max);
+        solve.rho = raw
+            .iter()
+            .map(|&r| match (r > 0.0, big > 0.0) {
+                (true, _) => r,
+                (false, true) => big,
+                (false, false) => 1.0,
+            })
+            .collect();
+        solve.r = solve.scaled(&solve.f);
+        Ok((solve, jac0))
+    }
+
+    fn residual(&self, w: &[f64]) -> Result<Vec<f64>> {
+        let (x, u) = self.unk.to_xu(w);
+        checked_rhs(self.sys, &x, &u)
+    }
+
+    fn scaled(&self, f: &[f64]) -> Vec<f64> {
+        f.iter().zip(&self.rho).map(|(a, b)| a / b).collect()
+    }
+
+    /// `∂f/∂w`: from the model's exact [`NonlinearPhs::rhs_jacobian`] when it has one,
+    /// otherwise by central differences ([`fd_jacobian`]).
+    fn jacobian(&self, w: &[f64]) -> Result<Mat<f64>> {
+        let (x, u) = self.unk.to_xu(w);
+        let Some((jx, ju)) = self.sys.rhs_jacobian(&x, &u) else {
+            return fd_jacobian(|wv| self.residual(wv), w, &vec![1.0; w.len()]);
+        };
+        let unk = &self.unk;
+        let nf = unk.free_x.len();
+        let jac = Mat::from_fn(self.sys.n(), unk.dim(), |i, j| {
+            if j < nf {
+                jx[(i, unk.free_x[j])] * unk.sx[unk.free_x[j]]
+            } else {
+                ju[(i, j - nf)] * unk.su[j - nf]
+            }
+        });
+        check_finite("∂f/∂(x, u)", jac.as_ref())?;
+        Ok(jac)
+    }
+
+    fn norms(&self) -> (f64, f64) {
+        let inf = |v: &[f64]| crate::dense::scaled_max_abs(v, None);
+        (inf(&self.r), inf(&self.f))
+    }
+
+    fn failure(&self, what: String) -> PhsError {
+        let (x, u) = self.unk.to_xu(&self.w);
+        let (rn, fabs) = self.norms();
+        PhsError::NoConvergence {
+            method: "equilibrium Newton".into(),
+            detail: format!(
+                "{what}: scaled residual {rn:.3e} (‖f‖_∞ = {fabs:.3e}, target {:.1e}) at \
+                 x = {x:?}, u = {u:?}",
+                self.ftol
+            ),
+        }
+    }
+
+    fn result(&self, iterations: usize) -> Equilibrium {
+        let (x, u) = self.unk.to_xu(&self.w);
+        let (residual, residual_abs) = self.norms();
+        Equilibrium {
+            x,
+            u,
+            residual,
+            residual_abs,
+            iterations,
+        }
+    }
+
+    /// The Gauss–Newton direction `δ = −(D_f⁻¹ ∂f/∂w)⁺ D_f⁻¹ f`, and `D_f⁻¹ ∂f/∂w · δ`.
+    fn direction(&self, jac: &Mat<f64>, it: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+        let (n, nu) = (jac.nrows(), jac.ncols());
+        let js = Mat::from_fn(n, nu, |i, j| jac[(i, j)] / self.rho[i]);
+        let Some(delta) = pinv_step(&js, &self.r)? else {
+            return Err(self.failure(format!(
+                "the Jacobian of f with respect to the unknowns vanished at iteration {it}"
+            )));
+        };
+        let jd = (0..n)
+            .map(|i| (0..nu).map(|j| js[(i, j)] * delta[j]).sum())
+            .collect();
+        Ok((delta, jd))
+    }
+
+    /// Backtracking: `α = 1, ½, ¼, …` until `φ(w + αδ) ≤ φ(w) + 10⁻⁴ α ∇φᵀδ`,
+    /// `φ = ½‖D_f⁻¹ f‖²`; trial points outside the domain are rejected.
+    fn line_search(&mut self, delta: &[f64], jd: &[f64], it: usize) -> Result<()> {
+        let slope: f64 = self.r.iter().zip(jd).map(|(a, b)| a * b).sum();
+        let phi = 0.5 * self.r.iter().map(|v| v * v).sum::<f64>();
+        let mut alpha = 1.0;
+        while alpha > 1e-10 {
+            let wt: Vec<f64> = self
+                .w
+                .iter()
+                .zip(delta)
+                .map(|(a, d)| a + alpha * d)
+                .collect();
+            if let Ok(ft) = self.residual(&wt) {
+                let rt = self.scaled(&ft);
+                let phit = 0.5 * rt.iter().map(|v| v * v).sum::<f64>();
+                if phit <= phi + 1e-4 * alpha * slope.min(0.0) && phit < phi {
+                    (self.w, self.f, self.r) = (wt, ft, rt);
+                    return Ok(());
+                }
+            }
+            alpha *= 0.5;
+        }
+        Err(self.failure(format!("line search failed at iteration {it}")))
+    }
+}
+
 /// Solves `f(x, u) = (J(x) − R(x))∇H(x) + g(x)u = 0` by Newton's method with a backtracking
 /// line search, in scaled coordinates.
 ///
@@ -355,7 +639,9 @@ impl Unknowns {
 ///   so the scaled residual `D_f⁻¹ f` is measured in units of the scaled unknowns; with both
 ///   scalings a model whose entries span 1e−11 … 1e10 (the MEMS) is as easy as an O(1) one.
 /// * Step: `δ = −(D_f⁻¹ ∂f/∂w)⁺ D_f⁻¹ f` (SVD pseudo-inverse, singular values below
-///   `1e−13 σ_max` dropped), Jacobian by central differences ([`fd_jacobian`]).
+///   `1e−13 σ_max` dropped). The Jacobian is the model's exact
+///   [`NonlinearPhs::rhs_jacobian`] when it provides one, else central differences
+///   ([`fd_jacobian`]).
 /// * Line search: `α = 1, ½, ¼, …` until `φ(w + αδ) ≤ φ(w) + 10⁻⁴ α ∇φᵀδ`, `φ = ½‖D_f⁻¹ f‖²`;
 ///   trial points outside the domain ([`NonlinearPhs::check_state`]) are rejected.
 ///
@@ -372,221 +658,22 @@ pub fn equilibrium<S: NonlinearPhs + ?Sized>(
     u0: Option<&[f64]>,
     opts: &NewtonOptions,
 ) -> Result<Equilibrium> {
-    let n = sys.n();
-    let m = sys.m();
-    check_len("x0", x0, n)?;
-    let sx = opts
-        .state_scale
-        .clone()
-        .unwrap_or_else(|| sys.state_scale());
-    let su = opts
-        .input_scale
-        .clone()
-        .unwrap_or_else(|| sys.input_scale());
-    check_scale("state_scale", &sx, n)?;
-    check_scale("input_scale", &su, m)?;
-    if !(opts.ftol > 0.0) {
-        return Err(PhsError::Invalid {
-            name: "NewtonOptions.ftol".into(),
-            reason: format!("must be > 0, got {}", opts.ftol),
-        });
-    }
-    let mut x_init = x0.to_vec();
-    let unk = match spec {
-        EquilibriumSpec::Input(u) => {
-            check_len("u", u, m)?;
-            Unknowns {
-                x0: x_init,
-                u0: u.clone(),
-                free_x: (0..n).collect(),
-                solve_u: false,
-                sx,
-                su,
-            }
-        }
-        EquilibriumSpec::PartialState(fixed) => {
-            let mut is_fixed = vec![false; n];
-            for &(i, v) in fixed {
-                if i >= n {
-                    return Err(PhsError::Invalid {
-                        name: "PartialState".into(),
-                        reason: format!("index {i} out of range (n = {n})"),
-                    });
-                }
-                if is_fixed[i] {
-                    return Err(PhsError::Invalid {
-                        name: "PartialState".into(),
-                        reason: format!("index {i} fixed twice"),
-                    });
-                }
-                if !v.is_finite() {
-                    return Err(PhsError::Invalid {
-                        name: "PartialState".into(),
-                        reason: format!("value of x[{i}] is not finite ({v})"),
-                    });
-                }
-                is_fixed[i] = true;
-                x_init[i] = v;
-            }
-            let u_init = match u0 {
-                Some(u) => {
-                    check_len("u0", u, m)?;
-                    u.to_vec()
-                }
-                None => vec![0.0; m],
-            };
-            let free_x = (0..n).filter(|&i| !is_fixed[i]).collect();
-            Unknowns {
-                x0: x_init,
-                u0: u_init,
-                free_x,
-                solve_u: true,
-                sx,
-                su,
-            }
-        }
-    };
-    // Cap the scales by the magnitudes of the (nonzero) initial guess: an over-large scale
-    // (e.g. the default 1 for a state of size 1e−6) would make a poor guess look converged.
-    let mut unk = unk;
-    for &i in &unk.free_x {
-        let g = unk.x0[i].abs();
-        if g > 0.0 && g < unk.sx[i] {
-            unk.sx[i] = g;
-        }
-    }
-    if unk.solve_u {
-        for k in 0..m {
-            let g = unk.u0[k].abs();
-            if g > 0.0 && g < unk.su[k] {
-                unk.su[k] = g;
-            }
-        }
-    }
-    let unk = unk;
-    let nu = unk.dim();
-    if nu == 0 {
-        return Err(PhsError::Invalid {
-            name: "EquilibriumSpec".into(),
-            reason: "no unknowns left to solve for".into(),
-        });
-    }
-    let resid = |w: &[f64]| -> Result<Vec<f64>> {
-        let (x, u) = unk.to_xu(w);
-        checked_rhs(sys, &x, &u)
-    };
-    let mut w = unk.to_w();
-    let f_init = resid(&w).map_err(|e| PhsError::Invalid {
-        name: "initial guess".into(),
-        reason: format!("f(x0, u0) cannot be evaluated: {e}"),
-    })?;
-    let unit = vec![1.0; nu];
-    let jac0 = fd_jacobian(&resid, &w, &unit)?;
-    let rho: Vec<f64> = {
-        let raw: Vec<f64> = (0..n)
-            .map(|i| (0..nu).map(|j| jac0[(i, j)].abs()).fold(0.0, f64::max))
-            .collect();
-        let big = raw.iter().cloned().fold(0.0, f64::max);
-        raw.iter()
-            .map(|&r| {
-                if r > 0.0 {
-                    r
-                } else if big > 0.0 {
-                    big
-                } else {
-                    1.0
-                }
-            })
-            .collect()
-    };
-    let scaled = |f: &[f64]| -> Vec<f64> { f.iter().zip(&rho).map(|(a, b)| a / b).collect() };
-    let inf = |v: &[f64]| crate::dense::scaled_max_abs(v, None);
-    let mut f = f_init;
-    let mut r = scaled(&f);
-    let mut jac = jac0;
+    let unk = Unknowns::new(sys, spec, x0, u0, opts)?;
+    let (mut solve, mut jac) = NewtonSolve::start(sys, unk, opts.ftol)?;
     for it in 0..=opts.max_iter {
-        let rn = inf(&r);
-        if rn <= opts.ftol {
-            let (x, u) = unk.to_xu(&w);
-            return Ok(Equilibrium {
-                x,
-                u,
-                residual: rn,
-                residual_abs: inf(&f),
-                iterations: it,
-            });
+        if solve.norms().0 <= opts.ftol {
+            return Ok(solve.result(it));
         }
         if it == opts.max_iter {
             break;
         }
         if it > 0 {
-            jac = fd_jacobian(&resid, &w, &unit)?;
+            jac = solve.jacobian(&solve.w)?;
         }
-        let js = Mat::from_fn(n, nu, |i, j| jac[(i, j)] / rho[i]);
-        let Some(delta) = pinv_step(&js, &r)? else {
-            let (x, u) = unk.to_xu(&w);
-            return Err(PhsError::NoConvergence {
-                method: "equilibrium Newton".into(),
-                detail: format!(
-                    "the Jacobian of f with respect to the unknowns vanished at iteration {it}: \
-                     scaled residual {rn:.3e} (‖f‖_∞ = {:.3e}, target {:.1e}) at x = {x:?}, \
-                     u = {u:?}",
-                    inf(&f),
-                    opts.ftol
-                ),
-            });
-        };
-        let jd: Vec<f64> = (0..n)
-            .map(|i| (0..nu).map(|j| js[(i, j)] * delta[j]).sum())
-            .collect();
-        let slope: f64 = r.iter().zip(&jd).map(|(a, b)| a * b).sum();
-        let phi = 0.5 * r.iter().map(|v| v * v).sum::<f64>();
-        let mut alpha = 1.0;
-        let mut accepted = None;
-        while alpha > 1e-10 {
-            let wt: Vec<f64> = w.iter().zip(&delta).map(|(a, d)| a + alpha * d).collect();
-            if let Ok(ft) = resid(&wt) {
-                let rt = scaled(&ft);
-                let phit = 0.5 * rt.iter().map(|v| v * v).sum::<f64>();
-                if phit <= phi + 1e-4 * alpha * slope.min(0.0) && phit < phi {
-                    accepted = Some((wt, ft, rt));
-                    break;
-                }
-            }
-            alpha *= 0.5;
-        }
-        match accepted {
-            Some((wt, ft, rt)) => {
-                w = wt;
-                f = ft;
-                r = rt;
-            }
-            None => {
-                let (x, u) = unk.to_xu(&w);
-                return Err(PhsError::NoConvergence {
-                    method: "equilibrium Newton".into(),
-                    detail: format!(
-                        "line search failed at iteration {it}: scaled residual {rn:.3e} \
-                         (‖f‖_∞ = {:.3e}, target {:.1e}) at x = {x:?}, u = {u:?}",
-                        inf(&f),
-                        opts.ftol
-                    ),
-                });
-            }
-        }
+        let (delta, jd) = solve.direction(&jac, it)?;
+        solve.line_search(&delta, &jd, it)?;
     }
-    let (x, u) = unk.to_xu(&w);
-    Err(PhsError::NoConvergence {
-        method: "equilibrium Newton".into(),
-        detail: format!(
-            "{} iterations: scaled residual {:.3e} (‖f‖_∞ = {:.3e}, target {:.1e}) at x = {x:?}, \
-             u = {u:?}",
-            opts.max_iter,
-            inf(&r),
-            inf(&f),
-            opts.ftol
-        ),
-    })
+    Err(solve.failure(format!("{} iterations", opts.max_iter)))
 }
 
 /// `δ = −J⁺ r` by a thin SVD, dropping singular values below `1e−13 σ_max`; `None` if `J = 0`.
@@ -658,32 +745,103 @@ pub fn equilibrium_for_partial_state<S: NonlinearPhs + ?Sized>(
 /// [`LinearPhs::new`] error (prefixed `linearization.`) if `J(x*)`, `R(x*)` or `g(x*)` violate
 /// the PHS structure.
 pub fn linearize<S: NonlinearPhs + ?Sized>(sys: &S, x_star: &[f64]) -> Result<LinearPhs> {
-    let n = sys.n();
     let (h, _) = hessian_or_fd(sys, x_star)?;
-    let qname = "Q = ∇²H(x*)";
-    let sres = sym_residual(h.as_ref());
-    let hmax = crate::dense::max_abs(h.as_ref());
-    if sres > 1e-8 * hmax.max(f64::MIN_POSITIVE) {
-        return Err(PhsError::NotSymmetric {
-            name: qname.into(),
-            residual: sres,
-            tol: 1e-8 * hmax,
-        });
-    }
-    let q = sym_part(h.as_ref());
-    let (lmin, lmax) = sym_eig_range(qname, q.as_ref())?;
-    let tol = crate::linear::StructureTol::default().pd * lmax.abs();
-    if n > 0 && !(lmin > tol) {
+    let q = symmetric_hessian(h)?;
+    let def = definiteness_of(q.as_ref())?;
+    if !def.is_positive_definite() {
         return Err(PhsError::NotPd {
-            name: qname.into(),
-            eig: lmin,
-            tol,
+            name: "Q = ∇²H(x*)".into(),
+            eig: def.eigenvalues[0],
+            tol: def.tol,
         });
     }
     let j = sys.j(x_star);
     let r = sys.r(x_star);
     let g = sys.g(x_star);
     LinearPhs::new(j, r, q, g).map_err(|e| e.in_context("linearization"))
+}
+
+/// The symmetric part of a Hessian, after checking it is symmetric to `1e−8` relative.
+fn symmetric_hessian(h: Mat<f64>) -> Result<Mat<f64>> {
+    let sres = sym_residual(h.as_ref());
+    let hmax = crate::dense::max_abs(h.as_ref());
+    if sres > 1e-8 * hmax.max(f64::MIN_POSITIVE) {
+        return Err(PhsError::NotSymmetric {
+            name: "Q = ∇²H(x*)".into(),
+            residual: sres,
+            tol: 1e-8 * hmax,
+        });
+    }
+    Ok(sym_part(h.as_ref()))
+}
+
+/// The spectrum of `∇²H` at a point: whether the point is a strict local minimum of `H`, and
+/// if not, along which state direction the energy fails to grow.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnergyDefiniteness {
+    /// Eigenvalues of `∇²H(x)`, ascending.
+    pub eigenvalues: Vec<f64>,
+    /// Unit eigenvector of the smallest eigenvalue, signed so that its largest entry in
+    /// magnitude is positive.
+    pub min_direction: Vec<f64>,
+    /// `∇²H(x)` counts as positive definite when its smallest eigenvalue exceeds this
+    /// (`StructureTol::pd · |λ_max|`, the threshold of [`LinearPhs::new`]).
+    pub tol: f64,
+}
+
+impl EnergyDefiniteness {
+    /// `λ_min > tol`.
+    pub fn is_positive_definite(&self) -> bool {
+        self.eigenvalues.first().is_none_or(|&l| l > self.tol)
+    }
+}
+
+/// [`EnergyDefiniteness`] of `∇²H(x)` (analytic Hessian if the model has one, else finite
+/// differences): the check [`linearize`] applies before building the linear PHS, with the
+/// eigenvector that names the offending direction.
+pub fn energy_definiteness<S: NonlinearPhs + ?Sized>(
+    sys: &S,
+    x: &[f64],
+) -> Result<EnergyDefiniteness> {
+    let (h, _) = hessian_or_fd(sys, x)?;
+    definiteness_of(symmetric_hessian(h)?.as_ref())
+}
+
+fn definiteness_of(q: faer::MatRef<'_, f64>) -> Result<EnergyDefiniteness> {
+    let n = q.nrows();
+    if n == 0 {
+        return Ok(EnergyDefiniteness {
+            eigenvalues: Vec::new(),
+            min_direction: Vec::new(),
+            tol: 0.0,
+        });
+    }
+    check_finite("Q = ∇²H(x*)", q)?;
+    let evd = q
+        .self_adjoint_eigen(faer::Side::Lower)
+        .map_err(|e| PhsError::Decomposition {
+            what: "symmetric eigen-decomposition of Q = ∇²H(x*)".into(),
+            detail: format!("{e:?}"),
+        })?;
+    let s = evd.S().column_vector();
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| s[a].total_cmp(&s[b]));
+    let eigenvalues: Vec<f64> = order.iter().map(|&k| s[k]).collect();
+    let u = evd.U();
+    let mut dir: Vec<f64> = (0..n).map(|i| u[(i, order[0])]).collect();
+    let big = dir
+        .iter()
+        .cloned()
+        .fold(0.0, |a: f64, b| if b.abs() > a.abs() { b } else { a });
+    if big < 0.0 {
+        dir.iter_mut().for_each(|v| *v = -*v);
+    }
+    let lmax = eigenvalues[n - 1];
+    Ok(EnergyDefiniteness {
+        eigenvalues,
+        min_direction: dir,
+        tol: crate::linear::StructureTol::default().pd * lmax.abs(),
+    })
 }
 
 /// Relative defect `‖∂f/∂x(x*, u*) − A‖_max / ‖A‖_max` of the PH linearization

@@ -263,6 +263,10 @@ impl NonlinearPhs for Mems {
         Some(self.hessian_at(x))
     }
 
+    fn constant_structure(&self) -> bool {
+        true
+    }
+
     fn j(&self, _x: &[f64]) -> Mat<f64> {
         Self::j_const()
     }

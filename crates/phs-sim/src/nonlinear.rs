@@ -26,11 +26,15 @@
 //! For quadratic `H` the scheme is the implicit midpoint rule. The linear controller is advanced
 //! by the midpoint rule with the same `u_{k+½}`, `y_{k+½}`.
 //!
-//! The coupled implicit equations in `(x_{k+1}, δx̂_{k+1})` are solved by Newton's method with a
-//! finite-difference Jacobian (reused across steps while it contracts well), on residuals scaled
-//! per component (`|F_i| / s_i`): the MEMS states span `q ~ 1e-6`, `p ~ 1e-14`, `Q ~ 1e-11`.
+//! The coupled implicit equations in `(x_{k+1}, δx̂_{k+1})` are solved by Newton's method
+//! (the Jacobian reused across steps while it contracts well), on residuals scaled per component
+//! (`|F_i| / s_i`): the MEMS states span `q ~ 1e-6`, `p ~ 1e-14`, `Q ~ 1e-11`. The Jacobian is
+//! exact, from the model's Hessian at the quadrature nodes, when `J`, `R`, `g` are constant and
+//! the model has an analytic [`NonlinearPhs::hessian`]; otherwise it is taken by forward
+//! differences of the residual.
 
 use faer::Mat;
+use phs_core::dense::matmul;
 use phs_core::nonlinear::NonlinearPhs;
 
 use crate::control::{ControlLaw, Observer};
@@ -201,6 +205,8 @@ pub struct NonlinearClosedLoop<'a, P: NonlinearPhs + ?Sized> {
     op: OperatingPoint,
     dt: f64,
     opts: NewtonOptions,
+    /// Newton Jacobian from the exact Hessian (see [`NonlinearClosedLoop::exact_jacobian`]).
+    exact: bool,
 }
 
 /// Scratch space of one step.
@@ -245,6 +251,7 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
             return Err(invalid("newton", "tol must be > 0 and max_iter ≥ 1"));
         }
         let (k, d) = law.gains(m, observer.n())?;
+        let exact = plant.constant_structure() && plant.hessian(&op.x).is_some();
         Ok(Self {
             plant,
             observer,
@@ -253,6 +260,7 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
             op,
             dt,
             opts,
+            exact,
         })
     }
 
@@ -372,6 +380,12 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
             .map(|(t, _)| t)
     }
 
+    /// Whether the Newton Jacobian is built from the model's exact Hessian (constant `J`, `R`,
+    /// `g` and an analytic [`NonlinearPhs::hessian`]) rather than by finite differences.
+    pub fn exact_jacobian(&self) -> bool {
+        self.exact
+    }
+
     /// As [`Self::simulate`], also returning Newton statistics.
     pub fn simulate_with_stats(
         &self,
@@ -382,6 +396,51 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
         rec: &Recording,
     ) -> Result<(Trajectory, NewtonStats)> {
         let (n, nc, m) = (self.plant.n(), self.observer.n(), self.plant.m());
+        self.check_start(x0, dxhat0, reference)?;
+        let probes = resolve(rec, n, nc, m, self.observer.energy.is_some(), &|i| i)?;
+        let need_balance = probes.iter().any(|p| matches!(p, Resolved::Balance));
+        let mut solver = StepSolver::new(self.scales(x0)?, n, nc, m);
+        let mut z: Vec<f64> = x0.iter().chain(dxhat0).copied().collect();
+        let mut zprev = z.clone();
+        let mut traj = Trajectory::with_names(
+            rec.probes.iter().map(|p| p.name.clone()),
+            n_steps / rec.every + 1,
+        );
+        let mut recorder = Recorder::new(n, m);
+        recorder.record(self, reference, &probes, 0, &z, 0.0, &mut traj);
+        for k in 0..n_steps {
+            let tk = k as f64 * self.dt;
+            reference.eval(tk + 0.5 * self.dt, &mut solver.rm);
+            // Predictor: linear extrapolation.
+            for i in 0..n + nc {
+                solver.w[i] = if k == 0 { z[i] } else { 2.0 * z[i] - zprev[i] };
+            }
+            self.solve_step(&mut solver, &z, k)?;
+            zprev.copy_from_slice(&z);
+            z.copy_from_slice(&solver.w);
+            if let Err(e) = self.plant.check_state(&z[..n]) {
+                return Err(SimError::InvalidState {
+                    step: k,
+                    time: tk,
+                    detail: e.to_string(),
+                });
+            }
+            if (k + 1) % rec.every == 0 {
+                let bal = if need_balance {
+                    self.power_balance(&solver.ws, &zprev[..n], &z[..n])
+                } else {
+                    0.0
+                };
+                recorder.record(self, reference, &probes, k + 1, &z, bal, &mut traj);
+            }
+        }
+        solver.stats.steps = n_steps;
+        Ok((traj, solver.stats))
+    }
+
+    /// Lengths, finiteness and the domain of the initial state; the reference's width.
+    fn check_start(&self, x0: &[f64], dxhat0: &[f64], reference: &Reference) -> Result<()> {
+        let (n, nc) = (self.plant.n(), self.observer.n());
         if x0.len() != n || x0.iter().any(|v| !v.is_finite()) {
             return Err(invalid(
                 "x0",
@@ -395,172 +454,261 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
             ));
         }
         self.plant.check_state(x0)?;
-        reference.check(m)?;
-        let probes = resolve(rec, n, nc, m, self.observer.energy.is_some(), &|i| i)?;
-        let need_balance = probes.iter().any(|p| matches!(p, Resolved::Balance));
-        let scale = self.scales(x0)?;
-        let nn = n + nc;
-        let mut ws = Ws {
-            xm: vec![0.0; n],
-            gbar: vec![0.0; n],
-            xs: vec![0.0; n],
-            g: vec![0.0; n],
-            xhm: vec![0.0; nc],
-            du: vec![0.0; m],
-            dy: vec![0.0; m],
-            um: vec![0.0; m],
+        reference.check(self.plant.m())
+    }
+
+    /// Newton's method on the step's residual, from the predictor in `s.w`, with a Jacobian
+    /// reused across steps while it contracts well (a stale one that contracts poorly, by less
+    /// than 4× per iteration, is refreshed at the current iterate).
+    fn solve_step(&self, s: &mut StepSolver, z: &[f64], k: usize) -> Result<()> {
+        let n = self.plant.n();
+        let nn = s.w.len();
+        let (x0k, xh0k) = z.split_at(n);
+        let tk = k as f64 * self.dt;
+        self.residual(x0k, xh0k, &s.w, &s.rm, &mut s.ws, &mut s.f);
+        let mut res = s.norm(&s.f);
+        let mut it = 0;
+        let mut refreshed_here = false;
+        let failed = |res: f64, it: usize| SimError::NewtonFailed {
+            step: k,
+            time: tk,
+            residual: res,
+            tol: self.opts.tol,
+            iterations: it,
         };
-        let mut z: Vec<f64> = x0.iter().chain(dxhat0).copied().collect();
-        let mut zprev = z.clone();
-        let mut wv = vec![0.0; nn];
-        let mut f = vec![0.0; nn];
-        let mut f2 = vec![0.0; nn];
-        let mut jac = DenseLu::new(nn);
-        let mut have_jac = false;
-        let mut stats = NewtonStats::default();
-        let mut traj = Trajectory::with_names(
-            rec.probes.iter().map(|p| p.name.clone()),
-            n_steps / rec.every + 1,
-        );
-        let mut r = vec![0.0; m];
-        let mut rm = vec![0.0; m];
-        let (mut u, mut y, mut gh) = (vec![0.0; m], vec![0.0; m], vec![0.0; n]);
-        let mut record = |k: usize, z: &[f64], bal: f64, traj: &mut Trajectory| {
-            let t = k as f64 * self.dt;
-            reference.eval(t, &mut r);
-            let (x, xh) = z.split_at(n);
-            self.plant.grad_hamiltonian(x, &mut gh);
-            let g = self.plant.g(x);
-            for j in 0..m {
-                y[j] = (0..n).map(|i| g[(i, j)] * gh[i]).sum();
+        while !(res <= self.opts.tol) {
+            if it >= self.opts.max_iter || !res.is_finite() {
+                return Err(failed(res, it));
             }
-            for i in 0..m {
-                let mut v = self.op.u[i] + r[i];
-                for j in 0..nc {
-                    v -= self.k[(i, j)] * xh[j];
+            if !s.have_jac {
+                self.jacobian(s, x0k, xh0k);
+                if s.jac.factor().is_err() {
+                    return Err(failed(res, it));
                 }
-                for j in 0..m {
-                    v -= self.d[(i, j)] * (y[j] - self.op.y[j]);
-                }
-                u[i] = v;
+                s.have_jac = true;
+                refreshed_here = true;
+                s.stats.jacobians += 1;
             }
-            let nd = Node {
-                x,
-                xh,
-                u: &u,
-                y: &y,
-                r: &r,
-                h: self.plant.hamiltonian(x),
-                hc: self.observer.energy_of(xh).unwrap_or(f64::NAN),
-                balance: bal,
-            };
-            traj.push(t, &probes, &nd);
-        };
-        record(0, &z, 0.0, &mut traj);
-        // NaN-propagating: a residual with NaN must never count as converged.
-        let snorm = |f: &[f64]| -> f64 { phs_core::dense::scaled_max_abs(f, Some(&scale)) };
-        for k in 0..n_steps {
-            let tk = k as f64 * self.dt;
-            reference.eval(tk + 0.5 * self.dt, &mut rm);
-            let (x0k, xh0k) = z.split_at(n);
-            // Predictor: linear extrapolation.
+            // δ̃ = −J̃⁻¹ F̃.
+            let mut d: Vec<f64> = (0..nn).map(|i| -s.f[i] / s.scale[i]).collect();
+            s.jac.solve(&mut d);
             for i in 0..nn {
-                wv[i] = if k == 0 { z[i] } else { 2.0 * z[i] - zprev[i] };
+                s.w[i] += d[i] * s.scale[i];
             }
-            self.residual(x0k, xh0k, &wv, &rm, &mut ws, &mut f);
-            let mut res = snorm(&f);
-            let mut it = 0;
-            let mut refreshed_here = false;
-            while !(res <= self.opts.tol) {
-                if it >= self.opts.max_iter || !res.is_finite() {
-                    return Err(SimError::NewtonFailed {
-                        step: k,
-                        time: tk,
-                        residual: res,
-                        tol: self.opts.tol,
-                        iterations: it,
-                    });
-                }
-                if !have_jac {
-                    // Scaled FD Jacobian: J̃_ij = ∂F_i/∂w_j · s_j / s_i.
-                    let mut wp = wv.clone();
-                    for j in 0..nn {
-                        let hstep = 1e-7 * scale[j].max(wv[j].abs());
-                        wp[j] = wv[j] + hstep;
-                        self.residual(x0k, xh0k, &wp, &rm, &mut ws, &mut f2);
-                        wp[j] = wv[j];
-                        for i in 0..nn {
-                            jac.a[i + j * nn] = (f2[i] - f[i]) / hstep * scale[j] / scale[i];
-                        }
-                    }
-                    if jac.factor().is_err() {
-                        return Err(SimError::NewtonFailed {
-                            step: k,
-                            time: tk,
-                            residual: res,
-                            tol: self.opts.tol,
-                            iterations: it,
-                        });
-                    }
-                    have_jac = true;
-                    refreshed_here = true;
-                    stats.jacobians += 1;
-                }
-                // δ̃ = −J̃⁻¹ F̃.
-                let mut d: Vec<f64> = (0..nn).map(|i| -f[i] / scale[i]).collect();
-                jac.solve(&mut d);
+            self.residual(x0k, xh0k, &s.w, &s.rm, &mut s.ws, &mut s.f);
+            let new = s.norm(&s.f);
+            it += 1;
+            if !refreshed_here && !(new <= 0.25 * res) {
+                s.have_jac = false;
+            }
+            res = new;
+        }
+        s.stats.iterations += it;
+        s.stats.max_iterations = s.stats.max_iterations.max(it);
+        Ok(())
+    }
+
+    /// The scaled Newton Jacobian `J̃_ij = ∂F_i/∂w_j · s_j / s_i` at `s.w`, exact
+    /// ([`Self::exact_jacobian_into`]) or by forward differences.
+    fn jacobian(&self, s: &mut StepSolver, x0k: &[f64], xh0k: &[f64]) {
+        let nn = s.w.len();
+        if self.exact {
+            self.exact_jacobian_into(s, x0k);
+        } else {
+            let mut wp = s.w.clone();
+            for j in 0..nn {
+                let hstep = 1e-7 * s.scale[j].max(s.w[j].abs());
+                wp[j] = s.w[j] + hstep;
+                self.residual(x0k, xh0k, &wp, &s.rm, &mut s.ws, &mut s.f2);
+                wp[j] = s.w[j];
                 for i in 0..nn {
-                    wv[i] += d[i] * scale[i];
+                    s.jac.a[i + j * nn] = (s.f2[i] - s.f[i]) / hstep * s.scale[j] / s.scale[i];
                 }
-                self.residual(x0k, xh0k, &wv, &rm, &mut ws, &mut f);
-                let new = snorm(&f);
-                it += 1;
-                // A stale Jacobian that contracts poorly is refreshed at the current iterate.
-                if !refreshed_here && !(new <= 0.25 * res) {
-                    have_jac = false;
-                }
-                res = new;
-            }
-            stats.iterations += it;
-            stats.max_iterations = stats.max_iterations.max(it);
-            zprev.copy_from_slice(&z);
-            z.copy_from_slice(&wv);
-            if let Err(e) = self.plant.check_state(&z[..n]) {
-                return Err(SimError::InvalidState {
-                    step: k,
-                    time: tk,
-                    detail: e.to_string(),
-                });
-            }
-            if (k + 1) % rec.every == 0 {
-                let bal = if need_balance {
-                    // ws holds the midpoint quantities of the converged iterate.
-                    let (x0k, _) = zprev.split_at(n);
-                    let x1 = &z[..n];
-                    let rmat = self.plant.r(&ws.xm);
-                    let mut diss = 0.0;
-                    for i in 0..n {
-                        for j in 0..n {
-                            diss += ws.gbar[i] * rmat[(i, j)] * ws.gbar[j];
-                        }
-                    }
-                    let gm = self.plant.g(&ws.xm);
-                    let mut sup = 0.0;
-                    for j in 0..m {
-                        let yj: f64 = (0..n).map(|i| gm[(i, j)] * ws.gbar[i]).sum();
-                        sup += ws.um[j] * yj;
-                    }
-                    self.plant.hamiltonian(x1)
-                        - self.plant.hamiltonian(x0k)
-                        - self.dt * (sup - diss)
-                } else {
-                    0.0
-                };
-                record(k + 1, &z, bal, &mut traj);
             }
         }
-        stats.steps = n_steps;
-        Ok((traj, stats))
+    }
+
+    /// The exact Jacobian of the step's residual for constant `J`, `R`, `g`:
+    ///
+    /// ```text
+    /// ∂∇̄H/∂x₁ = H̄ = Σ_q w_q t_q ∇²H(x₀ + t_q(x₁ − x₀)),   ∂δy/∂x₁ = gᵀH̄,
+    /// ∂δu/∂x₁ = −D gᵀH̄,   ∂δu/∂δx̂₁ = −½K,
+    /// plant rows:    ∂/∂x₁ = I − Δt((J − R)H̄ + g ∂δu/∂x₁),   ∂/∂δx̂₁ = −Δt g ∂δu/∂δx̂₁,
+    /// observer rows: ∂/∂x₁ = −Δt(G_u ∂δu/∂x₁ + G_y ∂δy/∂x₁),
+    ///                ∂/∂δx̂₁ = I − Δt(½F + G_u ∂δu/∂δx̂₁).
+    /// ```
+    fn exact_jacobian_into(&self, s: &mut StepSolver, x0k: &[f64]) {
+        let (n, nc) = (self.plant.n(), self.observer.n());
+        let nn = n + nc;
+        let x1 = &s.w[..n];
+        let mut hbar = Mat::<f64>::zeros(n, n);
+        let mut xs = vec![0.0; n];
+        for (&t, &wq) in GL_T.iter().zip(&GL_W) {
+            for i in 0..n {
+                xs[i] = x0k[i] + t * (x1[i] - x0k[i]);
+            }
+            let h = self.plant.hessian(&xs).unwrap_or_else(|| Mat::zeros(n, n));
+            hbar += h * faer::Scale(wq * t);
+        }
+        let xm = &s.ws.xm;
+        let jr = &self.plant.j(xm) - &self.plant.r(xm);
+        let g = self.plant.g(xm);
+        let ob = &self.observer;
+        let dt = self.dt;
+        let dy_x = matmul(g.transpose(), hbar.as_ref());
+        let du_x = -matmul(self.d.as_ref(), dy_x.as_ref());
+        let du_xh = &self.k * faer::Scale(-0.5);
+        let plant_x = Mat::<f64>::identity(n, n)
+            - (matmul(jr.as_ref(), hbar.as_ref()) + matmul(g.as_ref(), du_x.as_ref()))
+                * faer::Scale(dt);
+        let plant_xh = matmul(g.as_ref(), du_xh.as_ref()) * faer::Scale(-dt);
+        let obs_x = (matmul(ob.g_u.as_ref(), du_x.as_ref())
+            + matmul(ob.g_y.as_ref(), dy_x.as_ref()))
+            * faer::Scale(-dt);
+        let obs_xh = Mat::<f64>::identity(nc, nc)
+            - (&ob.f * faer::Scale(0.5) + matmul(ob.g_u.as_ref(), du_xh.as_ref()))
+                * faer::Scale(dt);
+        for j in 0..nn {
+            for i in 0..nn {
+                let v = match (i < n, j < n) {
+                    (true, true) => plant_x[(i, j)],
+                    (true, false) => plant_xh[(i, j - n)],
+                    (false, true) => obs_x[(i - n, j)],
+                    (false, false) => obs_xh[(i - n, j - n)],
+                };
+                s.jac.a[i + j * nn] = v * s.scale[j] / s.scale[i];
+            }
+        }
+    }
+
+    /// `H(x₁) − H(x₀) − Δt(u_{½}ᵀy_{½} − ∇̄HᵀR∇̄H)` of the step just taken (`ws` holds its
+    /// midpoint quantities).
+    fn power_balance(&self, ws: &Ws, x0: &[f64], x1: &[f64]) -> f64 {
+        let (n, m) = (self.plant.n(), self.plant.m());
+        let rmat = self.plant.r(&ws.xm);
+        let mut diss = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                diss += ws.gbar[i] * rmat[(i, j)] * ws.gbar[j];
+            }
+        }
+        let gm = self.plant.g(&ws.xm);
+        let mut sup = 0.0;
+        for j in 0..m {
+            let yj: f64 = (0..n).map(|i| gm[(i, j)] * ws.gbar[i]).sum();
+            sup += ws.um[j] * yj;
+        }
+        self.plant.hamiltonian(x1) - self.plant.hamiltonian(x0) - self.dt * (sup - diss)
+    }
+}
+
+/// The state of the Newton iteration carried from step to step.
+struct StepSolver {
+    ws: Ws,
+    /// Scales of `(x, δx̂)`.
+    scale: Vec<f64>,
+    /// The iterate `(x₁, δx̂₁)`.
+    w: Vec<f64>,
+    f: Vec<f64>,
+    f2: Vec<f64>,
+    /// The reference at the step's midpoint.
+    rm: Vec<f64>,
+    jac: DenseLu,
+    have_jac: bool,
+    stats: NewtonStats,
+}
+
+impl StepSolver {
+    fn new(scale: Vec<f64>, n: usize, nc: usize, m: usize) -> Self {
+        let nn = n + nc;
+        StepSolver {
+            ws: Ws {
+                xm: vec![0.0; n],
+                gbar: vec![0.0; n],
+                xs: vec![0.0; n],
+                g: vec![0.0; n],
+                xhm: vec![0.0; nc],
+                du: vec![0.0; m],
+                dy: vec![0.0; m],
+                um: vec![0.0; m],
+            },
+            scale,
+            w: vec![0.0; nn],
+            f: vec![0.0; nn],
+            f2: vec![0.0; nn],
+            rm: vec![0.0; m],
+            jac: DenseLu::new(nn),
+            have_jac: false,
+            stats: NewtonStats::default(),
+        }
+    }
+
+    /// `max_i |v_i|/s_i`, NaN-propagating: a residual with NaN must never count as converged.
+    fn norm(&self, v: &[f64]) -> f64 {
+        phs_core::dense::scaled_max_abs(v, Some(&self.scale))
+    }
+}
+
+/// Buffers of the recorded quantities at a node.
+struct Recorder {
+    r: Vec<f64>,
+    u: Vec<f64>,
+    y: Vec<f64>,
+    gh: Vec<f64>,
+}
+
+impl Recorder {
+    fn new(n: usize, m: usize) -> Self {
+        Recorder {
+            r: vec![0.0; m],
+            u: vec![0.0; m],
+            y: vec![0.0; m],
+            gh: vec![0.0; n],
+        }
+    }
+
+    /// Records node `k` (state `z = (x, δx̂)`): `y = gᵀ∇H(x)`, `u = u* + r − Kδx̂ − D(y − y*)`.
+    #[allow(clippy::too_many_arguments)]
+    fn record<P: NonlinearPhs + ?Sized>(
+        &mut self,
+        lp: &NonlinearClosedLoop<'_, P>,
+        reference: &Reference,
+        probes: &[Resolved],
+        k: usize,
+        z: &[f64],
+        bal: f64,
+        traj: &mut Trajectory,
+    ) {
+        let (n, nc, m) = (lp.plant.n(), lp.observer.n(), lp.plant.m());
+        let t = k as f64 * lp.dt;
+        reference.eval(t, &mut self.r);
+        let (x, xh) = z.split_at(n);
+        lp.plant.grad_hamiltonian(x, &mut self.gh);
+        let g = lp.plant.g(x);
+        for j in 0..m {
+            self.y[j] = (0..n).map(|i| g[(i, j)] * self.gh[i]).sum();
+        }
+        for i in 0..m {
+            let mut v = lp.op.u[i] + self.r[i];
+            for j in 0..nc {
+                v -= lp.k[(i, j)] * xh[j];
+            }
+            for j in 0..m {
+                v -= lp.d[(i, j)] * (self.y[j] - lp.op.y[j]);
+            }
+            self.u[i] = v;
+        }
+        let nd = Node {
+            x,
+            xh,
+            u: &self.u,
+            y: &self.y,
+            r: &self.r,
+            h: lp.plant.hamiltonian(x),
+            hc: lp.observer.energy_of(xh).unwrap_or(f64::NAN),
+            balance: bal,
+        };
+        traj.push(t, probes, &nd);
     }
 }
 

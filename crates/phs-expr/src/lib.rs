@@ -1,0 +1,61 @@
+//! # phs-expr — nonlinear port-Hamiltonian systems written as expressions
+//!
+//! A control engineer writes the Hamiltonian `H(x)` and the structure maps `J(x)`, `R(x)`,
+//! `g(x)` of `ẋ = (J(x) − R(x))∇H(x) + g(x)u` as strings; [`ExprPhs`] parses them, derives
+//! `∇H`, `∇²H` and the Jacobians of the vector field **exactly** (symbolic differentiation, not
+//! finite differences) and implements [`phs_core::nonlinear::NonlinearPhs`], so the equilibrium
+//! solver, the linearization, the design and the nonlinear simulation of the other crates take
+//! it like any hand-written model.
+//!
+//! * `parse.rs` — the grammar (`+ − * / ^`, `sqrt exp log sin cos tan sinh cosh
+//!   tanh atan abs`, `pi`), constants folded while parsing;
+//! * `graph.rs` — the expression DAG (hash-consed, so shared subexpressions are computed once),
+//!   its simplifications and the derivative rules;
+//! * `program.rs` — compiled, allocation-free evaluation with domain checks (division by zero,
+//!   `log`/`sqrt` of a negative number, overflow) that report the position in the string;
+//! * [`model`] — [`ModelSpec`] → [`ExprPhs`], with `J` skew and `R ⪰ 0` checks that name the
+//!   entry and the state.
+//!
+//! Why a small parser over symbolic derivatives rather than a crate: the derivative nodes keep
+//! the position of the text they come from (so a domain error in `∂²H/∂q²` points at the part of
+//! `H` that caused it), the Hessian's entries share one compiled program, and evaluation
+//! allocates nothing in the simulation's inner loop; expression crates such as exmex return NaN
+//! for `log(−1)` without a position, and dual-number crates (num-dual) need the dimension at
+//! compile time to avoid an allocation per evaluation.
+//!
+//! This crate knows no file format: the config layer (phs-pipeline) fills a [`ModelSpec`].
+//!
+//! ```
+//! use phs_core::nonlinear::NonlinearPhs;
+//! use phs_expr::{ExprPhs, ModelSpec, Value};
+//!
+//! // A pendulum: x = (θ, p), H = p²/(2 m l²) + m g l (1 − cos θ), torque input.
+//! let n = |v: f64| Value::Number(v);
+//! let spec = ModelSpec {
+//!     states: vec!["theta".into(), "p".into()],
+//!     parameters: vec![("m".into(), n(1.0)), ("l".into(), n(0.5)), ("g0".into(), n(9.81))],
+//!     hamiltonian: "p^2 / (2*m*l^2) + m*g0*l*(1 - cos(theta))".into(),
+//!     j: vec![vec![n(0.0), n(1.0)], vec![n(-1.0), n(0.0)]],
+//!     r: vec![vec![n(0.0), n(0.0)], vec![n(0.0), n(0.1)]],
+//!     g: vec![vec![n(0.0)], vec![n(1.0)]],
+//!     ..Default::default()
+//! };
+//! let model = ExprPhs::new(&spec)?;
+//! let h = model.hessian(&[0.3, 0.0]).unwrap();
+//! assert!((h[(0, 0)] - 9.81 * 0.5 * 0.3f64.cos()).abs() < 1e-14);
+//! assert!((h[(1, 1)] - 4.0).abs() < 1e-14);
+//! # Ok::<(), phs_expr::ExprError>(())
+//! ```
+
+#![warn(missing_docs)]
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod error;
+mod graph;
+pub mod model;
+mod parse;
+mod program;
+
+pub use error::{DomainKind, ExprError};
+pub use graph::Func;
+pub use model::{ExprPhs, ModelSpec, Value};
