@@ -84,8 +84,8 @@ fn beam_on_a_coarse_grid_end_to_end() {
 #[test]
 fn mems_equilibrium_linearization_and_lqe_loop() {
     let setup = Setup::new(default_config("mems")).unwrap();
-    let (_, eq) = setup.mems.unwrap();
-    assert!((eq.y / 2.1654e-7 - 1.0).abs() < 1e-3);
+    let eq = setup.nonlinear.clone().unwrap();
+    assert!((eq.y[0] / 2.1654e-7 - 1.0).abs() < 1e-3);
     // C₃ = (q_max − q*)/(A_s ε r) > 0 (the paper prints −q* − q_max).
     let c = setup.design.phs.c();
     assert!(c[(0, 2)] > 0.0);
@@ -119,7 +119,7 @@ fn mems_equilibrium_linearization_and_lqe_loop() {
 #[test]
 fn mems_lmi_observer_loops_run_and_the_estimate_converges() {
     let setup = Setup::new(default_config("mems")).unwrap();
-    let (_, eq) = setup.mems.unwrap();
+    let eq = setup.nonlinear.clone().unwrap();
     let set = phs_examples::runner::design_for(
         &setup,
         &["feedthrough_lmi".into(), "obsf_lmi_relaxed".into()],

@@ -29,12 +29,14 @@ pub(crate) fn cmd_export(
                 && matches!(
                     loaded.config.model,
                     phs_examples::config::ModelConfig::Mems(_)
+                        | phs_examples::config::ModelConfig::Nonlinear(_)
                 )
             {
-                return Err(format!(
-                    "{}: model.mems: the MEMS plant is nonlinear (eq. (15)); only --model design (its linearization, eq. (16)) can be exported",
-                    config.display()
-                ));
+                let key = match loaded.config.model {
+                    phs_examples::config::ModelConfig::Mems(_) => "model.mems: the MEMS plant is nonlinear (eq. (15)); only --model design (its linearization, eq. (16)) can be exported",
+                    _ => "model.nonlinear: the plant is nonlinear; only --model design (its linearization at the operating point) can be exported",
+                };
+                return Err(format!("{}: {key}", config.display()));
             }
             let setup = Setup::new(loaded)?;
             let p = &setup.design.phs;
@@ -46,8 +48,10 @@ pub(crate) fn cmd_export(
             for (k, m) in &setup.design.outputs {
                 v[k] = serde_json::to_value(rows(m.as_ref())).unwrap_or_default();
             }
-            if let Some((_, eq)) = &setup.mems {
-                v["equilibrium"] = serde_json::to_value(eq).unwrap_or_default();
+            if let Some(p) = &setup.nonlinear {
+                v["equilibrium"] = serde_json::json!({
+                    "states": p.states, "x": p.x, "u": p.u, "y": p.y,
+                });
             }
             v
         }

@@ -38,6 +38,20 @@ pub const EMBEDDED: [(&str, &str); 2] = [
     ("configs/mems.toml", include_str!("../../configs/mems.toml")),
 ];
 
+/// Nonlinear examples beyond the paper, run by `reproduce` after the embedded configs (not in
+/// the regression baseline): a pendulum the method applies to, and a magnetic levitation it
+/// must refuse.
+pub const EXAMPLES: [(&str, &str); 2] = [
+    (
+        "configs/pendulum.toml",
+        include_str!("../../configs/pendulum.toml"),
+    ),
+    (
+        "configs/maglev.toml",
+        include_str!("../../configs/maglev.toml"),
+    ),
+];
+
 /// The regression baseline of the embedded configs.
 pub const BASELINES: (&str, &str) = (
     "configs/baselines.toml",
@@ -346,7 +360,16 @@ pub(crate) fn with_pool<T: Send>(
 /// The embedded configs; files they name (matrix sources) are relative to the current
 /// directory.
 pub(crate) fn embedded() -> Result<Vec<LoadedConfig>, String> {
-    EMBEDDED
+    parse_embedded(&EMBEDDED)
+}
+
+/// [`EXAMPLES`], parsed.
+pub(crate) fn examples() -> Result<Vec<LoadedConfig>, String> {
+    parse_embedded(&EXAMPLES)
+}
+
+fn parse_embedded(files: &[(&str, &str)]) -> Result<Vec<LoadedConfig>, String> {
+    files
         .iter()
         .map(|(p, text)| {
             let mut l = parse_config(text, Path::new(p)).map_err(|e| e.to_string())?;

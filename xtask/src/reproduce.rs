@@ -5,8 +5,10 @@ use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
 
+use phs_examples::config::LoadedConfig;
 use phs_examples::io::write_atomic;
 use phs_examples::io::write_json;
+use phs_examples::nonlinear_plant::{refusal_of, Refusal};
 use phs_examples::pipeline::{Setup, SimOutcome};
 
 use crate::simulate::write_scenario;
@@ -17,11 +19,18 @@ use phs_examples::sweep::SweepPlan;
 
 pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
     let t_all = Instant::now();
-    let configs = embedded()?;
+    let mut configs = embedded()?;
+    configs.extend(crate::examples()?);
     let jobs = rayon::current_num_threads();
     let mut setups = Vec::new();
+    let mut refusals = Vec::new();
     let mut total = 0u64;
     for l in configs {
+        if let Some(r) = refusal_of(&l)? {
+            write_refusal(out, &l, &r)?;
+            refusals.push((l.config.name.clone(), l.file.display().to_string(), r));
+            continue;
+        }
         let s = Setup::new(l)?;
         let c = &s.loaded.config;
         total += (c.observer.len() + c.designs.len()) as u64;
@@ -114,6 +123,7 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
     }
     pb.finish_and_clear();
     let mut md = report::summary_markdown(&reports);
+    md.push_str(&refusals_markdown(&refusals));
     if !tunes.is_empty() {
         md.push_str(
             "\n## Tunes (`cargo xtask tune`, the paper's step \"tune Γ₁, Γ₂, Δ₁, Δ₂\")\n\n",
@@ -124,6 +134,9 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
     let timings = report::timings_markdown(&reports, t_all.elapsed().as_secs_f64(), jobs);
     write_atomic(&out.join("timings.md"), timings.as_bytes())?;
     println!("{}", report::summary_table(&reports));
+    for (name, _, r) in &refusals {
+        println!("{name}: {r}");
+    }
     println!(
         "wrote {}, {} and {} figure(s) in {}/figures ({:.1} s on {jobs} thread(s))",
         out.join("summary.md").display(),
@@ -133,6 +146,43 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
         t_all.elapsed().as_secs_f64()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// `{out}/{name}/refusal.json`: the config, `"status": "refused"` and the reason. A refused
+/// config gets no `designs.json` (no controller is designed).
+fn write_refusal(out: &Path, l: &LoadedConfig, r: &Refusal) -> Result<(), String> {
+    let dir = out.join(&l.config.name);
+    let _ = std::fs::remove_file(dir.join("designs.json"));
+    let v = serde_json::json!({
+        "config": l.file.display().to_string(),
+        "status": "refused",
+        "reason": r.to_string(),
+        "eigenvalue": r.eigenvalue,
+        "eigenvalues": r.eigenvalues,
+        "direction": r.direction,
+        "x_star": r.x,
+    });
+    write_json(&dir.join("refusal.json"), &v)
+}
+
+/// The summary's section on refused configs.
+fn refusals_markdown(refusals: &[(String, String, Refusal)]) -> String {
+    if refusals.is_empty() {
+        return String::new();
+    }
+    let mut s = String::from(
+        "
+## Refused (the paper's method does not apply at the operating point)
+
+",
+    );
+    for (name, file, r) in refusals {
+        s.push_str(&format!(
+            "- `{name}` (`{file}`): {r}. No controller is designed.
+"
+        ));
+    }
+    s
 }
 
 /// The config's `[tune.NAME]` tables of one parameter (`reproduce` runs these).

@@ -70,6 +70,9 @@ pub enum ModelConfig {
     String(StringConfig),
     /// Any 1-D boundary-controlled PHS of phs-discretize's class.
     Bcphs(BcPhsConfig),
+    /// Any nonlinear PHS written as expressions (designed on its linearization at the given
+    /// operating point, simulated on the nonlinear model).
+    Nonlinear(crate::nonlinear_plant::NonlinearConfig),
 }
 
 pub use phs_discretize::Coefficient;
@@ -446,6 +449,10 @@ pub struct SimulationConfig {
     pub settle_band: f64,
     /// The signal whose settling time and overshoot are reported (e.g. `"C_w"`, `"q"`).
     pub settle_signal: String,
+    /// The value the settling signal settles to (default: its value at the equilibrium, 0 for
+    /// linear models).
+    #[serde(default)]
+    pub settle_target: Option<f64>,
     /// Initial plant state.
     pub initial_state: InitialState,
     /// Initial observer state.
@@ -488,6 +495,9 @@ pub struct ScenarioConfig {
     /// Legend label.
     #[serde(default)]
     pub label: Option<String>,
+    /// Initial plant state of this scenario (nonlinear models; default `[simulation]`'s).
+    #[serde(default)]
+    pub initial_state: Option<InitialState>,
 }
 
 /// A parameter sweep: one scenario re-designed and re-simulated at each point. The points are

@@ -18,6 +18,7 @@ pub mod limits;
 pub mod matexpr;
 pub mod mems;
 pub mod names;
+pub mod nonlinear_plant;
 pub mod pipeline;
 pub mod regress;
 pub mod runner;

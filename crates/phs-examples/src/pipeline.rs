@@ -14,18 +14,18 @@ use phs_lmi::design::{Centering, DesignOptions, DesignRecord, Solver};
 use phs_lmi::feedback::{AlphaChoice, Corollary2Params, FeedbackDesign};
 use phs_lmi::observer::{BPerp, Corollary1Params, LqeParams, ObserverGain};
 use phs_sim::{
-    Band, ControlLaw, Metrics, NewtonOptions, NonlinearClosedLoop, Observer, OperatingPoint, Probe,
-    ProbeKind, Recording, Reference, SettlingSpec, SparseLinearPlant, Trajectory,
+    Band, ControlLaw, Metrics, Observer, Probe, ProbeKind, Recording, Reference, SettlingSpec,
+    SparseLinearPlant, Trajectory,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{
     BPerpChoice, BPerpNamed, CenteringChoice, FeedbackMethod, InitialState, Law, LoadedConfig,
-    ModelConfig, ObserverInit, ObserverMethod, OutputRowConfig, SolverChoice,
+    ModelConfig, ObserverMethod, OutputRowConfig, SolverChoice,
 };
 use crate::matexpr::{MatContext, MatExpr};
-use crate::mems::{Mems, MemsEquilibrium, MemsParams};
+use crate::nonlinear_plant::NonlinearPlant;
 
 /// Back-off factor of the `relax` mode: the design uses `min(0.9·t*, 1)·Δ₁`.
 pub const RELAX_BACKOFF: f64 = 0.9;
@@ -41,7 +41,7 @@ pub struct DesignModel {
     pub discretized: Option<Discretized>,
 }
 
-/// A config made ready: the design model, D_c and (for the MEMS) the nonlinear model.
+/// A config made ready: the design model, D_c and (for nonlinear models) the nonlinear plant.
 #[derive(Debug, Clone)]
 pub struct Setup {
     /// The config.
@@ -50,8 +50,8 @@ pub struct Setup {
     pub design: DesignModel,
     /// `D_c`.
     pub dc: Mat<f64>,
-    /// The MEMS and its equilibrium.
-    pub mems: Option<(Mems, MemsEquilibrium)>,
+    /// The nonlinear plant at its operating point (MEMS, expression models).
+    pub nonlinear: Option<NonlinearPlant>,
 }
 
 /// The simulation plant.
@@ -67,12 +67,10 @@ pub enum PlantModel {
         /// State dimension.
         n: usize,
     },
-    /// The nonlinear MEMS around its equilibrium.
-    Mems {
-        /// The model.
-        mems: Mems,
-        /// Its equilibrium.
-        eq: MemsEquilibrium,
+    /// A nonlinear plant around its equilibrium.
+    Nonlinear {
+        /// The model at its operating point.
+        plant: NonlinearPlant,
         /// `x(0)` (absolute).
         x0: Vec<f64>,
     },
@@ -83,7 +81,7 @@ impl PlantModel {
     pub fn n(&self) -> usize {
         match self {
             PlantModel::Linear { n, .. } => *n,
-            PlantModel::Mems { .. } => 3,
+            PlantModel::Nonlinear { plant, .. } => plant.states.len(),
         }
     }
 }
@@ -218,7 +216,7 @@ enum Def {
 impl Setup {
     /// Builds the design model and D_c of a config, validating every model field.
     pub fn new(loaded: LoadedConfig) -> Result<Self, String> {
-        let (design, mems) = build_design_model(&loaded)?;
+        let (design, nonlinear) = build_design_model(&loaded)?;
         let m = design.phs.m();
         let dc = eval_param(
             &loaded,
@@ -233,7 +231,7 @@ impl Setup {
             loaded,
             design,
             dc,
-            mems,
+            nonlinear,
         })
     }
 
@@ -738,6 +736,14 @@ impl Setup {
                 with_step(time, dt).map_err(|m| err(&self.loaded, &format!("{path}.dt"), m))?
             }
         };
+        let started;
+        let plant = match &sc.initial_state {
+            None => plant,
+            Some(init) => {
+                started = crate::nonlinear_plant::started_at(&self.loaded, plant, init, &path)?;
+                &started
+            }
+        };
         match sc.law {
             Law::Feedthrough => {
                 let o = sc.observer.as_ref().ok_or_else(|| {
@@ -871,42 +877,16 @@ impl Setup {
                 let tr = lp
                     .simulate(x0, &xh0, n_steps, &Reference::Zero, &rec)
                     .map_err(|e| e.to_string())?;
-                (tr, 0.0)
+                (tr, sim.settle_target.unwrap_or(0.0))
             }
-            PlantModel::Mems { mems, eq, x0 } => {
-                for (i, nm) in ["q", "p", "Q"].iter().enumerate() {
-                    rec = rec.with(Probe::new(*nm, ProbeKind::PlantState(i)));
-                    let row: Vec<f64> = (0..3).map(|j| if i == j { 1.0 } else { 0.0 }).collect();
-                    rec = rec.with(Probe::observer(format!("{nm}_hat"), row, eq.x[i]));
-                }
-                rec = add_io_probes(rec, 1);
-                let op = OperatingPoint::from_model(mems, eq.x.to_vec(), vec![eq.u])
-                    .map_err(|e| e.to_string())?;
-                let p = &mems.params;
-                let scales = vec![eq.x[0], (p.m * p.k1).sqrt() * eq.x[0], eq.x[2]];
-                let opts = NewtonOptions {
-                    scales: Some(scales.clone()),
-                    observer_scales: Some(scales),
-                    ..Default::default()
-                };
-                let dxh0: Vec<f64> = match sim.observer_initial {
-                    ObserverInit::Equilibrium => vec![0.0; 3],
-                    ObserverInit::Zero => eq.x.iter().map(|v| -v).collect(),
-                };
-                let lp = NonlinearClosedLoop::new(mems, observer, law, op, dt, opts)
-                    .map_err(|e| e.to_string())?;
+            PlantModel::Nonlinear { plant, x0 } => {
+                let rec = plant.recording(record_every, add_io_probes);
+                let dxh0 = plant.observer_initial(sim.observer_initial);
                 check_recording(&self.loaded, limits_rec, &rec)?;
-                let tr = lp
-                    .simulate(x0, &dxh0, n_steps, &Reference::Zero, &rec)
-                    .map_err(|e| e.to_string())?;
-                let target = match sim.settle_signal.as_str() {
-                    "q" => eq.x[0],
-                    "p" => eq.x[1],
-                    "Q" => eq.x[2],
-                    "y" | "y0" => eq.y,
-                    "u" | "u0" => eq.u,
-                    _ => 0.0,
-                };
+                let tr = plant.simulate(observer, law, dt, x0, &dxh0, n_steps, &rec)?;
+                let target = plant
+                    .settle_target(&sim.settle_signal, sim.settle_target)
+                    .map_err(|e| err(&self.loaded, "simulation.settle_signal", e))?;
                 (tr, target)
             }
         };
@@ -1170,62 +1150,19 @@ pub fn resolutions(loaded: &LoadedConfig) -> Option<(usize, usize)> {
 
 fn build_design_model(
     loaded: &LoadedConfig,
-) -> Result<(DesignModel, Option<(Mems, MemsEquilibrium)>), String> {
+) -> Result<(DesignModel, Option<NonlinearPlant>), String> {
     if let Some((nd, _)) = resolutions(loaded) {
         let d = discretize_model(loaded, nd)?.ok_or("not a BC-PHS model")?;
         return Ok((discretized_phs(loaded, &d)?, None));
     }
     match &loaded.config.model {
         ModelConfig::Mems(c) => {
-            let params = MemsParams {
-                k1: c.k1,
-                k2: c.k2,
-                m: c.m,
-                epsilon: c.epsilon,
-                a_s: c.a_s,
-                q_max: c.q_max,
-                b: c.b,
-                r: c.r,
-            };
-            let mems = Mems::new(params).map_err(|e| err(loaded, "model.mems", e.to_string()))?;
-            let eq = mems
-                .equilibrium(c.q_eq)
-                .map_err(|e| err(loaded, "model.mems.q_eq", e.to_string()))?;
-            if let Some(x) = &c.expect {
-                for (field, printed, got) in [
-                    ("Q_eq", x.q_charge, eq.x[2]),
-                    ("u_eq", x.u_eq, eq.u),
-                    ("y_eq", x.y_eq, eq.y),
-                ] {
-                    if let Some(p) = printed {
-                        if (got - p).abs() > x.rtol * p.abs() {
-                            return Err(err(
-                                loaded,
-                                &format!("model.mems.expect.{field}"),
-                                format!("the computed value {got:.6e} differs from {p:.6e} by more than rtol = {:e}", x.rtol),
-                            ));
-                        }
-                    }
-                }
-            }
-            let phs = mems
-                .linearize(&eq)
-                .map_err(|e| err(loaded, "model.mems", e.to_string()))?;
-            let mut outputs = BTreeMap::new();
-            for (i, nm) in ["C_q", "C_p", "C_Q"].iter().enumerate() {
-                outputs.insert(
-                    nm.to_string(),
-                    Mat::from_fn(1, 3, |_, j| if i == j { 1.0 } else { 0.0 }),
-                );
-            }
-            Ok((
-                DesignModel {
-                    phs,
-                    outputs,
-                    discretized: None,
-                },
-                Some((mems, eq)),
-            ))
+            let plant = NonlinearPlant::from_mems(loaded, c)?;
+            Ok((plant.design_model(loaded)?, Some(plant)))
+        }
+        ModelConfig::Nonlinear(c) => {
+            let plant = NonlinearPlant::from_config(loaded, c)?;
+            Ok((plant.design_model(loaded)?, Some(plant)))
         }
         ModelConfig::Linear(c) => {
             let ld = |name: &str, s: &crate::sources::MatrixSource| {
@@ -1327,26 +1264,10 @@ fn build_plant(s: &Setup, plant_n_d: Option<usize>) -> Result<PlantModel, String
             n: d.n(),
         });
     }
-    if let Some((mems, eq)) = &s.mems {
-        let x0 =
-            match &sim.initial_state {
-                InitialState::EquilibriumScale(sc) if sc.len() == 3 => {
-                    (0..3).map(|i| sc[i] * eq.x[i]).collect()
-                }
-                InitialState::Values(v) if v.len() == 3 => v.clone(),
-                _ => return Err(err(
-                    loaded,
-                    ipath,
-                    "the MEMS needs `equilibrium_scale = [s_q, s_p, s_Q]` or `values = [q, p, Q]`",
-                )),
-            };
-        let x0: Vec<f64> = x0;
-        use phs_core::nonlinear::NonlinearPhs;
-        mems.check_state(&x0)
-            .map_err(|e| err(loaded, ipath, e.to_string()))?;
-        return Ok(PlantModel::Mems {
-            mems: *mems,
-            eq: *eq,
+    if let Some(plant) = &s.nonlinear {
+        let x0 = plant.initial_state(loaded, sim)?;
+        return Ok(PlantModel::Nonlinear {
+            plant: plant.clone(),
             x0,
         });
     }

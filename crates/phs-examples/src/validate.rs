@@ -530,7 +530,7 @@ pub fn explain_enum_count(text: &str) -> Option<(String, usize, String)> {
     let cases: [(&[&str], &str); 2] = [
         (
             &["model"],
-            "`timoshenko`, `mems`, `linear`, `string`, `bcphs`",
+            "`timoshenko`, `mems`, `linear`, `string`, `bcphs`, `nonlinear`",
         ),
         (
             &["simulation", "initial_state"],
