@@ -217,10 +217,13 @@ fn line_of(text: &str, needle: &str) -> usize {
     text.lines().position(|l| l.contains(needle)).unwrap() + 1
 }
 
+/// Edits of `configs/pendulum.toml`, the line the error must point at, and what it must say.
+type Case<'a> = (&'a [(&'a str, &'a str)], &'a str, &'a [&'a str]);
+
 #[test]
 fn bad_expressions_are_located_at_file_line_key_and_position() {
     let h = "hamiltonian = \"p^2 / (2*I) + m*g0*l*(1 - cos(theta))\"";
-    let cases: [(&[(&str, &str)], &str, &[&str]); 6] = [
+    let cases: [Case; 6] = [
         (
             &[(h, "hamiltonian = \"p^2 / (2*I) + m*g0*l*(1 - cos(theta)\"")],
             "hamiltonian =",

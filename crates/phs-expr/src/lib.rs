@@ -49,6 +49,10 @@
 
 #![warn(missing_docs)]
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+// An `ExprError` carries the key, the entry, the expression text and the offending part so that
+// the message stands on its own; it is built once per rejected model, never in the simulation's
+// inner loop (which evaluates programs and writes NaN), so its size costs nothing that matters.
+#![allow(clippy::result_large_err)]
 
 pub mod error;
 mod graph;

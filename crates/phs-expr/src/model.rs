@@ -119,6 +119,9 @@ impl Source {
 }
 
 /// A scalar of the model: a constant, or an expression of the state with its gradient.
+// The expression variant is the common one for non-constant entries; boxing it would add an
+// indirection to every evaluation of `J(x)`, `R(x)`, `g(x)`.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 enum Entry {
     Const(f64),
@@ -343,12 +346,16 @@ fn parameter_value(
     }
 }
 
-/// Parses `src` and differentiates it: the graph, the root, `∂/∂x_k` for every state.
+/// A parsed expression: its graph, the root, `∂/∂x_k` of the root for every state, and the
+/// derivative memo of each state (reused for second derivatives).
+type Differentiated = (Graph, Id, Vec<Id>, Vec<HashMap<Id, Id>>);
+
+/// Parses `src` and differentiates it (see [`Differentiated`]).
 fn parse_with_gradient(
     src: &Source,
     syms: &Symbols,
     states: &[String],
-) -> Result<(Graph, Id, Vec<Id>, Vec<HashMap<Id, Id>>), ExprError> {
+) -> Result<Differentiated, ExprError> {
     let mut g = Graph::default();
     let root = parse_into(&src.text, &mut g, &syms.map)
         .map_err(|f| src.parse_error(f, &syms.known(true, states)))?;
@@ -634,10 +641,10 @@ fn hamiltonian_programs(
     let n = states.len();
     let (mut g, root, grads, mut memos) = parse_with_gradient(src, syms, states)?;
     let mut hess = Vec::with_capacity(n * (n + 1) / 2);
-    for i in 0..n {
+    for (i, &gi) in grads.iter().enumerate() {
         for (k, memo) in memos.iter_mut().enumerate().skip(i) {
             let d = g
-                .diff(grads[i], k as u32, memo)
+                .diff(gi, k as u32, memo)
                 .map_err(|e| src.parse_error(ParseFailure::Fold(e), ""))?;
             hess.push(d);
         }
