@@ -1,6 +1,7 @@
 //! `cargo install` puts a working `phs-obsf` on disk that runs from an empty directory: the
-//! built-in configs come out of the binary (`configs export`), the baseline is found next to
-//! the exported configs, and nothing but what was asked for is written.
+//! built-in configs come out of the binary (`configs export`), `reproduce` runs them from the
+//! binary into `--out`, the baseline is found next to the exported configs, and nothing but
+//! what was asked for is written.
 //!
 //! The install reuses this test's target directory and the dev profile (`--debug`), so it only
 //! links the binary the test harness has already compiled.
@@ -95,6 +96,34 @@ fn installed_binary_works_in_an_empty_directory() {
             || text.contains("drifted from cfg/baselines.toml"),
         "{text}"
     );
+    // The main job from the binary alone: the embedded configs, written under --out only.
+    let out = Command::new(&bin)
+        .args(["-q", "reproduce", "--out", "paper"])
+        .current_dir(&work)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "phs-obsf reproduce failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary = std::fs::read_to_string(work.join("paper/summary.md")).unwrap();
+    for needle in [
+        "## timoshenko (`configs/timoshenko.toml`)",
+        "## mems (`configs/mems.toml`)",
+        "| obsf_lmi | Corollary 1 (dual) | pass |",
+    ] {
+        assert!(
+            summary.contains(needle),
+            "summary lacks `{needle}`:\n{summary}"
+        );
+    }
+    assert!(work.join("paper/timoshenko").is_dir() && work.join("paper/mems").is_dir());
+    let figures = listing(&work.join("paper/figures"));
+    assert!(
+        figures.contains(&"beam_closed_loop.svg".to_string()),
+        "{figures:?}"
+    );
     // A second export refuses to overwrite.
     let again = Command::new(&bin)
         .args(["configs", "export", "cfg"])
@@ -104,7 +133,7 @@ fn installed_binary_works_in_an_empty_directory() {
     assert!(!again.status.success());
     assert_eq!(
         listing(&work),
-        ["cfg", "model.json"],
+        ["cfg", "model.json", "paper"],
         "nothing else written"
     );
     let _ = std::fs::remove_dir_all(&tmp);
