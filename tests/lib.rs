@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use phs_examples::config::{load_config, parse_config, LoadedConfig};
+use phs_pipeline::config::{load_config, parse_config, LoadedConfig};
 
 /// The workspace root.
 pub fn root() -> PathBuf {

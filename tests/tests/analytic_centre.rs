@@ -2,10 +2,10 @@
 //! solved on Clarabel and on the structured backend gives the same designs and the same
 //! settling times (to 0.1 %).
 
-use phs_examples::config::{parse_config, LoadedConfig};
-use phs_examples::pipeline::Setup;
 use phs_integration_tests::{default_config, small};
 use phs_lmi::design::DesignOptions;
+use phs_pipeline::config::{parse_config, LoadedConfig};
+use phs_pipeline::pipeline::Setup;
 
 fn reparse(base: &LoadedConfig, text: &str) -> LoadedConfig {
     let mut l = parse_config(text, &base.file).unwrap();
@@ -17,7 +17,7 @@ fn reparse(base: &LoadedConfig, text: &str) -> LoadedConfig {
 fn settle(loaded: LoadedConfig, scenarios: &[&str]) -> Vec<f64> {
     let setup = Setup::new(loaded).unwrap();
     let names: Vec<String> = scenarios.iter().map(|s| s.to_string()).collect();
-    let set = phs_examples::runner::design_for(&setup, &names, &DesignOptions::default()).unwrap();
+    let set = phs_pipeline::runner::design_for(&setup, &names, &DesignOptions::default()).unwrap();
     let plant = setup.plant(None).unwrap();
     scenarios
         .iter()

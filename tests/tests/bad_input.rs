@@ -4,13 +4,13 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use phs_examples::config::{parse_config, with_param};
-use phs_examples::design_file::read_designs;
-use phs_examples::pipeline::{designs_to_json, Setup};
-use phs_examples::runner::sweep_point;
-use phs_examples::validate::warnings;
 use phs_integration_tests::{default_config, small};
 use phs_lmi::design::DesignOptions;
+use phs_pipeline::config::{parse_config, with_param};
+use phs_pipeline::design_file::read_designs;
+use phs_pipeline::pipeline::{designs_to_json, Setup};
+use phs_pipeline::runner::sweep_point;
+use phs_pipeline::validate::warnings;
 
 fn line_of(text: &str, needle: &str) -> usize {
     text.lines()
@@ -63,7 +63,7 @@ fn small_design_json() -> (Setup, serde_json::Value) {
     let opts = DesignOptions::default();
     let observers = BTreeMap::from([("lqe".to_string(), setup.design_observer("lqe", &opts))]);
     let designs = setup.design_some(&observers, &["lqe_cons".to_string()], &opts);
-    let set = phs_examples::pipeline::DesignSet { observers, designs };
+    let set = phs_pipeline::pipeline::DesignSet { observers, designs };
     let v = designs_to_json(&set);
     assert!(v["designs"]["lqe_cons"].is_object(), "{v}");
     (setup, v)

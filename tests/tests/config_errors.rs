@@ -2,9 +2,9 @@
 
 use std::path::Path;
 
-use phs_examples::config::parse_config;
-use phs_examples::pipeline::Setup;
 use phs_integration_tests::{default_config, small};
+use phs_pipeline::config::parse_config;
+use phs_pipeline::pipeline::Setup;
 
 fn line_of(text: &str, needle: &str) -> usize {
     text.lines()
@@ -134,7 +134,7 @@ fn scenario_dt_must_divide_the_recording_interval() {
     l.base_dir = base.base_dir.clone();
     let setup = Setup::new(l).unwrap();
     let plant = setup.plant(None).unwrap();
-    let set = phs_examples::pipeline::DesignSet::default();
+    let set = phs_pipeline::pipeline::DesignSet::default();
     let e = setup
         .run_scenario(&plant, &set, "feedthrough_lmi", None)
         .unwrap_err();
@@ -157,7 +157,7 @@ fn feedback_centering_is_validated_and_used() {
     let mut l = parse_config(&bad, Path::new("configs/timoshenko.toml")).unwrap();
     l.base_dir = base.base_dir.clone();
     let setup = Setup::new(l).unwrap();
-    let e = phs_examples::runner::design_for(
+    let e = phs_pipeline::runner::design_for(
         &setup,
         &["obsf_lmi".into()],
         &phs_lmi::design::DesignOptions::default(),

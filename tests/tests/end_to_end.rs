@@ -1,9 +1,9 @@
 //! Config → design → certificate → simulation, end to end, on small and fast settings.
 
-use phs_examples::config::{parse_config, with_param};
-use phs_examples::pipeline::{matching_residual, Setup};
 use phs_integration_tests::{default_config, small};
 use phs_lmi::design::DesignOptions;
+use phs_pipeline::config::{parse_config, with_param};
+use phs_pipeline::pipeline::{matching_residual, Setup};
 
 #[test]
 fn small_linear_config_designs_certifies_and_settles() {
@@ -57,7 +57,7 @@ fn beam_on_a_coarse_grid_end_to_end() {
     loaded.base_dir = base.base_dir.clone();
     let setup = Setup::new(loaded).unwrap();
     assert_eq!(setup.design.phs.n(), 12);
-    let set = phs_examples::runner::design_for(
+    let set = phs_pipeline::runner::design_for(
         &setup,
         &["obsf_lmi".to_string(), "feedthrough_lqe".to_string()],
         &DesignOptions::default(),
@@ -93,10 +93,10 @@ fn mems_equilibrium_linearization_and_lqe_loop() {
         .design_observer("lqe", &DesignOptions::default())
         .unwrap();
     assert!(obs.gain.certificate.pass);
-    let mut set = phs_examples::pipeline::DesignSet::default();
+    let mut set = phs_pipeline::pipeline::DesignSet::default();
     set.observers.insert("lqe".into(), Ok(obs));
     let plant = setup.plant(None).unwrap();
-    let t = phs_examples::pipeline::TimeSettings {
+    let t = phs_pipeline::pipeline::TimeSettings {
         horizon: 2e-3,
         dt: 1e-6,
         record_every: 10,
@@ -120,14 +120,14 @@ fn mems_equilibrium_linearization_and_lqe_loop() {
 fn mems_lmi_observer_loops_run_and_the_estimate_converges() {
     let setup = Setup::new(default_config("mems")).unwrap();
     let (_, eq) = setup.mems.unwrap();
-    let set = phs_examples::runner::design_for(
+    let set = phs_pipeline::runner::design_for(
         &setup,
         &["feedthrough_lmi".into(), "obsf_lmi_relaxed".into()],
         &DesignOptions::default(),
     )
     .unwrap();
     let plant = setup.plant(None).unwrap();
-    let t = phs_examples::pipeline::TimeSettings {
+    let t = phs_pipeline::pipeline::TimeSettings {
         horizon: 5e-3,
         dt: 1e-6,
         record_every: 10,
@@ -157,7 +157,7 @@ fn sweeping_a_parameter_changes_the_design() {
     let l2 = with_param(&l, "feedback.lmi.Delta1", 0.03).unwrap();
     let s2 = Setup::new(l2).unwrap();
     let set =
-        phs_examples::runner::design_for(&s2, &["obsf_lmi".into()], &DesignOptions::default())
+        phs_pipeline::runner::design_for(&s2, &["obsf_lmi".into()], &DesignOptions::default())
             .unwrap();
     let d = set.designs["lmi_lmi"].as_ref().unwrap();
     // Q_c ⪰ Δ₁ = 0.03 I is certified.
@@ -180,8 +180,8 @@ fn sweeping_a_parameter_changes_the_design() {
 fn a_saved_design_simulates_exactly_like_a_fresh_one() {
     let setup = Setup::new(small()).unwrap();
     let set = setup.design_all(&DesignOptions::default());
-    let text = serde_json::to_string(&phs_examples::pipeline::designs_to_json(&set)).unwrap();
-    let saved = phs_examples::pipeline::designs_from_json(&text, "designs.json").unwrap();
+    let text = serde_json::to_string(&phs_pipeline::pipeline::designs_to_json(&set)).unwrap();
+    let saved = phs_pipeline::pipeline::designs_from_json(&text, "designs.json").unwrap();
     let plant = setup.plant(None).unwrap();
     for sc in ["ft", "obsf_lmi", "obsf_cons"] {
         let a = setup.run_scenario(&plant, &set, sc, None).unwrap();
@@ -190,7 +190,7 @@ fn a_saved_design_simulates_exactly_like_a_fresh_one() {
     }
     // A corrupted record is an error naming the design.
     let bad = text.replacen("\"Qc\":[[", "\"Qc\":[[-", 1);
-    let e = phs_examples::pipeline::designs_from_json(&bad, "designs.json").unwrap_err();
+    let e = phs_pipeline::pipeline::designs_from_json(&bad, "designs.json").unwrap_err();
     assert!(e.contains("designs.json: designs."), "{e}");
 }
 
@@ -223,7 +223,7 @@ fn structured_and_clarabel_agree_on_the_max_margin_design() {
     l.base_dir = base.base_dir.clone();
     let setup = Setup::new(l).unwrap();
     let plant = setup.plant(Some(30)).unwrap();
-    let time = phs_examples::pipeline::TimeSettings {
+    let time = phs_pipeline::pipeline::TimeSettings {
         horizon: 15.0,
         dt: 1e-3,
         record_every: 10,
@@ -235,7 +235,7 @@ fn structured_and_clarabel_agree_on_the_max_margin_design() {
             centering: Centering::MaxMargin { cap: 0.9 },
             ..DesignOptions::default()
         };
-        let set = phs_examples::runner::design_for(&setup, &["obsf_lqe".into()], &opts).unwrap();
+        let set = phs_pipeline::runner::design_for(&setup, &["obsf_lqe".into()], &opts).unwrap();
         let d = set.designs["obsf_lqe"]
             .as_ref()
             .unwrap_or_else(|e| panic!("{solver:?}: {e}"));

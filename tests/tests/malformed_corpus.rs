@@ -11,9 +11,9 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
-use phs_examples::config::load_config;
-use phs_examples::pipeline::{DesignSet, Setup};
 use phs_lmi::design::DesignOptions;
+use phs_pipeline::config::load_config;
+use phs_pipeline::pipeline::{DesignSet, Setup};
 
 fn corpus() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("data/malformed")
@@ -86,7 +86,7 @@ fn small_setup() -> Setup {
 fn check_design_file(setup: &Setup, path: &Path, expect: &str) -> Result<(), String> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read: {e}"))?;
-    let r: Result<DesignSet, String> = phs_examples::design_file::read_designs(setup, &text, &file);
+    let r: Result<DesignSet, String> = phs_pipeline::design_file::read_designs(setup, &text, &file);
     match r {
         Ok(_) => Err("accepted".into()),
         Err(e) if e.starts_with(&file) && e.contains(expect) => Ok(()),

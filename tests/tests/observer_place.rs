@@ -3,10 +3,10 @@
 
 use std::path::Path;
 
-use phs_examples::config::parse_config;
-use phs_examples::pipeline::{designs_to_json, Setup};
 use phs_integration_tests::{root, small};
 use phs_lmi::design::DesignOptions;
+use phs_pipeline::config::parse_config;
+use phs_pipeline::pipeline::{designs_to_json, Setup};
 
 const PLACE: &str = r#"
 [observer.place]

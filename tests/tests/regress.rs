@@ -1,24 +1,24 @@
 //! `regress` compares measured metrics with a baseline and fails readably on drift.
 
-use phs_examples::pipeline::Setup;
-use phs_examples::regress::{format_drifts, Baselines};
-use phs_examples::runner::regress_measure;
 use phs_integration_tests::{root, small};
 use phs_lmi::design::DesignOptions;
+use phs_pipeline::pipeline::Setup;
+use phs_pipeline::regress::{format_drifts, Baselines};
+use phs_pipeline::runner::regress_measure;
 
-fn baseline_text(measured: &phs_examples::regress::Metrics) -> String {
+fn baseline_text(measured: &phs_pipeline::regress::Metrics) -> String {
     let b = Baselines {
         tolerances: [
             (
                 "default".to_string(),
-                phs_examples::regress::Tolerance {
+                phs_pipeline::regress::Tolerance {
                     rel: 1e-6,
                     abs: 1e-12,
                 },
             ),
             (
                 "settling_time".to_string(),
-                phs_examples::regress::Tolerance {
+                phs_pipeline::regress::Tolerance {
                     rel: 0.01,
                     abs: 0.0,
                 },

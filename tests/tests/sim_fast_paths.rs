@@ -3,7 +3,7 @@
 //! the closed form of the midpoint map on it.
 
 use faer::Mat;
-use phs_discretize::instances::TimoshenkoParams;
+use phs_examples::TimoshenkoParams;
 use phs_sim::{
     ControlLaw, LinearClosedLoop, Observer, Probe, ProbeKind, Recording, Reference,
     SparseLinearPlant,

@@ -4,11 +4,11 @@
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use phs_examples::pipeline::Setup;
-use phs_examples::runner::sweep_point;
-use phs_examples::sweep::run_sweep;
 use phs_integration_tests::{small, tmpdir};
 use phs_lmi::design::DesignOptions;
+use phs_pipeline::pipeline::Setup;
+use phs_pipeline::runner::sweep_point;
+use phs_pipeline::sweep::run_sweep;
 
 #[test]
 fn sweep_resumes_and_is_deterministic() {
@@ -28,7 +28,7 @@ fn sweep_resumes_and_is_deterministic() {
     };
     let one = run_sweep(param, &values, 1, &dir.join("one.jsonl"), eval, &|_, _| {}).unwrap();
     let two = run_sweep(param, &values, 2, &dir.join("two.jsonl"), eval, &|_, _| {}).unwrap();
-    let nums = |r: &[phs_examples::sweep::SweepRecord]| -> Vec<_> {
+    let nums = |r: &[phs_pipeline::sweep::SweepRecord]| -> Vec<_> {
         r.iter()
             .map(|r| {
                 (

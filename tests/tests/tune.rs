@@ -5,14 +5,14 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use phs_examples::config::{parse_config, LoadedConfig};
-use phs_examples::pipeline::{ObserverOutcome, Setup};
-use phs_examples::tune::{
+use phs_integration_tests::{small, tmpdir};
+use phs_lmi::design::DesignOptions;
+use phs_pipeline::config::{parse_config, LoadedConfig};
+use phs_pipeline::pipeline::{ObserverOutcome, Setup};
+use phs_pipeline::tune::{
     config_fingerprint, evaluate_point, search, Measured, Standing, TuneError, TuneOutcome,
     TuneSpec,
 };
-use phs_integration_tests::{small, tmpdir};
-use phs_lmi::design::DesignOptions;
 
 /// A mass-spring oscillator `q̇ = p, ṗ = −k q + u` (k = 4, m = 1) under `u = −D_c y`, `y = p`:
 /// the damping is `c = D_c`, and `∫q² dt / q(0)² = 1/(2c) + c/(2k)` (from the Lyapunov equation
@@ -219,11 +219,11 @@ fn the_embedded_configs_tunes_are_well_formed() {
             let paths: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
             for end in [0.0, 1.0] {
                 let u = vec![end; paths.len()];
-                phs_examples::tune::apply_params(&l, &paths, &spec.values(&u))
+                phs_pipeline::tune::apply_params(&l, &paths, &spec.values(&u))
                     .unwrap_or_else(|e| panic!("{name}.{t}: {e}"));
             }
             let setup = Setup::new(l.clone()).unwrap();
-            phs_examples::runner::scenario_needs(&setup, &spec.scenario)
+            phs_pipeline::runner::scenario_needs(&setup, &spec.scenario)
                 .unwrap_or_else(|e| panic!("{name}.{t}: {e}"));
         }
     }

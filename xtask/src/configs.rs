@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use phs_examples::io::write_atomic;
+use phs_pipeline::io::write_atomic;
 
 use crate::{BASELINES, EMBEDDED};
 

@@ -3,7 +3,7 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use phs_examples::io::write_json;
+use phs_pipeline::io::write_json;
 
 use crate::{design_options, designs_json, load};
 

@@ -3,9 +3,9 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use phs_examples::config::load_config;
-use phs_examples::io::write_json;
-use phs_examples::pipeline::{discretize_model, resolutions, Setup};
+use phs_pipeline::config::load_config;
+use phs_pipeline::io::write_json;
+use phs_pipeline::pipeline::{discretize_model, resolutions, Setup};
 
 use crate::ModelChoice;
 
@@ -28,7 +28,7 @@ pub(crate) fn cmd_export(
             if matches!(model, ModelChoice::Plant)
                 && matches!(
                     loaded.config.model,
-                    phs_examples::config::ModelConfig::Mems(_)
+                    phs_pipeline::config::ModelConfig::Mems(_)
                 )
             {
                 return Err(format!(

@@ -25,9 +25,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use phs_examples::config::{load_config, parse_config, LoadedConfig};
-use phs_examples::pipeline::{DesignSet, Setup};
 use phs_lmi::design::DesignOptions;
+use phs_pipeline::config::{load_config, parse_config, LoadedConfig};
+use phs_pipeline::pipeline::{DesignSet, Setup};
 
 /// The default configs, embedded so that `cargo xtask reproduce` needs no arguments.
 pub const EMBEDDED: [(&str, &str); 2] = [
@@ -372,14 +372,14 @@ pub(crate) fn design_options(bar: Option<&ProgressBar>) -> DesignOptions {
 
 pub(crate) fn load(path: &Path) -> Result<Setup, String> {
     let l = load_config(path).map_err(|e| e.to_string())?;
-    for w in phs_examples::validate::warnings(&l) {
+    for w in phs_pipeline::validate::warnings(&l) {
         eprintln!("{w}");
     }
     Setup::new(l)
 }
 
 pub(crate) fn designs_json(set: &DesignSet) -> serde_json::Value {
-    phs_examples::pipeline::designs_to_json(set)
+    phs_pipeline::pipeline::designs_to_json(set)
 }
 
 pub(crate) fn progress(total: u64, msg: &str) -> ProgressBar {

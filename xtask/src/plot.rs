@@ -138,7 +138,7 @@ pub fn render(fig: &Figure<'_>) -> Result<String, String> {
 /// Renders and writes atomically.
 pub fn write(fig: &Figure<'_>, path: &Path) -> Result<(), String> {
     let svg = render(fig)?;
-    phs_examples::io::write_atomic(path, svg.as_bytes())
+    phs_pipeline::io::write_atomic(path, svg.as_bytes())
 }
 
 /// Marker shape of a [`Scatter`] group.
@@ -300,7 +300,7 @@ pub fn render_scatter(fig: &Scatter<'_>) -> Result<String, String> {
 /// Renders a scatter figure and writes it atomically.
 pub fn write_scatter(fig: &Scatter<'_>, path: &Path) -> Result<(), String> {
     let svg = render_scatter(fig)?;
-    phs_examples::io::write_atomic(path, svg.as_bytes())
+    phs_pipeline::io::write_atomic(path, svg.as_bytes())
 }
 
 fn format_tick(v: f64) -> String {

@@ -6,11 +6,11 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use crate::{design_options, embedded, BASELINES};
-use phs_examples::config::{load_config, LoadedConfig};
-use phs_examples::io::write_atomic;
-use phs_examples::pipeline::Setup;
-use phs_examples::regress::{format_drifts, Baselines, Tolerance};
-use phs_examples::runner::regress_measure;
+use phs_pipeline::config::{load_config, LoadedConfig};
+use phs_pipeline::io::write_atomic;
+use phs_pipeline::pipeline::Setup;
+use phs_pipeline::regress::{format_drifts, Baselines, Tolerance};
+use phs_pipeline::runner::regress_measure;
 
 fn default_tolerances() -> BTreeMap<String, Tolerance> {
     [

@@ -4,9 +4,9 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use phs_examples::config::FigureKind;
-use phs_examples::pipeline::{design_metrics, DesignSet, Setup, SimOutcome};
-use phs_examples::sweep::SweepRecord;
+use phs_pipeline::config::FigureKind;
+use phs_pipeline::pipeline::{design_metrics, DesignSet, Setup, SimOutcome};
+use phs_pipeline::sweep::SweepRecord;
 
 use crate::plot::{self, Curve, Figure};
 
@@ -183,7 +183,7 @@ fn family<'a>(
 /// path component that is not `identity`) for several.
 fn point_label(r: &SweepRecord) -> String {
     if r.point.len() <= 1 {
-        return format!("δ = {}", phs_examples::matexpr::fmt_num(r.value));
+        return format!("δ = {}", phs_pipeline::matexpr::fmt_num(r.value));
     }
     short_point(&r.point)
 }
@@ -197,7 +197,7 @@ fn short_point(point: &[(String, f64)]) -> String {
                 .rsplit('.')
                 .find(|k| *k != "identity")
                 .unwrap_or(p.as_str());
-            format!("{name} = {}", phs_examples::matexpr::fmt_num(*v))
+            format!("{name} = {}", phs_pipeline::matexpr::fmt_num(*v))
         })
         .collect::<Vec<_>>()
         .join(", ")

@@ -5,15 +5,15 @@ use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use phs_examples::io::write_atomic;
-use phs_examples::io::write_json;
-use phs_examples::pipeline::{Setup, SimOutcome};
+use phs_pipeline::io::write_atomic;
+use phs_pipeline::io::write_json;
+use phs_pipeline::pipeline::{Setup, SimOutcome};
 
 use crate::simulate::write_scenario;
 use crate::sweep::{sweep_into, write_sweep_csv};
 use crate::{design_options, designs_json, embedded, progress, report, tune};
-use phs_examples::grid::{config_hash, SweepSpace};
-use phs_examples::sweep::SweepPlan;
+use phs_pipeline::grid::{config_hash, SweepSpace};
+use phs_pipeline::sweep::SweepPlan;
 
 pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
     let t_all = Instant::now();
@@ -137,16 +137,16 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
 
 /// The config's `[tune.NAME]` tables of one parameter (`reproduce` runs these).
 fn one_parameter_tunes(
-    c: &phs_examples::config::Config,
-) -> impl Iterator<Item = (&String, &phs_examples::config::TuneConfig)> {
+    c: &phs_pipeline::config::Config,
+) -> impl Iterator<Item = (&String, &phs_pipeline::config::TuneConfig)> {
     c.tune.iter().filter(|(_, t)| t.params.len() == 1)
 }
 
 /// "Best point of `[sweep.S]`: …" for the sweeps over the tune's parameter and scenario.
 fn sweep_comparison(
-    c: &phs_examples::config::Config,
-    tc: &phs_examples::config::TuneConfig,
-    sweeps: &BTreeMap<String, Vec<phs_examples::sweep::SweepRecord>>,
+    c: &phs_pipeline::config::Config,
+    tc: &phs_pipeline::config::TuneConfig,
+    sweeps: &BTreeMap<String, Vec<phs_pipeline::sweep::SweepRecord>>,
 ) -> String {
     let mut out = String::new();
     for (name, sw) in &c.sweep {
@@ -171,16 +171,16 @@ fn sweep_comparison(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use phs_examples::sweep::SweepRecord;
+    use phs_pipeline::sweep::SweepRecord;
 
     #[test]
     fn compares_a_tune_with_the_best_point_of_its_sweep() {
         let setup = crate::load(&crate::root().join("tests/data/small.toml")).unwrap();
         let cfg = &setup.loaded.config;
         let sw = &cfg.sweep["delta1"];
-        let tc = phs_examples::config::TuneConfig {
+        let tc = phs_pipeline::config::TuneConfig {
             scenario: sw.scenario.clone(),
-            params: vec![phs_examples::config::TuneParamConfig {
+            params: vec![phs_pipeline::config::TuneParamConfig {
                 path: sw.param.clone().unwrap(),
                 range: [1e-3, 3e-2],
                 scale: Default::default(),

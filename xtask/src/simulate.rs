@@ -3,9 +3,9 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use phs_examples::io::{write_atomic, write_json};
-use phs_examples::pipeline::{DesignSet, Setup, SimOutcome};
-use phs_examples::runner::{design_for, sim_metrics};
+use phs_pipeline::io::{write_atomic, write_json};
+use phs_pipeline::pipeline::{DesignSet, Setup, SimOutcome};
+use phs_pipeline::runner::{design_for, sim_metrics};
 
 use crate::{design_options, load, report};
 
@@ -13,7 +13,7 @@ use crate::{design_options, load, report};
 pub(crate) fn set_from_file(setup: &Setup, path: &Path) -> Result<DesignSet, String> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    phs_examples::design_file::read_designs(setup, &text, &path.display().to_string())
+    phs_pipeline::design_file::read_designs(setup, &text, &path.display().to_string())
 }
 
 pub(crate) fn write_scenario(dir: &Path, name: &str, sim: &SimOutcome) -> Result<(), String> {

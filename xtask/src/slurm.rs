@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
 use clap::Args;
-use phs_examples::grid::SweepSpace;
-use phs_examples::io::write_atomic;
+use phs_pipeline::grid::SweepSpace;
+use phs_pipeline::io::write_atomic;
 
 use crate::load;
 

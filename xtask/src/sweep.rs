@@ -1,5 +1,5 @@
 //! `sweep`: config parameters over a list of values, a grid or a points file, in parallel and
-//! resumable; `--shard K/N` runs one share of the points (see `phs_examples::shard`), and
+//! resumable; `--shard K/N` runs one share of the points (see `phs_pipeline::shard`), and
 //! `sweep merge DIR` turns a complete set of shards into the outputs of a one-machine run.
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -10,13 +10,13 @@ use std::time::Instant;
 
 use clap::Subcommand;
 use indicatif::ProgressBar;
-use phs_examples::grid::{config_hash, describe_point, SweepSpace};
-use phs_examples::io::{write_atomic, write_json};
-use phs_examples::pipeline::{ObserverOutcome, Setup};
-use phs_examples::runner::sweep_point_at;
-use phs_examples::shard::{merge_dir, Shard, ShardManifest};
-use phs_examples::sweep::{parse_values, run_plan, SweepPlan, SweepRecord};
 use phs_lmi::design::DesignOptions;
+use phs_pipeline::grid::{config_hash, describe_point, SweepSpace};
+use phs_pipeline::io::{write_atomic, write_json};
+use phs_pipeline::pipeline::{ObserverOutcome, Setup};
+use phs_pipeline::runner::sweep_point_at;
+use phs_pipeline::shard::{merge_dir, Shard, ShardManifest};
+use phs_pipeline::sweep::{parse_values, run_plan, SweepPlan, SweepRecord};
 
 use crate::{load, progress, report};
 
@@ -194,7 +194,7 @@ fn space_of(
 fn finish(
     setup: &Setup,
     space: SweepSpace,
-    sw: Option<&phs_examples::config::SweepConfig>,
+    sw: Option<&phs_pipeline::config::SweepConfig>,
     scenario: Option<String>,
     name: &str,
 ) -> Result<Resolved, String> {
@@ -204,7 +204,7 @@ fn finish(
     // A wrong parameter path fails once, before any point runs.
     let mut probe = setup.loaded.clone();
     for (p, v) in space.identity(0) {
-        probe = phs_examples::config::with_param(&probe, &p, v).map_err(|e| e.to_string())?;
+        probe = phs_pipeline::config::with_param(&probe, &p, v).map_err(|e| e.to_string())?;
     }
     let label = sw
         .and_then(|s| s.label.clone())
@@ -266,7 +266,7 @@ pub(crate) fn cmd_sweep(
         shard_k: shard.map_or(0, |s| s.k),
         shard_n: shard.map_or(0, |s| s.n),
     };
-    let (obs, _) = phs_examples::runner::scenario_needs(&setup, &sw.scenario)?;
+    let (obs, _) = phs_pipeline::runner::scenario_needs(&setup, &sw.scenario)?;
     let opts = DesignOptions::default();
     let t0 = Instant::now();
     let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
@@ -393,7 +393,7 @@ fn summary_markdown(m: &ShardManifest, records: &[SweepRecord]) -> String {
             .unwrap_or_else(|| "—".into());
         let coords: Vec<String> = m.space.points[r.index]
             .iter()
-            .map(|v| phs_examples::matexpr::fmt_num(*v))
+            .map(|v| phs_pipeline::matexpr::fmt_num(*v))
             .collect();
         let err = r
             .error

@@ -1,5 +1,5 @@
 //! `tune`: the search of design parameters for the best certified closed loop of a scenario
-//! (phs-examples' `tune` engine), its files (evaluations, best design, summary, figure) and the
+//! (phs-pipeline's `tune` engine), its files (evaluations, best design, summary, figure) and the
 //! progress lines.
 
 use std::collections::BTreeMap;
@@ -8,14 +8,14 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use phs_examples::config::{TuneConfig, TuneObjective, TuneParamConfig, TuneScale};
-use phs_examples::io::{write_atomic, write_json};
-use phs_examples::pipeline::{designs_to_json, ObserverOutcome, Setup};
-use phs_examples::tune::{
+use phs_lmi::design::DesignOptions;
+use phs_pipeline::config::{TuneConfig, TuneObjective, TuneParamConfig, TuneScale};
+use phs_pipeline::io::{write_atomic, write_json};
+use phs_pipeline::pipeline::{designs_to_json, ObserverOutcome, Setup};
+use phs_pipeline::tune::{
     apply_params, config_fingerprint, design_at, evaluate_point, search, Evaluation, Measured,
     Standing, TuneOutcome, TuneProgress, TuneSpec,
 };
-use phs_lmi::design::DesignOptions;
 use plotters::style::RGBColor;
 
 use crate::load;
@@ -58,7 +58,7 @@ pub(crate) fn cmd_tune(
 ) -> Result<ExitCode, String> {
     let setup = load(config)?;
     let (name, tc) = resolve(&setup, args)?;
-    let (obs, _) = phs_examples::runner::scenario_needs(&setup, &tc.scenario)?;
+    let (obs, _) = phs_pipeline::runner::scenario_needs(&setup, &tc.scenario)?;
     let opts = DesignOptions::default();
     let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
         .into_iter()
@@ -142,7 +142,7 @@ fn flag_name(params: &[TuneParamConfig]) -> String {
                 .unwrap_or(p.path.as_str())
         })
         .collect();
-    phs_examples::pipeline::slug(&parts.join("_"))
+    phs_pipeline::pipeline::slug(&parts.join("_"))
 }
 
 /// `--param P --range lo,hi[,log|linear]`, paired in order.
@@ -213,7 +213,7 @@ pub(crate) fn tune_into(
     let paths: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
     // A wrong path or scenario fails once, before any evaluation.
     apply_params(loaded, &paths, &spec.values(&vec![0.0; paths.len()]))?;
-    phs_examples::runner::scenario_needs(setup, &spec.scenario)?;
+    phs_pipeline::runner::scenario_needs(setup, &spec.scenario)?;
     let opts = DesignOptions::default();
     let jsonl = dir.join(format!("tune_{name}.jsonl"));
     let labels: Vec<String> = spec.params.iter().map(|p| p.label.clone()).collect();
@@ -228,9 +228,9 @@ pub(crate) fn tune_into(
     .map_err(|e| format!("{}: {at}: {e}", loaded.file.display()))?;
     let best = outcome.best();
     let set = design_at(setup, &spec.scenario, &paths, &best.point, &opts)?;
-    let design_name = phs_examples::runner::scenario_needs(setup, &spec.scenario)?.1;
+    let design_name = phs_pipeline::runner::scenario_needs(setup, &spec.scenario)?.1;
     let margins = match design_name.as_ref().and_then(|d| set.designs.get(d)) {
-        Some(Ok(d)) => phs_examples::pipeline::design_metrics(d),
+        Some(Ok(d)) => phs_pipeline::pipeline::design_metrics(d),
         Some(Err(e)) => return Err(format!("the best point's design failed when redone: {e}")),
         None => BTreeMap::new(),
     };

@@ -1,7 +1,7 @@
 //! Build time of the sparse n_d = 1000 Timoshenko beam (4000 states) and of its `A`, `C`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use phs_discretize::TimoshenkoParams;
+use phs_examples::TimoshenkoParams;
 
 fn build(c: &mut Criterion) {
     let p = TimoshenkoParams::paper(1000);

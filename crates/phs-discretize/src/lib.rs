@@ -16,8 +16,8 @@
 //! See [`scheme`] for the formulas and `docs/discretization.md` for the comparison with the
 //! matrices `D`, `F`, `b_ij` printed in the paper.
 //!
-//! Entry points: [`discretize`] on a general [`BcPhsSpec`], [`TimoshenkoParams::discretize`],
-//! [`StringParams::discretize`]; the result is a sparse [`Discretized`] with
+//! Entry point: [`discretize`] on a general [`BcPhsSpec`] (the Timoshenko beam and the string
+//! are instances of it in phs-examples); the result is a sparse [`Discretized`] with
 //! [`Discretized::to_linear_phs`] and [`export_json`].
 
 #![warn(missing_docs)]
@@ -25,7 +25,6 @@
 pub mod coefficient;
 pub mod discretized;
 pub mod error;
-pub mod instances;
 pub mod scheme;
 pub mod spec;
 
@@ -34,6 +33,5 @@ pub use discretized::{
     export_json, Discretized, ExportedModel, GridVariable, InputInfo, PointQuantity,
 };
 pub use error::{DiscretizeError, Result};
-pub use instances::{ModelDescription, StringParams, TimoshenkoParams};
 pub use scheme::discretize;
 pub use spec::{BcPhsSpec, BoundaryCondition, End, VariableKind, VariableSpec};

@@ -3,7 +3,8 @@
 mod common;
 
 use common::{discrete_frequencies, order, rk4, roots};
-use phs_discretize::{Coefficient, End, StringParams};
+use phs_discretize::{Coefficient, End};
+use phs_examples::StringParams;
 
 /// Uniform fixed-free string: ω_k = (k − ½)π√(T/ρ)/L, second order in h, both orientations.
 #[test]

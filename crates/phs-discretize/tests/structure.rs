@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 
 use faer::Mat;
 use phs_discretize::*;
+use phs_examples::{ModelDescription, StringParams, TimoshenkoParams};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

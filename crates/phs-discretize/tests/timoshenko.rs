@@ -4,7 +4,7 @@
 mod common;
 
 use common::{discrete_frequencies, order, rk4, roots};
-use phs_discretize::TimoshenkoParams;
+use phs_examples::TimoshenkoParams;
 
 /// Exact clamped-free frequencies of `ρ w_tt = (T(w_ζ − φ))_ζ`,
 /// `I_ρ φ_tt = (EI φ_ζ)_ζ + T(w_ζ − φ)` with T = ρ = EI = I_ρ = 1 on [0, 1]:

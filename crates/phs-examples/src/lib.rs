@@ -1,28 +1,11 @@
-//! # phs-examples — the paper's examples end to end, from configs
+//! # phs-examples — the paper's two benchmark systems
 //!
 //! * [`mems`] — the MEMS optical switch of Section III-B (nonlinear PHS, eq. (15)), its
 //!   equilibrium and linearization (eq. (16)).
-//! * [`config`] — typed configs (TOML) with file/line/column error reporting.
-//! * [`matexpr`] — parameter matrices as combinations of I, diag, CᵀC and named CᵢᵀCᵢ terms.
-//! * [`sources`] — matrices inline or from JSON / CSV / NPY / NPZ files.
-//! * [`validate`], [`limits`], [`names`] — checks run when a config is read: finite numbers,
-//!   safe names, resource limits estimated before any allocation.
-//! * [`sweep`], [`tune`] — parallel, resumable parameter sweeps and the search of design
-//!   parameters for the best certified closed loop.
+//! * [`instances`] — the Timoshenko beam of Section III-A and the vibrating string, as
+//!   boundary-controlled PHS discretized by phs-discretize.
 
-pub mod config;
-pub mod design_file;
-pub mod grid;
-pub mod io;
-pub mod limits;
-pub mod matexpr;
+pub mod instances;
 pub mod mems;
-pub mod names;
-pub mod pipeline;
-pub mod regress;
-pub mod runner;
-pub mod shard;
-pub mod sources;
-pub mod sweep;
-pub mod tune;
-pub mod validate;
+
+pub use instances::{ModelDescription, StringParams, TimoshenkoParams};

@@ -8,11 +8,11 @@
 use faer::{Mat, MatRef};
 use numpy::{PyArray1, PyArray2};
 use phs_core::{LinearPhs, PhController};
-use phs_examples::pipeline::DesignOutcome;
 use phs_lmi::design::{DesignOptions, Solver};
 use phs_lmi::feedback::{AlphaChoice, Corollary2Params, FeedbackDesign};
 use phs_lmi::observer::{BPerp, Corollary1Params, LqeParams, ObserverGain};
 use phs_lmi::placement::{PlaceOptions, PlaceParams};
+use phs_pipeline::pipeline::DesignOutcome;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyString;

@@ -1,5 +1,5 @@
 //! Config-level runs: `design(config_path)`, `simulate(config_path, design)` and `sweep(…)`,
-//! on `phs_examples::pipeline` / `runner` / `sweep` (the functions behind `cargo xtask design`,
+//! on `phs_pipeline::pipeline` / `runner` / `sweep` (the functions behind `cargo xtask design`,
 //! `simulate` and `sweep`, with the same default options, so that the numbers are the same).
 //! The GIL is released while they run.
 
@@ -7,12 +7,12 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use phs_examples::pipeline::{
+use phs_lmi::design::DesignOptions;
+use phs_pipeline::pipeline::{
     designs_from_json, designs_to_json, DesignOutcome, DesignSet, ObserverOutcome, Setup,
 };
-use phs_examples::runner::{design_for, scenario_needs, sim_metrics, sweep_point};
-use phs_examples::sweep::{run_sweep, SweepRecord};
-use phs_lmi::design::DesignOptions;
+use phs_pipeline::runner::{design_for, scenario_needs, sim_metrics, sweep_point};
+use phs_pipeline::sweep::{run_sweep, SweepRecord};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -248,7 +248,7 @@ fn run_points(
     jsonl: &Path,
 ) -> Result<Vec<SweepRecord>, String> {
     // A wrong parameter path fails once, before any point runs.
-    phs_examples::config::with_param(&setup.loaded, param, values[0]).map_err(|e| e.to_string())?;
+    phs_pipeline::config::with_param(&setup.loaded, param, values[0]).map_err(|e| e.to_string())?;
     let opts = DesignOptions::default();
     let (obs, _) = scenario_needs(setup, scenario)?;
     let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
@@ -292,7 +292,7 @@ pub fn sweep<'py>(
     let (param, values, scenario) =
         sweep_spec(&setup, param, values, name, scenario).map_err(|m| config_err(py, m))?;
     let records = py.allow_threads(|| -> Result<Vec<SweepRecord>, String> {
-        let slug = phs_examples::pipeline::slug(&param);
+        let slug = phs_pipeline::pipeline::slug(&param);
         match &out {
             Some(dir) => {
                 let jsonl = dir.join(format!("sweep_{slug}.jsonl"));

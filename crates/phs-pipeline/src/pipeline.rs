@@ -10,6 +10,7 @@ use faer::Mat;
 use phs_core::dense::{matmul, sym_eigenvalues};
 use phs_core::{LinearPhs, PhController};
 use phs_discretize::{Discretized, PointQuantity};
+use phs_examples::mems::{Mems, MemsEquilibrium, MemsParams};
 use phs_lmi::design::{Centering, DesignOptions, DesignRecord, Solver};
 use phs_lmi::feedback::{AlphaChoice, Corollary2Params, FeedbackDesign};
 use phs_lmi::observer::{BPerp, Corollary1Params, LqeParams, ObserverGain};
@@ -25,7 +26,6 @@ use crate::config::{
     ModelConfig, ObserverInit, ObserverMethod, OutputRowConfig, SolverChoice,
 };
 use crate::matexpr::{MatContext, MatExpr};
-use crate::mems::{Mems, MemsEquilibrium, MemsParams};
 
 /// Back-off factor of the `relax` mode: the design uses `min(0.9·t*, 1)·Δ₁`.
 pub const RELAX_BACKOFF: f64 = 0.9;
@@ -1093,7 +1093,7 @@ fn discretized_phs(loaded: &LoadedConfig, d: &Discretized) -> Result<DesignModel
 pub fn discretize_model(loaded: &LoadedConfig, n_d: usize) -> Result<Option<Discretized>, String> {
     let d = match &loaded.config.model {
         ModelConfig::Timoshenko(t) => {
-            let p = phs_discretize::TimoshenkoParams {
+            let p = phs_examples::TimoshenkoParams {
                 t: t.t.clone(),
                 rho: t.rho.clone(),
                 ei: t.ei.clone(),
@@ -1108,7 +1108,7 @@ pub fn discretize_model(loaded: &LoadedConfig, n_d: usize) -> Result<Option<Disc
                 .map_err(|e| err(loaded, "model.timoshenko", e.to_string()))?
         }
         ModelConfig::String(s) => {
-            let p = phs_discretize::StringParams {
+            let p = phs_examples::StringParams {
                 t: s.t.clone(),
                 rho: s.rho.clone(),
                 domain: [s.a, s.b],

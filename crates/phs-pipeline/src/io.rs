@@ -60,7 +60,7 @@ mod tests {
 
     #[test]
     fn atomic_write_leaves_no_temporary() {
-        let dir = std::env::temp_dir().join(format!("phs-examples-io-{}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!("phs-pipeline-io-{}", std::process::id()));
         let p = dir.join("sub/out.txt");
         write_atomic(&p, b"hello").unwrap();
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "hello");

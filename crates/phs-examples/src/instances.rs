@@ -2,11 +2,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::coefficient::{Coefficient, Sign};
-use crate::discretized::{Discretized, PointQuantity};
-use crate::error::{DiscretizeError, Result};
-use crate::scheme::discretize;
-use crate::spec::{BcPhsSpec, BoundaryCondition, End, VariableKind, VariableSpec};
+use phs_discretize::{
+    discretize, BcPhsSpec, BoundaryCondition, Coefficient, DiscretizeError, Discretized, End,
+    PointQuantity, Result, Sign, VariableKind, VariableSpec,
+};
 
 fn unit_domain() -> [f64; 2] {
     [0.0, 1.0]

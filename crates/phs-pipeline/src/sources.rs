@@ -445,7 +445,7 @@ mod tests {
 
     #[test]
     fn loads_json_csv_npy() {
-        let dir = std::env::temp_dir().join(format!("phs-examples-src-{}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!("phs-pipeline-src-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         std::fs::write(dir.join("m.json"), r#"{"A": [[1, 2], [3, 4]]}"#).unwrap();
         std::fs::write(dir.join("m.csv"), "# a matrix\n1, 2\n3, 4\n").unwrap();
@@ -621,7 +621,7 @@ mod tests {
 
     #[test]
     fn reads_npz_archives_stored_and_deflated() {
-        let dir = std::env::temp_dir().join(format!("phs-examples-npz-{}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!("phs-pipeline-npz-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let data: Vec<u8> = [1.0f64, 2.0, 3.0, 4.0]
             .iter()

@@ -165,7 +165,7 @@ pub struct LinearConfig {
     pub outputs: BTreeMap<String, MatrixSource>,
 }
 
-/// The vibrating string (phs-discretize's `StringParams`): fixed at `a`, force input at `b`.
+/// The vibrating string (phs-examples' `StringParams`): fixed at `a`, force input at `b`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StringConfig {
