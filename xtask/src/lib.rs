@@ -54,6 +54,10 @@ struct Cli {
     /// No progress on stderr (solver iterations, progress bars).
     #[arg(short, long, global = true)]
     quiet: bool,
+    /// Solver traces on stderr: `-v` one line per interior-point / Newton iteration, `-vv` also
+    /// the inner steps (CG refinement of the structured solver).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count, conflicts_with = "quiet")]
+    verbose: u8,
     #[command(subcommand)]
     cmd: Cmd,
 }
@@ -236,6 +240,7 @@ pub fn run_as(name: &'static str) -> ExitCode {
         Err(e) => e.exit(),
     };
     QUIET.store(cli.quiet, Ordering::Relaxed);
+    init_logger(cli.quiet, cli.verbose);
     // Every numerical kernel runs sequentially (OpenBLAS pinned to one thread whatever
     // OPENBLAS_NUM_THREADS says, faer sequential): parallelism is across independent designs
     // and sweep points only, on pools sized from --jobs, so the numbers do not depend on the
@@ -354,6 +359,33 @@ pub(crate) fn embedded() -> Result<Vec<LoadedConfig>, String> {
             Ok(l)
         })
         .collect()
+}
+
+/// The `log` records of the numerical crates on stderr, at the level `-v` gives (`-v` debug,
+/// `-vv` trace; warnings otherwise, nothing with `-q`). Written here rather than taken from
+/// env_logger: the level comes from the command line only, and a record is one plain line.
+fn init_logger(quiet: bool, verbose: u8) {
+    struct Stderr;
+    impl log::Log for Stderr {
+        fn enabled(&self, m: &log::Metadata<'_>) -> bool {
+            m.level() <= log::max_level()
+        }
+        fn log(&self, r: &log::Record<'_>) {
+            if self.enabled(r.metadata()) {
+                eprintln!("[{} {}] {}", r.level(), r.target(), r.args());
+            }
+        }
+        fn flush(&self) {}
+    }
+    let level = match (quiet, verbose) {
+        (true, _) => log::LevelFilter::Off,
+        (false, 0) => log::LevelFilter::Warn,
+        (false, 1) => log::LevelFilter::Debug,
+        (false, _) => log::LevelFilter::Trace,
+    };
+    if log::set_logger(&Stderr).is_ok() {
+        log::set_max_level(level);
+    }
 }
 
 /// Whether `-q` was given.

@@ -181,13 +181,22 @@ impl PhController {
         matmul(self.bc.transpose(), self.qc.as_ref())
     }
 
-    /// ISP / OSP / ZSD with margins.
+    /// ISP / OSP / ZSD with margins (the ZSD margin `−max Re λ((J_c − R_c)Q_c)` computed here).
     pub fn passivity(&self) -> Result<PassivityReport> {
+        let zsd_margin = hurwitz_margin("(Jc - Rc) Qc", self.a().as_ref())?;
+        self.passivity_with_zsd_margin(zsd_margin)
+    }
+
+    /// ISP / OSP / ZSD (Appendix; Corollary 2 (ii)) with the ZSD margin
+    /// `−max Re λ((J_c − R_c)Q_c)` supplied by the caller (e.g. from a certificate's own
+    /// eigenvalue computation of `(J_c − R_c)Q_c`): `δ = λ_min(sym D_c)`,
+    /// `ε = 1/λ_max(N G⁻¹ Nᵀ)` with `G = blkdiag(R_c, D_c)`, `N = [B_cᵀ D_c]` (0 unless
+    /// `R_c ≻ 0` and `D_c ≻ 0`).
+    pub fn passivity_with_zsd_margin(&self, zsd_margin: f64) -> Result<PassivityReport> {
         let (rc_min, _) = sym_eig_range("Rc", self.rc.as_ref())?;
         let (qc_min, _) = sym_eig_range("Qc", self.qc.as_ref())?;
         let (dmin, _) = sym_eig_range("Dc", self.dc.as_ref())?;
         let osp_epsilon = if rc_min > 0.0 && dmin > 0.0 {
-            // ε = 1/λ_max(N G⁻¹ Nᵀ), N = [B_cᵀ D_c], G = blkdiag(R_c, D_c).
             let g = block_diag(&[self.rc.as_ref(), self.dc.as_ref()]);
             let ginv = spd_inverse("blkdiag(Rc, Dc)", g.as_ref())?;
             let n = self.n();
@@ -212,7 +221,6 @@ impl PhController {
         } else {
             0.0
         };
-        let zsd_margin = hurwitz_margin("(Jc - Rc) Qc", self.a().as_ref())?;
         Ok(PassivityReport {
             rc_min_eig: rc_min,
             qc_min_eig: qc_min,

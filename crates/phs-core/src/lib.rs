@@ -1,5 +1,25 @@
 //! # phs-core — port-Hamiltonian models that validate themselves
 //!
+//! A mass–spring–damper as the PHS of eq. (1): the constructor checks the structure, and a
+//! `J` that is not skew is refused with the matrix named.
+//!
+//! ```
+//! use faer::mat;
+//! use phs_core::{analysis::hurwitz_margin, LinearPhs, PhsError};
+//!
+//! let (j, r) = (mat![[0.0, 1.0], [-1.0, 0.0]], mat![[0.0, 0.0], [0.0, 0.1]]);
+//! let (q, b) = (mat![[2.0, 0.0], [0.0, 1.0]], mat![[0.0], [1.0]]);
+//! let plant = LinearPhs::new(j, r.clone(), q.clone(), b.clone())?;
+//! // A = (J − R)Q = [[0, 1], [−2, −0.1]]: eigenvalues −0.05 ± i·√1.9975.
+//! let margin = hurwitz_margin("A", plant.a().as_ref())?;
+//! assert!((margin - 0.05).abs() < 1e-12);
+//! // y = BᵀQx is the velocity: collocated with the force input.
+//! assert_eq!(plant.c()[(0, 1)], 1.0);
+//! let bad = LinearPhs::new(mat![[0.0, 1.0], [1.0, 0.0]], r, q, b);
+//! assert!(matches!(bad, Err(PhsError::NotSkew { .. })));
+//! # Ok::<(), PhsError>(())
+//! ```
+//!
 //! The objects of Section II of Toledo, Ramirez, Wu, Le Gorrec (IEEE TAC 2023):
 //!
 //! * [`LinearPhs`] — the plant of eq. (1), `ẋ = (J − R)Qx + Bu`, `y = BᵀQx`, with a fallible
@@ -21,7 +41,6 @@
 //! Every computation here uses sequential faer kernels (`Par::Seq`), so results do not depend on
 //! the number of threads.
 
-#![warn(missing_docs)]
 // `!(a > b)` is used on purpose: it also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 

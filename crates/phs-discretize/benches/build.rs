@@ -1,4 +1,6 @@
 //! Build time of the sparse n_d = 1000 Timoshenko beam (4000 states) and of its `A`, `C`.
+// criterion_group! generates an undocumented public function.
+#![allow(missing_docs)]
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use phs_discretize::TimoshenkoParams;

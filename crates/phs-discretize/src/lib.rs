@@ -1,5 +1,32 @@
 //! # phs-discretize — structure-preserving staggered-grid finite differences for 1-D BC-PHS
 //!
+//! A uniform string (wave equation) on `[0, 1]`, clamped at `a` and forced at `b`: the
+//! discretization is a PHS whose energy balance `dH/dt = uᵀy` holds exactly (no damping).
+//!
+//! ```
+//! use phs_discretize::{discretize, BcPhsSpec, BoundaryCondition, End, VariableKind, VariableSpec};
+//!
+//! let var = |name: &str, kind, boundary| VariableSpec {
+//!     name: name.into(), kind, coefficient: 1.0.into(), reciprocal: false, boundary,
+//!     input_name: None, damping: None,
+//! };
+//! let spec = BcPhsSpec {
+//!     domain: [0.0, 1.0], n_d: 20, p1: vec![vec![0.0, 1.0], vec![1.0, 0.0]], p0: None,
+//!     velocity_end: End::Left,
+//!     variables: vec![
+//!         var("strain", VariableKind::Strain, BoundaryCondition::Input),
+//!         var("momentum", VariableKind::Momentum, BoundaryCondition::Homogeneous),
+//!     ],
+//! };
+//! let model = discretize(&spec)?;
+//! assert_eq!((model.n(), model.m(), model.inputs()[0].name.as_str()), (40, 1, "strain@b"));
+//! let x: Vec<f64> = (0..model.n()).map(|i| (0.3 * i as f64).sin()).collect();
+//! let (u, xdot, y) = ([0.7], model.rhs(&x, &[0.7]), model.output(&x));
+//! let dh: f64 = (0..40).map(|i| model.q_diag()[i] * x[i] * xdot[i]).sum();
+//! assert!((dh - u[0] * y[0]).abs() < 1e-12 * dh.abs().max(1.0));
+//! # Ok::<(), phs_discretize::DiscretizeError>(())
+//! ```
+//!
 //! The scheme of Trenchant, Ramirez, Le Gorrec, Kotyczka (J. Comput. Phys. 373, 2018), used in
 //! Section III-A of the paper for the Timoshenko beam, for the class of the Appendix
 //!
@@ -19,8 +46,6 @@
 //! Entry points: [`discretize`] on a general [`BcPhsSpec`], [`TimoshenkoParams::discretize`],
 //! [`StringParams::discretize`]; the result is a sparse [`Discretized`] with
 //! [`Discretized::to_linear_phs`] and [`export_json`].
-
-#![warn(missing_docs)]
 
 pub mod coefficient;
 pub mod discretized;

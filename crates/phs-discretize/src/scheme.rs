@@ -27,7 +27,7 @@ use faer::sparse::{SparseColMat, Triplet};
 
 use crate::discretized::{Discretized, GridVariable, InputInfo};
 use crate::error::{DiscretizeError, Result};
-use crate::spec::{BcPhsSpec, BoundaryCondition, End, VariableKind};
+use crate::spec::{BcPhsSpec, BoundaryCondition, End, Normalized, VariableKind};
 
 /// A neighbour of a grid point on the other (staggered) grid.
 #[derive(Clone, Copy)]
@@ -55,39 +55,49 @@ pub(crate) fn sparse_from_triplets(
         .expect("indices are in range and unique by construction")
 }
 
-/// Discretizes a validated-on-the-fly [`BcPhsSpec`].
-pub fn discretize(spec: &BcPhsSpec) -> Result<Discretized> {
-    let nz = spec.normalize()?;
-    let (a, b, nd) = (nz.a, nz.b, nz.n_d);
-    let h = 2.0 * (b - a) / (2.0 * nd as f64 + 1.0);
-    if h <= 0.0 || !h.is_finite() {
-        return Err(DiscretizeError::BadDomain {
-            field: "domain".into(),
-            a,
-            b,
-        });
-    }
-    let nv = spec.variables.len();
-    let n = nv * nd;
-    let vel = spec.velocity_end;
-    let force = vel.opposite();
+/// The two staggered grids. Velocity end at `a`: `p_k` at `a + (k+1)h`, `q_i` at `a + (i+½)h`;
+/// velocity end at `b`: `q_i` at `a + (i+1)h`, `p_k` at `a + (k+½)h` (indices 0-based).
+struct Grid {
+    nd: usize,
+    h: f64,
+    vel: End,
+    p_points: Vec<f64>,
+    q_points: Vec<f64>,
+}
 
-    // Grid points and neighbour structure (indices 0-based).
-    // Velocity end at a: p_k at a + (k+1)h, q_i at a + (i+½)h.
-    // Velocity end at b: q_i at a + (i+1)h, p_k at a + (k+½)h.
-    let (p_points, q_points): (Vec<f64>, Vec<f64>) = match vel {
-        End::Left => (
-            (0..nd).map(|k| a + (k as f64 + 1.0) * h).collect(),
-            (0..nd).map(|i| a + (i as f64 + 0.5) * h).collect(),
-        ),
-        End::Right => (
-            (0..nd).map(|k| a + (k as f64 + 0.5) * h).collect(),
-            (0..nd).map(|i| a + (i as f64 + 1.0) * h).collect(),
-        ),
-    };
-    // (left, right) p-neighbours of q_i, and q-neighbours of p_k.
-    let q_nbrs = |i: usize| -> (Nbr, Nbr) {
-        match vel {
+impl Grid {
+    /// The grids of `[a, b]` with `n_d` points each, `h = 2(b − a)/(2n_d + 1)`.
+    fn new(a: f64, b: f64, nd: usize, vel: End) -> Result<Self> {
+        let h = 2.0 * (b - a) / (2.0 * nd as f64 + 1.0);
+        if h <= 0.0 || !h.is_finite() {
+            return Err(DiscretizeError::BadDomain {
+                field: "domain".into(),
+                a,
+                b,
+            });
+        }
+        let (p_points, q_points): (Vec<f64>, Vec<f64>) = match vel {
+            End::Left => (
+                (0..nd).map(|k| a + (k as f64 + 1.0) * h).collect(),
+                (0..nd).map(|i| a + (i as f64 + 0.5) * h).collect(),
+            ),
+            End::Right => (
+                (0..nd).map(|k| a + (k as f64 + 0.5) * h).collect(),
+                (0..nd).map(|i| a + (i as f64 + 1.0) * h).collect(),
+            ),
+        };
+        Ok(Grid {
+            nd,
+            h,
+            vel,
+            p_points,
+            q_points,
+        })
+    }
+
+    /// `(left, right)` p-neighbours of `q_i`.
+    fn q_nbrs(&self, i: usize) -> (Nbr, Nbr) {
+        match self.vel {
             End::Left => (
                 if i == 0 {
                     Nbr::Boundary
@@ -98,19 +108,21 @@ pub fn discretize(spec: &BcPhsSpec) -> Result<Discretized> {
             ),
             End::Right => (
                 Nbr::Interior(i),
-                if i + 1 == nd {
+                if i + 1 == self.nd {
                     Nbr::Boundary
                 } else {
                     Nbr::Interior(i + 1)
                 },
             ),
         }
-    };
-    let p_nbrs = |k: usize| -> (Nbr, Nbr) {
-        match vel {
+    }
+
+    /// `(left, right)` q-neighbours of `p_k`.
+    fn p_nbrs(&self, k: usize) -> (Nbr, Nbr) {
+        match self.vel {
             End::Left => (
                 Nbr::Interior(k),
-                if k + 1 == nd {
+                if k + 1 == self.nd {
                     Nbr::Boundary
                 } else {
                     Nbr::Interior(k + 1)
@@ -125,28 +137,41 @@ pub fn discretize(spec: &BcPhsSpec) -> Result<Discretized> {
                 Nbr::Interior(k),
             ),
         }
-    };
+    }
 
-    let variables: Vec<GridVariable> = spec
-        .variables
+    /// State index of point `i` of variable `var`.
+    fn idx(&self, var: usize, i: usize) -> usize {
+        var * self.nd + i
+    }
+}
+
+/// The state's variables on their grids, with the end where each co-energy is imposed.
+fn grid_variables(spec: &BcPhsSpec, grid: &Grid) -> Vec<GridVariable> {
+    spec.variables
         .iter()
         .enumerate()
         .map(|(k, v)| GridVariable {
             name: v.name.clone(),
             kind: v.kind,
             points: match v.kind {
-                VariableKind::Momentum => p_points.clone(),
-                VariableKind::Strain => q_points.clone(),
+                VariableKind::Momentum => grid.p_points.clone(),
+                VariableKind::Strain => grid.q_points.clone(),
             },
-            offset: k * nd,
+            offset: k * grid.nd,
             imposed_end: match v.kind {
-                VariableKind::Momentum => vel,
-                VariableKind::Strain => force,
+                VariableKind::Momentum => grid.vel,
+                VariableKind::Strain => grid.vel.opposite(),
             },
         })
-        .collect();
+        .collect()
+}
 
-    // Inputs: end a first, then end b, each in variable order.
+/// The inputs (end `a` first, then end `b`, each in variable order) and the input column of
+/// each variable whose imposed co-energy is an input.
+fn boundary_inputs(
+    spec: &BcPhsSpec,
+    variables: &[GridVariable],
+) -> (Vec<InputInfo>, BTreeMap<usize, usize>) {
     let mut inputs: Vec<InputInfo> = Vec::new();
     let mut input_col: BTreeMap<usize, usize> = BTreeMap::new();
     for end in [End::Left, End::Right] {
@@ -161,38 +186,50 @@ pub fn discretize(spec: &BcPhsSpec) -> Result<Discretized> {
             }
         }
     }
-    let m = inputs.len();
+    (inputs, input_col)
+}
 
-    let idx = |var: usize, i: usize| var * nd + i;
-    let p1 = &nz.p1;
-    let p0 = &nz.p0;
-    let inv_h = 1.0 / h;
-    let mut jt: Vec<(usize, usize, f64)> = Vec::with_capacity(nv * nv * nd * 4);
-    let mut bt: Vec<(usize, usize, f64)> = Vec::new();
+/// `(row, column, value)` entries of a sparse matrix.
+type Triplets = Vec<(usize, usize, f64)>;
 
-    // q-rows: coupling to the p-grid; p-rows are minus the transpose (exact skew symmetry).
+/// Triplets of `J = 𝒥/h` and `B`.
+struct Interconnection {
+    jt: Triplets,
+    bt: Triplets,
+}
+
+/// The q-rows' coupling to the p-grid (`K (e_p,i − e_p,i−1)/h + P_qp (e_p,i + e_p,i−1)/2`);
+/// the p-rows get minus the transpose (exact skew symmetry), and a boundary neighbour that
+/// is an input contributes to `B`.
+fn staggered_couplings(
+    nz: &Normalized,
+    grid: &Grid,
+    input_col: &BTreeMap<usize, usize>,
+    out: &mut Interconnection,
+) {
+    let inv_h = 1.0 / grid.h;
     for &s in &nz.strain {
         for &r in &nz.momentum {
-            let kk = p1[s][r];
-            let pqp = p0[s][r];
+            let kk = nz.p1[s][r];
+            let pqp = nz.p0[s][r];
             if kk == 0.0 && pqp == 0.0 {
                 continue;
             }
             // coefficient of e_p at the left / right neighbour of q_i in ż_q,i
             let c_left = -kk * inv_h + 0.5 * pqp;
             let c_right = kk * inv_h + 0.5 * pqp;
-            for i in 0..nd {
-                let (l, rr) = q_nbrs(i);
+            for i in 0..grid.nd {
+                let (l, rr) = grid.q_nbrs(i);
                 for (nbr, c) in [(l, c_left), (rr, c_right)] {
                     match nbr {
                         Nbr::Interior(k) => {
                             let v = c * inv_h;
-                            jt.push((idx(s, i), idx(r, k), v));
-                            jt.push((idx(r, k), idx(s, i), -v));
+                            out.jt.push((grid.idx(s, i), grid.idx(r, k), v));
+                            out.jt.push((grid.idx(r, k), grid.idx(s, i), -v));
                         }
                         Nbr::Boundary => {
                             if let Some(&col) = input_col.get(&r) {
-                                bt.push((idx(s, i), col, c));
+                                out.bt.push((grid.idx(s, i), col, c));
                             }
                         }
                     }
@@ -200,52 +237,75 @@ pub fn discretize(spec: &BcPhsSpec) -> Result<Discretized> {
             }
         }
     }
-    // Boundary terms of the p-rows (imposed strain co-energies at the force end).
+}
+
+/// Boundary terms of the p-rows: the imposed strain co-energies at the force end.
+fn force_end_inputs(
+    nz: &Normalized,
+    grid: &Grid,
+    input_col: &BTreeMap<usize, usize>,
+    out: &mut Interconnection,
+) {
+    let inv_h = 1.0 / grid.h;
     for &r in &nz.momentum {
         for &s in &nz.strain {
             let Some(&col) = input_col.get(&s) else {
                 continue;
             };
-            let kk = p1[s][r];
-            let ppq = p0[r][s];
+            let kk = nz.p1[s][r];
+            let ppq = nz.p0[r][s];
             let c_left = -kk * inv_h + 0.5 * ppq;
             let c_right = kk * inv_h + 0.5 * ppq;
-            for k in 0..nd {
-                let (l, rr) = p_nbrs(k);
+            for k in 0..grid.nd {
+                let (l, rr) = grid.p_nbrs(k);
                 if let Nbr::Boundary = l {
-                    bt.push((idx(r, k), col, c_left));
+                    out.bt.push((grid.idx(r, k), col, c_left));
                 }
                 if let Nbr::Boundary = rr {
-                    bt.push((idx(r, k), col, c_right));
+                    out.bt.push((grid.idx(r, k), col, c_right));
                 }
             }
         }
     }
-    // Same-grid couplings P_qq, P_pp (diagonal in space).
+}
+
+/// Same-grid couplings `P_qq`, `P_pp` (diagonal in space).
+fn same_grid_couplings(nz: &Normalized, grid: &Grid, out: &mut Interconnection) {
+    let inv_h = 1.0 / grid.h;
     for group in [&nz.strain, &nz.momentum] {
         for &s in group {
             for &s2 in group {
-                let c = p0[s][s2];
+                let c = nz.p0[s][s2];
                 if s != s2 && c != 0.0 {
-                    for i in 0..nd {
-                        jt.push((idx(s, i), idx(s2, i), c * inv_h));
+                    for i in 0..grid.nd {
+                        out.jt.push((grid.idx(s, i), grid.idx(s2, i), c * inv_h));
                     }
                 }
             }
         }
     }
+}
 
-    let mut q_diag = vec![0.0; n];
-    let mut rt: Vec<(usize, usize, f64)> = Vec::new();
+/// `Q = h·diag(𝓗(ζ_i))` and the triplets of `R = diag(d(ζ_i))/h`; errors on a non-positive or
+/// non-finite `𝓗` entry, naming the variable and the point.
+fn energy_and_damping(
+    spec: &BcPhsSpec,
+    variables: &[GridVariable],
+    grid: &Grid,
+) -> Result<(Vec<f64>, Triplets)> {
+    let (h, nd) = (grid.h, grid.nd);
+    let inv_h = 1.0 / h;
+    let mut q_diag = vec![0.0; spec.variables.len() * nd];
+    let mut rt: Triplets = Vec::new();
     for (k, v) in spec.variables.iter().enumerate() {
         for (i, &z) in variables[k].points.iter().enumerate() {
             let c = v.coefficient.eval(z);
             let hk = if v.reciprocal { 1.0 / c } else { c };
-            q_diag[idx(k, i)] = h * hk;
+            q_diag[grid.idx(k, i)] = h * hk;
             if let Some(d) = &v.damping {
                 let dv = d.eval(z);
                 if dv != 0.0 {
-                    rt.push((idx(k, i), idx(k, i), dv * inv_h));
+                    rt.push((grid.idx(k, i), grid.idx(k, i), dv * inv_h));
                 }
             }
         }
@@ -260,17 +320,37 @@ pub fn discretize(spec: &BcPhsSpec) -> Result<Discretized> {
             });
         }
     }
+    Ok((q_diag, rt))
+}
 
+/// Discretizes a validated-on-the-fly [`BcPhsSpec`]: the grids, the variables and inputs, the
+/// interconnection `J` and input `B`, then `Q` and `R` from the coefficients.
+pub fn discretize(spec: &BcPhsSpec) -> Result<Discretized> {
+    let nz = spec.normalize()?;
+    let grid = Grid::new(nz.a, nz.b, nz.n_d, spec.velocity_end)?;
+    let n = spec.variables.len() * grid.nd;
+    let variables = grid_variables(spec, &grid);
+    let (inputs, input_col) = boundary_inputs(spec, &variables);
+    let m = inputs.len();
+    let nv = spec.variables.len();
+    let mut ic = Interconnection {
+        jt: Vec::with_capacity(nv * nv * grid.nd * 4),
+        bt: Vec::new(),
+    };
+    staggered_couplings(&nz, &grid, &input_col, &mut ic);
+    force_end_inputs(&nz, &grid, &input_col, &mut ic);
+    same_grid_couplings(&nz, &grid, &mut ic);
+    let (q_diag, rt) = energy_and_damping(spec, &variables, &grid)?;
     Ok(Discretized::from_parts(
-        nd,
-        h,
-        (a, b),
-        vel,
+        grid.nd,
+        grid.h,
+        (nz.a, nz.b),
+        grid.vel,
         variables,
         inputs,
-        sparse_from_triplets(n, n, jt),
+        sparse_from_triplets(n, n, ic.jt),
         sparse_from_triplets(n, n, rt),
         q_diag,
-        sparse_from_triplets(n, m, bt),
+        sparse_from_triplets(n, m, ic.bt),
     ))
 }

@@ -203,8 +203,27 @@ impl BcPhsSpec {
         self.normalize().map(|_| ())
     }
 
-    #[allow(clippy::needless_range_loop)]
+    /// The validated class data (domain, variables, `P₁`, exactly skew `P₀`); errors name the
+    /// field, checked in the order domain, `n_d`, variables, kinds, `P₁`, `P₀`.
     pub(crate) fn normalize(&self) -> Result<Normalized> {
+        let [a, b] = self.check_domain()?;
+        self.check_variables(a, b)?;
+        let (strain, momentum) = self.kinds()?;
+        self.check_p1(&strain, &momentum)?;
+        let p0 = self.skew_p0()?;
+        Ok(Normalized {
+            a,
+            b,
+            n_d: self.n_d,
+            strain,
+            momentum,
+            p1: self.p1.clone(),
+            p0,
+        })
+    }
+
+    /// A finite domain `a < b` and `n_d ≥ 1`.
+    fn check_domain(&self) -> Result<[f64; 2]> {
         let [a, b] = self.domain;
         if !a.is_finite() {
             return Err(DiscretizeError::NonFinite {
@@ -232,8 +251,13 @@ impl BcPhsSpec {
                 min: 1,
             });
         }
-        let n = self.variables.len();
-        if n == 0 {
+        Ok([a, b])
+    }
+
+    /// At least one variable; unique non-empty names, valid coefficients and dampings on
+    /// `[a, b]`, input names only on inputs, unique input names.
+    fn check_variables(&self, a: f64, b: f64) -> Result<()> {
+        if self.variables.is_empty() {
             return Err(DiscretizeError::Structure {
                 field: "variables".into(),
                 reason: "no variables".into(),
@@ -280,6 +304,12 @@ impl BcPhsSpec {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// The indices of the strain-like and of the momentum-like variables (as many of each).
+    fn kinds(&self) -> Result<(Vec<usize>, Vec<usize>)> {
+        let n = self.variables.len();
         let strain: Vec<usize> = (0..n)
             .filter(|&k| self.variables[k].kind == VariableKind::Strain)
             .collect();
@@ -297,6 +327,14 @@ impl BcPhsSpec {
                 ),
             });
         }
+        Ok((strain, momentum))
+    }
+
+    /// `P₁` symmetric, pairing only strain-like with momentum-like variables, with an
+    /// invertible strain × momentum block.
+    #[allow(clippy::needless_range_loop)]
+    fn check_p1(&self, strain: &[usize], momentum: &[usize]) -> Result<()> {
+        let n = self.variables.len();
         check_matrix("p1", &self.p1, n)?;
         for i in 0..n {
             for j in 0..n {
@@ -333,39 +371,35 @@ impl BcPhsSpec {
                     .into(),
             });
         }
-        let p0 = match &self.p0 {
-            None => vec![vec![0.0; n]; n],
-            Some(p0) => {
-                check_matrix("p0", p0, n)?;
-                let scale = p0.iter().flatten().fold(0.0f64, |s, v| s.max(v.abs()));
-                for i in 0..n {
-                    for j in 0..n {
-                        let res = (p0[i][j] + p0[j][i]).abs();
-                        if res > 1e-12 * scale {
-                            return Err(DiscretizeError::Structure {
-                                field: format!("p0[{i}][{j}]"),
-                                reason: format!(
-                                    "P₀ must be skew-symmetric: P₀[{i}][{j}] + P₀[{j}][{i}] = {res}"
-                                ),
-                            });
-                        }
-                    }
-                }
-                // exact skew part: P0[i][j] and P0[j][i] are exact negatives of each other.
-                (0..n)
-                    .map(|i| (0..n).map(|j| 0.5 * (p0[i][j] - p0[j][i])).collect())
-                    .collect()
-            }
+        Ok(())
+    }
+
+    /// `P₀` (zero when absent), skew-symmetric to `10⁻¹²` of its scale, returned as its exact
+    /// skew part (`P₀[i][j]` and `P₀[j][i]` exact negatives of each other).
+    #[allow(clippy::needless_range_loop)]
+    fn skew_p0(&self) -> Result<Vec<Vec<f64>>> {
+        let n = self.variables.len();
+        let Some(p0) = &self.p0 else {
+            return Ok(vec![vec![0.0; n]; n]);
         };
-        Ok(Normalized {
-            a,
-            b,
-            n_d: self.n_d,
-            strain,
-            momentum,
-            p1: self.p1.clone(),
-            p0,
-        })
+        check_matrix("p0", p0, n)?;
+        let scale = p0.iter().flatten().fold(0.0f64, |s, v| s.max(v.abs()));
+        for i in 0..n {
+            for j in 0..n {
+                let res = (p0[i][j] + p0[j][i]).abs();
+                if res > 1e-12 * scale {
+                    return Err(DiscretizeError::Structure {
+                        field: format!("p0[{i}][{j}]"),
+                        reason: format!(
+                            "P₀ must be skew-symmetric: P₀[{i}][{j}] + P₀[{j}][{i}] = {res}"
+                        ),
+                    });
+                }
+            }
+        }
+        Ok((0..n)
+            .map(|i| (0..n).map(|j| 0.5 * (p0[i][j] - p0[j][i])).collect())
+            .collect())
     }
 
     /// The name of the input of variable `k` (imposed at `end`).

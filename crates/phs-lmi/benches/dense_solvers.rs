@@ -2,6 +2,8 @@
 //! design of Corollary 2 needs n = 400 well under a second) and `lqe` at the beam size n = 40.
 //!
 //! Run: `cargo bench -p phs-lmi --bench dense_solvers`.
+// criterion_group! generates an undocumented public function.
+#![allow(missing_docs)]
 
 use criterion::{criterion_group, BenchmarkId, Criterion};
 use faer::Mat;

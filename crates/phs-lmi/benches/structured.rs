@@ -232,10 +232,7 @@ fn main() {
     {
         let p = corollary2_like(n, n as u64, inst);
         let m = n * (n + 1) / 2 + 1;
-        let st = StructuredSettings {
-            verbose,
-            ..Default::default()
-        };
+        let st = StructuredSettings::default();
         let mut times = Vec::new();
         let mut last = None;
         for _ in 0..reps {

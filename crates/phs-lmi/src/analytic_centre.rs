@@ -150,12 +150,10 @@ pub fn analytic_centre(
     let status = loop {
         let (dir, lambda) = newton_direction(&model, &fac, iterations)?;
         fac.decrement = lambda;
-        if std::env::var_os("DBGN").is_some() {
-            eprintln!(
-                "newton {iterations}: λ = {lambda:.3e}, φ = {:.15e}",
-                fac.barrier
-            );
-        }
+        log::debug!(
+            "newton {iterations}: λ = {lambda:.3e}, φ = {:.15e}",
+            fac.barrier
+        );
         if lambda <= settings.tol_decrement {
             break CentreStatus::Converged;
         }

@@ -30,8 +30,8 @@ use phs_core::dense::{matmul, sym_eig_range, sym_part};
 use phs_core::{PassivityReport, PhController};
 use serde::{Deserialize, Serialize};
 
-use crate::design::margin_metric;
 use crate::error::{Ctx, LmiError, LmiResult};
+use crate::normalize::{inv_chol_factor, margin_metric};
 use crate::scaling::{recip, scale};
 
 /// Certificate tolerances (all relative).
@@ -175,7 +175,7 @@ pub fn bound_check(
     let (min_eig, max_eig) = sym_eig_range(name, f).ctx(name)?;
     let relative_margin = match w {
         Some(w) => {
-            let vinv = crate::design::inv_chol_factor(&format!("width of {name}"), w)?;
+            let vinv = inv_chol_factor(&format!("width of {name}"), w)?;
             let g = phs_core::dense::matmul3(vinv.as_ref(), f, vinv.transpose());
             sym_eig_range(name, g.as_ref()).ctx(name)?.0
         }
@@ -199,6 +199,9 @@ pub fn bound_check(
 /// All eigenvalues of a general real matrix, `(re, im)`, by LAPACK `dgeev` without
 /// eigenvectors (balancing + Hessenberg + multishift QR; about 3× faster than faer's
 /// eigenvalue routine at n = 800, the closed loop of the n = 400 constructive design).
+/// The general eigenvalue routine of the design layer (the CARE's closed-loop check and the
+/// pole-placement diagnostics call the same `dgeev` wrapper); `phs_core::dense::eigenvalues`
+/// (faer) serves the crates that do not link LAPACK.
 pub fn eigenvalues(name: &str, a: MatRef<'_, f64>) -> LmiResult<Vec<(f64, f64)>> {
     phs_core::dense::check_square(name, a).ctx(name)?;
     phs_core::dense::check_finite(name, a).ctx(name)?;
@@ -661,7 +664,8 @@ pub fn certify_feedback(
         hurwitz_check("(Jc - Rc) Qc", a_c.as_ref())?,
         hurwitz_check("closed loop [[A_D, -BK], [LC, (Jc-Rc)Qc]]", cl.as_ref())?,
     ];
-    let passivity = passivity_report(ctl, hurwitz[1].margin).ctx(ctx)?;
+    // ZSD margin from the Hurwitz check above (one eigenvalue computation: 0.3–0.6 s at n = 400).
+    let passivity = ctl.passivity_with_zsd_margin(hurwitz[1].margin).ctx(ctx)?;
     let mut failures = Vec::new();
     for (name, v) in [
         ("matching residual (eq. 12)", matching),
@@ -711,48 +715,6 @@ pub fn certify_feedback(
         tolerances: *tol,
         pass: failures.is_empty(),
         failures,
-    })
-}
-
-/// ISP / OSP / ZSD of the controller (Appendix; Corollary 2 (ii)), the same formulas as
-/// [`phs_core::PhController::passivity`] (`δ = λ_min(sym D_c)`; `ε = 1/λ_max(N G⁻¹ Nᵀ)`,
-/// `G = blkdiag(R_c, D_c)`, `N = [B_cᵀ D_c]`; ZSD margin `−max Re λ((J_c − R_c)Q_c)`), with
-/// the ZSD margin taken from the certificate's own Hurwitz check of `(J_c − R_c)Q_c` instead
-/// of a second eigenvalue computation (0.3–0.6 s at n = 400).
-fn passivity_report(ctl: &PhController, zsd_margin: f64) -> phs_core::Result<PassivityReport> {
-    let (rc_min, _) = sym_eig_range("Rc", ctl.rc())?;
-    let (qc_min, _) = sym_eig_range("Qc", ctl.qc())?;
-    let (dmin, _) = sym_eig_range("Dc", ctl.dc())?;
-    let osp_epsilon = if rc_min > 0.0 && dmin > 0.0 {
-        let g = phs_core::dense::block_diag(&[ctl.rc(), ctl.dc()]);
-        let ginv = phs_core::dense::spd_inverse("blkdiag(Rc, Dc)", g.as_ref())?;
-        let (n, m) = (ctl.n(), ctl.m());
-        let nmat = Mat::from_fn(m, n + m, |i, j| {
-            if j < n {
-                ctl.bc()[(j, i)]
-            } else {
-                ctl.dc()[(i, j - n)]
-            }
-        });
-        let ngn = phs_core::dense::matmul3(nmat.as_ref(), ginv.as_ref(), nmat.transpose());
-        let (_, lmax) = sym_eig_range("N G⁻¹ Nᵀ", ngn.as_ref())?;
-        if lmax > 0.0 {
-            1.0 / lmax
-        } else {
-            f64::INFINITY
-        }
-    } else {
-        0.0
-    };
-    Ok(PassivityReport {
-        rc_min_eig: rc_min,
-        qc_min_eig: qc_min,
-        isp_delta: dmin,
-        osp_epsilon,
-        zsd_hurwitz_margin: zsd_margin,
-        isp: dmin > 0.0,
-        osp: osp_epsilon > 0.0,
-        zsd: zsd_margin > 0.0,
     })
 }
 

@@ -151,9 +151,8 @@ fn nonzero_rows(m: &Mat<f64>) -> Vec<Vec<(usize, f64)>> {
         .collect()
 }
 
-/// Compiles `problem` to Clarabel's conic form.
-pub fn compile(problem: &LmiProblem) -> Result<ConicForm, BackendError> {
-    problem.validate("clarabel")?;
+/// The offset of every variable among the unknowns `x` and their number.
+fn var_layout(problem: &LmiProblem) -> (Vec<usize>, usize) {
     let mut var_offset = Vec::with_capacity(problem.vars.len());
     let mut nx = 0usize;
     for v in &problem.vars {
@@ -163,7 +162,12 @@ pub fn compile(problem: &LmiProblem) -> Result<ConicForm, BackendError> {
             VarKind::Scalar => 1,
         };
     }
-    // Row layout: blocks in order; 1×1 blocks are rows of Nonnegative cones.
+    (var_offset, nx)
+}
+
+/// Row layout: blocks in order, each an svec; consecutive 1×1 blocks are rows of one
+/// Nonnegative cone. Returns the first row of every block, the cones and the number of rows.
+fn row_layout(problem: &LmiProblem) -> (Vec<usize>, Vec<SupportedConeT<f64>>, usize) {
     let mut block_offset = Vec::with_capacity(problem.blocks.len());
     let mut cones: Vec<SupportedConeT<f64>> = Vec::new();
     let mut nrows = 0usize;
@@ -181,18 +185,21 @@ pub fn compile(problem: &LmiProblem) -> Result<ConicForm, BackendError> {
         }
         nrows += s * (s + 1) / 2;
     }
-    let mut b = Vec::with_capacity(nrows);
-    for blk in &problem.blocks {
-        b.extend(svec(&blk.constant));
-    }
+    (block_offset, cones, nrows)
+}
 
-    // Column-wise assembly: column = one unknown; for each block, the svec of ∂F_k/∂x_col.
-    // Per block and term: the nonzero pattern of the columns of A and B.
-    struct TermData {
-        block: usize,
-        a: Vec<Vec<(usize, f64)>>,
-        b: Vec<Vec<(usize, f64)>>,
-    }
+/// One congruence term `A X Bᵀ + B X Aᵀ` of a block: the nonzero pattern of the columns of
+/// `A` and `B`.
+struct TermData {
+    block: usize,
+    a: Vec<Vec<(usize, f64)>>,
+    b: Vec<Vec<(usize, f64)>>,
+}
+
+/// The terms of every variable: congruence terms, and `(block, svec(M))` of scalar terms.
+type VarTerms = (Vec<Vec<TermData>>, Vec<Vec<(usize, Vec<f64>)>>);
+
+fn terms_by_variable(problem: &LmiProblem) -> VarTerms {
     let mut cong: Vec<Vec<TermData>> = (0..problem.vars.len()).map(|_| Vec::new()).collect();
     let mut scal: Vec<Vec<(usize, Vec<f64>)>> =
         (0..problem.vars.len()).map(|_| Vec::new()).collect();
@@ -208,101 +215,131 @@ pub fn compile(problem: &LmiProblem) -> Result<ConicForm, BackendError> {
             }
         }
     }
-    let sqrt2 = std::f64::consts::SQRT_2;
-    let mut colptr = Vec::with_capacity(nx + 1);
-    let mut rowval: Vec<usize> = Vec::new();
-    let mut nzval: Vec<f64> = Vec::new();
-    colptr.push(0);
-    // Dense accumulator over all rows with a touched list (reset after each column).
-    let mut acc = vec![0.0f64; nrows];
-    let mut touched: Vec<usize> = Vec::new();
-    let mut mark = vec![false; nrows];
-    for (vi, v) in problem.vars.iter().enumerate() {
-        match v.kind {
-            VarKind::Symmetric(k) => {
-                for l in 0..k {
-                    for kk in 0..=l {
-                        // ∂X/∂x_{kk,l} = e_kk e_lᵀ + e_l e_kkᵀ (k ≠ l) or e_k e_kᵀ.
-                        for td in &cong[vi] {
-                            let off = block_offset[td.block];
-                            let mut add = |i: usize, j: usize, val: f64| {
-                                // contribution val to F_ij and F_ji (symmetrized below).
-                                let (r, c) = if i <= j { (i, j) } else { (j, i) };
-                                let idx = off + svec_index(r, c);
-                                let w = if r == c { val } else { sqrt2 * 0.5 * val };
-                                if !mark[idx] {
-                                    mark[idx] = true;
-                                    touched.push(idx);
-                                }
-                                acc[idx] += w;
-                            };
-                            // term = A E Bᵀ + B E Aᵀ with E = e_k e_lᵀ (+ e_l e_kᵀ if k ≠ l).
-                            // A e_k e_lᵀ Bᵀ = a_k b_lᵀ; its symmetric completion with the
-                            // transpose term gives F = a_k b_lᵀ + b_l a_kᵀ (+ k↔l).
-                            let pairs: &[(usize, usize)] = if kk == l {
-                                &[(kk, kk)]
-                            } else {
-                                &[(kk, l), (l, kk)]
-                            };
-                            for &(p, q) in pairs {
-                                for &(i, ai) in &td.a[p] {
-                                    for &(j, bj) in &td.b[q] {
-                                        // a_p b_qᵀ + (a_p b_qᵀ)ᵀ: entry (i,j) and (j,i).
-                                        if i == j {
-                                            add(i, j, 2.0 * ai * bj);
-                                        } else {
-                                            add(i, j, ai * bj);
-                                            add(j, i, ai * bj);
-                                        }
-                                    }
-                                }
-                            }
-                        }
-                        touched.sort_unstable();
-                        for &idx in &touched {
-                            let val = acc[idx];
-                            if val != 0.0 {
-                                rowval.push(idx);
-                                nzval.push(-val);
-                            }
-                            acc[idx] = 0.0;
-                            mark[idx] = false;
-                        }
-                        touched.clear();
-                        colptr.push(rowval.len());
-                    }
-                }
-            }
-            VarKind::Scalar => {
-                let mut entries: Vec<(usize, f64)> = Vec::new();
-                for (bi, sv) in &scal[vi] {
-                    let off = block_offset[*bi];
-                    for (r, &val) in sv.iter().enumerate() {
-                        if val != 0.0 {
-                            entries.push((off + r, val));
-                        }
-                    }
-                }
-                entries.sort_by_key(|e| e.0);
-                // merge duplicates (several scalar terms of one variable in one block)
-                let mut merged: Vec<(usize, f64)> = Vec::new();
-                for (r, v) in entries {
-                    match merged.last_mut() {
-                        Some(last) if last.0 == r => last.1 += v,
-                        _ => merged.push((r, v)),
-                    }
-                }
-                for (r, v) in merged {
-                    if v != 0.0 {
-                        rowval.push(r);
-                        nzval.push(-v);
-                    }
-                }
-                colptr.push(rowval.len());
-            }
+    (cong, scal)
+}
+
+/// Column-wise assembly of `A` (CSC, one column per unknown, entries `−svec(∂F_k/∂x_col)`),
+/// with a dense accumulator over all rows and the list of rows touched by the current column.
+struct Columns {
+    colptr: Vec<usize>,
+    rowval: Vec<usize>,
+    nzval: Vec<f64>,
+    acc: Vec<f64>,
+    touched: Vec<usize>,
+    mark: Vec<bool>,
+}
+
+impl Columns {
+    fn new(nrows: usize, nx: usize) -> Self {
+        let mut colptr = Vec::with_capacity(nx + 1);
+        colptr.push(0);
+        Columns {
+            colptr,
+            rowval: Vec::new(),
+            nzval: Vec::new(),
+            acc: vec![0.0f64; nrows],
+            touched: Vec::new(),
+            mark: vec![false; nrows],
         }
     }
-    let a = CscMatrix::new(nrows, nx, colptr, rowval, nzval);
+
+    /// Contribution `val` to `F_ij` and `F_ji` of the block starting at row `off`.
+    fn add(&mut self, off: usize, i: usize, j: usize, val: f64) {
+        let (r, c) = if i <= j { (i, j) } else { (j, i) };
+        let idx = off + svec_index(r, c);
+        let w = if r == c {
+            val
+        } else {
+            std::f64::consts::SQRT_2 * 0.5 * val
+        };
+        if !self.mark[idx] {
+            self.mark[idx] = true;
+            self.touched.push(idx);
+        }
+        self.acc[idx] += w;
+    }
+
+    /// The column of the entry `(kk, l)`, `kk ≤ l`, of a symmetric variable:
+    /// `∂X/∂x_{kk,l} = e_kk e_lᵀ + e_l e_kkᵀ` (`kk ≠ l`) or `e_k e_kᵀ`, through every
+    /// congruence term of the variable.
+    fn congruence_column(
+        &mut self,
+        terms: &[TermData],
+        block_offset: &[usize],
+        kk: usize,
+        l: usize,
+    ) {
+        for td in terms {
+            let off = block_offset[td.block];
+            // term = A E Bᵀ + B E Aᵀ with E = e_k e_lᵀ (+ e_l e_kᵀ if k ≠ l).
+            // A e_k e_lᵀ Bᵀ = a_k b_lᵀ; its symmetric completion with the
+            // transpose term gives F = a_k b_lᵀ + b_l a_kᵀ (+ k↔l).
+            let pairs: &[(usize, usize)] = if kk == l {
+                &[(kk, kk)]
+            } else {
+                &[(kk, l), (l, kk)]
+            };
+            for &(p, q) in pairs {
+                for &(i, ai) in &td.a[p] {
+                    for &(j, bj) in &td.b[q] {
+                        // a_p b_qᵀ + (a_p b_qᵀ)ᵀ: entry (i,j) and (j,i).
+                        if i == j {
+                            self.add(off, i, j, 2.0 * ai * bj);
+                        } else {
+                            self.add(off, i, j, ai * bj);
+                            self.add(off, j, i, ai * bj);
+                        }
+                    }
+                }
+            }
+        }
+        self.touched.sort_unstable();
+        for &idx in &self.touched {
+            let val = self.acc[idx];
+            if val != 0.0 {
+                self.rowval.push(idx);
+                self.nzval.push(-val);
+            }
+            self.acc[idx] = 0.0;
+            self.mark[idx] = false;
+        }
+        self.touched.clear();
+        self.colptr.push(self.rowval.len());
+    }
+
+    /// The column of a scalar variable: its scalar terms, duplicates (several terms of one
+    /// variable in one block) merged.
+    fn scalar_column(&mut self, terms: &[(usize, Vec<f64>)], block_offset: &[usize]) {
+        let mut entries: Vec<(usize, f64)> = Vec::new();
+        for (bi, sv) in terms {
+            let off = block_offset[*bi];
+            for (r, &val) in sv.iter().enumerate() {
+                if val != 0.0 {
+                    entries.push((off + r, val));
+                }
+            }
+        }
+        entries.sort_by_key(|e| e.0);
+        let mut merged: Vec<(usize, f64)> = Vec::new();
+        for (r, v) in entries {
+            match merged.last_mut() {
+                Some(last) if last.0 == r => last.1 += v,
+                _ => merged.push((r, v)),
+            }
+        }
+        for (r, v) in merged {
+            if v != 0.0 {
+                self.rowval.push(r);
+                self.nzval.push(-v);
+            }
+        }
+        self.colptr.push(self.rowval.len());
+    }
+}
+
+/// Clarabel minimizes `qᵀx`: the objective's coefficients and the sign that maps Clarabel's
+/// objective back (`−1` for a maximization).
+fn objective(problem: &LmiProblem, var_offset: &[usize], nx: usize) -> (Vec<f64>, f64) {
     let mut q = vec![0.0; nx];
     let sign = match &problem.objective {
         Objective::Feasibility => 1.0,
@@ -319,6 +356,35 @@ pub fn compile(problem: &LmiProblem) -> Result<ConicForm, BackendError> {
             -1.0
         }
     };
+    (q, sign)
+}
+
+/// Compiles `problem` to Clarabel's conic form: unknowns and rows laid out, `b` the svec of
+/// the constants, `A` assembled column by column, the objective.
+pub fn compile(problem: &LmiProblem) -> Result<ConicForm, BackendError> {
+    problem.validate("clarabel")?;
+    let (var_offset, nx) = var_layout(problem);
+    let (block_offset, cones, nrows) = row_layout(problem);
+    let mut b = Vec::with_capacity(nrows);
+    for blk in &problem.blocks {
+        b.extend(svec(&blk.constant));
+    }
+    let (cong, scal) = terms_by_variable(problem);
+    let mut cols = Columns::new(nrows, nx);
+    for (vi, v) in problem.vars.iter().enumerate() {
+        match v.kind {
+            VarKind::Symmetric(k) => {
+                for l in 0..k {
+                    for kk in 0..=l {
+                        cols.congruence_column(&cong[vi], &block_offset, kk, l);
+                    }
+                }
+            }
+            VarKind::Scalar => cols.scalar_column(&scal[vi], &block_offset),
+        }
+    }
+    let a = CscMatrix::new(nrows, nx, cols.colptr, cols.rowval, cols.nzval);
+    let (q, sign) = objective(problem, &var_offset, nx);
     Ok(ConicForm {
         a,
         b,

@@ -26,13 +26,13 @@ use phs_core::{LinearPhs, PhController};
 use serde::{Deserialize, Serialize};
 
 use crate::certificate::{self, FeedbackCertificate};
-use crate::design::{
-    inv_chol_factor, lower_normalizer, margin_metric, note_with, report_of, scaling_desc,
-    solve_margin, solve_problem, try_normalizations, Centering, DesignOptions, MarginLmi,
-    Normalization, SolverReport,
-};
 use crate::error::{Ctx, LmiError, LmiResult};
+use crate::margin::{
+    note_with, report_of, scaling_desc, solve_margin, try_normalizations, MarginLmi,
+};
+use crate::normalize::{inv_chol_factor, lower_normalizer, margin_metric, Normalization};
 use crate::observer::{check_definite, damped_matrix};
+use crate::options::{solve_problem, Centering, DesignOptions, SolverReport};
 use crate::problem::{LmiBlock, Objective, SolveStatus};
 use crate::scaling::{recip, resolve, scale, scale_cols, scale_rows};
 
@@ -281,8 +281,8 @@ fn build_lmi(
     let wd = &d1i - &d2i;
     let id = Mat::<f64>::identity(n, n);
     let half = &id * faer::Scale(0.5);
-    // Margins in the metric of the bound each side protects (design::margin_metric); blocks
-    // normalized by design::lower_normalizer (lower sides) and the width (upper sides); no margins in relax mode.
+    // Margins in the metric of the bound each side protects (normalize::margin_metric); blocks
+    // normalized by normalize::lower_normalizer (lower sides) and the width (upper sides); no margins in relax mode.
     let g1x2 = &g1z * faer::Scale(2.0);
     let g2x2 = &g2z * faer::Scale(2.0);
     let mg_lo = margin_metric(&g1x2, &wg);
@@ -544,81 +544,147 @@ pub fn feedback_relax(
             format!("must be in (0, 1), got {backoff}"),
         ));
     }
-    let what = "Corollary 2 relax (min s: X ⪯ sΔ₁⁻¹)";
     let pr = prepare(plant, dc, l, params)?;
     let d = resolve(&opts.scaling, pr.a_d.as_ref(), pr.b.as_ref(), pr.c.as_ref())?;
     try_normalizations(opts, |nm| {
-        let lmi = build_lmi(
-            &pr,
+        let (t_max, mut report) = relax_sdp(&pr, l, params, &d, nm, opts)?;
+        let stage = Stage {
+            plant,
+            dc,
             l,
             params,
-            &d,
-            Centering::Feasibility { margin: 0.0 },
-            true,
-            nm,
-        )?;
-        let sol = solve_problem(&lmi.problem, opts)?;
-        let mut report = report_of(
-            what,
-            &lmi.problem,
-            &sol,
-            None,
-            scaling_desc(&opts.scaling, &d),
-        );
-        report.note = note_with(&report.note, nm);
-        let detail = format!(
-            "{} iterations, {:.2} s, residuals {:.2e}/{:.2e}",
-            sol.iterations, sol.seconds, sol.primal_residual, sol.dual_residual
-        );
-        match sol.status {
-            SolveStatus::Solved | SolveStatus::AlmostSolved => {}
-            SolveStatus::Infeasible => {
-                return Err(LmiError::Infeasible {
-                    problem: what.into(),
-                    status: sol.status,
-                    max_margin: None,
-                    detail: format!(
-                "infeasible for every scaling of Δ₁: the Γ bounds and X ⪰ Δ₂⁻¹ conflict ({detail})"
-            ),
-                })
-            }
-            st => {
-                return Err(LmiError::SolverFailed {
-                    problem: what.into(),
-                    status: st,
-                    detail: format!("{detail}; {}", al_diagnosis(&pr)),
-                })
-            }
+            opts,
+        };
+        let found = stage.largest_certified(t_max, backoff)?;
+        if let Some(note) = &found.note {
+            report.note = format!("{}; {note}", report.note);
         }
-        let s = sol.objective;
-        if !(s > 0.0 && s.is_finite()) {
-            return Err(LmiError::SolverFailed {
+        Ok(RelaxReport {
+            t_max,
+            t_used: found.t_used,
+            backoff,
+            original_feasible: found.original_feasible,
+            relax_solver: report,
+            delta1_used: found.delta1_used,
+            design: found.design,
+        })
+    })
+}
+
+/// Name of the relax SDP in reports and errors.
+const RELAX_WHAT: &str = "Corollary 2 relax (min s: X ⪯ sΔ₁⁻¹)";
+
+/// The relax SDP with block normalization `nm`: `t* = 1/s*` and its solver report. Errors:
+/// certified infeasibility (the Γ bounds and `X ⪰ Δ₂⁻¹` conflict for every scaling of Δ₁), a
+/// failed solve or a non-positive `s*` (with the diagnosis of `A_L`).
+fn relax_sdp(
+    pr: &Prepared,
+    l: MatRef<'_, f64>,
+    params: &Corollary2Params,
+    d: &[f64],
+    nm: Normalization,
+    opts: &DesignOptions,
+) -> LmiResult<(f64, SolverReport)> {
+    let what = RELAX_WHAT;
+    let lmi = build_lmi(
+        pr,
+        l,
+        params,
+        d,
+        Centering::Feasibility { margin: 0.0 },
+        true,
+        nm,
+    )?;
+    let sol = solve_problem(&lmi.problem, opts)?;
+    let mut report = report_of(
+        what,
+        &lmi.problem,
+        &sol,
+        None,
+        scaling_desc(&opts.scaling, d),
+    );
+    report.note = note_with(&report.note, nm);
+    let detail = format!(
+        "{} iterations, {:.2} s, residuals {:.2e}/{:.2e}",
+        sol.iterations, sol.seconds, sol.primal_residual, sol.dual_residual
+    );
+    match sol.status {
+        SolveStatus::Solved | SolveStatus::AlmostSolved => {}
+        SolveStatus::Infeasible => {
+            return Err(LmiError::Infeasible {
                 problem: what.into(),
                 status: sol.status,
-                detail: format!("s* = {s} is not positive ({detail}); {}", al_diagnosis(&pr)),
-            });
+                max_margin: None,
+                detail: format!(
+                    "infeasible for every scaling of Δ₁: the Γ bounds and X ⪰ Δ₂⁻¹ conflict \
+                     ({detail})"
+                ),
+            })
         }
-        let t_max = 1.0 / s;
-        // Certified design at t = backoff·t*, then at t/10, t/100, t/1000 if the SDP at t
-        // fails (t* comes from a margin-free SDP and may be optimistic to solver accuracy);
-        // at each t the SDP design is tried first, then the constructive one.
+        st => {
+            return Err(LmiError::SolverFailed {
+                problem: what.into(),
+                status: st,
+                detail: format!("{detail}; {}", al_diagnosis(pr)),
+            })
+        }
+    }
+    let s = sol.objective;
+    if !(s > 0.0 && s.is_finite()) {
+        return Err(LmiError::SolverFailed {
+            problem: what.into(),
+            status: sol.status,
+            detail: format!("s* = {s} is not positive ({detail}); {}", al_diagnosis(pr)),
+        });
+    }
+    Ok((1.0 / s, report))
+}
+
+/// The data of a Corollary 2 design at a scaled `Δ₁`.
+struct Stage<'a> {
+    plant: &'a LinearPhs,
+    dc: MatRef<'a, f64>,
+    l: MatRef<'a, f64>,
+    params: &'a Corollary2Params,
+    opts: &'a DesignOptions,
+}
+
+/// The largest certified design found below the relax SDP's `t*`.
+struct Certified {
+    t_used: f64,
+    delta1_used: Mat<f64>,
+    design: FeedbackDesign,
+    original_feasible: bool,
+    /// What the search did when `t*` itself was not certifiable.
+    note: Option<String>,
+}
+
+impl Stage<'_> {
+    /// A certified design at `Δ₁ → tΔ₁`: the SDP design, else the constructive one.
+    fn certified_at(&self, t: f64) -> Result<(Mat<f64>, FeedbackDesign), String> {
+        let (plant, dc, l, opts) = (self.plant, self.dc, self.l, self.opts);
+        let mut p2 = self.params.clone();
+        p2.delta1 = &self.params.delta1 * faer::Scale(t);
+        match feedback_lmi(plant, dc, l, &p2, opts).or_else(|e1| {
+            feedback_constructive(plant, dc, l, &p2, AlphaChoice::default(), opts)
+                .map_err(|e2| format!("t = {t:.4e}: SDP: {e1}; constructive: {e2}"))
+        }) {
+            Ok(dsg) => Ok((p2.delta1, dsg)),
+            Err(msg) => Err(msg),
+        }
+    }
+
+    /// Certified design at `t = min(backoff·t*, 1)`, then at `t/10`, `t/100`, `t/1000` if the
+    /// design at `t` fails (`t*` comes from a margin-free SDP and may be optimistic to solver
+    /// accuracy); after a failure, 6 bisection steps in `log t` between the certified `t` and
+    /// the failed one keep the largest certified design.
+    fn largest_certified(&self, t_max: f64, backoff: f64) -> LmiResult<Certified> {
         let mut t_used = (backoff * t_max).min(1.0);
         let mut attempts = Vec::new();
         let mut found = None;
-        let try_at = |t: f64| -> Result<(Mat<f64>, FeedbackDesign), String> {
-            let mut p2 = params.clone();
-            p2.delta1 = &params.delta1 * faer::Scale(t);
-            match feedback_lmi(plant, dc, l, &p2, opts).or_else(|e1| {
-                feedback_constructive(plant, dc, l, &p2, AlphaChoice::default(), opts)
-                    .map_err(|e2| format!("t = {t:.4e}: SDP: {e1}; constructive: {e2}"))
-            }) {
-                Ok(dsg) => Ok((p2.delta1, dsg)),
-                Err(msg) => Err(msg),
-            }
-        };
         let mut t_fail: Option<f64> = None;
         for _ in 0..4 {
-            match try_at(t_used) {
+            match self.certified_at(t_used) {
                 Ok(v) => {
                     found = Some(v);
                     break;
@@ -632,7 +698,7 @@ pub fn feedback_relax(
         }
         let Some((mut delta1_used, mut design)) = found else {
             return Err(LmiError::Infeasible {
-                problem: what.into(),
+                problem: RELAX_WHAT.into(),
                 status: SolveStatus::Infeasible,
                 max_margin: None,
                 detail: format!(
@@ -642,12 +708,11 @@ pub fn feedback_relax(
                 ),
             });
         };
-        // The SDP's t* was optimistic: bisect (in log t) between the certified t and the
-        // failed one, 6 steps, keeping the largest certified design.
+        let mut note = None;
         if let Some(mut hi) = t_fail {
             for _ in 0..6 {
                 let mid = (t_used * hi).sqrt();
-                match try_at(mid) {
+                match self.certified_at(mid) {
                     Ok((d1, dsg)) => {
                         t_used = mid;
                         delta1_used = d1;
@@ -656,24 +721,20 @@ pub fn feedback_relax(
                     Err(_) => hi = mid,
                 }
             }
-            report.note = format!(
-                "{}; the relax SDP's t* = {t_max:.4e} was not certifiable: largest certified t = \
+            note = Some(format!(
+                "the relax SDP's t* = {t_max:.4e} was not certifiable: largest certified t = \
                  {t_used:.4e} (bisection against the failed t = {hi:.4e}); first failure: {}",
-                report.note,
                 attempts.first().map(String::as_str).unwrap_or("")
-            );
+            ));
         }
-        let original_feasible = t_fail.is_none() && t_used >= 1.0;
-        Ok(RelaxReport {
-            t_max,
+        Ok(Certified {
             t_used,
-            backoff,
-            original_feasible,
-            relax_solver: report,
             delta1_used,
             design,
+            original_feasible: t_fail.is_none() && t_used >= 1.0,
+            note,
         })
-    })
+    }
 }
 
 /// Hurwitz margin of `A_L` measured by the pre-check (for reports).

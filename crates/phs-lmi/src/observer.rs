@@ -39,11 +39,10 @@ use phs_core::LinearPhs;
 use serde::{Deserialize, Serialize};
 
 use crate::certificate::{self, ObserverCertificate};
-use crate::design::{
-    inv_chol_factor, lower_normalizer, margin_metric, note_with, scaling_desc, solve_margin,
-    try_normalizations, DesignOptions, MarginLmi, Normalization, SolverReport,
-};
 use crate::error::{Ctx, LmiError, LmiResult};
+use crate::margin::{note_with, scaling_desc, solve_margin, try_normalizations, MarginLmi};
+use crate::normalize::{inv_chol_factor, lower_normalizer, margin_metric, Normalization};
+use crate::options::{DesignOptions, SolverReport};
 use crate::scaling::{recip, resolve, scale, scale_cols, scale_rows};
 
 /// The annihilator `B⊥` of Proposition 1 (for the observer: of `Cᵀ`).
@@ -296,8 +295,8 @@ fn corollary1_core(
     let id = Mat::<f64>::identity(n, n);
     let half = &id * faer::Scale(0.5);
     let mhalf = &id * faer::Scale(-0.5);
-    // Margins in the metric of the bound each side protects (design::margin_metric); blocks
-    // normalized by design::lower_normalizer (lower sides) and the width (upper sides): X ⪰ (1+ε)Λ₂⁻¹, X ⪯ (1−ε)Λ₁⁻¹, M ⪰ (1+ε)Ξ₁ (Ξ₁ + εW
+    // Margins in the metric of the bound each side protects (normalize::margin_metric); blocks
+    // normalized by normalize::lower_normalizer (lower sides) and the width (upper sides): X ⪰ (1+ε)Λ₂⁻¹, X ⪯ (1−ε)Λ₁⁻¹, M ⪰ (1+ε)Ξ₁ (Ξ₁ + εW
     // if Ξ₁ is singular), M ⪯ (1−ε)Ξ₂.
     let n_lo = margin_metric(&l2i, &w_l);
     let n_hi = margin_metric(&l1i, &w_l);

@@ -52,9 +52,9 @@ use phs_core::dense::{check_finite, check_shape, check_square, matmul, singular_
 use serde::{Deserialize, Serialize};
 
 use crate::certificate::{self, CertTol, ObserverCertificate};
-use crate::design::DesignOptions;
 use crate::error::{LmiError, LmiResult};
 use crate::observer::{damped_matrix, ObserverGain};
+use crate::options::DesignOptions;
 use crate::scaling::{recip, resolve, scale, scale_cols, scale_rows};
 
 /// Why a pole assignment was not computed.
@@ -309,7 +309,7 @@ pub fn require_controllable(
     }
     let (r, n) = (rep.dim_controllable, rep.n);
     let tail = Mat::from_fn(n - r, n - r, |i, j| form.a[(r + i, r + j)]);
-    let ev = phs_core::dense::eigenvalues("uncontrollable block", tail.as_ref())?;
+    let ev = crate::lyapunov::lapack_util::eigenvalues(tail.as_ref(), "uncontrollable block")?;
     let modes = ev
         .iter()
         .map(|&(re, im)| format_pole(re, im))

@@ -46,12 +46,20 @@ pub struct VarDecl {
 pub enum Term {
     /// `A X Bᵀ + B X Aᵀ` with `X` symmetric `k×k`, `A`, `B` of size `s×k` (`s` the block size).
     Congruence {
+        /// The symmetric variable `X`.
         var: VarId,
+        /// `A` (`s×k`).
         a: Mat<f64>,
+        /// `B` (`s×k`).
         b: Mat<f64>,
     },
     /// `t · M` with `t` a scalar variable and `M` symmetric `s×s`.
-    Scalar { var: VarId, m: Mat<f64> },
+    Scalar {
+        /// The scalar variable `t`.
+        var: VarId,
+        /// `M` (`s×s`, symmetric).
+        m: Mat<f64>,
+    },
 }
 
 /// One constraint `F = C + Σ terms ⪰ 0` of size `s×s`.
@@ -265,14 +273,7 @@ impl LmiProblem {
             message: m,
         };
         let finite = |what: &str, m: &Mat<f64>| -> Result<(), BackendError> {
-            for j in 0..m.ncols() {
-                for i in 0..m.nrows() {
-                    if !m[(i, j)].is_finite() {
-                        return Err(err(format!("{what} has a non-finite entry at ({i}, {j})")));
-                    }
-                }
-            }
-            Ok(())
+            phs_core::dense::check_finite(what, m.as_ref()).map_err(|e| err(e.to_string()))
         };
         let symmetric = |what: &str, m: &Mat<f64>| -> Result<(), BackendError> {
             let r = phs_core::dense::sym_residual(m.as_ref());

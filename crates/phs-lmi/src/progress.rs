@@ -3,7 +3,7 @@
 //!
 //! Both SDP backends report through the same hook: Clarabel from its per-iteration termination
 //! callback (which never asks it to stop), the structured solver from its iteration loop. The
-//! hook travels in [`crate::design::DesignOptions::progress`]; it never changes what is computed,
+//! hook travels in [`crate::options::DesignOptions::progress`]; it never changes what is computed,
 //! only who is told, so it is not serialized and two options that differ only in their observer
 //! compare equal.
 

@@ -242,57 +242,77 @@ fn pow2_nearest(log2: f64) -> f64 {
     2f64.powi(e as i32)
 }
 
-fn care_core(
-    a: MatRef<'_, f64>,
-    b: MatRef<'_, f64>,
-    q: MatRef<'_, f64>,
-    r: MatRef<'_, f64>,
-    n: Option<MatRef<'_, f64>>,
-    names: &Names,
-) -> Result<CareCore> {
-    let nx = a.nrows();
-    let r_sym = sym_part(r);
-    let r_llt = r_sym.llt(Side::Lower).map_err(|_| PhsError::NotPd {
-        name: names.r.into(),
-        eig: sym_eigenvalues(names.r, r)
-            .map(|e| e.first().copied().unwrap_or(0.0))
-            .unwrap_or(0.0),
-        tol: 0.0,
-    })?;
-    if nx == 0 {
-        return Ok(CareCore {
-            p: Mat::zeros(0, 0),
-            k: Mat::zeros(b.ncols(), 0),
-            relative_residual: 0.0,
-            margin: f64::INFINITY,
-            newton_steps: 0,
-        });
-    }
-    let q_sym = sym_part(q);
+/// The CARE as given (original units), with the Cholesky factor of `R`.
+struct Care<'a> {
+    a: MatRef<'a, f64>,
+    b: MatRef<'a, f64>,
+    q: MatRef<'a, f64>,
+    r_llt: faer::linalg::solvers::Llt<f64>,
+    n: Option<MatRef<'a, f64>>,
+    names: &'a Names,
+}
 
-    // 1. Remove the cross term.
-    let rinv_bt = r_llt.solve(b.transpose());
+/// The Hamiltonian `[[A, −G], [−Q, −Aᵀ]]`.
+fn hamiltonian(a: MatRef<'_, f64>, g: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Mat<f64> {
+    let nx = a.nrows();
+    Mat::from_fn(2 * nx, 2 * nx, |i, j| match (i < nx, j < nx) {
+        (true, true) => a[(i, j)],
+        (true, false) => -g[(i, j - nx)],
+        (false, true) => -q[(i - nx, j)],
+        (false, false) => -a[(j - nx, i - nx)],
+    })
+}
+
+/// The reduced CARE `Āᵀ P + P Ā − P G P + Q̄ = 0` in the scaled coordinates
+/// `Â = D⁻¹ĀD`, `Ĝ = ρ D⁻¹GD⁻¹`, `Q̂ = ρ⁻¹ DQ̄D`, `P = ρ D⁻¹ P̂ D⁻¹`.
+struct ScaledCare {
+    a_hat: Mat<f64>,
+    g_hat: Mat<f64>,
+    q_hat: Mat<f64>,
+    d_inv: Vec<f64>,
+    d_inv_rho: Vec<f64>,
+}
+
+impl ScaledCare {
+    /// `P = ρ D⁻¹ P̂ D⁻¹`, symmetrized.
+    fn to_original(&self, p_hat: MatRef<'_, f64>) -> Mat<f64> {
+        let nx = p_hat.nrows();
+        let mut p = diag_scale(p_hat, &self.d_inv_rho, &self.d_inv);
+        for j in 0..nx {
+            for i in 0..j {
+                let v = 0.5 * (p[(i, j)] + p[(j, i)]);
+                p[(i, j)] = v;
+                p[(j, i)] = v;
+            }
+        }
+        p
+    }
+}
+
+/// Step 1: removes the cross term, `Ā = A − BR⁻¹Nᵀ`, `Q̄ = Q − NR⁻¹Nᵀ`, `G = BR⁻¹Bᵀ`;
+/// returns `(Ā, G, Q̄)`.
+fn remove_cross_term(care: &Care<'_>) -> (Mat<f64>, Mat<f64>, Mat<f64>) {
+    let (a, b) = (care.a, care.b);
+    let q_sym = sym_part(care.q);
+    let rinv_bt = care.r_llt.solve(b.transpose());
     let g = sym_part(matmul(b, rinv_bt.as_ref()).as_ref());
-    let (a_bar, q_bar) = match n {
+    let (a_bar, q_bar) = match care.n {
         Some(nm) => {
-            let rinv_nt = r_llt.solve(nm.transpose());
+            let rinv_nt = care.r_llt.solve(nm.transpose());
             let a_bar = a - matmul(b, rinv_nt.as_ref());
             let q_bar = &q_sym - sym_part(matmul(nm, rinv_nt.as_ref()).as_ref());
             (a_bar, q_bar)
         }
         None => (a.to_owned(), q_sym.clone()),
     };
+    (a_bar, g, q_bar)
+}
 
-    // 2. Symplectic diagonal scaling of the Hamiltonian, then the ρ scaling of G against Q.
-    let ham = |a: MatRef<'_, f64>, g: MatRef<'_, f64>, q: MatRef<'_, f64>| {
-        Mat::from_fn(2 * nx, 2 * nx, |i, j| match (i < nx, j < nx) {
-            (true, true) => a[(i, j)],
-            (true, false) => -g[(i, j - nx)],
-            (false, true) => -q[(i - nx, j)],
-            (false, false) => -a[(j - nx, i - nx)],
-        })
-    };
-    let h = ham(a_bar.as_ref(), g.as_ref(), q_bar.as_ref());
+/// Step 2: symplectic diagonal scaling `D` of the Hamiltonian (powers of two from LAPACK's
+/// balancing), then the power-of-two `ρ` balancing `‖Ĝ‖` against `‖Q̂‖`.
+fn scale_care(a_bar: &Mat<f64>, g: &Mat<f64>, q_bar: &Mat<f64>) -> Result<ScaledCare> {
+    let nx = a_bar.nrows();
+    let h = hamiltonian(a_bar.as_ref(), g.as_ref(), q_bar.as_ref());
     let s = balance_scaling(h.as_ref(), "the Hamiltonian matrix")?;
     let d: Vec<f64> = (0..nx)
         .map(|i| pow2_nearest(0.5 * (s[i].log2() - s[nx + i].log2())))
@@ -311,20 +331,29 @@ fn care_core(
     g_hat = Mat::from_fn(nx, nx, |i, j| rho * g_hat[(i, j)]);
     q_hat = Mat::from_fn(nx, nx, |i, j| rho_inv * q_hat[(i, j)]);
     let d_inv_rho: Vec<f64> = d_inv.iter().map(|v| v * rho).collect();
-    let to_original = |p_hat: MatRef<'_, f64>| -> Mat<f64> {
-        let mut p = diag_scale(p_hat, &d_inv_rho, &d_inv);
-        for j in 0..nx {
-            for i in 0..j {
-                let v = 0.5 * (p[(i, j)] + p[(j, i)]);
-                p[(i, j)] = v;
-                p[(j, i)] = v;
-            }
-        }
-        p
-    };
+    Ok(ScaledCare {
+        a_hat,
+        g_hat,
+        q_hat,
+        d_inv,
+        d_inv_rho,
+    })
+}
 
-    // 3. Ordered real Schur form of the scaled Hamiltonian (Laub).
-    let h_hat = ham(a_hat.as_ref(), g_hat.as_ref(), q_hat.as_ref());
+/// What the Schur step found: `P̂` from the stable invariant subspace, the smallest `|Re λ|`
+/// of the scaled Hamiltonian and its norm.
+struct SchurSolution {
+    p_hat: Mat<f64>,
+    min_abs_re: f64,
+    h_norm: f64,
+}
+
+/// Step 3: ordered real Schur form of the scaled Hamiltonian (Laub): the stable invariant
+/// subspace `[U₁₁; U₂₁]` gives `P̂ = U₂₁U₁₁⁻¹`. Errors when fewer than `n` eigenvalues are
+/// stable or `U₁₁` is singular (no stabilizing solution).
+fn schur_solution(sc: &ScaledCare, names: &Names) -> Result<SchurSolution> {
+    let nx = sc.a_hat.nrows();
+    let h_hat = hamiltonian(sc.a_hat.as_ref(), sc.g_hat.as_ref(), sc.q_hat.as_ref());
     let sch = schur(
         h_hat.as_ref(),
         SchurOrder::StableFirst,
@@ -360,21 +389,34 @@ fn care_core(
         });
     }
     let p_t = u11.transpose().partial_piv_lu().solve(u21.transpose());
-    let mut p_hat = sym_part(p_t.transpose());
+    let p_hat = sym_part(p_t.transpose());
     check_finite("Riccati solution from the Schur vectors", p_hat.as_ref())?;
+    Ok(SchurSolution {
+        p_hat,
+        min_abs_re,
+        h_norm: h_hat.norm_l2(),
+    })
+}
 
-    // 4. Newton–Kleinman refinement in the scaled coordinates.
+/// Step 4: Newton–Kleinman refinement in the scaled coordinates, each step a Lyapunov solve
+/// `(Â − ĜP̂)ᵀ X + X (Â − ĜP̂) = −res`; a step is kept while the larger of the scaled and
+/// original relative residuals falls by 10 %. Returns `P̂` and the steps kept.
+fn newton_kleinman(care: &Care<'_>, sc: &ScaledCare, mut p_hat: Mat<f64>) -> (Mat<f64>, usize) {
     let merit = |p_hat: MatRef<'_, f64>| -> (Mat<f64>, f64) {
-        let (res, rel_hat) =
-            reduced_residual(a_hat.as_ref(), g_hat.as_ref(), q_hat.as_ref(), p_hat);
-        let p = to_original(p_hat);
-        let (rel, _) = original_residual(a, b, q, &r_llt, n, p.as_ref());
+        let (res, rel_hat) = reduced_residual(
+            sc.a_hat.as_ref(),
+            sc.g_hat.as_ref(),
+            sc.q_hat.as_ref(),
+            p_hat,
+        );
+        let p = sc.to_original(p_hat);
+        let (rel, _) = original_residual(care.a, care.b, care.q, &care.r_llt, care.n, p.as_ref());
         (res, rel_hat.max(rel))
     };
     let (mut res, mut cur) = merit(p_hat.as_ref());
     let mut newton_steps = 0;
     while newton_steps < MAX_NEWTON_STEPS && cur > NEWTON_TOL && cur.is_finite() {
-        let a_k = &a_hat - matmul(g_hat.as_ref(), p_hat.as_ref());
+        let a_k = &sc.a_hat - matmul(sc.g_hat.as_ref(), p_hat.as_ref());
         let Ok(step) = solve_continuous_lyapunov(a_k.transpose(), res.as_ref()) else {
             break;
         };
@@ -388,13 +430,26 @@ fn care_core(
         cur = new;
         newton_steps += 1;
     }
+    (p_hat, newton_steps)
+}
 
-    // 5. Back to the original units; certify.
-    let p = to_original(p_hat.as_ref());
+/// Step 5: back to the original units; certifies the residual (`≤ ACCEPT_TOL`, else an error
+/// naming a mode on the imaginary axis or the lack of convergence) and the closed loop
+/// `A − BK` (Hurwitz beyond rounding).
+fn certify_care(
+    care: &Care<'_>,
+    sc: &ScaledCare,
+    sol: &SchurSolution,
+    p_hat: &Mat<f64>,
+    newton_steps: usize,
+) -> Result<CareCore> {
+    let (a, b, names) = (care.a, care.b, care.names);
+    let nx = a.nrows();
+    let p = sc.to_original(p_hat.as_ref());
     check_finite("Riccati solution P", p.as_ref())?;
-    let (relative_residual, k) = original_residual(a, b, q, &r_llt, n, p.as_ref());
+    let (relative_residual, k) = original_residual(a, b, care.q, &care.r_llt, care.n, p.as_ref());
     if relative_residual.is_nan() || relative_residual > ACCEPT_TOL {
-        let h_norm = h_hat.norm_l2();
+        let (min_abs_re, h_norm) = (sol.min_abs_re, sol.h_norm);
         if min_abs_re <= AXIS_TOL * h_norm {
             return Err(PhsError::Uncontrollable {
                 what: names.pair.into(),
@@ -435,6 +490,49 @@ fn care_core(
         margin,
         newton_steps,
     })
+}
+
+/// The CARE by the steps of the module docs: cross term removed (1), Hamiltonian scaled (2),
+/// ordered Schur (3), Newton–Kleinman (4), certified in the original units (5).
+fn care_core(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+    r: MatRef<'_, f64>,
+    n: Option<MatRef<'_, f64>>,
+    names: &Names,
+) -> Result<CareCore> {
+    let nx = a.nrows();
+    let r_sym = sym_part(r);
+    let r_llt = r_sym.llt(Side::Lower).map_err(|_| PhsError::NotPd {
+        name: names.r.into(),
+        eig: sym_eigenvalues(names.r, r)
+            .map(|e| e.first().copied().unwrap_or(0.0))
+            .unwrap_or(0.0),
+        tol: 0.0,
+    })?;
+    if nx == 0 {
+        return Ok(CareCore {
+            p: Mat::zeros(0, 0),
+            k: Mat::zeros(b.ncols(), 0),
+            relative_residual: 0.0,
+            margin: f64::INFINITY,
+            newton_steps: 0,
+        });
+    }
+    let care = Care {
+        a,
+        b,
+        q,
+        r_llt,
+        n,
+        names,
+    };
+    let (a_bar, g, q_bar) = remove_cross_term(&care);
+    let sc = scale_care(&a_bar, &g, &q_bar)?;
+    let sol = schur_solution(&sc, names)?;
+    let (p_hat, newton_steps) = newton_kleinman(&care, &sc, sol.p_hat.clone());
+    certify_care(&care, &sc, &sol, &p_hat, newton_steps)
 }
 
 /// Stabilizing solution of the CARE `Aᵀ P + P A − (P B + N) R⁻¹ (Bᵀ P + Nᵀ) + Q = 0`

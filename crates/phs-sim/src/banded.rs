@@ -190,7 +190,7 @@ impl BandLu {
     /// `I − h(J − R)Q` of a PHS with diagonal `Q` is similar to a matrix with positive definite
     /// symmetric part, for which it is stable) and kept when its growth factor
     /// `max|U| / max|A|` is ≤ 100; otherwise partial pivoting is used.
-    pub fn factor(what: &str, a: &Csr) -> Result<Self> {
+    pub(crate) fn factor(what: &str, a: &Csr) -> Result<Self> {
         match Self::factor_with(what, a, false) {
             Ok(lu) if lu.growth(a) <= 100.0 => Ok(lu),
             _ => Self::factor_with(what, a, true),
@@ -418,13 +418,13 @@ impl BandLu {
 
     /// Dimension.
     #[allow(dead_code)]
-    pub fn n(&self) -> usize {
+    pub(crate) fn n(&self) -> usize {
         self.n
     }
 
     /// `(k_l, u_w)`: the bandwidths of `L` and `U` (`u_w ≤ k_u + k_l`, `= k_u` without row
     /// interchanges).
-    pub fn factor_bandwidths(&self) -> (usize, usize) {
+    pub(crate) fn factor_bandwidths(&self) -> (usize, usize) {
         match &self.pairs {
             Some(p) => p.lane_bw,
             None => (self.kl, self.uw),
@@ -432,29 +432,29 @@ impl BandLu {
     }
 
     /// Whether the two-chain kernels are used (see [`Pairs`]).
-    pub fn two_chain(&self) -> bool {
+    pub(crate) fn two_chain(&self) -> bool {
         self.pairs.is_some()
     }
 
     /// Whether partial pivoting interchanged rows.
-    pub fn pivoted(&self) -> bool {
+    pub(crate) fn pivoted(&self) -> bool {
         self.pivoted
     }
 
     /// Length of the padded right-hand side used by [`Self::solve_padded`]: `u_w + n + k_l`.
-    pub fn padded_len(&self) -> usize {
+    pub(crate) fn padded_len(&self) -> usize {
         self.uw + self.n + self.kl
     }
 
     /// Offset of the vector inside the padded buffer.
-    pub fn pad_offset(&self) -> usize {
+    pub(crate) fn pad_offset(&self) -> usize {
         self.uw
     }
 
     /// Solves `A x = b` in place where `bp = [0; u_w] ++ b ++ [0; k_l]` (the paddings must be
     /// zero on entry and are zero on exit). Fixed-length inner loops, no bounds branches.
     #[inline]
-    pub fn solve_padded(&self, bp: &mut [f64]) {
+    pub(crate) fn solve_padded(&self, bp: &mut [f64]) {
         let (n, kl, uw) = (self.n, self.kl, self.uw);
         assert_eq!(bp.len(), uw + n + kl);
         if let Some(p) = &self.pairs {
@@ -661,7 +661,7 @@ impl BandLu {
     /// `x ← x + 2s`. With the two-chain kernels the update is fused into the back substitution
     /// (each `s_j` is added to `x_j` as it becomes final, so `s` is never stored); `bp` then
     /// holds no useful values on exit, but its padding stays zero.
-    pub fn solve_add_twice(&self, bp: &mut [f64], x: &mut [f64]) {
+    pub(crate) fn solve_add_twice(&self, bp: &mut [f64], x: &mut [f64]) {
         let (n, kl, uw) = (self.n, self.kl, self.uw);
         assert!(bp.len() == uw + n + kl && x.len() == n);
         let Some(p) = &self.pairs else {

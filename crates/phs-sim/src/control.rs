@@ -36,14 +36,7 @@ pub struct Observer {
 }
 
 fn check_finite(name: &str, m: MatRef<'_, f64>) -> Result<()> {
-    for j in 0..m.ncols() {
-        for i in 0..m.nrows() {
-            if !m[(i, j)].is_finite() {
-                return Err(invalid(name, format!("non-finite entry at ({i}, {j})")));
-            }
-        }
-    }
-    Ok(())
+    phs_core::dense::check_finite(name, m).map_err(|e| invalid(name, e.to_string()))
 }
 
 fn check_shape(name: &str, m: MatRef<'_, f64>, r: usize, c: usize) -> Result<()> {

@@ -1,5 +1,29 @@
 //! # phs-sim — structure-preserving simulation of PHS closed loops
 //!
+//! A mass–spring pair damped by the feedthrough law `u = −D_c y`: the implicit midpoint rule
+//! keeps the discrete energy balance `H_{k+1} − H_k = −Δt D_c y_{k+½}²` to rounding, so the
+//! energy never increases.
+//!
+//! ```
+//! use faer::mat;
+//! use phs_sim::{ControlLaw, LinearClosedLoop, Observer, Probe, ProbeKind, Recording};
+//! use phs_sim::{Reference, SparseLinearPlant};
+//!
+//! let (j, r) = (mat![[0.0, 1.0], [-1.0, 0.0]], mat![[0.0, 0.0], [0.0, 0.0]]);
+//! let (q, b) = (mat![[2.0, 0.0], [0.0, 1.0]], mat![[0.0], [1.0]]);
+//! let plant = SparseLinearPlant::from_dense(&phs_core::LinearPhs::new(j, r, q, b)?);
+//! let law = ControlLaw::FeedthroughOnly { dc: mat![[0.5]] };
+//! let sim = LinearClosedLoop::new(&plant, Observer::none(1), &law, 1e-3)?;
+//! let rec = Recording::new(100)
+//!     .with(Probe::new("H", ProbeKind::PlantEnergy))
+//!     .with(Probe::new("balance", ProbeKind::PowerBalanceResidual));
+//! let traj = sim.simulate(&[1.0, 0.0], &[], 10_000, &Reference::Zero, &rec)?;
+//! let h = traj.signal("H").unwrap();
+//! assert!(h.windows(2).all(|w| w[1] <= w[0]) && h[h.len() - 1] < 0.05 * h[0]);
+//! assert!(traj.signal("balance").unwrap().iter().all(|e| e.abs() < 1e-14));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
 //! Simulates the closed loops of Toledo, Ramirez, Wu, Le Gorrec: a plant (eq. (1), or a
 //! nonlinear PHS) interconnected with an observer-based state feedback written as a PH
 //! controller (Proposition 2, eq. (10)–(11)):

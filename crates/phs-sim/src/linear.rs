@@ -118,8 +118,162 @@ impl Work {
     }
 }
 
+/// The plant in the internal ordering: `A_p = (J − R − BDBᵀ)Q` in the caller's ordering, the
+/// RCM band ordering of `M_pp = I − hA_p` (twisted from [`TWIST_MIN_N`] states on, so that the
+/// band solve runs as two independent recurrences, see `banded::Pairs`) and its inverse.
+fn plant_ordering(
+    plant: &SparseLinearPlant,
+    d: &Mat<f64>,
+    h: f64,
+) -> (Csr, Csr, Vec<usize>, Vec<usize>) {
+    let n = plant.n();
+    let dm = Csr::from_dense(d.as_ref());
+    let bdbt = plant.b.matmul(&dm).matmul(&plant.b.transpose());
+    let ap = plant
+        .j
+        .add(1.0, &plant.r, -1.0)
+        .add(1.0, &bdbt, -1.0)
+        .matmul(&plant.q);
+    let mpp0 = Csr::identity(n).add(1.0, &ap, -h);
+    let perm = rcm(&mpp0);
+    let perm = if n >= TWIST_MIN_N { twist(&perm) } else { perm };
+    let inv = inverse_perm(&perm);
+    (ap, mpp0, perm, inv)
+}
+
+/// `P = M_pp⁻¹ hB` (n×m, column-major), for the Schur complement only: the step solves with
+/// `hBKx̂` moved to the right-hand side instead.
+fn port_solve(lu: &BandLu, hb: &[(usize, usize, f64)], n: usize, m: usize) -> Vec<f64> {
+    let mut p = vec![0.0; n * m];
+    for &(i, j, v) in hb {
+        p[j * n + i] += v;
+    }
+    let mut buf = vec![0.0; lu.padded_len()];
+    let off = lu.pad_offset();
+    for j in 0..m {
+        buf[off..off + n].copy_from_slice(&p[j * n..(j + 1) * n]);
+        lu.solve_padded(&mut buf);
+        p[j * n..(j + 1) * n].copy_from_slice(&buf[off..off + n]);
+    }
+    p
+}
+
+/// The port response `Z = M_pp⁻ᵀ Cᵀ` (n×m, column-major, from a factorization of `M_ppᵀ`), so
+/// that `C s = Zᵀa` is known before the band solve, and the length of its support.
+///
+/// `Z` decays geometrically along the chain away from the ports (for the 400-state beam-like
+/// bench by ~1.6 decades per pair of the twisted ordering) and would underflow to subnormal
+/// numbers, whose products cost ~100 cycles each on x86. Entries below ε² ≈ 4.9e−32 of their
+/// column's largest one are set to zero: this perturbs the map a ↦ Zᵀa by at most
+/// ε²‖Z‖_max‖a‖₁, sixteen orders of magnitude below the ε-level backward error of the band
+/// solve that Zᵀa stands for, and the dot products then stop at the last nonzero entry
+/// (`z_len`; 44 of 400 on that bench).
+fn port_response(mpp: &Csr, c: &Csr, n: usize, m: usize, nc: usize) -> Result<(Vec<f64>, usize)> {
+    let mut z = vec![0.0; n * m];
+    if nc > 0 {
+        let lut = BandLu::factor("transposed plant block", &mpp.transpose())?;
+        let mut buf = vec![0.0; lut.padded_len()];
+        let off = lut.pad_offset();
+        for q in 0..m {
+            let (ci, vi) = c.row(q);
+            buf.iter_mut().for_each(|v| *v = 0.0);
+            for (&i, &v) in ci.iter().zip(vi) {
+                buf[off + i] = v;
+            }
+            lut.solve_padded(&mut buf);
+            z[q * n..(q + 1) * n].copy_from_slice(&buf[off..off + n]);
+        }
+    }
+    let tiny = f64::EPSILON * f64::EPSILON;
+    for col in z.chunks_mut(n.max(1)) {
+        let big = col.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for v in col.iter_mut() {
+            if v.abs() < tiny * big {
+                *v = 0.0;
+            }
+        }
+    }
+    let z_len = z
+        .chunks(n.max(1))
+        .map(|col| col.iter().rposition(|&e| e != 0.0).map_or(0, |i| i + 1))
+        .max()
+        .unwrap_or(0);
+    Ok((z, z_len))
+}
+
+/// The controller's side of the elimination: `S = I − h(F − G_uK) − W (C P) K` with
+/// `W = −h(G_y − G_uD)`, and what the step needs of it.
+struct ControllerSchur {
+    /// `S⁻¹`, `−S⁻¹W`, `S⁻¹ hG_u` (column-major; empty without a controller).
+    sinv: Vec<f64>,
+    sw: Vec<f64>,
+    sgu: Vec<f64>,
+    /// `F − G_u K` and `G_y − G_u D`.
+    fk: Mat<f64>,
+    gyd: Mat<f64>,
+}
+
+/// [`ControllerSchur`] from the observer, the gains, `C` and `P = M_pp⁻¹ hB` (n×m).
+fn controller_schur(
+    observer: &Observer,
+    (k, d): (&Mat<f64>, &Mat<f64>),
+    c: &Csr,
+    (p, n): (&[f64], usize),
+    h: f64,
+) -> Result<ControllerSchur> {
+    let (nc, m) = (observer.n(), observer.m());
+    let gud = phs_core::dense::matmul(observer.g_u.as_ref(), d.as_ref());
+    let wmat = Mat::from_fn(nc, m, |i, j| -h * (observer.g_y[(i, j)] - gud[(i, j)]));
+    let hgu = Mat::from_fn(nc, m, |i, j| h * observer.g_u[(i, j)]);
+    // C P (m×m).
+    let mut cp = Mat::<f64>::zeros(m, m);
+    for jj in 0..m {
+        let col = &p[jj * n..(jj + 1) * n];
+        for i in 0..m {
+            let (ci, vi) = c.row(i);
+            cp[(i, jj)] = ci.iter().zip(vi).map(|(&q, &v)| v * col[q]).sum();
+        }
+    }
+    let guk = phs_core::dense::matmul(observer.g_u.as_ref(), k.as_ref());
+    let wcpk = phs_core::dense::matmul3(wmat.as_ref(), cp.as_ref(), k.as_ref());
+    let s = Mat::from_fn(nc, nc, |i, j| {
+        let id = if i == j { 1.0 } else { 0.0 };
+        id - h * (observer.f[(i, j)] - guk[(i, j)]) - wcpk[(i, j)]
+    });
+    let fk = Mat::from_fn(nc, nc, |i, j| observer.f[(i, j)] - guk[(i, j)]);
+    let gyd = Mat::from_fn(nc, m, |i, j| observer.g_y[(i, j)] - gud[(i, j)]);
+    let (sinv, sw, sgu) = if nc > 0 {
+        let si = inverse("controller Schur complement S", s.as_ref())?;
+        if !si.norm_max().is_finite() {
+            return Err(SimError::Singular {
+                what: "controller Schur complement S".into(),
+                detail: "its inverse is not finite".into(),
+            });
+        }
+        let sw = phs_core::dense::matmul(si.as_ref(), wmat.as_ref());
+        let sgu = phs_core::dense::matmul(si.as_ref(), hgu.as_ref());
+        let sw = Mat::from_fn(nc, m, |i, j| -sw[(i, j)]);
+        (
+            colmajor(si.as_ref()),
+            colmajor(sw.as_ref()),
+            colmajor(sgu.as_ref()),
+        )
+    } else {
+        (Vec::new(), Vec::new(), Vec::new())
+    };
+    Ok(ControllerSchur {
+        sinv,
+        sw,
+        sgu,
+        fk,
+        gyd,
+    })
+}
+
 impl LinearClosedLoop {
-    /// Builds the loop `plant + observer + law` for step `dt` and factorizes `I − (dt/2)A_cl`.
+    /// Builds the loop `plant + observer + law` for step `dt` and factorizes `I − (dt/2)A_cl`:
+    /// the plant's band ordering and LU, the port solve `P = M_pp⁻¹hB`, the port response `Z`,
+    /// and the controller's Schur complement.
     pub fn new(
         plant: &SparseLinearPlant,
         observer: Observer,
@@ -138,20 +292,7 @@ impl LinearClosedLoop {
         }
         let (k, d) = law.gains(m, nc)?;
         let h = 0.5 * dt;
-        // Internal ordering from the pattern of the plant's midpoint block.
-        let dm = Csr::from_dense(d.as_ref());
-        let bdbt = plant.b.matmul(&dm).matmul(&plant.b.transpose());
-        let ap = plant
-            .j
-            .add(1.0, &plant.r, -1.0)
-            .add(1.0, &bdbt, -1.0)
-            .matmul(&plant.q);
-        let mpp0 = Csr::identity(n).add(1.0, &ap, -h);
-        // RCM band ordering, then twisted (both ends of the band towards the middle) so that
-        // the band solve runs as two independent recurrences (see `banded::Pairs`).
-        let perm = rcm(&mpp0);
-        let perm = if n >= TWIST_MIN_N { twist(&perm) } else { perm };
-        let inv = inverse_perm(&perm);
+        let (ap, mpp0, perm, inv) = plant_ordering(plant, &d, h);
         let pl = SparseLinearPlant {
             j: plant.j.permute_sym(&inv),
             r: plant.r.permute_sym(&inv),
@@ -163,104 +304,15 @@ impl LinearClosedLoop {
         let lu = BandLu::factor("plant block I − (dt/2)(J − R − BDBᵀ)Q", &mpp)?;
         let hb: Vec<_> = pl.b.triplets().map(|(i, j, v)| (i, j, h * v)).collect();
         let c = pl.b.transpose().matmul(&pl.q);
-        // P = M_pp⁻¹ hB (for the Schur complement only: the step solves with hBKx̂ moved to
-        // the right-hand side instead).
-        let mut p = vec![0.0; n * m];
-        for &(i, j, v) in &hb {
-            p[j * n + i] += v;
-        }
-        let mut buf = vec![0.0; lu.padded_len()];
-        let off = lu.pad_offset();
-        for j in 0..m {
-            buf[off..off + n].copy_from_slice(&p[j * n..(j + 1) * n]);
-            lu.solve_padded(&mut buf);
-            p[j * n..(j + 1) * n].copy_from_slice(&buf[off..off + n]);
-        }
-        // Z = M_pp⁻ᵀ Cᵀ (from a factorization of M_ppᵀ), so that C s = Zᵀa is known before
-        // the band solve.
-        let mut z = vec![0.0; n * m];
-        if nc > 0 {
-            let lut = BandLu::factor("transposed plant block", &mpp.transpose())?;
-            let mut buf = vec![0.0; lut.padded_len()];
-            let off = lut.pad_offset();
-            for q in 0..m {
-                let (ci, vi) = c.row(q);
-                buf.iter_mut().for_each(|v| *v = 0.0);
-                for (&i, &v) in ci.iter().zip(vi) {
-                    buf[off + i] = v;
-                }
-                lut.solve_padded(&mut buf);
-                z[q * n..(q + 1) * n].copy_from_slice(&buf[off..off + n]);
-            }
-        }
-        // The port response Z decays geometrically along the chain away from the ports (for
-        // the 400-state beam-like bench by ~1.6 decades per pair of the twisted ordering) and
-        // would underflow to subnormal numbers, whose products cost ~100 cycles each on x86.
-        // Entries below ε² ≈ 4.9e−32 of their column's largest one are set to zero: this
-        // perturbs the map a ↦ Zᵀa by at most ε²‖Z‖_max‖a‖₁, sixteen orders of magnitude
-        // below the ε-level backward error of the band solve that Zᵀa stands for, and the dot
-        // products then stop at the last nonzero entry (`z_len`; 44 of 400 on that bench).
-        let tiny = f64::EPSILON * f64::EPSILON;
-        for col in z.chunks_mut(n.max(1)) {
-            let big = col.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            for v in col.iter_mut() {
-                if v.abs() < tiny * big {
-                    *v = 0.0;
-                }
-            }
-        }
-        let z_len = z
-            .chunks(n.max(1))
-            .map(|col| col.iter().rposition(|&e| e != 0.0).map_or(0, |i| i + 1))
-            .max()
-            .unwrap_or(0);
+        let p = port_solve(&lu, &hb, n, m);
+        let (z, z_len) = port_response(&mpp, &c, n, m, nc)?;
         let mut zhb = vec![0.0; m * m];
         for &(i, j, v) in &hb {
             for q in 0..m {
                 zhb[j * m + q] += z[q * n + i] * v;
             }
         }
-        // W = −h(G_y − G_u D), h G_u.
-        let gud = phs_core::dense::matmul(observer.g_u.as_ref(), d.as_ref());
-        let wmat = Mat::from_fn(nc, m, |i, j| -h * (observer.g_y[(i, j)] - gud[(i, j)]));
-        let hgu = Mat::from_fn(nc, m, |i, j| h * observer.g_u[(i, j)]);
-        // C P (m×m).
-        let mut cp = Mat::<f64>::zeros(m, m);
-        for jj in 0..m {
-            let col = &p[jj * n..(jj + 1) * n];
-            for i in 0..m {
-                let (ci, vi) = c.row(i);
-                cp[(i, jj)] = ci.iter().zip(vi).map(|(&q, &v)| v * col[q]).sum();
-            }
-        }
-        // S = I − h(F − G_u K) − W (C P) K.
-        let guk = phs_core::dense::matmul(observer.g_u.as_ref(), k.as_ref());
-        let wcpk = phs_core::dense::matmul3(wmat.as_ref(), cp.as_ref(), k.as_ref());
-        let s = Mat::from_fn(nc, nc, |i, j| {
-            let id = if i == j { 1.0 } else { 0.0 };
-            id - h * (observer.f[(i, j)] - guk[(i, j)]) - wcpk[(i, j)]
-        });
-        let fk = Mat::from_fn(nc, nc, |i, j| observer.f[(i, j)] - guk[(i, j)]);
-        let gyd = Mat::from_fn(nc, m, |i, j| observer.g_y[(i, j)] - gud[(i, j)]);
-        let (sinv, sw, sgu) = if nc > 0 {
-            let si = inverse("controller Schur complement S", s.as_ref())?;
-            if !si.norm_max().is_finite() {
-                return Err(SimError::Singular {
-                    what: "controller Schur complement S".into(),
-                    detail: "its inverse is not finite".into(),
-                });
-            }
-            let sw = phs_core::dense::matmul(si.as_ref(), wmat.as_ref());
-            let sgu = phs_core::dense::matmul(si.as_ref(), hgu.as_ref());
-            let sw = Mat::from_fn(nc, m, |i, j| -sw[(i, j)]);
-            (
-                colmajor(si.as_ref()),
-                colmajor(sw.as_ref()),
-                colmajor(sgu.as_ref()),
-            )
-        } else {
-            (Vec::new(), Vec::new(), Vec::new())
-        };
+        let cs = controller_schur(&observer, (&k, &d), &c, (&p, n), h)?;
         Ok(Self {
             plant: pl,
             perm,
@@ -284,11 +336,11 @@ impl LinearClosedLoop {
             z,
             zhb,
             z_len,
-            sw,
-            sgu,
-            sinv,
-            fk,
-            gyd,
+            sw: cs.sw,
+            sgu: cs.sgu,
+            sinv: cs.sinv,
+            fk: cs.fk,
+            gyd: cs.gyd,
             observer,
         })
     }

@@ -136,7 +136,7 @@ pub(crate) struct Node<'a> {
 }
 
 impl Resolved {
-    pub fn eval(&self, nd: &Node<'_>) -> f64 {
+    pub(crate) fn eval(&self, nd: &Node<'_>) -> f64 {
         match self {
             Self::Plant(row) => row.iter().map(|&(i, v)| v * nd.x[i]).sum(),
             Self::Observer(row, off) => off + row.iter().map(|&(i, v)| v * nd.xh[i]).sum::<f64>(),

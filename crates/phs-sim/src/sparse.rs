@@ -20,7 +20,7 @@ pub(crate) struct Csr {
 
 impl Csr {
     /// From triplets `(i, j, v)`; duplicates are summed and exact zeros dropped.
-    pub fn from_triplets(
+    pub(crate) fn from_triplets(
         name: &str,
         nrows: usize,
         ncols: usize,
@@ -61,7 +61,7 @@ impl Csr {
         })
     }
 
-    pub fn from_faer(name: &str, m: &SparseColMat<usize, f64>) -> Result<Self> {
+    pub(crate) fn from_faer(name: &str, m: &SparseColMat<usize, f64>) -> Result<Self> {
         let m = m.as_ref();
         let mut t = Vec::new();
         for j in 0..m.ncols() {
@@ -72,7 +72,7 @@ impl Csr {
         Self::from_triplets(name, m.nrows(), m.ncols(), t)
     }
 
-    pub fn from_dense(m: MatRef<'_, f64>) -> Self {
+    pub(crate) fn from_dense(m: MatRef<'_, f64>) -> Self {
         let mut t = Vec::new();
         for i in 0..m.nrows() {
             for j in 0..m.ncols() {
@@ -85,7 +85,7 @@ impl Csr {
         Self::from_triplets("dense", m.nrows(), m.ncols(), t).expect("finite dense matrix")
     }
 
-    pub fn identity(n: usize) -> Self {
+    pub(crate) fn identity(n: usize) -> Self {
         Self {
             nrows: n,
             ncols: n,
@@ -95,22 +95,22 @@ impl Csr {
         }
     }
 
-    pub fn nnz(&self) -> usize {
+    pub(crate) fn nnz(&self) -> usize {
         self.val.len()
     }
 
-    pub fn triplets(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+    pub(crate) fn triplets(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
         (0..self.nrows).flat_map(move |i| {
             (self.row_ptr[i]..self.row_ptr[i + 1]).map(move |p| (i, self.col[p], self.val[p]))
         })
     }
 
-    pub fn row(&self, i: usize) -> (&[usize], &[f64]) {
+    pub(crate) fn row(&self, i: usize) -> (&[usize], &[f64]) {
         let r = self.row_ptr[i]..self.row_ptr[i + 1];
         (&self.col[r.clone()], &self.val[r])
     }
 
-    pub fn get(&self, i: usize, j: usize) -> f64 {
+    pub(crate) fn get(&self, i: usize, j: usize) -> f64 {
         let (c, v) = self.row(i);
         match c.binary_search(&j) {
             Ok(p) => v[p],
@@ -118,13 +118,13 @@ impl Csr {
         }
     }
 
-    pub fn transpose(&self) -> Self {
+    pub(crate) fn transpose(&self) -> Self {
         let t = self.triplets().map(|(i, j, v)| (j, i, v));
         Self::from_triplets("transpose", self.ncols, self.nrows, t).expect("valid")
     }
 
     /// `α·self + β·other`.
-    pub fn add(&self, alpha: f64, other: &Self, beta: f64) -> Self {
+    pub(crate) fn add(&self, alpha: f64, other: &Self, beta: f64) -> Self {
         assert_eq!((self.nrows, self.ncols), (other.nrows, other.ncols));
         let t = self
             .triplets()
@@ -134,7 +134,7 @@ impl Csr {
     }
 
     /// `self · other`.
-    pub fn matmul(&self, other: &Self) -> Self {
+    pub(crate) fn matmul(&self, other: &Self) -> Self {
         assert_eq!(self.ncols, other.nrows);
         let mut t = Vec::new();
         let mut acc: BTreeMap<usize, f64> = BTreeMap::new();
@@ -153,7 +153,7 @@ impl Csr {
     }
 
     /// `out = self · x`.
-    pub fn matvec(&self, x: &[f64], out: &mut [f64]) {
+    pub(crate) fn matvec(&self, x: &[f64], out: &mut [f64]) {
         for (i, o) in out.iter_mut().enumerate().take(self.nrows) {
             let (c, v) = self.row(i);
             *o = c.iter().zip(v).map(|(&j, &a)| a * x[j]).sum();
@@ -162,23 +162,23 @@ impl Csr {
 
     /// Symmetric permutation `P A Pᵀ` with `new[i] = old[perm[i]]`, i.e. entry `(i, j)` of the
     /// result is entry `(perm[i], perm[j])` of `self`.
-    pub fn permute_sym(&self, inv: &[usize]) -> Self {
+    pub(crate) fn permute_sym(&self, inv: &[usize]) -> Self {
         let t = self.triplets().map(|(i, j, v)| (inv[i], inv[j], v));
         Self::from_triplets("permuted", self.nrows, self.ncols, t).expect("valid")
     }
 
     /// Row permutation: row `inv[i]` of the result is row `i` of `self`.
-    pub fn permute_rows(&self, inv: &[usize]) -> Self {
+    pub(crate) fn permute_rows(&self, inv: &[usize]) -> Self {
         let t = self.triplets().map(|(i, j, v)| (inv[i], j, v));
         Self::from_triplets("permuted", self.nrows, self.ncols, t).expect("valid")
     }
 
-    pub fn max_abs(&self) -> f64 {
+    pub(crate) fn max_abs(&self) -> f64 {
         self.val.iter().fold(0.0f64, |a, &v| a.max(v.abs()))
     }
 
     /// `max |A_ij + s·A_ji|` (s = +1: skew residual, s = −1: symmetry residual).
-    pub fn transpose_residual(&self, s: f64) -> f64 {
+    pub(crate) fn transpose_residual(&self, s: f64) -> f64 {
         let mut r = 0.0f64;
         for (i, j, v) in self.triplets() {
             r = r.max((v + s * self.get(j, i)).abs());
@@ -202,7 +202,7 @@ pub(crate) struct Ell {
 }
 
 impl Ell {
-    pub fn from_csr(a: &Csr) -> Self {
+    pub(crate) fn from_csr(a: &Csr) -> Self {
         let width = (0..a.nrows)
             .map(|i| a.row_ptr[i + 1] - a.row_ptr[i])
             .max()
@@ -229,7 +229,7 @@ impl Ell {
 
     /// `out = self · x` (`x.len()` ≥ the number of columns).
     #[inline]
-    pub fn matvec(&self, x: &[f64], out: &mut [f64]) {
+    pub(crate) fn matvec(&self, x: &[f64], out: &mut [f64]) {
         assert!(x.len() >= self.ncols);
         match self.width {
             1 => self.matvec_w::<1>(x, out),
@@ -308,7 +308,7 @@ impl PairDia {
     /// The pair-diagonal form of the square `a`, or `None` if its same-parity entries reach
     /// beyond pair offset 4, it has fewer than 8 interior rows, or more than `n/16` entries
     /// of interior rows lie off the pair diagonals (it is then not a twisted band matrix).
-    pub fn from_csr(a: &Csr) -> Option<Self> {
+    pub(crate) fn from_csr(a: &Csr) -> Option<Self> {
         let n = a.nrows;
         if a.ncols != n || n < 16 {
             return None;
@@ -353,7 +353,7 @@ impl PairDia {
     }
 
     /// `out = self · x`.
-    pub fn matvec(&self, x: &[f64], out: &mut [f64]) {
+    pub(crate) fn matvec(&self, x: &[f64], out: &mut [f64]) {
         let n = self.n;
         assert!(x.len() >= n && out.len() >= n);
         for i in (0..self.lo).chain(self.hi..n) {

@@ -58,92 +58,21 @@ pub fn verify_farkas_with_radius(
     duals: &[Mat<f64>],
     min_radius: f64,
 ) -> FarkasCheck {
-    if duals.len() != problem.blocks.len() {
-        return invalid(format!(
-            "{} dual matrices for {} blocks",
-            duals.len(),
-            problem.blocks.len()
-        ));
-    }
-    let mut trace = 0.0;
-    for (k, (z, blk)) in duals.iter().zip(&problem.blocks).enumerate() {
-        let s = blk.size();
-        if z.nrows() != s || z.ncols() != s {
-            return invalid(format!(
-                "dual {k} ({}) is {}×{}, block is {s}×{s}",
-                blk.name,
-                z.nrows(),
-                z.ncols()
-            ));
-        }
-        if (0..s).any(|i| (0..s).any(|j| !z[(i, j)].is_finite())) {
-            return invalid(format!("dual {k} ({}) has non-finite entries", blk.name));
-        }
-        trace += (0..s).map(|i| z[(i, i)]).sum::<f64>();
-    }
-    if !(trace > 0.0) {
-        return invalid(format!(
-            "total trace of the duals is {trace}, must be positive"
-        ));
-    }
-    let mut min_eig = f64::INFINITY;
-    let mut zp = Vec::with_capacity(duals.len());
-    for (k, z) in duals.iter().enumerate() {
-        let zs = sym(z.as_ref()) * faer::Scale(1.0 / trace);
-        let Some((vals, Some(u))) = sym_eig(zs.as_ref(), true) else {
-            return invalid(format!("eigen-decomposition of dual {k} failed"));
-        };
-        let n = vals.len();
-        min_eig = vals.iter().copied().fold(min_eig, f64::min);
-        let ud = Mat::from_fn(n, n, |i, j| u[(i, j)] * vals[j].max(0.0));
-        zp.push(sym(mm(ud.as_ref(), u.transpose()).as_ref()));
-    }
+    let checked = dual_trace(problem, duals).and_then(|trace| {
+        let (zp, min_eig) = normalized_psd_parts(duals, trace)?;
+        let grads = adjoint(problem, &zp)?;
+        Ok((zp, min_eig, grads))
+    });
+    let (zp, min_eig, grads) = match checked {
+        Ok(v) => v,
+        Err(e) => return e,
+    };
     let c: f64 = problem
         .blocks
         .iter()
         .zip(&zp)
         .map(|(b, z)| inner(b.constant.as_ref(), z.as_ref()))
         .sum();
-    let mut grads: Vec<Mat<f64>> = problem
-        .vars
-        .iter()
-        .map(|v| match v.kind {
-            VarKind::Symmetric(k) => Mat::zeros(k, k),
-            VarKind::Scalar => Mat::zeros(1, 1),
-        })
-        .collect();
-    for (kb, (blk, z)) in problem.blocks.iter().zip(&zp).enumerate() {
-        for (it, t) in blk.terms.iter().enumerate() {
-            match t {
-                Term::Congruence { var, a, b } => {
-                    let ok = matches!(problem.vars.get(var.0).map(|d| d.kind), Some(VarKind::Symmetric(k))
-                        if a.nrows() == blk.size() && b.nrows() == blk.size() && a.ncols() == k && b.ncols() == k);
-                    if !ok {
-                        return invalid(format!(
-                            "block {kb} term {it}: shapes do not match the variable"
-                        ));
-                    }
-                    let h = mm(a.transpose(), mm(z.as_ref(), b.as_ref()).as_ref());
-                    let g = &mut grads[var.0];
-                    *g += &h;
-                    *g += h.transpose();
-                }
-                Term::Scalar { var, m } => {
-                    let ok = matches!(
-                        problem.vars.get(var.0).map(|d| d.kind),
-                        Some(VarKind::Scalar)
-                    ) && m.nrows() == blk.size()
-                        && m.ncols() == blk.size();
-                    if !ok {
-                        return invalid(format!(
-                            "block {kb} term {it}: shapes do not match the variable"
-                        ));
-                    }
-                    grads[var.0][(0, 0)] += inner(m.as_ref(), z.as_ref());
-                }
-            }
-        }
-    }
     let res = grads
         .iter()
         .map(|g| fro(g.as_ref()).powi(2))
@@ -176,4 +105,109 @@ pub fn verify_farkas_with_radius(
         min_eigenvalue: min_eig,
         message,
     }
+}
+
+/// The total trace of the duals, after checking their number, shapes and finiteness; it must be
+/// positive.
+fn dual_trace(problem: &LmiProblem, duals: &[Mat<f64>]) -> Result<f64, FarkasCheck> {
+    if duals.len() != problem.blocks.len() {
+        return Err(invalid(format!(
+            "{} dual matrices for {} blocks",
+            duals.len(),
+            problem.blocks.len()
+        )));
+    }
+    let mut trace = 0.0;
+    for (k, (z, blk)) in duals.iter().zip(&problem.blocks).enumerate() {
+        let s = blk.size();
+        if z.nrows() != s || z.ncols() != s {
+            return Err(invalid(format!(
+                "dual {k} ({}) is {}×{}, block is {s}×{s}",
+                blk.name,
+                z.nrows(),
+                z.ncols()
+            )));
+        }
+        if (0..s).any(|i| (0..s).any(|j| !z[(i, j)].is_finite())) {
+            return Err(invalid(format!(
+                "dual {k} ({}) has non-finite entries",
+                blk.name
+            )));
+        }
+        trace += (0..s).map(|i| z[(i, i)]).sum::<f64>();
+    }
+    if !(trace > 0.0) {
+        return Err(invalid(format!(
+            "total trace of the duals is {trace}, must be positive"
+        )));
+    }
+    Ok(trace)
+}
+
+/// The positive semidefinite parts of the trace-normalized duals `sym(Z_k)/trace` (negative
+/// eigenvalues clipped) and the smallest eigenvalue before clipping.
+fn normalized_psd_parts(
+    duals: &[Mat<f64>],
+    trace: f64,
+) -> Result<(Vec<Mat<f64>>, f64), FarkasCheck> {
+    let mut min_eig = f64::INFINITY;
+    let mut zp = Vec::with_capacity(duals.len());
+    for (k, z) in duals.iter().enumerate() {
+        let zs = sym(z.as_ref()) * faer::Scale(1.0 / trace);
+        let Some((vals, Some(u))) = sym_eig(zs.as_ref(), true) else {
+            return Err(invalid(format!("eigen-decomposition of dual {k} failed")));
+        };
+        let n = vals.len();
+        min_eig = vals.iter().copied().fold(min_eig, f64::min);
+        let ud = Mat::from_fn(n, n, |i, j| u[(i, j)] * vals[j].max(0.0));
+        zp.push(sym(mm(ud.as_ref(), u.transpose()).as_ref()));
+    }
+    Ok((zp, min_eig))
+}
+
+/// The adjoint `Σ_k ⟨F_{k,i}, Z_k⟩` per variable (`Σ AᵀZB + BᵀZA` for congruence terms,
+/// `⟨M, Z⟩` for scalar terms), after checking each term's shapes against its variable.
+fn adjoint(problem: &LmiProblem, zp: &[Mat<f64>]) -> Result<Vec<Mat<f64>>, FarkasCheck> {
+    let mut grads: Vec<Mat<f64>> = problem
+        .vars
+        .iter()
+        .map(|v| match v.kind {
+            VarKind::Symmetric(k) => Mat::zeros(k, k),
+            VarKind::Scalar => Mat::zeros(1, 1),
+        })
+        .collect();
+    for (kb, (blk, z)) in problem.blocks.iter().zip(zp).enumerate() {
+        for (it, t) in blk.terms.iter().enumerate() {
+            let shape_error = || {
+                invalid(format!(
+                    "block {kb} term {it}: shapes do not match the variable"
+                ))
+            };
+            match t {
+                Term::Congruence { var, a, b } => {
+                    let ok = matches!(problem.vars.get(var.0).map(|d| d.kind), Some(VarKind::Symmetric(k))
+                        if a.nrows() == blk.size() && b.nrows() == blk.size() && a.ncols() == k && b.ncols() == k);
+                    if !ok {
+                        return Err(shape_error());
+                    }
+                    let h = mm(a.transpose(), mm(z.as_ref(), b.as_ref()).as_ref());
+                    let g = &mut grads[var.0];
+                    *g += &h;
+                    *g += h.transpose();
+                }
+                Term::Scalar { var, m } => {
+                    let ok = matches!(
+                        problem.vars.get(var.0).map(|d| d.kind),
+                        Some(VarKind::Scalar)
+                    ) && m.nrows() == blk.size()
+                        && m.ncols() == blk.size();
+                    if !ok {
+                        return Err(shape_error());
+                    }
+                    grads[var.0][(0, 0)] += inner(m.as_ref(), z.as_ref());
+                }
+            }
+        }
+    }
+    Ok(grads)
 }

@@ -1,4 +1,4 @@
-//! # The structured SDP backend (issue 7)
+//! # The structured SDP backend
 //!
 //! A primal–dual interior-point solver for [`LmiProblem`]s whose blocks are
 //! `F_k = C_k + Σ (A X Bᵀ + B X Aᵀ) + Σ t·M ⪰ 0` — the LMIs of Corollaries 1 and 2 (eqs.
@@ -47,8 +47,11 @@ use model::{IVar, Model};
 /// Backend name reported in [`LmiSolution::backend`].
 pub const BACKEND: &str = "structured";
 
-/// Settings of the structured solver.
-#[derive(Debug, Clone, PartialEq)]
+/// Settings of the structured solver (build with [`StructuredSettings::builder`], or start
+/// from [`Default`]; [`solve`] checks them). The iteration trace goes to the [`log`] facade:
+/// one line per iteration and the kernels' timings at `debug`, the CG steps at `trace`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct StructuredSettings {
     /// Iteration limit.
     pub max_iter: u32,
@@ -68,8 +71,6 @@ pub struct StructuredSettings {
     pub reduced_tol_gap_rel: f64,
     /// Reduced feasibility tolerance.
     pub reduced_tol_feas: f64,
-    /// Print one line per iteration to stderr.
-    pub verbose: bool,
 }
 
 impl Default for StructuredSettings {
@@ -82,8 +83,67 @@ impl Default for StructuredSettings {
             tol_infeas: 1e-8,
             reduced_tol_gap_rel: 5e-5,
             reduced_tol_feas: 1e-4,
-            verbose: std::env::var_os("DBGS").is_some(),
         }
+    }
+}
+
+impl StructuredSettings {
+    /// A builder starting from the defaults, in the style of Clarabel's
+    /// `DefaultSettingsBuilder`:
+    ///
+    /// ```
+    /// use phs_lmi::structured::StructuredSettings;
+    /// let st = StructuredSettings::builder().max_iter(50).tol_feas(1e-9).build()?;
+    /// assert_eq!(st.max_iter, 50);
+    /// assert!(StructuredSettings::builder().tol_gap_rel(-1.0).build().is_err());
+    /// # Ok::<(), phs_lmi::problem::BackendError>(())
+    /// ```
+    pub fn builder() -> StructuredSettingsBuilder {
+        StructuredSettingsBuilder(Self::default())
+    }
+}
+
+/// Builder of [`StructuredSettings`]; [`build`](StructuredSettingsBuilder::build) checks the
+/// tolerances.
+#[derive(Debug, Clone)]
+pub struct StructuredSettingsBuilder(StructuredSettings);
+
+macro_rules! setters {
+    ($($(#[$doc:meta])* $field:ident: $ty:ty),* $(,)?) => {
+        impl StructuredSettingsBuilder {
+            $(
+                $(#[$doc])*
+                pub fn $field(mut self, v: $ty) -> Self {
+                    self.0.$field = v;
+                    self
+                }
+            )*
+        }
+    };
+}
+
+setters! {
+    /// [`StructuredSettings::max_iter`].
+    max_iter: u32,
+    /// [`StructuredSettings::tol_gap_rel`].
+    tol_gap_rel: f64,
+    /// [`StructuredSettings::tol_gap_abs`].
+    tol_gap_abs: f64,
+    /// [`StructuredSettings::tol_feas`].
+    tol_feas: f64,
+    /// [`StructuredSettings::tol_infeas`].
+    tol_infeas: f64,
+    /// [`StructuredSettings::reduced_tol_gap_rel`].
+    reduced_tol_gap_rel: f64,
+    /// [`StructuredSettings::reduced_tol_feas`].
+    reduced_tol_feas: f64,
+}
+
+impl StructuredSettingsBuilder {
+    /// The settings, or the first tolerance that is not finite and positive.
+    pub fn build(self) -> Result<StructuredSettings, BackendError> {
+        check_settings(&self.0)?;
+        Ok(self.0)
     }
 }
 

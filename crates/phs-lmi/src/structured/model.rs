@@ -89,14 +89,7 @@ fn err(message: String) -> BackendError {
 }
 
 fn check_finite(what: &str, m: MatRef<'_, f64>) -> Result<(), BackendError> {
-    for j in 0..m.ncols() {
-        for i in 0..m.nrows() {
-            if !m[(i, j)].is_finite() {
-                return Err(err(format!("{what}: entry ({i}, {j}) is not finite")));
-            }
-        }
-    }
-    Ok(())
+    phs_core::dense::check_finite(what, m).map_err(|e| err(e.to_string()))
 }
 
 fn check_symmetric(what: &str, m: MatRef<'_, f64>) -> Result<(), BackendError> {
