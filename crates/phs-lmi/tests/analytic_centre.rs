@@ -3,7 +3,7 @@
 //! balancing and the choice of an orthonormal annihilator `B⊥`.
 
 mod common;
-use common::{beam, random_phs, scaled_eye};
+use common::{beam, close, independent_margins, random_phs, scaled_eye};
 use faer::Mat;
 use phs_core::LinearPhs;
 use phs_lmi::design::{Centering, DesignOptions, Normalization, Solver};
@@ -31,12 +31,13 @@ fn design(
     o: &DesignOptions,
 ) -> (Mat<f64>, Mat<f64>, Mat<f64>) {
     let obs = observer_lmi(plant, dc.as_ref(), po, o).unwrap();
-    assert!(obs.certificate.pass);
     let s = obs.solver.as_ref().unwrap();
     assert_eq!(s.centering, "analytic");
     assert!(s.newton_decrement.unwrap() <= 1e-9, "{s:?}");
     let fb = feedback_lmi(plant, dc.as_ref(), obs.l.as_ref(), pf, o).unwrap();
-    assert!(fb.certificate.pass, "{:?}", fb.certificate.failures);
+    let (m_obs, m_cl) = independent_margins(plant, dc.as_ref(), obs.l.as_ref(), &fb);
+    assert!(m_obs > 0.0 && close(m_obs, obs.certificate.error_dynamics.margin, 1e-8));
+    assert!(m_cl > 0.0 && close(m_cl, fb.certificate.hurwitz[2].margin, 1e-8));
     assert!(fb.solver.newton_decrement.unwrap() <= 1e-9);
     eprintln!(
         "{:?}: observer {} + {} Newton steps, {:.2} s; feedback {} + {} Newton steps, {:.2} s; \

@@ -2,7 +2,7 @@
 //! relax, constructive design, rescaling invariance.
 
 mod common;
-use common::{random_phs, scaled_eye};
+use common::{close, independent_margins, random_phs, scaled_eye};
 use phs_lmi::design::DesignOptions;
 use phs_lmi::feedback::{
     feedback_constructive, feedback_lmi, feedback_relax, AlphaChoice, Corollary2Params,
@@ -32,7 +32,6 @@ fn corollary1_observer_and_corollary2_feedback() {
     let opts = DesignOptions::default();
     let p = obs_params();
     let obs = observer_lmi(&plant, dc.as_ref(), &p, &opts).unwrap();
-    assert!(obs.certificate.pass);
     let dual = obs.dual.as_ref().unwrap();
     // Λ₁ < Q_d < Λ₂ checked here independently of the certificate code.
     assert!(min_eig((&dual.qd - &p.lambda1).as_ref()) > 0.0);
@@ -47,7 +46,16 @@ fn corollary1_observer_and_corollary2_feedback() {
 
     let fb = feedback_lmi(&plant, dc.as_ref(), obs.l.as_ref(), &fb_params(), &opts).unwrap();
     let cert = &fb.certificate;
-    assert!(cert.pass, "{:?}", cert.failures);
+    // The margins of the error dynamics and of the closed loop, recomputed from L, K and the
+    // controller by another eigenvalue routine, agree with the certificate's.
+    let (m_obs, m_cl) = independent_margins(&plant, dc.as_ref(), obs.l.as_ref(), &fb);
+    assert!(m_obs > 0.0 && m_cl > 0.0, "{m_obs:.3e} {m_cl:.3e}");
+    assert!(close(m_obs, obs.certificate.error_dynamics.margin, 1e-8));
+    assert!(
+        close(m_cl, cert.hurwitz[2].margin, 1e-8),
+        "{m_cl} {:?}",
+        cert.hurwitz[2]
+    );
     assert!(cert.matching_residual < 1e-8);
     assert!(cert.passivity.isp && cert.passivity.osp && cert.passivity.zsd);
     assert!(cert.hurwitz.iter().all(|h| h.margin > 0.0));
@@ -113,7 +121,8 @@ fn constructive_design_matches_the_proof() {
         &opts,
     )
     .unwrap();
-    assert!(fb.certificate.pass, "{:?}", fb.certificate.failures);
+    let (_, m_cl) = independent_margins(&plant, dc.as_ref(), lqe.l.as_ref(), &fb);
+    assert!(m_cl > 0.0 && close(m_cl, fb.certificate.hurwitz[2].margin, 1e-8));
     // R_c = α/2·I exactly (proof of Corollary 2).
     let alpha = fb.alpha.unwrap();
     let rc = fb.controller.rc().to_owned();
@@ -154,7 +163,14 @@ fn infeasible_parameters_and_relax() {
     let r = feedback_relax(&plant, dc.as_ref(), obs.l.as_ref(), &p, 0.9, &opts).unwrap();
     assert!(!r.original_feasible);
     assert!(r.t_max > 0.0 && r.t_max < 1.0, "t* = {}", r.t_max);
-    assert!(r.design.certificate.pass);
+    assert!(
+        r.t_used <= 0.9 * r.t_max * (1.0 + 1e-12),
+        "{} {}",
+        r.t_used,
+        r.t_max
+    );
+    let (_, m_cl) = independent_margins(&plant, dc.as_ref(), obs.l.as_ref(), &r.design);
+    assert!(m_cl > 0.0 && close(m_cl, r.design.certificate.hurwitz[2].margin, 1e-8));
     // Q_c ⪰ t_used·Δ₁ in the certified design.
     assert!(min_eig((r.design.controller.qc().to_owned() - &r.delta1_used).as_ref()) >= -1e-9);
     // Slightly above t*: infeasible (t* is the largest feasible scaling, to solver accuracy).

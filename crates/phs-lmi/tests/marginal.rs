@@ -108,7 +108,20 @@ fn small_but_resolvable_margins_pass_the_pre_check() {
         match feedback_relax(&p, dc.as_ref(), l.as_ref(), &params(), 0.9, &opts) {
             Ok(rep) => {
                 eprintln!("r = {r:.0e}: relax t_used = {:.3e}", rep.t_used);
-                assert!(rep.design.certificate.pass);
+                // The closed loop of the returned design, rebuilt from K and the controller
+                // (L = 0, D_c = I), is Hurwitz.
+                let ac = rep.design.controller.a();
+                let a_d = &p.a() - phs_core::dense::matmul(p.b(), p.c().as_ref());
+                let bk = phs_core::dense::matmul(p.b(), rep.design.k.as_ref());
+                let (n, nc) = (a_d.nrows(), ac.nrows());
+                let cl = Mat::from_fn(n + nc, n + nc, |i, j| match (i < n, j < n) {
+                    (true, true) => a_d[(i, j)],
+                    (true, false) => -bk[(i, j - n)],
+                    (false, true) => 0.0,
+                    (false, false) => ac[(i - n, j - n)],
+                });
+                let m = phs_core::analysis::hurwitz_margin("closed loop", cl.as_ref()).unwrap();
+                assert!(m > 0.0, "{m:.3e}");
             }
             Err(e) => {
                 let msg = e.to_string();

@@ -164,8 +164,14 @@ fn beam_observer_by_pole_placement() {
         pc.max_relative_distance,
         obs.l.norm_l2()
     );
-    assert!(obs.certificate.pass);
     assert!(err < 1e-6, "{err:.3e}");
+    // The error dynamics' margin is the closed form min(−Re λ) over the requested poles.
+    let want = poles.iter().map(|p| -p.0).fold(f64::INFINITY, f64::min);
+    let got = obs.certificate.error_dynamics.margin;
+    assert!(
+        (got - want).abs() <= 1e-6 * want.abs(),
+        "{got:.6e} vs {want:.6e}"
+    );
     assert_eq!(pc.requested.len(), n);
     assert!(pc.max_relative_distance <= 1e-6);
 }

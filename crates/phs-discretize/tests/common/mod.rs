@@ -1,7 +1,7 @@
 //! Independent references: shooting on the second-order ODEs in ζ (RK4 transfer matrices)
 //! and bracketing + bisection on the frequency; the discrete frequencies from the dense
 //! eigenvalues of A.
-#![allow(dead_code)]
+#![allow(dead_code, unreachable_pub)]
 
 use phs_discretize::Discretized;
 

@@ -1,4 +1,4 @@
-#![allow(dead_code)]
+#![allow(dead_code, unreachable_pub)]
 //! Test plants: a random small PHS and the paper's Timoshenko beam design model (n_d = 10).
 
 use faer::Mat;
@@ -68,4 +68,40 @@ pub fn beam(nd: usize) -> LinearPhs {
     b[(4 * nd - 1, 0)] = 0.5;
     b[(4 * nd - 1, 1)] = 1.0 / h;
     LinearPhs::new(j, Mat::zeros(n, n), q, b).unwrap()
+}
+
+/// Hurwitz margins recomputed from a design's matrices alone, with faer's eigenvalues (the
+/// certificates use LAPACK's `dgeev`): `(A_D − LC, closed loop of Proposition 2)` with
+/// `A_D = A − BD_cC` and the loop `[[A_D, −BK], [LC, (J_c − R_c)Q_c]]`.
+pub fn independent_margins(
+    plant: &LinearPhs,
+    dc: faer::MatRef<'_, f64>,
+    l: faer::MatRef<'_, f64>,
+    fb: &phs_lmi::feedback::FeedbackDesign,
+) -> (f64, f64) {
+    use phs_core::analysis::hurwitz_margin;
+    use phs_core::dense::matmul;
+    let (a, b, c) = (plant.a(), plant.b(), plant.c());
+    let a_d = &a - matmul(matmul(b, dc).as_ref(), c.as_ref());
+    let lc = matmul(l, c.as_ref());
+    let al = &a_d - &lc;
+    let bk = matmul(b, fb.k.as_ref());
+    let ac = fb.controller.a();
+    let n = a.nrows();
+    let nc = ac.nrows();
+    let cl = Mat::from_fn(n + nc, n + nc, |i, j| match (i < n, j < n) {
+        (true, true) => a_d[(i, j)],
+        (true, false) => -bk[(i, j - n)],
+        (false, true) => lc[(i - n, j)],
+        (false, false) => ac[(i - n, j - n)],
+    });
+    (
+        hurwitz_margin("A_D - L C", al.as_ref()).unwrap(),
+        hurwitz_margin("closed loop", cl.as_ref()).unwrap(),
+    )
+}
+
+/// `|a − b| ≤ rel·max(|a|, |b|)`.
+pub fn close(a: f64, b: f64, rel: f64) -> bool {
+    (a - b).abs() <= rel * a.abs().max(b.abs())
 }

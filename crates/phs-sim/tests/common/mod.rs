@@ -1,6 +1,6 @@
 //! Shared test fixtures: deterministic pseudo-random matrices, a lossless string chain, the
 //! electrostatic MEMS of the paper (Table III) and an independent Dormand–Prince integrator.
-#![allow(dead_code)]
+#![allow(dead_code, unreachable_pub)]
 
 use faer::Mat;
 use phs_core::nonlinear::NonlinearPhs;
