@@ -6,11 +6,11 @@
 
 use std::path::Path;
 
-use phs_examples::config::{parse_config, LoadedConfig};
-use phs_examples::nonlinear_plant::refusal_of;
-use phs_examples::pipeline::{DesignSet, Setup, TimeSettings};
 use phs_integration_tests::default_config;
 use phs_lmi::design::DesignOptions;
+use phs_pipeline::config::{parse_config, LoadedConfig};
+use phs_pipeline::nonlinear_plant::refusal_of;
+use phs_pipeline::pipeline::{DesignSet, Setup, TimeSettings};
 
 fn rel_max(a: faer::MatRef<'_, f64>, b: faer::MatRef<'_, f64>) -> f64 {
     let scale = b.norm_max().max(f64::MIN_POSITIVE);

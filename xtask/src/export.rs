@@ -3,9 +3,9 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use phs_examples::config::load_config;
-use phs_examples::io::write_json;
-use phs_examples::pipeline::{discretize_model, resolutions, Setup};
+use phs_pipeline::config::load_config;
+use phs_pipeline::io::write_json;
+use phs_pipeline::pipeline::{discretize_model, resolutions, Setup};
 
 use crate::ModelChoice;
 
@@ -28,12 +28,12 @@ pub(crate) fn cmd_export(
             if matches!(model, ModelChoice::Plant)
                 && matches!(
                     loaded.config.model,
-                    phs_examples::config::ModelConfig::Mems(_)
-                        | phs_examples::config::ModelConfig::Nonlinear(_)
+                    phs_pipeline::config::ModelConfig::Mems(_)
+                        | phs_pipeline::config::ModelConfig::Nonlinear(_)
                 )
             {
                 let key = match loaded.config.model {
-                    phs_examples::config::ModelConfig::Mems(_) => "model.mems: the MEMS plant is nonlinear (eq. (15)); only --model design (its linearization, eq. (16)) can be exported",
+                    phs_pipeline::config::ModelConfig::Mems(_) => "model.mems: the MEMS plant is nonlinear (eq. (15)); only --model design (its linearization, eq. (16)) can be exported",
                     _ => "model.nonlinear: the plant is nonlinear; only --model design (its linearization at the operating point) can be exported",
                 };
                 return Err(format!("{}: {key}", config.display()));

@@ -25,9 +25,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use phs_examples::config::{load_config, parse_config, LoadedConfig};
-use phs_examples::pipeline::{DesignSet, Setup};
 use phs_lmi::design::DesignOptions;
+use phs_pipeline::config::{load_config, parse_config, LoadedConfig};
+use phs_pipeline::pipeline::{DesignSet, Setup};
 
 /// The default configs, embedded so that `cargo xtask reproduce` needs no arguments.
 pub const EMBEDDED: [(&str, &str); 2] = [
@@ -68,6 +68,10 @@ struct Cli {
     /// No progress on stderr (solver iterations, progress bars).
     #[arg(short, long, global = true)]
     quiet: bool,
+    /// Solver traces on stderr: `-v` one line per interior-point / Newton iteration, `-vv` also
+    /// the inner steps (CG refinement of the structured solver).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count, conflicts_with = "quiet")]
+    verbose: u8,
     #[command(subcommand)]
     cmd: Cmd,
 }
@@ -250,6 +254,7 @@ pub fn run_as(name: &'static str) -> ExitCode {
         Err(e) => e.exit(),
     };
     QUIET.store(cli.quiet, Ordering::Relaxed);
+    init_logger(cli.quiet, cli.verbose);
     // Every numerical kernel runs sequentially (OpenBLAS pinned to one thread whatever
     // OPENBLAS_NUM_THREADS says, faer sequential): parallelism is across independent designs
     // and sweep points only, on pools sized from --jobs, so the numbers do not depend on the
@@ -379,6 +384,33 @@ fn parse_embedded(files: &[(&str, &str)]) -> Result<Vec<LoadedConfig>, String> {
         .collect()
 }
 
+/// The `log` records of the numerical crates on stderr, at the level `-v` gives (`-v` debug,
+/// `-vv` trace; warnings otherwise, nothing with `-q`). Written here rather than taken from
+/// env_logger: the level comes from the command line only, and a record is one plain line.
+fn init_logger(quiet: bool, verbose: u8) {
+    struct Stderr;
+    impl log::Log for Stderr {
+        fn enabled(&self, m: &log::Metadata<'_>) -> bool {
+            m.level() <= log::max_level()
+        }
+        fn log(&self, r: &log::Record<'_>) {
+            if self.enabled(r.metadata()) {
+                eprintln!("[{} {}] {}", r.level(), r.target(), r.args());
+            }
+        }
+        fn flush(&self) {}
+    }
+    let level = match (quiet, verbose) {
+        (true, _) => log::LevelFilter::Off,
+        (false, 0) => log::LevelFilter::Warn,
+        (false, 1) => log::LevelFilter::Debug,
+        (false, _) => log::LevelFilter::Trace,
+    };
+    if log::set_logger(&Stderr).is_ok() {
+        log::set_max_level(level);
+    }
+}
+
 /// Whether `-q` was given.
 pub(crate) fn quiet() -> bool {
     QUIET.load(Ordering::Relaxed)
@@ -395,14 +427,14 @@ pub(crate) fn design_options(bar: Option<&ProgressBar>) -> DesignOptions {
 
 pub(crate) fn load(path: &Path) -> Result<Setup, String> {
     let l = load_config(path).map_err(|e| e.to_string())?;
-    for w in phs_examples::validate::warnings(&l) {
+    for w in phs_pipeline::validate::warnings(&l) {
         eprintln!("{w}");
     }
     Setup::new(l)
 }
 
 pub(crate) fn designs_json(set: &DesignSet) -> serde_json::Value {
-    phs_examples::pipeline::designs_to_json(set)
+    phs_pipeline::pipeline::designs_to_json(set)
 }
 
 pub(crate) fn progress(total: u64, msg: &str) -> ProgressBar {

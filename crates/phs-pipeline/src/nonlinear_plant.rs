@@ -29,8 +29,8 @@ use phs_sim::{
 use serde::{Deserialize, Serialize};
 
 use crate::config::{InitialState, LoadedConfig, MemsConfig, ObserverInit, SimulationConfig};
-use crate::mems::{Mems, MemsParams};
 use crate::pipeline::DesignModel;
+use phs_examples::mems::{Mems, MemsParams};
 
 /// `[model.nonlinear]`: a nonlinear PHS written as expressions (docs/configs.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

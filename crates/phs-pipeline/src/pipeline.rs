@@ -1073,7 +1073,7 @@ fn discretized_phs(loaded: &LoadedConfig, d: &Discretized) -> Result<DesignModel
 pub fn discretize_model(loaded: &LoadedConfig, n_d: usize) -> Result<Option<Discretized>, String> {
     let d = match &loaded.config.model {
         ModelConfig::Timoshenko(t) => {
-            let p = phs_discretize::TimoshenkoParams {
+            let p = phs_examples::TimoshenkoParams {
                 t: t.t.clone(),
                 rho: t.rho.clone(),
                 ei: t.ei.clone(),
@@ -1088,7 +1088,7 @@ pub fn discretize_model(loaded: &LoadedConfig, n_d: usize) -> Result<Option<Disc
                 .map_err(|e| err(loaded, "model.timoshenko", e.to_string()))?
         }
         ModelConfig::String(s) => {
-            let p = phs_discretize::StringParams {
+            let p = phs_examples::StringParams {
                 t: s.t.clone(),
                 rho: s.rho.clone(),
                 domain: [s.a, s.b],
