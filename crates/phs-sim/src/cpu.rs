@@ -1,6 +1,6 @@
 //! The CPU features the simulation kernels use on this machine.
 //!
-//! The banded solves, the ELL products and the controller's dense products pick AVX / FMA
+//! The banded solves, the pair-diagonal products and the controller's dense products pick AVX / FMA
 //! kernels at run time when the CPU has them. The FMA kernels round differently from the
 //! portable ones, so closed-loop trajectories are bit-identical only between machines that
 //! report the same string here.

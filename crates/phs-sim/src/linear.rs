@@ -48,7 +48,7 @@ use crate::error::{invalid, Result, SimError};
 use crate::plant::SparseLinearPlant;
 use crate::record::{resolve, Node, Recording, Trajectory};
 use crate::reference::Reference;
-use crate::sparse::{Csr, Ell, PairDia};
+use crate::sparse::{Csr, PairDia};
 
 /// Plant size from which the twisted ordering (two-chain band solve) is used.
 const TWIST_MIN_N: usize = 32;
@@ -69,10 +69,10 @@ pub struct LinearClosedLoop {
     k: Vec<f64>,
     d: Vec<f64>,
     lu: BandLu,
-    /// `h A_p = h(J − R − BDBᵀ)Q` (internal ordering), and in fixed-width rows for the step.
+    /// `h A_p = h(J − R − BDBᵀ)Q` (internal ordering).
     hap: Csr,
-    hap_ell: Ell,
-    /// `h A_p` in pair-diagonal form when the ordering is twisted (the faster product).
+    /// `h A_p` in pair-diagonal form when the ordering is twisted (the product of the step;
+    /// [`Csr`] rows otherwise).
     hap_dia: Option<PairDia>,
     /// `hB` as (row, col, value) in internal ordering.
     hb: Vec<(usize, usize, f64)>,
@@ -324,7 +324,6 @@ impl LinearClosedLoop {
             k: colmajor(k.as_ref()),
             d: colmajor(d.as_ref()),
             lu,
-            hap_ell: Ell::from_csr(&hap),
             hap_dia: if n >= TWIST_MIN_N {
                 PairDia::from_csr(&hap)
             } else {
@@ -403,12 +402,12 @@ impl LinearClosedLoop {
         }
     }
     /// Storage of the plant product `hA_p x` in the step: `"pair-diagonal"` (twisted
-    /// ordering of a band) or `"ell"` (fixed-width rows).
+    /// ordering of a band) or `"csr"` (compressed rows).
     pub fn plant_product_storage(&self) -> &'static str {
         if self.hap_dia.is_some() {
             "pair-diagonal"
         } else {
-            "ell"
+            "csr"
         }
     }
     /// Whether the band LU of the plant block needed row interchanges.
@@ -480,12 +479,12 @@ impl LinearClosedLoop {
         }
     }
 
-    /// `a = hA_p x` (pair-diagonal storage where available, else fixed-width rows).
+    /// `a = hA_p x` (pair-diagonal storage where available, else compressed rows).
     #[inline]
     fn plant_product(&self, x: &[f64], a: &mut [f64]) {
         match &self.hap_dia {
             Some(pd) => pd.matvec(x, a),
-            None => self.hap_ell.matvec(x, a),
+            None => self.hap.matvec(x, a),
         }
     }
 

@@ -187,90 +187,6 @@ impl Csr {
     }
 }
 
-/// Fixed-width rows ("ELLPACK"): every row padded to the widest one with zero entries that
-/// point at a valid column, so the product runs with fixed-length inner loops (no row-pointer
-/// loads, no variable trip counts). Within a row the entries keep the CSR order, so each
-/// `out_i` is the same sum as [`Csr::matvec`] plus exact `+0` terms.
-#[derive(Debug, Clone)]
-pub(crate) struct Ell {
-    nrows: usize,
-    ncols: usize,
-    width: usize,
-    /// Invariant: every entry is `< ncols` (see [`Ell::from_csr`]).
-    col: Vec<u32>,
-    val: Vec<f64>,
-}
-
-impl Ell {
-    pub(crate) fn from_csr(a: &Csr) -> Self {
-        let width = (0..a.nrows)
-            .map(|i| a.row_ptr[i + 1] - a.row_ptr[i])
-            .max()
-            .unwrap_or(0);
-        let mut col = Vec::with_capacity(a.nrows * width);
-        let mut val = Vec::with_capacity(a.nrows * width);
-        for i in 0..a.nrows {
-            let (c, v) = a.row(i);
-            let pad = c.first().copied().unwrap_or(0);
-            for k in 0..width {
-                col.push(u32::try_from(*c.get(k).unwrap_or(&pad)).expect("fits u32"));
-                val.push(*v.get(k).unwrap_or(&0.0));
-            }
-        }
-        debug_assert!(col.iter().all(|&j| (j as usize) < a.ncols));
-        Self {
-            nrows: a.nrows,
-            ncols: a.ncols,
-            width,
-            col,
-            val,
-        }
-    }
-
-    /// `out = self · x` (`x.len()` ≥ the number of columns).
-    #[inline]
-    pub(crate) fn matvec(&self, x: &[f64], out: &mut [f64]) {
-        assert!(x.len() >= self.ncols);
-        match self.width {
-            1 => self.matvec_w::<1>(x, out),
-            2 => self.matvec_w::<2>(x, out),
-            3 => self.matvec_w::<3>(x, out),
-            4 => self.matvec_w::<4>(x, out),
-            5 => self.matvec_w::<5>(x, out),
-            6 => self.matvec_w::<6>(x, out),
-            _ => {
-                let w = self.width;
-                for (i, o) in out[..self.nrows].iter_mut().enumerate() {
-                    let (c, v) = (&self.col[i * w..(i + 1) * w], &self.val[i * w..(i + 1) * w]);
-                    *o = c.iter().zip(v).map(|(&j, &a)| a * x[j as usize]).sum();
-                }
-            }
-        }
-    }
-
-    /// `Σ_k v_k x_{c_k}` over one stored row (`W` entries; the caller asserted
-    /// `x.len() >= self.ncols`).
-    #[inline(always)]
-    fn row_w<const W: usize>(x: &[f64], c: &[u32], v: &[f64]) -> f64 {
-        // SAFETY: `c` holds stored column indices, all `< self.ncols` (struct invariant),
-        // and the public entry points assert `x.len() >= self.ncols`.
-        let g = |k: usize| unsafe { *x.get_unchecked(c[k] as usize) };
-        let mut s = v[0] * g(0);
-        for k in 1..W {
-            s += v[k] * g(k);
-        }
-        s
-    }
-
-    #[inline(always)]
-    fn matvec_w<const W: usize>(&self, x: &[f64], out: &mut [f64]) {
-        let rows = self.col.chunks_exact(W).zip(self.val.chunks_exact(W));
-        for (o, (c, v)) in out[..self.nrows].iter_mut().zip(rows) {
-            *o = Self::row_w::<W>(x, c, v);
-        }
-    }
-}
-
 /// Pair-diagonal storage of a matrix in the [`twist`](crate::banded::twist)ed ordering of a band
 /// matrix: positions `2t` and `2t + 1` are the rows `t` and `n − 1 − t` of the band, so away
 /// from the ends of the ordering each row only touches positions of its own parity at pair
@@ -442,23 +358,6 @@ impl PairDia {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn ell_products_match_csr() {
-        let n = 23;
-        let t = (0..n).flat_map(|i| {
-            let w = 1 + i % 4;
-            (0..w).map(move |k| (i, (i * 7 + 3 * k) % n, 1.0 + (i * 5 + k) as f64 * 0.1))
-        });
-        let a = Csr::from_triplets("a", n, n, t).unwrap();
-        let e = Ell::from_csr(&a);
-        let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin()).collect();
-        let mut want = vec![0.0; n];
-        a.matvec(&x, &mut want);
-        let mut got = vec![0.0; n];
-        e.matvec(&x, &mut got);
-        assert_eq!(got, want);
-    }
 
     #[test]
     fn pair_diagonal_product_matches_csr_on_twisted_band_matrices() {
