@@ -224,7 +224,7 @@ pub(crate) fn try_normalizations<T>(
     })
 }
 
-/// Cap of the max-margin problem used as evidence / fallback by [`solve_margin`].
+/// Cap of the max-margin problem used as evidence / fallback by every margin solve.
 pub const EVIDENCE_CAP: f64 = 1e-3;
 
 fn solve_detail(sol: &LmiSolution) -> String {

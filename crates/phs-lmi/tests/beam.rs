@@ -6,6 +6,7 @@ use common::{beam, close, independent_margins, scaled_eye};
 use phs_lmi::design::{DesignOptions, DesignRecord};
 use phs_lmi::feedback::{feedback_constructive, feedback_lmi, AlphaChoice, Corollary2Params};
 use phs_lmi::observer::{observer_lmi, observer_lqe, Corollary1Params, LqeParams};
+use phs_lmi::LmiError;
 
 #[test]
 fn beam_table_i_and_table_ii_lmi_designs_are_certified() {
@@ -43,6 +44,11 @@ fn beam_table_i_and_table_ii_lmi_designs_are_certified() {
         "{m_cl:.6e}"
     );
     eprintln!("beam independent margins: observer {m_obs:.6e}, closed loop {m_cl:.6e}");
+    // The analytic centre does not depend on the backend: these are the margins of the
+    // structured-backend design of configs/timoshenko.toml (configs/baselines.toml,
+    // design.obsf_lmi), to the baselines' default tolerance.
+    assert!(close(m_obs, 0.17338342652449557, 1e-3), "{m_obs:.6e}");
+    assert!(close(m_cl, 0.014469969651448977, 1e-3), "{m_cl:.6e}");
     eprintln!(
         "beam Corollary 2: {:.2} s, {} iterations, ‖K‖_F = {:.3e}, closed-loop margin {:.3e}",
         t_fb,
@@ -61,18 +67,24 @@ fn beam_table_i_and_table_ii_lmi_designs_are_certified() {
     assert_eq!(rec.certificate.feedback, fb.certificate);
     assert_eq!(rec.k, fb.k);
 
-    // Constructive design (no SDP) with the same L: certified or a clear interval error.
-    match feedback_constructive(
+    // Constructive design (no SDP) with the same L: with Table II's Δ box the family
+    // X₁ + αP admits no α (the Δ box alone gives the empty interval [95.8, 84.1]), while the
+    // SDP above is certified.
+    let e = feedback_constructive(
         &plant,
         dc.as_ref(),
         obs.l.as_ref(),
         &pf,
         AlphaChoice::default(),
         &opts,
-    ) {
-        Ok(c) => assert!(c.certificate.pass),
-        Err(e) => assert!(e.to_string().contains("no α satisfies"), "{e}"),
-    }
+    )
+    .unwrap_err();
+    assert!(matches!(e, LmiError::Infeasible { .. }), "{e}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("no α satisfies") && msg.contains("the Δ box gives [9.5822e1, 8.4133e1]"),
+        "{msg}"
+    );
 }
 
 #[test]
