@@ -76,7 +76,7 @@ class SimulationError(Error):
     """A scenario of a config could not be simulated."""
 "#;
 
-/// The names of the exception classes, in [`HIERARCHY`].
+/// The names of the exception classes, in the order of `HIERARCHY`.
 pub const NAMES: [&str; 9] = [
     "Error",
     "ModelError",
