@@ -4,20 +4,13 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use phs_integration_tests::{default_config, small};
+use phs_integration_tests::{default_config, line_of, small};
 use phs_lmi::design::DesignOptions;
 use phs_pipeline::config::{parse_config, with_param};
 use phs_pipeline::design_file::read_designs;
 use phs_pipeline::pipeline::{designs_to_json, Setup};
 use phs_pipeline::runner::sweep_point;
 use phs_pipeline::validate::warnings;
-
-fn line_of(text: &str, needle: &str) -> usize {
-    text.lines()
-        .position(|l| l.contains(needle))
-        .expect("needle present")
-        + 1
-}
 
 #[test]
 fn sweep_point_errors_cite_the_users_file_line_and_the_swept_key() {
@@ -33,7 +26,8 @@ fn sweep_point_errors_cite_the_users_file_line_and_the_swept_key() {
         -1.0,
         &opts,
     )
-    .unwrap_err();
+    .unwrap_err()
+    .to_string();
     let file = base.file.display().to_string();
     let line = line_of(&base.source, "Delta1 = 0.01");
     assert!(
@@ -79,7 +73,9 @@ fn design_files_are_checked_against_the_configs_model() {
         .source
         .replace("Q = [[2, 0, 0, 0]", "Q = [[3, 0, 0, 0]");
     let other = Setup::new(parse_config(&other, Path::new("other.toml")).unwrap()).unwrap();
-    let e = read_designs(&other, &text, "d.json").unwrap_err();
+    let e = read_designs(&other, &text, "d.json")
+        .unwrap_err()
+        .to_string();
     assert!(
         e.starts_with("d.json: designs.lqe_cons.A: differs from the config's model"),
         "{e}"
@@ -87,19 +83,25 @@ fn design_files_are_checked_against_the_configs_model() {
     // Another D_c.
     let other = small().source.replace("Dc = 2.0", "Dc = 3.0");
     let other = Setup::new(parse_config(&other, Path::new("other.toml")).unwrap()).unwrap();
-    let e = read_designs(&other, &text, "d.json").unwrap_err();
+    let e = read_designs(&other, &text, "d.json")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("designs.lqe_cons.Dc: differs"), "{e}");
     // A K of the wrong shape.
     let mut bad = v.clone();
     bad["designs"]["lqe_cons"]["K"] = serde_json::json!([[1.0, 2.0, 3.0]]);
-    let e = read_designs(&setup, &bad.to_string(), "d.json").unwrap_err();
+    let e = read_designs(&setup, &bad.to_string(), "d.json")
+        .unwrap_err()
+        .to_string();
     assert!(
         e.contains("designs.lqe_cons.K: has shape 1×3, the config's model needs 1×4"),
         "{e}"
     );
     // Another model size altogether.
     let mems = Setup::new(default_config("mems")).unwrap();
-    let e = read_designs(&mems, &text, "d.json").unwrap_err();
+    let e = read_designs(&mems, &text, "d.json")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("designs.lqe_cons.A: has shape 4×4"), "{e}");
 }
 

@@ -2,16 +2,9 @@
 
 use std::path::Path;
 
-use phs_integration_tests::{default_config, small};
+use phs_integration_tests::{default_config, line_of, small};
 use phs_pipeline::config::parse_config;
 use phs_pipeline::pipeline::Setup;
-
-fn line_of(text: &str, needle: &str) -> usize {
-    text.lines()
-        .position(|l| l.contains(needle))
-        .expect("needle present")
-        + 1
-}
 
 #[test]
 fn unknown_key_names_file_line_and_allowed_keys() {
@@ -66,7 +59,8 @@ fn semantic_errors_name_the_field_path_and_line() {
     let setup = Setup::new(l).unwrap();
     let e = setup
         .design_observer("lmi", &phs_lmi::design::DesignOptions::default())
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
     let line = line_of(&text, "Lambda1 = { identity = -1e-3 }");
     assert!(e.starts_with(&format!("configs/mems.toml:{line}:")), "{e}");
     assert!(
@@ -88,7 +82,8 @@ fn unknown_output_names_the_known_ones() {
     let setup = Setup::new(l).unwrap();
     let e = setup
         .design_observer("lqe", &phs_lmi::design::DesignOptions::default())
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
     assert!(
         e.contains("observer.lqe.Qbar") && e.contains("unknown output `C_psi`"),
         "{e}"
@@ -102,7 +97,7 @@ fn mems_equilibrium_check_catches_the_table_typo() {
     let base = default_config("mems");
     let text = base.source.replace("y_eq = 2.1654e-7", "y_eq = 2.1654e-8");
     let l = parse_config(&text, Path::new("configs/mems.toml")).unwrap();
-    let e = Setup::new(l).unwrap_err();
+    let e = Setup::new(l).unwrap_err().to_string();
     assert!(
         e.contains("model.mems.expect.y_eq") && e.contains("2.165"),
         "{e}"
@@ -117,7 +112,7 @@ fn missing_matrix_file_is_reported_with_its_path() {
         "Q = { file = \"nope.npy\" }",
     );
     let l = parse_config(&text, Path::new("tests/data/small.toml")).unwrap();
-    let e = Setup::new(l).unwrap_err();
+    let e = Setup::new(l).unwrap_err().to_string();
     assert!(
         e.contains("model.linear.Q") && e.contains("nope.npy"),
         "{e}"
@@ -137,7 +132,8 @@ fn scenario_dt_must_divide_the_recording_interval() {
     let set = phs_pipeline::pipeline::DesignSet::default();
     let e = setup
         .run_scenario(&plant, &set, "feedthrough_lmi", None)
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
     assert!(
         e.contains("simulation.scenarios.feedthrough_lmi.dt") && e.contains("whole multiple"),
         "{e}"
@@ -162,8 +158,14 @@ fn feedback_centering_is_validated_and_used() {
         &["obsf_lmi".into()],
         &phs_lmi::design::DesignOptions::default(),
     )
-    .map(|set| set.designs["obsf_lmi"].clone().err().unwrap_or_default())
-    .unwrap_or_else(|e| e);
+    .map(|set| {
+        set.designs["obsf_lmi"]
+            .clone()
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default()
+    })
+    .unwrap_or_else(|e| e.to_string());
     assert!(
         e.contains("feedback.lmi.centering") && e.contains("max_margin = 2"),
         "{e}"

@@ -1,9 +1,13 @@
 //! Config → design → certificate → simulation, end to end, on small and fast settings.
 
-use phs_integration_tests::{default_config, small};
+use faer::Mat;
+use phs_core::dense::matmul;
+use phs_integration_tests::{
+    assert_certified_margin, closed_loop_check, default_config, error_dynamics, obsf_loop, small,
+};
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::config::{parse_config, with_param};
-use phs_pipeline::pipeline::{matching_residual, Setup};
+use phs_pipeline::config::{parse_config, with_param, ModelConfig};
+use phs_pipeline::pipeline::{matching_residual, PlantModel, Setup};
 
 #[test]
 fn small_linear_config_designs_certifies_and_settles() {
@@ -11,7 +15,11 @@ fn small_linear_config_designs_certifies_and_settles() {
     let set = setup.design_all(&DesignOptions::default());
     for (name, d) in &set.designs {
         let d = d.as_ref().unwrap_or_else(|e| panic!("{name}: {e}"));
-        assert!(d.record.certificate.pass, "{name}: certificate failed");
+        // The certified margins are those of the loops assembled here from the record.
+        let r = &d.record;
+        assert_certified_margin(closed_loop_check(r), &obsf_loop(&r.a, &r.b, &r.c, r));
+        let ed = error_dynamics(&r.a, &r.b, &r.c, &r.dc, &r.l);
+        assert_certified_margin(&r.certificate.observer.error_dynamics, &ed);
         // The matching equation (12), recomputed here from the record.
         let res = matching_residual(&setup, d);
         assert!(res < 1e-8, "{name}: matching residual {res:e}");
@@ -43,18 +51,15 @@ fn small_linear_config_designs_certifies_and_settles() {
 
 #[test]
 fn beam_on_a_coarse_grid_end_to_end() {
-    // The paper's beam tables on a 12-state design model and a 36-state plant, 3 s horizon.
-    let base = default_config("timoshenko");
-    let mut text = base.source.clone();
-    text = text
-        .replace("design_n_d = 10", "design_n_d = 3")
-        .replace("plant_n_d = 100", "plant_n_d = 9");
-    text = text
-        .replace("horizon = 15.0", "horizon = 3.0")
-        .replace("dt = 1e-4", "dt = 1e-3");
-    text = text.replace("record_every = 100", "record_every = 10");
-    let mut loaded = parse_config(&text, &base.file).unwrap();
-    loaded.base_dir = base.base_dir.clone();
+    // The paper's beam tables on a 12-state design model and a 36-state plant, 3 s horizon,
+    // set on the parsed config (a field that does not exist does not compile).
+    let mut loaded = default_config("timoshenko");
+    match &mut loaded.config.model {
+        ModelConfig::Timoshenko(t) => (t.design_n_d, t.plant_n_d) = (3, 9),
+        other => panic!("configs/timoshenko.toml is not a beam: {other:?}"),
+    }
+    let sim = loaded.config.simulation.as_mut().expect("[simulation]");
+    (sim.horizon, sim.dt, sim.record_every) = (3.0, 1e-3, 10);
     let setup = Setup::new(loaded).unwrap();
     assert_eq!(setup.design.phs.n(), 12);
     let set = phs_pipeline::runner::design_for(
@@ -64,21 +69,70 @@ fn beam_on_a_coarse_grid_end_to_end() {
     )
     .unwrap();
     let d = set.designs["obsf_lmi"].as_ref().unwrap();
-    assert!(d.record.certificate.pass);
+    // The certified margins are the spectral abscissae of the loops assembled here from the
+    // record, computed by another eigenvalue routine.
+    let rec = &d.record;
+    assert_certified_margin(
+        closed_loop_check(rec),
+        &obsf_loop(&rec.a, &rec.b, &rec.c, rec),
+    );
+    let ed = error_dynamics(&rec.a, &rec.b, &rec.c, &rec.dc, &rec.l);
+    assert_certified_margin(&rec.certificate.observer.error_dynamics, &ed);
+    // The simulated loop on the 36-state plant is the midpoint map of the loop assembled here
+    // from the plant's matrices and the record, z ← (I − hM/2)⁻¹(I + hM/2) z, sample by sample.
     let plant = setup.plant(None).unwrap();
     assert_eq!(plant.n(), 36);
+    let PlantModel::Linear { outputs, x0, .. } = &plant else {
+        panic!("the beam's plant is linear")
+    };
+    let fine = phs_pipeline::pipeline::discretize_model(&setup.loaded, 9)
+        .unwrap()
+        .expect("a BC-PHS model")
+        .to_linear_phs()
+        .unwrap();
+    let m_plant = obsf_loop(&fine.a(), &fine.b().to_owned(), &fine.c(), rec);
+    let ob = setup.run_scenario(&plant, &set, "obsf_lmi", None).unwrap();
+    let w = ob.trajectory.signal("C_w").unwrap();
+    let row = &outputs["C_w"][0];
+    let nn = m_plant.nrows();
+    let h = 0.5 * ob.dt;
+    let eye = |s: f64| {
+        Mat::from_fn(nn, nn, |i, j| {
+            f64::from(u8::from(i == j)) + s * m_plant[(i, j)]
+        })
+    };
+    let step = matmul(
+        phs_core::dense::inverse("I − hM/2", eye(-h).as_ref())
+            .unwrap()
+            .as_ref(),
+        eye(h).as_ref(),
+    );
+    let mut z: Vec<f64> = x0
+        .iter()
+        .copied()
+        .chain(std::iter::repeat(0.0))
+        .take(nn)
+        .collect();
+    let scale = w.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+    for (k, wk) in w.iter().enumerate() {
+        let w_ref: f64 = row.iter().zip(&z).map(|(r, x)| r * x).sum();
+        assert!(
+            (wk - w_ref).abs() <= 1e-9 * scale,
+            "C_w at sample {k}: simulated {wk:e}, midpoint map {w_ref:e}"
+        );
+        for _ in 0..10 {
+            z = (0..nn)
+                .map(|i| (0..nn).map(|j| step[(i, j)] * z[j]).sum())
+                .collect();
+        }
+    }
+    assert_eq!(w.len(), 301);
+    // The initial tip deflection is the static one of the paper's tip force: 0.01 + 0.01/3.
     let ft = setup
         .run_scenario(&plant, &set, "feedthrough_lqe", None)
         .unwrap();
-    let ob = setup.run_scenario(&plant, &set, "obsf_lmi", None).unwrap();
-    // The initial tip deflection is the static one: C_w x₀ ≈ 0.01 + 0.01/3.
     let w0 = ft.trajectory.signal("C_w").unwrap()[0];
     assert!((w0 - 0.04 / 3.0).abs() < 2e-3, "w(b, 0) = {w0}");
-    // Both loops dissipate: the plant energy decreases.
-    for s in [&ft, &ob] {
-        let h = s.trajectory.signal("H").unwrap();
-        assert!(h[h.len() - 1] < h[0]);
-    }
 }
 
 #[test]
@@ -92,7 +146,9 @@ fn mems_equilibrium_linearization_and_lqe_loop() {
     let obs = setup
         .design_observer("lqe", &DesignOptions::default())
         .unwrap();
-    assert!(obs.gain.certificate.pass);
+    let phs = &setup.design.phs;
+    let ed = error_dynamics(&phs.a(), &phs.b().to_owned(), &c, &setup.dc, &obs.gain.l);
+    assert_certified_margin(&obs.gain.certificate.error_dynamics, &ed);
     let mut set = phs_pipeline::pipeline::DesignSet::default();
     set.observers.insert("lqe".into(), Ok(obs));
     let plant = setup.plant(None).unwrap();
@@ -190,7 +246,9 @@ fn a_saved_design_simulates_exactly_like_a_fresh_one() {
     }
     // A corrupted record is an error naming the design.
     let bad = text.replacen("\"Qc\":[[", "\"Qc\":[[-", 1);
-    let e = phs_pipeline::pipeline::designs_from_json(&bad, "designs.json").unwrap_err();
+    let e = phs_pipeline::pipeline::designs_from_json(&bad, "designs.json")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("designs.json: designs."), "{e}");
 }
 
@@ -203,9 +261,21 @@ fn mems_table_iv_lmi_observer_is_certified() {
     let obs = setup
         .design_observer("lmi", &DesignOptions::default())
         .unwrap();
-    let cert = &obs.gain.certificate;
-    assert!(cert.pass, "{:?}", cert.failures);
-    assert!(cert.error_dynamics.margin > 0.0);
+    // The certified error-dynamics margin is the spectral abscissa of A_D − LC recomputed here
+    // (faer's eigenvalues; the certificate uses LAPACK's): 705 s⁻¹ for Table IV's observer.
+    let phs = &setup.design.phs;
+    let ed = error_dynamics(
+        &phs.a(),
+        &phs.b().to_owned(),
+        &phs.c(),
+        &setup.dc,
+        &obs.gain.l,
+    );
+    let margin = assert_certified_margin(&obs.gain.certificate.error_dynamics, &ed);
+    assert!(
+        (margin / 705.0 - 1.0).abs() < 5e-3,
+        "error-dynamics margin {margin:e}"
+    );
 }
 
 /// Issue 7: on a max-margin objective with an inactive cap (a unique optimum, so both backends
@@ -239,7 +309,8 @@ fn structured_and_clarabel_agree_on_the_max_margin_design() {
         let d = set.designs["obsf_lqe"]
             .as_ref()
             .unwrap_or_else(|e| panic!("{solver:?}: {e}"));
-        assert!(d.record.certificate.pass, "{solver:?}: certificate failed");
+        let r = &d.record;
+        assert_certified_margin(closed_loop_check(r), &obsf_loop(&r.a, &r.b, &r.c, r));
         let want = match solver {
             Solver::Clarabel => "clarabel",
             Solver::Structured => "structured",

@@ -27,22 +27,22 @@ fn first_error(path: &Path) -> Option<String> {
     };
     let setup = match Setup::new(loaded) {
         Ok(s) => s,
-        Err(e) => return Some(e),
+        Err(e) => return Some(e.to_string()),
     };
     let plant = match setup.plant(None) {
         Ok(p) => p,
-        Err(e) => return Some(e),
+        Err(e) => return Some(e.to_string()),
     };
     let opts = DesignOptions::default();
     let set = setup.design_all(&opts);
     for r in set.observers.values() {
         if let Err(e) = r {
-            return Some(e.clone());
+            return Some(e.to_string());
         }
     }
     for r in set.designs.values() {
         if let Err(e) = r {
-            return Some(e.clone());
+            return Some(e.to_string());
         }
     }
     let names: Vec<String> = setup
@@ -54,7 +54,7 @@ fn first_error(path: &Path) -> Option<String> {
         .collect();
     for n in names {
         if let Err(e) = setup.run_scenario(&plant, &set, &n, None) {
-            return Some(e);
+            return Some(e.to_string());
         }
     }
     None
@@ -86,7 +86,8 @@ fn small_setup() -> Setup {
 fn check_design_file(setup: &Setup, path: &Path, expect: &str) -> Result<(), String> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read: {e}"))?;
-    let r: Result<DesignSet, String> = phs_pipeline::design_file::read_designs(setup, &text, &file);
+    let r: Result<DesignSet, String> =
+        phs_pipeline::design_file::read_designs(setup, &text, &file).map_err(|e| e.to_string());
     match r {
         Ok(_) => Err("accepted".into()),
         Err(e) if e.starts_with(&file) && e.contains(expect) => Ok(()),

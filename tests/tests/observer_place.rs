@@ -3,10 +3,13 @@
 
 use std::path::Path;
 
-use phs_integration_tests::{root, small};
+use phs_integration_tests::{
+    assert_certified_margin, closed_loop_check, error_dynamics, obsf_loop, root, small,
+};
 use phs_lmi::design::DesignOptions;
 use phs_pipeline::config::parse_config;
 use phs_pipeline::pipeline::{designs_to_json, Setup};
+use phs_pipeline::PipelineError;
 
 const PLACE: &str = r#"
 [observer.place]
@@ -18,10 +21,9 @@ observer = "place"
 feedback = "lmi"
 "#;
 
-fn setup_with(extra: &str) -> Result<Setup, String> {
+fn setup_with(extra: &str) -> Result<Setup, PipelineError> {
     let text = format!("{}{extra}", small().source);
-    let mut l =
-        parse_config(&text, Path::new("tests/data/small.toml")).map_err(|e| e.to_string())?;
+    let mut l = parse_config(&text, Path::new("tests/data/small.toml"))?;
     l.base_dir = root().join("tests/data");
     Setup::new(l)
 }
@@ -65,7 +67,16 @@ fn place_observer_from_a_config_records_its_poles() {
         js["designs"]["lqe_cons"]["observer_structure"]["kind"],
         "LQE"
     );
-    assert!(d.record.certificate.pass);
+    // The error dynamics A_D − LC have the placed poles: the certified margin is the slowest
+    // pole's distance to the axis, 1, and the margin recomputed here from the record.
+    let r = &d.record;
+    let ed = error_dynamics(&r.a, &r.b, &r.c, &r.dc, &r.l);
+    let margin = assert_certified_margin(&r.certificate.observer.error_dynamics, &ed);
+    assert!(
+        (margin - 1.0).abs() < 1e-9,
+        "error-dynamics margin {margin}"
+    );
+    assert_certified_margin(closed_loop_check(r), &obsf_loop(&r.a, &r.b, &r.c, r));
 }
 
 #[test]
@@ -116,7 +127,8 @@ fn place_errors_name_the_key_and_line() {
                 .design_observer("place", &DesignOptions::default())
                 .unwrap_err(),
             Err(e) => e,
-        };
+        }
+        .to_string();
         assert!(e.contains(want), "{to}: {e}");
         let line = line_of(&text, key_line);
         assert!(

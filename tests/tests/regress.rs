@@ -37,7 +37,7 @@ fn regress_passes_on_its_own_baseline_and_fails_on_a_wrong_one() {
     let opts = DesignOptions::default();
     let measured = regress_measure(&setup, &opts).unwrap();
     let ts = measured["small"]["scenario.obsf_lmi"]["settling_time"]
-        .as_float()
+        .as_f64()
         .unwrap();
     assert!(ts > 0.0);
     // Same definition each run: a second measurement agrees exactly.

@@ -13,6 +13,7 @@ use phs_pipeline::tune::{
     config_fingerprint, evaluate_point, search, Measured, Standing, TuneError, TuneOutcome,
     TuneSpec,
 };
+use phs_pipeline::PipelineError;
 
 /// A mass-spring oscillator `q̇ = p, ṗ = −k q + u` (k = 4, m = 1) under `u = −D_c y`, `y = p`:
 /// the damping is `c = D_c`, and `∫q² dt / q(0)² = 1/(2c) + c/(2k)` (from the Lyapunov equation
@@ -61,7 +62,7 @@ fn oscillator() -> LoadedConfig {
 
 fn run(
     setup: &Setup,
-    observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
+    observers: &BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
     spec: &TuneSpec,
     jobs: usize,
     jsonl: &Path,

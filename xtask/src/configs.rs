@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 use phs_pipeline::io::write_atomic;
 
+use crate::error::{usage, CliError};
 use crate::{BASELINES, EMBEDDED};
 
 /// The embedded files under their exported names (`timoshenko.toml`, …, `baselines.toml`).
@@ -16,7 +17,7 @@ fn files() -> impl Iterator<Item = (&'static str, &'static str)> {
         .map(|(path, text)| (path.rsplit('/').next().unwrap_or(path), *text))
 }
 
-pub(crate) fn cmd_list() -> Result<ExitCode, String> {
+pub(crate) fn cmd_list() -> Result<ExitCode, CliError> {
     for (name, text) in files() {
         println!("{name} ({} bytes)", text.len());
     }
@@ -25,7 +26,7 @@ pub(crate) fn cmd_list() -> Result<ExitCode, String> {
 
 /// Writes every embedded file into `dir` (created if needed). Existing files are left alone
 /// unless `force`: the check runs before anything is written.
-pub(crate) fn cmd_export(dir: &Path, force: bool) -> Result<ExitCode, String> {
+pub(crate) fn cmd_export(dir: &Path, force: bool) -> Result<ExitCode, CliError> {
     if !force {
         let existing: Vec<String> = files()
             .map(|(name, _)| dir.join(name))
@@ -33,10 +34,10 @@ pub(crate) fn cmd_export(dir: &Path, force: bool) -> Result<ExitCode, String> {
             .map(|p| p.display().to_string())
             .collect();
         if !existing.is_empty() {
-            return Err(format!(
+            return Err(usage(format!(
                 "configs export: {} already exist(s); pass --force to overwrite",
                 existing.join(", ")
-            ));
+            )));
         }
     }
     for (name, text) in files() {

@@ -5,9 +5,10 @@ use std::process::ExitCode;
 
 use phs_pipeline::io::write_json;
 
+use crate::error::CliError;
 use crate::{design_options, designs_json, load};
 
-pub(crate) fn cmd_design(config: &Path, out: &Path) -> Result<ExitCode, String> {
+pub(crate) fn cmd_design(config: &Path, out: &Path) -> Result<ExitCode, CliError> {
     let setup = load(config)?;
     let set = setup.design_all(&design_options(None));
     write_json(out, &designs_json(&set))?;

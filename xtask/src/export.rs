@@ -7,21 +7,22 @@ use phs_pipeline::config::load_config;
 use phs_pipeline::io::write_json;
 use phs_pipeline::pipeline::{discretize_model, resolutions, Setup};
 
+use crate::error::{usage, CliError};
 use crate::ModelChoice;
 
 pub(crate) fn cmd_export(
     config: &Path,
     model: ModelChoice,
     out: &Path,
-) -> Result<ExitCode, String> {
-    let loaded = load_config(config).map_err(|e| e.to_string())?;
+) -> Result<ExitCode, CliError> {
+    let loaded = load_config(config)?;
     let v = match resolutions(&loaded) {
         Some((dn, pn)) => {
             let n_d = match model {
                 ModelChoice::Design => dn,
                 ModelChoice::Plant => pn,
             };
-            let d = discretize_model(&loaded, n_d)?.ok_or("not a BC-PHS model")?;
+            let d = discretize_model(&loaded, n_d)?.ok_or_else(|| usage("not a BC-PHS model"))?;
             phs_discretize::export_json(&d)
         }
         None => {
@@ -31,10 +32,10 @@ pub(crate) fn cmd_export(
                     phs_pipeline::config::ModelConfig::Mems(_)
                 )
             {
-                return Err(format!(
+                return Err(usage(format!(
                     "{}: model.mems: the MEMS plant is nonlinear (eq. (15)); only --model design (its linearization, eq. (16)) can be exported",
                     config.display()
-                ));
+                )));
             }
             let setup = Setup::new(loaded)?;
             let p = &setup.design.phs;

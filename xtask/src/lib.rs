@@ -8,6 +8,7 @@
 
 mod configs;
 mod design;
+mod error;
 mod export;
 mod plot;
 mod regress;
@@ -23,6 +24,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use crate::error::{usage, CliError};
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use phs_lmi::design::DesignOptions;
@@ -145,27 +147,8 @@ enum Cmd {
         /// Config file (TOML).
         #[arg(long)]
         config: PathBuf,
-        /// A `[tune.NAME]` of the config (default: its only one); flags override its keys.
-        #[arg(long)]
-        name: Option<String>,
-        /// Dotted path of a parameter (repeatable, one --range each).
-        #[arg(long)]
-        param: Vec<String>,
-        /// Range `lo,hi[,log|linear]` of the --param at the same position (log by default).
-        #[arg(long)]
-        range: Vec<String>,
-        /// Scenario designed and simulated at each evaluation.
-        #[arg(long)]
-        scenario: Option<String>,
-        /// settling_time (default), overshoot, iae or ise.
-        #[arg(long)]
-        objective: Option<String>,
-        /// Constraint such as "overshoot <= 0.1" or "closed_loop_margin >= 0.05" (repeatable).
-        #[arg(long)]
-        constraint: Vec<String>,
-        /// Maximum number of evaluations (default 30 for one parameter, 49 for two).
-        #[arg(long)]
-        budget: Option<usize>,
+        #[command(flatten)]
+        args: tune::TuneArgs,
         /// Worker threads (the result does not depend on it).
         #[arg(long, default_value_t = 1)]
         jobs: usize,
@@ -280,29 +263,10 @@ pub fn run_as(name: &'static str) -> ExitCode {
         Cmd::Slurm(args) => slurm::cmd_slurm(&args),
         Cmd::Tune {
             config,
-            name,
-            param,
-            range,
-            scenario,
-            objective,
-            constraint,
-            budget,
+            args,
             jobs,
             out,
-        } => tune::cmd_tune(
-            &config,
-            tune::TuneArgs {
-                name,
-                param,
-                range,
-                scenario,
-                objective,
-                constraint,
-                budget,
-            },
-            jobs,
-            &out,
-        ),
+        } => tune::cmd_tune(&config, args, jobs, &out),
         Cmd::Regress {
             bless,
             baseline,
@@ -326,30 +290,30 @@ pub fn run_as(name: &'static str) -> ExitCode {
 
 pub(crate) fn with_pool<T: Send>(
     jobs: Option<usize>,
-    f: impl FnOnce() -> Result<T, String> + Send,
-) -> Result<T, String> {
+    f: impl FnOnce() -> Result<T, CliError> + Send,
+) -> Result<T, CliError> {
     let n = jobs.unwrap_or_else(|| {
         std::thread::available_parallelism()
             .map(|n| n.get())
             .unwrap_or(1)
     });
     if n == 0 {
-        return Err("--jobs must be at least 1".into());
+        return Err(usage("--jobs must be at least 1"));
     }
     rayon::ThreadPoolBuilder::new()
         .num_threads(n)
         .build()
-        .map_err(|e| format!("cannot build a pool of {n} threads: {e}"))?
+        .map_err(|e| usage(format!("cannot build a pool of {n} threads: {e}")))?
         .install(f)
 }
 
 /// The embedded configs; files they name (matrix sources) are relative to the current
 /// directory.
-pub(crate) fn embedded() -> Result<Vec<LoadedConfig>, String> {
+pub(crate) fn embedded() -> Result<Vec<LoadedConfig>, CliError> {
     EMBEDDED
         .iter()
         .map(|(p, text)| {
-            let mut l = parse_config(text, Path::new(p)).map_err(|e| e.to_string())?;
+            let mut l = parse_config(text, Path::new(p))?;
             l.base_dir = PathBuf::from(".");
             Ok(l)
         })
@@ -370,12 +334,12 @@ pub(crate) fn design_options(bar: Option<&ProgressBar>) -> DesignOptions {
     }
 }
 
-pub(crate) fn load(path: &Path) -> Result<Setup, String> {
-    let l = load_config(path).map_err(|e| e.to_string())?;
+pub(crate) fn load(path: &Path) -> Result<Setup, CliError> {
+    let l = load_config(path)?;
     for w in phs_pipeline::validate::warnings(&l) {
         eprintln!("{w}");
     }
-    Setup::new(l)
+    Ok(Setup::new(l)?)
 }
 
 pub(crate) fn designs_json(set: &DesignSet) -> serde_json::Value {

@@ -2,6 +2,7 @@
 
 use std::path::Path;
 
+use crate::error::{figure, CliError};
 use plotters::prelude::*;
 
 /// One curve.
@@ -60,21 +61,21 @@ fn range(vals: impl Iterator<Item = f64>, log: bool) -> Option<(f64, f64)> {
 }
 
 /// Renders the figure as an SVG document.
-pub fn render(fig: &Figure<'_>) -> Result<String, String> {
+pub fn render(fig: &Figure<'_>) -> Result<String, CliError> {
     let xr = range(
         fig.curves.iter().flat_map(|c| c.points.iter().map(|p| p.0)),
         fig.log_x,
     )
-    .ok_or_else(|| format!("figure `{}`: no finite data to plot", fig.title))?;
+    .ok_or_else(|| figure(format!("figure `{}`: no finite data to plot", fig.title)))?;
     let yr = range(
         fig.curves.iter().flat_map(|c| c.points.iter().map(|p| p.1)),
         false,
     )
-    .ok_or_else(|| format!("figure `{}`: no finite data to plot", fig.title))?;
+    .ok_or_else(|| figure(format!("figure `{}`: no finite data to plot", fig.title)))?;
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (900, 540)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        root.fill(&WHITE).map_err(figure)?;
         let mut b = ChartBuilder::on(&root);
         b.caption(fig.title, ("sans-serif", 20))
             .margin(12)
@@ -90,7 +91,7 @@ pub fn render(fig: &Figure<'_>) -> Result<String, String> {
                     .y_label_formatter(&|v| format_tick(*v))
                     .x_label_formatter(&|v| format_tick(*v))
                     .draw()
-                    .map_err(|e| e.to_string())?;
+                    .map_err(figure)?;
                 for (i, c) in fig.curves.iter().enumerate() {
                     let color = PALETTE[i % PALETTE.len()];
                     let pts: Vec<(f64, f64)> = c
@@ -101,7 +102,7 @@ pub fn render(fig: &Figure<'_>) -> Result<String, String> {
                         .collect();
                     chart
                         .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
-                        .map_err(|e| e.to_string())?
+                        .map_err(figure)?
                         .label(c.label.clone())
                         .legend(move |(x, y)| {
                             PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
@@ -109,7 +110,7 @@ pub fn render(fig: &Figure<'_>) -> Result<String, String> {
                     if c.markers {
                         chart
                             .draw_series(pts.iter().map(|p| Circle::new(*p, 4, color.filled())))
-                            .map_err(|e| e.to_string())?;
+                            .map_err(figure)?;
                     }
                 }
                 chart
@@ -118,27 +119,27 @@ pub fn render(fig: &Figure<'_>) -> Result<String, String> {
                     .border_style(BLACK)
                     .position(SeriesLabelPosition::UpperRight)
                     .draw()
-                    .map_err(|e| e.to_string())?;
+                    .map_err(figure)?;
             }};
         }
         if fig.log_x {
             draw!(b
                 .build_cartesian_2d((xr.0..xr.1).log_scale(), yr.0..yr.1)
-                .map_err(|e| e.to_string())?);
+                .map_err(figure)?);
         } else {
             draw!(b
                 .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-                .map_err(|e| e.to_string())?);
+                .map_err(figure)?);
         }
-        root.present().map_err(|e| e.to_string())?;
+        root.present().map_err(figure)?;
     }
     Ok(svg)
 }
 
 /// Renders and writes atomically.
-pub fn write(fig: &Figure<'_>, path: &Path) -> Result<(), String> {
+pub fn write(fig: &Figure<'_>, path: &Path) -> Result<(), CliError> {
     let svg = render(fig)?;
-    phs_pipeline::io::write_atomic(path, svg.as_bytes())
+    Ok(phs_pipeline::io::write_atomic(path, svg.as_bytes())?)
 }
 
 /// Marker shape of a [`Scatter`] group.
@@ -183,8 +184,8 @@ pub struct Scatter<'a> {
 }
 
 /// Renders a scatter figure as an SVG document.
-pub fn render_scatter(fig: &Scatter<'_>) -> Result<String, String> {
-    let no_data = || format!("figure `{}`: no finite data to plot", fig.title);
+pub fn render_scatter(fig: &Scatter<'_>) -> Result<String, CliError> {
+    let no_data = || figure(format!("figure `{}`: no finite data to plot", fig.title));
     let all = || fig.groups.iter().flat_map(|g| g.points.iter());
     let xr = range(all().map(|p| p.0), fig.log_x).ok_or_else(no_data)?;
     let yr = range(all().map(|p| p.1), fig.log_y).ok_or_else(no_data)?;
@@ -197,7 +198,7 @@ pub fn render_scatter(fig: &Scatter<'_>) -> Result<String, String> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        root.fill(&WHITE).map_err(figure)?;
         let mut b = ChartBuilder::on(&root);
         b.caption(fig.title, ("sans-serif", 20))
             .margin(12)
@@ -215,7 +216,7 @@ pub fn render_scatter(fig: &Scatter<'_>) -> Result<String, String> {
                     .y_label_formatter(&|v| format_tick(*v))
                     .x_label_formatter(&|v| format_tick(*v))
                     .draw()
-                    .map_err(|e| e.to_string())?;
+                    .map_err(figure)?;
                 for g in &fig.groups {
                     let color = g.color;
                     let pts: Vec<(f64, f64)> = g
@@ -235,7 +236,7 @@ pub fn render_scatter(fig: &Scatter<'_>) -> Result<String, String> {
                     if g.line {
                         chart
                             .draw_series(LineSeries::new(pts.clone(), color.stroke_width(1)))
-                            .map_err(|e| e.to_string())?;
+                            .map_err(figure)?;
                     }
                     let shape = g.shape;
                     let series = chart
@@ -252,7 +253,7 @@ pub fn render_scatter(fig: &Scatter<'_>) -> Result<String, String> {
                                 }
                             },
                         ))
-                        .map_err(|e| e.to_string())?;
+                        .map_err(figure)?;
                     series.label(g.label.clone()).legend(
                         move |(x, y)| -> DynElement<'static, SVGBackend, (i32, i32)> {
                             match shape {
@@ -275,32 +276,32 @@ pub fn render_scatter(fig: &Scatter<'_>) -> Result<String, String> {
                     .border_style(BLACK)
                     .position(SeriesLabelPosition::UpperRight)
                     .draw()
-                    .map_err(|e| e.to_string())?;
+                    .map_err(figure)?;
             }};
         }
         match (fig.log_x, fig.log_y) {
             (true, true) => draw!(b
                 .build_cartesian_2d((xr.0..xr.1).log_scale(), (yr.0..yr.1).log_scale())
-                .map_err(|e| e.to_string())?),
+                .map_err(figure)?),
             (true, false) => draw!(b
                 .build_cartesian_2d((xr.0..xr.1).log_scale(), yr.0..yr.1)
-                .map_err(|e| e.to_string())?),
+                .map_err(figure)?),
             (false, true) => draw!(b
                 .build_cartesian_2d(xr.0..xr.1, (yr.0..yr.1).log_scale())
-                .map_err(|e| e.to_string())?),
+                .map_err(figure)?),
             (false, false) => draw!(b
                 .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-                .map_err(|e| e.to_string())?),
+                .map_err(figure)?),
         }
-        root.present().map_err(|e| e.to_string())?;
+        root.present().map_err(figure)?;
     }
     Ok(svg)
 }
 
 /// Renders a scatter figure and writes it atomically.
-pub fn write_scatter(fig: &Scatter<'_>, path: &Path) -> Result<(), String> {
+pub fn write_scatter(fig: &Scatter<'_>, path: &Path) -> Result<(), CliError> {
     let svg = render_scatter(fig)?;
-    phs_pipeline::io::write_atomic(path, svg.as_bytes())
+    Ok(phs_pipeline::io::write_atomic(path, svg.as_bytes())?)
 }
 
 fn format_tick(v: f64) -> String {

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
+use crate::error::{usage, CliError};
 use crate::{design_options, embedded, BASELINES};
 use phs_pipeline::config::{load_config, LoadedConfig};
 use phs_pipeline::io::write_atomic;
@@ -89,7 +90,7 @@ fn baseline_source(
     bless: bool,
     baseline: Option<&Path>,
     configs: &[PathBuf],
-) -> Result<BaselineSource, String> {
+) -> Result<BaselineSource, CliError> {
     if let Some(b) = baseline {
         return Ok(BaselineSource::File(b.to_path_buf()));
     }
@@ -104,29 +105,30 @@ fn baseline_source(
     if checkout.is_file() {
         Ok(BaselineSource::File(checkout))
     } else {
-        Err(format!(
+        Err(usage(format!(
             "regress --bless: the embedded baseline cannot be rewritten and there is no {} \
              in the current directory; give the file to write with --baseline FILE",
             BASELINES.0
-        ))
+        )))
     }
 }
 
-fn load_baselines(src: &BaselineSource) -> Result<Baselines, String> {
-    match src {
-        BaselineSource::File(p) => Baselines::load(p),
+fn load_baselines(src: &BaselineSource) -> Result<Baselines, CliError> {
+    let b = match src {
+        BaselineSource::File(p) => Baselines::load(p)?,
         BaselineSource::Embedded => Baselines::parse(
             BASELINES.1,
             Path::new(&format!("{} (embedded)", BASELINES.0)),
-        ),
-    }
+        )?,
+    };
+    Ok(b)
 }
 
 pub(crate) fn cmd_regress(
     bless: bool,
     baseline: Option<&Path>,
     configs: &[PathBuf],
-) -> Result<ExitCode, String> {
+) -> Result<ExitCode, CliError> {
     let src = baseline_source(bless, baseline, configs)?;
     let shown = match &src {
         BaselineSource::File(p) => p.display().to_string(),
@@ -137,7 +139,7 @@ pub(crate) fn cmd_regress(
     } else {
         configs
             .iter()
-            .map(|c| load_config(c).map_err(|e| e.to_string()))
+            .map(|c| load_config(c).map_err(CliError::from))
             .collect::<Result<_, _>>()?
     };
     let t0 = Instant::now();
@@ -145,8 +147,12 @@ pub(crate) fn cmd_regress(
     for l in loaded {
         let name = l.file.display().to_string();
         let setup = Setup::new(l)?;
-        let m =
-            regress_measure(&setup, &design_options(None)).map_err(|e| format!("{name}: {e}"))?;
+        let m = regress_measure(&setup, &design_options(None)).map_err(|source| {
+            CliError::InConfig {
+                name: name.clone(),
+                source,
+            }
+        })?;
         measured.extend(m);
     }
     println!(
@@ -156,7 +162,7 @@ pub(crate) fn cmd_regress(
     );
     if bless {
         let BaselineSource::File(path) = &src else {
-            return Err("regress --bless needs a baseline file".into());
+            return Err(usage("regress --bless needs a baseline file"));
         };
         let tolerances = Baselines::load(path)
             .map(|b| b.tolerances)

@@ -8,7 +8,9 @@ use phs_pipeline::config::FigureKind;
 use phs_pipeline::pipeline::{design_metrics, DesignSet, Setup, SimOutcome};
 use phs_pipeline::sweep::SweepRecord;
 
+use crate::error::CliError;
 use crate::plot::{self, Curve, Figure};
+use phs_pipeline::PipelineError;
 
 /// Everything measured for one config.
 pub struct ConfigReport {
@@ -19,7 +21,7 @@ pub struct ConfigReport {
     /// Designs.
     pub set: DesignSet,
     /// Scenario simulations.
-    pub sims: BTreeMap<String, Result<SimOutcome, String>>,
+    pub sims: BTreeMap<String, Result<SimOutcome, PipelineError>>,
     /// Sweeps.
     pub sweeps: BTreeMap<String, Vec<SweepRecord>>,
     /// Written figures.
@@ -59,10 +61,10 @@ fn sig(v: f64) -> String {
 /// Figures of one config (as listed in its `[figures]`).
 pub fn figures(
     setup: &Setup,
-    sims: &BTreeMap<String, Result<SimOutcome, String>>,
+    sims: &BTreeMap<String, Result<SimOutcome, PipelineError>>,
     sweeps: &BTreeMap<String, Vec<SweepRecord>>,
     dir: &Path,
-) -> Result<Vec<PathBuf>, String> {
+) -> Result<Vec<PathBuf>, CliError> {
     let cfg = &setup.loaded.config;
     let mut out = Vec::new();
     let settle_signal = cfg
@@ -262,7 +264,7 @@ pub fn sweep_figures(
     ts: f64,
     x_label: &str,
     signal: &str,
-) -> Result<(), String> {
+) -> Result<(), CliError> {
     let t1 = format!("{cfg}: {signal} for each {label}");
     if let Some(f) = family(&t1, x_label, signal, recs, ts) {
         plot::write(&f, &dir.join(format!("{stem}_family.svg")))?;
@@ -314,131 +316,9 @@ pub fn summary_markdown(reports: &[ConfigReport]) -> String {
     );
     for r in reports {
         let _ = writeln!(s, "## {} (`{}`)\n", r.name, r.file);
-        let _ = writeln!(s, "### Designs\n");
-        let _ = writeln!(s, "| design | observer | certificate | error-dynamics margin | closed-loop margin | min relative bound margin | ‖K‖ | relax t (certified) | solver status |");
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
-        let mut notes = Vec::new();
-        for (name, d) in &r.set.designs {
-            match d {
-                Ok(d) => {
-                    let m = design_metrics(d);
-                    let cl = d
-                        .record
-                        .certificate
-                        .feedback
-                        .hurwitz
-                        .iter()
-                        .find(|h| h.name.to_lowercase().contains("closed"))
-                        .map(|h| h.margin);
-                    let _ = writeln!(
-                        s,
-                        "| {name} | {} | {} | {} | {} | {} | {} | {} | {:?} |",
-                        d.record.certificate.observer.method,
-                        if d.record.certificate.pass {
-                            "pass"
-                        } else {
-                            "FAIL"
-                        },
-                        cell(m.get("margin.error_dynamics").copied()),
-                        cell(cl),
-                        cell(m.get("margin.min_relative_bound").copied()),
-                        cell(m.get("norm_K").copied()),
-                        d.relax
-                            .map(|x| format!("{:.4} (SDP estimate {:.4})", x.t_used, x.t_max))
-                            .unwrap_or_else(|| "—".into()),
-                        d.record.solver.status,
-                    );
-                }
-                Err(e) => {
-                    let _ = writeln!(
-                        s,
-                        "| {name} | — | **failed** (below) | — | — | — | — | — | — |"
-                    );
-                    notes.push(format!(
-                        "- `{name}` failed: {}",
-                        without_seconds(e).replace('\n', " ")
-                    ));
-                }
-            }
-        }
-        if !notes.is_empty() {
-            let _ = writeln!(s, "\n{}", notes.join("\n"));
-        }
-        let _ = writeln!(
-            s,
-            "\nObserver solves: {}\n",
-            r.set
-                .observers
-                .iter()
-                .map(|(k, o)| match o {
-                    Ok(o) => format!(
-                        "`{k}` {} (margin of A_D − LC: {})",
-                        o.gain.method,
-                        sig(o.gain.certificate.error_dynamics.margin)
-                    ),
-                    Err(e) => format!("`{k}` failed: {e}"),
-                })
-                .collect::<Vec<_>>()
-                .join("; ")
-        );
-        let _ = writeln!(s, "### Closed-loop simulations\n");
-        let _ = writeln!(
-            s,
-            "| scenario | horizon [s] | dt [s] | result | settling time [s] | overshoot |"
-        );
-        let _ = writeln!(s, "|---|---|---|---|---|---|");
-        for (name, sim) in &r.sims {
-            match sim {
-                Ok(x) => {
-                    let _ = writeln!(
-                        s,
-                        "| {name} | {} | {} | {} | {} | {} |",
-                        sig(x.horizon),
-                        sig(x.dt),
-                        settling_text(x),
-                        cell(x.metrics.settling.time()),
-                        x.metrics
-                            .overshoot_fraction
-                            .map(|o| format!("{:.1} %", 100.0 * o))
-                            .unwrap_or_else(|| "—".into()),
-                    );
-                }
-                Err(e) => {
-                    let _ = writeln!(s, "| {name} | — | — | **not run**: {} | — | — |", short(e));
-                }
-            }
-        }
-        for (sn, recs) in &r.sweeps {
-            let _ = writeln!(s, "\n### Sweep `{sn}`\n");
-            let _ = writeln!(s, "| value | settling time [s] | overshoot | relax t |");
-            let _ = writeln!(s, "|---|---|---|---|");
-            for rec in recs {
-                match (&rec.result, &rec.error) {
-                    (Some(v), _) => {
-                        let st = v["settling_time"].as_f64();
-                        let ov = v["metrics"]["overshoot"].as_f64();
-                        let t = v["relax"]["t_used"].as_f64();
-                        let _ = writeln!(
-                            s,
-                            "| {} | {} | {} | {} |",
-                            sig(rec.value),
-                            st.map(sig).unwrap_or_else(|| "not settled".into()),
-                            ov.map(|o| format!("{:.1} %", 100.0 * o))
-                                .unwrap_or_else(|| "—".into()),
-                            cell(t),
-                        );
-                    }
-                    (None, e) => {
-                        let _ = writeln!(
-                            s,
-                            "| {} | **failed**: {} | — | — |",
-                            sig(rec.value),
-                            short(&e.clone().unwrap_or_default()),
-                        );
-                    }
-                }
-            }
-        }
+        designs_section(&mut s, r);
+        simulations_section(&mut s, r);
+        sweeps_section(&mut s, r);
         if !r.figures.is_empty() {
             let _ = writeln!(
                 s,
@@ -452,6 +332,148 @@ pub fn summary_markdown(reports: &[ConfigReport]) -> String {
         }
     }
     s
+}
+
+/// The designs of a config: certificate margins, ‖K‖, relax scaling, solver status; failures
+/// below the table; the observer solves.
+fn designs_section(s: &mut String, r: &ConfigReport) {
+    let _ = writeln!(s, "### Designs\n");
+    let _ = writeln!(s, "| design | observer | certificate | error-dynamics margin | closed-loop margin | min relative bound margin | ‖K‖ | relax t (certified) | solver status |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    let mut notes = Vec::new();
+    for (name, d) in &r.set.designs {
+        match d {
+            Ok(d) => {
+                let m = design_metrics(d);
+                let cl = d
+                    .record
+                    .certificate
+                    .feedback
+                    .hurwitz
+                    .iter()
+                    .find(|h| h.name.to_lowercase().contains("closed"))
+                    .map(|h| h.margin);
+                let _ = writeln!(
+                    s,
+                    "| {name} | {} | {} | {} | {} | {} | {} | {} | {:?} |",
+                    d.record.certificate.observer.method,
+                    if d.record.certificate.pass {
+                        "pass"
+                    } else {
+                        "FAIL"
+                    },
+                    cell(m.get("margin.error_dynamics").copied()),
+                    cell(cl),
+                    cell(m.get("margin.min_relative_bound").copied()),
+                    cell(m.get("norm_K").copied()),
+                    d.relax
+                        .map(|x| format!("{:.4} (SDP estimate {:.4})", x.t_used, x.t_max))
+                        .unwrap_or_else(|| "—".into()),
+                    d.record.solver.status,
+                );
+            }
+            Err(e) => {
+                let _ = writeln!(
+                    s,
+                    "| {name} | — | **failed** (below) | — | — | — | — | — | — |"
+                );
+                notes.push(format!(
+                    "- `{name}` failed: {}",
+                    without_seconds(&e.to_string()).replace('\n', " ")
+                ));
+            }
+        }
+    }
+    if !notes.is_empty() {
+        let _ = writeln!(s, "\n{}", notes.join("\n"));
+    }
+    let _ = writeln!(
+        s,
+        "\nObserver solves: {}\n",
+        r.set
+            .observers
+            .iter()
+            .map(|(k, o)| match o {
+                Ok(o) => format!(
+                    "`{k}` {} (margin of A_D − LC: {})",
+                    o.gain.method,
+                    sig(o.gain.certificate.error_dynamics.margin)
+                ),
+                Err(e) => format!("`{k}` failed: {e}"),
+            })
+            .collect::<Vec<_>>()
+            .join("; ")
+    );
+}
+
+/// The simulated scenarios of a config: settling time and overshoot.
+fn simulations_section(s: &mut String, r: &ConfigReport) {
+    let _ = writeln!(s, "### Closed-loop simulations\n");
+    let _ = writeln!(
+        s,
+        "| scenario | horizon [s] | dt [s] | result | settling time [s] | overshoot |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    for (name, sim) in &r.sims {
+        match sim {
+            Ok(x) => {
+                let _ = writeln!(
+                    s,
+                    "| {name} | {} | {} | {} | {} | {} |",
+                    sig(x.horizon),
+                    sig(x.dt),
+                    settling_text(x),
+                    cell(x.metrics.settling.time()),
+                    x.metrics
+                        .overshoot_fraction
+                        .map(|o| format!("{:.1} %", 100.0 * o))
+                        .unwrap_or_else(|| "—".into()),
+                );
+            }
+            Err(e) => {
+                let _ = writeln!(
+                    s,
+                    "| {name} | — | — | **not run**: {} | — | — |",
+                    short(&e.to_string())
+                );
+            }
+        }
+    }
+}
+
+/// The sweeps of a config, one table each.
+fn sweeps_section(s: &mut String, r: &ConfigReport) {
+    for (sn, recs) in &r.sweeps {
+        let _ = writeln!(s, "\n### Sweep `{sn}`\n");
+        let _ = writeln!(s, "| value | settling time [s] | overshoot | relax t |");
+        let _ = writeln!(s, "|---|---|---|---|");
+        for rec in recs {
+            match (&rec.result, &rec.error) {
+                (Some(v), _) => {
+                    let st = v["settling_time"].as_f64();
+                    let ov = v["metrics"]["overshoot"].as_f64();
+                    let t = v["relax"]["t_used"].as_f64();
+                    let _ = writeln!(
+                        s,
+                        "| {} | {} | {} | {} |",
+                        sig(rec.value),
+                        st.map(sig).unwrap_or_else(|| "not settled".into()),
+                        ov.map(|o| format!("{:.1} %", 100.0 * o))
+                            .unwrap_or_else(|| "—".into()),
+                        cell(t),
+                    );
+                }
+                (None, e) => {
+                    let _ = writeln!(
+                        s,
+                        "| {} | **failed**: {} | — | — |",
+                        sig(rec.value),
+                        short(&e.clone().unwrap_or_default()),
+                    );
+                }
+            }
+        }
+    }
 }
 
 /// The timings of a run (untracked: they change on every run): total wall, thread count, and
@@ -525,7 +547,7 @@ pub fn summary_table(reports: &[ConfigReport]) -> String {
                     );
                 }
                 Err(e) => {
-                    let short: String = e.chars().take(110).collect();
+                    let short: String = e.to_string().chars().take(110).collect();
                     let _ = writeln!(
                         s,
                         "{:<12} {:<22} {:<10} not run: {short}…",

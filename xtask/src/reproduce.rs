@@ -9,13 +9,15 @@ use phs_pipeline::io::write_atomic;
 use phs_pipeline::io::write_json;
 use phs_pipeline::pipeline::{Setup, SimOutcome};
 
+use crate::error::CliError;
 use crate::simulate::write_scenario;
 use crate::sweep::{sweep_into, write_sweep_csv};
 use crate::{design_options, designs_json, embedded, progress, report, tune};
 use phs_pipeline::grid::{config_hash, SweepSpace};
 use phs_pipeline::sweep::SweepPlan;
+use phs_pipeline::PipelineError;
 
-pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
+pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, CliError> {
     let t_all = Instant::now();
     let configs = embedded()?;
     let jobs = rayon::current_num_threads();
@@ -54,7 +56,7 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
             .map(|s| s.scenarios.keys().cloned().collect())
             .unwrap_or_default();
         use rayon::prelude::*;
-        let sims: BTreeMap<String, Result<SimOutcome, String>> = names
+        let sims: BTreeMap<String, Result<SimOutcome, PipelineError>> = names
             .par_iter()
             .map(|n| {
                 let r = setup.run_scenario(&plant, &set, n, None);

@@ -7,16 +7,21 @@ use phs_pipeline::io::{write_atomic, write_json};
 use phs_pipeline::pipeline::{DesignSet, Setup, SimOutcome};
 use phs_pipeline::runner::{design_for, sim_metrics};
 
+use crate::error::CliError;
 use crate::{design_options, load, report};
+use phs_pipeline::PipelineError;
 
 /// Rebuilds a design set from a `design --out` file, checked against the config's model.
-pub(crate) fn set_from_file(setup: &Setup, path: &Path) -> Result<DesignSet, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    phs_pipeline::design_file::read_designs(setup, &text, &path.display().to_string())
+pub(crate) fn set_from_file(setup: &Setup, path: &Path) -> Result<DesignSet, CliError> {
+    let text = std::fs::read_to_string(path).map_err(|e| PipelineError::io("read", path, e))?;
+    Ok(phs_pipeline::design_file::read_designs(
+        setup,
+        &text,
+        &path.display().to_string(),
+    )?)
 }
 
-pub(crate) fn write_scenario(dir: &Path, name: &str, sim: &SimOutcome) -> Result<(), String> {
+pub(crate) fn write_scenario(dir: &Path, name: &str, sim: &SimOutcome) -> Result<(), CliError> {
     write_atomic(
         &dir.join(format!("{name}.csv")),
         sim.trajectory.to_csv().as_bytes(),
@@ -29,7 +34,7 @@ pub(crate) fn write_scenario(dir: &Path, name: &str, sim: &SimOutcome) -> Result
         "dt": sim.dt,
         "sim_seconds": sim.seconds,
     });
-    write_json(&dir.join(format!("{name}.metrics.json")), &v)
+    Ok(write_json(&dir.join(format!("{name}.metrics.json")), &v)?)
 }
 
 pub(crate) fn cmd_simulate(
@@ -37,13 +42,14 @@ pub(crate) fn cmd_simulate(
     design: Option<&Path>,
     out: &Path,
     only: &[String],
-) -> Result<ExitCode, String> {
+) -> Result<ExitCode, CliError> {
     let setup = load(config)?;
     let sim = setup.loaded.config.simulation.as_ref().ok_or_else(|| {
-        setup
-            .loaded
-            .error("simulation", "the config has no [simulation] table")
-            .to_string()
+        CliError::from(
+            setup
+                .loaded
+                .error("simulation", "the config has no [simulation] table"),
+        )
     })?;
     let names: Vec<String> = if only.is_empty() {
         sim.scenarios.keys().cloned().collect()

@@ -14,6 +14,7 @@ use clap::Args;
 use phs_pipeline::grid::SweepSpace;
 use phs_pipeline::io::write_atomic;
 
+use crate::error::{slurm, CliError};
 use crate::load;
 
 /// `cargo xtask slurm`.
@@ -61,7 +62,7 @@ struct Job {
     xtask: PathBuf,
 }
 
-pub(crate) fn cmd_slurm(a: &SlurmArgs) -> Result<ExitCode, String> {
+pub(crate) fn cmd_slurm(a: &SlurmArgs) -> Result<ExitCode, CliError> {
     let job = check(a)?;
     let dir = job.out.join("slurm");
     let array = dir.join(format!("{}.array.sbatch", job.name));
@@ -80,8 +81,11 @@ pub(crate) fn cmd_slurm(a: &SlurmArgs) -> Result<ExitCode, String> {
     if a.submit {
         let id = sbatch(&[], &array)?;
         println!("submitted array job {id} ({} tasks)", a.array);
-        let mid = sbatch(&[format!("--dependency=afterok:{id}")], &merge)
-            .map_err(|e| format!("{e} (the array job {id} is submitted; merge by hand later)"))?;
+        let mid = sbatch(&[format!("--dependency=afterok:{id}")], &merge).map_err(|e| {
+            slurm(format!(
+                "{e} (the array job {id} is submitted; merge by hand later)"
+            ))
+        })?;
         println!("submitted merge job {mid} (runs after {id} succeeds)");
         println!("array_job_id={id}");
         println!("merge_job_id={mid}");
@@ -90,32 +94,34 @@ pub(crate) fn cmd_slurm(a: &SlurmArgs) -> Result<ExitCode, String> {
 }
 
 /// Validates the arguments against the config before anything is written.
-fn check(a: &SlurmArgs) -> Result<Job, String> {
+fn check(a: &SlurmArgs) -> Result<Job, CliError> {
     let setup = load(&a.config)?;
     let space = SweepSpace::of_config(&setup.loaded, &a.name)?;
     if a.array == 0 {
-        return Err("--array must be at least 1".into());
+        return Err(slurm("--array must be at least 1"));
     }
     if a.array > space.len() {
-        return Err(format!(
+        return Err(slurm(format!(
             "--array {} exceeds the {} point(s) of sweep `{}`: some tasks would have nothing to do",
             a.array,
             space.len(),
             a.name
-        ));
+        )));
     }
     if a.cpus_per_task == 0 {
-        return Err("--cpus-per-task must be at least 1".into());
+        return Err(slurm("--cpus-per-task must be at least 1"));
     }
     let xtask = match &a.xtask {
         Some(p) => p.clone(),
-        None => std::env::current_exe().map_err(|e| format!("cannot locate this binary: {e}"))?,
+        None => {
+            std::env::current_exe().map_err(|e| slurm(format!("cannot locate this binary: {e}")))?
+        }
     };
     let config = absolute(&a.config)?;
     let out = absolute(&a.out)?;
     let xtask = absolute(&xtask)?;
     if !xtask.is_file() {
-        return Err(format!("--xtask {}: no such file", xtask.display()));
+        return Err(slurm(format!("--xtask {}: no such file", xtask.display())));
     }
     Ok(Job {
         name: a.name.clone(),
@@ -127,8 +133,8 @@ fn check(a: &SlurmArgs) -> Result<Job, String> {
     })
 }
 
-fn absolute(p: &Path) -> Result<PathBuf, String> {
-    std::path::absolute(p).map_err(|e| format!("{}: {e}", p.display()))
+fn absolute(p: &Path) -> Result<PathBuf, CliError> {
+    std::path::absolute(p).map_err(|e| slurm(format!("{}: {e}", p.display())))
 }
 
 /// The `#SBATCH` lines shared by both scripts.
@@ -200,29 +206,29 @@ fn sh_quote(p: &Path) -> String {
     format!("'{}'", p.display().to_string().replace('\'', r"'\''"))
 }
 
-fn write_script(path: &Path, text: &str) -> Result<(), String> {
+fn write_script(path: &Path, text: &str) -> Result<(), CliError> {
     write_atomic(path, text.as_bytes())?;
     use std::os::unix::fs::PermissionsExt;
     std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755))
-        .map_err(|e| format!("cannot make {} executable: {e}", path.display()))
+        .map_err(|e| slurm(format!("cannot make {} executable: {e}", path.display())))
 }
 
 /// `sbatch --parsable ARGS SCRIPT`; returns the job id.
-fn sbatch(args: &[String], script: &Path) -> Result<String, String> {
+fn sbatch(args: &[String], script: &Path) -> Result<String, CliError> {
     let out = Command::new("sbatch")
         .arg("--parsable")
         .args(args)
         .arg(script)
         .output()
-        .map_err(|e| format!("cannot run sbatch (is Slurm installed?): {e}"))?;
+        .map_err(|e| slurm(format!("cannot run sbatch (is Slurm installed?): {e}")))?;
     let stdout = String::from_utf8_lossy(&out.stdout);
     if !out.status.success() {
-        return Err(format!(
+        return Err(slurm(format!(
             "sbatch {} failed ({}): {}",
             script.display(),
             out.status,
             String::from_utf8_lossy(&out.stderr).trim()
-        ));
+        )));
     }
     // `--parsable` prints `ID` or `ID;CLUSTER`.
     let id = stdout
@@ -232,7 +238,10 @@ fn sbatch(args: &[String], script: &Path) -> Result<String, String> {
         .unwrap_or_default()
         .to_string();
     if id.is_empty() || !id.chars().all(|c| c.is_ascii_digit()) {
-        return Err(format!("sbatch printed no job id: `{}`", stdout.trim()));
+        return Err(slurm(format!(
+            "sbatch printed no job id: `{}`",
+            stdout.trim()
+        )));
     }
     Ok(id)
 }

@@ -11,14 +11,16 @@ use std::time::Instant;
 use clap::Subcommand;
 use indicatif::ProgressBar;
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::grid::{config_hash, describe_point, SweepSpace};
+use phs_pipeline::grid::{config_hash, describe_point, SweepRequest};
 use phs_pipeline::io::{write_atomic, write_json};
 use phs_pipeline::pipeline::{ObserverOutcome, Setup};
 use phs_pipeline::runner::sweep_point_at;
 use phs_pipeline::shard::{merge_dir, Shard, ShardManifest};
 use phs_pipeline::sweep::{parse_values, run_plan, SweepPlan, SweepRecord};
 
+use crate::error::{usage, CliError};
 use crate::{load, progress, report};
+use phs_pipeline::PipelineError;
 
 /// `sweep merge`.
 #[derive(Subcommand)]
@@ -40,13 +42,13 @@ pub(crate) enum SweepAction {
 /// Runs a sweep plan into `jsonl`; returns its records.
 pub(crate) fn sweep_into(
     setup: &Setup,
-    observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
+    observers: &BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
     scenario: &str,
     plan: &SweepPlan,
     jobs: usize,
     jsonl: &Path,
     pb: &ProgressBar,
-) -> Result<Vec<SweepRecord>, String> {
+) -> Result<Vec<SweepRecord>, CliError> {
     let opts = DesignOptions::default();
     let base_done = pb.position();
     let space = plan.space;
@@ -69,7 +71,7 @@ pub(crate) fn sweep_into(
 
 /// The summary CSV: one row per point (`index,value,…` for one parameter, `index,PATH…,…` for
 /// several).
-pub(crate) fn write_sweep_csv(path: &Path, records: &[SweepRecord]) -> Result<(), String> {
+pub(crate) fn write_sweep_csv(path: &Path, records: &[SweepRecord]) -> Result<(), CliError> {
     let params: Vec<String> = match records.first() {
         Some(r) if r.point.len() > 1 => r.point.iter().map(|(p, _)| p.clone()).collect(),
         _ => vec!["value".into()],
@@ -113,115 +115,13 @@ pub(crate) fn write_sweep_csv(path: &Path, records: &[SweepRecord]) -> Result<()
             e
         ));
     }
-    write_atomic(path, s.as_bytes())
-}
-
-/// What a sweep is, resolved from the command line and the config.
-struct Resolved {
-    space: SweepSpace,
-    scenario: String,
-    label: String,
-    slug: String,
-}
-
-fn resolve(
-    setup: &Setup,
-    param: Option<String>,
-    values: Option<String>,
-    name: Option<String>,
-    scenario: Option<String>,
-) -> Result<Resolved, String> {
-    let cfg = &setup.loaded.config;
-    let name = match name {
-        Some(n) if !cfg.sweep.contains_key(&n) => {
-            return Err(setup
-                .loaded
-                .error(
-                    "sweep",
-                    format!(
-                        "no sweep `{n}`; defined: {}",
-                        cfg.sweep.keys().cloned().collect::<Vec<_>>().join(", ")
-                    ),
-                )
-                .to_string())
-        }
-        Some(n) => Some(n),
-        None if cfg.sweep.len() == 1 => cfg.sweep.keys().next().cloned(),
-        None => None,
-    };
-    let sw = name.as_ref().and_then(|n| cfg.sweep.get(n));
-    let space = space_of(setup, param, values, name.as_deref())?;
-    finish(
-        setup,
-        space,
-        sw,
-        scenario,
-        name.as_deref().unwrap_or("sweep"),
-    )
-}
-
-/// The points: `--param`/`--values` (each defaulting to the named sweep's), else the sweep's
-/// `param`/`values`, `grid` or `points`.
-fn space_of(
-    setup: &Setup,
-    param: Option<String>,
-    values: Option<String>,
-    name: Option<&str>,
-) -> Result<SweepSpace, String> {
-    let sw = name.and_then(|n| setup.loaded.config.sweep.get(n));
-    let space = match (param, values) {
-        (None, None) => match name {
-            Some(n) => return SweepSpace::of_config(&setup.loaded, n),
-            None => {
-                return Err("--param is required (the config has no single [sweep.NAME])".into())
-            }
-        },
-        (Some(p), Some(v)) => SweepSpace::single(&p, &parse_values(&v)?),
-        (Some(p), None) => match sw {
-            Some(s) if !s.values.is_empty() => SweepSpace::single(&p, &s.values),
-            _ => return Err("--values is required".into()),
-        },
-        (None, Some(v)) => match sw.and_then(|s| s.param.clone()) {
-            Some(p) => SweepSpace::single(&p, &parse_values(&v)?),
-            None => {
-                return Err("--param is required (the sweep has no `param`)".into());
-            }
-        },
-    };
-    space.map_err(|e| e.to_string())
-}
-
-fn finish(
-    setup: &Setup,
-    space: SweepSpace,
-    sw: Option<&phs_pipeline::config::SweepConfig>,
-    scenario: Option<String>,
-    name: &str,
-) -> Result<Resolved, String> {
-    let scenario = scenario
-        .or_else(|| sw.map(|s| s.scenario.clone()))
-        .ok_or("--scenario is required (the config has no single [sweep.NAME])")?;
-    // A wrong parameter path fails once, before any point runs.
-    let mut probe = setup.loaded.clone();
-    for (p, v) in space.identity(0) {
-        probe = phs_pipeline::config::with_param(&probe, &p, v).map_err(|e| e.to_string())?;
-    }
-    let label = sw
-        .and_then(|s| s.label.clone())
-        .unwrap_or_else(|| space.params.join(", "));
-    let slug = space.slug(name);
-    Ok(Resolved {
-        space,
-        scenario,
-        label,
-        slug,
-    })
+    Ok(write_atomic(path, s.as_bytes())?)
 }
 
 /// The shard to run: `--shard K/N`, else the Slurm array task's, else none.
-fn shard_of(spec: Option<&str>) -> Result<Option<Shard>, String> {
+fn shard_of(spec: Option<&str>) -> Result<Option<Shard>, CliError> {
     if let Some(s) = spec {
-        return Shard::parse(s).map(Some).map_err(|e| e.to_string());
+        return Ok(Some(Shard::parse(s)?));
     }
     match Shard::from_slurm(|v| std::env::var(v).ok()) {
         Some(Ok(s)) => {
@@ -231,7 +131,7 @@ fn shard_of(spec: Option<&str>) -> Result<Option<Shard>, String> {
             );
             Ok(Some(s))
         }
-        Some(Err(e)) => Err(e.to_string()),
+        Some(Err(e)) => Err(e.into()),
         None => Ok(None),
     }
 }
@@ -246,10 +146,17 @@ pub(crate) fn cmd_sweep(
     jobs: usize,
     out: &Path,
     shard: Option<&str>,
-) -> Result<ExitCode, String> {
+) -> Result<ExitCode, CliError> {
     let setup = load(config)?;
     let shard = shard_of(shard)?;
-    let sw = resolve(&setup, param, values, name, scenario)?;
+    let values = values.as_deref().map(parse_values).transpose()?;
+    let sw = SweepRequest {
+        param,
+        values,
+        name,
+        scenario,
+    }
+    .resolve(&setup)?;
     let cfg = &setup.loaded.config;
     let manifest = ShardManifest {
         slug: sw.slug.clone(),
@@ -279,7 +186,7 @@ pub(crate) fn cmd_sweep(
             plan.exclusive = true;
             write_json(
                 &out.join(manifest.file_name()),
-                &serde_json::to_value(&manifest).map_err(|e| e.to_string())?,
+                &serde_json::to_value(&manifest).map_err(|e| usage(e.to_string()))?,
             )?;
             out.join(manifest.jsonl_name())
         }
@@ -304,14 +211,14 @@ pub(crate) fn cmd_merge(
     dir: &Path,
     sweep: Option<&str>,
     out: Option<&Path>,
-) -> Result<ExitCode, String> {
+) -> Result<ExitCode, CliError> {
     let t0 = Instant::now();
-    let merged = merge_dir(dir, sweep).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let merged = merge_dir(dir, sweep).map_err(|e| PipelineError::file(dir, e))?;
     let out = out.unwrap_or(dir);
     let m = &merged.manifest;
     let mut all = String::new();
     for r in &merged.records {
-        all.push_str(&serde_json::to_string(r).map_err(|e| e.to_string())?);
+        all.push_str(&serde_json::to_string(r).map_err(|e| usage(e.to_string()))?);
         all.push('\n');
     }
     let jsonl = out.join(format!("{}.jsonl", m.stem()));
@@ -331,7 +238,7 @@ pub(crate) fn cmd_merge(
 
 /// The CSV, the markdown summary and the figures of a whole sweep (a one-machine run and a
 /// merge write the same bytes for the same records).
-fn write_outputs(out: &Path, m: &ShardManifest, records: &[SweepRecord]) -> Result<(), String> {
+fn write_outputs(out: &Path, m: &ShardManifest, records: &[SweepRecord]) -> Result<(), CliError> {
     write_sweep_csv(&out.join(format!("{}.csv", m.stem())), records)?;
     write_atomic(
         &out.join(format!("{}.md", m.stem())),

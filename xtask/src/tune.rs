@@ -18,17 +18,35 @@ use phs_pipeline::tune::{
 };
 use plotters::style::RGBColor;
 
+use crate::error::{usage, CliError};
 use crate::load;
 use crate::plot::{write_scatter, Group, Scatter, Shape};
+use phs_pipeline::PipelineError;
 
-/// The command-line form of a tune (each given flag overrides the `[tune.NAME]` table).
+// The command-line form of a tune (each given flag overrides the `[tune.NAME]` table); a
+// comment, not a doc comment, which clap would take for the `tune` command's description.
+#[derive(clap::Args)]
 pub(crate) struct TuneArgs {
+    /// A `[tune.NAME]` of the config (default: its only one); flags override its keys.
+    #[arg(long)]
     pub name: Option<String>,
+    /// Dotted path of a parameter (repeatable, one --range each).
+    #[arg(long)]
     pub param: Vec<String>,
+    /// Range `lo,hi[,log|linear]` of the --param at the same position (log by default).
+    #[arg(long)]
     pub range: Vec<String>,
+    /// Scenario designed and simulated at each evaluation.
+    #[arg(long)]
     pub scenario: Option<String>,
+    /// settling_time (default), overshoot, iae or ise.
+    #[arg(long)]
     pub objective: Option<String>,
+    /// Constraint such as "overshoot <= 0.1" or "closed_loop_margin >= 0.05" (repeatable).
+    #[arg(long)]
     pub constraint: Vec<String>,
+    /// Maximum number of evaluations (default 30 for one parameter, 49 for two).
+    #[arg(long)]
     pub budget: Option<usize>,
 }
 
@@ -55,7 +73,7 @@ pub(crate) fn cmd_tune(
     args: TuneArgs,
     jobs: usize,
     out: &Path,
-) -> Result<ExitCode, String> {
+) -> Result<ExitCode, CliError> {
     let setup = load(config)?;
     let (name, tc) = resolve(&setup, args)?;
     let (obs, _) = phs_pipeline::runner::scenario_needs(&setup, &tc.scenario)?;
@@ -72,35 +90,30 @@ pub(crate) fn cmd_tune(
 }
 
 /// The tune to run: the config's `[tune.NAME]` (or its only one) with the flags applied.
-fn resolve(setup: &Setup, a: TuneArgs) -> Result<(String, TuneConfig), String> {
+fn resolve(setup: &Setup, a: TuneArgs) -> Result<(String, TuneConfig), CliError> {
     let cfg = &setup.loaded.config;
     let table = match &a.name {
         Some(n) => Some(cfg.tune.get(n).ok_or_else(|| {
-            setup
-                .loaded
-                .error(
-                    "tune",
-                    format!(
-                        "no tune `{n}`; defined: {}",
-                        cfg.tune.keys().cloned().collect::<Vec<_>>().join(", ")
-                    ),
-                )
-                .to_string()
+            setup.loaded.error(
+                "tune",
+                format!(
+                    "no tune `{n}`; defined: {}",
+                    cfg.tune.keys().cloned().collect::<Vec<_>>().join(", ")
+                ),
+            )
         })?),
         None if a.param.is_empty() && cfg.tune.len() == 1 => cfg.tune.values().next(),
         None => None,
     };
     let params = if a.param.is_empty() {
-        table.map(|t| t.params.clone()).ok_or(
-            "--param and --range are required (the config has no single [tune.NAME]; give --name)",
-        )?
+        table.map(|t| t.params.clone()).ok_or_else(|| usage("--param and --range are required (the config has no single [tune.NAME]; give --name)"))?
     } else {
         flag_params(&a.param, &a.range)?
     };
     let scenario = a
         .scenario
         .or_else(|| table.map(|t| t.scenario.clone()))
-        .ok_or("--scenario is required (no [tune.NAME] given)")?;
+        .ok_or_else(|| usage("--scenario is required (no [tune.NAME] given)"))?;
     let objective = match a.objective {
         Some(o) => parse_objective(&o)?,
         None => table.map(|t| t.objective).unwrap_or_default(),
@@ -146,13 +159,13 @@ fn flag_name(params: &[TuneParamConfig]) -> String {
 }
 
 /// `--param P --range lo,hi[,log|linear]`, paired in order.
-fn flag_params(paths: &[String], ranges: &[String]) -> Result<Vec<TuneParamConfig>, String> {
+fn flag_params(paths: &[String], ranges: &[String]) -> Result<Vec<TuneParamConfig>, CliError> {
     if paths.len() != ranges.len() {
-        return Err(format!(
+        return Err(usage(format!(
             "{} --param but {} --range: give one `--range lo,hi[,log|linear]` per --param",
             paths.len(),
             ranges.len()
-        ));
+        )));
     }
     paths
         .iter()
@@ -161,19 +174,19 @@ fn flag_params(paths: &[String], ranges: &[String]) -> Result<Vec<TuneParamConfi
             let parts: Vec<&str> = r.split(',').map(str::trim).collect();
             let num = |s: &str| {
                 s.parse::<f64>()
-                    .map_err(|e| format!("--range {r}: `{s}` is not a number ({e})"))
+                    .map_err(|e| usage(format!("--range {r}: `{s}` is not a number ({e})")))
             };
             let scale = match parts.get(2) {
                 None | Some(&"log") => TuneScale::Log,
                 Some(&"linear") => TuneScale::Linear,
                 Some(s) => {
-                    return Err(format!(
+                    return Err(usage(format!(
                         "--range {r}: scale `{s}` is neither `log` nor `linear`"
-                    ))
+                    )))
                 }
             };
             if !(2..=3).contains(&parts.len()) {
-                return Err(format!("--range {r}: expected lo,hi[,log|linear]"));
+                return Err(usage(format!("--range {r}: expected lo,hi[,log|linear]")));
             }
             Ok(TuneParamConfig {
                 path: p.clone(),
@@ -185,9 +198,11 @@ fn flag_params(paths: &[String], ranges: &[String]) -> Result<Vec<TuneParamConfi
         .collect()
 }
 
-fn parse_objective(s: &str) -> Result<TuneObjective, String> {
+fn parse_objective(s: &str) -> Result<TuneObjective, CliError> {
     serde_json::from_value(serde_json::Value::String(s.to_string())).map_err(|_| {
-        format!("--objective `{s}`: expected one of settling_time, overshoot, iae, ise")
+        usage(format!(
+            "--objective `{s}`: expected one of settling_time, overshoot, iae, ise"
+        ))
     })
 }
 
@@ -197,19 +212,19 @@ fn parse_objective(s: &str) -> Result<TuneObjective, String> {
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn tune_into(
     setup: &Setup,
-    observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
+    observers: &BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
     name: &str,
     tc: &TuneConfig,
     jobs: usize,
     dir: &Path,
     svg: &Path,
     log: &(dyn Fn(&str) + Sync),
-) -> Result<TuneReport, String> {
+) -> Result<TuneReport, CliError> {
     let t0 = Instant::now();
     let loaded = &setup.loaded;
     let at = format!("tune.{name}");
     let spec = TuneSpec::from_config(tc, config_fingerprint(loaded))
-        .map_err(|e| loaded.error(&at, e.to_string()).to_string())?;
+        .map_err(|e| loaded.error(&at, e.to_string()))?;
     let paths: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
     // A wrong path or scenario fails once, before any evaluation.
     apply_params(loaded, &paths, &spec.values(&vec![0.0; paths.len()]))?;
@@ -225,13 +240,17 @@ pub(crate) fn tune_into(
         |x| evaluate_point(setup, observers, &spec.scenario, &paths, x, &opts),
         &progress,
     )
-    .map_err(|e| format!("{}: {at}: {e}", loaded.file.display()))?;
+    .map_err(|e| PipelineError::file(&loaded.file, format!("{at}: {e}")))?;
     let best = outcome.best();
     let set = design_at(setup, &spec.scenario, &paths, &best.point, &opts)?;
     let design_name = phs_pipeline::runner::scenario_needs(setup, &spec.scenario)?.1;
     let margins = match design_name.as_ref().and_then(|d| set.designs.get(d)) {
         Some(Ok(d)) => phs_pipeline::pipeline::design_metrics(d),
-        Some(Err(e)) => return Err(format!("the best point's design failed when redone: {e}")),
+        Some(Err(e)) => {
+            return Err(usage(format!(
+                "the best point's design failed when redone: {e}"
+            )))
+        }
         None => BTreeMap::new(),
     };
     let mut files = vec![jsonl.clone()];
@@ -720,12 +739,15 @@ mod tests {
         assert_eq!(flag_name(&p), "b");
         assert!(flag_params(&["a".into()], &[])
             .unwrap_err()
+            .to_string()
             .contains("--range"));
         assert!(flag_params(&["a".into()], &["1,x".into()])
             .unwrap_err()
+            .to_string()
             .contains("`x`"));
         assert!(flag_params(&["a".into()], &["1,2,cubic".into()])
             .unwrap_err()
+            .to_string()
             .contains("cubic"));
         assert!(parse_objective("ise").is_ok() && parse_objective("fast").is_err());
     }

@@ -7,6 +7,7 @@ use phs_core::nonlinear::{
     NonlinearPhs,
 };
 use phs_core::{PhsError, Result};
+use phs_examples::mems::MemsParams;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -86,64 +87,44 @@ impl NonlinearPhs for DuffingRc {
     }
 }
 
-/// The MEMS optical switch of the paper (eq. (21), Table II): x = (q, p, Q),
+/// phs-examples' MEMS optical switch (eq. (15), Table III) without its analytic Hessian, so
+/// that `linearize` and `fd_hessian` take the finite-difference route: x = (q, p, Q),
 /// H = p²/2m + k₁q²/2 + k₂q⁴/4 + Q²(q_max − q)/(2εA_s), domain q < q_max.
 struct Mems;
-const K1: f64 = 0.46;
-const K2: f64 = 0.46;
-const MASS: f64 = 2.4e-8;
-const EPS: f64 = 8.854e-12;
-const AS: f64 = 4e-4;
-const QMAX: f64 = 1e-5;
-const BDAMP: f64 = 1e-7;
-const RES: f64 = 0.5e6;
+const MODEL: phs_examples::mems::Mems = phs_examples::mems::Mems::paper();
+/// Table III.
+const P: MemsParams = MODEL.params;
 
 impl NonlinearPhs for Mems {
     fn n(&self) -> usize {
-        3
+        MODEL.n()
     }
     fn m(&self) -> usize {
-        1
+        MODEL.m()
     }
     fn check_state(&self, x: &[f64]) -> Result<()> {
-        if x[0] >= QMAX {
-            return Err(PhsError::Invalid {
-                name: "x[0] (q)".into(),
-                reason: format!("gap closed: q = {} ≥ q_max = {QMAX}", x[0]),
-            });
-        }
-        Ok(())
+        MODEL.check_state(x)
     }
     fn hamiltonian(&self, x: &[f64]) -> f64 {
-        x[1] * x[1] / (2.0 * MASS)
-            + 0.5 * K1 * x[0] * x[0]
-            + 0.25 * K2 * x[0].powi(4)
-            + x[2] * x[2] * (QMAX - x[0]) / (2.0 * EPS * AS)
+        MODEL.hamiltonian(x)
     }
     fn grad_hamiltonian(&self, x: &[f64], out: &mut [f64]) {
-        out[0] = K1 * x[0] + K2 * x[0].powi(3) - x[2] * x[2] / (2.0 * EPS * AS);
-        out[1] = x[1] / MASS;
-        out[2] = x[2] * (QMAX - x[0]) / (EPS * AS);
+        MODEL.grad_hamiltonian(x, out)
     }
-    fn j(&self, _x: &[f64]) -> Mat<f64> {
-        Mat::from_fn(3, 3, |i, j| match (i, j) {
-            (0, 1) => 1.0,
-            (1, 0) => -1.0,
-            _ => 0.0,
-        })
+    fn j(&self, x: &[f64]) -> Mat<f64> {
+        MODEL.j(x)
     }
-    fn r(&self, _x: &[f64]) -> Mat<f64> {
-        let d = [0.0, BDAMP, 1.0 / RES];
-        Mat::from_fn(3, 3, |i, j| if i == j { d[i] } else { 0.0 })
+    fn r(&self, x: &[f64]) -> Mat<f64> {
+        MODEL.r(x)
     }
-    fn g(&self, _x: &[f64]) -> Mat<f64> {
-        Mat::from_fn(3, 1, |i, _| if i == 2 { 1.0 / RES } else { 0.0 })
+    fn g(&self, x: &[f64]) -> Mat<f64> {
+        MODEL.g(x)
     }
     fn state_scale(&self) -> Vec<f64> {
-        vec![1e-6, 1e-10, 1e-11]
+        MODEL.state_scale()
     }
     fn input_scale(&self) -> Vec<f64> {
-        vec![0.1]
+        MODEL.input_scale()
     }
 }
 
@@ -191,11 +172,11 @@ fn fd_hessian_matches_analytic() {
     // Badly scaled MEMS: FD Hessian vs the analytic one written out here.
     let x = [0.5e-6, 3e-11, 4e-11];
     let hf = fd_hessian(&Mems, &x, &Mems.state_scale()).unwrap();
-    let ea = EPS * AS;
+    let ea = P.epsilon * P.a_s;
     let h = [
-        [K1 + 3.0 * K2 * x[0] * x[0], 0.0, -x[2] / ea],
-        [0.0, 1.0 / MASS, 0.0],
-        [-x[2] / ea, 0.0, (QMAX - x[0]) / ea],
+        [P.k1 + 3.0 * P.k2 * x[0] * x[0], 0.0, -x[2] / ea],
+        [0.0, 1.0 / P.m, 0.0],
+        [-x[2] / ea, 0.0, (P.q_max - x[0]) / ea],
     ];
     for i in 0..3 {
         for j in 0..3 {
@@ -279,11 +260,11 @@ fn mems_equilibrium_and_linearization_match_the_paper() {
     // Linearization (FD Hessian: Mems has none) against eq. (22) of the paper.
     let lin = linearize(&Mems, &eq.x).unwrap();
     let a = lin.a();
-    let (qs, qq, ea) = (eq.x[0], eq.x[2], EPS * AS);
+    let (qs, qq, ea) = (eq.x[0], eq.x[2], P.epsilon * P.a_s);
     let paper = [
-        [0.0, 1.0 / MASS, 0.0],
-        [-3.0 * K2 * qs * qs - K1, -BDAMP / MASS, qq / ea],
-        [qq / (ea * RES), 0.0, (qs - QMAX) / (ea * RES)],
+        [0.0, 1.0 / P.m, 0.0],
+        [-3.0 * P.k2 * qs * qs - P.k1, -P.b / P.m, qq / ea],
+        [qq / (ea * P.r), 0.0, (qs - P.q_max) / (ea * P.r)],
     ];
     for i in 0..3 {
         for j in 0..3 {
@@ -299,7 +280,7 @@ fn mems_equilibrium_and_linearization_match_the_paper() {
     let defect = linearization_defect(&Mems, &lin, &eq.x, &eq.u).unwrap();
     assert!(defect < 1e-7, "defect {defect:e}");
     let (jx, ju) = fd_rhs_jacobians(&Mems, &eq.x, &eq.u).unwrap();
-    assert!((ju[(2, 0)] - 1.0 / RES).abs() < 1e-9 / RES);
+    assert!((ju[(2, 0)] - 1.0 / P.r).abs() < 1e-9 / P.r);
     assert!((jx[(1, 2)] - qq / ea).abs() < 1e-7 * qq / ea);
 }
 

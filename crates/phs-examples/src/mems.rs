@@ -45,7 +45,7 @@ pub struct MemsParams {
 
 impl MemsParams {
     /// The values of Table III.
-    pub fn paper() -> Self {
+    pub const fn paper() -> Self {
         Self {
             k1: 0.46,
             k2: 0.46,
@@ -111,6 +111,13 @@ pub struct MemsEquilibrium {
 }
 
 impl Mems {
+    /// The model with the parameters of Table III (valid, so no check is needed).
+    pub const fn paper() -> Self {
+        Self {
+            params: MemsParams::paper(),
+        }
+    }
+
     /// Validates the parameters and builds the model.
     pub fn new(params: MemsParams) -> Result<Self> {
         params.validate()?;
@@ -261,6 +268,17 @@ impl NonlinearPhs for Mems {
 
     fn hessian(&self, x: &[f64]) -> Option<Mat<f64>> {
         Some(self.hessian_at(x))
+    }
+
+    /// Typical magnitudes near the paper's operating point: a gap of 1 µm, a momentum of
+    /// 1e−12 kg·m/s (m = 2.4e−8 kg moving at ~40 µm/s), a charge of 1e−11 C (Q* ≈ 4e−11 C).
+    fn state_scale(&self) -> Vec<f64> {
+        vec![1e-6, 1e-12, 1e-11]
+    }
+
+    /// A typical input voltage (u* ≈ 0.1 V).
+    fn input_scale(&self) -> Vec<f64> {
+        vec![0.1]
     }
 
     fn j(&self, _x: &[f64]) -> Mat<f64> {

@@ -1,100 +1,19 @@
 //! The paper's MEMS optical switch (Section III-B, eq. (15)–(16), Tables III–V), end to end in
-//! the design layer. The nonlinear PHS of eq. (15) is implemented here as a test struct (no
-//! dependency on phs-examples), its equilibrium computed by `phs_core::nonlinear` and its PH
+//! the design layer. The nonlinear PHS of eq. (15) is phs-examples' model, its equilibrium
+//! computed here by `phs_core::nonlinear` (Newton, not the model's closed form) and its PH
 //! linearization `(J, R, ∇²H(x*), g)` checked against the closed form of eq. (16).
 
 use faer::Mat;
-use phs_core::nonlinear::{equilibrium_for_partial_state, linearize, NonlinearPhs};
+use phs_core::nonlinear::{equilibrium_for_partial_state, linearize};
 use phs_core::LinearPhs;
+use phs_examples::mems::Mems;
 use phs_lmi::design::DesignOptions;
 use phs_lmi::feedback::{feedback_lmi, feedback_relax, Corollary2Params};
 use phs_lmi::observer::{observer_lmi, observer_lqe, BPerp, Corollary1Params, LqeParams};
 use phs_lmi::LmiError;
 
 /// Table III.
-struct Mems {
-    k1: f64,
-    k2: f64,
-    m: f64,
-    eps: f64,
-    a_s: f64,
-    q_max: f64,
-    b: f64,
-    r: f64,
-}
-
-const MEMS: Mems = Mems {
-    k1: 0.46,
-    k2: 0.46,
-    m: 2.4e-8,
-    eps: 8.854e-12,
-    a_s: 4e-4,
-    q_max: 1e-5,
-    b: 1e-7,
-    r: 0.5e6,
-};
-
-impl NonlinearPhs for Mems {
-    fn n(&self) -> usize {
-        3
-    }
-    fn m(&self) -> usize {
-        1
-    }
-    fn check_state(&self, x: &[f64]) -> phs_core::Result<()> {
-        if x[0] < self.q_max {
-            Ok(())
-        } else {
-            Err(phs_core::PhsError::Invalid {
-                name: "q".into(),
-                reason: format!("gap closed: q = {} ≥ q_max = {}", x[0], self.q_max),
-            })
-        }
-    }
-    /// `H = p²/2m + k₁q²/2 + k₂q⁴/4 + Q²(q_max − q)/(2εA_s)` (eq. (15), `C(q) = εA_s/(q_max − q)`).
-    fn hamiltonian(&self, x: &[f64]) -> f64 {
-        let (q, p, c) = (x[0], x[1], x[2]);
-        p * p / (2.0 * self.m)
-            + 0.5 * self.k1 * q * q
-            + 0.25 * self.k2 * q.powi(4)
-            + c * c * (self.q_max - q) / (2.0 * self.eps * self.a_s)
-    }
-    fn grad_hamiltonian(&self, x: &[f64], out: &mut [f64]) {
-        let (q, p, c) = (x[0], x[1], x[2]);
-        let ea = self.eps * self.a_s;
-        out[0] = self.k1 * q + self.k2 * q.powi(3) - c * c / (2.0 * ea);
-        out[1] = p / self.m;
-        out[2] = c * (self.q_max - q) / ea;
-    }
-    fn hessian(&self, x: &[f64]) -> Option<Mat<f64>> {
-        let (q, c) = (x[0], x[2]);
-        let ea = self.eps * self.a_s;
-        Some(faer::mat![
-            [self.k1 + 3.0 * self.k2 * q * q, 0.0, -c / ea],
-            [0.0, 1.0 / self.m, 0.0],
-            [-c / ea, 0.0, (self.q_max - q) / ea],
-        ])
-    }
-    fn j(&self, _x: &[f64]) -> Mat<f64> {
-        faer::mat![[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
-    }
-    fn r(&self, _x: &[f64]) -> Mat<f64> {
-        faer::mat![
-            [0.0, 0.0, 0.0],
-            [0.0, self.b, 0.0],
-            [0.0, 0.0, 1.0 / self.r]
-        ]
-    }
-    fn g(&self, _x: &[f64]) -> Mat<f64> {
-        faer::mat![[0.0], [0.0], [1.0 / self.r]]
-    }
-    fn state_scale(&self) -> Vec<f64> {
-        vec![1e-6, 1e-12, 1e-11]
-    }
-    fn input_scale(&self) -> Vec<f64> {
-        vec![0.1]
-    }
-}
+const MEMS: Mems = Mems::paper();
 
 const Q_STAR: f64 = 0.5e-6;
 const DC: f64 = 1e4;
@@ -160,8 +79,8 @@ fn linearization_matches_eq_16() {
     // Table III: Q* = 4.0363e−11 C, u* = 0.1083 V (4–5 printed digits).
     assert!((q_eq / 4.0363e-11 - 1.0).abs() < 1e-4, "Q* = {q_eq:e}");
     assert!((u_eq / 0.1083 - 1.0).abs() < 1e-3, "u* = {u_eq:e}");
-    let mems = &MEMS;
-    let ea = mems.eps * mems.a_s;
+    let mems = &MEMS.params;
+    let ea = mems.epsilon * mems.a_s;
     let r = mems.r;
     // eq. (16): A; C = BᵀQ = (1/r)(−Q*/(εA_s), 0, (q_max − q*)/(εA_s)) (the printed C has the
     // sign of q* flipped in its third entry; C = BᵀQ is the PH output of eq. (1)).

@@ -853,10 +853,11 @@ fn table_keys(t: &dyn toml_edit::TableLike) -> String {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    const MINI: &str = r#"
+    /// A minimal linear config (no simulation), shared by the crate's unit tests.
+    pub(crate) const MINI: &str = r#"
 name = "mini"
 Dc = 1.0
 

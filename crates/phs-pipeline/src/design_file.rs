@@ -13,6 +13,7 @@
 use faer::{Mat, MatRef};
 use phs_lmi::design::DesignRecord;
 
+use crate::error::PipelineError;
 use crate::pipeline::{designs_from_json, DesignSet, Setup};
 
 /// Relative tolerance of the recorded model matrices against the config's (the JSON round trip
@@ -74,8 +75,8 @@ pub enum DesignFileError {
 }
 
 /// Parses a design file and checks every record against `setup`'s model.
-pub fn read_designs(setup: &Setup, text: &str, file: &str) -> Result<DesignSet, String> {
-    check_designs(setup, text, file).map_err(|e| e.to_string())?;
+pub fn read_designs(setup: &Setup, text: &str, file: &str) -> Result<DesignSet, PipelineError> {
+    check_designs(setup, text, file)?;
     designs_from_json(text, file)
 }
 

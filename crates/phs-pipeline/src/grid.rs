@@ -20,6 +20,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{LoadedConfig, SweepConfig};
+use crate::error::{invalid, PipelineError};
 
 /// What is wrong with a sweep's points.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -174,12 +175,10 @@ impl SweepSpace {
 
     /// The points of a config's `[sweep.NAME]` (a points file is relative to the config's
     /// directory). Errors name the file, line and key.
-    pub fn of_config(loaded: &LoadedConfig, name: &str) -> Result<Self, String> {
+    pub fn of_config(loaded: &LoadedConfig, name: &str) -> Result<Self, PipelineError> {
         let path = format!("sweep.{name}");
         let sw: &SweepConfig = loaded.config.sweep.get(name).ok_or_else(|| {
-            loaded
-                .error("sweep", format!("no sweep `{name}`"))
-                .to_string()
+            PipelineError::from(loaded.error("sweep", format!("no sweep `{name}`")))
         })?;
         let at = |key: &str, e: GridError| loaded.error(&format!("{path}.{key}"), e.to_string());
         let given = [
@@ -188,28 +187,26 @@ impl SweepSpace {
             sw.points.is_some(),
         ];
         if given.iter().filter(|&&g| g).count() != 1 {
-            return Err(loaded
-                .error(
-                    &path,
-                    "give exactly one of `param` with `values`, `grid = { \"PATH\" = [...], … }` \
+            return Err(PipelineError::from(loaded.error(
+                &path,
+                "give exactly one of `param` with `values`, `grid = { \"PATH\" = [...], … }` \
                      or `points = \"FILE.csv\"`",
-                )
-                .to_string());
+            )));
         }
         if let Some(p) = &sw.param {
-            return Self::single(p, &sw.values).map_err(|e| at("values", e).to_string());
+            return Self::single(p, &sw.values).map_err(|e| PipelineError::from(at("values", e)));
         }
         if sw.param.is_none() && !sw.values.is_empty() {
-            return Err(loaded
-                .error(&format!("{path}.values"), "`values` needs `param`")
-                .to_string());
+            return Err(PipelineError::from(
+                loaded.error(&format!("{path}.values"), "`values` needs `param`"),
+            ));
         }
         if !sw.grid.is_empty() {
-            return Self::grid(&sw.grid).map_err(|e| at("grid", e).to_string());
+            return Self::grid(&sw.grid).map_err(|e| PipelineError::from(at("grid", e)));
         }
         let file = sw.points.as_ref().map(|p| loaded.base_dir.join(p));
         let file = file.unwrap_or_default();
-        Self::from_csv(&file).map_err(|e| at("points", e).to_string())
+        Self::from_csv(&file).map_err(|e| PipelineError::from(at("points", e)))
     }
 
     /// Number of points.
@@ -304,6 +301,115 @@ pub fn config_hash(config_source: &str, scenario: &str, space: &SweepSpace) -> S
     format!("{:016x}", h.finish())
 }
 
+/// What a sweep is asked to run, as given on a command line or in a call: each field falls
+/// back to the named `[sweep.NAME]` (or the config's only sweep).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SweepRequest {
+    /// The dotted config path of a one-parameter sweep.
+    pub param: Option<String>,
+    /// Its values.
+    pub values: Option<Vec<f64>>,
+    /// The `[sweep.NAME]` table.
+    pub name: Option<String>,
+    /// The scenario simulated at every point.
+    pub scenario: Option<String>,
+}
+
+/// A sweep resolved against its config: the points, the scenario and the names of its files.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResolvedSweep {
+    /// The points.
+    pub space: SweepSpace,
+    /// The scenario simulated at every point.
+    pub scenario: String,
+    /// The label of the swept parameter(s) in summaries and figures.
+    pub label: String,
+    /// The file-name slug of the sweep (`sweep_SLUG.jsonl`, …).
+    pub slug: String,
+}
+
+impl SweepRequest {
+    /// Resolves the request on `setup`'s config. A wrong parameter path fails here, once,
+    /// before any point runs (located at the path in the config).
+    pub fn resolve(&self, setup: &crate::pipeline::Setup) -> Result<ResolvedSweep, PipelineError> {
+        let loaded = &setup.loaded;
+        let cfg = &loaded.config;
+        let name = match &self.name {
+            Some(n) if !cfg.sweep.contains_key(n) => {
+                return Err(loaded
+                    .error(
+                        "sweep",
+                        format!(
+                            "no sweep `{n}`; defined: {}",
+                            cfg.sweep.keys().cloned().collect::<Vec<_>>().join(", ")
+                        ),
+                    )
+                    .into())
+            }
+            Some(n) => Some(n.clone()),
+            None if cfg.sweep.len() == 1 => cfg.sweep.keys().next().cloned(),
+            None => None,
+        };
+        let sw = name.as_ref().and_then(|n| cfg.sweep.get(n));
+        let space = self.space(loaded, sw, name.as_deref())?;
+        let scenario = self
+            .scenario
+            .clone()
+            .or_else(|| sw.map(|s| s.scenario.clone()))
+            .ok_or_else(|| {
+                invalid("a scenario is required (the config has no single [sweep.NAME])")
+            })?;
+        let mut probe = loaded.clone();
+        for (p, v) in space.identity(0) {
+            probe = crate::config::with_param(&probe, &p, v)?;
+        }
+        let label = sw
+            .and_then(|s| s.label.clone())
+            .unwrap_or_else(|| space.params.join(", "));
+        let slug = space.slug(name.as_deref().unwrap_or("sweep"));
+        Ok(ResolvedSweep {
+            space,
+            scenario,
+            label,
+            slug,
+        })
+    }
+
+    /// The points: the request's parameter and values (each defaulting to the sweep's), else
+    /// the sweep's `param`/`values`, `grid` or `points`.
+    fn space(
+        &self,
+        loaded: &LoadedConfig,
+        sw: Option<&SweepConfig>,
+        name: Option<&str>,
+    ) -> Result<SweepSpace, PipelineError> {
+        let space = match (&self.param, &self.values) {
+            (None, None) => match name {
+                Some(n) => return SweepSpace::of_config(loaded, n),
+                None => {
+                    return Err(invalid(
+                        "a parameter is required (the config has no single [sweep.NAME])",
+                    ))
+                }
+            },
+            (Some(p), Some(v)) => SweepSpace::single(p, v),
+            (Some(p), None) => match sw {
+                Some(s) if !s.values.is_empty() => SweepSpace::single(p, &s.values),
+                _ => return Err(invalid("values are required (the sweep has no `values`)")),
+            },
+            (None, Some(v)) => match sw.and_then(|s| s.param.as_deref()) {
+                Some(p) => SweepSpace::single(p, v),
+                None => {
+                    return Err(invalid(
+                        "a parameter is required (the sweep has no `param`)",
+                    ))
+                }
+            },
+        };
+        Ok(space?)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -353,27 +459,8 @@ mod tests {
         std::fs::remove_dir_all(&dir).ok();
     }
 
-    const CFG: &str = r#"
-name = "mini"
-Dc = 1.0
-
-[model.linear]
-J = [[0, 1], [-1, 0]]
-R = [[0, 0], [0, 1]]
-Q = [[1, 0], [0, 1]]
-B = [[0], [1]]
-
-[observer.lqe]
-method = "lqe"
-Qbar = { identity = 1 }
-Rbar = 1
-
-[feedback.lmi]
-Gamma1 = 0.001
-Gamma2 = { identity = 1000 }
-Delta1 = 0.002
-Delta2 = 1
-
+    /// The `[simulation]` tables appended to `config`'s minimal config.
+    const SIM: &str = r#"
 [simulation]
 horizon = 1.0
 dt = 0.01
@@ -385,10 +472,10 @@ law = "feedthrough"
 observer = "lqe"
 "#;
 
-    /// `CFG` with one more `[sweep.NAME]` table.
-    fn with_sweep(table: &str) -> Result<crate::config::LoadedConfig, String> {
-        crate::config::parse_config(&format!("{CFG}\n{table}"), Path::new("m.toml"))
-            .map_err(|e| e.to_string())
+    /// The minimal config with a simulation and one more `[sweep.NAME]` table.
+    fn with_sweep(table: &str) -> Result<crate::config::LoadedConfig, crate::config::ConfigError> {
+        let cfg = crate::config::tests::MINI;
+        crate::config::parse_config(&format!("{cfg}{SIM}\n{table}"), Path::new("m.toml"))
     }
 
     #[test]
@@ -405,7 +492,8 @@ observer = "lqe"
             "[sweep.both]\nparam = \"feedback.lmi.Delta1\"\nvalues = [1.0]\n\
              grid = { \"feedback.lmi.Delta2\" = [1.0] }\nscenario = \"s\"\n",
         )
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("sweep.both") && e.contains("exactly one of"),
             "{e}"
@@ -413,13 +501,15 @@ observer = "lqe"
         let e = with_sweep(
             "[sweep.empty]\ngrid = { \"feedback.lmi.Delta2\" = [] }\nscenario = \"s\"\n",
         )
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("sweep.empty.grid") && e.contains("has no values"),
             "{e}"
         );
         assert!(SweepSpace::of_config(&l, "nope")
             .unwrap_err()
+            .to_string()
             .contains("no sweep `nope`"));
         std::fs::remove_dir_all(&dir).ok();
     }

@@ -4,12 +4,14 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use crate::error::PipelineError;
+
 /// Writes `bytes` to `path` atomically (temporary sibling file, fsync, rename).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PipelineError> {
     if let Some(dir) = path.parent() {
         if !dir.as_os_str().is_empty() {
             std::fs::create_dir_all(dir)
-                .map_err(|e| format!("cannot create directory {}: {e}", dir.display()))?;
+                .map_err(|e| PipelineError::io("create directory", dir, e))?;
         }
     }
     let tmp = tmp_path(path);
@@ -21,7 +23,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
     })();
     res.map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
-        format!("cannot write {}: {e}", path.display())
+        PipelineError::io("write", path, e)
     })
 }
 
@@ -35,15 +37,15 @@ pub fn tmp_path(path: &Path) -> PathBuf {
 }
 
 /// Writes a JSON value (pretty) atomically.
-pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), String> {
-    let mut text = serde_json::to_string_pretty(value)
-        .map_err(|e| format!("cannot serialize {}: {e}", path.display()))?;
+pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), PipelineError> {
+    let mut text =
+        serde_json::to_string_pretty(value).map_err(|e| PipelineError::io("serialize", path, e))?;
     text.push('\n');
     write_atomic(path, text.as_bytes())
 }
 
 /// A CSV table: header and rows of numbers, written atomically.
-pub fn write_csv(path: &Path, header: &[String], rows: &[Vec<f64>]) -> Result<(), String> {
+pub fn write_csv(path: &Path, header: &[String], rows: &[Vec<f64>]) -> Result<(), PipelineError> {
     let mut s = header.join(",");
     s.push('\n');
     for r in rows {

@@ -21,6 +21,7 @@ use phs_core::dense::matmul;
 use serde::de::{self, MapAccess, Visitor};
 use serde::{Deserialize, Deserializer, Serialize};
 
+use crate::error::{invalid, PipelineError};
 use crate::sources::MatrixSource;
 
 /// A parameter matrix expression (see the module docs).
@@ -105,7 +106,7 @@ impl MatExpr {
     }
 
     /// Evaluates the expression; the error is a reason (the caller adds the field path).
-    pub fn eval(&self, ctx: &MatContext<'_>) -> Result<Mat<f64>, String> {
+    pub fn eval(&self, ctx: &MatContext<'_>) -> Result<Mat<f64>, PipelineError> {
         let n = ctx.dim;
         let t = match self {
             MatExpr::Scalar(c) => {
@@ -123,7 +124,10 @@ impl MatExpr {
         }
         if let Some(d) = &t.diag {
             if d.len() != n {
-                return Err(format!("diag has {} entries, expected {n}", d.len()));
+                return Err(invalid(format!(
+                    "diag has {} entries, expected {n}",
+                    d.len()
+                )));
             }
             for (i, v) in d.iter().enumerate() {
                 check_finite_scalar("diag", *v)?;
@@ -133,29 +137,29 @@ impl MatExpr {
         if let Some(w) = t.ctc {
             check_finite_scalar("CtC", w)?;
             let c = ctx.c.ok_or_else(|| {
-                "`CtC` is not allowed here (this matrix is not of the state dimension); allowed \
-                 keys: `scale`, `identity`, `diag`, `matrix`"
-                    .to_string()
+                invalid(
+                    "`CtC` is not allowed here (this matrix is not of the state dimension); \
+                     allowed keys: `scale`, `identity`, `diag`, `matrix`",
+                )
             })?;
             add_gram(&mut m, c, w);
         }
         if !t.outputs.is_empty() {
             let outs = ctx.outputs.ok_or_else(|| {
-                "`outputs` is not allowed here (this matrix is not of the state dimension)"
-                    .to_string()
+                invalid("`outputs` is not allowed here (this matrix is not of the state dimension)")
             })?;
             for (name, w) in &t.outputs {
                 check_finite_scalar(&format!("outputs.{name}"), *w)?;
                 let ci = outs.get(name).ok_or_else(|| {
                     let known: Vec<_> = outs.keys().map(|k| format!("`{k}`")).collect();
-                    format!(
+                    invalid(format!(
                         "unknown output `{name}`; the model's named outputs are: {}",
                         if known.is_empty() {
                             "(none)".into()
                         } else {
                             known.join(", ")
                         }
-                    )
+                    ))
                 })?;
                 add_gram(&mut m, ci, *w);
             }
@@ -163,11 +167,11 @@ impl MatExpr {
         if let Some(src) = &t.matrix {
             let x = src.load(ctx.base_dir)?;
             if x.nrows() != n || x.ncols() != n {
-                return Err(format!(
+                return Err(invalid(format!(
                     "matrix is {}×{}, expected {n}×{n}",
                     x.nrows(),
                     x.ncols()
-                ));
+                )));
             }
             m = &m + &x;
         }
@@ -230,11 +234,11 @@ pub fn fmt_num(v: f64) -> String {
     }
 }
 
-fn check_finite_scalar(name: &str, v: f64) -> Result<(), String> {
+fn check_finite_scalar(name: &str, v: f64) -> Result<(), PipelineError> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(format!("{name} must be finite, got {v}"))
+        Err(invalid(format!("{name} must be finite, got {v}")))
     }
 }
 
@@ -257,10 +261,10 @@ mod tests {
         x: MatExpr,
     }
 
-    fn parse(s: &str) -> Result<MatExpr, String> {
+    fn parse(s: &str) -> Result<MatExpr, PipelineError> {
         toml::from_str::<T>(s)
             .map(|t| t.x)
-            .map_err(|e| e.to_string())
+            .map_err(|e| invalid(e.to_string()))
     }
 
     #[test]
@@ -295,7 +299,9 @@ mod tests {
 
     #[test]
     fn errors_name_what_is_allowed() {
-        let err = parse("x = { identity = 1, ctc = 2 }").unwrap_err();
+        let err = parse("x = { identity = 1, ctc = 2 }")
+            .unwrap_err()
+            .to_string();
         assert!(
             err.contains("unknown field `ctc`") && err.contains("`CtC`"),
             "{err}"
@@ -306,12 +312,17 @@ mod tests {
             outputs: None,
             base_dir: Path::new("."),
         };
-        let err = parse("x = { CtC = 2 }").unwrap().eval(&ctx).unwrap_err();
+        let err = parse("x = { CtC = 2 }")
+            .unwrap()
+            .eval(&ctx)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("not allowed here"), "{err}");
         let err = parse("x = { diag = [1, 2, 3] }")
             .unwrap()
             .eval(&ctx)
-            .unwrap_err();
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("expected 2"), "{err}");
         let outs = BTreeMap::new();
         let ctx = MatContext {
@@ -323,7 +334,8 @@ mod tests {
         let err = parse("x = { outputs = { C_z = 1 } }")
             .unwrap()
             .eval(&ctx)
-            .unwrap_err();
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("unknown output `C_z`"), "{err}");
     }
 

@@ -35,11 +35,24 @@ pub fn name_problem(name: &str) -> Option<String> {
     None
 }
 
-/// `Err("name `…` reason")` for a name outside the alphabet.
-pub fn check_name(name: &str) -> Result<(), String> {
+/// A name outside the alphabet of names.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("name {name:?} {problem} (names become file names)")]
+pub struct BadName {
+    /// The name.
+    pub name: String,
+    /// What is wrong with it.
+    pub problem: String,
+}
+
+/// `Err` for a name outside the alphabet.
+pub fn check_name(name: &str) -> Result<(), BadName> {
     match name_problem(name) {
         None => Ok(()),
-        Some(p) => Err(format!("name {name:?} {p} (names become file names)")),
+        Some(problem) => Err(BadName {
+            name: name.to_string(),
+            problem,
+        }),
     }
 }
 

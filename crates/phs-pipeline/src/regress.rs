@@ -22,6 +22,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::{invalid, PipelineError};
+
 /// A tolerance `|x − x₀| ≤ abs + rel·|x₀|`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -32,8 +34,44 @@ pub struct Tolerance {
     pub abs: f64,
 }
 
+/// One measured value: a flag (`settled`), a number (times, margins) or a status word
+/// (`status = "ok"`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum MetricValue {
+    /// A yes/no property.
+    Flag(bool),
+    /// A measured number (integers in a baseline file read as numbers).
+    Number(f64),
+    /// A status word.
+    Text(String),
+}
+
+impl MetricValue {
+    /// The number, if this is one.
+    pub fn as_f64(&self) -> Option<f64> {
+        match self {
+            MetricValue::Number(v) => Some(*v),
+            _ => None,
+        }
+    }
+}
+
+impl std::fmt::Display for MetricValue {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            MetricValue::Flag(b) => write!(f, "{b}"),
+            MetricValue::Number(v) => write!(f, "{v:.6e}"),
+            MetricValue::Text(s) => write!(f, "{s:?}"),
+        }
+    }
+}
+
+/// The metrics of one scenario or design: metric → value.
+pub type MetricSet = BTreeMap<String, MetricValue>;
+
 /// Measured metrics: config → scenario (or design) → metric → value.
-pub type Metrics = BTreeMap<String, BTreeMap<String, BTreeMap<String, toml::Value>>>;
+pub type Metrics = BTreeMap<String, BTreeMap<String, MetricSet>>;
 
 /// The baseline file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -52,23 +90,23 @@ pub struct Drift {
     /// `config.scenario.metric`.
     pub key: String,
     /// Baseline value (None: missing from the baseline).
-    pub baseline: Option<toml::Value>,
+    pub baseline: Option<MetricValue>,
     /// Measured value (None: no longer measured).
-    pub measured: Option<toml::Value>,
+    pub measured: Option<MetricValue>,
     /// Tolerance applied, if numeric.
     pub tolerance: Option<Tolerance>,
 }
 
 impl Baselines {
     /// Reads a baseline file.
-    pub fn load(path: &Path) -> Result<Self, String> {
+    pub fn load(path: &Path) -> Result<Self, PipelineError> {
         let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read baseline {}: {e}", path.display()))?;
+            .map_err(|e| PipelineError::io("read baseline", path, e))?;
         Self::parse(&text, path)
     }
 
     /// Parses a baseline file's text; errors name `origin`, line and column.
-    pub fn parse(text: &str, origin: &Path) -> Result<Self, String> {
+    pub fn parse(text: &str, origin: &Path) -> Result<Self, PipelineError> {
         let b: Baselines = toml::from_str(text).map_err(|e| {
             let loc = e
                 .span()
@@ -77,20 +115,21 @@ impl Baselines {
                     format!(":{l}:{c}")
                 })
                 .unwrap_or_default();
-            format!("{}{loc}: {}", origin.display(), e.message().trim())
+            invalid(format!("{}{loc}: {}", origin.display(), e.message().trim()))
         })?;
         if !b.tolerances.contains_key("default") {
-            return Err(format!(
+            return Err(invalid(format!(
                 "{}: tolerances.default is required",
                 origin.display()
-            ));
+            )));
         }
         Ok(b)
     }
 
     /// Serializes as TOML (for `--bless`).
-    pub fn to_toml(&self) -> Result<String, String> {
-        let body = toml::to_string(self).map_err(|e| format!("cannot serialize baselines: {e}"))?;
+    pub fn to_toml(&self) -> Result<String, PipelineError> {
+        let body = toml::to_string(self)
+            .map_err(|e| invalid(format!("cannot serialize baselines: {e}")))?;
         Ok(format!(
             "# Regression baselines of `cargo xtask regress` (rewritten by `cargo xtask regress --bless`).\n\
              # A metric passes when |measured − baseline| ≤ abs + rel·|baseline|, with the tolerance\n\
@@ -157,19 +196,14 @@ impl Baselines {
     }
 }
 
-fn as_f64(v: &toml::Value) -> Option<f64> {
-    match v {
-        toml::Value::Float(f) => Some(*f),
-        toml::Value::Integer(i) => Some(*i as f64),
-        _ => None,
-    }
+fn as_f64(v: &MetricValue) -> Option<f64> {
+    v.as_f64()
 }
 
-fn show(v: &Option<toml::Value>) -> String {
+fn show(v: &Option<MetricValue>) -> String {
     match v {
         None => "(missing)".into(),
-        Some(toml::Value::Float(f)) => format!("{f:.6e}"),
-        Some(other) => other.to_string(),
+        Some(v) => v.to_string(),
     }
 }
 
@@ -228,10 +262,10 @@ overshoot = 0.5
 
     fn measured(ts: f64, settled: bool) -> Metrics {
         let mut m = BTreeMap::new();
-        m.insert("settled".to_string(), toml::Value::Boolean(settled));
-        m.insert("settling_time".to_string(), toml::Value::Float(ts));
-        m.insert("overshoot".to_string(), toml::Value::Float(0.5));
-        m.insert("margin.Qc".to_string(), toml::Value::Float(1.05));
+        m.insert("settled".to_string(), MetricValue::Flag(settled));
+        m.insert("settling_time".to_string(), MetricValue::Number(ts));
+        m.insert("overshoot".to_string(), MetricValue::Number(0.5));
+        m.insert("margin.Qc".to_string(), MetricValue::Number(1.05));
         let mut s = BTreeMap::new();
         s.insert("obsf".to_string(), m);
         let mut c = BTreeMap::new();

@@ -7,66 +7,64 @@ use phs_lmi::design::DesignOptions;
 use serde_json::json;
 
 use crate::config::{with_param, Law, LoadedConfig};
+use crate::error::PipelineError;
 use crate::pipeline::{
     design_metrics, DesignSet, ObserverOutcome, Setup, SimOutcome, TimeSettings,
 };
-use crate::regress::Metrics as BaselineMetrics;
+use crate::regress::{MetricSet, MetricValue, Metrics as BaselineMetrics};
 
 /// Flat metrics of a simulated scenario.
-pub fn sim_metrics(s: &SimOutcome) -> BTreeMap<String, toml::Value> {
+pub fn sim_metrics(s: &SimOutcome) -> MetricSet {
     let m = &s.metrics;
     let mut out = BTreeMap::new();
     let settled = m.settling.time();
-    out.insert("settled".into(), toml::Value::Boolean(settled.is_some()));
+    out.insert("settled".into(), MetricValue::Flag(settled.is_some()));
     if let Some(t) = settled {
-        out.insert("settling_time".into(), toml::Value::Float(t));
+        out.insert("settling_time".into(), MetricValue::Number(t));
     }
     if let Some(o) = m.overshoot_fraction {
-        out.insert("overshoot".into(), toml::Value::Float(o));
+        out.insert("overshoot".into(), MetricValue::Number(o));
     }
     let dev0 = (m.initial - m.spec.target).abs();
     if dev0 > 0.0 {
         out.insert(
             "final_deviation_rel".into(),
-            toml::Value::Float((m.final_value - m.spec.target).abs() / dev0),
+            MetricValue::Number((m.final_value - m.spec.target).abs() / dev0),
         );
     }
     out
 }
 
 /// The observer and design a scenario needs (`(observer, Some(design))` for OBSF).
-pub fn scenario_needs(setup: &Setup, scenario: &str) -> Result<(String, Option<String>), String> {
+pub fn scenario_needs(
+    setup: &Setup,
+    scenario: &str,
+) -> Result<(String, Option<String>), PipelineError> {
     let loaded = &setup.loaded;
     let sim = loaded.config.simulation.as_ref().ok_or_else(|| {
-        loaded
-            .error("simulation", "the config has no [simulation] table")
-            .to_string()
+        PipelineError::from(loaded.error("simulation", "the config has no [simulation] table"))
     })?;
     let sc = sim.scenarios.get(scenario).ok_or_else(|| {
-        loaded
-            .error("simulation.scenarios", format!("no scenario `{scenario}`"))
-            .to_string()
+        PipelineError::from(
+            loaded.error("simulation.scenarios", format!("no scenario `{scenario}`")),
+        )
     })?;
     let path = format!("simulation.scenarios.{scenario}");
     match sc.law {
         Law::Feedthrough => {
             let o = sc.observer.clone().ok_or_else(|| {
-                loaded
-                    .error(&path, "law = \"feedthrough\" needs `observer`")
-                    .to_string()
+                PipelineError::from(loaded.error(&path, "law = \"feedthrough\" needs `observer`"))
             })?;
             Ok((o, None))
         }
         Law::Obsf => {
             let d = sc.design.clone().ok_or_else(|| {
-                loaded
-                    .error(&path, "law = \"obsf\" needs `design`")
-                    .to_string()
+                PipelineError::from(loaded.error(&path, "law = \"obsf\" needs `design`"))
             })?;
             let dc = loaded.config.designs.get(&d).ok_or_else(|| {
-                loaded
-                    .error(&format!("{path}.design"), format!("no design `{d}`"))
-                    .to_string()
+                PipelineError::from(
+                    loaded.error(&format!("{path}.design"), format!("no design `{d}`")),
+                )
             })?;
             Ok((dc.observer.clone(), Some(d)))
         }
@@ -78,7 +76,7 @@ pub fn design_for(
     setup: &Setup,
     scenarios: &[String],
     opts: &DesignOptions,
-) -> Result<DesignSet, String> {
+) -> Result<DesignSet, PipelineError> {
     let mut obs = Vec::new();
     let mut des = Vec::new();
     for s in scenarios {
@@ -93,7 +91,7 @@ pub fn design_for(
         }
     }
     use rayon::prelude::*;
-    let observers: BTreeMap<String, Result<ObserverOutcome, String>> = obs
+    let observers: BTreeMap<String, Result<ObserverOutcome, PipelineError>> = obs
         .par_iter()
         .map(|n| (n.clone(), setup.design_observer(n, opts)))
         .collect();
@@ -117,12 +115,12 @@ fn same_observer_inputs(a: &LoadedConfig, b: &LoadedConfig, observer: &str) -> b
 /// simulates, and returns metrics, design margins and the settling signal.
 pub fn sweep_point(
     base: &Setup,
-    base_observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
+    base_observers: &BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
     scenario: &str,
     param: &str,
     value: f64,
     opts: &DesignOptions,
-) -> Result<serde_json::Value, String> {
+) -> Result<serde_json::Value, PipelineError> {
     let point = [(param.to_string(), value)];
     sweep_point_at(base, base_observers, scenario, &point, opts)
 }
@@ -131,18 +129,18 @@ pub fn sweep_point(
 /// start with the point (`at PATH = VALUE, …:`).
 pub fn sweep_point_at(
     base: &Setup,
-    base_observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
+    base_observers: &BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
     scenario: &str,
     point: &[(String, f64)],
     opts: &DesignOptions,
-) -> Result<serde_json::Value, String> {
-    let at = |e: String| {
-        let coords: Vec<String> = point.iter().map(|(p, v)| format!("{p} = {v:e}")).collect();
-        format!("at {}: {e}", coords.join(", "))
+) -> Result<serde_json::Value, PipelineError> {
+    let at = |e: PipelineError| PipelineError::AtPoint {
+        point: point.to_vec(),
+        source: Box::new(e),
     };
     let mut loaded = base.loaded.clone();
     for (param, value) in point {
-        loaded = with_param(&loaded, param, *value).map_err(|e| at(e.to_string()))?;
+        loaded = with_param(&loaded, param, *value).map_err(|e| at(e.into()))?;
     }
     point_run(base, base_observers, loaded, scenario, opts)
         .map(|r| r.to_json())
@@ -195,11 +193,11 @@ impl PointRun {
 /// inputs did not change) and simulates it on the configured plant.
 pub fn point_run(
     base: &Setup,
-    base_observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
+    base_observers: &BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
     loaded: LoadedConfig,
     scenario: &str,
     opts: &DesignOptions,
-) -> Result<PointRun, String> {
+) -> Result<PointRun, PipelineError> {
     let setup = Setup::new(loaded)?;
     let (obs_name, design_name) = scenario_needs(&setup, scenario)?;
     let mut observers = BTreeMap::new();
@@ -232,12 +230,13 @@ pub fn point_run(
 
 /// Recomputes the designs and closed loops of `[regress]` (fixed horizon, step and plant
 /// resolution) and returns their flat metrics keyed by `scenario.NAME` / `design.NAME`.
-pub fn regress_measure(setup: &Setup, opts: &DesignOptions) -> Result<BaselineMetrics, String> {
+pub fn regress_measure(
+    setup: &Setup,
+    opts: &DesignOptions,
+) -> Result<BaselineMetrics, PipelineError> {
     let loaded = &setup.loaded;
     let rc = loaded.config.regress.as_ref().ok_or_else(|| {
-        loaded
-            .error("regress", "the config has no [regress] table")
-            .to_string()
+        PipelineError::from(loaded.error("regress", "the config has no [regress] table"))
     })?;
     let set = design_for(setup, &rc.scenarios, opts)?;
     let plant = setup.plant(rc.plant_n_d)?;
@@ -249,13 +248,13 @@ pub fn regress_measure(setup: &Setup, opts: &DesignOptions) -> Result<BaselineMe
     let mut per = BTreeMap::new();
     // A failed design or scenario is a metric too (`status = "failed"`): if it starts (or
     // stops) failing, that is a drift.
-    let status = |ok: bool| toml::Value::String(if ok { "ok" } else { "failed" }.into());
+    let status = |ok: bool| MetricValue::Text(if ok { "ok" } else { "failed" }.into());
     for (name, d) in &set.designs {
-        let mut m: BTreeMap<String, toml::Value> = BTreeMap::new();
+        let mut m = MetricSet::new();
         if let Ok(d) = d {
             m = design_metrics(d)
                 .into_iter()
-                .map(|(k, v)| (k, toml::Value::Float(v)))
+                .map(|(k, v)| (k, MetricValue::Number(v)))
                 .collect();
         }
         if let Err(e) = d {
@@ -265,7 +264,7 @@ pub fn regress_measure(setup: &Setup, opts: &DesignOptions) -> Result<BaselineMe
         per.insert(format!("design.{name}"), m);
     }
     use rayon::prelude::*;
-    let sims: Vec<(String, Result<SimOutcome, String>)> = rc
+    let sims: Vec<(String, Result<SimOutcome, PipelineError>)> = rc
         .scenarios
         .par_iter()
         .map(|s| (s.clone(), setup.run_scenario(&plant, &set, s, Some(time))))

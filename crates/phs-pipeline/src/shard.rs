@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::{invalid, PipelineError};
 use crate::grid::{describe_point, SweepSpace};
 use crate::sweep::{complete_len, SweepRecord};
 
@@ -81,16 +82,18 @@ impl Shard {
             .trim()
             .parse()
             .map_err(|_| bad("N is not a whole number"))?;
-        Self::new(k, n).map_err(|reason| bad(&reason))
+        Self::new(k, n).map_err(|reason| bad(&reason.to_string()))
     }
 
     /// Shard `k` of `n`, checked.
-    pub fn new(k: usize, n: usize) -> Result<Self, String> {
+    pub fn new(k: usize, n: usize) -> Result<Self, PipelineError> {
         if n == 0 {
-            return Err("N must be at least 1".into());
+            return Err(invalid("N must be at least 1"));
         }
         if k >= n {
-            return Err(format!("K = {k} is not below N = {n} (K counts from 0)"));
+            return Err(invalid(format!(
+                "K = {k} is not below N = {n} (K counts from 0)"
+            )));
         }
         Ok(Self { k, n })
     }
@@ -123,7 +126,7 @@ impl Shard {
             })?;
             Self::new(off / step, n).map_err(|reason| ShardError::Spec {
                 spec: spec.clone(),
-                reason,
+                reason: reason.to_string(),
             })
         })())
     }
@@ -446,9 +449,9 @@ mod tests {
         SweepSpace::grid(&g).unwrap()
     }
 
-    fn eval(_: usize, p: &[f64]) -> Result<serde_json::Value, String> {
+    fn eval(_: usize, p: &[f64]) -> Result<serde_json::Value, PipelineError> {
         if p[0] == 2.0 && p[1] == 30.0 {
-            return Err("infeasible".into());
+            return Err(invalid("infeasible"));
         }
         Ok(serde_json::json!({ "prod": p[0] * p[1] }))
     }
@@ -636,7 +639,8 @@ mod tests {
             eval,
             &|_, _, _| {},
         )
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("another config"), "{e}");
         // Replace it with a correct shard, plus one of 3 that overlaps: duplicates.
         std::fs::remove_file(dir.join("sweep_ab.shard-1-of-2.jsonl")).unwrap();

@@ -26,6 +26,8 @@ use faer::Mat;
 use serde::de::{self, MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Deserializer, Serialize};
 
+use crate::error::{invalid, PipelineError};
+
 /// Where a matrix comes from.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(untagged)]
@@ -72,7 +74,7 @@ impl<'de> Deserialize<'de> for MatrixSource {
 
 impl MatrixSource {
     /// Loads the matrix; errors are reasons naming the file and what is wrong.
-    pub fn load(&self, base_dir: &Path) -> Result<Mat<f64>, String> {
+    pub fn load(&self, base_dir: &Path) -> Result<Mat<f64>, PipelineError> {
         match self {
             MatrixSource::Inline(rows) => {
                 let m = rows_to_mat(rows)?;
@@ -91,21 +93,24 @@ impl MatrixSource {
     }
 }
 
-fn rows_to_mat(rows: &[Vec<f64>]) -> Result<Mat<f64>, String> {
+fn rows_to_mat(rows: &[Vec<f64>]) -> Result<Mat<f64>, PipelineError> {
     let nc = rows.first().map_or(0, |r| r.len());
     for (i, r) in rows.iter().enumerate() {
         if r.len() != nc {
-            return Err(format!("row {i} has {} entries, row 0 has {nc}", r.len()));
+            return Err(invalid(format!(
+                "row {i} has {} entries, row 0 has {nc}",
+                r.len()
+            )));
         }
         if let Some(v) = r.iter().find(|v| !v.is_finite()) {
-            return Err(format!("row {i} has a non-finite entry {v}"));
+            return Err(invalid(format!("row {i} has a non-finite entry {v}")));
         }
     }
     Ok(Mat::from_fn(rows.len(), nc, |i, j| rows[i][j]))
 }
 
 /// Loads a matrix from a `.json`, `.csv`/`.txt`, `.npy` or `.npz` file (chosen by extension).
-pub fn load_file(path: &Path, key: Option<&str>) -> Result<Mat<f64>, String> {
+pub fn load_file(path: &Path, key: Option<&str>) -> Result<Mat<f64>, PipelineError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -113,65 +118,69 @@ pub fn load_file(path: &Path, key: Option<&str>) -> Result<Mat<f64>, String> {
         .to_ascii_lowercase();
     let shown = path.display();
     let no_key = || match key {
-        Some(_) => Err(format!(
+        Some(_) => Err(invalid(format!(
             "{shown}: `key` is only meaningful for .json objects and .npz archives"
-        )),
+        ))),
         None => Ok(()),
     };
     let m = match ext.as_str() {
         "json" => load_json(path, key)?,
         "csv" | "txt" => {
             no_key()?;
-            let text =
-                std::fs::read_to_string(path).map_err(|e| format!("cannot read {shown}: {e}"))?;
-            parse_text(&text).map_err(|e| format!("{shown}{e}"))?
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| invalid(format!("cannot read {shown}: {e}")))?;
+            parse_text(&text).map_err(|e| invalid(format!("{shown}{e}")))?
         }
         "npy" => {
             no_key()?;
-            let bytes = std::fs::read(path).map_err(|e| format!("cannot read {shown}: {e}"))?;
-            parse_npy(&bytes).map_err(|e| format!("{shown}: {e}"))?
+            let bytes =
+                std::fs::read(path).map_err(|e| invalid(format!("cannot read {shown}: {e}")))?;
+            parse_npy(&bytes).map_err(|e| invalid(format!("{shown}: {e}")))?
         }
         "npz" => {
             let key = key.ok_or_else(|| {
-                format!("{shown}: an .npz archive needs `key = \"NAME\"` (the array's name)")
+                invalid(format!(
+                    "{shown}: an .npz archive needs `key = \"NAME\"` (the array's name)"
+                ))
             })?;
-            read_npz(path, key).map_err(|e| format!("{shown} key `{key}`: {e}"))?
+            read_npz(path, key).map_err(|e| invalid(format!("{shown} key `{key}`: {e}")))?
         }
         other => {
-            return Err(format!(
+            return Err(invalid(format!(
                 "{shown}: unsupported extension `{other}`; allowed: .json, .csv, .txt, .npy, .npz"
-            ))
+            )))
         }
     };
-    check_entries(&m).map_err(|e| format!("{shown}{}: {e}", key_suffix(key)))?;
+    check_entries(&m).map_err(|e| invalid(format!("{shown}{}: {e}", key_suffix(key))))?;
     Ok(m)
 }
 
 /// Every entry finite and of a magnitude that keeps products finite.
-fn check_entries(m: &Mat<f64>) -> Result<(), String> {
+fn check_entries(m: &Mat<f64>) -> Result<(), PipelineError> {
     let (_, hi) = crate::validate::MAGNITUDE_RANGE;
     for j in 0..m.ncols() {
         for i in 0..m.nrows() {
             let v = m[(i, j)];
             if !v.is_finite() {
-                return Err(format!("non-finite entry {v} at ({i}, {j})"));
+                return Err(invalid(format!("non-finite entry {v} at ({i}, {j})")));
             }
             if v.abs() > hi {
-                return Err(format!(
+                return Err(invalid(format!(
                     "entry {v:e} at ({i}, {j}) exceeds {hi:e} in magnitude: products with it \
                      overflow f64; rescale the units"
-                ));
+                )));
             }
         }
     }
     Ok(())
 }
 
-fn load_json(path: &Path, key: Option<&str>) -> Result<Mat<f64>, String> {
+fn load_json(path: &Path, key: Option<&str>) -> Result<Mat<f64>, PipelineError> {
     let shown = path.display();
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {shown}: {e}"))?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| invalid(format!("cannot read {shown}: {e}")))?;
     let v: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| format!("{shown}: invalid JSON: {e}"))?;
+        serde_json::from_str(&text).map_err(|e| invalid(format!("{shown}: invalid JSON: {e}")))?;
     let v = match key {
         Some(k) => v.get(k).cloned().ok_or_else(|| {
             let keys = v
@@ -183,23 +192,23 @@ fn load_json(path: &Path, key: Option<&str>) -> Result<Mat<f64>, String> {
                         .join(", ")
                 })
                 .unwrap_or_else(|| "(not an object)".into());
-            format!("{shown}: no key `{k}`; keys present: {keys}")
+            invalid(format!("{shown}: no key `{k}`; keys present: {keys}"))
         })?,
         None => v,
     };
     let rows: Vec<Vec<f64>> = serde_json::from_value(v).map_err(|e| {
-        format!(
+        invalid(format!(
             "{shown}{}: expected a nested array of numbers: {e}",
             key_suffix(key)
-        )
+        ))
     })?;
-    rows_to_mat(&rows).map_err(|e| format!("{shown}{}: {e}", key_suffix(key)))
+    rows_to_mat(&rows).map_err(|e| invalid(format!("{shown}{}: {e}", key_suffix(key))))
 }
 
 /// Parses delimited text: one row per line, `#` starts a comment, entries separated by `,`,
 /// `;`, tabs or runs of spaces (one delimiter kind per file; spaces around `,`/`;` are allowed).
 /// Errors start with `:LINE: ` (to follow the file name).
-pub fn parse_text(text: &str) -> Result<Mat<f64>, String> {
+pub fn parse_text(text: &str) -> Result<Mat<f64>, PipelineError> {
     let mut rows = Vec::new();
     for (ln, line) in text.lines().enumerate() {
         let line = line.split('#').next().unwrap_or("").trim();
@@ -211,39 +220,42 @@ pub fn parse_text(text: &str) -> Result<Mat<f64>, String> {
         } else {
             line.split_whitespace().collect()
         };
-        let row: Result<Vec<f64>, String> = fields
+        let row: Result<Vec<f64>, PipelineError> = fields
             .iter()
             .map(|s| {
                 s.parse::<f64>().map_err(|e| {
                     if s.is_empty() {
-                        format!(":{}: empty entry (two separators in a row?)", ln + 1)
+                        invalid(format!(
+                            ":{}: empty entry (two separators in a row?)",
+                            ln + 1
+                        ))
                     } else {
-                        format!(":{}: `{s}` is not a number ({e})", ln + 1)
+                        invalid(format!(":{}: `{s}` is not a number ({e})", ln + 1))
                     }
                 })
             })
             .collect();
         rows.push(row?);
         let limit = crate::limits::Limits::from_env()
-            .map_err(|e| format!(": {e}"))?
+            .map_err(|e| invalid(format!(": {e}")))?
             .matrix_entries;
         let entries: usize = rows.iter().map(Vec::len).sum();
         if entries as u64 > limit {
-            return Err(format!(
+            return Err(invalid(format!(
                 ":{}: more than {limit} entries (set {} to raise the limit)",
                 ln + 1,
                 crate::limits::Limit::MatrixEntries.env_var()
-            ));
+            )));
         }
     }
-    rows_to_mat(&rows).map_err(|e| format!(": {e}"))
+    rows_to_mat(&rows).map_err(|e| invalid(format!(": {e}")))
 }
 
 /// Reads array `key` of an `.npz` archive (a zip of `.npy` files, stored or deflated).
-fn read_npz(path: &Path, key: &str) -> Result<Mat<f64>, String> {
-    let file = std::fs::File::open(path).map_err(|e| format!("cannot read: {e}"))?;
-    let mut zip =
-        zip::ZipArchive::new(file).map_err(|e| format!("not an .npz (zip) archive: {e}"))?;
+fn read_npz(path: &Path, key: &str) -> Result<Mat<f64>, PipelineError> {
+    let file = std::fs::File::open(path).map_err(|e| invalid(format!("cannot read: {e}")))?;
+    let mut zip = zip::ZipArchive::new(file)
+        .map_err(|e| invalid(format!("not an .npz (zip) archive: {e}")))?;
     let name = npyz::npz::file_name_from_array_name(key);
     let names: Vec<String> = zip
         .file_names()
@@ -253,43 +265,43 @@ fn read_npz(path: &Path, key: &str) -> Result<Mat<f64>, String> {
     let mut entry = match zip.by_name(&name) {
         Ok(e) => e,
         Err(_) => {
-            return Err(format!(
+            return Err(invalid(format!(
                 "no array `{key}`; arrays present: {}",
                 if names.is_empty() {
                     "(none)".to_string()
                 } else {
                     names.join(", ")
                 }
-            ))
+            )))
         }
     };
     let limit = crate::limits::Limits::from_env()
-        .map_err(|e| e.to_string())?
+        .map_err(|e| invalid(e.to_string()))?
         .matrix_entries;
     // The member's declared size bounds what is read (an .npy of more entries than the limit
     // allows is rejected from its header anyway).
     let cap = limit.saturating_mul(8).saturating_add(1 << 16);
     if entry.size() > cap {
-        return Err(format!(
+        return Err(invalid(format!(
             "the member is {} bytes, more than a matrix of {limit} entries (set {} to raise the \
              limit)",
             entry.size(),
             crate::limits::Limit::MatrixEntries.env_var()
-        ));
+        )));
     }
     let mut bytes = Vec::new();
     (&mut entry)
         .take(cap)
         .read_to_end(&mut bytes)
-        .map_err(|e| format!("cannot decompress: {e}"))?;
+        .map_err(|e| invalid(format!("cannot decompress: {e}")))?;
     parse_npy(&bytes)
 }
 
 /// The shape of an `.npy` header, read with checked arithmetic before the `npyz` crate sees it
 /// (a hostile shape such as `(2**40, 2**40)` must be an error, not an overflow).
-fn npy_shape(bytes: &[u8]) -> Result<Vec<u64>, String> {
+fn npy_shape(bytes: &[u8]) -> Result<Vec<u64>, PipelineError> {
     if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
-        return Err("not a .npy file (bad magic)".into());
+        return Err(invalid("not a .npy file (bad magic)"));
     }
     let (hlen, start): (usize, usize) = match bytes[6] {
         1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
@@ -297,20 +309,20 @@ fn npy_shape(bytes: &[u8]) -> Result<Vec<u64>, String> {
             u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
             12,
         ),
-        v => return Err(format!("unsupported .npy format version {v}")),
+        v => return Err(invalid(format!("unsupported .npy format version {v}"))),
     };
     let header = bytes
         .get(start..start.saturating_add(hlen))
-        .ok_or("truncated .npy header")?;
+        .ok_or_else(|| invalid("truncated .npy header"))?;
     let header = String::from_utf8_lossy(header);
     let at = header
         .find("'shape':")
-        .ok_or("the .npy header has no 'shape'")?;
+        .ok_or_else(|| invalid("the .npy header has no 'shape'"))?;
     let shape = header[at + 8..].trim_start();
     let shape = shape
         .strip_prefix('(')
         .and_then(|s| s.split(')').next())
-        .ok_or("malformed shape in the .npy header")?;
+        .ok_or_else(|| invalid("malformed shape in the .npy header"))?;
     shape
         .split(',')
         .map(str::trim)
@@ -318,44 +330,45 @@ fn npy_shape(bytes: &[u8]) -> Result<Vec<u64>, String> {
         .map(|s| {
             s.trim_end_matches('L')
                 .parse::<u64>()
-                .map_err(|_| format!("malformed shape ({shape}) in the .npy header"))
+                .map_err(|_| invalid(format!("malformed shape ({shape}) in the .npy header")))
         })
         .collect()
 }
 
 /// Parses a NumPy `.npy` buffer holding a 1-D (a column) or 2-D array of float64, float32 or
 /// any integer dtype, in either byte order and either memory order.
-pub fn parse_npy(bytes: &[u8]) -> Result<Mat<f64>, String> {
+pub fn parse_npy(bytes: &[u8]) -> Result<Mat<f64>, PipelineError> {
     let dims = npy_shape(bytes)?;
     let (nr, nc) = match dims.as_slice() {
         [n] => (*n, 1),
         [r, c] => (*r, *c),
         _ => {
-            return Err(format!(
+            return Err(invalid(format!(
                 "a {}-dimensional array is not a matrix",
                 dims.len()
-            ))
+            )))
         }
     };
     let limit = crate::limits::Limits::from_env()
-        .map_err(|e| e.to_string())?
+        .map_err(|e| invalid(e.to_string()))?
         .matrix_entries;
     let entries = nr.checked_mul(nc).filter(|e| *e <= limit).ok_or_else(|| {
-        format!(
+        invalid(format!(
             "a {nr}×{nc} array has more than {limit} entries (set {} to raise the limit)",
             crate::limits::Limit::MatrixEntries.env_var()
-        )
+        ))
     })?;
-    let npy = npyz::NpyFile::new(bytes).map_err(|e| format!("invalid .npy header: {e}"))?;
+    let npy =
+        npyz::NpyFile::new(bytes).map_err(|e| invalid(format!("invalid .npy header: {e}")))?;
     let (nr, nc, entries) = (nr as usize, nc as usize, entries as usize);
     let dtype = npy.dtype();
     let item = dtype.num_bytes().unwrap_or(0).max(1);
     let data_len = bytes.len().saturating_sub(npy_data_offset(bytes));
     if data_len < entries.saturating_mul(item) {
-        return Err(format!(
+        return Err(invalid(format!(
             "truncated data: {data_len} bytes for a {nr}×{nc} array of {} ({item} bytes each)",
             dtype.descr()
-        ));
+        )));
     }
     let fortran = npy.order() == npyz::Order::Fortran;
     let flat = read_as_f64(npy, &dtype)?;
@@ -381,15 +394,15 @@ fn npy_data_offset(bytes: &[u8]) -> usize {
 
 /// The elements of an `.npy` file as f64 (integers above 2⁵³ lose precision, as in NumPy's
 /// `astype(float)`).
-fn read_as_f64(npy: npyz::NpyFile<&[u8]>, dtype: &npyz::DType) -> Result<Vec<f64>, String> {
+fn read_as_f64(npy: npyz::NpyFile<&[u8]>, dtype: &npyz::DType) -> Result<Vec<f64>, PipelineError> {
     use npyz::TypeChar;
     let npyz::DType::Plain(ts) = dtype else {
-        return Err(format!(
+        return Err(invalid(format!(
             "dtype {} is a structured type; save a plain numeric array",
             dtype.descr()
-        ));
+        )));
     };
-    let rd = |e: std::io::Error| format!("cannot read the data: {e}");
+    let rd = |e: std::io::Error| invalid(format!("cannot read the data: {e}"));
     fn conv<T: npyz::Deserialize + Copy>(
         npy: npyz::NpyFile<&[u8]>,
         f: impl Fn(T) -> f64,
@@ -408,11 +421,11 @@ fn read_as_f64(npy: npyz::NpyFile<&[u8]>, dtype: &npyz::DType) -> Result<Vec<f64
         (TypeChar::Uint, 4) => conv::<u32>(npy, f64::from),
         (TypeChar::Uint, 8) => conv::<u64>(npy, |x| x as f64),
         _ => {
-            return Err(format!(
+            return Err(invalid(format!(
                 "dtype {} is not supported; accepted: float64, float32 and integer arrays \
                  (either byte order)",
                 ts
-            ))
+            )))
         }
     };
     v.map_err(rd)
@@ -473,12 +486,15 @@ mod tests {
             key: Some("B".into()),
         })
         .load(&dir)
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
         assert!(err.contains("no key `B`") && err.contains("`A`"), "{err}");
         std::fs::write(dir.join("bad.csv"), "1, 2\n3, x\n").unwrap();
-        let err = load_file(&dir.join("bad.csv"), None).unwrap_err();
+        let err = load_file(&dir.join("bad.csv"), None)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("bad.csv:2") && err.contains("`x`"), "{err}");
-        let err = load_file(&dir.join("m.mat"), None).unwrap_err();
+        let err = load_file(&dir.join("m.mat"), None).unwrap_err().to_string();
         assert!(
             err.contains("allowed: .json, .csv, .txt, .npy, .npz"),
             "{err}"
@@ -613,7 +629,7 @@ mod tests {
         let m = parse_npy(&col).unwrap();
         assert_eq!((m.nrows(), m.ncols(), m[(2, 0)]), (3, 1, 9.0));
         let huge = npy_bytes("<f8", false, "(1099511627776, 1099511627776)", &[], 1);
-        let e = parse_npy(&huge).unwrap_err();
+        let e = parse_npy(&huge).unwrap_err().to_string();
         assert!(e.contains("PHS_OBSF_MAX_MATRIX_ENTRIES"), "{e}");
         let overflow = npy_bytes("<f8", false, "(18446744073709551615, 3)", &[], 1);
         assert!(parse_npy(&overflow).is_err());
@@ -642,9 +658,11 @@ mod tests {
             z.finish().unwrap();
             let m = load_file(&dir.join(name), Some("R")).unwrap();
             expect_1234(&m, name);
-            let e = load_file(&dir.join(name), Some("B")).unwrap_err();
+            let e = load_file(&dir.join(name), Some("B"))
+                .unwrap_err()
+                .to_string();
             assert!(e.contains("no array `B`; arrays present: `Q`, `R`"), "{e}");
-            let e = load_file(&dir.join(name), None).unwrap_err();
+            let e = load_file(&dir.join(name), None).unwrap_err().to_string();
             assert!(e.contains("needs `key"), "{e}");
         }
         std::fs::remove_dir_all(&dir).ok();
@@ -663,9 +681,9 @@ mod tests {
             let m = parse_text(text).unwrap_or_else(|e| panic!("{text:?}: {e}"));
             expect_1234(&m, text);
         }
-        let e = parse_text("1,,2\n").unwrap_err();
+        let e = parse_text("1,,2\n").unwrap_err().to_string();
         assert!(e.contains(":1: empty entry"), "{e}");
-        let e = parse_text("1 2\n3\n").unwrap_err();
+        let e = parse_text("1 2\n3\n").unwrap_err().to_string();
         assert!(e.contains("row 1 has 1 entries"), "{e}");
     }
 }

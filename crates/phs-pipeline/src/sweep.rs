@@ -23,6 +23,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::error::{invalid, PipelineError};
 use crate::grid::{config_hash, SweepSpace};
 
 /// One finished point, as stored on one line of the JSON-lines file.
@@ -140,8 +141,8 @@ pub fn read_finished(
     jsonl: &Path,
     param: &str,
     values: &[f64],
-) -> Result<BTreeMap<usize, SweepRecord>, String> {
-    let space = SweepSpace::single(param, values).map_err(|e| e.to_string())?;
+) -> Result<BTreeMap<usize, SweepRecord>, PipelineError> {
+    let space = SweepSpace::single(param, values)?;
     let hash = config_hash("", "", &space);
     read_finished_plan(jsonl, &SweepPlan::all(&space, hash))
 }
@@ -152,25 +153,24 @@ pub fn read_finished(
 pub fn read_finished_plan(
     jsonl: &Path,
     plan: &SweepPlan,
-) -> Result<BTreeMap<usize, SweepRecord>, String> {
+) -> Result<BTreeMap<usize, SweepRecord>, PipelineError> {
     let mut done = BTreeMap::new();
     if !jsonl.exists() {
         return Ok(done);
     }
-    let bytes =
-        std::fs::read(jsonl).map_err(|e| format!("cannot read {}: {e}", jsonl.display()))?;
+    let bytes = std::fs::read(jsonl).map_err(|e| PipelineError::io("read", jsonl, e))?;
     let complete = complete_len(&bytes);
     if complete < bytes.len() {
         let f = OpenOptions::new()
             .write(true)
             .open(jsonl)
-            .map_err(|e| format!("cannot open {}: {e}", jsonl.display()))?;
+            .map_err(|e| PipelineError::io("open", jsonl, e))?;
         f.set_len(complete as u64)
-            .map_err(|e| format!("cannot truncate {}: {e}", jsonl.display()))?;
+            .map_err(|e| PipelineError::io("truncate", jsonl, e))?;
     }
     let share: std::collections::BTreeSet<usize> = plan.indices.iter().copied().collect();
     for (n, line) in bytes[..complete].lines().enumerate() {
-        let line = line.map_err(|e| format!("{}: {e}", jsonl.display()))?;
+        let line = line.map_err(|e| PipelineError::file(jsonl, e))?;
         if line.trim().is_empty() {
             continue;
         }
@@ -183,7 +183,7 @@ pub fn read_finished_plan(
             .is_none_or(|h| *h == plan.config_hash);
         let matches = share.contains(&rec.index) && same_config && same_point(plan.space, &rec);
         if !matches && plan.exclusive {
-            return Err(foreign_record(jsonl, n + 1, &rec, plan));
+            return Err(invalid(foreign_record(jsonl, n + 1, &rec, plan)));
         }
         if matches {
             done.insert(rec.index, rec);
@@ -244,14 +244,16 @@ pub fn run_sweep<F>(
     jsonl: &Path,
     eval: F,
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<SweepOutcome, String>
+) -> Result<SweepOutcome, PipelineError>
 where
-    F: Fn(usize, f64) -> Result<serde_json::Value, String> + Sync,
+    F: Fn(usize, f64) -> Result<serde_json::Value, PipelineError> + Sync,
 {
     if let Some((i, v)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(format!("value {i} of the sweep is not finite: {v}"));
+        return Err(invalid(format!(
+            "value {i} of the sweep is not finite: {v}"
+        )));
     }
-    let space = SweepSpace::single(param, values).map_err(|e| e.to_string())?;
+    let space = SweepSpace::single(param, values)?;
     let hash = config_hash("", "", &space);
     run_plan(
         &SweepPlan::all(&space, hash),
@@ -263,17 +265,17 @@ where
 }
 
 /// The space of a tune's points: the parameters `params`, one value each per point.
-fn points_space(params: &[String], points: &[Vec<f64>]) -> Result<SweepSpace, String> {
+fn points_space(params: &[String], points: &[Vec<f64>]) -> Result<SweepSpace, PipelineError> {
     if let Some((i, p)) = points
         .iter()
         .enumerate()
         .find(|(_, p)| p.len() != params.len() || p.iter().any(|v| !v.is_finite()))
     {
-        return Err(format!(
+        return Err(invalid(format!(
             "point {i} has {} coordinates for {} parameters, or a non-finite one: {p:?}",
             p.len(),
             params.len()
-        ));
+        )));
     }
     Ok(SweepSpace {
         params: params.to_vec(),
@@ -287,7 +289,7 @@ pub fn read_finished_points(
     key: &str,
     params: &[String],
     points: &[Vec<f64>],
-) -> Result<BTreeMap<usize, SweepRecord>, String> {
+) -> Result<BTreeMap<usize, SweepRecord>, PipelineError> {
     let space = points_space(params, points)?;
     read_finished_plan(jsonl, &SweepPlan::all(&space, key.to_string()))
 }
@@ -304,9 +306,9 @@ pub fn run_points<F>(
     jsonl: &Path,
     eval: F,
     progress: &(dyn Fn(usize, usize, Option<&SweepRecord>) + Sync),
-) -> Result<SweepOutcome, String>
+) -> Result<SweepOutcome, PipelineError>
 where
-    F: Fn(usize, &[f64]) -> Result<serde_json::Value, String> + Sync,
+    F: Fn(usize, &[f64]) -> Result<serde_json::Value, PipelineError> + Sync,
 {
     let space = points_space(params, points)?;
     run_plan(
@@ -328,12 +330,12 @@ pub fn run_plan<F>(
     jsonl: &Path,
     eval: F,
     progress: &(dyn Fn(usize, usize, Option<&SweepRecord>) + Sync),
-) -> Result<SweepOutcome, String>
+) -> Result<SweepOutcome, PipelineError>
 where
-    F: Fn(usize, &[f64]) -> Result<serde_json::Value, String> + Sync,
+    F: Fn(usize, &[f64]) -> Result<serde_json::Value, PipelineError> + Sync,
 {
     if jobs == 0 {
-        return Err("--jobs must be at least 1".into());
+        return Err(invalid("--jobs must be at least 1"));
     }
     let file = open_locked(jsonl)?;
     let finished = read_finished_plan(jsonl, plan)?;
@@ -352,8 +354,8 @@ where
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
         .build()
-        .map_err(|e| format!("cannot build a pool of {jobs} threads: {e}"))?;
-    let new: Vec<Result<SweepRecord, String>> = pool.install(|| {
+        .map_err(|e| invalid(format!("cannot build a pool of {jobs} threads: {e}")))?;
+    let new: Vec<Result<SweepRecord, PipelineError>> = pool.install(|| {
         todo.par_iter()
             .map(|&index| {
                 let rec = evaluate(plan, index, &here, &eval);
@@ -374,23 +376,23 @@ where
 }
 
 /// Opens `jsonl` for appending (creating its directory) and takes an exclusive lock on it.
-fn open_locked(jsonl: &Path) -> Result<File, String> {
+fn open_locked(jsonl: &Path) -> Result<File, PipelineError> {
     if let Some(dir) = jsonl.parent() {
         if !dir.as_os_str().is_empty() {
             std::fs::create_dir_all(dir)
-                .map_err(|e| format!("cannot create directory {}: {e}", dir.display()))?;
+                .map_err(|e| PipelineError::io("create directory", dir, e))?;
         }
     }
     let file = OpenOptions::new()
         .create(true)
         .append(true)
         .open(jsonl)
-        .map_err(|e| format!("cannot open {}: {e}", jsonl.display()))?;
+        .map_err(|e| PipelineError::io("open", jsonl, e))?;
     match lock_exclusive(&file) {
-        Err(true) => Err(format!(
+        Err(true) => Err(invalid(format!(
             "{} is being written by another process (another run of the same sweep or shard?)",
             jsonl.display()
-        )),
+        ))),
         _ => Ok(file),
     }
 }
@@ -416,15 +418,15 @@ fn lock_exclusive(_: &File) -> Result<(), bool> {
 /// Evaluates point `index`, catching a panic as a failure.
 fn evaluate<F>(plan: &SweepPlan, index: usize, here: &Provenance, eval: &F) -> SweepRecord
 where
-    F: Fn(usize, &[f64]) -> Result<serde_json::Value, String> + Sync,
+    F: Fn(usize, &[f64]) -> Result<serde_json::Value, PipelineError> + Sync,
 {
     let point = &plan.space.points[index];
     let t0 = Instant::now();
     let outcome = catch_unwind(AssertUnwindSafe(|| eval(index, point)))
-        .unwrap_or_else(|p| Err(format!("panicked: {}", panic_message(&p))));
+        .unwrap_or_else(|p| Err(invalid(format!("panicked: {}", panic_message(&p)))));
     let (result, error) = match outcome {
         Ok(v) => (Some(v), None),
-        Err(e) => (None, Some(e)),
+        Err(e) => (None, Some(e.to_string())),
     };
     SweepRecord {
         index,
@@ -441,14 +443,14 @@ where
 }
 
 /// Appends one record as a single write of a whole line, then syncs it to disk.
-fn append_record(sink: &Mutex<File>, jsonl: &Path, rec: &SweepRecord) -> Result<(), String> {
+fn append_record(sink: &Mutex<File>, jsonl: &Path, rec: &SweepRecord) -> Result<(), PipelineError> {
     let mut line = serde_json::to_string(rec)
-        .map_err(|e| format!("cannot serialize point {}: {e}", rec.index))?;
+        .map_err(|e| invalid(format!("cannot serialize point {}: {e}", rec.index)))?;
     line.push('\n');
     let mut f = sink.lock().unwrap_or_else(|p| p.into_inner());
     f.write_all(line.as_bytes())
         .and_then(|_| f.sync_data())
-        .map_err(|e| format!("cannot append to {}: {e}", jsonl.display()))
+        .map_err(|e| PipelineError::io("append to", jsonl, e))
 }
 
 fn panic_message(p: &Box<dyn std::any::Any + Send>) -> String {
@@ -462,26 +464,26 @@ fn panic_message(p: &Box<dyn std::any::Any + Send>) -> String {
 }
 
 /// Parses `v1,v2,…` (the `--values` argument).
-pub fn parse_values(s: &str) -> Result<Vec<f64>, String> {
-    let vals: Result<Vec<f64>, String> = s
+pub fn parse_values(s: &str) -> Result<Vec<f64>, PipelineError> {
+    let vals: Result<Vec<f64>, PipelineError> = s
         .split(',')
         .map(str::trim)
         .filter(|t| !t.is_empty())
         .map(|t| {
             t.parse::<f64>()
-                .map_err(|e| format!("`{t}` is not a number ({e})"))
+                .map_err(|e| invalid(format!("`{t}` is not a number ({e})")))
                 .and_then(|v| {
                     if v.is_finite() {
                         Ok(v)
                     } else {
-                        Err(format!("`{t}` is not a finite number"))
+                        Err(invalid(format!("`{t}` is not a finite number")))
                     }
                 })
         })
         .collect();
     let vals = vals?;
     if vals.is_empty() {
-        return Err("no values given (expected v1,v2,…)".into());
+        return Err(invalid("no values given (expected v1,v2,…)"));
     }
     Ok(vals)
 }
@@ -491,9 +493,9 @@ mod tests {
     use super::*;
     use std::sync::atomic::{AtomicUsize, Ordering};
 
-    fn f(i: usize, v: f64) -> Result<serde_json::Value, String> {
+    fn f(i: usize, v: f64) -> Result<serde_json::Value, PipelineError> {
         if v < 0.0 {
-            return Err(format!("negative value at {i}"));
+            return Err(invalid(format!("negative value at {i}")));
         }
         // A point whose result depends only on its value (a few Newton steps for √v).
         let mut x = 1.0f64.max(v);
@@ -587,7 +589,9 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("phs-sweep-lock-{}", std::process::id()));
         let p = dir.join("s.jsonl");
         let held = open_locked(&p).unwrap();
-        let e = run_sweep("x", &[1.0], 1, &p, f, &|_, _| {}).unwrap_err();
+        let e = run_sweep("x", &[1.0], 1, &p, f, &|_, _| {})
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("being written by another process"), "{e}");
         drop(held);
         assert!(run_sweep("x", &[1.0], 1, &p, f, &|_, _| {}).is_ok());
@@ -597,7 +601,7 @@ mod tests {
     #[test]
     fn parses_value_lists() {
         assert_eq!(parse_values("1e-3, 2,3").unwrap(), vec![1e-3, 2.0, 3.0]);
-        assert!(parse_values("1,x").unwrap_err().contains("`x`"));
+        assert!(parse_values("1,x").unwrap_err().to_string().contains("`x`"));
         assert!(parse_values("").is_err());
     }
 }

@@ -55,6 +55,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::config::{with_param, LoadedConfig, TuneConfig, TuneObjective, TuneScale};
+use crate::error::{invalid, PipelineError};
 use crate::pipeline::{DesignSet, ObserverOutcome, Setup, SimOutcome};
 use crate::runner::{point_run, scenario_needs};
 use crate::sweep::{read_finished_points, run_points, SweepRecord};
@@ -63,14 +64,14 @@ use crate::sweep::{read_finished_points, run_points, SweepRecord};
 pub const TOLERANCE: f64 = 1e-4;
 
 /// Errors of a tune.
-#[derive(Debug, Clone, PartialEq, Error)]
+#[derive(Debug, Clone, Error)]
 pub enum TuneError {
     /// The search itself is ill-posed (range, scale, budget, constraint).
     #[error("{0}")]
     Spec(String),
     /// Reading or writing the evaluations failed.
     #[error("{0}")]
-    Store(String),
+    Store(Box<PipelineError>),
     /// No evaluation of the first round gave a certified, simulated closed loop.
     #[error("all {evaluations} evaluations failed, so there is nothing to refine (no certified closed loop in the range); reasons:\n{}", list_reasons(.reasons))]
     AllFailed {
@@ -634,7 +635,7 @@ pub fn search<F>(
     progress: &(dyn Fn(TuneProgress<'_>) + Sync),
 ) -> Result<TuneOutcome, TuneError>
 where
-    F: Fn(&[f64]) -> Result<serde_json::Value, String> + Sync,
+    F: Fn(&[f64]) -> Result<serde_json::Value, PipelineError> + Sync,
 {
     spec.validate()?;
     let d = spec.params.len();
@@ -717,7 +718,7 @@ fn run_round<F>(
     resumed: &mut usize,
 ) -> Result<(), TuneError>
 where
-    F: Fn(&[f64]) -> Result<serde_json::Value, String> + Sync,
+    F: Fn(&[f64]) -> Result<serde_json::Value, PipelineError> + Sync,
 {
     let start = evals.len();
     let mut points: Vec<Vec<f64>> = evals.iter().map(|e| e.point.clone()).collect();
@@ -747,13 +748,13 @@ where
     // Evaluations of this round already in the file count for the best so far at once.
     let params: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
     for rec in read_finished_points(jsonl, key, &params, &points)
-        .map_err(TuneError::Store)?
+        .map_err(|e| TuneError::Store(Box::new(e)))?
         .values()
     {
         note_best(best_so_far, rec.index, &spec.standing(rec));
     }
     let outcome = run_points(key, &params, &points, jobs, jsonl, |_, p| eval(p), &note)
-        .map_err(TuneError::Store)?;
+        .map_err(|e| TuneError::Store(Box::new(e)))?;
     *resumed += outcome.resumed.saturating_sub(start);
     for (rec, u) in outcome.records[start..].iter().zip(fresh) {
         let standing = spec.standing(rec);
@@ -961,10 +962,10 @@ pub fn apply_params(
     loaded: &LoadedConfig,
     paths: &[String],
     point: &[f64],
-) -> Result<LoadedConfig, String> {
+) -> Result<LoadedConfig, PipelineError> {
     let mut l = loaded.clone();
     for (p, &v) in paths.iter().zip(point) {
-        l = with_param(&l, p, v).map_err(|e| e.to_string())?;
+        l = with_param(&l, p, v)?;
     }
     Ok(l)
 }
@@ -974,17 +975,17 @@ pub fn apply_params(
 /// `"tune"`.
 pub fn evaluate_point(
     base: &Setup,
-    base_observers: &BTreeMap<String, Result<ObserverOutcome, String>>,
+    base_observers: &BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
     scenario: &str,
     paths: &[String],
     point: &[f64],
     opts: &DesignOptions,
-) -> Result<serde_json::Value, String> {
+) -> Result<serde_json::Value, PipelineError> {
     let loaded = apply_params(&base.loaded, paths, point)?;
     let run = point_run(base, base_observers, loaded, scenario, opts)?;
     let mut v = run.to_json();
     v["tune"] = serde_json::to_value(measure(&run.sim, &run.margins()))
-        .map_err(|e| format!("cannot serialize the measurements: {e}"))?;
+        .map_err(|e| invalid(format!("cannot serialize the measurements: {e}")))?;
     Ok(v)
 }
 
@@ -997,7 +998,7 @@ pub fn design_at(
     paths: &[String],
     point: &[f64],
     opts: &DesignOptions,
-) -> Result<DesignSet, String> {
+) -> Result<DesignSet, PipelineError> {
     let setup = Setup::new(apply_params(&base.loaded, paths, point)?)?;
     scenario_needs(&setup, scenario)?;
     crate::runner::design_for(&setup, &[scenario.to_string()], opts)
@@ -1065,9 +1066,9 @@ mod tests {
     }
 
     /// A unimodal objective in log x with its minimum at x* = 3e-4, infeasible above 2e-2.
-    fn bowl(p: &[f64]) -> Result<serde_json::Value, String> {
+    fn bowl(p: &[f64]) -> Result<serde_json::Value, PipelineError> {
         if p[0] > 2e-2 {
-            return Err(format!("infeasible: x = {:e} above 2e-2", p[0]));
+            return Err(invalid(format!("infeasible: x = {:e} above 2e-2", p[0])));
         }
         let l = (p[0] / 3e-4).log10();
         Ok(serde_json::json!({ "tune": measured(1.0 + l * l) }))
@@ -1159,7 +1160,7 @@ mod tests {
             hi: 1.0,
             scale: TuneScale::Linear,
         });
-        let f = |p: &[f64]| -> Result<serde_json::Value, String> {
+        let f = |p: &[f64]| -> Result<serde_json::Value, PipelineError> {
             let l = (p[0] / 3e-4).log10();
             let y = p[1] - 0.3;
             Ok(serde_json::json!({ "tune": measured(l * l + 4.0 * y * y) }))

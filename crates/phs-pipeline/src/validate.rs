@@ -14,7 +14,7 @@ use crate::config::{
     Config, ConfigError, InitialState, LoadedConfig, ModelConfig, SimulationConfig,
 };
 use crate::limits::{Limit, Limits};
-use crate::names::check_name;
+use crate::names::{check_name, BadName};
 
 /// Every number of a config (and every matrix entry) must be 0 or have a magnitude in this
 /// range: the discretization and the LMIs multiply a few of them together (`A = (J − R)Q`,
@@ -189,7 +189,7 @@ fn walk_value(v: &toml_edit::Value, path: &mut Vec<String>, found: &mut Option<(
 
 /// An error at `table.NAME`, located at the name's key (or its table when the name itself,
 /// e.g. one containing dots, cannot be looked up as a path).
-fn name_error(loaded: &LoadedConfig, table: &str, name: &str, message: String) -> ConfigError {
+fn name_error(loaded: &LoadedConfig, table: &str, name: &str, e: BadName) -> ConfigError {
     let full = format!("{table}.{name}");
     let location = crate::config::locate(&loaded.source, &full)
         .or_else(|| locate_quoted_key(&loaded.source, name))
@@ -198,7 +198,7 @@ fn name_error(loaded: &LoadedConfig, table: &str, name: &str, message: String) -
         file: loaded.file.clone(),
         location,
         path: Some(format!("{table}.{name:?}")),
-        message,
+        message: e.to_string(),
     }
 }
 
@@ -212,7 +212,7 @@ fn locate_quoted_key(src: &str, name: &str) -> Option<(usize, usize)> {
 
 fn check_names(loaded: &LoadedConfig) -> Result<(), ConfigError> {
     let c = &loaded.config;
-    check_name(&c.name).map_err(|m| loaded.error("name", m))?;
+    check_name(&c.name).map_err(|m| loaded.error("name", m.to_string()))?;
     let tables: [(&str, Vec<&String>); 6] = [
         ("observer", c.observer.keys().collect()),
         ("feedback", c.feedback.keys().collect()),

@@ -17,6 +17,7 @@
 
 use phs_core::PhsError;
 use phs_lmi::LmiError;
+use phs_pipeline::PipelineError;
 use pyo3::prelude::*;
 use pyo3::sync::GILOnceCell;
 use pyo3::types::{PyDict, PyModule};
@@ -176,7 +177,8 @@ pub fn lmi_err(py: Python<'_>, e: &LmiError) -> PyErr {
     }
 }
 
-/// A config error (`ConfigError`), from the located message of the config layer.
-pub fn config_err(py: Python<'_>, message: String) -> PyErr {
-    new_err(py, "ConfigError", message, None)
+/// A config-level error (`ConfigError`): the pipeline's error, located in the config where it
+/// comes from one.
+pub fn config_err(py: Python<'_>, e: impl Into<PipelineError>) -> PyErr {
+    new_err(py, "ConfigError", e.into().to_string(), None)
 }

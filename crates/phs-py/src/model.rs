@@ -20,7 +20,7 @@ use crate::statespace::state_space;
 /// A config loaded and made ready (design model, `D_c`), with config errors as `ConfigError`.
 pub fn setup_of(py: Python<'_>, path: PathBuf) -> PyResult<Setup> {
     py.allow_threads(|| {
-        let loaded = load_config(&path).map_err(|e| e.to_string())?;
+        let loaded = load_config(&path)?;
         Setup::new(loaded)
     })
     .map_err(|m| config_err(py, m))

@@ -8,11 +8,13 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use phs_lmi::design::DesignOptions;
+use phs_pipeline::grid::{config_hash, ResolvedSweep, SweepRequest};
 use phs_pipeline::pipeline::{
     designs_from_json, designs_to_json, DesignOutcome, DesignSet, ObserverOutcome, Setup,
 };
-use phs_pipeline::runner::{design_for, scenario_needs, sim_metrics, sweep_point};
-use phs_pipeline::sweep::{run_sweep, SweepRecord};
+use phs_pipeline::runner::{design_for, scenario_needs, sim_metrics, sweep_point_at};
+use phs_pipeline::sweep::{run_plan, SweepPlan, SweepRecord};
+use phs_pipeline::PipelineError;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -45,7 +47,7 @@ pub fn design<'py>(
     for (name, d) in set.designs {
         match d {
             Ok(d) => ok.set_item(&name, Py::new(py, PyController::from_config(d))?)?,
-            Err(e) => failed.set_item(&name, e)?,
+            Err(e) => failed.set_item(&name, e.to_string())?,
         }
     }
     if failed.is_empty() {
@@ -74,7 +76,7 @@ pub fn design<'py>(
 /// The named designs with the observers they need.
 fn design_named(setup: &Setup, names: &[String], opts: &DesignOptions) -> DesignSet {
     let cfg = &setup.loaded.config;
-    let mut observers: BTreeMap<String, Result<ObserverOutcome, String>> = BTreeMap::new();
+    let mut observers: BTreeMap<String, Result<ObserverOutcome, PipelineError>> = BTreeMap::new();
     for n in names {
         if let Some(d) = cfg.designs.get(n) {
             if !observers.contains_key(&d.observer) {
@@ -118,7 +120,7 @@ fn design_set_of(design: &Bound<'_, PyAny>) -> PyResult<DesignSet> {
         )
     })?;
     let text = std::fs::read_to_string(&path)
-        .map_err(|e| config_err(py, format!("cannot read {}: {e}", path.display())))?;
+        .map_err(|e| config_err(py, PipelineError::io("read", &path, e)))?;
     designs_from_json(&text, &path.display().to_string()).map_err(|m| config_err(py, m))
 }
 
@@ -141,8 +143,7 @@ pub fn simulate<'py>(
             py,
             setup
                 .loaded
-                .error("simulation", "the config has no [simulation] table")
-                .to_string(),
+                .error("simulation", "the config has no [simulation] table"),
         )
     })?;
     let names: Vec<String> = scenarios.unwrap_or_else(|| sim.scenarios.keys().cloned().collect());
@@ -150,7 +151,7 @@ pub fn simulate<'py>(
         Some(d) if !d.is_none() => Some(design_set_of(d)?),
         _ => None,
     };
-    let runs = py.allow_threads(|| -> Result<Vec<_>, String> {
+    let runs = py.allow_threads(|| -> Result<Vec<_>, PipelineError> {
         let set = match given {
             Some(s) => s,
             None => design_for(&setup, &names, &DesignOptions::default())?,
@@ -161,7 +162,7 @@ pub fn simulate<'py>(
             .map(|n| (n.clone(), setup.run_scenario(&plant, &set, n, None)))
             .collect())
     });
-    let runs = runs.map_err(|m| new_err(py, "SimulationError", m, None))?;
+    let runs = runs.map_err(|m| new_err(py, "SimulationError", m.to_string(), None))?;
     let out = PyDict::new(py);
     for (name, r) in runs {
         let s = r.map_err(|m| new_err(py, "SimulationError", format!("{name}: {m}"), None))?;
@@ -182,85 +183,50 @@ pub fn simulate<'py>(
     Ok(out)
 }
 
-/// The `(param, values, scenario)` of a sweep: given, or from `[sweep.NAME]` (or the config's
-/// only sweep), as `cargo xtask sweep` resolves them.
-fn sweep_spec(
-    setup: &Setup,
-    param: Option<String>,
-    values: Option<Vec<f64>>,
-    name: Option<String>,
-    scenario: Option<String>,
-) -> Result<(String, Vec<f64>, String), String> {
-    let cfg = &setup.loaded.config;
-    let sw = match &name {
-        Some(n) => Some(cfg.sweep.get(n).ok_or_else(|| {
-            setup
-                .loaded
-                .error(
-                    "sweep",
-                    format!(
-                        "no sweep `{n}`; defined: {}",
-                        cfg.sweep.keys().cloned().collect::<Vec<_>>().join(", ")
-                    ),
-                )
-                .to_string()
-        })?),
-        None if cfg.sweep.len() == 1 && (param.is_none() || values.is_none()) => {
-            cfg.sweep.values().next()
-        }
-        None => None,
-    };
-    let param = param
-        .or_else(|| sw.and_then(|s| s.param.clone()))
-        .ok_or("param is required (the config has no single [sweep.NAME]; or pass name=)")?;
-    let values = values
-        .or_else(|| sw.map(|s| s.values.clone()))
-        .ok_or("values is required")?;
-    if values.is_empty() {
-        return Err("values is empty".into());
-    }
-    let scenario = scenario
-        .or_else(|| sw.map(|s| s.scenario.clone()))
-        .ok_or("scenario is required (the config has no single [sweep.NAME]; or pass name=)")?;
-    Ok((param, values, scenario))
-}
-
 static SWEEP_DIRS: AtomicUsize = AtomicUsize::new(0);
 
 /// A fresh private directory for the JSON lines of a sweep without `out`.
-fn scratch_dir() -> Result<PathBuf, String> {
+fn scratch_dir() -> Result<PathBuf, PipelineError> {
     let k = SWEEP_DIRS.fetch_add(1, Ordering::Relaxed);
     let dir = std::env::temp_dir().join(format!("phs_obsf_sweep_{}_{k}", std::process::id()));
     if dir.exists() {
-        std::fs::remove_dir_all(&dir)
-            .map_err(|e| format!("cannot clear {}: {e}", dir.display()))?;
+        std::fs::remove_dir_all(&dir).map_err(|e| PipelineError::io("clear", &dir, e))?;
     }
-    std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    std::fs::create_dir_all(&dir).map_err(|e| PipelineError::io("create", &dir, e))?;
     Ok(dir)
 }
 
+/// Runs every point of `sweep` into `jsonl` (resuming what it holds).
 fn run_points(
     setup: &Setup,
-    param: &str,
-    values: &[f64],
-    scenario: &str,
+    sweep: &ResolvedSweep,
     jobs: usize,
     jsonl: &Path,
-) -> Result<Vec<SweepRecord>, String> {
-    // A wrong parameter path fails once, before any point runs.
-    phs_pipeline::config::with_param(&setup.loaded, param, values[0]).map_err(|e| e.to_string())?;
+) -> Result<Vec<SweepRecord>, PipelineError> {
     let opts = DesignOptions::default();
-    let (obs, _) = scenario_needs(setup, scenario)?;
+    let (obs, _) = scenario_needs(setup, &sweep.scenario)?;
     let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
         .into_iter()
         .collect();
-    let outcome = run_sweep(
-        param,
-        values,
+    let plan = SweepPlan::all(
+        &sweep.space,
+        config_hash(&setup.loaded.source, &sweep.scenario, &sweep.space),
+    );
+    let space = &sweep.space;
+    let outcome = run_plan(
+        &plan,
         jobs,
         jsonl,
-        |_, v| sweep_point(setup, &observers, scenario, param, v, &opts),
-        &|_, _| {},
+        |i, _| {
+            sweep_point_at(
+                setup,
+                &observers,
+                &sweep.scenario,
+                &space.identity(i),
+                &opts,
+            )
+        },
+        &|_, _, _| {},
     )?;
     Ok(outcome.records)
 }
@@ -289,19 +255,20 @@ pub fn sweep<'py>(
         return Err(PyValueError::new_err("jobs must be at least 1"));
     }
     let setup = setup_of(py, config_path)?;
-    let (param, values, scenario) =
-        sweep_spec(&setup, param, values, name, scenario).map_err(|m| config_err(py, m))?;
-    let records = py.allow_threads(|| -> Result<Vec<SweepRecord>, String> {
-        let slug = phs_pipeline::pipeline::slug(&param);
+    let request = SweepRequest {
+        param,
+        values,
+        name,
+        scenario,
+    };
+    let sweep = request.resolve(&setup).map_err(|m| config_err(py, m))?;
+    let records = py.allow_threads(|| -> Result<Vec<SweepRecord>, PipelineError> {
+        let file = format!("sweep_{}.jsonl", sweep.slug);
         match &out {
-            Some(dir) => {
-                let jsonl = dir.join(format!("sweep_{slug}.jsonl"));
-                run_points(&setup, &param, &values, &scenario, jobs, &jsonl)
-            }
+            Some(dir) => run_points(&setup, &sweep, jobs, &dir.join(file)),
             None => {
                 let dir = scratch_dir()?;
-                let jsonl = dir.join(format!("sweep_{slug}.jsonl"));
-                let r = run_points(&setup, &param, &values, &scenario, jobs, &jsonl);
+                let r = run_points(&setup, &sweep, jobs, &dir.join(file));
                 let _ = std::fs::remove_dir_all(&dir);
                 r
             }

@@ -291,11 +291,10 @@ fn main() {
 
     // Nonlinear MEMS, feedthrough-only law + Luenberger observer on the linearization.
     let mems = Mems::paper();
-    let (xs, us) = mems.equilibrium(0.5e-6);
+    let eq = mems.equilibrium(0.5e-6).unwrap();
+    let (xs, us) = (eq.x.to_vec(), vec![eq.u]);
     let op = OperatingPoint::from_model(&mems, xs.clone(), us).unwrap();
-    let design =
-        phs_core::LinearPhs::new(Mems::jmat(), mems.rmat(), mems.hessian_at(&xs), mems.gmat())
-            .unwrap();
+    let design = mems.linearize(&eq).unwrap();
     let dc = Mat::from_fn(1, 1, |_, _| 1e4);
     let l = Mat::from_fn(3, 1, |i, _| [0.0, 0.0, 1e-6][i]);
     let obs = Observer::luenberger(&design, l.as_ref(), dc.as_ref()).unwrap();

@@ -28,11 +28,9 @@ struct Setup {
 
 fn setup() -> Setup {
     let mems = Mems::paper();
-    let (xs, us) = mems.equilibrium(0.5e-6);
-    let op = OperatingPoint::from_model(&mems, xs.clone(), us).unwrap();
-    let design =
-        phs_core::LinearPhs::new(Mems::jmat(), mems.rmat(), mems.hessian_at(&xs), mems.gmat())
-            .unwrap();
+    let eq = mems.equilibrium(0.5e-6).unwrap();
+    let op = OperatingPoint::from_model(&mems, eq.x.to_vec(), vec![eq.u]).unwrap();
+    let design = mems.linearize(&eq).unwrap();
     let dc = Mat::from_fn(1, 1, |_, _| 1e4);
     let l = Mat::from_fn(3, 1, |i, _| [1e-3, 0.0, 1e-6][i]);
     let obs = Observer::luenberger(&design, l.as_ref(), dc.as_ref()).unwrap();
@@ -115,7 +113,7 @@ fn equilibrium_output_is_computed_from_the_model() {
 #[test]
 fn avf_discrete_gradient_identity() {
     let m = Mems::paper();
-    let (xs, _) = m.equilibrium(0.5e-6);
+    let xs = m.equilibrium(0.5e-6).unwrap().x;
     let mut g = common::Lcg(3);
     for _ in 0..50 {
         let x0: Vec<f64> = (0..3).map(|i| xs[i] + 0.2 * SCALES[i] * g.next()).collect();
@@ -176,9 +174,9 @@ fn discrete_energy_balance_holds_every_step() {
 /// Continuous closed loop for the reference integrator (written independently of the library's
 /// residual): state (q, p, Q, δx̂).
 fn rhs(s: &Setup, law_k: &Mat<f64>, t: f64, r_at: f64, r_val: f64, z: &[f64], out: &mut [f64]) {
-    let m = &s.mems;
+    let m = &s.mems.params;
     let mut gh = [0.0; 3];
-    m.grad_hamiltonian(&z[..3], &mut gh);
+    s.mems.grad_hamiltonian(&z[..3], &mut gh);
     let y = gh[2] / m.r;
     let dy = y - s.op.y[0];
     let r = if t >= r_at { r_val } else { 0.0 };

@@ -1,10 +1,9 @@
 //! Shared test fixtures: deterministic pseudo-random matrices, a lossless string chain, the
-//! electrostatic MEMS of the paper (Table III) and an independent Dormand–Prince integrator.
+//! electrostatic MEMS of the paper (Table III, phs-examples' model) and an independent
+//! Dormand–Prince integrator.
 #![allow(dead_code)]
 
 use faer::Mat;
-use phs_core::nonlinear::NonlinearPhs;
-use phs_core::PhsError;
 
 /// Deterministic LCG in [−1, 1).
 pub struct Lcg(pub u64);
@@ -75,109 +74,9 @@ pub fn string_chain(
     (n, j, q, b)
 }
 
-/// The electrostatic MEMS optical switch of Section III-B (Table III).
-#[derive(Debug, Clone, Copy)]
-pub struct Mems {
-    pub k1: f64,
-    pub k2: f64,
-    pub m: f64,
-    pub eps: f64,
-    pub a: f64,
-    pub qmax: f64,
-    pub b: f64,
-    pub r: f64,
-}
-
-impl Mems {
-    pub fn paper() -> Self {
-        Self {
-            k1: 0.46,
-            k2: 0.46,
-            m: 2.4e-8,
-            eps: 8.854e-12,
-            a: 4e-4,
-            qmax: 1e-5,
-            b: 1e-7,
-            r: 0.5e6,
-        }
-    }
-    /// Equilibrium at position q*: (x*, u*) with p* = 0, k1 q + k2 q³ = Q²/(2εA), u* = ∂H/∂Q.
-    pub fn equilibrium(&self, q: f64) -> (Vec<f64>, Vec<f64>) {
-        let ea = self.eps * self.a;
-        let qc = (2.0 * ea * (self.k1 * q + self.k2 * q * q * q)).sqrt();
-        let u = qc * (self.qmax - q) / ea;
-        (vec![q, 0.0, qc], vec![u])
-    }
-    pub fn hessian_at(&self, x: &[f64]) -> Mat<f64> {
-        let ea = self.eps * self.a;
-        let (q, _p, qc) = (x[0], x[1], x[2]);
-        let mut h = Mat::zeros(3, 3);
-        h[(0, 0)] = self.k1 + 3.0 * self.k2 * q * q;
-        h[(1, 1)] = 1.0 / self.m;
-        h[(0, 2)] = -qc / ea;
-        h[(2, 0)] = -qc / ea;
-        h[(2, 2)] = (self.qmax - q) / ea;
-        h
-    }
-    pub fn jmat() -> Mat<f64> {
-        let mut j = Mat::zeros(3, 3);
-        j[(0, 1)] = 1.0;
-        j[(1, 0)] = -1.0;
-        j
-    }
-    pub fn rmat(&self) -> Mat<f64> {
-        let mut r = Mat::zeros(3, 3);
-        r[(1, 1)] = self.b;
-        r[(2, 2)] = 1.0 / self.r;
-        r
-    }
-    pub fn gmat(&self) -> Mat<f64> {
-        let mut g = Mat::zeros(3, 1);
-        g[(2, 0)] = 1.0 / self.r;
-        g
-    }
-}
-
-impl NonlinearPhs for Mems {
-    fn n(&self) -> usize {
-        3
-    }
-    fn m(&self) -> usize {
-        1
-    }
-    fn check_state(&self, x: &[f64]) -> Result<(), PhsError> {
-        if x[0] >= self.qmax {
-            return Err(PhsError::Invalid {
-                name: "mems.q".into(),
-                reason: format!("gap closed: q = {} ≥ q_max = {}", x[0], self.qmax),
-            });
-        }
-        Ok(())
-    }
-    fn hamiltonian(&self, x: &[f64]) -> f64 {
-        let (q, p, qc) = (x[0], x[1], x[2]);
-        p * p / (2.0 * self.m)
-            + 0.5 * self.k1 * q * q
-            + 0.25 * self.k2 * q.powi(4)
-            + qc * qc * (self.qmax - q) / (2.0 * self.eps * self.a)
-    }
-    fn grad_hamiltonian(&self, x: &[f64], out: &mut [f64]) {
-        let (q, p, qc) = (x[0], x[1], x[2]);
-        let ea = self.eps * self.a;
-        out[0] = self.k1 * q + self.k2 * q * q * q - qc * qc / (2.0 * ea);
-        out[1] = p / self.m;
-        out[2] = qc * (self.qmax - q) / ea;
-    }
-    fn j(&self, _x: &[f64]) -> Mat<f64> {
-        Self::jmat()
-    }
-    fn r(&self, _x: &[f64]) -> Mat<f64> {
-        self.rmat()
-    }
-    fn g(&self, _x: &[f64]) -> Mat<f64> {
-        self.gmat()
-    }
-}
+/// The electrostatic MEMS optical switch of Section III-B (Table III), from phs-examples.
+#[allow(unused_imports)]
+pub use phs_examples::mems::Mems;
 
 /// Adaptive Dormand–Prince 5(4) with error control `|e_i| ≤ atol_i + rtol|y_i|` (max norm),
 /// integrating `ẏ = f(t, y)` from `t0` to each time of `ts` (landing exactly on them).

@@ -1,0 +1,642 @@
+//! Stage 2 — designs: every observer (Corollary 1, LQE, pole placement) and every OBSF design
+//! (Corollary 2, the constructive design, relax mode) of a config, each certified; the
+//! parameter matrices are evaluated against the design model with their definiteness checked.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use faer::Mat;
+use phs_core::dense::sym_eigenvalues;
+use phs_core::PhController;
+use phs_lmi::design::{Centering, DesignOptions, DesignRecord, Solver};
+use phs_lmi::feedback::{AlphaChoice, Corollary2Params, FeedbackDesign};
+use phs_lmi::observer::{BPerp, Corollary1Params, LqeParams, ObserverGain};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{
+    BPerpChoice, BPerpNamed, CenteringChoice, FeedbackConfig, FeedbackMethod, LoadedConfig,
+    ObserverConfig, ObserverMethod, SolverChoice,
+};
+use crate::error::{invalid, PipelineError};
+use crate::matexpr::{MatContext, MatExpr};
+use crate::model::DesignModel;
+use crate::pipeline::{err, keys, Setup};
+
+/// Back-off factor of the `relax` mode: the design uses `min(0.9·t*, 1)·Δ₁`.
+pub const RELAX_BACKOFF: f64 = 0.9;
+
+/// Relax-mode summary.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RelaxInfo {
+    /// Largest feasible scaling t* of Δ₁.
+    pub t_max: f64,
+    /// Scaling used.
+    pub t_used: f64,
+    /// Whether the configured Δ₁ (t = 1) was feasible.
+    pub original_feasible: bool,
+}
+
+/// A certified OBSF design.
+#[derive(Debug, Clone)]
+pub struct DesignOutcome {
+    /// The serializable record.
+    pub record: DesignRecord,
+    /// The controller.
+    pub controller: PhController,
+    /// Relax details, if `relax = true`.
+    pub relax: Option<RelaxInfo>,
+    /// Wall time of the feedback stage [s].
+    pub seconds: f64,
+}
+
+/// A certified observer gain with its wall time.
+#[derive(Debug, Clone)]
+pub struct ObserverOutcome {
+    /// The gain and its certificate.
+    pub gain: ObserverGain,
+    /// Wall time [s].
+    pub seconds: f64,
+}
+
+/// All designs of a config (failures kept with their messages).
+#[derive(Debug, Clone, Default)]
+pub struct DesignSet {
+    /// Observers by name.
+    pub observers: BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
+    /// OBSF designs by name.
+    pub designs: BTreeMap<String, Result<DesignOutcome, PipelineError>>,
+}
+
+/// The design layer's [`Centering`] of a config choice (the value must be in (0, 1)).
+fn centering_of(c: CenteringChoice) -> Result<Centering, PipelineError> {
+    let (name, v) = match c {
+        CenteringChoice::MaxMargin(v) => ("max_margin", v),
+        CenteringChoice::Feasibility(v) => ("feasibility", v),
+        CenteringChoice::Analytic => return Ok(Centering::Analytic),
+    };
+    if !(v > 0.0 && v < 1.0) {
+        return Err(invalid(format!(
+            "{name} = {v}: must be a relative margin in (0, 1)"
+        )));
+    }
+    Ok(match c {
+        CenteringChoice::MaxMargin(cap) => Centering::MaxMargin { cap },
+        CenteringChoice::Feasibility(margin) => Centering::Feasibility { margin },
+        CenteringChoice::Analytic => Centering::Analytic,
+    })
+}
+
+/// Required definiteness of a parameter matrix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Def {
+    Pd,
+    Psd,
+}
+
+impl Setup {
+    /// Evaluates a parameter matrix at `path` of dimension `dim`.
+    fn param(
+        &self,
+        path: &str,
+        e: &MatExpr,
+        dim: usize,
+        state: bool,
+        def: Option<Def>,
+    ) -> Result<Mat<f64>, PipelineError> {
+        eval_param(
+            &self.loaded,
+            &self.design,
+            path,
+            e,
+            dim,
+            state,
+            def.map(Some).unwrap_or(None),
+        )
+    }
+
+    /// The Corollary 1 / LQE / pole-placement observer called `name`.
+    pub fn design_observer(
+        &self,
+        name: &str,
+        base: &DesignOptions,
+    ) -> Result<ObserverOutcome, PipelineError> {
+        let cfg = &self.loaded.config;
+        let o = cfg.observer.get(name).ok_or_else(|| {
+            err(
+                &self.loaded,
+                "observer",
+                format!("no observer `{name}`; defined: {}", keys(&cfg.observer)),
+            )
+        })?;
+        let path = format!("observer.{name}");
+        let mut opts = base.clone();
+        if let Some(s) = o.solver {
+            opts.solver = solver_of(s);
+        }
+        if let Some(c) = o.centering {
+            opts.centering = centering_of(c)
+                .map_err(|m| err(&self.loaded, &format!("{path}.centering"), m.to_string()))?;
+        }
+        let t0 = Instant::now();
+        let gain = match o.method {
+            ObserverMethod::Lmi => {
+                let params = self.corollary1_params(o, &path)?;
+                phs_lmi::observer::observer_lmi(&self.design.phs, self.dc.as_ref(), &params, &opts)
+                    .map_err(|e| err(&self.loaded, &path, e.to_string()))?
+            }
+            ObserverMethod::Lqe => {
+                let params = self.lqe_params(o, &path)?;
+                phs_lmi::observer::observer_lqe(&self.design.phs, self.dc.as_ref(), &params, &opts)
+                    .map_err(|e| err(&self.loaded, &path, e.to_string()))?
+            }
+            ObserverMethod::Place => self.design_observer_place(o, &path, &opts)?,
+        };
+        Ok(ObserverOutcome {
+            gain,
+            seconds: t0.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The parameters of Corollary 1 (`method = "lmi"`) at `path`, evaluated and checked.
+    fn corollary1_params(
+        &self,
+        o: &ObserverConfig,
+        path: &str,
+    ) -> Result<Corollary1Params, PipelineError> {
+        let (n, m) = (self.design.phs.n(), self.design.phs.m());
+        self.forbid(
+            o,
+            path,
+            &[
+                ("Qbar", o.qbar.is_some()),
+                ("Rbar", o.rbar.is_some()),
+                ("Nbar", o.nbar.is_some()),
+                ("poles", o.poles.is_some()),
+            ],
+        )?;
+        let eval = |field: &str, v: &Option<MatExpr>, dim, state, def| {
+            let e = self.required(o, path, field, v)?;
+            self.param(&format!("{path}.{field}"), &e, dim, state, Some(def))
+        };
+        let lambda1 = eval("Lambda1", &o.lambda1, n, true, Def::Pd)?;
+        let lambda2 = eval("Lambda2", &o.lambda2, n, true, Def::Pd)?;
+        let xi1 = eval("Xi1", &o.xi1, n - m, false, Def::Psd)?;
+        let xi2 = eval("Xi2", &o.xi2, n - m, false, Def::Pd)?;
+        let gamma = o.gamma.ok_or_else(|| {
+            err(
+                &self.loaded,
+                path,
+                "`gamma` is required for method = \"lmi\"",
+            )
+        })?;
+        if !(gamma > 0.0 && gamma.is_finite()) {
+            return Err(err(
+                &self.loaded,
+                &format!("{path}.gamma"),
+                format!("must be > 0, got {gamma}"),
+            ));
+        }
+        Ok(Corollary1Params {
+            lambda1,
+            lambda2,
+            xi1,
+            xi2,
+            gamma,
+            b_perp: self.b_perp(o, path)?,
+        })
+    }
+
+    /// The annihilator `B⊥` of `Cᵀ` chosen at `path.B_perp` (orthonormal by default).
+    fn b_perp(&self, o: &ObserverConfig, path: &str) -> Result<BPerp, PipelineError> {
+        let (n, m) = (self.design.phs.n(), self.design.phs.m());
+        let at = format!("{path}.B_perp");
+        Ok(match &o.b_perp {
+            None | Some(BPerpChoice::Named(BPerpNamed::Orthonormal)) => BPerp::Orthonormal,
+            Some(BPerpChoice::Named(BPerpNamed::Natural)) => BPerp::Given(
+                natural_annihilator(&self.design.phs.c())
+                    .map_err(|e| err(&self.loaded, &at, e.to_string()))?,
+            ),
+            Some(BPerpChoice::Matrix(src)) => {
+                let bp = src
+                    .load(&self.loaded.base_dir)
+                    .map_err(|e| err(&self.loaded, &at, e.to_string()))?;
+                if (bp.nrows(), bp.ncols()) != (n - m, n) {
+                    return Err(err(
+                        &self.loaded,
+                        &at,
+                        format!(
+                            "has shape {}×{}, the annihilator of C needs (n − m)×n = {}×{n}",
+                            bp.nrows(),
+                            bp.ncols(),
+                            n - m
+                        ),
+                    ));
+                }
+                BPerp::Given(bp)
+            }
+        })
+    }
+
+    /// The parameters of the LQE observer (`method = "lqe"`) at `path`, evaluated and checked.
+    fn lqe_params(&self, o: &ObserverConfig, path: &str) -> Result<LqeParams, PipelineError> {
+        let (n, m) = (self.design.phs.n(), self.design.phs.m());
+        self.forbid(
+            o,
+            path,
+            &[
+                ("Lambda1", o.lambda1.is_some()),
+                ("Lambda2", o.lambda2.is_some()),
+                ("Xi1", o.xi1.is_some()),
+                ("Xi2", o.xi2.is_some()),
+                ("gamma", o.gamma.is_some()),
+                ("B_perp", o.b_perp.is_some()),
+                ("poles", o.poles.is_some()),
+            ],
+        )?;
+        let qbar = self.required(o, path, "Qbar", &o.qbar)?;
+        let q_bar = self.param(&format!("{path}.Qbar"), &qbar, n, true, Some(Def::Psd))?;
+        let rbar = self.required(o, path, "Rbar", &o.rbar)?;
+        let r_bar = self.param(&format!("{path}.Rbar"), &rbar, m, false, Some(Def::Pd))?;
+        if let Some(nb) = o.nbar {
+            if nb != 0.0 {
+                return Err(err(
+                    &self.loaded,
+                    &format!("{path}.Nbar"),
+                    format!("only Nbar = 0 is supported, got {nb}"),
+                ));
+            }
+        }
+        Ok(LqeParams {
+            q_bar,
+            r_bar,
+            n_bar: None,
+        })
+    }
+
+    /// The expression of a field the observer's method requires.
+    fn required(
+        &self,
+        o: &ObserverConfig,
+        path: &str,
+        field: &str,
+        v: &Option<MatExpr>,
+    ) -> Result<MatExpr, PipelineError> {
+        v.clone().ok_or_else(|| {
+            err(
+                &self.loaded,
+                path,
+                format!("`{field}` is required for method = \"{:?}\"", o.method).to_lowercase(),
+            )
+        })
+    }
+
+    /// An error at the first of `fields` that is given although the method does not use it.
+    fn forbid(
+        &self,
+        o: &ObserverConfig,
+        path: &str,
+        fields: &[(&str, bool)],
+    ) -> Result<(), PipelineError> {
+        match fields.iter().find(|(_, present)| *present) {
+            Some((f, _)) => Err(err(
+                &self.loaded,
+                &format!("{path}.{f}"),
+                format!("not used by method = \"{}\"", method_name(o.method)),
+            )),
+            None => Ok(()),
+        }
+    }
+
+    /// The pole-placement branch of [`Self::design_observer`]: only `poles` may be given.
+    fn design_observer_place(
+        &self,
+        o: &ObserverConfig,
+        path: &str,
+        opts: &DesignOptions,
+    ) -> Result<ObserverGain, PipelineError> {
+        for (f, present) in [
+            ("Lambda1", o.lambda1.is_some()),
+            ("Lambda2", o.lambda2.is_some()),
+            ("Xi1", o.xi1.is_some()),
+            ("Xi2", o.xi2.is_some()),
+            ("gamma", o.gamma.is_some()),
+            ("B_perp", o.b_perp.is_some()),
+            ("Qbar", o.qbar.is_some()),
+            ("Rbar", o.rbar.is_some()),
+            ("Nbar", o.nbar.is_some()),
+            ("centering", o.centering.is_some()),
+            ("solver", o.solver.is_some()),
+        ] {
+            if present {
+                return Err(err(
+                    &self.loaded,
+                    &format!("{path}.{f}"),
+                    "not used by method = \"place\"",
+                ));
+            }
+        }
+        let poles: Vec<(f64, f64)> = o
+            .poles
+            .as_ref()
+            .ok_or_else(|| {
+                err(
+                    &self.loaded,
+                    path,
+                    "`poles` is required for method = \"place\"",
+                )
+            })?
+            .iter()
+            .map(|p| p.parts())
+            .collect();
+        let params = phs_lmi::placement::PlaceParams::new(poles);
+        phs_lmi::placement::observer_place(&self.design.phs, self.dc.as_ref(), &params, opts)
+            .map_err(|e| err(&self.loaded, &format!("{path}.poles"), e.to_string()))
+    }
+
+    /// The Corollary 2 design `design_name` on an already designed observer.
+    pub fn design_feedback(
+        &self,
+        design_name: &str,
+        observer: &ObserverOutcome,
+        base: &DesignOptions,
+    ) -> Result<DesignOutcome, PipelineError> {
+        let cfg = &self.loaded.config;
+        let d = cfg.designs.get(design_name).ok_or_else(|| {
+            err(
+                &self.loaded,
+                "designs",
+                format!("no design `{design_name}`; defined: {}", keys(&cfg.designs)),
+            )
+        })?;
+        let fpath = format!("feedback.{}", d.feedback);
+        let f = cfg.feedback.get(&d.feedback).ok_or_else(|| {
+            err(
+                &self.loaded,
+                &format!("designs.{design_name}.feedback"),
+                format!(
+                    "no feedback `{}`; defined: {}",
+                    d.feedback,
+                    keys(&cfg.feedback)
+                ),
+            )
+        })?;
+        let mut opts = base.clone();
+        if let Some(s) = f.solver {
+            opts.solver = solver_of(s);
+        }
+        if let Some(c) = f.centering {
+            opts.centering = centering_of(c)
+                .map_err(|m| err(&self.loaded, &format!("{fpath}.centering"), m.to_string()))?;
+        }
+        let params = self.corollary2_params(f, &fpath)?;
+        let t0 = Instant::now();
+        let (design, relax) = self.solve_feedback(f, &fpath, observer, &params, &opts)?;
+        let seconds = t0.elapsed().as_secs_f64();
+        let params_json = serde_json::json!({
+            "observer": d.observer,
+            "feedback": d.feedback,
+            "observer_params": serde_json::to_value(&cfg.observer[&d.observer]).unwrap_or_default(),
+            "feedback_params": serde_json::to_value(f).unwrap_or_default(),
+            "relax": relax,
+            "note": d.note,
+        });
+        let record = DesignRecord::new(
+            &self.design.phs,
+            self.dc.as_ref(),
+            &observer.gain,
+            &design,
+            params_json,
+        );
+        Ok(DesignOutcome {
+            record,
+            controller: design.controller,
+            relax,
+            seconds,
+        })
+    }
+
+    /// The parameters of Corollary 2 at `fpath`, evaluated and checked.
+    fn corollary2_params(
+        &self,
+        f: &FeedbackConfig,
+        fpath: &str,
+    ) -> Result<Corollary2Params, PipelineError> {
+        let n = self.design.phs.n();
+        let eval = |field: &str, e: &MatExpr, def| {
+            self.param(&format!("{fpath}.{field}"), e, n, true, Some(def))
+        };
+        Ok(Corollary2Params {
+            gamma1: eval("Gamma1", &f.gamma1, Def::Psd)?,
+            gamma2: eval("Gamma2", &f.gamma2, Def::Pd)?,
+            delta1: eval("Delta1", &f.delta1, Def::Pd)?,
+            delta2: eval("Delta2", &f.delta2, Def::Pd)?,
+        })
+    }
+
+    /// The feedback design of `f`'s method on the observer's gain: Corollary 2 (with the
+    /// relax mode's details when `relax = true`) or the constructive design.
+    fn solve_feedback(
+        &self,
+        f: &FeedbackConfig,
+        fpath: &str,
+        observer: &ObserverOutcome,
+        params: &Corollary2Params,
+        opts: &DesignOptions,
+    ) -> Result<(FeedbackDesign, Option<RelaxInfo>), PipelineError> {
+        let (phs, dc) = (&self.design.phs, self.dc.as_ref());
+        let l = observer.gain.l.as_ref();
+        let at = |e: phs_lmi::LmiError| err(&self.loaded, fpath, e.to_string());
+        match (f.method, f.relax) {
+            (FeedbackMethod::Lmi, false) => Ok((
+                phs_lmi::feedback::feedback_lmi(phs, dc, l, params, opts).map_err(at)?,
+                None,
+            )),
+            (FeedbackMethod::Lmi, true) => {
+                let r = phs_lmi::feedback::feedback_relax(phs, dc, l, params, RELAX_BACKOFF, opts)
+                    .map_err(at)?;
+                let info = RelaxInfo {
+                    t_max: r.t_max,
+                    t_used: r.t_used,
+                    original_feasible: r.original_feasible,
+                };
+                Ok((r.design, Some(info)))
+            }
+            (FeedbackMethod::Constructive, true) => Err(err(
+                &self.loaded,
+                &format!("{fpath}.relax"),
+                "`relax` needs method = \"lmi\"",
+            )),
+            (FeedbackMethod::Constructive, false) => Ok((
+                phs_lmi::feedback::feedback_constructive(
+                    phs,
+                    dc,
+                    l,
+                    params,
+                    AlphaChoice::default(),
+                    opts,
+                )
+                .map_err(at)?,
+                None,
+            )),
+        }
+    }
+
+    /// Every observer and every design of the config (in parallel on the current rayon pool;
+    /// results are independent of the number of threads).
+    pub fn design_all(&self, opts: &DesignOptions) -> DesignSet {
+        let cfg = &self.loaded.config;
+        let obs_names: Vec<&String> = cfg.observer.keys().collect();
+        let observers: BTreeMap<String, Result<ObserverOutcome, PipelineError>> = obs_names
+            .par_iter()
+            .map(|n| ((*n).clone(), self.design_observer(n, opts)))
+            .collect();
+        let designs = self.design_some(
+            &observers,
+            &cfg.designs.keys().cloned().collect::<Vec<_>>(),
+            opts,
+        );
+        DesignSet { observers, designs }
+    }
+
+    /// The named designs, given the observers.
+    pub fn design_some(
+        &self,
+        observers: &BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
+        names: &[String],
+        opts: &DesignOptions,
+    ) -> BTreeMap<String, Result<DesignOutcome, PipelineError>> {
+        let cfg = &self.loaded.config;
+        names
+            .par_iter()
+            .map(|name| {
+                let r = (|| {
+                    let d = cfg.designs.get(name).ok_or_else(|| {
+                        err(
+                            &self.loaded,
+                            "designs",
+                            format!("no design `{name}`; defined: {}", keys(&cfg.designs)),
+                        )
+                    })?;
+                    let obs = observers.get(&d.observer).ok_or_else(|| {
+                        err(
+                            &self.loaded,
+                            &format!("designs.{name}.observer"),
+                            format!(
+                                "no observer `{}`; defined: {}",
+                                d.observer,
+                                keys(&cfg.observer)
+                            ),
+                        )
+                    })?;
+                    let obs = obs.as_ref().map_err(|e| PipelineError::Upstream {
+                        stage: "observer",
+                        name: d.observer.clone(),
+                        source: Box::new(e.clone()),
+                    })?;
+                    self.design_feedback(name, obs, opts)
+                })();
+                (name.clone(), r)
+            })
+            .collect()
+    }
+}
+
+fn solver_of(s: SolverChoice) -> Solver {
+    match s {
+        SolverChoice::Clarabel => Solver::Clarabel,
+        SolverChoice::Structured => Solver::Structured,
+    }
+}
+
+fn method_name(m: ObserverMethod) -> &'static str {
+    match m {
+        ObserverMethod::Lmi => "lmi",
+        ObserverMethod::Lqe => "lqe",
+        ObserverMethod::Place => "place",
+    }
+}
+
+pub(crate) fn eval_param(
+    loaded: &LoadedConfig,
+    design: &DesignModel,
+    path: &str,
+    e: &MatExpr,
+    dim: usize,
+    state: bool,
+    def: Option<Def>,
+) -> Result<Mat<f64>, PipelineError> {
+    let c = design.phs.c();
+    let ctx = MatContext {
+        dim,
+        c: state.then_some(&c),
+        outputs: state.then_some(&design.outputs),
+        base_dir: &loaded.base_dir,
+    };
+    let m = e.eval(&ctx).map_err(|r| err(loaded, path, r.to_string()))?;
+    let asym = (&m - m.transpose()).norm_max();
+    if asym > 1e-12 * m.norm_max().max(1e-300) {
+        return Err(err(
+            loaded,
+            path,
+            format!("not symmetric (max |M − Mᵀ| = {asym:.3e})"),
+        ));
+    }
+    if let Some(def) = def {
+        let ev = sym_eigenvalues(path, m.as_ref()).map_err(|e| err(loaded, path, e.to_string()))?;
+        let lmin = ev.iter().copied().fold(f64::INFINITY, f64::min);
+        let lmax = ev.iter().copied().fold(0.0f64, |a, b| a.max(b.abs()));
+        match def {
+            Def::Pd if lmin <= 1e-14 * lmax || lmin.is_nan() || dim == 0 => {
+                return Err(err(
+                    loaded,
+                    path,
+                    format!("not positive definite (eigenvalue {lmin:.4e})"),
+                ))
+            }
+            Def::Psd if lmin < -1e-12 * lmax => {
+                return Err(err(
+                    loaded,
+                    path,
+                    format!("not positive semidefinite (eigenvalue {lmin:.4e})"),
+                ))
+            }
+            _ => {}
+        }
+    }
+    Ok(m)
+}
+
+/// The "natural" annihilator of `Cᵀ` for a single output `C = [c₁ … c_n]`: rows `eⱼᵀ` for the
+/// zero entries of C, then `c_k eᵢᵀ − cᵢ e_kᵀ` for consecutive non-zero entries `i < k`. For the
+/// MEMS (`C = [c₁ 0 c₃]`) this is `[0 1 0; c₃ 0 −c₁]`.
+pub fn natural_annihilator(c: &Mat<f64>) -> Result<Mat<f64>, PipelineError> {
+    if c.nrows() != 1 {
+        return Err(invalid(format!(
+            "\"natural\" needs a single output (m = 1), the model has m = {}",
+            c.nrows()
+        )));
+    }
+    let n = c.ncols();
+    let scale = c.norm_max();
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    let nz: Vec<usize> = (0..n)
+        .filter(|&j| c[(0, j)].abs() > 1e-14 * scale)
+        .collect();
+    for j in (0..n).filter(|j| !nz.contains(j)) {
+        let mut r = vec![0.0; n];
+        r[j] = 1.0;
+        rows.push(r);
+    }
+    for w in nz.windows(2) {
+        let (i, k) = (w[0], w[1]);
+        let mut r = vec![0.0; n];
+        r[i] = c[(0, k)];
+        r[k] = -c[(0, i)];
+        rows.push(r);
+    }
+    if rows.len() != n - 1 {
+        return Err(invalid("C is zero"));
+    }
+    Ok(Mat::from_fn(n - 1, n, |i, j| rows[i][j]))
+}

@@ -1,0 +1,513 @@
+//! Stage 3 — simulation: the plant (the fine BC-PHS, the linear model, or the nonlinear MEMS)
+//! in closed loop with a designed observer and law, recorded, and the settling metrics of the
+//! configured signal.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use phs_examples::mems::{Mems, MemsEquilibrium};
+use phs_sim::{
+    Band, ControlLaw, Metrics, Observer, Probe, ProbeKind, Recording, Reference, SettlingSpec,
+    SparseLinearPlant, Trajectory,
+};
+
+use crate::config::SimulationConfig;
+use crate::config::{InitialState, Law, LoadedConfig};
+use crate::design::DesignSet;
+use crate::error::{invalid, PipelineError};
+use crate::model::{discretize_model, resolutions};
+use crate::pipeline::{err, keys, located, Setup};
+
+/// The simulation plant.
+pub enum PlantModel {
+    /// A (sparse) linear PHS with named output rows and its initial state.
+    Linear {
+        /// The plant.
+        plant: Box<SparseLinearPlant>,
+        /// Output rows (k×n flattened row by row: one Vec per row).
+        outputs: BTreeMap<String, Vec<Vec<f64>>>,
+        /// `x(0)`.
+        x0: Vec<f64>,
+        /// State dimension.
+        n: usize,
+    },
+    /// The nonlinear MEMS around its equilibrium.
+    Mems {
+        /// The model.
+        mems: Mems,
+        /// Its equilibrium.
+        eq: MemsEquilibrium,
+        /// `x(0)` (absolute).
+        x0: Vec<f64>,
+    },
+}
+
+impl PlantModel {
+    /// State dimension.
+    pub fn n(&self) -> usize {
+        match self {
+            PlantModel::Linear { n, .. } => *n,
+            PlantModel::Mems { .. } => 3,
+        }
+    }
+}
+
+/// One simulated scenario.
+#[derive(Debug, Clone)]
+pub struct SimOutcome {
+    /// The recorded signals.
+    pub trajectory: Trajectory,
+    /// Metrics of the settling signal.
+    pub metrics: Metrics,
+    /// Horizon used [s].
+    pub horizon: f64,
+    /// Step used [s].
+    pub dt: f64,
+    /// Wall time [s].
+    pub seconds: f64,
+}
+
+/// Time settings of a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimeSettings {
+    /// Horizon [s].
+    pub horizon: f64,
+    /// Step [s].
+    pub dt: f64,
+    /// Decimation of the recording.
+    pub record_every: usize,
+}
+
+/// `time` with step `dt` and the same recording interval `time.dt · time.record_every`.
+fn with_step(time: TimeSettings, dt: f64) -> Result<TimeSettings, PipelineError> {
+    if !(dt > 0.0 && dt.is_finite()) {
+        return Err(invalid(format!("{dt} is not a positive finite step")));
+    }
+    let interval = time.dt * time.record_every as f64;
+    let every_f = interval / dt;
+    let every = every_f.round();
+    if every < 1.0 || (every_f - every).abs() > 1e-6 * every_f {
+        return Err(invalid(format!(
+            "the recording interval dt·record_every = {interval:e} s of [simulation] is not a \
+             whole multiple of {dt:e} s"
+        )));
+    }
+    Ok(TimeSettings {
+        dt,
+        record_every: every as usize,
+        ..time
+    })
+}
+
+impl Setup {
+    /// The simulation plant (`plant_n_d` overrides the config's resolution for BC-PHS models).
+    pub fn plant(&self, plant_n_d: Option<usize>) -> Result<PlantModel, PipelineError> {
+        build_plant(self, plant_n_d)
+    }
+
+    /// Time settings of the config's `[simulation]`, with an optional horizon override.
+    pub fn time_settings(&self, horizon: Option<f64>) -> Result<TimeSettings, PipelineError> {
+        let sim = self.loaded.config.simulation.as_ref().ok_or_else(|| {
+            err(
+                &self.loaded,
+                "simulation",
+                "the config has no [simulation] table",
+            )
+        })?;
+        Ok(TimeSettings {
+            horizon: horizon.unwrap_or(sim.horizon),
+            dt: sim.dt,
+            record_every: sim.record_every,
+        })
+    }
+
+    /// Runs scenario `name` of `[simulation.scenarios]` with the given designs.
+    pub fn run_scenario(
+        &self,
+        plant: &PlantModel,
+        set: &DesignSet,
+        name: &str,
+        time: Option<TimeSettings>,
+    ) -> Result<SimOutcome, PipelineError> {
+        let sim = self.loaded.config.simulation.as_ref().ok_or_else(|| {
+            err(
+                &self.loaded,
+                "simulation",
+                "the config has no [simulation] table",
+            )
+        })?;
+        let sc = sim.scenarios.get(name).ok_or_else(|| {
+            err(
+                &self.loaded,
+                "simulation.scenarios",
+                format!("no scenario `{name}`; defined: {}", keys(&sim.scenarios)),
+            )
+        })?;
+        let path = format!("simulation.scenarios.{name}");
+        let time = match time {
+            Some(t) => t,
+            None => self.time_settings(sc.horizon)?,
+        };
+        let time = match sc.dt {
+            None => time,
+            Some(dt) => with_step(time, dt)
+                .map_err(|m| err(&self.loaded, &format!("{path}.dt"), m.to_string()))?,
+        };
+        match sc.law {
+            Law::Feedthrough => {
+                let o = sc.observer.as_ref().ok_or_else(|| {
+                    err(
+                        &self.loaded,
+                        &path,
+                        "law = \"feedthrough\" needs `observer = \"NAME\"`",
+                    )
+                })?;
+                let obs = set.observers.get(o).ok_or_else(|| {
+                    err(
+                        &self.loaded,
+                        &format!("{path}.observer"),
+                        format!("no observer `{o}`; defined: {}", keys(&set.observers)),
+                    )
+                })?;
+                let obs = obs
+                    .as_ref()
+                    .map_err(|e| err(&self.loaded, &path, format!("observer `{o}` failed: {e}")))?;
+                let observer =
+                    Observer::luenberger(&self.design.phs, obs.gain.l.as_ref(), self.dc.as_ref())
+                        .map_err(|e| located(&self.loaded, &path, e))?;
+                let law = ControlLaw::FeedthroughOnly {
+                    dc: self.dc.clone(),
+                };
+                self.simulate(plant, observer, &law, time)
+                    .map_err(|e| located(&self.loaded, &path, e))
+            }
+            Law::Obsf => {
+                let dn = sc.design.as_ref().ok_or_else(|| {
+                    err(
+                        &self.loaded,
+                        &path,
+                        "law = \"obsf\" needs `design = \"NAME\"`",
+                    )
+                })?;
+                let d = set.designs.get(dn).ok_or_else(|| {
+                    err(
+                        &self.loaded,
+                        &format!("{path}.design"),
+                        format!("no design `{dn}`; defined: {}", keys(&set.designs)),
+                    )
+                })?;
+                let d = d
+                    .as_ref()
+                    .map_err(|e| err(&self.loaded, &path, format!("design `{dn}` failed: {e}")))?;
+                let observer = Observer::from_controller(&d.controller, self.design.phs.b())
+                    .map_err(|e| located(&self.loaded, &path, e))?;
+                let law = ControlLaw::obsf(&d.controller);
+                self.simulate(plant, observer, &law, time)
+                    .map_err(|e| located(&self.loaded, &path, e))
+            }
+        }
+    }
+
+    /// Simulates the plant with an observer and a law; records every named output and its
+    /// estimate, the inputs, outputs and the plant energy; computes the settling metrics.
+    pub fn simulate(
+        &self,
+        plant: &PlantModel,
+        observer: Observer,
+        law: &ControlLaw,
+        time: TimeSettings,
+    ) -> Result<SimOutcome, PipelineError> {
+        let sim = self
+            .loaded
+            .config
+            .simulation
+            .as_ref()
+            .ok_or_else(|| invalid("the config has no [simulation] table"))?;
+        let steps = self.step_plan(time)?;
+        let t0 = Instant::now();
+        let (traj, target) = match plant {
+            PlantModel::Linear {
+                plant, outputs, x0, ..
+            } => (
+                self.simulate_linear(plant, outputs, x0, observer, law, &steps)?,
+                0.0,
+            ),
+            PlantModel::Mems { mems, eq, x0 } => crate::nonlinear_plant::simulate_mems(
+                &self.loaded,
+                sim,
+                (mems, eq, x0),
+                observer,
+                law,
+                &steps,
+            )?,
+        };
+        let seconds = t0.elapsed().as_secs_f64();
+        let metrics = self.settling_metrics(sim, &traj, target)?;
+        Ok(SimOutcome {
+            trajectory: traj,
+            metrics,
+            horizon: time.horizon,
+            dt: time.dt,
+            seconds,
+        })
+    }
+
+    /// The number of steps of `time`, checked (a whole number of positive steps, within the
+    /// step limit, a recording interval of at least one step).
+    fn step_plan(&self, time: TimeSettings) -> Result<StepPlan, PipelineError> {
+        let TimeSettings {
+            horizon,
+            dt,
+            record_every,
+        } = time;
+        if !(dt > 0.0 && dt.is_finite() && horizon > 0.0 && horizon.is_finite()) {
+            return Err(err(
+                &self.loaded,
+                "simulation",
+                format!("needs horizon > 0 and dt > 0, got {horizon:e}, {dt:e}"),
+            ));
+        }
+        let steps_f = horizon / dt;
+        let n_steps = steps_f.round() as usize;
+        if n_steps == 0 || (steps_f - n_steps as f64).abs() > 1e-6 * steps_f {
+            return Err(err(
+                &self.loaded,
+                "simulation.dt",
+                format!("horizon {horizon:e} s is not a whole number of steps of {dt:e} s"),
+            ));
+        }
+        let limits = crate::limits::Limits::from_env()?;
+        limits
+            .check(
+                crate::limits::Limit::Steps,
+                n_steps as f64,
+                format!("horizon / dt = {horizon:e} s / {dt:e} s"),
+            )
+            .map_err(|e| err(&self.loaded, "simulation.horizon", e.to_string()))?;
+        if record_every == 0 {
+            return Err(err(&self.loaded, "simulation.record_every", "must be ≥ 1"));
+        }
+        Ok(StepPlan {
+            dt,
+            n_steps,
+            record_every,
+            limits,
+        })
+    }
+
+    /// The linear plant in closed loop: every named output row and its estimate, the inputs,
+    /// outputs and the plant energy are recorded.
+    fn simulate_linear(
+        &self,
+        plant: &SparseLinearPlant,
+        outputs: &BTreeMap<String, Vec<Vec<f64>>>,
+        x0: &[f64],
+        observer: Observer,
+        law: &ControlLaw,
+        steps: &StepPlan,
+    ) -> Result<Trajectory, PipelineError> {
+        let nd = self.design.phs.n();
+        let mut rec = Recording::new(steps.record_every);
+        for (name, rows) in outputs {
+            let drows = self.design.outputs.get(name);
+            for (i, row) in rows.iter().enumerate() {
+                let nm = if rows.len() == 1 {
+                    name.clone()
+                } else {
+                    format!("{name}_{i}")
+                };
+                rec = rec.with(Probe::plant(nm.clone(), row.clone()));
+                if let Some(dr) = drows {
+                    let drow: Vec<f64> = (0..nd).map(|j| dr[(i, j)]).collect();
+                    rec = rec.with(Probe::observer(format!("{nm}_hat"), drow, 0.0));
+                }
+            }
+        }
+        rec = add_io_probes(rec, self.design.phs.m());
+        let xh0 = vec![0.0; nd];
+        let lp = phs_sim::LinearClosedLoop::new(plant, observer, law, steps.dt)?;
+        check_recording(&self.loaded, steps, &rec)?;
+        Ok(lp.simulate(x0, &xh0, steps.n_steps, &Reference::Zero, &rec)?)
+    }
+
+    /// Settling time and overshoot of the configured signal towards `target`.
+    fn settling_metrics(
+        &self,
+        sim: &SimulationConfig,
+        traj: &Trajectory,
+        target: f64,
+    ) -> Result<Metrics, PipelineError> {
+        let s = traj.signal(&sim.settle_signal).ok_or_else(|| {
+            let names: Vec<_> = traj.signals.iter().map(|(n, _)| format!("`{n}`")).collect();
+            err(
+                &self.loaded,
+                "simulation.settle_signal",
+                format!(
+                    "no recorded signal `{}`; recorded: {}",
+                    sim.settle_signal,
+                    names.join(", ")
+                ),
+            )
+        })?;
+        let spec = SettlingSpec {
+            target,
+            band: Band::RelativeToInitial(sim.settle_band),
+        };
+        Ok(Metrics::compute(&sim.settle_signal, &traj.t, s, spec)?)
+    }
+}
+
+/// The checked steps of a run and the limits in force.
+pub(crate) struct StepPlan {
+    /// Step [s].
+    pub(crate) dt: f64,
+    /// Number of steps.
+    pub(crate) n_steps: usize,
+    /// Decimation of the recording.
+    pub(crate) record_every: usize,
+    /// The resource limits (the recording is checked against them before the run).
+    pub(crate) limits: crate::limits::Limits,
+}
+
+/// The recorded values (samples × (signals + time)) against the limit, before the run.
+pub(crate) fn check_recording(
+    loaded: &LoadedConfig,
+    steps: &StepPlan,
+    rec: &Recording,
+) -> Result<(), PipelineError> {
+    let samples = steps.n_steps / steps.record_every + 1;
+    let signals = rec.probes.len() + 1;
+    steps
+        .limits
+        .check(
+            crate::limits::Limit::Recorded,
+            samples as f64 * signals as f64,
+            format!("{samples} samples × {signals} signals"),
+        )
+        .map_err(|e| err(loaded, "simulation.record_every", e.to_string()))
+}
+
+pub(crate) fn add_io_probes(mut rec: Recording, m: usize) -> Recording {
+    for j in 0..m {
+        let sfx = if m == 1 { String::new() } else { j.to_string() };
+        rec = rec.with(Probe::new(format!("u{sfx}"), ProbeKind::Input(j)));
+        rec = rec.with(Probe::new(format!("y{sfx}"), ProbeKind::Output(j)));
+    }
+    rec.with(Probe::new("H", ProbeKind::PlantEnergy))
+}
+
+fn build_plant(s: &Setup, plant_n_d: Option<usize>) -> Result<PlantModel, PipelineError> {
+    let loaded = &s.loaded;
+    let sim = loaded
+        .config
+        .simulation
+        .as_ref()
+        .ok_or_else(|| err(loaded, "simulation", "the config has no [simulation] table"))?;
+    if let Some((_, pnd)) = resolutions(loaded) {
+        return bcphs_plant(loaded, sim, plant_n_d.unwrap_or(pnd));
+    }
+    if let Some((mems, eq)) = &s.mems {
+        return crate::nonlinear_plant::mems_plant(loaded, sim, mems, eq);
+    }
+    linear_plant(s, sim)
+}
+
+/// The BC-PHS plant discretized with `n_d` elements, its output rows and its initial state
+/// sampled from the configured profiles.
+fn bcphs_plant(
+    loaded: &LoadedConfig,
+    sim: &SimulationConfig,
+    n_d: usize,
+) -> Result<PlantModel, PipelineError> {
+    let ipath = "simulation.initial_state";
+    let d = discretize_model(loaded, n_d)?.ok_or_else(|| invalid("not a BC-PHS model"))?;
+    let plant = SparseLinearPlant::new(d.j(), d.r(), &d.q(), d.b())
+        .map_err(|e| err(loaded, "model", e.to_string()))?;
+    let x0 = match &sim.initial_state {
+        InitialState::Profile(p) => {
+            let vars = d.variables();
+            if p.len() != vars.len() {
+                return Err(err(
+                    loaded,
+                    ipath,
+                    format!(
+                        "profile has {} entries, the model has {} variables ({})",
+                        p.len(),
+                        vars.len(),
+                        vars.iter()
+                            .map(|v| v.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
+            }
+            let map = vars
+                .iter()
+                .zip(p)
+                .map(|(v, c)| (v.name.clone(), c.clone()))
+                .collect();
+            d.sample_profiles(&map)
+                .map_err(|e| err(loaded, ipath, e.to_string()))?
+        }
+        InitialState::Values(v) if v.len() == d.n() => v.clone(),
+        _ => {
+            return Err(err(
+                loaded,
+                ipath,
+                format!(
+                    "a BC-PHS model needs `profile = [...]` (or `values` with {} entries)",
+                    d.n()
+                ),
+            ))
+        }
+    };
+    let outputs = d
+        .outputs()
+        .iter()
+        .map(|(k, r)| (k.clone(), vec![r.clone()]))
+        .collect();
+    Ok(PlantModel::Linear {
+        plant: Box::new(plant),
+        outputs,
+        x0,
+        n: d.n(),
+    })
+}
+
+/// The linear model itself as the plant (dense, stored sparse), with the design model's output
+/// rows.
+fn linear_plant(s: &Setup, sim: &SimulationConfig) -> Result<PlantModel, PipelineError> {
+    let loaded = &s.loaded;
+    let ipath = "simulation.initial_state";
+    let phs = &s.design.phs;
+    let n = phs.n();
+    let x0 = match &sim.initial_state {
+        InitialState::Values(v) if v.len() == n => v.clone(),
+        _ => {
+            return Err(err(
+                loaded,
+                ipath,
+                format!("a linear model needs `values = [...]` with {n} entries"),
+            ))
+        }
+    };
+    let outputs = s
+        .design
+        .outputs
+        .iter()
+        .map(|(k, m)| {
+            (
+                k.clone(),
+                (0..m.nrows())
+                    .map(|i| (0..n).map(|j| m[(i, j)]).collect())
+                    .collect(),
+            )
+        })
+        .collect();
+    Ok(PlantModel::Linear {
+        plant: Box::new(SparseLinearPlant::from_dense(phs)),
+        outputs,
+        x0,
+        n,
+    })
+}

@@ -1,0 +1,61 @@
+//! The command line's error: what the pipeline reported, a bad argument, a figure that cannot
+//! be drawn, a Slurm submission that failed. `main` prints it after `error: `.
+
+use std::fmt::Display;
+
+use phs_pipeline::config::ConfigError;
+use phs_pipeline::shard::ShardError;
+use phs_pipeline::tune::TuneError;
+use phs_pipeline::PipelineError;
+
+/// Why a command failed.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum CliError {
+    /// The pipeline's error (located in the config where it comes from one).
+    #[error(transparent)]
+    Pipeline(#[from] PipelineError),
+    /// The pipeline's error in one of several configs of the command (regress, reproduce).
+    #[error("{name}: {source}")]
+    InConfig {
+        /// The config's name.
+        name: String,
+        /// Its error.
+        source: PipelineError,
+    },
+    /// A command-line argument that is missing, malformed or out of range.
+    #[error("{0}")]
+    Usage(String),
+    /// A figure that plotters cannot draw or write.
+    #[error("{0}")]
+    Figure(String),
+    /// A Slurm job array that cannot be prepared or submitted.
+    #[error("{0}")]
+    Slurm(String),
+    /// A tuning run that found nothing to report.
+    #[error(transparent)]
+    Tune(#[from] TuneError),
+    /// A shard specification or shard set that does not fit.
+    #[error(transparent)]
+    Shard(#[from] ShardError),
+}
+
+impl From<ConfigError> for CliError {
+    fn from(e: ConfigError) -> Self {
+        CliError::Pipeline(PipelineError::Config(e))
+    }
+}
+
+/// [`CliError::Usage`].
+pub(crate) fn usage(reason: impl Into<String>) -> CliError {
+    CliError::Usage(reason.into())
+}
+
+/// [`CliError::Figure`] of plotters' error (or of a reason).
+pub(crate) fn figure(e: impl Display) -> CliError {
+    CliError::Figure(e.to_string())
+}
+
+/// [`CliError::Slurm`].
+pub(crate) fn slurm(reason: impl Into<String>) -> CliError {
+    CliError::Slurm(reason.into())
+}
