@@ -153,7 +153,7 @@ fn maglev_is_refused_with_the_direction_and_no_design_is_made() {
     let dir: Vec<f64> = r.direction.iter().map(|(_, c)| *c).collect();
     assert!((dir[0] - sign * v[0]).abs() < 1e-9 && (dir[1] - sign * v[1]).abs() < 1e-9);
     assert!(dir[2].abs() < 1e-12, "the momentum decouples: {dir:?}");
-    let e = Setup::new(loaded).unwrap_err();
+    let e = Setup::new(loaded).unwrap_err().to_string();
     for needle in [
         "configs/maglev.toml:",
         "model.nonlinear",
@@ -199,7 +199,7 @@ fn located_error(text: &str) -> String {
         Ok(l) => l,
         Err(e) => return e.to_string(),
     };
-    Setup::new(l).unwrap_err()
+    Setup::new(l).unwrap_err().to_string()
 }
 
 fn pendulum_with(edit: &[(&str, &str)]) -> String {

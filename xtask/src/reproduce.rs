@@ -11,13 +11,15 @@ use phs_pipeline::io::write_json;
 use phs_pipeline::nonlinear_plant::{refusal_of, Refusal};
 use phs_pipeline::pipeline::{Setup, SimOutcome};
 
+use crate::error::CliError;
 use crate::simulate::write_scenario;
 use crate::sweep::{sweep_into, write_sweep_csv};
 use crate::{design_options, designs_json, embedded, progress, report, tune};
 use phs_pipeline::grid::{config_hash, SweepSpace};
 use phs_pipeline::sweep::SweepPlan;
+use phs_pipeline::PipelineError;
 
-pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
+pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, CliError> {
     let t_all = Instant::now();
     let mut configs = embedded()?;
     configs.extend(crate::examples()?);
@@ -63,7 +65,7 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
             .map(|s| s.scenarios.keys().cloned().collect())
             .unwrap_or_default();
         use rayon::prelude::*;
-        let sims: BTreeMap<String, Result<SimOutcome, String>> = names
+        let sims: BTreeMap<String, Result<SimOutcome, PipelineError>> = names
             .par_iter()
             .map(|n| {
                 let r = setup.run_scenario(&plant, &set, n, None);
@@ -150,19 +152,33 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, String> {
 
 /// `{out}/{name}/refusal.json`: the config, `"status": "refused"` and the reason. A refused
 /// config gets no `designs.json` (no controller is designed).
-fn write_refusal(out: &Path, l: &LoadedConfig, r: &Refusal) -> Result<(), String> {
+fn write_refusal(out: &Path, l: &LoadedConfig, r: &Refusal) -> Result<(), PipelineError> {
+    /// The record written for a refused config.
+    #[derive(serde::Serialize)]
+    struct RefusalRecord<'a> {
+        config: String,
+        status: &'static str,
+        reason: String,
+        eigenvalue: f64,
+        eigenvalues: &'a [f64],
+        direction: &'a [(String, f64)],
+        x_star: &'a [(String, f64)],
+    }
     let dir = out.join(&l.config.name);
     let _ = std::fs::remove_file(dir.join("designs.json"));
-    let v = serde_json::json!({
-        "config": l.file.display().to_string(),
-        "status": "refused",
-        "reason": r.to_string(),
-        "eigenvalue": r.eigenvalue,
-        "eigenvalues": r.eigenvalues,
-        "direction": r.direction,
-        "x_star": r.x,
-    });
-    write_json(&dir.join("refusal.json"), &v)
+    let record = RefusalRecord {
+        config: l.file.display().to_string(),
+        status: "refused",
+        reason: r.to_string(),
+        eigenvalue: r.eigenvalue,
+        eigenvalues: &r.eigenvalues,
+        direction: &r.direction,
+        x_star: &r.x,
+    };
+    let path = dir.join("refusal.json");
+    let value =
+        serde_json::to_value(&record).map_err(|e| PipelineError::io("serialize", &path, e))?;
+    write_json(&path, &value)
 }
 
 /// The summary's section on refused configs.

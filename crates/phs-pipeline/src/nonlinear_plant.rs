@@ -29,7 +29,10 @@ use phs_sim::{
 use serde::{Deserialize, Serialize};
 
 use crate::config::{InitialState, LoadedConfig, MemsConfig, ObserverInit, SimulationConfig};
-use crate::pipeline::DesignModel;
+use crate::error::{invalid, PipelineError};
+use crate::model::DesignModel;
+use crate::pipeline::err;
+use crate::simulation::PlantModel;
 use phs_examples::mems::{Mems, MemsParams};
 
 /// `[model.nonlinear]`: a nonlinear PHS written as expressions (docs/configs.md).
@@ -177,10 +180,6 @@ impl fmt::Debug for NonlinearPlant {
     }
 }
 
-fn err(loaded: &LoadedConfig, path: &str, msg: impl Into<String>) -> String {
-    loaded.error(path, msg).to_string()
-}
-
 /// `y* = g(x*)ᵀ∇H(x*)`.
 fn output_at(model: &dyn NonlinearPhs, x: &[f64]) -> Vec<f64> {
     model.output(x)
@@ -189,7 +188,7 @@ fn output_at(model: &dyn NonlinearPhs, x: &[f64]) -> Vec<f64> {
 impl NonlinearPlant {
     /// The built-in MEMS of `[model.mems]`: its closed-form equilibrium at `q*`, checked against
     /// the printed values of `expect`; Newton scales `(q*, √(m k₁) q*, Q*)`.
-    pub fn from_mems(loaded: &LoadedConfig, c: &MemsConfig) -> Result<Self, String> {
+    pub fn from_mems(loaded: &LoadedConfig, c: &MemsConfig) -> Result<Self, PipelineError> {
         let params = MemsParams {
             k1: c.k1,
             k2: c.k2,
@@ -241,7 +240,7 @@ impl NonlinearPlant {
     /// An expression model of `[model.nonlinear]`: parsed and differentiated
     /// ([`ExprPhs::new`]), its equilibrium solved by Newton's method and checked (domain, `J`
     /// skew, `R ⪰ 0`) at `x*`.
-    pub fn from_config(loaded: &LoadedConfig, c: &NonlinearConfig) -> Result<Self, String> {
+    pub fn from_config(loaded: &LoadedConfig, c: &NonlinearConfig) -> Result<Self, PipelineError> {
         const KEY: &str = "model.nonlinear";
         let spec = model_spec(c);
         let model = ExprPhs::new(&spec).map_err(|e| expr_err(loaded, &e))?;
@@ -299,8 +298,8 @@ impl NonlinearPlant {
 
     /// `Some` when `∇²H(x*)` is not positive definite (the check of
     /// [`phs_core::nonlinear::linearize`], with the direction named by state).
-    pub fn refusal(&self) -> Result<Option<Refusal>, String> {
-        let d = energy_definiteness(self.model.as_ref(), &self.x).map_err(|e| e.to_string())?;
+    pub fn refusal(&self) -> Result<Option<Refusal>, PipelineError> {
+        let d = energy_definiteness(self.model.as_ref(), &self.x)?;
         if d.is_positive_definite() {
             return Ok(None);
         }
@@ -322,8 +321,8 @@ impl NonlinearPlant {
     /// The design model: the linearization at `x*` with output rows `C_NAME` (one per state)
     /// and one row per named output. Refused (an error naming the direction) when `∇²H(x*)` is
     /// not positive definite.
-    pub fn design_model(&self, loaded: &LoadedConfig) -> Result<DesignModel, String> {
-        if let Some(r) = self.refusal().map_err(|e| err(loaded, self.key, e))? {
+    pub fn design_model(&self, loaded: &LoadedConfig) -> Result<DesignModel, PipelineError> {
+        if let Some(r) = self.refusal().map_err(|e| e.at(loaded, self.key))? {
             return Err(err(loaded, self.key, r.to_string()));
         }
         let phs = linearize(self.model.as_ref(), &self.x)
@@ -351,7 +350,7 @@ impl NonlinearPlant {
         &self,
         loaded: &LoadedConfig,
         sim: &SimulationConfig,
-    ) -> Result<Vec<f64>, String> {
+    ) -> Result<Vec<f64>, PipelineError> {
         self.initial_state_at(loaded, &sim.initial_state, "simulation.initial_state")
     }
 
@@ -362,7 +361,7 @@ impl NonlinearPlant {
         loaded: &LoadedConfig,
         init: &InitialState,
         ipath: &str,
-    ) -> Result<Vec<f64>, String> {
+    ) -> Result<Vec<f64>, PipelineError> {
         let n = self.states.len();
         let x0: Vec<f64> = match init {
             InitialState::EquilibriumScale(sc) if sc.len() == n => {
@@ -403,7 +402,7 @@ impl NonlinearPlant {
     /// The value signal `name` settles to at the equilibrium: `x*_i` for a state or its estimate,
     /// `u*`, `y*` (`u`/`y`, or `u0`, `y1`, … for several ports), `H(x*)`; `explicit` wins.
     /// An unknown signal is an error (never a silent 0).
-    pub fn settle_target(&self, name: &str, explicit: Option<f64>) -> Result<f64, String> {
+    pub fn settle_target(&self, name: &str, explicit: Option<f64>) -> Result<f64, PipelineError> {
         if let Some(t) = explicit {
             return Ok(t);
         }
@@ -424,11 +423,11 @@ impl NonlinearPlant {
         if name == "H" {
             return Ok(self.model.hamiltonian(&self.x));
         }
-        Err(format!(
+        Err(invalid(format!(
             "no equilibrium value for the signal `{name}` (states: {}; u, y, H): give \
              `settle_target = …` in [simulation]",
             self.states.join(", ")
-        ))
+        )))
     }
 
     /// The initial observer deviation: `δx̂(0) = 0` (`equilibrium`) or `−x*` (`zero`).
@@ -450,19 +449,16 @@ impl NonlinearPlant {
         dxh0: &[f64],
         n_steps: usize,
         rec: &Recording,
-    ) -> Result<Trajectory, String> {
+    ) -> Result<Trajectory, PipelineError> {
         let model = self.model.as_ref();
-        let op = OperatingPoint::from_model(model, self.x.clone(), self.u.clone())
-            .map_err(|e| e.to_string())?;
+        let op = OperatingPoint::from_model(model, self.x.clone(), self.u.clone())?;
         let opts = NewtonOptions {
             scales: Some(self.newton_scales.clone()),
             observer_scales: Some(self.newton_scales.clone()),
             ..Default::default()
         };
-        let lp = NonlinearClosedLoop::new(model, observer, law, op, dt, opts)
-            .map_err(|e| e.to_string())?;
-        lp.simulate(x0, dxh0, n_steps, &Reference::Zero, rec)
-            .map_err(|e| e.to_string())
+        let lp = NonlinearClosedLoop::new(model, observer, law, op, dt, opts)?;
+        Ok(lp.simulate(x0, dxh0, n_steps, &Reference::Zero, rec)?)
     }
 }
 
@@ -470,19 +466,17 @@ impl NonlinearPlant {
 /// plants only).
 pub fn started_at(
     loaded: &LoadedConfig,
-    plant: &crate::pipeline::PlantModel,
+    plant: &PlantModel,
     init: &InitialState,
     path: &str,
-) -> Result<crate::pipeline::PlantModel, String> {
+) -> Result<PlantModel, PipelineError> {
     let key = format!("{path}.initial_state");
     match plant {
-        crate::pipeline::PlantModel::Nonlinear { plant, .. } => {
-            Ok(crate::pipeline::PlantModel::Nonlinear {
-                x0: plant.initial_state_at(loaded, init, &key)?,
-                plant: plant.clone(),
-            })
-        }
-        crate::pipeline::PlantModel::Linear { .. } => Err(err(
+        PlantModel::Nonlinear { plant, .. } => Ok(PlantModel::Nonlinear {
+            x0: plant.initial_state_at(loaded, init, &key)?,
+            plant: plant.clone(),
+        }),
+        PlantModel::Linear { .. } => Err(err(
             loaded,
             &key,
             "a scenario's own initial state is only for nonlinear models ([model.mems], \
@@ -493,14 +487,14 @@ pub fn started_at(
 
 /// The [`Refusal`] of a config whose model is nonlinear and whose energy is not positive
 /// definite at the operating point (`None` for every other config).
-pub fn refusal_of(loaded: &LoadedConfig) -> Result<Option<Refusal>, String> {
+pub fn refusal_of(loaded: &LoadedConfig) -> Result<Option<Refusal>, PipelineError> {
     use crate::config::ModelConfig;
     let plant = match &loaded.config.model {
         ModelConfig::Mems(c) => NonlinearPlant::from_mems(loaded, c)?,
         ModelConfig::Nonlinear(c) => NonlinearPlant::from_config(loaded, c)?,
         _ => return Ok(None),
     };
-    plant.refusal().map_err(|e| err(loaded, plant.key, e))
+    plant.refusal().map_err(|e| e.at(loaded, plant.key))
 }
 
 fn value(v: &ValueConfig) -> Value {
@@ -553,11 +547,11 @@ fn expr_path(e: &ExprError) -> String {
     }
 }
 
-fn expr_err(loaded: &LoadedConfig, e: &ExprError) -> String {
+fn expr_err(loaded: &LoadedConfig, e: &ExprError) -> PipelineError {
     err(loaded, &expr_path(e), e.to_string())
 }
 
-fn expr_err_at(loaded: &LoadedConfig, e: &ExprError, when: &str) -> String {
+fn expr_err_at(loaded: &LoadedConfig, e: &ExprError, when: &str) -> PipelineError {
     err(loaded, &expr_path(e), format!("{e} ({when})"))
 }
 
@@ -566,7 +560,7 @@ fn expr_err_at(loaded: &LoadedConfig, e: &ExprError, when: &str) -> String {
 fn equilibrium_spec(
     loaded: &LoadedConfig,
     c: &NonlinearConfig,
-) -> Result<(EquilibriumSpec, Vec<f64>), String> {
+) -> Result<(EquilibriumSpec, Vec<f64>), PipelineError> {
     let path = "model.nonlinear.equilibrium";
     let n = c.states.len();
     let e = &c.equilibrium;
@@ -616,7 +610,11 @@ fn equilibrium_spec(
 }
 
 /// `|x*_i|` as the Newton scale of each state; an error naming the state where it is 0.
-fn default_scales(loaded: &LoadedConfig, states: &[String], x: &[f64]) -> Result<Vec<f64>, String> {
+fn default_scales(
+    loaded: &LoadedConfig,
+    states: &[String],
+    x: &[f64],
+) -> Result<Vec<f64>, PipelineError> {
     match x.iter().position(|v| *v == 0.0) {
         None => Ok(x.iter().map(|v| v.abs()).collect()),
         Some(i) => Err(err(
