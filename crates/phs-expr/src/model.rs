@@ -1,6 +1,6 @@
 //! [`ExprPhs`]: a nonlinear port-Hamiltonian system `ẋ = (J(x) − R(x))∇H(x) + g(x)u` whose
 //! Hamiltonian and structure maps are expression strings, with exact `∇H`, `∇²H` and exact
-//! Jacobians of the vector field (symbolic differentiation, [`crate::graph`]).
+//! Jacobians of the vector field (symbolic differentiation, `graph.rs`).
 //!
 //! A model is built from a [`ModelSpec`] (plain strings and numbers: this crate knows no file
 //! format). Parameters are numbers or expressions of earlier parameters and are folded into the
