@@ -194,7 +194,7 @@ fn refusals_markdown(refusals: &[(String, String, Refusal)]) -> String {
     );
     for (name, file, r) in refusals {
         s.push_str(&format!(
-            "- `{name}` (`{file}`): {r}. No controller is designed.
+            "- `{name}` (`{file}`): {r}.
 "
         ));
     }
