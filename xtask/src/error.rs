@@ -13,14 +13,14 @@ use phs_pipeline::PipelineError;
 pub(crate) enum CliError {
     /// The pipeline's error (located in the config where it comes from one).
     #[error(transparent)]
-    Pipeline(#[from] PipelineError),
+    Pipeline(Box<PipelineError>),
     /// The pipeline's error in one of several configs of the command (regress, reproduce).
     #[error("{name}: {source}")]
     InConfig {
         /// The config's name.
         name: String,
         /// Its error.
-        source: PipelineError,
+        source: Box<PipelineError>,
     },
     /// A command-line argument that is missing, malformed or out of range.
     #[error("{0}")]
@@ -33,15 +33,27 @@ pub(crate) enum CliError {
     Slurm(String),
     /// A tuning run that found nothing to report.
     #[error(transparent)]
-    Tune(#[from] TuneError),
+    Tune(Box<TuneError>),
     /// A shard specification or shard set that does not fit.
     #[error(transparent)]
     Shard(#[from] ShardError),
 }
 
+impl From<PipelineError> for CliError {
+    fn from(e: PipelineError) -> Self {
+        CliError::Pipeline(Box::new(e))
+    }
+}
+
 impl From<ConfigError> for CliError {
     fn from(e: ConfigError) -> Self {
-        CliError::Pipeline(PipelineError::Config(e))
+        PipelineError::Config(e).into()
+    }
+}
+
+impl From<TuneError> for CliError {
+    fn from(e: TuneError) -> Self {
+        CliError::Tune(Box::new(e))
     }
 }
 

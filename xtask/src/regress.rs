@@ -150,7 +150,7 @@ pub(crate) fn cmd_regress(
         let m = regress_measure(&setup, &design_options(None)).map_err(|source| {
             CliError::InConfig {
                 name: name.clone(),
-                source,
+                source: Box::new(source),
             }
         })?;
         measured.extend(m);
