@@ -170,8 +170,8 @@ fn mems_equilibrium_linearization_and_lqe_loop() {
 /// The MEMS loops with Table IV's LMI observer (fastest error mode −6.5e7 s⁻¹, `L` up to
 /// 2.2e8): the nonlinear Newton step converges (its dense LU pivots in every column here), the
 /// estimate converges to the state, and the relaxed OBSF loop settles. On the scenario's own step
-/// (0.1 µs, resolving the stiff mode), over 5 ms: the certified error-dynamics margin 705 s⁻¹
-/// bounds the decay of the slowest error mode by e^(−3.5) ≈ 0.03 over that horizon.
+/// (0.1 µs, resolving the stiff mode), over 5 ms: the certified error-dynamics margin (571 s⁻¹)
+/// bounds the decay of the slowest error mode by e^(−2.9) ≈ 0.06 over that horizon.
 #[test]
 fn mems_lmi_observer_loops_run_and_the_estimate_converges() {
     let setup = Setup::new(default_config("mems")).unwrap();

@@ -28,18 +28,18 @@ pub struct MemsParams {
     pub k1: f64,
     /// Cubic spring coefficient k₂ [N/m³].
     pub k2: f64,
-    /// Moving mass m [kg].
+    /// Moving mass m \[kg\].
     pub m: f64,
     /// Dielectric constant ε [F/m].
     pub epsilon: f64,
-    /// Plate surface A_s [m²].
+    /// Plate surface A_s \[m²\].
     #[serde(rename = "A_s")]
     pub a_s: f64,
-    /// Gap limit q_max [m] (the model requires q < q_max).
+    /// Gap limit q_max \[m\] (the model requires q < q_max).
     pub q_max: f64,
     /// Mechanical damping b [N·s/m].
     pub b: f64,
-    /// Resistance r [Ω].
+    /// Resistance r \[Ω\].
     pub r: f64,
 }
 
@@ -104,9 +104,9 @@ pub struct Mems {
 pub struct MemsEquilibrium {
     /// `x* = (q*, p*, Q*)`.
     pub x: [f64; 3],
-    /// Input voltage `u*` [V].
+    /// Input voltage `u*` \[V\].
     pub u: f64,
-    /// Output current `y* = u*/r` [A].
+    /// Output current `y* = u*/r` \[A\].
     pub y: f64,
 }
 

@@ -2,7 +2,7 @@
 //! `docs/configs.md`).
 //!
 //! Every struct denies unknown fields, so a typo is an error that lists the allowed keys;
-//! [`load_config`] reports parse errors with file, line and column, and [`ConfigError::semantic`]
+//! [`load_config`] reports parse errors with file, line and column, and [`LoadedConfig::error`]
 //! reports validation errors with the field path (and its line when it can be located).
 
 use std::collections::BTreeMap;
@@ -81,7 +81,7 @@ pub use phs_discretize::Coefficient;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TimoshenkoConfig {
-    /// Shear modulus T(ζ) [Pa].
+    /// Shear modulus T(ζ) \[Pa\].
     #[serde(rename = "T")]
     pub t: Coefficient,
     /// Mass per unit length ρ(ζ) [kg/m].
@@ -92,9 +92,9 @@ pub struct TimoshenkoConfig {
     /// Rotational inertia I_ρ(ζ) [kg·m²].
     #[serde(rename = "I_rho")]
     pub i_rho: Coefficient,
-    /// Left end a [m] (clamped).
+    /// Left end a \[m\] (clamped).
     pub a: f64,
-    /// Right end b [m] (force and torque inputs).
+    /// Right end b \[m\] (force and torque inputs).
     pub b: f64,
     /// Elements per state variable of the design model.
     pub design_n_d: usize,
@@ -110,20 +110,20 @@ pub struct MemsConfig {
     pub k1: f64,
     /// k₂ [N/m³].
     pub k2: f64,
-    /// m [kg].
+    /// m \[kg\].
     pub m: f64,
     /// ε [F/m].
     pub epsilon: f64,
-    /// A_s [m²].
+    /// A_s \[m²\].
     #[serde(rename = "A_s")]
     pub a_s: f64,
-    /// q_max [m].
+    /// q_max \[m\].
     pub q_max: f64,
     /// b [N·s/m].
     pub b: f64,
-    /// r [Ω].
+    /// r \[Ω\].
     pub r: f64,
-    /// Linearization gap q* [m]; p* = 0 and (Q*, u*, y*) are computed from the model.
+    /// Linearization gap q* \[m\]; p* = 0 and (Q*, u*, y*) are computed from the model.
     pub q_eq: f64,
     /// Optional check of the computed equilibrium against printed values.
     #[serde(default)]
@@ -134,13 +134,13 @@ pub struct MemsConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MemsExpect {
-    /// Q* [C].
+    /// Q* \[C\].
     #[serde(rename = "Q_eq", default)]
     pub q_charge: Option<f64>,
-    /// u* [V].
+    /// u* \[V\].
     #[serde(default)]
     pub u_eq: Option<f64>,
-    /// y* [A].
+    /// y* \[A\].
     #[serde(default)]
     pub y_eq: Option<f64>,
     /// Relative tolerance of the check.
@@ -172,14 +172,14 @@ pub struct LinearConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StringConfig {
-    /// Tension T(ζ) [N].
+    /// Tension T(ζ) \[N\].
     #[serde(rename = "T")]
     pub t: Coefficient,
     /// Mass per unit length ρ(ζ) [kg/m].
     pub rho: Coefficient,
-    /// Left end a [m] (fixed).
+    /// Left end a \[m\] (fixed).
     pub a: f64,
-    /// Right end b [m] (force input).
+    /// Right end b \[m\] (force input).
     pub b: f64,
     /// Elements per state variable of the design model.
     pub design_n_d: usize,
@@ -437,9 +437,9 @@ pub enum Law {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SimulationConfig {
-    /// Horizon [s].
+    /// Horizon \[s\].
     pub horizon: f64,
-    /// Time step [s] (implicit midpoint).
+    /// Time step \[s\] (implicit midpoint).
     pub dt: f64,
     /// Record every k-th step (default 1).
     #[serde(default = "one")]
@@ -483,10 +483,10 @@ pub struct ScenarioConfig {
     /// For `feedthrough`: the observer (`[observer.NAME]`) running alongside.
     #[serde(default)]
     pub observer: Option<String>,
-    /// Horizon override [s] (labelled a deviation in the summary when set).
+    /// Horizon override \[s\] (labelled a deviation in the summary when set).
     #[serde(default)]
     pub horizon: Option<f64>,
-    /// Step override [s], for loops whose fastest mode the config's `dt` does not resolve (the
+    /// Step override \[s\], for loops whose fastest mode the config's `dt` does not resolve (the
     /// midpoint rule is A-stable but not L-stable: a mode with `dt·|λ| ≫ 1` rings with factor
     /// `(1 + dtλ/2)/(1 − dtλ/2) ≈ −1` per step). The recording interval `dt·record_every` of
     /// `[simulation]` is kept, so it must be a whole multiple of this step.
@@ -627,7 +627,7 @@ pub struct FigureConfig {
     /// Time axis scale: seconds multiplied by this for display (1e3 for ms), default 1.
     #[serde(default)]
     pub time_scale: Option<f64>,
-    /// x-axis label with unit (default "t [s]").
+    /// x-axis label with unit (default "t \[s\]").
     #[serde(default)]
     pub x_label: Option<String>,
     /// Curves (time_series).
@@ -644,9 +644,9 @@ pub struct FigureConfig {
 pub struct RegressConfig {
     /// Scenarios to run.
     pub scenarios: Vec<String>,
-    /// Horizon [s] used for every regress scenario.
+    /// Horizon \[s\] used for every regress scenario.
     pub horizon: f64,
-    /// Time step [s].
+    /// Time step \[s\].
     pub dt: f64,
     /// Override of the simulation plant resolution (BC-PHS models), for speed.
     #[serde(default)]

@@ -46,7 +46,7 @@ pub struct DesignOutcome {
     pub controller: PhController,
     /// Relax details, if `relax = true`.
     pub relax: Option<RelaxInfo>,
-    /// Wall time of the feedback stage [s].
+    /// Wall time of the feedback stage \[s\].
     pub seconds: f64,
 }
 
@@ -55,7 +55,7 @@ pub struct DesignOutcome {
 pub struct ObserverOutcome {
     /// The gain and its certificate.
     pub gain: ObserverGain,
-    /// Wall time [s].
+    /// Wall time \[s\].
     pub seconds: f64,
 }
 

@@ -57,20 +57,20 @@ pub struct SimOutcome {
     pub trajectory: Trajectory,
     /// Metrics of the settling signal.
     pub metrics: Metrics,
-    /// Horizon used [s].
+    /// Horizon used \[s\].
     pub horizon: f64,
-    /// Step used [s].
+    /// Step used \[s\].
     pub dt: f64,
-    /// Wall time [s].
+    /// Wall time \[s\].
     pub seconds: f64,
 }
 
 /// Time settings of a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TimeSettings {
-    /// Horizon [s].
+    /// Horizon \[s\].
     pub horizon: f64,
-    /// Step [s].
+    /// Step \[s\].
     pub dt: f64,
     /// Decimation of the recording.
     pub record_every: usize,

@@ -41,7 +41,7 @@ pub struct SweepRecord {
     /// The error (if it failed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
-    /// Wall time of the point [s] (not part of the numbers compared across runs).
+    /// Wall time of the point \[s\] (not part of the numbers compared across runs).
     pub seconds: f64,
     /// The point's identity: (parameter path, value) for every coordinate.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]

@@ -154,13 +154,13 @@ impl ParamSpec {
 /// A quantity of the closed loop that constraints can bound.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Metric {
-    /// Settling time [s] (the penalty `T·(1 + d)` if not settled).
+    /// Settling time \[s\] (the penalty `T·(1 + d)` if not settled).
     SettlingTime,
     /// Overshoot relative to the initial deviation.
     Overshoot,
-    /// `∫|e| dt / |e(0)|` [s].
+    /// `∫|e| dt / |e(0)|` \[s\].
     Iae,
-    /// `∫e² dt / e(0)²` [s].
+    /// `∫e² dt / e(0)²` \[s\].
     Ise,
     /// Certified Hurwitz margin of the closed loop `[[A_D, −BK], [LC, (J_c−R_c)Q_c]]` [1/s].
     ClosedLoopMargin,
@@ -275,17 +275,17 @@ impl std::fmt::Display for Constraint {
 /// What one evaluation measured (stored under `"tune"` in its JSON-lines record).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Measured {
-    /// Settling time [s], if the loop settled within the horizon.
+    /// Settling time \[s\], if the loop settled within the horizon.
     pub settling_time: Option<f64>,
     /// `|s(T) − target| / |s(0) − target|`.
     pub final_deviation_rel: f64,
     /// Overshoot relative to the initial deviation (0 if none).
     pub overshoot: f64,
-    /// `∫|e| dt / |e(0)|` [s].
+    /// `∫|e| dt / |e(0)|` \[s\].
     pub iae: f64,
-    /// `∫e² dt / e(0)²` [s].
+    /// `∫e² dt / e(0)²` \[s\].
     pub ise: f64,
-    /// Horizon [s].
+    /// Horizon \[s\].
     pub horizon: f64,
     /// Certified closed-loop Hurwitz margin (OBSF scenarios).
     pub closed_loop_margin: Option<f64>,
