@@ -6,7 +6,7 @@ use crate::error::{figure, CliError};
 use plotters::prelude::*;
 
 /// One curve.
-pub struct Curve {
+pub(crate) struct Curve {
     /// Legend label.
     pub label: String,
     /// Points (x, y).
@@ -16,7 +16,7 @@ pub struct Curve {
 }
 
 /// A figure.
-pub struct Figure<'a> {
+pub(crate) struct Figure<'a> {
     /// Title.
     pub title: &'a str,
     /// x-axis label (with unit).
@@ -61,7 +61,7 @@ fn range(vals: impl Iterator<Item = f64>, log: bool) -> Option<(f64, f64)> {
 }
 
 /// Renders the figure as an SVG document.
-pub fn render(fig: &Figure<'_>) -> Result<String, CliError> {
+pub(crate) fn render(fig: &Figure<'_>) -> Result<String, CliError> {
     let xr = range(
         fig.curves.iter().flat_map(|c| c.points.iter().map(|p| p.0)),
         fig.log_x,
@@ -137,14 +137,14 @@ pub fn render(fig: &Figure<'_>) -> Result<String, CliError> {
 }
 
 /// Renders and writes atomically.
-pub fn write(fig: &Figure<'_>, path: &Path) -> Result<(), CliError> {
+pub(crate) fn write(fig: &Figure<'_>, path: &Path) -> Result<(), CliError> {
     let svg = render(fig)?;
     Ok(phs_pipeline::io::write_atomic(path, svg.as_bytes())?)
 }
 
 /// Marker shape of a [`Scatter`] group.
 #[derive(Clone, Copy, PartialEq, Eq)]
-pub enum Shape {
+pub(crate) enum Shape {
     /// A filled dot.
     Dot,
     /// A cross (e.g. points without a value).
@@ -154,7 +154,7 @@ pub enum Shape {
 }
 
 /// A group of points of one style.
-pub struct Group {
+pub(crate) struct Group {
     /// Legend label.
     pub label: String,
     /// Points (x, y).
@@ -168,7 +168,7 @@ pub struct Group {
 }
 
 /// A scatter figure: groups of markers on linear or logarithmic axes.
-pub struct Scatter<'a> {
+pub(crate) struct Scatter<'a> {
     /// Title.
     pub title: &'a str,
     /// x-axis label (with unit).
@@ -184,7 +184,7 @@ pub struct Scatter<'a> {
 }
 
 /// Renders a scatter figure as an SVG document.
-pub fn render_scatter(fig: &Scatter<'_>) -> Result<String, CliError> {
+pub(crate) fn render_scatter(fig: &Scatter<'_>) -> Result<String, CliError> {
     let no_data = || figure(format!("figure `{}`: no finite data to plot", fig.title));
     let all = || fig.groups.iter().flat_map(|g| g.points.iter());
     let xr = range(all().map(|p| p.0), fig.log_x).ok_or_else(no_data)?;
@@ -299,7 +299,7 @@ pub fn render_scatter(fig: &Scatter<'_>) -> Result<String, CliError> {
 }
 
 /// Renders a scatter figure and writes it atomically.
-pub fn write_scatter(fig: &Scatter<'_>, path: &Path) -> Result<(), CliError> {
+pub(crate) fn write_scatter(fig: &Scatter<'_>, path: &Path) -> Result<(), CliError> {
     let svg = render_scatter(fig)?;
     Ok(phs_pipeline::io::write_atomic(path, svg.as_bytes())?)
 }

@@ -13,7 +13,7 @@ use crate::plot::{self, Curve, Figure};
 use phs_pipeline::PipelineError;
 
 /// Everything measured for one config.
-pub struct ConfigReport {
+pub(crate) struct ConfigReport {
     /// Config name.
     pub name: String,
     /// Config file.
@@ -31,7 +31,7 @@ pub struct ConfigReport {
 }
 
 /// "settled at 2.31 s (overshoot 12.0 %)" or "not settled within 15 s (final deviation 8.1 %)".
-pub fn settling_text(s: &SimOutcome) -> String {
+pub(crate) fn settling_text(s: &SimOutcome) -> String {
     let m = &s.metrics;
     let dev0 = (m.initial - m.spec.target).abs();
     let ov = m
@@ -59,7 +59,7 @@ fn sig(v: f64) -> String {
 }
 
 /// Figures of one config (as listed in its `[figures]`).
-pub fn figures(
+pub(crate) fn figures(
     setup: &Setup,
     sims: &BTreeMap<String, Result<SimOutcome, PipelineError>>,
     sweeps: &BTreeMap<String, Vec<SweepRecord>>,
@@ -255,7 +255,7 @@ fn rest_label(r: &SweepRecord) -> String {
 
 /// Figures of a standalone sweep (`cargo xtask sweep`).
 #[allow(clippy::too_many_arguments)]
-pub fn sweep_figures(
+pub(crate) fn sweep_figures(
     dir: &Path,
     stem: &str,
     cfg: &str,
@@ -307,7 +307,7 @@ fn cell(v: Option<f64>) -> String {
 
 /// The markdown summary: every number of the run except its timings (see [`timings_markdown`]),
 /// so that the summary of an unchanged checkout is the same file on every run and machine.
-pub fn summary_markdown(reports: &[ConfigReport]) -> String {
+pub(crate) fn summary_markdown(reports: &[ConfigReport]) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Reproduction summary\n");
     let _ = writeln!(
@@ -478,7 +478,7 @@ fn sweeps_section(s: &mut String, r: &ConfigReport) {
 
 /// The timings of a run (untracked: they change on every run): total wall, thread count, and
 /// per config the design, observer, simulation and sweep-point times.
-pub fn timings_markdown(reports: &[ConfigReport], wall: f64, jobs: usize) -> String {
+pub(crate) fn timings_markdown(reports: &[ConfigReport], wall: f64, jobs: usize) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Reproduction timings\n");
     let _ = writeln!(
@@ -526,7 +526,7 @@ pub fn timings_markdown(reports: &[ConfigReport], wall: f64, jobs: usize) -> Str
 }
 
 /// The plain-text table printed at the end of `reproduce`.
-pub fn summary_table(reports: &[ConfigReport]) -> String {
+pub(crate) fn summary_table(reports: &[ConfigReport]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,

@@ -1,6 +1,6 @@
 //! Helpers of the xtask integration tests: the binary, temporary directories, test configs.
 
-#![allow(dead_code)]
+#![allow(dead_code, unreachable_pub)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
