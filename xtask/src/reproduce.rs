@@ -5,11 +5,12 @@ use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
 
+use indicatif::ProgressBar;
 use phs_pipeline::config::LoadedConfig;
 use phs_pipeline::io::write_atomic;
 use phs_pipeline::io::write_json;
 use phs_pipeline::nonlinear_plant::{refusal_of, Refusal};
-use phs_pipeline::pipeline::{Setup, SimOutcome};
+use phs_pipeline::pipeline::{DesignSet, Setup, SimOutcome};
 
 use crate::error::CliError;
 use crate::simulate::write_scenario;
@@ -19,109 +20,20 @@ use phs_pipeline::grid::{config_hash, SweepSpace};
 use phs_pipeline::sweep::SweepPlan;
 use phs_pipeline::PipelineError;
 
+/// A config the method refuses: its name, file and the reason.
+type Refused = (String, String, Refusal);
+
 pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, CliError> {
     let t_all = Instant::now();
     let mut configs = embedded()?;
     configs.extend(crate::examples()?);
     let jobs = rayon::current_num_threads();
-    let mut setups = Vec::new();
-    let mut refusals = Vec::new();
-    let mut total = 0u64;
-    for l in configs {
-        if let Some(r) = refusal_of(&l)? {
-            write_refusal(out, &l, &r)?;
-            refusals.push((l.config.name.clone(), l.file.display().to_string(), r));
-            continue;
-        }
-        let s = Setup::new(l)?;
-        let c = &s.loaded.config;
-        total += (c.observer.len() + c.designs.len()) as u64;
-        total += c.simulation.as_ref().map_or(0, |s| s.scenarios.len()) as u64;
-        total += c
-            .sweep
-            .keys()
-            .map(|n| SweepSpace::of_config(&s.loaded, n).map_or(0, |sp| sp.len()))
-            .sum::<usize>() as u64;
-        total += one_parameter_tunes(c).count() as u64;
-        setups.push(s);
-    }
-    let pb = progress(total, "reproduce");
+    let (setups, refusals) = set_up_or_refuse(configs, out)?;
+    let pb = progress(setups.iter().map(work_units).sum(), "reproduce");
     let mut reports = Vec::new();
     let mut tunes = Vec::new();
     for setup in &setups {
-        let cfg = &setup.loaded.config;
-        let dir = out.join(&cfg.name);
-        pb.set_message(format!("{}: designs", cfg.name));
-        let t0 = Instant::now();
-        let set = setup.design_all(&design_options(Some(&pb)));
-        let design_wall = t0.elapsed().as_secs_f64();
-        pb.inc((cfg.observer.len() + cfg.designs.len()) as u64);
-        write_json(&dir.join("designs.json"), &designs_json(&set))?;
-        pb.set_message(format!("{}: simulations", cfg.name));
-        let plant = setup.plant(None)?;
-        let names: Vec<String> = cfg
-            .simulation
-            .as_ref()
-            .map(|s| s.scenarios.keys().cloned().collect())
-            .unwrap_or_default();
-        use rayon::prelude::*;
-        let sims: BTreeMap<String, Result<SimOutcome, PipelineError>> = names
-            .par_iter()
-            .map(|n| {
-                let r = setup.run_scenario(&plant, &set, n, None);
-                pb.inc(1);
-                (n.clone(), r)
-            })
-            .collect();
-        for (n, s) in &sims {
-            if let Ok(s) = s {
-                write_scenario(&dir, n, s)?;
-            }
-        }
-        let mut sweeps = BTreeMap::new();
-        for (sname, sw) in &cfg.sweep {
-            pb.set_message(format!("{}: sweep {sname}", cfg.name));
-            let jsonl = dir.join(format!("sweep_{sname}.jsonl"));
-            let _ = std::fs::remove_file(&jsonl);
-            let space = SweepSpace::of_config(&setup.loaded, sname)?;
-            let hash = config_hash(&setup.loaded.source, &sw.scenario, &space);
-            let plan = SweepPlan::all(&space, hash);
-            let recs = sweep_into(
-                setup,
-                &set.observers,
-                &sw.scenario,
-                &plan,
-                jobs,
-                &jsonl,
-                &pb,
-            )?;
-            write_sweep_csv(&dir.join(format!("sweep_{sname}.csv")), &recs)?;
-            sweeps.insert(sname.clone(), recs);
-        }
-        for (tname, tc) in one_parameter_tunes(cfg) {
-            pb.set_message(format!("{}: tune {tname}", cfg.name));
-            let _ = std::fs::remove_file(dir.join(format!("tune_{tname}.jsonl")));
-            let svg = out
-                .join("figures")
-                .join(format!("{}_tune_{tname}.svg", cfg.name));
-            let log = |l: &str| pb.suspend(|| eprintln!("{l}"));
-            let r = tune::tune_into(setup, &set.observers, tname, tc, jobs, &dir, &svg, &log)?;
-            pb.inc(1);
-            let mut md = tune::summary_markdown(setup, &r);
-            md.push_str(&sweep_comparison(cfg, tc, &sweeps));
-            tunes.push(md);
-        }
-        pb.set_message(format!("{}: figures", cfg.name));
-        let figs = report::figures(setup, &sims, &sweeps, &out.join("figures"))?;
-        reports.push(report::ConfigReport {
-            name: cfg.name.clone(),
-            file: setup.loaded.file.display().to_string(),
-            set,
-            sims,
-            sweeps,
-            figures: figs,
-            design_wall,
-        });
+        reports.push(reproduce_config(setup, out, jobs, &pb, &mut tunes)?);
     }
     pb.finish_and_clear();
     let mut md = report::summary_markdown(&reports);
@@ -148,6 +60,125 @@ pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, CliError> {
         t_all.elapsed().as_secs_f64()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// Each config made ready, or refused before any design (its `refusal.json` written).
+fn set_up_or_refuse(
+    configs: Vec<LoadedConfig>,
+    out: &Path,
+) -> Result<(Vec<Setup>, Vec<Refused>), CliError> {
+    let mut setups = Vec::new();
+    let mut refusals = Vec::new();
+    for l in configs {
+        if let Some(r) = refusal_of(&l)? {
+            write_refusal(out, &l, &r)?;
+            refusals.push((l.config.name.clone(), l.file.display().to_string(), r));
+            continue;
+        }
+        setups.push(Setup::new(l)?);
+    }
+    Ok((setups, refusals))
+}
+
+/// The progress units of a config: its designs, scenarios, sweep points and tunes.
+fn work_units(s: &Setup) -> u64 {
+    let c = &s.loaded.config;
+    let sweep_points: usize = c
+        .sweep
+        .keys()
+        .map(|n| SweepSpace::of_config(&s.loaded, n).map_or(0, |sp| sp.len()))
+        .sum();
+    (c.observer.len() + c.designs.len()) as u64
+        + c.simulation.as_ref().map_or(0, |s| s.scenarios.len()) as u64
+        + sweep_points as u64
+        + one_parameter_tunes(c).count() as u64
+}
+
+/// One config end to end under `out/NAME`: designs, scenarios (in parallel), sweeps, tunes
+/// (their summaries appended to `tunes`) and figures.
+fn reproduce_config(
+    setup: &Setup,
+    out: &Path,
+    jobs: usize,
+    pb: &ProgressBar,
+    tunes: &mut Vec<String>,
+) -> Result<report::ConfigReport, CliError> {
+    let cfg = &setup.loaded.config;
+    let dir = out.join(&cfg.name);
+    pb.set_message(format!("{}: designs", cfg.name));
+    let t0 = Instant::now();
+    let set = setup.design_all(&design_options(Some(pb)));
+    let design_wall = t0.elapsed().as_secs_f64();
+    pb.inc((cfg.observer.len() + cfg.designs.len()) as u64);
+    write_json(&dir.join("designs.json"), &designs_json(&set))?;
+    pb.set_message(format!("{}: simulations", cfg.name));
+    let sims = simulate_all(setup, &set, pb)?;
+    for (n, s) in &sims {
+        if let Ok(s) = s {
+            write_scenario(&dir, n, s)?;
+        }
+    }
+    let mut sweeps = BTreeMap::new();
+    for (sname, sw) in &cfg.sweep {
+        pb.set_message(format!("{}: sweep {sname}", cfg.name));
+        let jsonl = dir.join(format!("sweep_{sname}.jsonl"));
+        let _ = std::fs::remove_file(&jsonl);
+        let space = SweepSpace::of_config(&setup.loaded, sname)?;
+        let hash = config_hash(&setup.loaded.source, &sw.scenario, &space);
+        let plan = SweepPlan::all(&space, hash);
+        let recs = sweep_into(setup, &set.observers, &sw.scenario, &plan, jobs, &jsonl, pb)?;
+        write_sweep_csv(&dir.join(format!("sweep_{sname}.csv")), &recs)?;
+        sweeps.insert(sname.clone(), recs);
+    }
+    for (tname, tc) in one_parameter_tunes(cfg) {
+        pb.set_message(format!("{}: tune {tname}", cfg.name));
+        let _ = std::fs::remove_file(dir.join(format!("tune_{tname}.jsonl")));
+        let svg = out
+            .join("figures")
+            .join(format!("{}_tune_{tname}.svg", cfg.name));
+        let log = |l: &str| pb.suspend(|| eprintln!("{l}"));
+        let r = tune::tune_into(setup, &set.observers, tname, tc, jobs, &dir, &svg, &log)?;
+        pb.inc(1);
+        let mut md = tune::summary_markdown(setup, &r);
+        md.push_str(&sweep_comparison(cfg, tc, &sweeps));
+        tunes.push(md);
+    }
+    pb.set_message(format!("{}: figures", cfg.name));
+    let figs = report::figures(setup, &sims, &sweeps, &out.join("figures"))?;
+    Ok(report::ConfigReport {
+        name: cfg.name.clone(),
+        file: setup.loaded.file.display().to_string(),
+        set,
+        sims,
+        sweeps,
+        figures: figs,
+        design_wall,
+    })
+}
+
+/// Every scenario of the config on its plant, in parallel.
+fn simulate_all(
+    setup: &Setup,
+    set: &DesignSet,
+    pb: &ProgressBar,
+) -> Result<BTreeMap<String, Result<SimOutcome, PipelineError>>, CliError> {
+    use rayon::prelude::*;
+    let plant = setup.plant(None)?;
+    let names: Vec<String> = setup
+        .loaded
+        .config
+        .simulation
+        .as_ref()
+        .map(|s| s.scenarios.keys().cloned().collect())
+        .unwrap_or_default();
+    Ok(names
+        .par_iter()
+        .map(|n| {
+            let r = setup.run_scenario(&plant, set, n, None);
+            pb.inc(1);
+            (n.clone(), r)
+        })
+        .collect())
 }
 
 /// `{out}/{name}/refusal.json`: the config, `"status": "refused"` and the reason. A refused
@@ -182,7 +213,7 @@ fn write_refusal(out: &Path, l: &LoadedConfig, r: &Refusal) -> Result<(), Pipeli
 }
 
 /// The summary's section on refused configs.
-fn refusals_markdown(refusals: &[(String, String, Refusal)]) -> String {
+fn refusals_markdown(refusals: &[Refused]) -> String {
     if refusals.is_empty() {
         return String::new();
     }
