@@ -7,12 +7,14 @@ use std::process::ExitCode;
 use phs_pipeline::io::write_atomic;
 
 use crate::error::{usage, CliError};
-use crate::{BASELINES, EMBEDDED};
+use crate::{BASELINES, EMBEDDED, EXAMPLES};
 
-/// The embedded files under their exported names (`timoshenko.toml`, …, `baselines.toml`).
+/// The embedded files under their exported names (`timoshenko.toml`, `mems.toml`, the
+/// nonlinear examples `pendulum.toml` and `maglev.toml`, and `baselines.toml`).
 fn files() -> impl Iterator<Item = (&'static str, &'static str)> {
     EMBEDDED
         .iter()
+        .chain(EXAMPLES.iter())
         .chain(std::iter::once(&BASELINES))
         .map(|(path, text)| (path.rsplit('/').next().unwrap_or(path), *text))
 }

@@ -66,7 +66,13 @@ fn installed_binary_works_in_an_empty_directory() {
     run(&["configs", "export", "cfg"]);
     assert_eq!(
         listing(&work.join("cfg")),
-        ["baselines.toml", "mems.toml", "timoshenko.toml"]
+        [
+            "baselines.toml",
+            "maglev.toml",
+            "mems.toml",
+            "pendulum.toml",
+            "timoshenko.toml"
+        ]
     );
     let exported = std::fs::read_to_string(work.join("cfg/timoshenko.toml")).unwrap();
     let source = std::fs::read_to_string(
