@@ -1,7 +1,7 @@
 //! # phs-expr — nonlinear port-Hamiltonian systems written as expressions
 //!
-//! A control engineer writes the Hamiltonian `H(x)` and the structure maps `J(x)`, `R(x)`,
-//! `g(x)` of `ẋ = (J(x) − R(x))∇H(x) + g(x)u` as strings; [`ExprPhs`] parses them, derives
+//! A model is given by its Hamiltonian `H(x)` and the structure maps `J(x)`, `R(x)`,
+//! `g(x)` of `ẋ = (J(x) − R(x))∇H(x) + g(x)u`, written as strings; [`ExprPhs`] parses them, derives
 //! `∇H`, `∇²H` and the Jacobians of the vector field **exactly** (symbolic differentiation, not
 //! finite differences) and implements [`phs_core::nonlinear::NonlinearPhs`], so the equilibrium
 //! solver, the linearization, the design and the nonlinear simulation of the other crates take
