@@ -45,10 +45,23 @@ fn sweep_point_errors_cite_the_users_file_line_and_the_swept_key() {
         e.starts_with(&format!("{file}:{line}:")) && e.contains("simulation.horizon"),
         "{e}"
     );
-    // The edit keeps every other line of the user's text.
+    // The value is set on the parsed config; the user's text, which errors cite, is kept.
     let edited = with_param(&base, "feedback.lmi.Delta1", 0.5).unwrap();
-    assert_eq!(edited.source.lines().count(), base.source.lines().count());
-    assert!(edited.source.contains("Delta1 = 0.5"), "{}", edited.source);
+    assert_eq!(edited.source, base.source);
+    assert_eq!(
+        edited.config.feedback["lmi"].delta1,
+        phs_pipeline::matexpr::MatExpr::Scalar(0.5)
+    );
+    assert_ne!(edited.config, base.config);
+    // A path that names no number is located at the nearest key the file writes.
+    let e = with_param(&base, "feedback.lmi.Delta1.identity", 0.5)
+        .unwrap_err()
+        .to_string();
+    let line = line_of(&base.source, "Delta1 = 0.01");
+    assert!(
+        e.starts_with(&format!("{file}:{line}:")) && e.contains("c·I"),
+        "{e}"
+    );
 }
 
 /// The constructive design of `small.toml` as a `design --out` JSON value.

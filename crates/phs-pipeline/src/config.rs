@@ -777,89 +777,25 @@ pub fn load_config(file: &Path) -> Result<LoadedConfig, ConfigError> {
     parse_config(&text, file)
 }
 
-/// Sets a numeric value at a dotted path of a config's TOML and re-parses it (for sweeps).
+/// The config with the number at the dotted `path` set to `value` (a sweep point or a tune
+/// evaluation; paths as in [`crate::params`]), checked again.
 ///
-/// The value is replaced in place in the user's text (formatting, comments and line numbers are
-/// kept), so errors at a sweep point cite the user's file and line. Errors name the path and the
-/// keys that exist where it failed.
+/// The value is set on the parsed config and the source text is kept, so every error — a path
+/// that names no number, a value out of range, a check the new value fails — cites the user's
+/// file and the line of the key (or of the nearest enclosing key that is written).
 pub fn with_param(
     loaded: &LoadedConfig,
     path: &str,
     value: f64,
 ) -> Result<LoadedConfig, ConfigError> {
-    let mut doc: toml_edit::DocumentMut =
-        loaded
-            .source
-            .parse()
-            .map_err(|e: toml_edit::TomlError| ConfigError {
-                file: loaded.file.clone(),
-                location: e.span().map(|s| line_col(&loaded.source, s.start)),
-                path: None,
-                message: e.message().to_string(),
-            })?;
-    let err = |msg: String| ConfigError {
-        file: loaded.file.clone(),
-        location: locate(&loaded.source, path),
-        path: Some(path.to_string()),
-        message: msg,
-    };
-    let keys: Vec<&str> = path.split('.').collect();
-    if keys.iter().any(|k| k.is_empty()) {
-        return Err(err("empty component in the parameter path".into()));
-    }
-    let (last, parents) = keys.split_last().ok_or_else(|| err("empty path".into()))?;
-    let mut table: &mut dyn toml_edit::TableLike = doc.as_table_mut();
-    for key in parents {
-        let keys_here = table_keys(table);
-        match table.get_mut(key) {
-            Some(item) if item.is_table_like() => {
-                table = item
-                    .as_table_like_mut()
-                    .ok_or_else(|| err(format!("`{key}` is not a table")))?;
-            }
-            Some(_) => return Err(err(format!("`{key}` is not a table"))),
-            None => {
-                return Err(err(format!(
-                    "no key `{key}` here; keys present: {keys_here}"
-                )))
-            }
-        }
-    }
-    let keys_here = table_keys(table);
-    match table.get_mut(last) {
-        Some(item) if item.is_float() || item.is_integer() => {
-            let decor = item.as_value().map(|v| v.decor().clone());
-            let mut v = toml_edit::Value::from(value);
-            if let Some(d) = decor {
-                *v.decor_mut() = d;
-            }
-            *item = toml_edit::Item::Value(v);
-        }
-        Some(other) => {
-            return Err(err(format!(
-                "`{last}` is a {}, not a number (a matrix written as a number `c` is c·I; to \
-                 sweep a table entry name it, e.g. `…{last}.identity`)",
-                other.type_name()
-            )))
-        }
-        None => {
-            return Err(err(format!(
-                "no key `{last}` here; keys present: {keys_here}"
-            )))
-        }
-    }
-    let mut out = parse_config(&doc.to_string(), &loaded.file)?;
-    out.base_dir = loaded.base_dir.clone();
+    let mut out = loaded.clone();
+    crate::params::set_number(&mut out.config, path, value).map_err(|e| ConfigError {
+        location: locate(&loaded.source, path).or_else(|| locate(&loaded.source, &e.found)),
+        ..loaded.error(path, e.reason)
+    })?;
+    crate::validate::check_value(&out, path, value)?;
+    crate::validate::check_parsed(&out)?;
     Ok(out)
-}
-
-fn table_keys(t: &dyn toml_edit::TableLike) -> String {
-    let k: Vec<_> = t.iter().map(|(k, _)| format!("`{k}`")).collect();
-    if k.is_empty() {
-        "(none)".into()
-    } else {
-        k.join(", ")
-    }
 }
 
 #[cfg(test)]

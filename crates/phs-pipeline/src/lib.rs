@@ -75,6 +75,7 @@ pub mod matexpr;
 pub mod model;
 pub mod names;
 pub mod nonlinear_plant;
+pub mod params;
 pub mod pipeline;
 pub mod records;
 pub mod regress;

@@ -24,6 +24,12 @@ pub const MAGNITUDE_RANGE: (f64, f64) = (1e-100, 1e100);
 /// Runs every check; the first failure is returned.
 pub fn check(loaded: &LoadedConfig) -> Result<(), ConfigError> {
     check_finite(loaded)?;
+    check_parsed(loaded)
+}
+
+/// The checks of the parsed config (all but the scan of the source text for non-finite
+/// numbers), run again when a sweep point or a tune evaluation sets a value.
+pub fn check_parsed(loaded: &LoadedConfig) -> Result<(), ConfigError> {
     check_names(loaded)?;
     let limits = Limits::from_env().map_err(|e| ConfigError {
         file: loaded.file.clone(),
@@ -86,6 +92,21 @@ fn check_finite(loaded: &LoadedConfig) -> Result<(), ConfigError> {
             ),
         )),
     }
+}
+
+/// A value set at `path` (a sweep point): finite, and 0 or of a magnitude in
+/// [`MAGNITUDE_RANGE`], as a number written in the file must be.
+pub fn check_value(loaded: &LoadedConfig, path: &str, v: f64) -> Result<(), ConfigError> {
+    if acceptable(v) {
+        return Ok(());
+    }
+    let (lo, hi) = MAGNITUDE_RANGE;
+    let reason = if v.is_finite() {
+        format!("|{v:e}| is outside [{lo:e}, {hi:e}]")
+    } else {
+        format!("{v} is not a finite number")
+    };
+    Err(loaded.error(path, reason))
 }
 
 /// `nan`, `inf`, `-inf` as written in TOML.
