@@ -39,7 +39,6 @@ pub struct Config {
     #[serde(default)]
     pub designs: BTreeMap<String, DesignConfig>,
     /// Closed-loop simulation settings and scenarios.
-    #[serde(default)]
     pub simulation: Option<SimulationConfig>,
     /// Parameter sweeps by name (`[sweep.NAME]`).
     #[serde(default)]
@@ -51,7 +50,6 @@ pub struct Config {
     #[serde(default)]
     pub figures: BTreeMap<String, FigureConfig>,
     /// The reduced, fixed settings of `cargo xtask regress`.
-    #[serde(default)]
     pub regress: Option<RegressConfig>,
 }
 
@@ -126,7 +124,6 @@ pub struct MemsConfig {
     /// Linearization gap q* \[m\]; p* = 0 and (Q*, u*, y*) are computed from the model.
     pub q_eq: f64,
     /// Optional check of the computed equilibrium against printed values.
-    #[serde(default)]
     pub expect: Option<MemsExpect>,
 }
 
@@ -135,13 +132,11 @@ pub struct MemsConfig {
 #[serde(deny_unknown_fields)]
 pub struct MemsExpect {
     /// Q* \[C\].
-    #[serde(rename = "Q_eq", default)]
+    #[serde(rename = "Q_eq")]
     pub q_charge: Option<f64>,
     /// u* \[V\].
-    #[serde(default)]
     pub u_eq: Option<f64>,
     /// y* \[A\].
-    #[serde(default)]
     pub y_eq: Option<f64>,
     /// Relative tolerance of the check.
     pub rtol: f64,
@@ -285,40 +280,36 @@ pub struct ObserverConfig {
     /// `"lmi"`, `"lqe"` or `"place"`.
     pub method: ObserverMethod,
     /// LMI: lower bound Λ₁ of Q_d (n×n).
-    #[serde(rename = "Lambda1", default)]
+    #[serde(rename = "Lambda1")]
     pub lambda1: Option<MatExpr>,
     /// LMI: upper bound Λ₂ of Q_d (n×n).
-    #[serde(rename = "Lambda2", default)]
+    #[serde(rename = "Lambda2")]
     pub lambda2: Option<MatExpr>,
     /// LMI: lower damping bound Ξ₁ ((n−m)×(n−m)).
-    #[serde(rename = "Xi1", default)]
+    #[serde(rename = "Xi1")]
     pub xi1: Option<MatExpr>,
     /// LMI: upper damping bound Ξ₂ ((n−m)×(n−m)).
-    #[serde(rename = "Xi2", default)]
+    #[serde(rename = "Xi2")]
     pub xi2: Option<MatExpr>,
     /// LMI: γ > 0 of eq. (8).
-    #[serde(default)]
     pub gamma: Option<f64>,
     /// LMI: the annihilator (default `"orthonormal"`).
-    #[serde(rename = "B_perp", default)]
+    #[serde(rename = "B_perp")]
     pub b_perp: Option<BPerpChoice>,
     /// LQE: state weight Q̄ (n×n).
-    #[serde(rename = "Qbar", default)]
+    #[serde(rename = "Qbar")]
     pub qbar: Option<MatExpr>,
     /// LQE: output weight R̄ (m×m).
-    #[serde(rename = "Rbar", default)]
+    #[serde(rename = "Rbar")]
     pub rbar: Option<MatExpr>,
     /// LQE: cross weight N̄ (n×m); only 0 is supported (the paper's value).
-    #[serde(rename = "Nbar", default)]
+    #[serde(rename = "Nbar")]
     pub nbar: Option<f64>,
     /// Place: the n poles of `A_D − LC` (real numbers and `[re, im]` entries).
-    #[serde(default)]
     pub poles: Option<Vec<PoleEntry>>,
     /// Solver backend for the LMI (`"clarabel"` default, or `"structured"`).
-    #[serde(default)]
     pub solver: Option<SolverChoice>,
     /// Which feasible point the LMI design returns (default `"analytic"`).
-    #[serde(default)]
     pub centering: Option<CenteringChoice>,
 }
 
@@ -380,10 +371,8 @@ pub struct FeedbackConfig {
     #[serde(default)]
     pub relax: bool,
     /// Solver backend (`"clarabel"` default, or `"structured"`).
-    #[serde(default)]
     pub solver: Option<SolverChoice>,
     /// Which feasible point the SDP returns (default `"analytic"`).
-    #[serde(default)]
     pub centering: Option<CenteringChoice>,
 }
 
@@ -451,7 +440,6 @@ pub struct SimulationConfig {
     pub settle_signal: String,
     /// The value the settling signal settles to (default: its value at the equilibrium, 0 for
     /// linear models).
-    #[serde(default)]
     pub settle_target: Option<f64>,
     /// Initial plant state.
     pub initial_state: InitialState,
@@ -478,25 +466,19 @@ pub struct ScenarioConfig {
     /// The control law.
     pub law: Law,
     /// For `obsf`: the design (`[designs.NAME]`) providing K and L.
-    #[serde(default)]
     pub design: Option<String>,
     /// For `feedthrough`: the observer (`[observer.NAME]`) running alongside.
-    #[serde(default)]
     pub observer: Option<String>,
     /// Horizon override \[s\] (labelled a deviation in the summary when set).
-    #[serde(default)]
     pub horizon: Option<f64>,
     /// Step override \[s\], for loops whose fastest mode the config's `dt` does not resolve (the
     /// midpoint rule is A-stable but not L-stable: a mode with `dt·|λ| ≫ 1` rings with factor
     /// `(1 + dtλ/2)/(1 − dtλ/2) ≈ −1` per step). The recording interval `dt·record_every` of
     /// `[simulation]` is kept, so it must be a whole multiple of this step.
-    #[serde(default)]
     pub dt: Option<f64>,
     /// Legend label.
-    #[serde(default)]
     pub label: Option<String>,
     /// Initial plant state of this scenario (nonlinear models; default `[simulation]`'s).
-    #[serde(default)]
     pub initial_state: Option<InitialState>,
 }
 
@@ -507,7 +489,6 @@ pub struct ScenarioConfig {
 #[serde(deny_unknown_fields)]
 pub struct SweepConfig {
     /// Dotted path of a numeric config value (e.g. `feedback.lmi.Delta1.identity`).
-    #[serde(default)]
     pub param: Option<String>,
     /// The values of `param`.
     #[serde(default)]
@@ -516,12 +497,10 @@ pub struct SweepConfig {
     #[serde(default)]
     pub grid: BTreeMap<String, Vec<f64>>,
     /// A CSV file (relative to the config) with one column per parameter path, one row per point.
-    #[serde(default)]
     pub points: Option<PathBuf>,
     /// The scenario to run at each point.
     pub scenario: String,
     /// Label of the parameter in plots (e.g. `"Δ₁ = δ·I"`).
-    #[serde(default)]
     pub label: Option<String>,
 }
 
@@ -541,7 +520,6 @@ pub struct TuneConfig {
     pub constraints: Vec<String>,
     /// Maximum number of evaluations (default: 30 for one parameter, 49 for two; see
     /// [`crate::tune::default_budget`]).
-    #[serde(default)]
     pub budget: Option<usize>,
 }
 
@@ -557,7 +535,6 @@ pub struct TuneParamConfig {
     #[serde(default)]
     pub scale: TuneScale,
     /// Label in tables and plots (default: the path).
-    #[serde(default)]
     pub label: Option<String>,
 }
 
@@ -625,16 +602,13 @@ pub struct FigureConfig {
     /// y-axis label with unit.
     pub y_label: String,
     /// Time axis scale: seconds multiplied by this for display (1e3 for ms), default 1.
-    #[serde(default)]
     pub time_scale: Option<f64>,
     /// x-axis label with unit (default "t \[s\]").
-    #[serde(default)]
     pub x_label: Option<String>,
     /// Curves (time_series).
     #[serde(default)]
     pub series: Vec<SeriesConfig>,
     /// The sweep (sweep_family / sweep_settling).
-    #[serde(default)]
     pub sweep: Option<String>,
 }
 
@@ -649,7 +623,6 @@ pub struct RegressConfig {
     /// Time step \[s\].
     pub dt: f64,
     /// Override of the simulation plant resolution (BC-PHS models), for speed.
-    #[serde(default)]
     pub plant_n_d: Option<usize>,
 }
 

@@ -61,7 +61,6 @@ pub struct NonlinearConfig {
     #[serde(default)]
     pub positive: Vec<String>,
     /// Typical magnitudes of the states (Newton scaling); default `|x*|`.
-    #[serde(default)]
     pub scale: Option<Vec<f64>>,
     /// The operating point.
     pub equilibrium: EquilibriumConfig,
@@ -83,19 +82,14 @@ pub enum ValueConfig {
 #[serde(deny_unknown_fields)]
 pub struct EquilibriumConfig {
     /// Name of the prescribed state.
-    #[serde(default)]
     pub state: Option<String>,
     /// Its value.
-    #[serde(default)]
     pub value: Option<f64>,
     /// The whole state `x*`.
-    #[serde(default)]
     pub values: Option<Vec<f64>>,
     /// Initial guess of the state for Newton's method (default zeros).
-    #[serde(default)]
     pub guess: Option<Vec<f64>>,
     /// Initial guess of the input (default zeros).
-    #[serde(default)]
     pub input_guess: Option<Vec<f64>>,
 }
 
