@@ -1,7 +1,11 @@
 //! `export`: the design model or the simulation plant as JSON.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::ExitCode;
+
+use phs_discretize::ExportedModel;
+use serde::Serialize;
 
 use phs_pipeline::config::load_config;
 use phs_pipeline::io::write_json;
@@ -23,7 +27,7 @@ pub(crate) fn cmd_export(
                 ModelChoice::Plant => pn,
             };
             let d = discretize_model(&loaded, n_d)?.ok_or_else(|| usage("not a BC-PHS model"))?;
-            phs_discretize::export_json(&d)
+            serde_json::to_value(ExportedModel::new(&d))
         }
         None => {
             if matches!(model, ModelChoice::Plant)
@@ -40,24 +44,72 @@ pub(crate) fn cmd_export(
                 return Err(usage(format!("{}: {key}", config.display())));
             }
             let setup = Setup::new(loaded)?;
-            let p = &setup.design.phs;
-            let rows = |m: faer::MatRef<'_, f64>| phs_core::dense::to_rows(m);
-            let mut v = serde_json::json!({
-                "J": rows(p.j()), "R": rows(p.r()), "Q": rows(p.q()), "B": rows(p.b()),
-                "A": rows(p.a().as_ref()), "C": rows(p.c().as_ref()),
-            });
-            for (k, m) in &setup.design.outputs {
-                v[k] = serde_json::to_value(rows(m.as_ref())).unwrap_or_default();
-            }
-            if let Some(p) = &setup.nonlinear {
-                v["equilibrium"] = serde_json::json!({
-                    "states": p.states, "x": p.x, "u": p.u, "y": p.y,
-                });
-            }
-            v
+            serde_json::to_value(MatrixModel::new(&setup))
         }
-    };
+    }
+    .map_err(|e| phs_pipeline::PipelineError::io("serialize", out, e))?;
     write_json(out, &v)?;
     println!("wrote {}", out.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// A design model without a grid (linear, MEMS, nonlinear), as `export` writes it.
+#[derive(Serialize)]
+struct MatrixModel {
+    #[serde(rename = "J")]
+    j: Vec<Vec<f64>>,
+    #[serde(rename = "R")]
+    r: Vec<Vec<f64>>,
+    #[serde(rename = "Q")]
+    q: Vec<Vec<f64>>,
+    #[serde(rename = "B")]
+    b: Vec<Vec<f64>>,
+    /// `A = (J − R)Q`.
+    #[serde(rename = "A")]
+    a: Vec<Vec<f64>>,
+    /// `C = BᵀQ`.
+    #[serde(rename = "C")]
+    c: Vec<Vec<f64>>,
+    /// Named output rows.
+    #[serde(flatten)]
+    outputs: BTreeMap<String, Vec<Vec<f64>>>,
+    /// The operating point of a model designed on its linearization.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    equilibrium: Option<Equilibrium>,
+}
+
+/// `x*`, `u*`, `y*` with the state names.
+#[derive(Serialize)]
+struct Equilibrium {
+    states: Vec<String>,
+    x: Vec<f64>,
+    u: Vec<f64>,
+    y: Vec<f64>,
+}
+
+impl MatrixModel {
+    fn new(setup: &Setup) -> Self {
+        let p = &setup.design.phs;
+        let rows = |m: faer::MatRef<'_, f64>| phs_core::dense::to_rows(m);
+        MatrixModel {
+            j: rows(p.j()),
+            r: rows(p.r()),
+            q: rows(p.q()),
+            b: rows(p.b()),
+            a: rows(p.a().as_ref()),
+            c: rows(p.c().as_ref()),
+            outputs: setup
+                .design
+                .outputs
+                .iter()
+                .map(|(k, m)| (k.clone(), rows(m.as_ref())))
+                .collect(),
+            equilibrium: setup.nonlinear.as_ref().map(|p| Equilibrium {
+                states: p.states.clone(),
+                x: p.x.clone(),
+                u: p.u.clone(),
+                y: p.y.clone(),
+            }),
+        }
+    }
 }

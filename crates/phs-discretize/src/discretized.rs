@@ -476,9 +476,3 @@ impl ExportedModel {
         }
     }
 }
-
-/// JSON with keys `"J","R","Q","B","A","C"`, the named output rows, `"n_d"`, `"h"`,
-/// `"domain"`, `"inputs"`, `"variables"`.
-pub fn export_json(d: &Discretized) -> serde_json::Value {
-    serde_json::to_value(ExportedModel::new(d)).expect("plain numbers and strings serialize")
-}

@@ -45,7 +45,7 @@
 //!
 //! Entry point: [`discretize`] on a general [`BcPhsSpec`] (the Timoshenko beam and the string
 //! are instances of it in phs-examples); the result is a sparse [`Discretized`] with
-//! [`Discretized::to_linear_phs`] and [`export_json`].
+//! [`Discretized::to_linear_phs`] and [`ExportedModel`] (every matrix as nested rows, for files).
 
 pub mod coefficient;
 pub mod discretized;
@@ -54,9 +54,7 @@ pub mod scheme;
 pub mod spec;
 
 pub use coefficient::{Coefficient, Profile, Sign};
-pub use discretized::{
-    export_json, Discretized, ExportedModel, GridVariable, InputInfo, PointQuantity,
-};
+pub use discretized::{Discretized, ExportedModel, GridVariable, InputInfo, PointQuantity};
 pub use error::{DiscretizeError, Result};
 pub use scheme::discretize;
 pub use spec::{BcPhsSpec, BoundaryCondition, End, VariableKind, VariableSpec};

@@ -384,7 +384,7 @@ fn tagged_model_description() {
 #[test]
 fn export_has_the_documented_keys() {
     let d = TimoshenkoParams::paper(3).discretize().unwrap();
-    let v = export_json(&d);
+    let v = serde_json::to_value(ExportedModel::new(&d)).unwrap();
     for k in [
         "J", "R", "Q", "B", "A", "C", "C_w", "C_phi", "C_1", "C_2", "n_d", "h",
     ] {
