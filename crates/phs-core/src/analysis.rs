@@ -47,7 +47,7 @@
 use faer::{c64, Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
-use crate::dense::{check_finite, check_shape, check_square, eigenvalues};
+use crate::dense::{check_cols, check_finite, check_rows, check_shape, check_square, eigenvalues};
 use crate::error::{PhsError, Result};
 
 /// `−max Re λ(A)`: positive iff `A` is Hurwitz. (Eigenvalues by Hessenberg + Francis QR.)
@@ -157,14 +157,7 @@ pub fn observability_with(
     opts: &StaircaseOptions,
 ) -> Result<ObservabilityReport> {
     let n = check_square("A", a)?;
-    if c.ncols() != n {
-        return Err(PhsError::Shape {
-            name: "C".into(),
-            got_rows: c.nrows(),
-            got_cols: c.ncols(),
-            expected: format!("p×{n}"),
-        });
-    }
+    check_cols("C", c, n)?;
     controllability_with(a.transpose(), c.transpose(), opts)
 }
 
@@ -335,17 +328,9 @@ pub fn controllability_staircase(
     opts: &StaircaseOptions,
 ) -> Result<(ControllabilityReport, StaircaseForm)> {
     let n = check_square("A", a)?;
-    if b.nrows() != n {
-        return Err(PhsError::Shape {
-            name: "B".into(),
-            got_rows: b.nrows(),
-            got_cols: b.ncols(),
-            expected: format!("{n}×m"),
-        });
-    }
+    let m = check_rows("B", b, n)?;
     check_finite("A", a)?;
     check_finite("B", b)?;
-    let m = b.ncols();
     let rtol = opts.rtol.unwrap_or_else(|| default_staircase_rtol(n, m));
     if !(rtol.is_finite() && rtol >= 0.0) {
         return Err(PhsError::Invalid {

@@ -18,8 +18,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::analysis::hurwitz_margin;
 use crate::dense::{
-    block_diag, check_finite, check_shape, check_square, matmul, spd_inverse, sym_eig_range,
-    sym_part,
+    block_diag, check_finite, check_rows, check_shape, check_square, matmul, spd_inverse,
+    sym_eig_range, sym_part,
 };
 use crate::error::{PhsError, Result};
 use crate::linear::{check_pd, check_psd, check_skew, StructureTol};
@@ -111,15 +111,7 @@ impl PhController {
         let n = check_square("Jc", jc.as_ref())?;
         check_shape("Rc", rc.as_ref(), n, n)?;
         check_shape("Qc", qc.as_ref(), n, n)?;
-        if bc.nrows() != n {
-            return Err(PhsError::Shape {
-                name: "Bc".into(),
-                got_rows: bc.nrows(),
-                got_cols: bc.ncols(),
-                expected: format!("{n}×m"),
-            });
-        }
-        let m = bc.ncols();
+        let m = check_rows("Bc", bc.as_ref(), n)?;
         check_shape("Dc", dc.as_ref(), m, m)?;
         for (name, mat) in [
             ("Jc", &jc),

@@ -85,28 +85,46 @@ pub fn sym_residual(m: MatRef<'_, f64>) -> f64 {
     r
 }
 
+/// The [`PhsError::Shape`] of `m`, which should be `expected` (e.g. `"4×m"`).
+pub(crate) fn shape_error(name: &str, m: MatRef<'_, f64>, expected: String) -> PhsError {
+    PhsError::Shape {
+        name: name.into(),
+        got_rows: m.nrows(),
+        got_cols: m.ncols(),
+        expected,
+    }
+}
+
 /// Errors if `m` is not `rows × cols`.
 pub fn check_shape(name: &str, m: MatRef<'_, f64>, rows: usize, cols: usize) -> Result<()> {
     if m.nrows() != rows || m.ncols() != cols {
-        return Err(PhsError::Shape {
-            name: name.into(),
-            got_rows: m.nrows(),
-            got_cols: m.ncols(),
-            expected: format!("{rows}×{cols}"),
-        });
+        return Err(shape_error(name, m, format!("{rows}×{cols}")));
     }
     Ok(())
+}
+
+/// Errors if `m` does not have `rows` rows (any column count, `m` in the message); returns the
+/// column count.
+pub fn check_rows(name: &str, m: MatRef<'_, f64>, rows: usize) -> Result<usize> {
+    if m.nrows() != rows {
+        return Err(shape_error(name, m, format!("{rows}×m")));
+    }
+    Ok(m.ncols())
+}
+
+/// Errors if `m` does not have `cols` columns (any row count, `p` in the message); returns the
+/// row count.
+pub fn check_cols(name: &str, m: MatRef<'_, f64>, cols: usize) -> Result<usize> {
+    if m.ncols() != cols {
+        return Err(shape_error(name, m, format!("p×{cols}")));
+    }
+    Ok(m.nrows())
 }
 
 /// Errors if `m` is not square.
 pub fn check_square(name: &str, m: MatRef<'_, f64>) -> Result<usize> {
     if m.nrows() != m.ncols() {
-        return Err(PhsError::Shape {
-            name: name.into(),
-            got_rows: m.nrows(),
-            got_cols: m.ncols(),
-            expected: "square".into(),
-        });
+        return Err(shape_error(name, m, "square".into()));
     }
     Ok(m.nrows())
 }

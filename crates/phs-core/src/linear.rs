@@ -4,8 +4,8 @@ use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
 use crate::dense::{
-    check_finite, check_shape, check_square, matmul, max_abs, numerical_rank, skew_residual,
-    sym_eig_range, sym_residual, RELTOL,
+    check_finite, check_rows, check_shape, check_square, matmul, max_abs, numerical_rank,
+    shape_error, skew_residual, sym_eig_range, sym_residual, RELTOL,
 };
 use crate::error::{PhsError, Result};
 
@@ -163,22 +163,13 @@ impl LinearPhs {
         let n = check_square("J", j.as_ref())?;
         check_shape("R", r.as_ref(), n, n)?;
         check_shape("Q", q.as_ref(), n, n)?;
-        if b.nrows() != n {
-            return Err(PhsError::Shape {
-                name: "B".into(),
-                got_rows: b.nrows(),
-                got_cols: b.ncols(),
-                expected: format!("{n}×m"),
-            });
-        }
-        let m = b.ncols();
+        let m = check_rows("B", b.as_ref(), n)?;
         if m == 0 || m > n {
-            return Err(PhsError::Shape {
-                name: "B".into(),
-                got_rows: b.nrows(),
-                got_cols: b.ncols(),
-                expected: format!("{n}×m with 1 ≤ m ≤ {n}"),
-            });
+            return Err(shape_error(
+                "B",
+                b.as_ref(),
+                format!("{n}×m with 1 ≤ m ≤ {n}"),
+            ));
         }
         for (name, mat) in [("J", &j), ("R", &r), ("Q", &q), ("B", &b)] {
             check_finite(name, mat.as_ref())?;

@@ -55,17 +55,17 @@ pub enum PointQuantity {
 /// description (for the beam `x = (x₁ᵈ, x₂ᵈ, x₃ᵈ, x₄ᵈ)` as in the paper, Section III-A).
 #[derive(Debug, Clone)]
 pub struct Discretized {
-    n_d: usize,
-    h: f64,
-    domain: (f64, f64),
-    velocity_end: End,
-    variables: Vec<GridVariable>,
-    inputs: Vec<InputInfo>,
-    j: SparseColMat<usize, f64>,
-    r: SparseColMat<usize, f64>,
-    q_diag: Vec<f64>,
-    b: SparseColMat<usize, f64>,
-    outputs: BTreeMap<String, Vec<f64>>,
+    pub(crate) n_d: usize,
+    pub(crate) h: f64,
+    pub(crate) domain: (f64, f64),
+    pub(crate) velocity_end: End,
+    pub(crate) variables: Vec<GridVariable>,
+    pub(crate) inputs: Vec<InputInfo>,
+    pub(crate) j: SparseColMat<usize, f64>,
+    pub(crate) r: SparseColMat<usize, f64>,
+    pub(crate) q_diag: Vec<f64>,
+    pub(crate) b: SparseColMat<usize, f64>,
+    pub(crate) outputs: BTreeMap<String, Vec<f64>>,
 }
 
 fn sparse_matvec(m: &SparseColMat<usize, f64>, x: &[f64], y: &mut [f64]) {
@@ -97,34 +97,6 @@ fn sparse_entries(m: &SparseColMat<usize, f64>) -> Vec<(usize, usize, f64)> {
 }
 
 impl Discretized {
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn from_parts(
-        n_d: usize,
-        h: f64,
-        domain: (f64, f64),
-        velocity_end: End,
-        variables: Vec<GridVariable>,
-        inputs: Vec<InputInfo>,
-        j: SparseColMat<usize, f64>,
-        r: SparseColMat<usize, f64>,
-        q_diag: Vec<f64>,
-        b: SparseColMat<usize, f64>,
-    ) -> Self {
-        Self {
-            n_d,
-            h,
-            domain,
-            velocity_end,
-            variables,
-            inputs,
-            j,
-            r,
-            q_diag,
-            b,
-            outputs: BTreeMap::new(),
-        }
-    }
-
     /// Number of elements per variable.
     pub fn n_d(&self) -> usize {
         self.n_d

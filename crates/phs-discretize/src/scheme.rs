@@ -341,16 +341,17 @@ pub fn discretize(spec: &BcPhsSpec) -> Result<Discretized> {
     force_end_inputs(&nz, &grid, &input_col, &mut ic);
     same_grid_couplings(&nz, &grid, &mut ic);
     let (q_diag, rt) = energy_and_damping(spec, &variables, &grid)?;
-    Ok(Discretized::from_parts(
-        grid.nd,
-        grid.h,
-        (nz.a, nz.b),
-        grid.vel,
+    Ok(Discretized {
+        n_d: grid.nd,
+        h: grid.h,
+        domain: (nz.a, nz.b),
+        velocity_end: grid.vel,
         variables,
         inputs,
-        sparse_from_triplets(n, n, ic.jt),
-        sparse_from_triplets(n, n, rt),
+        j: sparse_from_triplets(n, n, ic.jt),
+        r: sparse_from_triplets(n, n, rt),
         q_diag,
-        sparse_from_triplets(n, m, ic.bt),
-    ))
+        b: sparse_from_triplets(n, m, ic.bt),
+        outputs: BTreeMap::new(),
+    })
 }

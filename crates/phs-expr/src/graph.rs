@@ -81,25 +81,10 @@ impl Func {
         "sqrt, exp, log (ln), sin, cos, tan, sinh, cosh, tanh, atan, abs, sign";
 }
 
-/// One operation.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum Op {
-    Const(f64),
-    Var(u32),
-    Neg(Id),
-    Add(Id, Id),
-    Sub(Id, Id),
-    Mul(Id, Id),
-    Div(Id, Id),
-    Powi(Id, i32),
-    Pow(Id, Id),
-    Call(Func, Id),
-}
-
-/// The hash-consing key of an [`Op`] (constants by their bits).
+/// One operation, with its constants of type `C`: [`Op`] (values) or [`Key`] (bits).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-enum Key {
-    Const(u64),
+pub(crate) enum Node<C> {
+    Const(C),
     Var(u32),
     Neg(Id),
     Add(Id, Id),
@@ -111,20 +96,25 @@ enum Key {
     Call(Func, Id),
 }
 
-impl Key {
-    fn of(op: Op) -> Key {
-        match op {
-            Op::Const(c) => Key::Const(c.to_bits()),
-            Op::Var(i) => Key::Var(i),
-            Op::Neg(a) => Key::Neg(a),
-            Op::Add(a, b) => Key::Add(a.min(b), a.max(b)),
-            Op::Sub(a, b) => Key::Sub(a, b),
-            Op::Mul(a, b) => Key::Mul(a.min(b), a.max(b)),
-            Op::Div(a, b) => Key::Div(a, b),
-            Op::Powi(a, k) => Key::Powi(a, k),
-            Op::Pow(a, b) => Key::Pow(a, b),
-            Op::Call(f, a) => Key::Call(f, a),
-        }
+/// One operation of the graph.
+pub(crate) type Op = Node<f64>;
+
+/// The hash-consing key of an [`Op`]: constants by their bits, the arguments of `+` and `·` in
+/// order.
+type Key = Node<u64>;
+
+fn key(op: Op) -> Key {
+    match op {
+        Op::Const(c) => Key::Const(c.to_bits()),
+        Op::Var(i) => Key::Var(i),
+        Op::Neg(a) => Key::Neg(a),
+        Op::Add(a, b) => Key::Add(a.min(b), a.max(b)),
+        Op::Sub(a, b) => Key::Sub(a, b),
+        Op::Mul(a, b) => Key::Mul(a.min(b), a.max(b)),
+        Op::Div(a, b) => Key::Div(a, b),
+        Op::Powi(a, k) => Key::Powi(a, k),
+        Op::Pow(a, b) => Key::Pow(a, b),
+        Op::Call(f, a) => Key::Call(f, a),
     }
 }
 
@@ -251,7 +241,7 @@ pub(crate) struct Graph {
 
 impl Graph {
     fn push(&mut self, op: Op, span: Span) -> Id {
-        let key = Key::of(op);
+        let key = key(op);
         if let Some(&id) = self.dedup.get(&key) {
             return id;
         }
@@ -409,7 +399,10 @@ impl Graph {
                 let (l, r) = (self.mul(da, b, sp)?, self.mul(a, db, sp)?);
                 self.add(l, r, sp)?
             }
-            Op::Div(a, b) => self.diff_div(a, b, var, sp, memo)?,
+            Op::Div(a, b) => {
+                let (da, db) = (self.diff(a, var, memo)?, self.diff(b, var, memo)?);
+                self.quotient_rule(a, b, da, db, sp)?
+            }
             Op::Powi(a, k) => {
                 let da = self.diff(a, var, memo)?;
                 let kc = self.konst(k as f64, sp);
@@ -417,22 +410,21 @@ impl Graph {
                 let kp = self.mul(kc, p, sp)?;
                 self.mul(kp, da, sp)?
             }
-            Op::Pow(a, b) => self.diff_pow(node, a, b, var, sp, memo)?,
-            Op::Call(f, a) => self.diff_call(node, f, a, var, sp, memo)?,
+            Op::Pow(a, b) => {
+                let (da, db) = (self.diff(a, var, memo)?, self.diff(b, var, memo)?);
+                self.power_rule(node, a, b, da, db, sp)?
+            }
+            Op::Call(f, a) => {
+                let da = self.diff(a, var, memo)?;
+                self.chain_rule(node, f, a, da, sp)?
+            }
         };
         memo.insert(node, d);
         Ok(d)
     }
 
-    fn diff_div(
-        &mut self,
-        a: Id,
-        b: Id,
-        var: u32,
-        sp: Span,
-        memo: &mut HashMap<Id, Id>,
-    ) -> Result<Id, FoldError> {
-        let (da, db) = (self.diff(a, var, memo)?, self.diff(b, var, memo)?);
+    /// `∂(a/b) = da/b − a·db/b²` (the second term left out when `db = 0`).
+    fn quotient_rule(&mut self, a: Id, b: Id, da: Id, db: Id, sp: Span) -> Result<Id, FoldError> {
         let first = self.div(da, b, sp)?;
         if self.is(db, 0.0) {
             return Ok(first);
@@ -443,16 +435,17 @@ impl Graph {
         self.sub(first, second, sp)
     }
 
-    fn diff_pow(
+    /// `∂(a^b) = a^b·(db·ln a + b·da/a)` for `node = a^b` (the `ln a` term left out when
+    /// `db = 0`).
+    fn power_rule(
         &mut self,
         node: Id,
         a: Id,
         b: Id,
-        var: u32,
+        da: Id,
+        db: Id,
         sp: Span,
-        memo: &mut HashMap<Id, Id>,
     ) -> Result<Id, FoldError> {
-        let (da, db) = (self.diff(a, var, memo)?, self.diff(b, var, memo)?);
         let t1 = if self.is(db, 0.0) {
             db
         } else {
@@ -465,16 +458,8 @@ impl Graph {
         self.mul(node, s, sp)
     }
 
-    fn diff_call(
-        &mut self,
-        node: Id,
-        f: Func,
-        a: Id,
-        var: u32,
-        sp: Span,
-        memo: &mut HashMap<Id, Id>,
-    ) -> Result<Id, FoldError> {
-        let da = self.diff(a, var, memo)?;
+    /// `∂f(a) = f′(a)·da` for `node = f(a)`.
+    fn chain_rule(&mut self, node: Id, f: Func, a: Id, da: Id, sp: Span) -> Result<Id, FoldError> {
         if self.is(da, 0.0) {
             return Ok(self.konst(0.0, sp));
         }

@@ -21,6 +21,8 @@
 //! * `J_c` skew (`‖J_c + J_cᵀ‖_F/‖J_c‖_F ≤ tol.matching`), `Q_c X = I`, and ISP / OSP / ZSD
 //!   with the formulas of [`phs_core::PhController::passivity`] (ZSD margin shared with the
 //!   Hurwitz check of `(J_c − R_c)Q_c`). Eigenvalues of general matrices by LAPACK `dgeev`.
+//! * **Pole placement**: the eigenvalues of `A_D − LC` matched to the requested poles, within
+//!   `pole_tol` (relative), and `A_D − LC` Hurwitz.
 //!
 //! A failing check makes the design an error ([`crate::LmiError::Certificate`]) naming each
 //! failed check, its value and its tolerance.
@@ -32,6 +34,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Ctx, LmiError, LmiResult};
 use crate::normalize::{inv_chol_factor, margin_metric};
+use crate::placement::{format_pole, match_poles, PlaceParams, Placement, PoleCheck};
 use crate::scaling::{recip, scale};
 
 /// Certificate tolerances (all relative).
@@ -118,7 +121,7 @@ pub struct ObserverCertificate {
     /// Requested and achieved poles, their distances and the eigenvector conditioning (pole
     /// placement only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub placement: Option<crate::placement::PoleCheck>,
+    pub placement: Option<PoleCheck>,
     /// Tolerances used.
     pub tolerances: CertTol,
     /// All checks passed.
@@ -196,6 +199,46 @@ pub fn bound_check(
     })
 }
 
+/// A pair of bounds `lower ⪯ G ⪯ upper` of the design parameters (`Λ₁, Λ₂`, `Ξ₁, Ξ₂`,
+/// `Γ₁, Γ₂`, `Δ₁, Δ₂`), named by its letter: `"Lambda"` for `Lambda1`, `Lambda2`.
+#[derive(Debug, Clone, Copy)]
+pub struct BoundPair<'a> {
+    /// The letter, e.g. `"Lambda"`.
+    pub name: &'a str,
+    /// The lower bound (`…1`).
+    pub lower: MatRef<'a, f64>,
+    /// The upper bound (`…2`).
+    pub upper: MatRef<'a, f64>,
+}
+
+/// The two checks of `lower ⪯ G ⪯ upper` (strict: `≺`), named `"G - Lambda1"` and
+/// `"Lambda2 - G"` (for `bounds.name = "Lambda"`): each side's relative margin in the metric of
+/// the bound it protects, with the width `upper − lower` (see the module docs).
+fn two_sided_bound(
+    (g_name, g): (&str, MatRef<'_, f64>),
+    bounds: BoundPair<'_>,
+    strict: bool,
+    tol: &CertTol,
+) -> LmiResult<[BoundCheck; 2]> {
+    let BoundPair { name, lower, upper } = bounds;
+    let width = upper.to_owned() - lower;
+    let below = bound_check(
+        &format!("{g_name} - {name}1"),
+        (g.to_owned() - lower).as_ref(),
+        Some(margin_metric(&lower.to_owned(), &width).as_ref()),
+        strict,
+        tol,
+    )?;
+    let above = bound_check(
+        &format!("{name}2 - {g_name}"),
+        (upper.to_owned() - g).as_ref(),
+        Some(margin_metric(&upper.to_owned(), &width).as_ref()),
+        strict,
+        tol,
+    )?;
+    Ok([below, above])
+}
+
 /// All eigenvalues of a general real matrix, `(re, im)`, by LAPACK `dgeev` without
 /// eigenvectors (balancing + Hessenberg + multishift QR; about 3× faster than faer's
 /// eigenvalue routine at n = 800, the closed loop of the n = 400 constructive design).
@@ -241,7 +284,7 @@ pub fn hurwitz_failure(h: &HurwitzCheck) -> String {
         "{} is not Hurwitz with a margin above rounding: slowest mode λ = {}, margin −Re λ = \
          {:.4e} = {:.3e} of the spectral radius {:.3e} (required > {:.0e})",
         h.name,
-        crate::placement::format_pole(h.slowest_mode[0], h.slowest_mode[1]),
+        format_pole(h.slowest_mode[0], h.slowest_mode[1]),
         h.margin,
         h.margin / h.spectral_radius,
         h.spectral_radius,
@@ -257,7 +300,7 @@ pub fn hurwitz_error(context: &str, h: &HurwitzCheck, hint: &str) -> LmiError {
     if h.margin > -HURWITZ_REL_MARGIN * rho {
         LmiError::Marginal {
             matrix: h.name.clone(),
-            mode: crate::placement::format_pole(h.slowest_mode[0], h.slowest_mode[1]),
+            mode: format_pole(h.slowest_mode[0], h.slowest_mode[1]),
             margin: h.margin,
             relative: h.margin / rho,
             spectral_radius: rho,
@@ -334,14 +377,10 @@ pub struct ObserverLmiInputs<'a> {
     pub x: MatRef<'a, f64>,
     /// The annihilator used (`B⊥Cᵀ = 0`).
     pub b_perp: MatRef<'a, f64>,
-    /// `Λ₁`, `Λ₂`, `Ξ₁`, `Ξ₂`.
-    pub lambda1: MatRef<'a, f64>,
-    /// `Λ₂`.
-    pub lambda2: MatRef<'a, f64>,
-    /// `Ξ₁`.
-    pub xi1: MatRef<'a, f64>,
-    /// `Ξ₂`.
-    pub xi2: MatRef<'a, f64>,
+    /// `Λ₁ ≺ Q_d ≺ Λ₂`.
+    pub lambda: BoundPair<'a>,
+    /// `Ξ₁ ⪯ M ⪯ Ξ₂`.
+    pub xi: BoundPair<'a>,
     /// Balancing `d` (`x = diag(d) z`) for the scale-aware residuals.
     pub d: &'a [f64],
 }
@@ -412,40 +451,12 @@ pub fn certify_observer_lmi(
         inp.jd.norm_l2(),
     );
     let mut bounds = Vec::new();
-    let wl = inp.lambda2.to_owned() - inp.lambda1;
-    bounds.push(bound_check(
-        "Qd - Lambda1",
-        (inp.qd.to_owned() - inp.lambda1).as_ref(),
-        Some(margin_metric(&inp.lambda1.to_owned(), &wl).as_ref()),
-        true,
-        tol,
-    )?);
-    bounds.push(bound_check(
-        "Lambda2 - Qd",
-        (inp.lambda2.to_owned() - inp.qd).as_ref(),
-        Some(margin_metric(&inp.lambda2.to_owned(), &wl).as_ref()),
-        true,
-        tol,
-    )?);
+    bounds.extend(two_sided_bound(("Qd", inp.qd), inp.lambda, true, tol)?);
     // M = −(E⊥XB⊥ᵀ + B⊥XE⊥ᵀ), E⊥ = B⊥A_Dᵀ (dual of eq. (12)); T R_d Tᵀ = blkdiag(M/2, γCCᵀ).
     let e = matmul(inp.b_perp, adt.as_ref());
     let exb = phs_core::dense::matmul3(e.as_ref(), inp.x, inp.b_perp.transpose());
     let m = -(exb.clone() + exb.transpose());
-    let wx = inp.xi2.to_owned() - inp.xi1;
-    bounds.push(bound_check(
-        "M - Xi1",
-        (&m - inp.xi1).as_ref(),
-        Some(margin_metric(&inp.xi1.to_owned(), &wx).as_ref()),
-        false,
-        tol,
-    )?);
-    bounds.push(bound_check(
-        "Xi2 - M",
-        (inp.xi2.to_owned() - &m).as_ref(),
-        Some(margin_metric(&inp.xi2.to_owned(), &wx).as_ref()),
-        false,
-        tol,
-    )?);
+    bounds.extend(two_sided_bound(("M", m.as_ref()), inp.xi, false, tol)?);
     // R_d ≻ 0, judged in balanced coordinates (R_dz = T R_d T) where it is well scaled.
     let rd_z = scale(inp.rd, &di, &di);
     let mut rdc = bound_check("Rd", rd_z.as_ref(), None, true, tol)?;
@@ -564,6 +575,80 @@ pub fn certify_observer_lqe(
     })
 }
 
+/// Certificate of a pole-placement observer: `A_D − LC` Hurwitz and its eigenvalues, recomputed
+/// here by LAPACK, within `pole_tol` (relative) of the requested ones.
+pub fn certify_observer_place(
+    a_d: MatRef<'_, f64>,
+    c: MatRef<'_, f64>,
+    l: MatRef<'_, f64>,
+    params: &PlaceParams,
+    placement: &Placement,
+    tol: &CertTol,
+) -> LmiResult<ObserverCertificate> {
+    let al = a_d.to_owned() - matmul(l, c);
+    let error_dynamics = hurwitz_check("A_D - L C", al.as_ref())?;
+    let ev = eigenvalues("A_D - L C", al.as_ref())?;
+    let achieved = match_poles(&params.poles, &ev);
+    let distance: Vec<f64> = params
+        .poles
+        .iter()
+        .zip(&achieved)
+        .map(|(r, a)| (a.0 - r.0).hypot(a.1 - r.1))
+        .collect();
+    let max_relative_distance = params
+        .poles
+        .iter()
+        .zip(&distance)
+        .map(|(r, d)| d / r.0.hypot(r.1).max(f64::MIN_POSITIVE))
+        .fold(
+            0.0,
+            |acc: f64, v| if v.is_nan() { f64::NAN } else { acc.max(v) },
+        );
+    let mut failures = Vec::new();
+    if !(max_relative_distance <= params.pole_tol) {
+        let worst = distance
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .map_or(0, |w| w.0);
+        failures.push(format!(
+            "achieved poles differ from the requested ones: max relative distance {:.3e} > \
+             {:.1e} (worst: requested {}, achieved {}; eigenvector condition {:.3e})",
+            max_relative_distance,
+            params.pole_tol,
+            format_pole(params.poles[worst].0, params.poles[worst].1),
+            format_pole(achieved[worst].0, achieved[worst].1),
+            placement.eigenvector_condition
+        ));
+    }
+    if !error_dynamics.pass {
+        failures.push(hurwitz_failure(&error_dynamics));
+    }
+    Ok(ObserverCertificate {
+        method: "pole placement".into(),
+        matching_residual: None,
+        matching_residual_scaled: None,
+        qx_identity_residual: None,
+        jd_skew_residual: None,
+        bounds: vec![],
+        error_dynamics,
+        riccati_residual: None,
+        placement: Some(PoleCheck {
+            requested: params.poles.iter().map(|p| [p.0, p.1]).collect(),
+            achieved: achieved.iter().map(|p| [p.0, p.1]).collect(),
+            distance,
+            max_relative_distance,
+            tolerance: params.pole_tol,
+            eigenvector_condition: placement.eigenvector_condition,
+            iterations: placement.iterations,
+            converged: placement.converged,
+        }),
+        tolerances: *tol,
+        pass: failures.is_empty(),
+        failures,
+    })
+}
+
 /// Inputs of the Corollary 2 certificate (original units).
 pub struct FeedbackInputs<'a> {
     /// `A_D`.
@@ -582,14 +667,10 @@ pub struct FeedbackInputs<'a> {
     pub jc_raw: MatRef<'a, f64>,
     /// `X = Q_c⁻¹`.
     pub x: MatRef<'a, f64>,
-    /// `Γ₁`, `Γ₂`, `Δ₁`, `Δ₂`.
-    pub gamma1: MatRef<'a, f64>,
-    /// `Γ₂`.
-    pub gamma2: MatRef<'a, f64>,
-    /// `Δ₁`.
-    pub delta1: MatRef<'a, f64>,
-    /// `Δ₂`.
-    pub delta2: MatRef<'a, f64>,
+    /// `Γ₁ ⪯ R_c ⪯ Γ₂`.
+    pub gamma: BoundPair<'a>,
+    /// `Δ₁ ⪯ Q_c ⪯ Δ₂`.
+    pub delta: BoundPair<'a>,
     /// Balancing `d`.
     pub d: &'a [f64],
     /// Require OSP (Corollary 2 (ii) promises it when `Γ₁ ≻ 0`).
@@ -624,40 +705,9 @@ pub fn certify_feedback(
         (inp.jc_raw.to_owned() + inp.jc_raw.transpose()).norm_l2(),
         inp.jc_raw.norm_l2(),
     );
-    let wg = inp.gamma2.to_owned() - inp.gamma1;
-    let wd = inp.delta2.to_owned() - inp.delta1;
-    let rc = ctl.rc().to_owned();
-    let qc = ctl.qc().to_owned();
-    let bounds = vec![
-        bound_check(
-            "Rc - Gamma1",
-            (&rc - inp.gamma1).as_ref(),
-            Some(margin_metric(&inp.gamma1.to_owned(), &wg).as_ref()),
-            false,
-            tol,
-        )?,
-        bound_check(
-            "Gamma2 - Rc",
-            (inp.gamma2.to_owned() - &rc).as_ref(),
-            Some(margin_metric(&inp.gamma2.to_owned(), &wg).as_ref()),
-            false,
-            tol,
-        )?,
-        bound_check(
-            "Qc - Delta1",
-            (&qc - inp.delta1).as_ref(),
-            Some(margin_metric(&inp.delta1.to_owned(), &wd).as_ref()),
-            false,
-            tol,
-        )?,
-        bound_check(
-            "Delta2 - Qc",
-            (inp.delta2.to_owned() - &qc).as_ref(),
-            Some(margin_metric(&inp.delta2.to_owned(), &wd).as_ref()),
-            false,
-            tol,
-        )?,
-    ];
+    let mut bounds = Vec::new();
+    bounds.extend(two_sided_bound(("Rc", ctl.rc()), inp.gamma, false, tol)?);
+    bounds.extend(two_sided_bound(("Qc", ctl.qc()), inp.delta, false, tol)?);
     let cl = closed_loop_matrix(inp.a_d, inp.b, inp.c, inp.l, inp.k, a_c.as_ref());
     let hurwitz = vec![
         hurwitz_check("A_D - L C", al.as_ref())?,

@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 use crate::certificate::{self, FeedbackCertificate};
 use crate::error::{Ctx, LmiError, LmiResult};
 use crate::margin::{
-    note_with, report_of, scaling_desc, solve_margin, try_normalizations, MarginLmi,
+    note_with, report_of, require_solved, scaling_desc, solve_margin, try_normalizations, MarginLmi,
 };
 use crate::normalize::{inv_chol_factor, lower_normalizer, margin_metric, Normalization};
 use crate::observer::{check_definite, damped_matrix};
@@ -230,10 +230,16 @@ fn finish(
             controller: &controller,
             jc_raw: jc_raw.as_ref(),
             x: x.as_ref(),
-            gamma1: p.gamma1.as_ref(),
-            gamma2: p.gamma2.as_ref(),
-            delta1: p.delta1.as_ref(),
-            delta2: p.delta2.as_ref(),
+            gamma: certificate::BoundPair {
+                name: "Gamma",
+                lower: p.gamma1.as_ref(),
+                upper: p.gamma2.as_ref(),
+            },
+            delta: certificate::BoundPair {
+                name: "Delta",
+                lower: p.delta1.as_ref(),
+                upper: p.delta2.as_ref(),
+            },
             d,
             require_osp: g1min > 0.0,
         },
@@ -608,27 +614,17 @@ fn relax_sdp(
         "{} iterations, {:.2} s, residuals {:.2e}/{:.2e}",
         sol.iterations, sol.seconds, sol.primal_residual, sol.dual_residual
     );
-    match sol.status {
-        SolveStatus::Solved | SolveStatus::AlmostSolved => {}
-        SolveStatus::Infeasible => {
-            return Err(LmiError::Infeasible {
-                problem: what.into(),
-                status: sol.status,
-                max_margin: None,
-                detail: format!(
-                    "infeasible for every scaling of Δ₁: the Γ bounds and X ⪰ Δ₂⁻¹ conflict \
-                     ({detail})"
-                ),
-            })
-        }
-        st => {
-            return Err(LmiError::SolverFailed {
-                problem: what.into(),
-                status: st,
-                detail: format!("{detail}; {}", al_diagnosis(pr)),
-            })
-        }
-    }
+    require_solved(
+        what,
+        sol.status,
+        || {
+            format!(
+                "infeasible for every scaling of Δ₁: the Γ bounds and X ⪰ Δ₂⁻¹ conflict \
+                 ({detail})"
+            )
+        },
+        || format!("{detail}; {}", al_diagnosis(pr)),
+    )?;
     let s = sol.objective;
     if !(s > 0.0 && s.is_finite()) {
         return Err(LmiError::SolverFailed {

@@ -34,11 +34,11 @@
 //!   these LMIs (Schur complement assembled from Kronecker identities).
 //! * [`lyapunov`], [`riccati`] — dense Lyapunov (Bartels–Stewart) and CARE solvers, LQE / LQR.
 //! * [`observer`] — Proposition 1 / Corollary 1 (eqs. (7)–(9), (12)–(13)) and its dual for the
-//!   observer gain `L` (Remark 2), and the LQE observer.
+//!   observer gain `L` (Remark 2), the LQE observer and the pole-placement observer.
 //! * [`observer_structure`] — the observer's own structure (`X_d … S_d`, `P`, poles) as
 //!   recorded beside `L` in a design file.
 //! * [`placement`] — eigenvalue assignment with robust eigenvectors (Kautsky–Nichols–Van
-//!   Dooren) and the pole-placement observer.
+//!   Dooren), the pole-placement request and the pole record of its certificate.
 //! * [`feedback`] — Corollary 2 (eq. (14)): the PH controller `(J_c, R_c, Q_c, B_c = L, D_c)`
 //!   and `K = B_cᵀQ_c`, by SDP, by the constructive Lyapunov design of the proof, and the
 //!   `relax` mode.
@@ -51,6 +51,23 @@
 //!   mapping of a backend's status to errors.
 //! * [`design`] — the serializable [`design::DesignRecord`] of an OBSF design (and the options,
 //!   re-exported).
+//!
+//! ## Layering
+//! Module imports point one way, from the top of this list to the bottom (a module names only
+//! modules below it):
+//!
+//! 1. [`design`] — the design record;
+//! 2. [`feedback`], [`observer_structure`] — over [`observer`];
+//! 3. [`observer`] — the observer designs;
+//! 4. [`margin`] — the margin formulation and the solve of one SDP stage;
+//! 5. [`options`] — design options and the choice of backend;
+//! 6. [`certificate`] — the certificates;
+//! 7. [`normalize`], [`scaling`] — over [`error`];
+//! 8. [`error`] — [`LmiError`], naming [`problem`]'s statuses and [`placement`]'s errors;
+//! 9. the numerical kernels, each on phs-core and the leaves only: [`placement`] and
+//!    [`riccati`] over [`lyapunov`] (LAPACK wrappers); the SDP backends [`analytic_centre`]
+//!    over [`structured`], and [`clarabel_backend`];
+//! 10. the leaves [`problem`], [`progress`], [`threads`].
 // `!(x > tol)` is used on purpose throughout: it is true for NaN, so a NaN never passes a check.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 

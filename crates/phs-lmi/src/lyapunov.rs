@@ -123,6 +123,43 @@ fn symmetrize_in_place(x: &mut Mat<f64>) {
     }
 }
 
+/// Iterative refinement of a solution `x` of a linear matrix equation with residual map
+/// `residual`: `x ← correct(x, residual(x))` while the relative residual
+/// `‖residual(x)‖_F / (scale·‖x‖_F + norm_rhs)` is above [`ROUNDING_LEVEL`], at most
+/// [`MAX_REFINEMENT_STEPS`] times; a step that does not halve it ends the refinement and is kept
+/// only when it lowers it. Returns `x` and its relative residual.
+fn refine(
+    mut x: Mat<f64>,
+    residual: impl Fn(MatRef<'_, f64>) -> Mat<f64>,
+    correct: impl Fn(&Mat<f64>, MatRef<'_, f64>) -> Result<Mat<f64>>,
+    scale: f64,
+    norm_rhs: f64,
+) -> Result<(Mat<f64>, f64)> {
+    let rel_of =
+        |res: &Mat<f64>, x: &Mat<f64>| relative(res.norm_l2(), scale * x.norm_l2() + norm_rhs);
+    let mut res = residual(x.as_ref());
+    let mut rel = rel_of(&res, &x);
+    for _ in 0..MAX_REFINEMENT_STEPS {
+        if rel <= ROUNDING_LEVEL {
+            break;
+        }
+        let x_new = correct(&x, res.as_ref())?;
+        let res_new = residual(x_new.as_ref());
+        let rel_new = rel_of(&res_new, &x_new);
+        if rel_new.is_nan() || rel_new >= 0.5 * rel {
+            if rel_new < rel {
+                x = x_new;
+                rel = rel_new;
+            }
+            break;
+        }
+        x = x_new;
+        res = res_new;
+        rel = rel_new;
+    }
+    Ok((x, rel))
+}
+
 /// Solves the continuous Lyapunov equation `A X + X Aᵀ + Q = 0` (Bartels–Stewart on the real
 /// Schur form of the balanced `A`), as needed by the constructive design of Corollary 2
 /// (`A_L X + X A_Lᵀ + Q_L = 0`).
@@ -169,32 +206,20 @@ pub(crate) fn lyapunov_with_factor(
     if symmetric {
         symmetrize_in_place(&mut x);
     }
-    let norm_a = a.norm_l2();
-    let norm_q = q.norm_l2();
-    let mut res = lyapunov_residual(a, x.as_ref(), q);
-    let mut rel = relative(res.norm_l2(), 2.0 * norm_a * x.norm_l2() + norm_q);
-    for _ in 0..MAX_REFINEMENT_STEPS {
-        if rel <= ROUNDING_LEVEL {
-            break;
-        }
-        let e = f.solve_lyapunov(res.as_ref(), name)?;
-        let mut x_new = &x + &e;
-        if symmetric {
-            symmetrize_in_place(&mut x_new);
-        }
-        let res_new = lyapunov_residual(a, x_new.as_ref(), q);
-        let rel_new = relative(res_new.norm_l2(), 2.0 * norm_a * x_new.norm_l2() + norm_q);
-        if rel_new.is_nan() || rel_new >= 0.5 * rel {
-            if rel_new < rel {
-                x = x_new;
-                rel = rel_new;
+    let (x, rel) = refine(
+        x,
+        |x| lyapunov_residual(a, x, q),
+        |x, res| {
+            let e = f.solve_lyapunov(res, name)?;
+            let mut x_new = x + &e;
+            if symmetric {
+                symmetrize_in_place(&mut x_new);
             }
-            break;
-        }
-        x = x_new;
-        res = res_new;
-        rel = rel_new;
-    }
+            Ok(x_new)
+        },
+        2.0 * a.norm_l2(),
+        q.norm_l2(),
+    )?;
     check_finite("Lyapunov solution X", x.as_ref())?;
     Ok(LyapunovSolution {
         x,
@@ -238,28 +263,13 @@ pub fn solve_sylvester(
         let xb = matmul(x, b);
         Mat::from_fn(m, n, |i, j| c[(i, j)] - ax[(i, j)] - xb[(i, j)])
     };
-    let scale = a.norm_l2() + b.norm_l2();
-    let norm_c = c.norm_l2();
-    let mut x = solve(c)?;
-    let mut res = residual(x.as_ref());
-    let mut rel = relative(res.norm_l2(), scale * x.norm_l2() + norm_c);
-    for _ in 0..MAX_REFINEMENT_STEPS {
-        if rel <= ROUNDING_LEVEL {
-            break;
-        }
-        let x_new = &x + &solve(res.as_ref())?;
-        let res_new = residual(x_new.as_ref());
-        let rel_new = relative(res_new.norm_l2(), scale * x_new.norm_l2() + norm_c);
-        if rel_new.is_nan() || rel_new >= 0.5 * rel {
-            if rel_new < rel {
-                x = x_new;
-            }
-            break;
-        }
-        x = x_new;
-        res = res_new;
-        rel = rel_new;
-    }
+    let (x, _) = refine(
+        solve(c)?,
+        residual,
+        |x, res| Ok(x + &solve(res)?),
+        a.norm_l2() + b.norm_l2(),
+        c.norm_l2(),
+    )?;
     check_finite("Sylvester solution X", x.as_ref())?;
     Ok(x)
 }

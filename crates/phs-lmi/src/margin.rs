@@ -352,6 +352,31 @@ fn solve_analytic(
 /// most this (`φ − φ* ≲ λ²`).
 pub const ANALYTIC_ACCEPT_DECREMENT: f64 = 1e-6;
 
+/// The honest reading of a backend's status: `Ok` when solved (or almost), else
+/// [`LmiError::Infeasible`] with `infeasible()` as detail when the backend certified
+/// infeasibility, or [`LmiError::SolverFailed`] with `failed()` for any other status.
+pub(crate) fn require_solved(
+    what: &str,
+    status: SolveStatus,
+    infeasible: impl FnOnce() -> String,
+    failed: impl FnOnce() -> String,
+) -> LmiResult<()> {
+    match status {
+        SolveStatus::Solved | SolveStatus::AlmostSolved => Ok(()),
+        SolveStatus::Infeasible => Err(LmiError::Infeasible {
+            problem: what.into(),
+            status,
+            max_margin: None,
+            detail: infeasible(),
+        }),
+        _ => Err(LmiError::SolverFailed {
+            problem: what.into(),
+            status,
+            detail: failed(),
+        }),
+    }
+}
+
 fn finish_margin(
     what: &str,
     lmi: &MarginLmi,
@@ -368,24 +393,12 @@ fn finish_margin(
         ),
         None => solve_detail(&sol),
     };
-    match sol.status {
-        SolveStatus::Solved | SolveStatus::AlmostSolved => {}
-        SolveStatus::Infeasible => {
-            return Err(LmiError::Infeasible {
-                problem: what.into(),
-                status: sol.status,
-                max_margin: None,
-                detail: format!("the solver certified primal infeasibility ({detail})"),
-            })
-        }
-        st => {
-            return Err(LmiError::SolverFailed {
-                problem: what.into(),
-                status: st,
-                detail,
-            })
-        }
-    }
+    require_solved(
+        what,
+        sol.status,
+        || format!("the solver certified primal infeasibility ({detail})"),
+        || detail.clone(),
+    )?;
     if let Some(t) = tau {
         if !(t >= opts.min_margin) {
             return Err(LmiError::Infeasible {

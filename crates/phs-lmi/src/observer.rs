@@ -1,6 +1,6 @@
 //! Observer gain `L` (Section II-A): Proposition 1 / Corollary 1 (Prajna, van der Schaft,
-//! Meinsma 2002) applied to the dual problem (Remark 2), and the LQE alternative (pole
-//! placement: [`crate::placement`]).
+//! Meinsma 2002) applied to the dual problem (Remark 2), and the two alternatives: the LQE
+//! observer and the pole-placement observer (its eigenvalue assignment: [`crate::placement`]).
 //!
 //! ## Corollary 1 in primal form (`(J_d − R_d)Q_d = A + BF`)
 //! With `B⊥` a full-rank `(n−m)×n` annihilator (`B⊥B = 0`) and `E⊥ = B⊥A` (Proposition 1),
@@ -43,6 +43,9 @@ use crate::error::{Ctx, LmiError, LmiResult};
 use crate::margin::{note_with, scaling_desc, solve_margin, try_normalizations, MarginLmi};
 use crate::normalize::{inv_chol_factor, lower_normalizer, margin_metric, Normalization};
 use crate::options::{DesignOptions, SolverReport};
+use crate::placement::{
+    check_poles, place_poles, require_controllable, PlaceParams, PlacementError,
+};
 use crate::scaling::{recip, resolve, scale, scale_cols, scale_rows};
 
 /// The annihilator `B⊥` of Proposition 1 (for the observer: of `Cᵀ`).
@@ -480,10 +483,16 @@ pub fn observer_lmi(
                 qd: dual.qd.as_ref(),
                 x: dual.x.as_ref(),
                 b_perp: bp.as_ref(),
-                lambda1: params.lambda1.as_ref(),
-                lambda2: params.lambda2.as_ref(),
-                xi1: params.xi1.as_ref(),
-                xi2: params.xi2.as_ref(),
+                lambda: certificate::BoundPair {
+                    name: "Lambda",
+                    lower: params.lambda1.as_ref(),
+                    upper: params.lambda2.as_ref(),
+                },
+                xi: certificate::BoundPair {
+                    name: "Xi",
+                    lower: params.xi1.as_ref(),
+                    upper: params.xi2.as_ref(),
+                },
                 d: &d,
             },
             &opts.tol,
@@ -554,6 +563,74 @@ pub fn observer_lqe(
         method: "LQE".into(),
         dual: None,
         p: Some(g.p),
+        certificate: cert,
+        solver: None,
+    })
+}
+
+/// Observer gain by pole placement on the dual pair: `K = place(A_Dᵀ, Cᵀ, poles)`, `L = Kᵀ`, so
+/// that `eig(A_D − LC) = eig(A_Dᵀ − CᵀK)` = `poles`. Solved in the balanced coordinates of
+/// `opts.scaling` (the eigenvalues do not depend on them; the eigenvector conditioning that
+/// KNV optimizes does), certified in the original units.
+pub fn observer_place(
+    plant: &LinearPhs,
+    dc: MatRef<'_, f64>,
+    params: &PlaceParams,
+    opts: &DesignOptions,
+) -> LmiResult<ObserverGain> {
+    let what = "observer (pole placement)";
+    let place_err = |e: PlacementError| LmiError::Placement {
+        context: what.into(),
+        source: e,
+    };
+    let a_d = damped_matrix(plant, dc)?;
+    let c = plant.c();
+    let (n, m) = (plant.n(), plant.m());
+    check_poles(&params.poles, n, m).map_err(place_err)?;
+    if let Some(&(re, im)) = params.poles.iter().find(|p| !(p.0 < 0.0)) {
+        return Err(place_err(PlacementError::NotStable { re, im }));
+    }
+    let d = resolve(&opts.scaling, a_d.as_ref(), plant.b(), c.as_ref())?;
+    let di = recip(&d);
+    // Dual pair in z-coordinates x = diag(d) z: A_z = T⁻¹A_DT, C_z = CT, so (A_zᵀ, C_zᵀ).
+    let adz_t = scale(a_d.as_ref(), &di, &d).transpose().to_owned();
+    let cz_t = scale_cols(c.as_ref(), &d).transpose().to_owned();
+    require_controllable(
+        "(A_Dᵀ, Cᵀ) (i.e. (A_D, C) observable)",
+        adz_t.as_ref(),
+        cz_t.as_ref(),
+    )
+    .map_err(place_err)?;
+    let pl = place_poles(
+        adz_t.as_ref(),
+        cz_t.as_ref(),
+        &params.poles,
+        &params.options,
+    )
+    .map_err(place_err)?;
+    // L_z = Kᵀ; L = T L_z.
+    let l = scale_rows(pl.k.transpose(), &d);
+    let cert = certificate::certify_observer_place(
+        a_d.as_ref(),
+        c.as_ref(),
+        l.as_ref(),
+        params,
+        &pl,
+        &opts.tol,
+    )
+    .map_err(|e| match e {
+        LmiError::Model { context, source } => LmiError::Model {
+            context: format!("{what}: {context}"),
+            source,
+        },
+        other => other,
+    })?;
+    certificate::require(what, cert.pass, &cert.failures)?;
+    Ok(ObserverGain {
+        l,
+        method: "pole placement".into(),
+        dual: None,
+        p: None,
         certificate: cert,
         solver: None,
     })

@@ -1,6 +1,11 @@
 //! Multi-input eigenvalue assignment by robust eigenvector selection (Kautsky, Nichols,
-//! Van Dooren 1985, "method 0", extended to conjugate pairs by an exact rank-two update), and
-//! the pole-placement observer of the design procedure (Section III, step ii).
+//! Van Dooren 1985, "method 0", extended to conjugate pairs by an exact rank-two update), the
+//! request of a pole-placement observer ([`PlaceParams`]) and what its certificate records
+//! ([`PoleCheck`]). The observer itself (Section III, step ii) is
+//! [`crate::observer::observer_place`], its certificate
+//! [`crate::certificate::certify_observer_place`]; this module depends on neither (only on
+//! phs-core and the LAPACK wrappers), so that [`crate::error`] and [`crate::certificate`] can
+//! name its types.
 //!
 //! ## The problem
 //! Given `A` (n×n), `B` (n×m, rank m) and a self-conjugate list `λ₁ … λₙ`, find a real `K`
@@ -50,12 +55,6 @@
 use faer::{c64, Mat, MatRef, Side};
 use phs_core::dense::{check_finite, check_shape, check_square, matmul, singular_values};
 use serde::{Deserialize, Serialize};
-
-use crate::certificate::{self, CertTol, ObserverCertificate};
-use crate::error::{LmiError, LmiResult};
-use crate::observer::{damped_matrix, ObserverGain};
-use crate::options::DesignOptions;
-use crate::scaling::{recip, resolve, scale, scale_cols, scale_rows};
 
 /// Why a pole assignment was not computed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -823,141 +822,6 @@ pub fn match_poles(requested: &[(f64, f64)], achieved: &[(f64, f64)]) -> Vec<(f6
             }
         })
         .collect()
-}
-
-/// Certificate of a pole-placement observer: `A_D − LC` Hurwitz and its eigenvalues, recomputed
-/// here by LAPACK, within `pole_tol` (relative) of the requested ones.
-pub fn certify_observer_place(
-    a_d: MatRef<'_, f64>,
-    c: MatRef<'_, f64>,
-    l: MatRef<'_, f64>,
-    params: &PlaceParams,
-    placement: &Placement,
-    tol: &CertTol,
-) -> LmiResult<ObserverCertificate> {
-    let al = a_d.to_owned() - matmul(l, c);
-    let error_dynamics = certificate::hurwitz_check("A_D - L C", al.as_ref())?;
-    let ev = certificate::eigenvalues("A_D - L C", al.as_ref())?;
-    let achieved = match_poles(&params.poles, &ev);
-    let distance: Vec<f64> = params
-        .poles
-        .iter()
-        .zip(&achieved)
-        .map(|(r, a)| (a.0 - r.0).hypot(a.1 - r.1))
-        .collect();
-    let max_relative_distance = params
-        .poles
-        .iter()
-        .zip(&distance)
-        .map(|(r, d)| d / r.0.hypot(r.1).max(f64::MIN_POSITIVE))
-        .fold(
-            0.0,
-            |acc: f64, v| if v.is_nan() { f64::NAN } else { acc.max(v) },
-        );
-    let mut failures = Vec::new();
-    if !(max_relative_distance <= params.pole_tol) {
-        let worst = distance
-            .iter()
-            .enumerate()
-            .max_by(|a, b| a.1.total_cmp(b.1))
-            .map_or(0, |w| w.0);
-        failures.push(format!(
-            "achieved poles differ from the requested ones: max relative distance {:.3e} > \
-             {:.1e} (worst: requested {}, achieved {}; eigenvector condition {:.3e})",
-            max_relative_distance,
-            params.pole_tol,
-            format_pole(params.poles[worst].0, params.poles[worst].1),
-            format_pole(achieved[worst].0, achieved[worst].1),
-            placement.eigenvector_condition
-        ));
-    }
-    if !error_dynamics.pass {
-        failures.push(certificate::hurwitz_failure(&error_dynamics));
-    }
-    Ok(ObserverCertificate {
-        method: "pole placement".into(),
-        matching_residual: None,
-        matching_residual_scaled: None,
-        qx_identity_residual: None,
-        jd_skew_residual: None,
-        bounds: vec![],
-        error_dynamics,
-        riccati_residual: None,
-        placement: Some(PoleCheck {
-            requested: params.poles.iter().map(|p| [p.0, p.1]).collect(),
-            achieved: achieved.iter().map(|p| [p.0, p.1]).collect(),
-            distance,
-            max_relative_distance,
-            tolerance: params.pole_tol,
-            eigenvector_condition: placement.eigenvector_condition,
-            iterations: placement.iterations,
-            converged: placement.converged,
-        }),
-        tolerances: *tol,
-        pass: failures.is_empty(),
-        failures,
-    })
-}
-
-/// Observer gain by pole placement on the dual pair: `K = place(A_Dᵀ, Cᵀ, poles)`, `L = Kᵀ`, so
-/// that `eig(A_D − LC) = eig(A_Dᵀ − CᵀK)` = `poles`. Solved in the balanced coordinates of
-/// `opts.scaling` (the eigenvalues do not depend on them; the eigenvector conditioning that
-/// KNV optimizes does), certified in the original units.
-pub fn observer_place(
-    plant: &phs_core::LinearPhs,
-    dc: MatRef<'_, f64>,
-    params: &PlaceParams,
-    opts: &DesignOptions,
-) -> LmiResult<ObserverGain> {
-    let what = "observer (pole placement)";
-    let place_err = |e: PlacementError| LmiError::Placement {
-        context: what.into(),
-        source: e,
-    };
-    let a_d = damped_matrix(plant, dc)?;
-    let c = plant.c();
-    let (n, m) = (plant.n(), plant.m());
-    check_poles(&params.poles, n, m).map_err(place_err)?;
-    if let Some(&(re, im)) = params.poles.iter().find(|p| !(p.0 < 0.0)) {
-        return Err(place_err(PlacementError::NotStable { re, im }));
-    }
-    let d = resolve(&opts.scaling, a_d.as_ref(), plant.b(), c.as_ref())?;
-    let di = recip(&d);
-    // Dual pair in z-coordinates x = diag(d) z: A_z = T⁻¹A_DT, C_z = CT, so (A_zᵀ, C_zᵀ).
-    let adz_t = scale(a_d.as_ref(), &di, &d).transpose().to_owned();
-    let cz_t = scale_cols(c.as_ref(), &d).transpose().to_owned();
-    require_controllable(
-        "(A_Dᵀ, Cᵀ) (i.e. (A_D, C) observable)",
-        adz_t.as_ref(),
-        cz_t.as_ref(),
-    )
-    .map_err(place_err)?;
-    let pl = place_poles(
-        adz_t.as_ref(),
-        cz_t.as_ref(),
-        &params.poles,
-        &params.options,
-    )
-    .map_err(place_err)?;
-    // L_z = Kᵀ; L = T L_z.
-    let l = scale_rows(pl.k.transpose(), &d);
-    let cert = certify_observer_place(a_d.as_ref(), c.as_ref(), l.as_ref(), params, &pl, &opts.tol)
-        .map_err(|e| match e {
-            LmiError::Model { context, source } => LmiError::Model {
-                context: format!("{what}: {context}"),
-                source,
-            },
-            other => other,
-        })?;
-    certificate::require(what, cert.pass, &cert.failures)?;
-    Ok(ObserverGain {
-        l,
-        method: "pole placement".into(),
-        dual: None,
-        p: None,
-        certificate: cert,
-        solver: None,
-    })
 }
 
 #[cfg(test)]

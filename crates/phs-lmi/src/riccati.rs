@@ -1,4 +1,4 @@
-//! Continuous algebraic Riccati equation (CARE), the LQE observer gain and the LQR gain.
+//! Continuous algebraic Riccati equation (CARE) with its LQR gain, and the LQE observer gain.
 //!
 //! The LQE observer of the paper's examples (Section III, Tables "Observer design parameters")
 //! minimizes `J = ∫ (x̃ᵀ Q̄ x̃ + yᵀ R̄ y + 2 x̃ᵀ N̄ y) dt`; its gain is `L = (P Cᵀ + N̄) R̄⁻¹` with `P`
@@ -27,20 +27,21 @@
 
 use faer::linalg::solvers::Solve;
 use faer::{Mat, MatRef, Side};
-use phs_core::dense::{
-    check_finite, check_shape, check_square, matmul, max_abs, sym_eigenvalues, sym_part,
-    sym_residual,
-};
+use phs_core::dense::{check_finite, check_shape, check_square, matmul, sym_eigenvalues, sym_part};
+use phs_core::linear::check_symmetric;
 use phs_core::{PhsError, Result};
 
 use crate::lyapunov::lapack_util::{balance_scaling, eigenvalues, schur, SchurOrder};
 use crate::lyapunov::{diag_scale, solve_continuous_lyapunov};
 
-/// Stabilizing solution of the CARE `Aᵀ P + P A − (P B + N) R⁻¹ (Bᵀ P + Nᵀ) + Q = 0`.
+/// Stabilizing solution of the CARE `Aᵀ P + P A − (P B + N) R⁻¹ (Bᵀ P + Nᵀ) + Q = 0` and its
+/// gain `K = R⁻¹ (Bᵀ P + Nᵀ)`, the LQR state feedback (control `u = −K x`).
 #[derive(Debug, Clone)]
 pub struct CareSolution {
-    /// `P = Pᵀ`, stabilizing (`A − B R⁻¹ (Bᵀ P + Nᵀ)` Hurwitz); `P ⪰ 0` when `Q − N R⁻¹ Nᵀ ⪰ 0`.
+    /// `P = Pᵀ`, stabilizing (`A − B K` Hurwitz); `P ⪰ 0` when `Q − N R⁻¹ Nᵀ ⪰ 0`.
     pub p: Mat<f64>,
+    /// `K = R⁻¹ (Bᵀ P + Nᵀ)` (m×n).
+    pub k: Mat<f64>,
     /// Relative residual in the original units (see the module documentation).
     pub relative_residual: f64,
     /// `−max Re λ(A − B K)`, `K = R⁻¹ (Bᵀ P + Nᵀ)`; positive.
@@ -61,19 +62,6 @@ pub struct LqeGain {
     pub relative_residual: f64,
     /// `−max Re λ(A_D − L C)`; positive.
     pub error_hurwitz_margin: f64,
-}
-
-/// LQR state-feedback gain `K = R⁻¹ (Bᵀ P + Nᵀ)` (control `u = −K x`).
-#[derive(Debug, Clone)]
-pub struct LqrGain {
-    /// Gain `K` (m×n).
-    pub k: Mat<f64>,
-    /// Riccati solution `P` (n×n, symmetric).
-    pub p: Mat<f64>,
-    /// Relative residual of the CARE in the original units.
-    pub relative_residual: f64,
-    /// `−max Re λ(A − B K)`; positive.
-    pub closed_loop_hurwitz_margin: f64,
 }
 
 /// Relative residual at which Newton–Kleinman refinement stops.
@@ -128,18 +116,8 @@ const LQE_NAMES: Names = Names {
     closed_loop: "A_D − L C (observer error dynamics)",
 };
 
-fn check_symmetric(name: &str, m: MatRef<'_, f64>) -> Result<()> {
-    let tol = 1e-10 * max_abs(m).max(f64::MIN_POSITIVE);
-    let res = sym_residual(m);
-    if res > tol {
-        return Err(PhsError::NotSymmetric {
-            name: name.into(),
-            residual: res,
-            tol,
-        });
-    }
-    Ok(())
-}
+/// Relative tolerance of the symmetry checks of `Q` and `R`.
+const SYMMETRY_RTOL: f64 = 1e-10;
 
 /// Checks shapes, finiteness and symmetry in the CARE orientation (`A` n×n, `B` n×m, `Q` n×n,
 /// `R` m×m, `N` n×m). `transposed` tells that `A`, `B`, `N` are transposes of the user's
@@ -174,8 +152,8 @@ fn validate(
     if let Some(nm) = n {
         check_finite(names.n, nm)?;
     }
-    check_symmetric(names.q, q)?;
-    check_symmetric(names.r, r)?;
+    check_symmetric(names.q, q, SYMMETRY_RTOL)?;
+    check_symmetric(names.r, r, SYMMETRY_RTOL)?;
     Ok(())
 }
 
@@ -537,7 +515,8 @@ fn care_core(
 
 /// Stabilizing solution of the CARE `Aᵀ P + P A − (P B + N) R⁻¹ (Bᵀ P + Nᵀ) + Q = 0`
 /// (`A` n×n, `B` n×m, `Q = Qᵀ` n×n, `R = Rᵀ ≻ 0` m×m, `N` n×m or `None` for 0), by the ordered
-/// Schur method on the scaled Hamiltonian with Newton–Kleinman refinement (module docs).
+/// Schur method on the scaled Hamiltonian with Newton–Kleinman refinement (module docs), and
+/// the LQR gain `K`: the control `u = −K x` minimizes `∫ (xᵀ Q x + uᵀ R u + 2 xᵀ N u) dt`.
 ///
 /// Errors: shapes, non-finite entries, `Q`/`R` not symmetric, `R` not positive definite,
 /// `(A, B)` not stabilizable or Hamiltonian eigenvalues on the imaginary axis
@@ -553,6 +532,7 @@ pub fn solve_care(
     let c = care_core(a, b, q, r, n, &CARE_NAMES)?;
     Ok(CareSolution {
         p: c.p,
+        k: c.k,
         relative_residual: c.relative_residual,
         closed_loop_hurwitz_margin: c.margin,
         newton_steps: c.newton_steps,
@@ -596,24 +576,5 @@ pub fn lqe(
         p: s.p,
         relative_residual: s.relative_residual,
         error_hurwitz_margin: s.margin,
-    })
-}
-
-/// LQR gain `K = R⁻¹ (Bᵀ P + Nᵀ)` from the stabilizing CARE solution (see [`solve_care`]); the
-/// control `u = −K x` minimizes `∫ (xᵀ Q x + uᵀ R u + 2 xᵀ N u) dt`.
-pub fn lqr(
-    a: MatRef<'_, f64>,
-    b: MatRef<'_, f64>,
-    q: MatRef<'_, f64>,
-    r: MatRef<'_, f64>,
-    n: Option<MatRef<'_, f64>>,
-) -> Result<LqrGain> {
-    validate(a, b, q, r, n, &CARE_NAMES, false)?;
-    let s = care_core(a, b, q, r, n, &CARE_NAMES)?;
-    Ok(LqrGain {
-        k: s.k,
-        p: s.p,
-        relative_residual: s.relative_residual,
-        closed_loop_hurwitz_margin: s.margin,
     })
 }

@@ -8,8 +8,10 @@ use faer::Mat;
 use phs_core::dense::{eigenvalues, matmul, matmul3, spd_inverse, sym_eig_range, sym_part};
 use phs_lmi::design::{DesignOptions, DesignRecord};
 use phs_lmi::feedback::{feedback_lmi, Corollary2Params};
-use phs_lmi::observer::{observer_lmi, observer_lqe, Corollary1Params, LqeParams, ObserverGain};
-use phs_lmi::placement::{observer_place, PlaceParams};
+use phs_lmi::observer::{
+    observer_lmi, observer_lqe, observer_place, Corollary1Params, LqeParams, ObserverGain,
+};
+use phs_lmi::placement::PlaceParams;
 use serde_json::Value;
 
 const N: usize = 5;

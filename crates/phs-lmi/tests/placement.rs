@@ -10,9 +10,8 @@ use faer::Mat;
 use phs_core::dense::{eigenvalues, matmul};
 use phs_core::LinearPhs;
 use phs_lmi::design::DesignOptions;
-use phs_lmi::placement::{
-    match_poles, observer_place, place_poles, PlaceOptions, PlaceParams, PlacementError,
-};
+use phs_lmi::observer::observer_place;
+use phs_lmi::placement::{match_poles, place_poles, PlaceOptions, PlaceParams, PlacementError};
 use phs_lmi::LmiError;
 
 /// `max |λ_achieved − λ_requested| / |λ_requested|` with eigenvalues by faer.

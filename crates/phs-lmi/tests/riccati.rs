@@ -7,7 +7,7 @@ use faer::linalg::solvers::{DenseSolveCore, Solve};
 use faer::Mat;
 use phs_core::dense::{eigenvalues, matmul};
 use phs_core::PhsError;
-use phs_lmi::riccati::{lqe, lqr, solve_care};
+use phs_lmi::riccati::{lqe, solve_care};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -200,17 +200,9 @@ fn scalar_with_cross_term_closed_form() {
     let qb = q - n * n / r;
     let exact = (ab * r + r * (ab * ab + b * b * qb / r).sqrt()) / (b * b);
     assert!((s.p[(0, 0)] - exact).abs() <= 1e-13 * exact);
-    let g = lqr(
-        diag(&[a]).as_ref(),
-        diag(&[b]).as_ref(),
-        diag(&[q]).as_ref(),
-        diag(&[r]).as_ref(),
-        Some(diag(&[n]).as_ref()),
-    )
-    .unwrap();
     let k_exact = (b * exact + n) / r;
-    assert!((g.k[(0, 0)] - k_exact).abs() <= 1e-13 * k_exact);
-    assert!((g.closed_loop_hurwitz_margin - (b * k_exact - a)).abs() <= 1e-12);
+    assert!((s.k[(0, 0)] - k_exact).abs() <= 1e-13 * k_exact);
+    assert!((s.closed_loop_hurwitz_margin - (b * k_exact - a)).abs() <= 1e-12);
 }
 
 #[test]
@@ -315,9 +307,9 @@ fn lqr_matches_kleinman_iteration() {
     let b = random(&mut rng, n, m);
     let q = diag(&[1.0, 2.0, 0.5, 1.0, 3.0, 0.1]);
     let r = diag(&[1.0, 0.3]);
-    let g = lqr(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), None).unwrap();
+    let g = solve_care(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), None).unwrap();
     // A stabilizing start: the LQR gain for heavier weights (its stability checked here).
-    let k0 = lqr(
+    let k0 = solve_care(
         a.as_ref(),
         b.as_ref(),
         (&q * faer::Scale(100.0)).as_ref(),
@@ -347,7 +339,7 @@ fn lqr_matches_kleinman_iteration() {
     let rinv = r.partial_piv_lu().inverse();
     let a_red = &a - &matmul(matmul(b.as_ref(), rinv.as_ref()).as_ref(), nn.transpose());
     let q_red = &q - &matmul(matmul(nn.as_ref(), rinv.as_ref()).as_ref(), nn.transpose());
-    let k0 = lqr(
+    let k0 = solve_care(
         a_red.as_ref(),
         b.as_ref(),
         (&q * faer::Scale(100.0)).as_ref(),
@@ -625,7 +617,7 @@ fn error_cases() {
     assert!(matches!(e, PhsError::Shape { .. }), "{e}");
     // Q not symmetric.
     let qn = m_from(&[&[1.0, 0.5], &[0.0, 1.0]]);
-    let e = lqr(a_d.as_ref(), b2.as_ref(), qn.as_ref(), one.as_ref(), None).unwrap_err();
+    let e = solve_care(a_d.as_ref(), b2.as_ref(), qn.as_ref(), one.as_ref(), None).unwrap_err();
     assert!(matches!(e, PhsError::NotSymmetric { .. }), "{e}");
 }
 

@@ -350,7 +350,7 @@ impl Setup {
             .map(|p| p.parts())
             .collect();
         let params = phs_lmi::placement::PlaceParams::new(poles);
-        phs_lmi::placement::observer_place(&self.design.phs, self.dc.as_ref(), &params, opts)
+        phs_lmi::observer::observer_place(&self.design.phs, self.dc.as_ref(), &params, opts)
             .map_err(|e| err(&self.loaded, &format!("{path}.poles"), e.to_string()))
     }
 

@@ -493,7 +493,7 @@ pub fn observer_place(
     let opts = DesignOptions::default();
     let p = &plant.inner;
     let g = py
-        .allow_threads(|| phs_lmi::placement::observer_place(p, dc.as_ref(), &params, &opts))
+        .allow_threads(|| phs_lmi::observer::observer_place(p, dc.as_ref(), &params, &opts))
         .map_err(|e| lmi_err(py, &e))?;
     Ok(PyObserverGain { inner: g })
 }

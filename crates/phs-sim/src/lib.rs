@@ -54,11 +54,10 @@ pub(crate) mod sparse;
 
 pub use control::{ControlLaw, Observer};
 pub use error::{Result, SimError};
-pub use linear::{simulate_linear, LinearClosedLoop};
+pub use linear::LinearClosedLoop;
 pub use metrics::{Band, Metrics, Settling, SettlingSpec};
 pub use nonlinear::{
-    discrete_gradient, simulate_nonlinear, NewtonOptions, NewtonStats, NonlinearClosedLoop,
-    OperatingPoint,
+    discrete_gradient, NewtonOptions, NewtonStats, NonlinearClosedLoop, OperatingPoint,
 };
 pub use plant::SparseLinearPlant;
 pub use record::{Probe, ProbeKind, Recording, Trajectory};

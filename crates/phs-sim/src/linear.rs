@@ -644,20 +644,3 @@ impl LinearClosedLoop {
         Ok((out, xh))
     }
 }
-
-/// Builds the loop and simulates it (see [`LinearClosedLoop::new`] and
-/// [`LinearClosedLoop::simulate`]).
-#[allow(clippy::too_many_arguments)]
-pub fn simulate_linear(
-    plant: &SparseLinearPlant,
-    observer: Observer,
-    law: &ControlLaw,
-    dt: f64,
-    x0: &[f64],
-    xhat0: &[f64],
-    n_steps: usize,
-    reference: &Reference,
-    rec: &Recording,
-) -> Result<Trajectory> {
-    LinearClosedLoop::new(plant, observer, law, dt)?.simulate(x0, xhat0, n_steps, reference, rec)
-}

@@ -267,15 +267,7 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
     fn scales(&self, x0: &[f64]) -> Result<Vec<f64>> {
         let (n, nc) = (self.plant.n(), self.observer.n());
         let s = match &self.opts.scales {
-            Some(s) => {
-                if s.len() != n || s.iter().any(|v| !(*v > 0.0 && v.is_finite())) {
-                    return Err(invalid(
-                        "newton.scales",
-                        format!("needs {n} positive entries"),
-                    ));
-                }
-                s.clone()
-            }
+            Some(s) => given_scales("newton.scales", s, n)?,
             None => {
                 let s: Vec<f64> = (0..n)
                     .map(|i| x0[i].abs().max(self.op.x[i].abs()))
@@ -290,15 +282,7 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
             }
         };
         let so = match &self.opts.observer_scales {
-            Some(so) => {
-                if so.len() != nc || so.iter().any(|v| !(*v > 0.0 && v.is_finite())) {
-                    return Err(invalid(
-                        "newton.observer_scales",
-                        format!("needs {nc} positive entries"),
-                    ));
-                }
-                so.clone()
-            }
+            Some(so) => given_scales("newton.observer_scales", so, nc)?,
             None if nc == n => s.clone(),
             None if nc == 0 => Vec::new(),
             None => {
@@ -712,23 +696,13 @@ impl Recorder {
     }
 }
 
-/// Builds the loop and simulates it (see [`NonlinearClosedLoop`]).
-#[allow(clippy::too_many_arguments)]
-pub fn simulate_nonlinear<P: NonlinearPhs + ?Sized>(
-    plant: &P,
-    observer: Observer,
-    law: &ControlLaw,
-    op: OperatingPoint,
-    dt: f64,
-    opts: NewtonOptions,
-    x0: &[f64],
-    dxhat0: &[f64],
-    n_steps: usize,
-    reference: &Reference,
-    rec: &Recording,
-) -> Result<Trajectory> {
-    NonlinearClosedLoop::new(plant, observer, law, op, dt, opts)?
-        .simulate(x0, dxhat0, n_steps, reference, rec)
+/// Newton scales given in the options: `len` positive finite entries, else an error naming
+/// `name`.
+fn given_scales(name: &str, s: &[f64], len: usize) -> Result<Vec<f64>> {
+    if s.len() != len || s.iter().any(|v| !(*v > 0.0 && v.is_finite())) {
+        return Err(invalid(name, format!("needs {len} positive entries")));
+    }
+    Ok(s.to_vec())
 }
 
 /// Small dense LU with partial pivoting (column-major, allocation-free solves).

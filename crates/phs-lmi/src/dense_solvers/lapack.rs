@@ -32,16 +32,35 @@ fn lapack_int(n: usize, what: &str) -> Result<i32> {
     })
 }
 
-/// Diagonal scaling of `dgebal(job = 'S')`: `D⁻¹ A D` has rows and columns of comparable norms.
-/// Returns the diagonal of `D` (exact powers of two, so scaling introduces no rounding).
-pub(crate) fn balance_scaling(a: MatRef<'_, f64>, what: &str) -> Result<Vec<f64>> {
+/// A square matrix handed to LAPACK: its order, the order as a LAPACK integer, and its entries
+/// column-major (`lda = n`).
+struct ColMajor {
+    n: usize,
+    ni: i32,
+    buf: Vec<f64>,
+}
+
+/// The start of every LAPACK call on a square `a` (BLAS pinned to one thread first): `None`
+/// for `n = 0`, else `a` as a [`ColMajor`].
+fn square_input(a: MatRef<'_, f64>, what: &str) -> Result<Option<ColMajor>> {
     single_threaded_blas();
     let n = a.nrows();
     if n == 0 {
-        return Ok(vec![]);
+        return Ok(None);
     }
-    let ni = lapack_int(n, what)?;
-    let mut buf = to_col_major(a);
+    Ok(Some(ColMajor {
+        n,
+        ni: lapack_int(n, what)?,
+        buf: to_col_major(a),
+    }))
+}
+
+/// Diagonal scaling of `dgebal(job = 'S')`: `D⁻¹ A D` has rows and columns of comparable norms.
+/// Returns the diagonal of `D` (exact powers of two, so scaling introduces no rounding).
+pub(crate) fn balance_scaling(a: MatRef<'_, f64>, what: &str) -> Result<Vec<f64>> {
+    let Some(ColMajor { n, ni, mut buf }) = square_input(a, what)? else {
+        return Ok(vec![]);
+    };
     let (mut ilo, mut ihi, mut info) = (0i32, 0i32, 0i32);
     let mut scale = vec![1.0; n];
     // SAFETY: `buf` is n×n column-major with lda = n and `scale` has length n, as dgebal needs.
@@ -94,18 +113,14 @@ extern "C" fn select_open_left_half_plane(wr: *const f64, _wi: *const f64) -> i3
 
 /// Real Schur form by `dgees` (Hessenberg reduction + multishift QR, optional reordering).
 pub(crate) fn schur(a: MatRef<'_, f64>, order: SchurOrder, what: &str) -> Result<Schur> {
-    single_threaded_blas();
-    let n = a.nrows();
-    if n == 0 {
+    let Some(ColMajor { n, ni, buf: mut t }) = square_input(a, what)? else {
         return Ok(Schur {
             z: vec![],
             t: vec![],
             wr: vec![],
             sdim: 0,
         });
-    }
-    let ni = lapack_int(n, what)?;
-    let mut t = to_col_major(a);
+    };
     let mut z = vec![0.0; n * n];
     let mut wr = vec![0.0; n];
     let mut wi = vec![0.0; n];
@@ -178,13 +193,9 @@ pub(crate) fn schur(a: MatRef<'_, f64>, order: SchurOrder, what: &str) -> Result
 
 /// Eigenvalues of a general real matrix by `dgeev` (with LAPACK's balancing), as `(re, im)`.
 pub(crate) fn eigenvalues(a: MatRef<'_, f64>, what: &str) -> Result<Vec<(f64, f64)>> {
-    single_threaded_blas();
-    let n = a.nrows();
-    if n == 0 {
+    let Some(ColMajor { n, ni, mut buf }) = square_input(a, what)? else {
         return Ok(vec![]);
-    }
-    let ni = lapack_int(n, what)?;
-    let mut buf = to_col_major(a);
+    };
     let mut wr = vec![0.0; n];
     let mut wi = vec![0.0; n];
     let mut vl = [0.0f64];

@@ -18,7 +18,7 @@ use super::dense::{
     chol, chol_in_place, chol_solve_in_place, fro, inner, lambda_min, mm, solve_lt, svd_u, sym, wrw,
 };
 use super::model::Model;
-use super::StructuredSettings;
+use super::settings::StructuredSettings;
 use crate::progress::{Iteration, Progress};
 
 /// How the iteration ended.
