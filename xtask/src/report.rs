@@ -113,7 +113,8 @@ pub(crate) fn figures(
                         x_label: &x_label,
                         y_label: &f.y_label,
                         log_x: false,
-                        curves,
+                        log_y: false,
+                        series: curves,
                     },
                     &path,
                 )?;
@@ -154,7 +155,7 @@ fn family<'a>(
     y: &'a str,
     recs: &[SweepRecord],
     ts: f64,
-) -> Option<Figure<'a>> {
+) -> Option<Figure<'a, Curve>> {
     let curves: Vec<Curve> = recs
         .iter()
         .filter_map(|r| {
@@ -177,7 +178,8 @@ fn family<'a>(
         x_label: x,
         y_label: y,
         log_x: false,
-        curves,
+        log_y: false,
+        series: curves,
     })
 }
 
@@ -211,7 +213,7 @@ fn settling_fig<'a>(
     y: &'a str,
     recs: &[SweepRecord],
     signal: &str,
-) -> Option<Figure<'a>> {
+) -> Option<Figure<'a, Curve>> {
     // Against the first parameter; one curve per combination of the others (in index order).
     let mut groups: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
     for r in recs {
@@ -244,7 +246,8 @@ fn settling_fig<'a>(
         x_label: x,
         y_label: y,
         log_x: true,
-        curves,
+        log_y: false,
+        series: curves,
     })
 }
 

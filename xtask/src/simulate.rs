@@ -44,13 +44,7 @@ pub(crate) fn cmd_simulate(
     only: &[String],
 ) -> Result<ExitCode, CliError> {
     let setup = load(config)?;
-    let sim = setup.loaded.config.simulation.as_ref().ok_or_else(|| {
-        CliError::from(
-            setup
-                .loaded
-                .error("simulation", "the config has no [simulation] table"),
-        )
-    })?;
+    let sim = setup.simulation()?;
     let names: Vec<String> = if only.is_empty() {
         sim.scenarios.keys().cloned().collect()
     } else {

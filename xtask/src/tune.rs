@@ -11,7 +11,7 @@ use std::time::Instant;
 use phs_lmi::design::DesignOptions;
 use phs_pipeline::config::{TuneConfig, TuneObjective, TuneParamConfig, TuneScale};
 use phs_pipeline::io::{write_atomic, write_json};
-use phs_pipeline::pipeline::{designs_to_json, ObserverOutcome, Setup};
+use phs_pipeline::pipeline::{designs_to_json, named, ObserverOutcome, Setup};
 use phs_pipeline::tune::{
     apply_params, config_fingerprint, design_at, evaluate_point, search, Evaluation, Measured,
     Standing, TuneOutcome, TuneProgress, TuneSpec,
@@ -20,7 +20,7 @@ use plotters::style::RGBColor;
 
 use crate::error::{usage, CliError};
 use crate::load;
-use crate::plot::{write_scatter, Group, Scatter, Shape};
+use crate::plot::{self, Figure, Group, Shape};
 use phs_pipeline::PipelineError;
 
 // The command-line form of a tune (each given flag overrides the `[tune.NAME]` table); a
@@ -93,15 +93,7 @@ pub(crate) fn cmd_tune(
 fn resolve(setup: &Setup, a: TuneArgs) -> Result<(String, TuneConfig), CliError> {
     let cfg = &setup.loaded.config;
     let table = match &a.name {
-        Some(n) => Some(cfg.tune.get(n).ok_or_else(|| {
-            setup.loaded.error(
-                "tune",
-                format!(
-                    "no tune `{n}`; defined: {}",
-                    cfg.tune.keys().cloned().collect::<Vec<_>>().join(", ")
-                ),
-            )
-        })?),
+        Some(n) => Some(named(&setup.loaded, &cfg.tune, n, "tune", "tune")?),
         None if a.param.is_empty() && cfg.tune.len() == 1 => cfg.tune.values().next(),
         None => None,
     };
@@ -268,7 +260,7 @@ pub(crate) fn tune_into(
         outcome.evaluations.len()
     );
     let obj = objective_name(spec.objective);
-    write_scatter(&figure(&title, &spec, &outcome, obj), svg)?;
+    plot::write(&figure(&title, &spec, &outcome, obj), svg)?;
     files.push(svg.to_path_buf());
     let mut report = TuneReport {
         name: name.to_string(),
@@ -420,7 +412,12 @@ const BANDS: [RGBColor; 4] = [
 
 /// Objective against the parameter (one parameter), or the map of the evaluations (two or more:
 /// the first two parameters), with the best point ringed and the failed points crossed.
-fn figure<'a>(title: &'a str, spec: &'a TuneSpec, o: &TuneOutcome, obj: &'a str) -> Scatter<'a> {
+fn figure<'a>(
+    title: &'a str,
+    spec: &'a TuneSpec,
+    o: &TuneOutcome,
+    obj: &'a str,
+) -> Figure<'a, Group> {
     if spec.params.len() == 1 {
         objective_curve(title, spec, o, obj)
     } else {
@@ -457,7 +454,7 @@ fn objective_curve<'a>(
     spec: &'a TuneSpec,
     o: &TuneOutcome,
     obj: &'a str,
-) -> Scatter<'a> {
+) -> Figure<'a, Group> {
     let p0 = &spec.params[0];
     let xy = |es: &[&Evaluation]| -> Vec<(f64, f64)> {
         let mut v: Vec<(f64, f64)> = es
@@ -502,13 +499,13 @@ fn objective_curve<'a>(
             Shape::Ring,
         ),
     ];
-    Scatter {
+    Figure {
         title,
         x_label: &p0.label,
         y_label: obj,
         log_x: p0.scale == TuneScale::Log,
         log_y: false,
-        groups,
+        series: groups,
     }
 }
 
@@ -517,7 +514,7 @@ fn evaluation_map<'a>(
     spec: &'a TuneSpec,
     o: &TuneOutcome,
     obj: &'a str,
-) -> Scatter<'a> {
+) -> Figure<'a, Group> {
     let (p0, p1) = (&spec.params[0], &spec.params[1]);
     let at = |es: &[&Evaluation]| -> Vec<(f64, f64)> {
         es.iter().map(|e| (e.point[0], e.point[1])).collect()
@@ -567,13 +564,13 @@ fn evaluation_map<'a>(
         BEST,
         Shape::Ring,
     ));
-    Scatter {
+    Figure {
         title,
         x_label: &p0.label,
         y_label: &p1.label,
         log_x: p0.scale == TuneScale::Log,
         log_y: p1.scale == TuneScale::Log,
-        groups,
+        series: groups,
     }
 }
 

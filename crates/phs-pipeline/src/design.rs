@@ -21,7 +21,7 @@ use crate::config::{
 use crate::error::{invalid, PipelineError};
 use crate::matexpr::{MatContext, MatExpr};
 use crate::model::DesignModel;
-use crate::pipeline::{err, keys, Setup};
+use crate::pipeline::{err, named, Setup};
 
 /// Back-off factor of the `relax` mode: the design uses `min(0.9·t*, 1)·Δ₁`.
 pub const RELAX_BACKOFF: f64 = 0.9;
@@ -122,13 +122,7 @@ impl Setup {
         base: &DesignOptions,
     ) -> Result<ObserverOutcome, PipelineError> {
         let cfg = &self.loaded.config;
-        let o = cfg.observer.get(name).ok_or_else(|| {
-            err(
-                &self.loaded,
-                "observer",
-                format!("no observer `{name}`; defined: {}", keys(&cfg.observer)),
-            )
-        })?;
+        let o = named(&self.loaded, &cfg.observer, name, "observer", "observer")?;
         let path = format!("observer.{name}");
         let mut opts = base.clone();
         if let Some(s) = o.solver {
@@ -362,25 +356,15 @@ impl Setup {
         base: &DesignOptions,
     ) -> Result<DesignOutcome, PipelineError> {
         let cfg = &self.loaded.config;
-        let d = cfg.designs.get(design_name).ok_or_else(|| {
-            err(
-                &self.loaded,
-                "designs",
-                format!("no design `{design_name}`; defined: {}", keys(&cfg.designs)),
-            )
-        })?;
+        let d = named(&self.loaded, &cfg.designs, design_name, "designs", "design")?;
         let fpath = format!("feedback.{}", d.feedback);
-        let f = cfg.feedback.get(&d.feedback).ok_or_else(|| {
-            err(
-                &self.loaded,
-                &format!("designs.{design_name}.feedback"),
-                format!(
-                    "no feedback `{}`; defined: {}",
-                    d.feedback,
-                    keys(&cfg.feedback)
-                ),
-            )
-        })?;
+        let f = named(
+            &self.loaded,
+            &cfg.feedback,
+            &d.feedback,
+            &format!("designs.{design_name}.feedback"),
+            "feedback",
+        )?;
         let mut opts = base.clone();
         if let Some(s) = f.solver {
             opts.solver = solver_of(s);
@@ -511,24 +495,14 @@ impl Setup {
             .par_iter()
             .map(|name| {
                 let r = (|| {
-                    let d = cfg.designs.get(name).ok_or_else(|| {
-                        err(
-                            &self.loaded,
-                            "designs",
-                            format!("no design `{name}`; defined: {}", keys(&cfg.designs)),
-                        )
-                    })?;
-                    let obs = observers.get(&d.observer).ok_or_else(|| {
-                        err(
-                            &self.loaded,
-                            &format!("designs.{name}.observer"),
-                            format!(
-                                "no observer `{}`; defined: {}",
-                                d.observer,
-                                keys(&cfg.observer)
-                            ),
-                        )
-                    })?;
+                    let d = named(&self.loaded, &cfg.designs, name, "designs", "design")?;
+                    let obs = named(
+                        &self.loaded,
+                        observers,
+                        &d.observer,
+                        &format!("designs.{name}.observer"),
+                        "observer",
+                    )?;
                     let obs = obs.as_ref().map_err(|e| PipelineError::Upstream {
                         stage: "observer",
                         name: d.observer.clone(),

@@ -21,6 +21,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{LoadedConfig, SweepConfig};
 use crate::error::{invalid, PipelineError};
+use crate::pipeline::named;
 
 /// What is wrong with a sweep's points.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -177,9 +178,7 @@ impl SweepSpace {
     /// directory). Errors name the file, line and key.
     pub fn of_config(loaded: &LoadedConfig, name: &str) -> Result<Self, PipelineError> {
         let path = format!("sweep.{name}");
-        let sw: &SweepConfig = loaded.config.sweep.get(name).ok_or_else(|| {
-            PipelineError::from(loaded.error("sweep", format!("no sweep `{name}`")))
-        })?;
+        let sw: &SweepConfig = named(loaded, &loaded.config.sweep, name, "sweep", "sweep")?;
         let at = |key: &str, e: GridError| loaded.error(&format!("{path}.{key}"), e.to_string());
         let given = [
             sw.param.is_some() || !sw.values.is_empty(),
@@ -335,18 +334,10 @@ impl SweepRequest {
         let loaded = &setup.loaded;
         let cfg = &loaded.config;
         let name = match &self.name {
-            Some(n) if !cfg.sweep.contains_key(n) => {
-                return Err(loaded
-                    .error(
-                        "sweep",
-                        format!(
-                            "no sweep `{n}`; defined: {}",
-                            cfg.sweep.keys().cloned().collect::<Vec<_>>().join(", ")
-                        ),
-                    )
-                    .into())
+            Some(n) => {
+                named(loaded, &cfg.sweep, n, "sweep", "sweep")?;
+                Some(n.clone())
             }
-            Some(n) => Some(n.clone()),
             None if cfg.sweep.len() == 1 => cfg.sweep.keys().next().cloned(),
             None => None,
         };

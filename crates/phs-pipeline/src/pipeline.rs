@@ -73,7 +73,26 @@ impl Setup {
     }
 }
 
-pub(crate) fn keys<V>(m: &BTreeMap<String, V>) -> String {
+/// The entry `name` of `map` (the `what`s of the config, or the designs made of them), or an
+/// error located at `key`: "no WHAT `NAME`; defined: `a`, `b`" (or "(none)").
+pub fn named<'a, T>(
+    loaded: &LoadedConfig,
+    map: &'a BTreeMap<String, T>,
+    name: &str,
+    key: &str,
+    what: &str,
+) -> Result<&'a T, PipelineError> {
+    map.get(name).ok_or_else(|| {
+        err(
+            loaded,
+            key,
+            format!("no {what} `{name}`; defined: {}", keys(map)),
+        )
+    })
+}
+
+/// The names of `m`, each in backticks, comma-separated; "(none)" for none.
+fn keys<V>(m: &BTreeMap<String, V>) -> String {
     if m.is_empty() {
         return "(none)".into();
     }

@@ -16,7 +16,7 @@ use crate::config::{InitialState, Law, LoadedConfig};
 use crate::design::DesignSet;
 use crate::error::{invalid, PipelineError};
 use crate::model::{discretize_model, resolutions};
-use crate::pipeline::{err, keys, located, Setup};
+use crate::pipeline::{err, located, named, Setup};
 
 /// The simulation plant.
 pub enum PlantModel {
@@ -103,15 +103,20 @@ impl Setup {
         build_plant(self, plant_n_d)
     }
 
-    /// Time settings of the config's `[simulation]`, with an optional horizon override.
-    pub fn time_settings(&self, horizon: Option<f64>) -> Result<TimeSettings, PipelineError> {
-        let sim = self.loaded.config.simulation.as_ref().ok_or_else(|| {
+    /// The config's `[simulation]` table, or an error located at `simulation`.
+    pub fn simulation(&self) -> Result<&SimulationConfig, PipelineError> {
+        self.loaded.config.simulation.as_ref().ok_or_else(|| {
             err(
                 &self.loaded,
                 "simulation",
                 "the config has no [simulation] table",
             )
-        })?;
+        })
+    }
+
+    /// Time settings of the config's `[simulation]`, with an optional horizon override.
+    pub fn time_settings(&self, horizon: Option<f64>) -> Result<TimeSettings, PipelineError> {
+        let sim = self.simulation()?;
         Ok(TimeSettings {
             horizon: horizon.unwrap_or(sim.horizon),
             dt: sim.dt,
@@ -127,20 +132,14 @@ impl Setup {
         name: &str,
         time: Option<TimeSettings>,
     ) -> Result<SimOutcome, PipelineError> {
-        let sim = self.loaded.config.simulation.as_ref().ok_or_else(|| {
-            err(
-                &self.loaded,
-                "simulation",
-                "the config has no [simulation] table",
-            )
-        })?;
-        let sc = sim.scenarios.get(name).ok_or_else(|| {
-            err(
-                &self.loaded,
-                "simulation.scenarios",
-                format!("no scenario `{name}`; defined: {}", keys(&sim.scenarios)),
-            )
-        })?;
+        let sim = self.simulation()?;
+        let sc = named(
+            &self.loaded,
+            &sim.scenarios,
+            name,
+            "simulation.scenarios",
+            "scenario",
+        )?;
         let path = format!("simulation.scenarios.{name}");
         let time = match time {
             Some(t) => t,
@@ -168,13 +167,13 @@ impl Setup {
                         "law = \"feedthrough\" needs `observer = \"NAME\"`",
                     )
                 })?;
-                let obs = set.observers.get(o).ok_or_else(|| {
-                    err(
-                        &self.loaded,
-                        &format!("{path}.observer"),
-                        format!("no observer `{o}`; defined: {}", keys(&set.observers)),
-                    )
-                })?;
+                let obs = named(
+                    &self.loaded,
+                    &set.observers,
+                    o,
+                    &format!("{path}.observer"),
+                    "observer",
+                )?;
                 let obs = obs
                     .as_ref()
                     .map_err(|e| err(&self.loaded, &path, format!("observer `{o}` failed: {e}")))?;
@@ -195,13 +194,13 @@ impl Setup {
                         "law = \"obsf\" needs `design = \"NAME\"`",
                     )
                 })?;
-                let d = set.designs.get(dn).ok_or_else(|| {
-                    err(
-                        &self.loaded,
-                        &format!("{path}.design"),
-                        format!("no design `{dn}`; defined: {}", keys(&set.designs)),
-                    )
-                })?;
+                let d = named(
+                    &self.loaded,
+                    &set.designs,
+                    dn,
+                    &format!("{path}.design"),
+                    "design",
+                )?;
                 let d = d
                     .as_ref()
                     .map_err(|e| err(&self.loaded, &path, format!("design `{dn}` failed: {e}")))?;
@@ -223,12 +222,7 @@ impl Setup {
         law: &ControlLaw,
         time: TimeSettings,
     ) -> Result<SimOutcome, PipelineError> {
-        let sim = self
-            .loaded
-            .config
-            .simulation
-            .as_ref()
-            .ok_or_else(|| invalid("the config has no [simulation] table"))?;
+        let sim = self.simulation()?;
         let steps = self.step_plan(time)?;
         let t0 = Instant::now();
         let (traj, target) = match plant {
@@ -406,11 +400,7 @@ pub(crate) fn add_io_probes(mut rec: Recording, m: usize) -> Recording {
 
 fn build_plant(s: &Setup, plant_n_d: Option<usize>) -> Result<PlantModel, PipelineError> {
     let loaded = &s.loaded;
-    let sim = loaded
-        .config
-        .simulation
-        .as_ref()
-        .ok_or_else(|| err(loaded, "simulation", "the config has no [simulation] table"))?;
+    let sim = s.simulation()?;
     if let Some((_, pnd)) = resolutions(loaded) {
         return bcphs_plant(loaded, sim, plant_n_d.unwrap_or(pnd));
     }
