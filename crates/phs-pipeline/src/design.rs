@@ -159,16 +159,7 @@ impl Setup {
         path: &str,
     ) -> Result<Corollary1Params, PipelineError> {
         let (n, m) = (self.design.phs.n(), self.design.phs.m());
-        self.forbid(
-            o,
-            path,
-            &[
-                ("Qbar", o.qbar.is_some()),
-                ("Rbar", o.rbar.is_some()),
-                ("Nbar", o.nbar.is_some()),
-                ("poles", o.poles.is_some()),
-            ],
-        )?;
+        self.forbid(o, path)?;
         let eval = |field: &str, v: &Option<MatExpr>, dim, state, def| {
             let e = self.required(o, path, field, v)?;
             self.param(&format!("{path}.{field}"), &e, dim, state, Some(def))
@@ -235,19 +226,7 @@ impl Setup {
     /// The parameters of the LQE observer (`method = "lqe"`) at `path`, evaluated and checked.
     fn lqe_params(&self, o: &ObserverConfig, path: &str) -> Result<LqeParams, PipelineError> {
         let (n, m) = (self.design.phs.n(), self.design.phs.m());
-        self.forbid(
-            o,
-            path,
-            &[
-                ("Lambda1", o.lambda1.is_some()),
-                ("Lambda2", o.lambda2.is_some()),
-                ("Xi1", o.xi1.is_some()),
-                ("Xi2", o.xi2.is_some()),
-                ("gamma", o.gamma.is_some()),
-                ("B_perp", o.b_perp.is_some()),
-                ("poles", o.poles.is_some()),
-            ],
-        )?;
+        self.forbid(o, path)?;
         let qbar = self.required(o, path, "Qbar", &o.qbar)?;
         let q_bar = self.param(&format!("{path}.Qbar"), &qbar, n, true, Some(Def::Psd))?;
         let rbar = self.required(o, path, "Rbar", &o.rbar)?;
@@ -285,15 +264,14 @@ impl Setup {
         })
     }
 
-    /// An error at the first of `fields` that is given although the method does not use it.
-    fn forbid(
-        &self,
-        o: &ObserverConfig,
-        path: &str,
-        fields: &[(&str, bool)],
-    ) -> Result<(), PipelineError> {
-        match fields.iter().find(|(_, present)| *present) {
-            Some((f, _)) => Err(err(
+    /// An error at the first field of [`method_fields`] that is given although the observer's
+    /// method does not use it.
+    fn forbid(&self, o: &ObserverConfig, path: &str) -> Result<(), PipelineError> {
+        let unused = method_fields(o)
+            .into_iter()
+            .find(|(_, given, users)| *given && !users.contains(&o.method));
+        match unused {
+            Some((f, ..)) => Err(err(
                 &self.loaded,
                 &format!("{path}.{f}"),
                 format!("not used by method = \"{}\"", method_name(o.method)),
@@ -309,27 +287,7 @@ impl Setup {
         path: &str,
         opts: &DesignOptions,
     ) -> Result<ObserverGain, PipelineError> {
-        for (f, present) in [
-            ("Lambda1", o.lambda1.is_some()),
-            ("Lambda2", o.lambda2.is_some()),
-            ("Xi1", o.xi1.is_some()),
-            ("Xi2", o.xi2.is_some()),
-            ("gamma", o.gamma.is_some()),
-            ("B_perp", o.b_perp.is_some()),
-            ("Qbar", o.qbar.is_some()),
-            ("Rbar", o.rbar.is_some()),
-            ("Nbar", o.nbar.is_some()),
-            ("centering", o.centering.is_some()),
-            ("solver", o.solver.is_some()),
-        ] {
-            if present {
-                return Err(err(
-                    &self.loaded,
-                    &format!("{path}.{f}"),
-                    "not used by method = \"place\"",
-                ));
-            }
-        }
+        self.forbid(o, path)?;
         let poles: Vec<(f64, f64)> = o
             .poles
             .as_ref()
@@ -521,6 +479,26 @@ fn solver_of(s: SolverChoice) -> Solver {
         SolverChoice::Clarabel => Solver::Clarabel,
         SolverChoice::Structured => Solver::Structured,
     }
+}
+
+/// The method-specific fields of an observer table in the order they are checked: the name,
+/// whether it is given, the methods that use it.
+fn method_fields(o: &ObserverConfig) -> [(&'static str, bool, &'static [ObserverMethod]); 12] {
+    use ObserverMethod::{Lmi, Lqe, Place};
+    [
+        ("Lambda1", o.lambda1.is_some(), &[Lmi]),
+        ("Lambda2", o.lambda2.is_some(), &[Lmi]),
+        ("Xi1", o.xi1.is_some(), &[Lmi]),
+        ("Xi2", o.xi2.is_some(), &[Lmi]),
+        ("gamma", o.gamma.is_some(), &[Lmi]),
+        ("B_perp", o.b_perp.is_some(), &[Lmi]),
+        ("Qbar", o.qbar.is_some(), &[Lqe]),
+        ("Rbar", o.rbar.is_some(), &[Lqe]),
+        ("Nbar", o.nbar.is_some(), &[Lqe]),
+        ("centering", o.centering.is_some(), &[Lmi, Lqe]),
+        ("solver", o.solver.is_some(), &[Lmi, Lqe]),
+        ("poles", o.poles.is_some(), &[Place]),
+    ]
 }
 
 fn method_name(m: ObserverMethod) -> &'static str {
