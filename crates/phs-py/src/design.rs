@@ -12,6 +12,7 @@ use phs_lmi::design::{DesignOptions, Solver};
 use phs_lmi::feedback::{AlphaChoice, Corollary2Params, FeedbackDesign};
 use phs_lmi::observer::{BPerp, Corollary1Params, LqeParams, ObserverGain};
 use phs_lmi::placement::{PlaceOptions, PlaceParams};
+use phs_lmi::LmiError;
 use phs_pipeline::pipeline::DesignOutcome;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -423,10 +424,10 @@ pub fn observer_lmi(
     };
     let opts = options(solver)?;
     let p = &plant.inner;
-    let g = py
-        .allow_threads(|| phs_lmi::observer::observer_lmi(p, dc.as_ref(), &params, &opts))
-        .map_err(|e| lmi_err(py, &e))?;
-    Ok(PyObserverGain { inner: g })
+    released(py, || {
+        phs_lmi::observer::observer_lmi(p, dc.as_ref(), &params, &opts)
+    })
+    .map(|inner| PyObserverGain { inner })
 }
 
 /// The LQE observer: ``L = (PCᵀ + N̄)R̄⁻¹`` with ``P`` the stabilizing solution of
@@ -454,10 +455,10 @@ pub fn observer_lqe(
     };
     let opts = DesignOptions::default();
     let p = &plant.inner;
-    let g = py
-        .allow_threads(|| phs_lmi::observer::observer_lqe(p, dc.as_ref(), &params, &opts))
-        .map_err(|e| lmi_err(py, &e))?;
-    Ok(PyObserverGain { inner: g })
+    released(py, || {
+        phs_lmi::observer::observer_lqe(p, dc.as_ref(), &params, &opts)
+    })
+    .map(|inner| PyObserverGain { inner })
 }
 
 /// The pole-placement observer: ``L`` with ``eig(A_D − LC)`` = ``poles`` (KNV robust
@@ -492,10 +493,18 @@ pub fn observer_place(
     }
     let opts = DesignOptions::default();
     let p = &plant.inner;
-    let g = py
-        .allow_threads(|| phs_lmi::placement::observer_place(p, dc.as_ref(), &params, &opts))
-        .map_err(|e| lmi_err(py, &e))?;
-    Ok(PyObserverGain { inner: g })
+    released(py, || {
+        phs_lmi::placement::observer_place(p, dc.as_ref(), &params, &opts)
+    })
+    .map(|inner| PyObserverGain { inner })
+}
+
+/// `design` run with the GIL released; its error raised as the design layer's exception.
+fn released<T: Send>(
+    py: Python<'_>,
+    design: impl FnOnce() -> Result<T, LmiError> + Send,
+) -> PyResult<T> {
+    py.allow_threads(design).map_err(|e| lmi_err(py, &e))
 }
 
 /// A real keyword argument that may be omitted or ``None``.
@@ -506,19 +515,32 @@ fn optional_real(name: &str, obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<
     }
 }
 
-fn corollary2_params(
-    n: usize,
-    gamma1: &Bound<'_, PyAny>,
-    gamma2: &Bound<'_, PyAny>,
-    delta1: &Bound<'_, PyAny>,
-    delta2: &Bound<'_, PyAny>,
-) -> PyResult<Corollary2Params> {
-    Ok(Corollary2Params {
+/// The Corollary 2 design `design` of the plant on its keyword arguments (``L``, ``Dc``, the
+/// bounds ``Gamma1 … Delta2``, in this order), run with the GIL released.
+fn corollary2(
+    py: Python<'_>,
+    plant: &PyLinearPhs,
+    [l, dc, gamma1, gamma2, delta1, delta2]: [&Bound<'_, PyAny>; 6],
+    design: impl FnOnce(
+            &LinearPhs,
+            MatRef<'_, f64>,
+            MatRef<'_, f64>,
+            &Corollary2Params,
+        ) -> Result<FeedbackDesign, LmiError>
+        + Send,
+) -> PyResult<PyController> {
+    let (n, m) = (plant.inner.n(), plant.inner.m());
+    let dc = square_param("Dc", dc, m)?;
+    let l = gain_of(l, n, m)?;
+    let params = Corollary2Params {
         gamma1: square_param("Gamma1", gamma1, n)?,
         gamma2: square_param("Gamma2", gamma2, n)?,
         delta1: square_param("Delta1", delta1, n)?,
         delta2: square_param("Delta2", delta2, n)?,
-    })
+    };
+    let p = &plant.inner;
+    let d = released(py, || design(p, dc.as_ref(), l.as_ref(), &params))?;
+    Ok(PyController::from_direct(p, dc.as_ref(), d))
 }
 
 /// Corollary 2 by SDP (eq. (14)): the PH controller for the observer gain ``L`` (an array or
@@ -538,18 +560,11 @@ pub fn feedback_lmi(
     Delta2: &Bound<'_, PyAny>,
     solver: &str,
 ) -> PyResult<PyController> {
-    let (n, m) = (plant.inner.n(), plant.inner.m());
-    let dc = square_param("Dc", Dc, m)?;
-    let l = gain_of(L, n, m)?;
-    let params = corollary2_params(n, Gamma1, Gamma2, Delta1, Delta2)?;
     let opts = options(solver)?;
-    let p = &plant.inner;
-    let d = py
-        .allow_threads(|| {
-            phs_lmi::feedback::feedback_lmi(p, dc.as_ref(), l.as_ref(), &params, &opts)
-        })
-        .map_err(|e| lmi_err(py, &e))?;
-    Ok(PyController::from_direct(p, dc.as_ref(), d))
+    let args = [L, Dc, Gamma1, Gamma2, Delta1, Delta2];
+    corollary2(py, plant, args, |p, dc, l, params| {
+        phs_lmi::feedback::feedback_lmi(p, dc, l, params, &opts)
+    })
 }
 
 fn alpha_choice(alpha: &Bound<'_, PyAny>) -> PyResult<AlphaChoice> {
@@ -585,27 +600,13 @@ pub fn feedback_constructive(
     Delta2: &Bound<'_, PyAny>,
     alpha: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyController> {
-    let (n, m) = (plant.inner.n(), plant.inner.m());
-    let dc = square_param("Dc", Dc, m)?;
-    let l = gain_of(L, n, m)?;
-    let params = corollary2_params(n, Gamma1, Gamma2, Delta1, Delta2)?;
     let choice = match alpha {
         Some(a) if !a.is_none() => alpha_choice(a)?,
         _ => AlphaChoice::GeometricCentre,
     };
     let opts = DesignOptions::default();
-    let p = &plant.inner;
-    let d = py
-        .allow_threads(|| {
-            phs_lmi::feedback::feedback_constructive(
-                p,
-                dc.as_ref(),
-                l.as_ref(),
-                &params,
-                choice,
-                &opts,
-            )
-        })
-        .map_err(|e| lmi_err(py, &e))?;
-    Ok(PyController::from_direct(p, dc.as_ref(), d))
+    let args = [L, Dc, Gamma1, Gamma2, Delta1, Delta2];
+    corollary2(py, plant, args, |p, dc, l, params| {
+        phs_lmi::feedback::feedback_constructive(p, dc, l, params, choice, &opts)
+    })
 }

@@ -138,14 +138,7 @@ pub fn simulate<'py>(
     scenarios: Option<Vec<String>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let setup = setup_of(py, config_path)?;
-    let sim = setup.loaded.config.simulation.as_ref().ok_or_else(|| {
-        config_err(
-            py,
-            setup
-                .loaded
-                .error("simulation", "the config has no [simulation] table"),
-        )
-    })?;
+    let sim = setup.simulation().map_err(|e| config_err(py, e))?;
     let names: Vec<String> = scenarios.unwrap_or_else(|| sim.scenarios.keys().cloned().collect());
     let given = match design {
         Some(d) if !d.is_none() => Some(design_set_of(d)?),
