@@ -115,6 +115,25 @@ impl Setup {
         )
     }
 
+    /// `base` with the `solver` and `centering` of the table at `path`, where it gives them.
+    fn options(
+        &self,
+        base: &DesignOptions,
+        solver: Option<SolverChoice>,
+        centering: Option<CenteringChoice>,
+        path: &str,
+    ) -> Result<DesignOptions, PipelineError> {
+        let mut opts = base.clone();
+        if let Some(s) = solver {
+            opts.solver = solver_of(s);
+        }
+        if let Some(c) = centering {
+            opts.centering = centering_of(c)
+                .map_err(|m| err(&self.loaded, &format!("{path}.centering"), m.to_string()))?;
+        }
+        Ok(opts)
+    }
+
     /// The Corollary 1 / LQE / pole-placement observer called `name`.
     pub fn design_observer(
         &self,
@@ -124,14 +143,7 @@ impl Setup {
         let cfg = &self.loaded.config;
         let o = named(&self.loaded, &cfg.observer, name, "observer", "observer")?;
         let path = format!("observer.{name}");
-        let mut opts = base.clone();
-        if let Some(s) = o.solver {
-            opts.solver = solver_of(s);
-        }
-        if let Some(c) = o.centering {
-            opts.centering = centering_of(c)
-                .map_err(|m| err(&self.loaded, &format!("{path}.centering"), m.to_string()))?;
-        }
+        let opts = self.options(base, o.solver, o.centering, &path)?;
         let t0 = Instant::now();
         let gain = match o.method {
             ObserverMethod::Lmi => {
@@ -323,14 +335,7 @@ impl Setup {
             &format!("designs.{design_name}.feedback"),
             "feedback",
         )?;
-        let mut opts = base.clone();
-        if let Some(s) = f.solver {
-            opts.solver = solver_of(s);
-        }
-        if let Some(c) = f.centering {
-            opts.centering = centering_of(c)
-                .map_err(|m| err(&self.loaded, &format!("{fpath}.centering"), m.to_string()))?;
-        }
+        let opts = self.options(base, f.solver, f.centering, &fpath)?;
         let params = self.corollary2_params(f, &fpath)?;
         let t0 = Instant::now();
         let (design, relax) = self.solve_feedback(f, &fpath, observer, &params, &opts)?;
