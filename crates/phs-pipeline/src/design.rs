@@ -21,7 +21,7 @@ use crate::config::{
 use crate::error::{invalid, PipelineError};
 use crate::matexpr::{MatContext, MatExpr};
 use crate::model::DesignModel;
-use crate::pipeline::{err, keys, Setup};
+use crate::pipeline::{err, named, Setup};
 
 /// Back-off factor of the `relax` mode: the design uses `min(0.9·t*, 1)·Δ₁`.
 pub const RELAX_BACKOFF: f64 = 0.9;
@@ -115,6 +115,25 @@ impl Setup {
         )
     }
 
+    /// `base` with the `solver` and `centering` of the table at `path`, where it gives them.
+    fn options(
+        &self,
+        base: &DesignOptions,
+        solver: Option<SolverChoice>,
+        centering: Option<CenteringChoice>,
+        path: &str,
+    ) -> Result<DesignOptions, PipelineError> {
+        let mut opts = base.clone();
+        if let Some(s) = solver {
+            opts.solver = solver_of(s);
+        }
+        if let Some(c) = centering {
+            opts.centering = centering_of(c)
+                .map_err(|m| err(&self.loaded, &format!("{path}.centering"), m.to_string()))?;
+        }
+        Ok(opts)
+    }
+
     /// The Corollary 1 / LQE / pole-placement observer called `name`.
     pub fn design_observer(
         &self,
@@ -122,22 +141,9 @@ impl Setup {
         base: &DesignOptions,
     ) -> Result<ObserverOutcome, PipelineError> {
         let cfg = &self.loaded.config;
-        let o = cfg.observer.get(name).ok_or_else(|| {
-            err(
-                &self.loaded,
-                "observer",
-                format!("no observer `{name}`; defined: {}", keys(&cfg.observer)),
-            )
-        })?;
+        let o = named(&self.loaded, &cfg.observer, name, "observer", "observer")?;
         let path = format!("observer.{name}");
-        let mut opts = base.clone();
-        if let Some(s) = o.solver {
-            opts.solver = solver_of(s);
-        }
-        if let Some(c) = o.centering {
-            opts.centering = centering_of(c)
-                .map_err(|m| err(&self.loaded, &format!("{path}.centering"), m.to_string()))?;
-        }
+        let opts = self.options(base, o.solver, o.centering, &path)?;
         let t0 = Instant::now();
         let gain = match o.method {
             ObserverMethod::Lmi => {
@@ -165,16 +171,7 @@ impl Setup {
         path: &str,
     ) -> Result<Corollary1Params, PipelineError> {
         let (n, m) = (self.design.phs.n(), self.design.phs.m());
-        self.forbid(
-            o,
-            path,
-            &[
-                ("Qbar", o.qbar.is_some()),
-                ("Rbar", o.rbar.is_some()),
-                ("Nbar", o.nbar.is_some()),
-                ("poles", o.poles.is_some()),
-            ],
-        )?;
+        self.forbid(o, path)?;
         let eval = |field: &str, v: &Option<MatExpr>, dim, state, def| {
             let e = self.required(o, path, field, v)?;
             self.param(&format!("{path}.{field}"), &e, dim, state, Some(def))
@@ -241,19 +238,7 @@ impl Setup {
     /// The parameters of the LQE observer (`method = "lqe"`) at `path`, evaluated and checked.
     fn lqe_params(&self, o: &ObserverConfig, path: &str) -> Result<LqeParams, PipelineError> {
         let (n, m) = (self.design.phs.n(), self.design.phs.m());
-        self.forbid(
-            o,
-            path,
-            &[
-                ("Lambda1", o.lambda1.is_some()),
-                ("Lambda2", o.lambda2.is_some()),
-                ("Xi1", o.xi1.is_some()),
-                ("Xi2", o.xi2.is_some()),
-                ("gamma", o.gamma.is_some()),
-                ("B_perp", o.b_perp.is_some()),
-                ("poles", o.poles.is_some()),
-            ],
-        )?;
+        self.forbid(o, path)?;
         let qbar = self.required(o, path, "Qbar", &o.qbar)?;
         let q_bar = self.param(&format!("{path}.Qbar"), &qbar, n, true, Some(Def::Psd))?;
         let rbar = self.required(o, path, "Rbar", &o.rbar)?;
@@ -291,15 +276,14 @@ impl Setup {
         })
     }
 
-    /// An error at the first of `fields` that is given although the method does not use it.
-    fn forbid(
-        &self,
-        o: &ObserverConfig,
-        path: &str,
-        fields: &[(&str, bool)],
-    ) -> Result<(), PipelineError> {
-        match fields.iter().find(|(_, present)| *present) {
-            Some((f, _)) => Err(err(
+    /// An error at the first field of [`method_fields`] that is given although the observer's
+    /// method does not use it.
+    fn forbid(&self, o: &ObserverConfig, path: &str) -> Result<(), PipelineError> {
+        let unused = method_fields(o)
+            .into_iter()
+            .find(|(_, given, users)| *given && !users.contains(&o.method));
+        match unused {
+            Some((f, ..)) => Err(err(
                 &self.loaded,
                 &format!("{path}.{f}"),
                 format!("not used by method = \"{}\"", method_name(o.method)),
@@ -315,27 +299,7 @@ impl Setup {
         path: &str,
         opts: &DesignOptions,
     ) -> Result<ObserverGain, PipelineError> {
-        for (f, present) in [
-            ("Lambda1", o.lambda1.is_some()),
-            ("Lambda2", o.lambda2.is_some()),
-            ("Xi1", o.xi1.is_some()),
-            ("Xi2", o.xi2.is_some()),
-            ("gamma", o.gamma.is_some()),
-            ("B_perp", o.b_perp.is_some()),
-            ("Qbar", o.qbar.is_some()),
-            ("Rbar", o.rbar.is_some()),
-            ("Nbar", o.nbar.is_some()),
-            ("centering", o.centering.is_some()),
-            ("solver", o.solver.is_some()),
-        ] {
-            if present {
-                return Err(err(
-                    &self.loaded,
-                    &format!("{path}.{f}"),
-                    "not used by method = \"place\"",
-                ));
-            }
-        }
+        self.forbid(o, path)?;
         let poles: Vec<(f64, f64)> = o
             .poles
             .as_ref()
@@ -362,33 +326,16 @@ impl Setup {
         base: &DesignOptions,
     ) -> Result<DesignOutcome, PipelineError> {
         let cfg = &self.loaded.config;
-        let d = cfg.designs.get(design_name).ok_or_else(|| {
-            err(
-                &self.loaded,
-                "designs",
-                format!("no design `{design_name}`; defined: {}", keys(&cfg.designs)),
-            )
-        })?;
+        let d = named(&self.loaded, &cfg.designs, design_name, "designs", "design")?;
         let fpath = format!("feedback.{}", d.feedback);
-        let f = cfg.feedback.get(&d.feedback).ok_or_else(|| {
-            err(
-                &self.loaded,
-                &format!("designs.{design_name}.feedback"),
-                format!(
-                    "no feedback `{}`; defined: {}",
-                    d.feedback,
-                    keys(&cfg.feedback)
-                ),
-            )
-        })?;
-        let mut opts = base.clone();
-        if let Some(s) = f.solver {
-            opts.solver = solver_of(s);
-        }
-        if let Some(c) = f.centering {
-            opts.centering = centering_of(c)
-                .map_err(|m| err(&self.loaded, &format!("{fpath}.centering"), m.to_string()))?;
-        }
+        let f = named(
+            &self.loaded,
+            &cfg.feedback,
+            &d.feedback,
+            &format!("designs.{design_name}.feedback"),
+            "feedback",
+        )?;
+        let opts = self.options(base, f.solver, f.centering, &fpath)?;
         let params = self.corollary2_params(f, &fpath)?;
         let t0 = Instant::now();
         let (design, relax) = self.solve_feedback(f, &fpath, observer, &params, &opts)?;
@@ -511,24 +458,14 @@ impl Setup {
             .par_iter()
             .map(|name| {
                 let r = (|| {
-                    let d = cfg.designs.get(name).ok_or_else(|| {
-                        err(
-                            &self.loaded,
-                            "designs",
-                            format!("no design `{name}`; defined: {}", keys(&cfg.designs)),
-                        )
-                    })?;
-                    let obs = observers.get(&d.observer).ok_or_else(|| {
-                        err(
-                            &self.loaded,
-                            &format!("designs.{name}.observer"),
-                            format!(
-                                "no observer `{}`; defined: {}",
-                                d.observer,
-                                keys(&cfg.observer)
-                            ),
-                        )
-                    })?;
+                    let d = named(&self.loaded, &cfg.designs, name, "designs", "design")?;
+                    let obs = named(
+                        &self.loaded,
+                        observers,
+                        &d.observer,
+                        &format!("designs.{name}.observer"),
+                        "observer",
+                    )?;
                     let obs = obs.as_ref().map_err(|e| PipelineError::Upstream {
                         stage: "observer",
                         name: d.observer.clone(),
@@ -547,6 +484,26 @@ fn solver_of(s: SolverChoice) -> Solver {
         SolverChoice::Clarabel => Solver::Clarabel,
         SolverChoice::Structured => Solver::Structured,
     }
+}
+
+/// The method-specific fields of an observer table in the order they are checked: the name,
+/// whether it is given, the methods that use it.
+fn method_fields(o: &ObserverConfig) -> [(&'static str, bool, &'static [ObserverMethod]); 12] {
+    use ObserverMethod::{Lmi, Lqe, Place};
+    [
+        ("Lambda1", o.lambda1.is_some(), &[Lmi]),
+        ("Lambda2", o.lambda2.is_some(), &[Lmi]),
+        ("Xi1", o.xi1.is_some(), &[Lmi]),
+        ("Xi2", o.xi2.is_some(), &[Lmi]),
+        ("gamma", o.gamma.is_some(), &[Lmi]),
+        ("B_perp", o.b_perp.is_some(), &[Lmi]),
+        ("Qbar", o.qbar.is_some(), &[Lqe]),
+        ("Rbar", o.rbar.is_some(), &[Lqe]),
+        ("Nbar", o.nbar.is_some(), &[Lqe]),
+        ("centering", o.centering.is_some(), &[Lmi, Lqe]),
+        ("solver", o.solver.is_some(), &[Lmi, Lqe]),
+        ("poles", o.poles.is_some(), &[Place]),
+    ]
 }
 
 fn method_name(m: ObserverMethod) -> &'static str {
