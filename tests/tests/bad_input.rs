@@ -8,7 +8,7 @@ use phs_integration_tests::{default_config, line_of, small};
 use phs_lmi::design::DesignOptions;
 use phs_pipeline::config::{parse_config, with_param};
 use phs_pipeline::design_file::read_designs;
-use phs_pipeline::pipeline::{designs_to_json, Setup};
+use phs_pipeline::pipeline::{DesignsFile, Setup};
 use phs_pipeline::runner::sweep_point;
 use phs_pipeline::validate::warnings;
 
@@ -58,7 +58,7 @@ fn small_design_json() -> (Setup, serde_json::Value) {
     let observers = BTreeMap::from([("lqe".to_string(), setup.design_observer("lqe", &opts))]);
     let designs = setup.design_some(&observers, &["lqe_cons".to_string()], &opts);
     let set = phs_pipeline::pipeline::DesignSet { observers, designs };
-    let v = designs_to_json(&set);
+    let v = serde_json::to_value(DesignsFile::of(&set)).unwrap();
     assert!(v["designs"]["lqe_cons"].is_object(), "{v}");
     (setup, v)
 }

@@ -236,7 +236,7 @@ fn sweeping_a_parameter_changes_the_design() {
 fn a_saved_design_simulates_exactly_like_a_fresh_one() {
     let setup = Setup::new(small()).unwrap();
     let set = setup.design_all(&DesignOptions::default());
-    let text = serde_json::to_string(&phs_pipeline::pipeline::designs_to_json(&set)).unwrap();
+    let text = serde_json::to_string(&phs_pipeline::pipeline::DesignsFile::of(&set)).unwrap();
     let saved = phs_pipeline::pipeline::designs_from_json(&text, "designs.json").unwrap();
     let plant = setup.plant(None).unwrap();
     for sc in ["ft", "obsf_lmi", "obsf_cons"] {

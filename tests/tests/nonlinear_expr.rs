@@ -38,7 +38,7 @@ fn assert_same_designs(a: &DesignSet, b: &DesignSet, rtol: f64, skip: &[&str]) {
                     let tol = if what == "Rc" { 10.0 * rtol } else { rtol };
                     assert!(r < tol, "{name}: {what} differs by {r:e} (relative)");
                 }
-                if let (Some(x), Some(y)) = (da.relax, db.relax) {
+                if let (Some(x), Some(y)) = (da.params.relax, db.params.relax) {
                     assert!((x.t_used / y.t_used - 1.0).abs() < rtol, "{name}: relax t");
                 }
             }

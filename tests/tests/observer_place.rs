@@ -8,7 +8,7 @@ use phs_integration_tests::{
 };
 use phs_lmi::design::DesignOptions;
 use phs_pipeline::config::parse_config;
-use phs_pipeline::pipeline::{designs_to_json, Setup};
+use phs_pipeline::pipeline::{DesignsFile, Setup};
 use phs_pipeline::PipelineError;
 
 const PLACE: &str = r#"
@@ -43,7 +43,7 @@ fn place_observer_from_a_config_records_its_poles() {
     let s = setup_with(PLACE).unwrap();
     let set = s.design_all(&DesignOptions::default());
     let d = set.designs["place_lmi"].as_ref().unwrap();
-    let js = designs_to_json(&set);
+    let js = serde_json::to_value(DesignsFile::of(&set)).unwrap();
     let rec = &js["designs"]["place_lmi"];
     assert_eq!(rec["observer_structure"]["kind"], "pole placement");
     let ach: Vec<[f64; 2]> =

@@ -33,7 +33,7 @@ fn sweep_resumes_and_is_deterministic() {
             .map(|r| {
                 (
                     r.value,
-                    r.result.as_ref().map(|v| v["metrics"].clone()),
+                    r.result.as_ref().map(|v| v.metrics.clone()),
                     r.error.is_some(),
                 )
             })

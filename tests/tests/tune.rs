@@ -9,6 +9,7 @@ use phs_integration_tests::{small, tmpdir};
 use phs_lmi::design::DesignOptions;
 use phs_pipeline::config::{parse_config, LoadedConfig};
 use phs_pipeline::pipeline::{ObserverOutcome, Setup};
+use phs_pipeline::runner::PointResult;
 use phs_pipeline::tune::{
     config_fingerprint, evaluate_point, search, Measured, Standing, TuneError, TuneOutcome,
     TuneSpec,
@@ -123,8 +124,7 @@ fn finds_the_optimal_damping_of_an_oscillator() {
             );
         }
     }
-    let m: Measured =
-        serde_json::from_value(best.record.result.as_ref().unwrap()["tune"].clone()).unwrap();
+    let m: &Measured = best.record.result.as_ref().unwrap().tune.as_ref().unwrap();
     assert!((m.ise - 0.5).abs() < 1e-3, "{m:?}");
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -140,13 +140,13 @@ fn jobs_do_not_change_the_search_and_a_killed_tune_resumes() {
     let obs = BTreeMap::new();
     let one = run(&setup, &obs, &spec, 1, &dir.join("one.jsonl"), &calls).unwrap();
     let two = run(&setup, &obs, &spec, 2, &dir.join("two.jsonl"), &calls).unwrap();
-    let key = |o: &TuneOutcome| -> Vec<(Vec<f64>, Standing, Option<serde_json::Value>)> {
+    let key = |o: &TuneOutcome| -> Vec<(Vec<f64>, Standing, Option<PointResult>)> {
         o.evaluations
             .iter()
             .map(|e| {
                 let mut r = e.record.result.clone();
                 if let Some(r) = r.as_mut() {
-                    r["sim_seconds"] = serde_json::Value::Null;
+                    r.sim_seconds = 0.0;
                 }
                 (e.point.clone(), e.standing.clone(), r)
             })

@@ -33,7 +33,8 @@ pub(crate) fn cmd_design(config: &Path, out: &Path) -> Result<ExitCode, CliError
                 "{k}: certified (solver {:?}, {:.2} s){}",
                 d.record.solver.status,
                 d.record.solver.seconds,
-                d.relax
+                d.params
+                    .relax
                     .map(|r| format!(", relax t = {:.4}", r.t_used))
                     .unwrap_or_default()
             ),

@@ -397,8 +397,8 @@ pub(crate) fn load(path: &Path) -> Result<Setup, CliError> {
     Ok(Setup::new(l)?)
 }
 
-pub(crate) fn designs_json(set: &DesignSet) -> serde_json::Value {
-    phs_pipeline::pipeline::designs_to_json(set)
+pub(crate) fn designs_json(set: &DesignSet) -> phs_pipeline::pipeline::DesignsFile {
+    phs_pipeline::pipeline::DesignsFile::of(set)
 }
 
 pub(crate) fn progress(total: u64, msg: &str) -> ProgressBar {

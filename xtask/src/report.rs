@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use phs_pipeline::config::FigureKind;
 use phs_pipeline::pipeline::{design_metrics, DesignSet, Setup, SimOutcome};
+use phs_pipeline::regress::MetricValue;
 use phs_pipeline::sweep::SweepRecord;
 
 use crate::error::CliError;
@@ -159,14 +160,14 @@ fn family<'a>(
         .iter()
         .filter_map(|r| {
             let v = r.result.as_ref()?;
-            let t = v["t"].as_array()?;
-            let s = v["s"].as_array()?;
             Some(Curve {
                 label: point_label(r),
-                points: t
+                points: v
+                    .t
                     .iter()
-                    .zip(s)
-                    .filter_map(|(a, b)| Some((a.as_f64()? * ts, b.as_f64()?)))
+                    .zip(&v.s)
+                    .filter(|(a, b)| a.is_finite() && b.is_finite())
+                    .map(|(a, b)| (a * ts, *b))
                     .collect(),
                 markers: false,
             })
@@ -215,7 +216,7 @@ fn settling_fig<'a>(
     // Against the first parameter; one curve per combination of the others (in index order).
     let mut groups: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
     for r in recs {
-        let Some(t) = r.result.as_ref().and_then(|v| v["settling_time"].as_f64()) else {
+        let Some(t) = r.result.as_ref().and_then(|v| v.settling_time) else {
             continue;
         };
         let rest = rest_label(r);
@@ -366,7 +367,8 @@ fn designs_section(s: &mut String, r: &ConfigReport) {
                     cell(cl),
                     cell(m.get("margin.min_relative_bound").copied()),
                     cell(m.get("norm_K").copied()),
-                    d.relax
+                    d.params
+                        .relax
                         .map(|x| format!("{:.4} (SDP estimate {:.4})", x.t_used, x.t_max))
                         .unwrap_or_else(|| "—".into()),
                     d.record.solver.status,
@@ -450,9 +452,9 @@ fn sweeps_section(s: &mut String, r: &ConfigReport) {
         for rec in recs {
             match (&rec.result, &rec.error) {
                 (Some(v), _) => {
-                    let st = v["settling_time"].as_f64();
-                    let ov = v["metrics"]["overshoot"].as_f64();
-                    let t = v["relax"]["t_used"].as_f64();
+                    let st = v.settling_time;
+                    let ov = v.metrics.get("overshoot").and_then(MetricValue::as_f64);
+                    let t = v.relax.map(|r| r.t_used);
                     let _ = writeln!(
                         s,
                         "| {} | {} | {} | {} |",
@@ -558,7 +560,7 @@ pub(crate) fn summary_table(reports: &[ConfigReport]) -> String {
         }
         for (name, d) in &r.set.designs {
             if let Ok(d) = d {
-                if let Some(x) = d.relax {
+                if let Some(x) = d.params.relax {
                     let _ = writeln!(
                         s,
                         "{:<12} {:<22} relax: Δ₁ scaled by the largest certified t = {:.4} (relax-SDP estimate t* = {:.4})",

@@ -206,10 +206,7 @@ fn write_refusal(out: &Path, l: &LoadedConfig, r: &Refusal) -> Result<(), Pipeli
         direction: &r.direction,
         x_star: &r.x,
     };
-    let path = dir.join("refusal.json");
-    let value =
-        serde_json::to_value(&record).map_err(|e| PipelineError::io("serialize", &path, e))?;
-    write_json(&path, &value)
+    write_json(&dir.join("refusal.json"), &record)
 }
 
 /// The summary's section on refused configs.
@@ -252,7 +249,7 @@ fn sweep_comparison(
         }
         let best = sweeps.get(name).and_then(|recs| {
             recs.iter()
-                .filter_map(|r| Some((r.result.as_ref()?["settling_time"].as_f64()?, r.value)))
+                .filter_map(|r| Some((r.result.as_ref()?.settling_time?, r.value)))
                 .min_by(|a, b| a.0.total_cmp(&b.0))
         });
         if let Some((t, v)) = best {
@@ -268,6 +265,7 @@ fn sweep_comparison(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use phs_pipeline::runner::PointResult;
     use phs_pipeline::sweep::SweepRecord;
 
     #[test]
@@ -291,7 +289,10 @@ mod tests {
             index,
             param: sw.param.clone().unwrap(),
             value,
-            result: Some(serde_json::json!({ "settling_time": t })),
+            result: Some(PointResult {
+                settling_time: t,
+                ..Default::default()
+            }),
             ..Default::default()
         };
         let recs = vec![

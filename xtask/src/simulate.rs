@@ -5,7 +5,10 @@ use std::process::ExitCode;
 
 use phs_pipeline::io::{write_atomic, write_json};
 use phs_pipeline::pipeline::{DesignSet, Setup, SimOutcome};
+use phs_pipeline::regress::MetricSet;
 use phs_pipeline::runner::{design_for, sim_metrics};
+use phs_sim::metrics::Metrics;
+use serde::Serialize;
 
 use crate::error::CliError;
 use crate::{design_options, load, report};
@@ -26,15 +29,29 @@ pub(crate) fn write_scenario(dir: &Path, name: &str, sim: &SimOutcome) -> Result
         &dir.join(format!("{name}.csv")),
         sim.trajectory.to_csv().as_bytes(),
     )?;
-    let v = serde_json::json!({
-        "scenario": name,
-        "metrics": sim.metrics,
-        "summary": sim_metrics(sim),
-        "horizon": sim.horizon,
-        "dt": sim.dt,
-        "sim_seconds": sim.seconds,
-    });
-    Ok(write_json(&dir.join(format!("{name}.metrics.json")), &v)?)
+    let file = ScenarioMetrics {
+        scenario: name,
+        metrics: &sim.metrics,
+        summary: sim_metrics(sim),
+        horizon: sim.horizon,
+        dt: sim.dt,
+        sim_seconds: sim.seconds,
+    };
+    Ok(write_json(
+        &dir.join(format!("{name}.metrics.json")),
+        &file,
+    )?)
+}
+
+/// The `NAME.metrics.json` file of a simulated scenario.
+#[derive(Serialize)]
+struct ScenarioMetrics<'a> {
+    scenario: &'a str,
+    metrics: &'a Metrics,
+    summary: MetricSet,
+    horizon: f64,
+    dt: f64,
+    sim_seconds: f64,
 }
 
 pub(crate) fn cmd_simulate(

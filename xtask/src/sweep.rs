@@ -14,6 +14,7 @@ use phs_lmi::design::DesignOptions;
 use phs_pipeline::grid::{config_hash, describe_point, SweepRequest};
 use phs_pipeline::io::{write_atomic, write_json};
 use phs_pipeline::pipeline::{ObserverOutcome, Setup};
+use phs_pipeline::regress::MetricValue;
 use phs_pipeline::runner::sweep_point_at;
 use phs_pipeline::shard::{merge_dir, Shard, ShardManifest};
 use phs_pipeline::sweep::{parse_values, run_plan, SweepPlan, SweepRecord};
@@ -81,18 +82,17 @@ pub(crate) fn write_sweep_csv(path: &Path, records: &[SweepRecord]) -> Result<()
         params.join(",")
     );
     for r in records {
-        let m = r.result.as_ref().map(|v| &v["metrics"]);
+        let m = r.result.as_ref().map(|v| &v.metrics);
         let num = |k: &str| {
             m.and_then(|m| m.get(k))
-                .and_then(|v| v.as_f64())
+                .and_then(MetricValue::as_f64)
                 .map(|v| format!("{v:.9e}"))
                 .unwrap_or_default()
         };
-        let settled = m
-            .and_then(|m| m.get("settled"))
-            .and_then(|v| v.as_bool())
-            .map(|b| b.to_string())
-            .unwrap_or_default();
+        let settled = match m.and_then(|m| m.get("settled")) {
+            Some(MetricValue::Flag(b)) => b.to_string(),
+            _ => String::new(),
+        };
         let e = r
             .error
             .clone()
@@ -184,10 +184,7 @@ pub(crate) fn cmd_sweep(
         Some(s) => {
             plan.indices = s.indices(sw.space.len());
             plan.exclusive = true;
-            write_json(
-                &out.join(manifest.file_name()),
-                &serde_json::to_value(&manifest).map_err(|e| usage(e.to_string()))?,
-            )?;
+            write_json(&out.join(manifest.file_name()), &manifest)?;
             out.join(manifest.jsonl_name())
         }
         None => out.join(format!("{}.jsonl", manifest.stem())),
@@ -285,7 +282,7 @@ fn summary_markdown(m: &ShardManifest, records: &[SweepRecord]) -> String {
     for r in records {
         let res = r.result.as_ref();
         let st = res
-            .and_then(|v| v["settling_time"].as_f64())
+            .and_then(|v| v.settling_time)
             .map(|t| format!("{t:.6}"))
             .unwrap_or_else(|| {
                 if r.ok() {
@@ -295,7 +292,8 @@ fn summary_markdown(m: &ShardManifest, records: &[SweepRecord]) -> String {
                 }
             });
         let ov = res
-            .and_then(|v| v["metrics"]["overshoot"].as_f64())
+            .and_then(|v| v.metrics.get("overshoot"))
+            .and_then(MetricValue::as_f64)
             .map(|o| format!("{:.2} %", 100.0 * o))
             .unwrap_or_else(|| "—".into());
         let coords: Vec<String> = m.space.points[r.index]
@@ -353,7 +351,7 @@ fn print_records(records: &[SweepRecord], t0: Instant, jobs: usize, jsonl: &Path
         } else {
             format!("{} = {:e}", r.param, r.value)
         };
-        let st = r.result.as_ref().and_then(|v| v["settling_time"].as_f64());
+        let st = r.result.as_ref().and_then(|v| v.settling_time);
         match (&r.error, st) {
             (Some(e), _) => eprintln!("  {id}: FAILED: {e}"),
             (None, Some(t)) => println!("  {id}: settling time {t:.4} s"),

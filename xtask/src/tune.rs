@@ -11,7 +11,7 @@ use std::time::Instant;
 use phs_lmi::design::DesignOptions;
 use phs_pipeline::config::{TuneConfig, TuneObjective, TuneParamConfig, TuneScale};
 use phs_pipeline::io::{write_atomic, write_json};
-use phs_pipeline::pipeline::{designs_to_json, ObserverOutcome, Setup};
+use phs_pipeline::pipeline::{DesignsFile, ObserverOutcome, Setup};
 use phs_pipeline::tune::{
     apply_params, config_fingerprint, design_at, evaluate_point, search, Evaluation, Measured,
     Standing, TuneOutcome, TuneProgress, TuneSpec,
@@ -22,6 +22,8 @@ use crate::error::{usage, CliError};
 use crate::load;
 use crate::plot::{write_scatter, Group, Scatter, Shape};
 use phs_pipeline::PipelineError;
+use serde::de::IntoDeserializer;
+use serde::Deserialize;
 
 // The command-line form of a tune (each given flag overrides the `[tune.NAME]` table); a
 // comment, not a doc comment, which clap would take for the `tune` command's description.
@@ -199,7 +201,7 @@ fn flag_params(paths: &[String], ranges: &[String]) -> Result<Vec<TuneParamConfi
 }
 
 fn parse_objective(s: &str) -> Result<TuneObjective, CliError> {
-    serde_json::from_value(serde_json::Value::String(s.to_string())).map_err(|_| {
+    TuneObjective::deserialize(s.into_deserializer()).map_err(|_: serde::de::value::Error| {
         usage(format!(
             "--objective `{s}`: expected one of settling_time, overshoot, iae, ise"
         ))
@@ -256,7 +258,7 @@ pub(crate) fn tune_into(
     let mut files = vec![jsonl.clone()];
     if design_name.is_some() {
         let p = dir.join(format!("tune_{name}_design.json"));
-        write_json(&p, &designs_to_json(&set))?;
+        write_json(&p, &DesignsFile::of(&set))?;
         files.push(p);
     }
     let csv = dir.join(format!("tune_{name}.csv"));
@@ -364,8 +366,8 @@ fn first_line(s: &str, n: usize) -> String {
     }
 }
 
-fn measured(e: &Evaluation) -> Option<Measured> {
-    serde_json::from_value(e.record.result.as_ref()?.get("tune")?.clone()).ok()
+fn measured(e: &Evaluation) -> Option<&Measured> {
+    e.record.result.as_ref()?.tune.as_ref()
 }
 
 fn evaluations_csv(spec: &TuneSpec, o: &TuneOutcome) -> String {
@@ -390,15 +392,14 @@ fn evaluations_csv(spec: &TuneSpec, o: &TuneOutcome) -> String {
             s,
             ",{kind},{},{},{},{},{},{},{},{},{:.3},\"{}\"",
             f(e.standing.objective()),
-            m.as_ref()
-                .map(|m| m.settling_time.is_some().to_string())
+            m.map(|m| m.settling_time.is_some().to_string())
                 .unwrap_or_default(),
-            f(m.as_ref().and_then(|m| m.settling_time)),
-            f(m.as_ref().map(|m| m.overshoot)),
-            f(m.as_ref().map(|m| m.final_deviation_rel)),
-            f(m.as_ref().map(|m| m.iae)),
-            f(m.as_ref().map(|m| m.ise)),
-            f(m.as_ref().and_then(|m| m.closed_loop_margin)),
+            f(m.and_then(|m| m.settling_time)),
+            f(m.map(|m| m.overshoot)),
+            f(m.map(|m| m.final_deviation_rel)),
+            f(m.map(|m| m.iae)),
+            f(m.map(|m| m.ise)),
+            f(m.and_then(|m| m.closed_loop_margin)),
             e.record.seconds,
             reason.replace(['"', '\n'], "'")
         );

@@ -54,7 +54,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         cert.matching_residual
     );
     println!("K = {:?}", fb.k);
-    let record = DesignRecord::new(&plant, dc.as_ref(), &obs, &fb, serde_json::json!({}));
+    let record = DesignRecord::new(&plant, dc.as_ref(), &obs, &fb);
     println!(
         "design record: {} SDP stage(s), {} interior-point iterations, certificate pass = {}",
         record.solver.stages.len(),

@@ -71,8 +71,6 @@ pub struct DesignRecord {
     /// `B_c = L`.
     #[serde(rename = "Bc", with = "phs_core::serde_mat")]
     pub bc: Mat<f64>,
-    /// Design parameters as given (free-form JSON).
-    pub params: serde_json::Value,
     /// Certificates.
     pub certificate: RecordCertificate,
     /// Solver summary.
@@ -97,7 +95,6 @@ impl DesignRecord {
         dc: MatRef<'_, f64>,
         observer: &crate::observer::ObserverGain,
         feedback: &crate::feedback::FeedbackDesign,
-        params: serde_json::Value,
     ) -> Self {
         let ctl = &feedback.controller;
         let mut stages = Vec::new();
@@ -121,7 +118,6 @@ impl DesignRecord {
             rc: ctl.rc().to_owned(),
             qc: ctl.qc().to_owned(),
             bc: ctl.bc().to_owned(),
-            params,
             certificate: RecordCertificate {
                 observer: observer.certificate.clone(),
                 feedback: feedback.certificate.clone(),

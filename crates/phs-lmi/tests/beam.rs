@@ -56,13 +56,7 @@ fn beam_table_i_and_table_ii_lmi_designs_are_certified() {
         fb.k.norm_l2(),
         fb.certificate.hurwitz[2].margin
     );
-    let rec = DesignRecord::new(
-        &plant,
-        dc.as_ref(),
-        &obs,
-        &fb,
-        serde_json::json!({"table": "I/II LMI"}),
-    );
+    let rec = DesignRecord::new(&plant, dc.as_ref(), &obs, &fb);
     assert_eq!(rec.certificate.observer, obs.certificate);
     assert_eq!(rec.certificate.feedback, fb.certificate);
     assert_eq!(rec.k, fb.k);

@@ -65,13 +65,7 @@ fn corollary1_observer_and_corollary2_feedback() {
     assert!(res.norm_l2() < 1e-8 * a_d.norm_l2());
 
     // JSON record round trip.
-    let rec = phs_lmi::design::DesignRecord::new(
-        &plant,
-        dc.as_ref(),
-        &obs,
-        &fb,
-        serde_json::json!({"Dc": 0.5}),
-    );
+    let rec = phs_lmi::design::DesignRecord::new(&plant, dc.as_ref(), &obs, &fb);
     let js = serde_json::to_value(&rec).unwrap();
     for key in [
         "A",
@@ -84,7 +78,6 @@ fn corollary1_observer_and_corollary2_feedback() {
         "Rc",
         "Qc",
         "Bc",
-        "params",
         "certificate",
         "solver",
     ] {

@@ -49,7 +49,7 @@ fn record_json(obs: &ObserverGain) -> Value {
         &DesignOptions::default(),
     )
     .unwrap();
-    let rec = DesignRecord::new(&plant, dc.as_ref(), obs, &fb, serde_json::json!({}));
+    let rec = DesignRecord::new(&plant, dc.as_ref(), obs, &fb);
     let text = serde_json::to_string(&rec).unwrap();
     // The structure reads back exactly (as `xtask simulate --designs FILE` reads records).
     let back: DesignRecord = serde_json::from_str(&text).unwrap();

@@ -37,15 +37,33 @@ pub struct RelaxInfo {
     pub original_feasible: bool,
 }
 
+/// The config entries a design was made from and its relax details (`params` of a design
+/// file record).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DesignParams {
+    /// Name of the `[observer.NAME]` table.
+    pub observer: String,
+    /// Name of the `[feedback.NAME]` table.
+    pub feedback: String,
+    /// The observer table as configured.
+    pub observer_params: ObserverConfig,
+    /// The feedback table as configured.
+    pub feedback_params: FeedbackConfig,
+    /// Relax details, if `relax = true`.
+    pub relax: Option<RelaxInfo>,
+    /// The design's `note`.
+    pub note: String,
+}
+
 /// A certified OBSF design.
 #[derive(Debug, Clone)]
 pub struct DesignOutcome {
     /// The serializable record.
     pub record: DesignRecord,
+    /// What the design was made from.
+    pub params: DesignParams,
     /// The controller.
     pub controller: PhController,
-    /// Relax details, if `relax = true`.
-    pub relax: Option<RelaxInfo>,
     /// Wall time of the feedback stage \[s\].
     pub seconds: f64,
 }
@@ -393,25 +411,19 @@ impl Setup {
         let t0 = Instant::now();
         let (design, relax) = self.solve_feedback(f, &fpath, observer, &params, &opts)?;
         let seconds = t0.elapsed().as_secs_f64();
-        let params_json = serde_json::json!({
-            "observer": d.observer,
-            "feedback": d.feedback,
-            "observer_params": serde_json::to_value(&cfg.observer[&d.observer]).unwrap_or_default(),
-            "feedback_params": serde_json::to_value(f).unwrap_or_default(),
-            "relax": relax,
-            "note": d.note,
-        });
-        let record = DesignRecord::new(
-            &self.design.phs,
-            self.dc.as_ref(),
-            &observer.gain,
-            &design,
-            params_json,
-        );
+        let params = DesignParams {
+            observer: d.observer.clone(),
+            feedback: d.feedback.clone(),
+            observer_params: cfg.observer[&d.observer].clone(),
+            feedback_params: f.clone(),
+            relax,
+            note: d.note.clone(),
+        };
+        let record = DesignRecord::new(&self.design.phs, self.dc.as_ref(), &observer.gain, &design);
         Ok(DesignOutcome {
             record,
+            params,
             controller: design.controller,
-            relax,
             seconds,
         })
     }

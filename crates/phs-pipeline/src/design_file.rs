@@ -10,11 +10,13 @@
 //!
 //! Errors name the file, the record, the field and the measured discrepancy.
 
+use std::collections::BTreeMap;
+
 use faer::{Mat, MatRef};
 use phs_lmi::design::DesignRecord;
 
 use crate::error::PipelineError;
-use crate::pipeline::{designs_from_json, DesignSet, Setup};
+use crate::pipeline::{DesignEntry, DesignSet, DesignsFile, Setup};
 
 /// Relative tolerance of the recorded model matrices against the config's (the JSON round trip
 /// of f64 is exact; the slack covers a model rebuilt on another machine).
@@ -76,12 +78,17 @@ pub enum DesignFileError {
 
 /// Parses a design file and checks every record against `setup`'s model.
 pub fn read_designs(setup: &Setup, text: &str, file: &str) -> Result<DesignSet, PipelineError> {
-    check_designs(setup, text, file)?;
-    designs_from_json(text, file)
+    read_checked(setup, text, file)?.into_set(file)
 }
 
 /// The checks of [`read_designs`] alone.
 pub fn check_designs(setup: &Setup, text: &str, file: &str) -> Result<(), DesignFileError> {
+    read_checked(setup, text, file).map(|_| ())
+}
+
+/// The design file in `text`, every record checked against `setup`'s model (its `failed`
+/// section is not read).
+fn read_checked(setup: &Setup, text: &str, file: &str) -> Result<DesignsFile, DesignFileError> {
     let malformed = |reason: String| DesignFileError::Malformed {
         file: file.to_string(),
         reason,
@@ -92,12 +99,17 @@ pub fn check_designs(setup: &Setup, text: &str, file: &str) -> Result<(), Design
         .get("designs")
         .and_then(|d| d.as_object())
         .ok_or_else(|| malformed("no `designs` object (not a `design --out` file)".into()))?;
+    let mut out = DesignsFile {
+        designs: BTreeMap::new(),
+        failed: BTreeMap::new(),
+    };
     for (name, rec) in designs {
-        let rec: DesignRecord = serde_json::from_value(rec.clone())
+        let entry: DesignEntry = serde_json::from_value(rec.clone())
             .map_err(|e| malformed(format!("designs.{name}: {e}")))?;
-        check_record(setup, &rec, name, file)?;
+        check_record(setup, &entry.record, name, file)?;
+        out.designs.insert(name.clone(), entry);
     }
-    Ok(())
+    Ok(out)
 }
 
 fn check_record(

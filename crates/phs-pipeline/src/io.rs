@@ -4,6 +4,8 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use serde::{Serialize, Serializer};
+
 use crate::error::PipelineError;
 
 /// Writes `bytes` to `path` atomically (temporary sibling file, fsync, rename).
@@ -36,12 +38,29 @@ pub fn tmp_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.tmp{}", std::process::id()))
 }
 
-/// Writes a JSON value (pretty) atomically.
-pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), PipelineError> {
-    let mut text =
-        serde_json::to_string_pretty(value).map_err(|e| PipelineError::io("serialize", path, e))?;
+/// Writes `value` as pretty JSON with the keys of every object in sorted order (the form of
+/// every JSON file the pipeline writes), atomically.
+pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<(), PipelineError> {
+    let mut text = sorted_json(value)
+        .and_then(|v| serde_json::to_string_pretty(&v))
+        .map_err(|e| PipelineError::io("serialize", path, e))?;
     text.push('\n');
     write_atomic(path, text.as_bytes())
+}
+
+/// `value` as a JSON value: the keys of every object in sorted order, non-finite numbers `null`.
+pub fn sorted_json<T: Serialize + ?Sized>(
+    value: &T,
+) -> Result<serde_json::Value, serde_json::Error> {
+    serde_json::to_value(value)
+}
+
+/// Serializes a field through [`sorted_json`] (`#[serde(serialize_with = …)]`), so a typed
+/// record is stored exactly as its JSON value.
+pub fn serialize_sorted<T: Serialize, S: Serializer>(value: &T, s: S) -> Result<S::Ok, S::Error> {
+    sorted_json(value)
+        .map_err(serde::ser::Error::custom)?
+        .serialize(s)
 }
 
 /// A CSV table: header and rows of numbers, written atomically.

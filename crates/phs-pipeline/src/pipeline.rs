@@ -14,13 +14,14 @@ use crate::nonlinear_plant::NonlinearPlant;
 
 use crate::design::{eval_param, Def};
 pub use crate::design::{
-    natural_annihilator, DesignOutcome, DesignSet, ObserverOutcome, RelaxInfo, RELAX_BACKOFF,
+    natural_annihilator, DesignOutcome, DesignParams, DesignSet, ObserverOutcome, RelaxInfo,
+    RELAX_BACKOFF,
 };
 use crate::model::build_design_model;
 pub use crate::model::{discretize_model, resolutions, DesignModel};
 pub use crate::records::{
-    controller_from_record, design_metrics, designs_from_json, designs_to_json, matching_residual,
-    slug,
+    controller_from_record, design_metrics, designs_from_json, matching_residual, slug,
+    DesignEntry, DesignsFile,
 };
 pub use crate::simulation::{PlantModel, SimOutcome, TimeSettings};
 

@@ -7,9 +7,9 @@ use phs_core::dense::matmul;
 use phs_core::PhController;
 use phs_lmi::design::DesignRecord;
 use phs_lmi::observer::ObserverGain;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
-use crate::design::{DesignOutcome, DesignSet, ObserverOutcome};
+use crate::design::{DesignOutcome, DesignParams, DesignSet, ObserverOutcome};
 use crate::error::PipelineError;
 use crate::pipeline::Setup;
 
@@ -44,7 +44,7 @@ pub fn design_metrics(d: &DesignOutcome) -> BTreeMap<String, f64> {
         .fold(f64::INFINITY, f64::min);
     m.insert("margin.min_relative_bound".into(), min_rel);
     m.insert("matching_residual".into(), c.feedback.matching_residual);
-    if let Some(r) = d.relax {
+    if let Some(r) = d.params.relax {
         m.insert("relax.t_used".into(), r.t_used);
     }
     let k = &d.record.k;
@@ -79,69 +79,93 @@ pub fn matching_residual(s: &Setup, d: &DesignOutcome) -> f64 {
     (&lhs - &rhs).norm_l2() / ad.norm_l2()
 }
 
-/// The JSON written by `cargo xtask design`: `{"designs": {NAME: record}, "failed": {NAME: msg}}`.
-pub fn designs_to_json(set: &DesignSet) -> serde_json::Value {
-    let mut designs = serde_json::Map::new();
-    let mut failed = serde_json::Map::new();
-    for (k, d) in &set.designs {
-        match d {
-            Ok(d) => {
-                designs.insert(
-                    k.clone(),
-                    serde_json::to_value(&d.record).unwrap_or_default(),
-                );
-            }
-            Err(e) => {
-                failed.insert(k.clone(), serde_json::Value::String(e.to_string()));
-            }
-        }
-    }
-    let mut v = serde_json::json!({ "designs": designs });
-    if !failed.is_empty() {
-        v["failed"] = serde_json::Value::Object(failed);
-    }
-    v
+/// One record of a design file: the design layer's record and what the design was made from
+/// (its fields and `params` side by side in the JSON object).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DesignEntry {
+    /// Both stages, certificates, solver summary.
+    #[serde(flatten)]
+    pub record: DesignRecord,
+    /// The config entries and relax details.
+    pub params: DesignParams,
 }
 
-/// Rebuilds a design set from the JSON of [`designs_to_json`] (each record's controller is
-/// re-validated; the observer gains are taken from the records, keyed by their observer name).
-pub fn designs_from_json(text: &str, file: &str) -> Result<DesignSet, PipelineError> {
-    #[derive(Deserialize)]
-    struct File {
-        designs: BTreeMap<String, DesignRecord>,
+impl DesignEntry {
+    /// The record of a certified design.
+    pub fn of(d: &DesignOutcome) -> Self {
+        DesignEntry {
+            record: d.record.clone(),
+            params: d.params.clone(),
+        }
     }
-    let f: File = serde_json::from_str(text).map_err(|e| PipelineError::file(file, e))?;
-    let mut set = DesignSet::default();
-    for (name, rec) in f.designs {
-        let controller = controller_from_record(&rec)
-            .map_err(|e| PipelineError::file(file, format!("designs.{name}: {e}")))?;
-        if let Some(obs) = rec.params.get("observer").and_then(|v| v.as_str()) {
+}
+
+/// A design file (`cargo xtask design --out`): `{"designs": {NAME: record}, "failed": {NAME:
+/// msg}}`, `failed` omitted when every design succeeded.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DesignsFile {
+    /// The certified designs.
+    pub designs: BTreeMap<String, DesignEntry>,
+    /// The designs that failed, with their errors.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub failed: BTreeMap<String, String>,
+}
+
+impl DesignsFile {
+    /// The file of a design set.
+    pub fn of(set: &DesignSet) -> Self {
+        let mut file = DesignsFile {
+            designs: BTreeMap::new(),
+            failed: BTreeMap::new(),
+        };
+        for (k, d) in &set.designs {
+            match d {
+                Ok(d) => {
+                    file.designs.insert(k.clone(), DesignEntry::of(d));
+                }
+                Err(e) => {
+                    file.failed.insert(k.clone(), e.to_string());
+                }
+            }
+        }
+        file
+    }
+
+    /// The design set of the file's records (each record's controller is re-validated; the
+    /// observer gains are taken from the records, keyed by their observer name). `file` names
+    /// the file in errors.
+    pub fn into_set(self, file: &str) -> Result<DesignSet, PipelineError> {
+        let mut set = DesignSet::default();
+        for (name, DesignEntry { record, params }) in self.designs {
+            let controller = controller_from_record(&record)
+                .map_err(|e| PipelineError::file(file, format!("designs.{name}: {e}")))?;
             let gain = ObserverGain {
-                l: rec.l.clone(),
-                method: rec.certificate.observer.method.clone(),
+                l: record.l.clone(),
+                method: record.certificate.observer.method.clone(),
                 dual: None,
                 p: None,
-                certificate: rec.certificate.observer.clone(),
+                certificate: record.certificate.observer.clone(),
                 solver: None,
             };
             set.observers
-                .entry(obs.to_string())
+                .entry(params.observer.clone())
                 .or_insert(Ok(ObserverOutcome { gain, seconds: 0.0 }));
+            set.designs.insert(
+                name,
+                Ok(DesignOutcome {
+                    record,
+                    params,
+                    controller,
+                    seconds: 0.0,
+                }),
+            );
         }
-        let relax = rec
-            .params
-            .get("relax")
-            .and_then(|v| serde_json::from_value(v.clone()).ok())
-            .flatten();
-        set.designs.insert(
-            name,
-            Ok(DesignOutcome {
-                record: rec,
-                controller,
-                relax,
-                seconds: 0.0,
-            }),
-        );
+        Ok(set)
     }
-    Ok(set)
+}
+
+/// Rebuilds a design set from the text of a design file (see [`DesignsFile::into_set`]).
+pub fn designs_from_json(text: &str, file: &str) -> Result<DesignSet, PipelineError> {
+    let f: DesignsFile = serde_json::from_str(text).map_err(|e| PipelineError::file(file, e))?;
+    f.into_set(file)
 }

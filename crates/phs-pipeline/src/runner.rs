@@ -4,14 +4,40 @@
 use std::collections::BTreeMap;
 
 use phs_lmi::design::DesignOptions;
-use serde_json::json;
+use serde::{Deserialize, Serialize};
 
 use crate::config::{with_param, Law, LoadedConfig};
 use crate::error::PipelineError;
 use crate::pipeline::{
-    design_metrics, DesignSet, ObserverOutcome, Setup, SimOutcome, TimeSettings,
+    design_metrics, DesignSet, ObserverOutcome, RelaxInfo, Setup, SimOutcome, TimeSettings,
 };
 use crate::regress::{MetricSet, MetricValue, Metrics as BaselineMetrics};
+use crate::tune::Measured;
+
+/// The result of one sweep or tune point (`result` of its JSON-lines record).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PointResult {
+    /// The scenario's flat metrics ([`sim_metrics`]).
+    pub metrics: MetricSet,
+    /// Settling time \[s\], if the loop settled within the horizon.
+    pub settling_time: Option<f64>,
+    /// The certificate margins of the scenario's design (empty for a feedthrough scenario).
+    pub design: BTreeMap<String, f64>,
+    /// The design's relax details, if its feedback has `relax = true`.
+    pub relax: Option<RelaxInfo>,
+    /// The settling signal's name.
+    pub signal: String,
+    /// Recorded times \[s\].
+    pub t: Vec<f64>,
+    /// The settling signal at `t`.
+    pub s: Vec<f64>,
+    /// Wall time of the simulation \[s\].
+    pub sim_seconds: f64,
+    /// What a tune measured (tune points only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tune: Option<Measured>,
+}
 
 /// Flat metrics of a simulated scenario.
 pub fn sim_metrics(s: &SimOutcome) -> MetricSet {
@@ -120,7 +146,7 @@ pub fn sweep_point(
     param: &str,
     value: f64,
     opts: &DesignOptions,
-) -> Result<serde_json::Value, PipelineError> {
+) -> Result<PointResult, PipelineError> {
     let point = [(param.to_string(), value)];
     sweep_point_at(base, base_observers, scenario, &point, opts)
 }
@@ -133,7 +159,7 @@ pub fn sweep_point_at(
     scenario: &str,
     point: &[(String, f64)],
     opts: &DesignOptions,
-) -> Result<serde_json::Value, PipelineError> {
+) -> Result<PointResult, PipelineError> {
     let at = |e: PipelineError| PipelineError::AtPoint {
         point: point.to_vec(),
         source: Box::new(e),
@@ -143,7 +169,7 @@ pub fn sweep_point_at(
         loaded = with_param(&loaded, param, *value).map_err(|e| at(e.into()))?;
     }
     point_run(base, base_observers, loaded, scenario, opts)
-        .map(|r| r.to_json())
+        .map(|r| r.result())
         .map_err(at)
 }
 
@@ -167,25 +193,26 @@ impl PointRun {
         }
     }
 
-    /// Metrics, design margins, relax details and the settling signal, as a sweep stores them.
-    pub fn to_json(&self) -> serde_json::Value {
+    /// Metrics, design margins, relax details and the settling signal, as a sweep stores them
+    /// (no tune measurements).
+    pub fn result(&self) -> PointResult {
         let sim = &self.sim;
         let relax = match self.design.as_ref().and_then(|d| self.set.designs.get(d)) {
-            Some(Ok(d)) => serde_json::to_value(d.relax).unwrap_or_default(),
-            _ => serde_json::Value::Null,
+            Some(Ok(d)) => d.params.relax,
+            _ => None,
         };
         let signal = &sim.metrics.signal;
-        let s = sim.trajectory.signal(signal).unwrap_or(&[]);
-        json!({
-            "metrics": serde_json::to_value(sim_metrics(sim)).unwrap_or_default(),
-            "settling_time": sim.metrics.settling.time(),
-            "design": self.margins(),
-            "relax": relax,
-            "signal": signal,
-            "t": sim.trajectory.t,
-            "s": s,
-            "sim_seconds": sim.seconds,
-        })
+        PointResult {
+            metrics: sim_metrics(sim),
+            settling_time: sim.metrics.settling.time(),
+            design: self.margins(),
+            relax,
+            signal: signal.clone(),
+            t: sim.trajectory.t.clone(),
+            s: sim.trajectory.signal(signal).unwrap_or(&[]).to_vec(),
+            sim_seconds: sim.seconds,
+            tune: None,
+        }
     }
 }
 

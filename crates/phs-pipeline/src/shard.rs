@@ -439,6 +439,7 @@ fn limit(mut lines: Vec<String>) -> String {
 mod tests {
     use super::*;
     use crate::grid::config_hash;
+    use crate::runner::PointResult;
     use crate::sweep::{run_plan, SweepPlan};
     use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -449,11 +450,14 @@ mod tests {
         SweepSpace::grid(&g).unwrap()
     }
 
-    fn eval(_: usize, p: &[f64]) -> Result<serde_json::Value, PipelineError> {
+    fn eval(_: usize, p: &[f64]) -> Result<PointResult, PipelineError> {
         if p[0] == 2.0 && p[1] == 30.0 {
             return Err(invalid("infeasible"));
         }
-        Ok(serde_json::json!({ "prod": p[0] * p[1] }))
+        Ok(PointResult {
+            s: vec![p[0] * p[1]],
+            ..PointResult::default()
+        })
     }
 
     /// Runs shard `k` of `n` of `space` into `dir` with the config text `cfg`.

@@ -25,6 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{invalid, PipelineError};
 use crate::grid::{config_hash, SweepSpace};
+use crate::runner::PointResult;
 
 /// One finished point, as stored on one line of the JSON-lines file.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -35,9 +36,13 @@ pub struct SweepRecord {
     pub param: String,
     /// The value of `param` at this point.
     pub value: f64,
-    /// The result (if the point succeeded).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub result: Option<serde_json::Value>,
+    /// The result (if the point succeeded), stored with its keys in sorted order.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "crate::io::serialize_sorted"
+    )]
+    pub result: Option<PointResult>,
     /// The error (if it failed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
@@ -246,7 +251,7 @@ pub fn run_sweep<F>(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<SweepOutcome, PipelineError>
 where
-    F: Fn(usize, f64) -> Result<serde_json::Value, PipelineError> + Sync,
+    F: Fn(usize, f64) -> Result<PointResult, PipelineError> + Sync,
 {
     if let Some((i, v)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
         return Err(invalid(format!(
@@ -264,8 +269,10 @@ where
     )
 }
 
-/// The space of a tune's points: the parameters `params`, one value each per point.
-fn points_space(params: &[String], points: &[Vec<f64>]) -> Result<SweepSpace, PipelineError> {
+/// The space of points given one by one (a tune's, whose rounds add points): the parameters
+/// `params`, one finite value each per point, in the order the points were proposed. Under the
+/// same key, a store's records of the points so far are resumed by [`run_plan`].
+pub fn points_space(params: &[String], points: &[Vec<f64>]) -> Result<SweepSpace, PipelineError> {
     if let Some((i, p)) = points
         .iter()
         .enumerate()
@@ -283,43 +290,6 @@ fn points_space(params: &[String], points: &[Vec<f64>]) -> Result<SweepSpace, Pi
     })
 }
 
-/// The finished points of [`run_points`]' store (same index, identity and key).
-pub fn read_finished_points(
-    jsonl: &Path,
-    key: &str,
-    params: &[String],
-    points: &[Vec<f64>],
-) -> Result<BTreeMap<usize, SweepRecord>, PipelineError> {
-    let space = points_space(params, points)?;
-    read_finished_plan(jsonl, &SweepPlan::all(&space, key.to_string()))
-}
-
-/// Runs points of one or several coordinates (the parameters `params`, one value each) under the
-/// inputs' hash `key` — the store of a tune, whose rounds add points: `points` is every point so
-/// far, in the order they were proposed, and the ones already in `jsonl` (same index, identity
-/// and key) are taken from it. `progress` as for [`run_plan`].
-pub fn run_points<F>(
-    key: &str,
-    params: &[String],
-    points: &[Vec<f64>],
-    jobs: usize,
-    jsonl: &Path,
-    eval: F,
-    progress: &(dyn Fn(usize, usize, Option<&SweepRecord>) + Sync),
-) -> Result<SweepOutcome, PipelineError>
-where
-    F: Fn(usize, &[f64]) -> Result<serde_json::Value, PipelineError> + Sync,
-{
-    let space = points_space(params, points)?;
-    run_plan(
-        &SweepPlan::all(&space, key.to_string()),
-        jobs,
-        jsonl,
-        eval,
-        progress,
-    )
-}
-
 /// Runs the points of `plan` not yet in `jsonl` on a pool of `jobs` threads. `eval(index,
 /// point)` computes one point (one value per parameter of the space); `progress(done, total,
 /// record)` is called once before the first new point (with `None`, `done` counting the resumed
@@ -332,7 +302,7 @@ pub fn run_plan<F>(
     progress: &(dyn Fn(usize, usize, Option<&SweepRecord>) + Sync),
 ) -> Result<SweepOutcome, PipelineError>
 where
-    F: Fn(usize, &[f64]) -> Result<serde_json::Value, PipelineError> + Sync,
+    F: Fn(usize, &[f64]) -> Result<PointResult, PipelineError> + Sync,
 {
     if jobs == 0 {
         return Err(invalid("--jobs must be at least 1"));
@@ -418,7 +388,7 @@ fn lock_exclusive(_: &File) -> Result<(), bool> {
 /// Evaluates point `index`, catching a panic as a failure.
 fn evaluate<F>(plan: &SweepPlan, index: usize, here: &Provenance, eval: &F) -> SweepRecord
 where
-    F: Fn(usize, &[f64]) -> Result<serde_json::Value, PipelineError> + Sync,
+    F: Fn(usize, &[f64]) -> Result<PointResult, PipelineError> + Sync,
 {
     let point = &plan.space.points[index];
     let t0 = Instant::now();
@@ -493,7 +463,7 @@ mod tests {
     use super::*;
     use std::sync::atomic::{AtomicUsize, Ordering};
 
-    fn f(i: usize, v: f64) -> Result<serde_json::Value, PipelineError> {
+    fn f(i: usize, v: f64) -> Result<PointResult, PipelineError> {
         if v < 0.0 {
             return Err(invalid(format!("negative value at {i}")));
         }
@@ -502,7 +472,10 @@ mod tests {
         for _ in 0..60 {
             x = 0.5 * (x + v / x);
         }
-        Ok(serde_json::json!({ "sqrt": x }))
+        Ok(PointResult {
+            s: vec![x],
+            ..PointResult::default()
+        })
     }
 
     #[test]
@@ -523,7 +496,7 @@ mod tests {
         };
         assert_eq!(strip(&a.records), strip(&b.records));
         assert!(a.records[2].error.as_deref().unwrap().contains("negative"));
-        assert_eq!(a.records[3].result.as_ref().unwrap()["sqrt"], 3.0);
+        assert_eq!(a.records[3].result.as_ref().unwrap().s, [3.0]);
 
         // Simulate a kill: keep three lines and a half-written fourth.
         let text = std::fs::read_to_string(&p1).unwrap();
@@ -573,7 +546,7 @@ mod tests {
                 if i == 1 {
                     panic!("boom")
                 } else {
-                    Ok(serde_json::json!(1))
+                    Ok(PointResult::default())
                 }
             },
             &|_, _| {},

@@ -40,7 +40,7 @@
 //!
 //! A round's points depend only on the results of earlier rounds, each evaluation runs sequential
 //! kernels, and ties are broken by evaluation index: the evaluations and the best point are the
-//! same for any number of jobs. The evaluations are stored by [`crate::sweep::run_points`] in the
+//! same for any number of jobs. The evaluations are stored by [`crate::sweep::run_plan`] in the
 //! sweep's JSON-lines format, keyed by a description of the search ([`TuneSpec::key`]): a killed
 //! tune run again replays the same rounds, takes the finished evaluations from the file, and
 //! computes only the missing ones.
@@ -55,10 +55,10 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::config::{with_param, LoadedConfig, TuneConfig, TuneObjective, TuneScale};
-use crate::error::{invalid, PipelineError};
+use crate::error::PipelineError;
 use crate::pipeline::{DesignSet, ObserverOutcome, Setup, SimOutcome};
-use crate::runner::{point_run, scenario_needs};
-use crate::sweep::{read_finished_points, run_points, SweepRecord};
+use crate::runner::{point_run, scenario_needs, PointResult};
+use crate::sweep::{points_space, read_finished_plan, run_plan, SweepPlan, SweepRecord};
 
 /// Refinement stops when the grid spacing in `u ∈ [0, 1]` falls below this.
 pub const TOLERANCE: f64 = 1e-4;
@@ -492,17 +492,12 @@ impl TuneSpec {
         if let Some(e) = &rec.error {
             return Standing::Failed { reason: e.clone() };
         }
-        let measured = rec
-            .result
-            .as_ref()
-            .and_then(|r| r.get("tune"))
-            .and_then(|t| serde_json::from_value::<Measured>(t.clone()).ok());
-        let Some(m) = measured else {
+        let Some(m) = rec.result.as_ref().and_then(|r| r.tune.as_ref()) else {
             return Standing::Failed {
                 reason: "the record has no tune measurements".into(),
             };
         };
-        self.standing_of(&m)
+        self.standing_of(m)
     }
 
     /// The standing of a measured closed loop.
@@ -625,7 +620,7 @@ pub enum TuneProgress<'a> {
 }
 
 /// Runs the search. `eval(values)` designs and simulates one point and returns its record's
-/// result, which must hold a [`Measured`] under `"tune"` (see [`evaluate_point`]); an `Err` is a
+/// result, which must hold a [`Measured`] in `tune` (see [`evaluate_point`]); an `Err` is a
 /// failed point. Evaluations are stored in (and resumed from) `jsonl`.
 pub fn search<F>(
     spec: &TuneSpec,
@@ -635,7 +630,7 @@ pub fn search<F>(
     progress: &(dyn Fn(TuneProgress<'_>) + Sync),
 ) -> Result<TuneOutcome, TuneError>
 where
-    F: Fn(&[f64]) -> Result<serde_json::Value, PipelineError> + Sync,
+    F: Fn(&[f64]) -> Result<PointResult, PipelineError> + Sync,
 {
     spec.validate()?;
     let d = spec.params.len();
@@ -718,7 +713,7 @@ fn run_round<F>(
     resumed: &mut usize,
 ) -> Result<(), TuneError>
 where
-    F: Fn(&[f64]) -> Result<serde_json::Value, PipelineError> + Sync,
+    F: Fn(&[f64]) -> Result<PointResult, PipelineError> + Sync,
 {
     let start = evals.len();
     let mut points: Vec<Vec<f64>> = evals.iter().map(|e| e.point.clone()).collect();
@@ -746,15 +741,14 @@ where
         }
     };
     // Evaluations of this round already in the file count for the best so far at once.
+    let store = |e: PipelineError| TuneError::Store(Box::new(e));
     let params: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
-    for rec in read_finished_points(jsonl, key, &params, &points)
-        .map_err(|e| TuneError::Store(Box::new(e)))?
-        .values()
-    {
+    let space = points_space(&params, &points).map_err(store)?;
+    let plan = SweepPlan::all(&space, key.to_string());
+    for rec in read_finished_plan(jsonl, &plan).map_err(store)?.values() {
         note_best(best_so_far, rec.index, &spec.standing(rec));
     }
-    let outcome = run_points(key, &params, &points, jobs, jsonl, |_, p| eval(p), &note)
-        .map_err(|e| TuneError::Store(Box::new(e)))?;
+    let outcome = run_plan(&plan, jobs, jsonl, |_, p| eval(p), &note).map_err(store)?;
     *resumed += outcome.resumed.saturating_sub(start);
     for (rec, u) in outcome.records[start..].iter().zip(fresh) {
         let standing = spec.standing(rec);
@@ -971,8 +965,8 @@ pub fn apply_params(
 }
 
 /// One tune evaluation on a config: sets the parameters, designs what the scenario needs
-/// (certified), simulates it, and returns the sweep's record result plus the [`Measured`] under
-/// `"tune"`.
+/// (certified), simulates it, and returns the sweep's record result with its [`Measured`] in
+/// `tune`.
 pub fn evaluate_point(
     base: &Setup,
     base_observers: &BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
@@ -980,17 +974,17 @@ pub fn evaluate_point(
     paths: &[String],
     point: &[f64],
     opts: &DesignOptions,
-) -> Result<serde_json::Value, PipelineError> {
+) -> Result<PointResult, PipelineError> {
     let loaded = apply_params(&base.loaded, paths, point)?;
     let run = point_run(base, base_observers, loaded, scenario, opts)?;
-    let mut v = run.to_json();
-    v["tune"] = serde_json::to_value(measure(&run.sim, &run.margins()))
-        .map_err(|e| invalid(format!("cannot serialize the measurements: {e}")))?;
-    Ok(v)
+    Ok(PointResult {
+        tune: Some(measure(&run.sim, &run.margins())),
+        ..run.result()
+    })
 }
 
 /// The designs of the scenario at `point` (for the best point: `cargo xtask simulate --design`
-/// accepts [`crate::pipeline::designs_to_json`] of it). Designs are deterministic, so this is the
+/// accepts the [`crate::pipeline::DesignsFile`] of it). Designs are deterministic, so this is the
 /// design the search evaluated.
 pub fn design_at(
     base: &Setup,
@@ -1025,6 +1019,7 @@ pub fn config_fingerprint(loaded: &LoadedConfig) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::error::invalid;
     use std::sync::atomic::{AtomicUsize, Ordering};
 
     fn tmp(tag: &str) -> std::path::PathBuf {
@@ -1048,6 +1043,14 @@ mod tests {
         }
     }
 
+    /// A point result holding only tune measurements.
+    fn tuned(m: Measured) -> PointResult {
+        PointResult {
+            tune: Some(m),
+            ..PointResult::default()
+        }
+    }
+
     fn one_param(lo: f64, hi: f64, budget: usize) -> TuneSpec {
         TuneSpec {
             scenario: "s".into(),
@@ -1066,12 +1069,12 @@ mod tests {
     }
 
     /// A unimodal objective in log x with its minimum at x* = 3e-4, infeasible above 2e-2.
-    fn bowl(p: &[f64]) -> Result<serde_json::Value, PipelineError> {
+    fn bowl(p: &[f64]) -> Result<PointResult, PipelineError> {
         if p[0] > 2e-2 {
             return Err(invalid(format!("infeasible: x = {:e} above 2e-2", p[0])));
         }
         let l = (p[0] / 3e-4).log10();
-        Ok(serde_json::json!({ "tune": measured(1.0 + l * l) }))
+        Ok(tuned(measured(1.0 + l * l)))
     }
 
     #[test]
@@ -1160,10 +1163,10 @@ mod tests {
             hi: 1.0,
             scale: TuneScale::Linear,
         });
-        let f = |p: &[f64]| -> Result<serde_json::Value, PipelineError> {
+        let f = |p: &[f64]| -> Result<PointResult, PipelineError> {
             let l = (p[0] / 3e-4).log10();
             let y = p[1] - 0.3;
-            Ok(serde_json::json!({ "tune": measured(l * l + 4.0 * y * y) }))
+            Ok(tuned(measured(l * l + 4.0 * y * y)))
         };
         let out = search(&spec, 2, &dir.join("t.jsonl"), f, &|_| {}).unwrap();
         assert_eq!(out.evaluations.len(), 49);

@@ -12,7 +12,7 @@ use phs_lmi::design::{DesignOptions, Solver};
 use phs_lmi::feedback::{AlphaChoice, Corollary2Params, FeedbackDesign};
 use phs_lmi::observer::{BPerp, Corollary1Params, LqeParams, ObserverGain};
 use phs_lmi::placement::{PlaceOptions, PlaceParams};
-use phs_pipeline::pipeline::DesignOutcome;
+use phs_pipeline::pipeline::{DesignEntry, DesignOutcome};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyString;
@@ -285,7 +285,9 @@ impl PyController {
     /// The whole design record, as ``cargo xtask design`` writes it (config designs only).
     #[getter]
     fn record<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
-        self.outcome().map(|d| to_py(py, &d.record)).transpose()
+        self.outcome()
+            .map(|d| to_py(py, &DesignEntry::of(d)))
+            .transpose()
     }
 
     /// The closed loop of Proposition 2 with the plant it was designed for.

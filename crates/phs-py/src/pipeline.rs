@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use phs_lmi::design::DesignOptions;
 use phs_pipeline::grid::{config_hash, ResolvedSweep, SweepRequest};
 use phs_pipeline::pipeline::{
-    designs_from_json, designs_to_json, DesignOutcome, DesignSet, ObserverOutcome, Setup,
+    designs_from_json, DesignOutcome, DesignSet, DesignsFile, ObserverOutcome, Setup,
 };
 use phs_pipeline::runner::{design_for, scenario_needs, sim_metrics, sweep_point_at};
 use phs_pipeline::sweep::{run_plan, SweepPlan, SweepRecord};
@@ -110,8 +110,9 @@ fn design_set_of(design: &Bound<'_, PyAny>) -> PyResult<DesignSet> {
             set.designs.insert(name, Ok(outcome));
         }
         // The observers of a design set are rebuilt from the records, as for a design file.
-        let text = designs_to_json(&set).to_string();
-        return designs_from_json(&text, "design").map_err(|m| config_err(py, m));
+        return DesignsFile::of(&set)
+            .into_set("design")
+            .map_err(|m| config_err(py, m));
     }
     let path: PathBuf = design.extract().map_err(|_| {
         PyTypeError::new_err(
