@@ -238,6 +238,13 @@ fn a_saved_design_simulates_exactly_like_a_fresh_one() {
     let set = setup.design_all(&DesignOptions::default());
     let text = serde_json::to_string(&phs_pipeline::pipeline::DesignsFile::of(&set)).unwrap();
     let saved = phs_pipeline::pipeline::designs_from_json(&text, "designs.json").unwrap();
+    // The recorded parameters read back as the config's entries.
+    for (name, d) in &set.designs {
+        if let Ok(d) = d {
+            let s = saved.designs[name].as_ref().unwrap();
+            assert_eq!(d.params, s.params, "{name}");
+        }
+    }
     let plant = setup.plant(None).unwrap();
     for sc in ["ft", "obsf_lmi", "obsf_cons"] {
         let a = setup.run_scenario(&plant, &set, sc, None).unwrap();
