@@ -20,14 +20,14 @@ pub(crate) fn cmd_export(
     out: &Path,
 ) -> Result<ExitCode, CliError> {
     let loaded = load_config(config)?;
-    let v = match resolutions(&loaded) {
+    match resolutions(&loaded) {
         Some((dn, pn)) => {
             let n_d = match model {
                 ModelChoice::Design => dn,
                 ModelChoice::Plant => pn,
             };
             let d = discretize_model(&loaded, n_d)?.ok_or_else(|| usage("not a BC-PHS model"))?;
-            serde_json::to_value(ExportedModel::new(&d))
+            write_json(out, &ExportedModel::new(&d))?;
         }
         None => {
             if matches!(model, ModelChoice::Plant)
@@ -44,11 +44,9 @@ pub(crate) fn cmd_export(
                 return Err(usage(format!("{}: {key}", config.display())));
             }
             let setup = Setup::new(loaded)?;
-            serde_json::to_value(MatrixModel::new(&setup))
+            write_json(out, &MatrixModel::new(&setup))?;
         }
     }
-    .map_err(|e| phs_pipeline::PipelineError::io("serialize", out, e))?;
-    write_json(out, &v)?;
     println!("wrote {}", out.display());
     Ok(ExitCode::SUCCESS)
 }

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{with_param, Law, LoadedConfig};
 use crate::error::PipelineError;
 use crate::pipeline::{
-    design_metrics, DesignSet, ObserverOutcome, RelaxInfo, Setup, SimOutcome, TimeSettings,
+    design_metrics, named, DesignSet, ObserverOutcome, RelaxInfo, Setup, SimOutcome, TimeSettings,
 };
 use crate::regress::{MetricSet, MetricValue, Metrics as BaselineMetrics};
 use crate::tune::Measured;
@@ -67,14 +67,14 @@ pub fn scenario_needs(
     scenario: &str,
 ) -> Result<(String, Option<String>), PipelineError> {
     let loaded = &setup.loaded;
-    let sim = loaded.config.simulation.as_ref().ok_or_else(|| {
-        PipelineError::from(loaded.error("simulation", "the config has no [simulation] table"))
-    })?;
-    let sc = sim.scenarios.get(scenario).ok_or_else(|| {
-        PipelineError::from(
-            loaded.error("simulation.scenarios", format!("no scenario `{scenario}`")),
-        )
-    })?;
+    let sim = setup.simulation()?;
+    let sc = named(
+        loaded,
+        &sim.scenarios,
+        scenario,
+        "simulation.scenarios",
+        "scenario",
+    )?;
     let path = format!("simulation.scenarios.{scenario}");
     match sc.law {
         Law::Feedthrough => {
@@ -87,11 +87,13 @@ pub fn scenario_needs(
             let d = sc.design.clone().ok_or_else(|| {
                 PipelineError::from(loaded.error(&path, "law = \"obsf\" needs `design`"))
             })?;
-            let dc = loaded.config.designs.get(&d).ok_or_else(|| {
-                PipelineError::from(
-                    loaded.error(&format!("{path}.design"), format!("no design `{d}`")),
-                )
-            })?;
+            let dc = named(
+                loaded,
+                &loaded.config.designs,
+                &d,
+                &format!("{path}.design"),
+                "design",
+            )?;
             Ok((dc.observer.clone(), Some(d)))
         }
     }
@@ -126,15 +128,11 @@ pub fn design_for(
 }
 
 fn same_observer_inputs(a: &LoadedConfig, b: &LoadedConfig, observer: &str) -> bool {
-    let v = |c: &LoadedConfig| {
-        serde_json::to_value((
-            &c.config.model,
-            &c.config.dc,
-            c.config.observer.get(observer),
-        ))
-        .ok()
-    };
-    v(a).is_some() && v(a) == v(b)
+    let (a, b) = (&a.config, &b.config);
+    a.observer.contains_key(observer)
+        && a.model == b.model
+        && a.dc == b.dc
+        && a.observer.get(observer) == b.observer.get(observer)
 }
 
 /// Evaluates one sweep point: sets `param = value`, re-designs what `scenario` needs (re-using `base_observers` when the observer's inputs did not change),
