@@ -113,24 +113,16 @@ pub(crate) enum Def {
 }
 
 impl Setup {
-    /// Evaluates a parameter matrix at `path` of dimension `dim`.
+    /// Evaluates the parameter matrix `e` at `path` (dim×dim, of the state space when `state`)
+    /// and checks its definiteness.
     fn param(
         &self,
         path: &str,
         e: &MatExpr,
-        dim: usize,
-        state: bool,
-        def: Option<Def>,
+        (dim, state): (usize, bool),
+        def: Def,
     ) -> Result<Mat<f64>, PipelineError> {
-        eval_param(
-            &self.loaded,
-            &self.design,
-            path,
-            e,
-            dim,
-            state,
-            def.map(Some).unwrap_or(None),
-        )
+        eval_param(&self.loaded, &self.design, path, e, dim, state, Some(def))
     }
 
     /// `base` with the `solver` and `centering` of the table at `path`, where it gives them.
@@ -192,7 +184,7 @@ impl Setup {
         self.forbid(o, path)?;
         let eval = |field: &str, v: &Option<MatExpr>, dim, state, def| {
             let e = self.required(o, path, field, v)?;
-            self.param(&format!("{path}.{field}"), &e, dim, state, Some(def))
+            self.param(&format!("{path}.{field}"), &e, (dim, state), def)
         };
         let lambda1 = eval("Lambda1", &o.lambda1, n, true, Def::Pd)?;
         let lambda2 = eval("Lambda2", &o.lambda2, n, true, Def::Pd)?;
@@ -258,9 +250,9 @@ impl Setup {
         let (n, m) = (self.design.phs.n(), self.design.phs.m());
         self.forbid(o, path)?;
         let qbar = self.required(o, path, "Qbar", &o.qbar)?;
-        let q_bar = self.param(&format!("{path}.Qbar"), &qbar, n, true, Some(Def::Psd))?;
+        let q_bar = self.param(&format!("{path}.Qbar"), &qbar, (n, true), Def::Psd)?;
         let rbar = self.required(o, path, "Rbar", &o.rbar)?;
-        let r_bar = self.param(&format!("{path}.Rbar"), &rbar, m, false, Some(Def::Pd))?;
+        let r_bar = self.param(&format!("{path}.Rbar"), &rbar, (m, false), Def::Pd)?;
         if let Some(nb) = o.nbar {
             if nb != 0.0 {
                 return Err(err(
@@ -383,7 +375,7 @@ impl Setup {
     ) -> Result<Corollary2Params, PipelineError> {
         let n = self.design.phs.n();
         let eval = |field: &str, e: &MatExpr, def| {
-            self.param(&format!("{fpath}.{field}"), e, n, true, Some(def))
+            self.param(&format!("{fpath}.{field}"), e, (n, true), def)
         };
         Ok(Corollary2Params {
             gamma1: eval("Gamma1", &f.gamma1, Def::Psd)?,
