@@ -6,7 +6,9 @@ use faer::Mat;
 use phs_core::dense::matmul;
 use phs_lmi::certificate::HurwitzCheck;
 use phs_lmi::design::DesignRecord;
-use phs_pipeline::config::{load_config, parse_config, LoadedConfig};
+use phs_pipeline::config::{
+    load_config, parse_config, FeedbackMethod, LoadedConfig, ObserverMethod, SolverChoice,
+};
 
 /// The workspace root.
 pub fn root() -> PathBuf {
@@ -28,6 +30,23 @@ pub fn default_config(name: &str) -> LoadedConfig {
     let mut l = parse_config(&text, Path::new(&rel)).expect("default config parses");
     l.base_dir = root().join("configs");
     l
+}
+
+/// Sets the SDP backend of every LMI observer and every Corollary 2 (SDP) set of the parsed
+/// config to `solver` (`None`: the design options choose); returns how many entries it set.
+pub fn set_solver(loaded: &mut LoadedConfig, solver: Option<SolverChoice>) -> usize {
+    let config = &mut loaded.config;
+    let observers = config
+        .observer
+        .values_mut()
+        .filter(|o| o.method == ObserverMethod::Lmi)
+        .map(|o| &mut o.solver);
+    let feedbacks = config
+        .feedback
+        .values_mut()
+        .filter(|f| f.method == FeedbackMethod::Lmi)
+        .map(|f| &mut f.solver);
+    observers.chain(feedbacks).map(|s| *s = solver).count()
 }
 
 /// The 1-based number of the first line of `text` containing `needle`.

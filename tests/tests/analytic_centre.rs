@@ -2,16 +2,10 @@
 //! solved on Clarabel and on the structured backend gives the same designs and the same
 //! settling times (to 0.1 %).
 
-use phs_integration_tests::{default_config, small};
+use phs_integration_tests::{default_config, set_solver, small};
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::config::{parse_config, LoadedConfig};
+use phs_pipeline::config::{with_param, LoadedConfig, SolverChoice};
 use phs_pipeline::pipeline::Setup;
-
-fn reparse(base: &LoadedConfig, text: &str) -> LoadedConfig {
-    let mut l = parse_config(text, &base.file).unwrap();
-    l.base_dir = base.base_dir.clone();
-    l
-}
 
 /// The settling time of each scenario.
 fn settle(loaded: LoadedConfig, scenarios: &[&str]) -> Vec<f64> {
@@ -46,17 +40,20 @@ fn assert_same(a: &[f64], b: &[f64], what: &str) {
 fn beam_settling_times_agree_across_backends() {
     // The paper's tables; the 400-state plant replaced by 120 states and dt = 1 ms (15 000
     // steps) to keep the test short; the designs (n = 40) are the paper's.
-    let base = default_config("timoshenko");
-    let text = base
-        .source
-        .replace("plant_n_d = 100", "plant_n_d = 30")
-        .replace("dt = 1e-4", "dt = 1e-3")
-        .replace("record_every = 100", "record_every = 10");
-    let structured = reparse(&base, &text);
-    let clarabel = reparse(
-        &base,
-        &text.replace("solver = \"structured\"", "solver = \"clarabel\""),
+    let mut structured = default_config("timoshenko");
+    for (path, value) in [
+        ("model.timoshenko.plant_n_d", 30.0),
+        ("simulation.dt", 1e-3),
+        ("simulation.record_every", 10.0),
+    ] {
+        structured = with_param(&structured, path, value).unwrap();
+    }
+    let mut clarabel = structured.clone();
+    assert_eq!(
+        set_solver(&mut structured, Some(SolverChoice::Structured)),
+        3
     );
+    assert_eq!(set_solver(&mut clarabel, Some(SolverChoice::Clarabel)), 3);
     let scen = ["obsf_lmi", "obsf_lqe"];
     let s = settle(structured, &scen);
     let c = settle(clarabel, &scen);
@@ -65,14 +62,13 @@ fn beam_settling_times_agree_across_backends() {
 
 #[test]
 fn small_system_settling_times_agree_across_backends() {
-    let base = small();
-    let clarabel = reparse(&base, &base.source);
-    let text = base
-        .source
-        .replace("gamma = 1\n", "gamma = 1\nsolver = \"structured\"\n")
-        .replace("Delta2 = 100\n", "Delta2 = 100\nsolver = \"structured\"\n");
-    assert_eq!(text.matches("structured").count(), 2);
-    let structured = reparse(&base, &text);
+    let mut clarabel = small();
+    let mut structured = clarabel.clone();
+    assert_eq!(set_solver(&mut clarabel, Some(SolverChoice::Clarabel)), 2);
+    assert_eq!(
+        set_solver(&mut structured, Some(SolverChoice::Structured)),
+        2
+    );
     let s = settle(structured, &["obsf_lmi"]);
     let c = settle(clarabel, &["obsf_lmi"]);
     assert_same(&c, &s, "small");

@@ -3,10 +3,11 @@
 use faer::Mat;
 use phs_core::dense::matmul;
 use phs_integration_tests::{
-    assert_certified_margin, closed_loop_check, default_config, error_dynamics, obsf_loop, small,
+    assert_certified_margin, closed_loop_check, default_config, error_dynamics, obsf_loop,
+    set_solver, small,
 };
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::config::{parse_config, with_param, ModelConfig};
+use phs_pipeline::config::{with_param, ModelConfig};
 use phs_pipeline::pipeline::{matching_residual, PlantModel, Setup};
 
 #[test]
@@ -281,7 +282,7 @@ fn mems_table_iv_lmi_observer_is_certified() {
     assert_certified_margin(&obs.gain.certificate.error_dynamics, &ed);
 }
 
-/// Issue 7: on a max-margin objective with an inactive cap (a unique optimum, so both backends
+/// On a max-margin objective with an inactive cap (a unique optimum, so both backends
 /// must return the same point up to their tolerances) Clarabel and the structured backend give
 /// certified designs whose gains and closed-loop settling times agree. The paper's beam with the
 /// LQE observer (unique: a CARE) and Table II's LQE column for Corollary 2; the loop is simulated
@@ -289,12 +290,10 @@ fn mems_table_iv_lmi_observer_is_certified() {
 #[test]
 fn structured_and_clarabel_agree_on_the_max_margin_design() {
     use phs_lmi::design::{Centering, Solver};
-    let base = default_config("timoshenko");
+    let mut base = default_config("timoshenko");
     // Let the options choose the backend (the config pins `solver = "structured"`).
-    let text = base.source.replace("solver = \"structured\"", "");
-    let mut l = parse_config(&text, std::path::Path::new("configs/timoshenko.toml")).unwrap();
-    l.base_dir = base.base_dir.clone();
-    let setup = Setup::new(l).unwrap();
+    assert_eq!(set_solver(&mut base, None), 3);
+    let setup = Setup::new(base).unwrap();
     let plant = setup.plant(Some(30)).unwrap();
     let time = phs_pipeline::pipeline::TimeSettings {
         horizon: 15.0,

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 
 use phs_lmi::design::DesignOptions;
 use phs_pipeline::config::load_config;
-use phs_pipeline::pipeline::{DesignSet, Setup};
+use phs_pipeline::pipeline::Setup;
 
 fn corpus() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("data/malformed")
@@ -83,16 +83,13 @@ fn small_setup() -> Setup {
     Setup::new(load_config(&path).expect("small.toml loads")).expect("small.toml builds")
 }
 
-fn check_design_file(setup: &Setup, path: &Path, expect: &str) -> Result<(), String> {
+/// Reads a design file as `simulate --design` does; its error, `None` if it is accepted.
+fn design_file_error(setup: &Setup, path: &Path) -> Option<String> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read: {e}"))?;
-    let r: Result<DesignSet, String> =
-        phs_pipeline::design_file::read_designs(setup, &text, &file).map_err(|e| e.to_string());
-    match r {
-        Ok(_) => Err("accepted".into()),
-        Err(e) if e.starts_with(&file) && e.contains(expect) => Ok(()),
-        Err(e) => Err(format!("wrong error (want `{expect}`): {e}")),
-    }
+    let text = std::fs::read_to_string(path).expect("readable case");
+    phs_pipeline::design_file::read_designs(setup, &text, &file)
+        .err()
+        .map(|e| e.to_string())
 }
 
 #[test]
@@ -141,12 +138,17 @@ fn every_malformed_input_gets_a_clean_located_error() {
         let expect = std::fs::read_to_string(path.with_extension("expect"))
             .map(|s| s.trim().to_string())
             .unwrap_or_else(|_| panic!("{}: no .expect file", path.display()));
-        match catch_unwind(AssertUnwindSafe(|| {
-            check_design_file(&setup, path, &expect)
-        })) {
-            Err(_) => failures.push(format!("{}: PANICKED", path.display())),
-            Ok(Err(e)) => failures.push(format!("{}: {e}", path.display())),
-            Ok(Ok(())) => {}
+        let file = path.display().to_string();
+        match catch_unwind(AssertUnwindSafe(|| design_file_error(&setup, path))) {
+            Err(_) => failures.push(format!("{file}: PANICKED")),
+            Ok(None) => failures.push(format!("{file}: accepted (want `{expect}`)")),
+            Ok(Some(e)) if !e.starts_with(&file) => {
+                failures.push(format!("{file}: error does not name the file: {e}"))
+            }
+            Ok(Some(e)) if !e.contains(&expect) => {
+                failures.push(format!("{file}: wrong error (want `{expect}`): {e}"))
+            }
+            Ok(Some(_)) => {}
         }
     }
     assert!(

@@ -27,7 +27,7 @@ fn exact_beam_frequencies(count: usize) -> Vec<f64> {
 fn shooting_reference_is_sane() {
     let w = exact_beam_frequencies(6);
     assert_eq!(w.len(), 6);
-    // orientation values from the issue (not used as references below)
+    // rounded values, for orientation only (the references below are the shooting ones)
     for (got, hint) in w
         .iter()
         .zip([1.27396, 1.89396, 4.64411, 4.83045, 7.81368, 7.92542])

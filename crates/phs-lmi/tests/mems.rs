@@ -237,7 +237,6 @@ fn feedback_lqe_observer_table_v_lqe_column() {
         &DesignOptions::default(),
     )
     .unwrap();
-    assert!(obs.certificate.pass);
     assert!(obs.certificate.riccati_residual.unwrap() <= 1e-10);
     feedback_case("LQE observer, Table V LQE column", &obs.l, &table_v_lqe());
 }

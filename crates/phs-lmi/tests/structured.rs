@@ -1,4 +1,4 @@
-//! Known-answer tests of the structured SDP backend (issue 7).
+//! Known-answer tests of the structured SDP backend.
 //!
 //! References are closed forms or independent linear algebra (explicit orthogonal similarity,
 //! Kronecker-form Lyapunov solve by LU), never the solver itself.
