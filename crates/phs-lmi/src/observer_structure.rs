@@ -16,7 +16,7 @@
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 
-use crate::observer::{Corollary1Params, ObserverGain};
+use crate::observer::ObserverGain;
 
 /// The observer structure of a design record (`"observer_structure"`), tagged by `"kind"`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -65,10 +65,20 @@ pub struct Corollary1Structure {
     /// The annihilator `B⊥` of `Cᵀ` used.
     #[serde(rename = "B_perp", with = "phs_core::serde_mat")]
     pub b_perp: Mat<f64>,
-    /// The parameters `Λ₁, Λ₂, Ξ₁, Ξ₂, γ` and the annihilator choice (their keys side by side
-    /// with the fields above).
-    #[serde(flatten)]
-    pub params: Corollary1Params,
+    /// `Λ₁`.
+    #[serde(rename = "Lambda1", with = "phs_core::serde_mat")]
+    pub lambda1: Mat<f64>,
+    /// `Λ₂`.
+    #[serde(rename = "Lambda2", with = "phs_core::serde_mat")]
+    pub lambda2: Mat<f64>,
+    /// `Ξ₁`.
+    #[serde(rename = "Xi1", with = "phs_core::serde_mat")]
+    pub xi1: Mat<f64>,
+    /// `Ξ₂`.
+    #[serde(rename = "Xi2", with = "phs_core::serde_mat")]
+    pub xi2: Mat<f64>,
+    /// `γ` of eq. (13).
+    pub gamma: f64,
 }
 
 impl ObserverStructure {
@@ -85,7 +95,11 @@ impl ObserverStructure {
                     r_d: d.rd.clone(),
                     s_d: d.sd.clone(),
                     b_perp: d.b_perp.clone(),
-                    params: p.clone(),
+                    lambda1: p.lambda1.clone(),
+                    lambda2: p.lambda2.clone(),
+                    xi1: p.xi1.clone(),
+                    xi2: p.xi2.clone(),
+                    gamma: p.gamma,
                 },
             )));
         }
