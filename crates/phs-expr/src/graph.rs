@@ -99,8 +99,8 @@ pub(crate) enum Node<C> {
 /// One operation of the graph.
 pub(crate) type Op = Node<f64>;
 
-/// The hash-consing key of an [`Op`]: constants by their bits, the arguments of `+` and `·` in
-/// order.
+/// The hash-consing key of an [`Op`]: constants by their bits, the arguments of `+` and `·`
+/// sorted (so `a + b` and `b + a` share a key).
 type Key = Node<u64>;
 
 fn key(op: Op) -> Key {

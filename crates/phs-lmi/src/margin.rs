@@ -361,8 +361,10 @@ pub(crate) fn require_solved(
     infeasible: impl FnOnce() -> String,
     failed: impl FnOnce() -> String,
 ) -> LmiResult<()> {
+    if status.has_solution() {
+        return Ok(());
+    }
     match status {
-        SolveStatus::Solved | SolveStatus::AlmostSolved => Ok(()),
         SolveStatus::Infeasible => Err(LmiError::Infeasible {
             problem: what.into(),
             status,

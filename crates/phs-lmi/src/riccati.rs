@@ -27,7 +27,9 @@
 
 use faer::linalg::solvers::Solve;
 use faer::{Mat, MatRef, Side};
-use phs_core::dense::{check_finite, check_shape, check_square, matmul, sym_eigenvalues, sym_part};
+use phs_core::dense::{
+    check_finite, check_shape, check_square, matmul, sym_eigenvalues, sym_part, RELTOL,
+};
 use phs_core::linear::check_symmetric;
 use phs_core::{PhsError, Result};
 
@@ -44,7 +46,7 @@ pub struct CareSolution {
     pub k: Mat<f64>,
     /// Relative residual in the original units (see the module documentation).
     pub relative_residual: f64,
-    /// `−max Re λ(A − B K)`, `K = R⁻¹ (Bᵀ P + Nᵀ)`; positive.
+    /// `−max Re λ(A − B K)`; positive.
     pub closed_loop_hurwitz_margin: f64,
     /// Number of accepted Newton–Kleinman refinement steps after the Schur solution.
     pub newton_steps: usize,
@@ -116,9 +118,6 @@ const LQE_NAMES: Names = Names {
     closed_loop: "A_D − L C (observer error dynamics)",
 };
 
-/// Relative tolerance of the symmetry checks of `Q` and `R`.
-const SYMMETRY_RTOL: f64 = 1e-10;
-
 /// Checks shapes, finiteness and symmetry in the CARE orientation (`A` n×n, `B` n×m, `Q` n×n,
 /// `R` m×m, `N` n×m). `transposed` tells that `A`, `B`, `N` are transposes of the user's
 /// `A_D`, `C`, `N̄ᵀ`, so shape errors are reported in the user's orientation.
@@ -152,8 +151,8 @@ fn validate(
     if let Some(nm) = n {
         check_finite(names.n, nm)?;
     }
-    check_symmetric(names.q, q, SYMMETRY_RTOL)?;
-    check_symmetric(names.r, r, SYMMETRY_RTOL)?;
+    check_symmetric(names.q, q, RELTOL)?;
+    check_symmetric(names.r, r, RELTOL)?;
     Ok(())
 }
 

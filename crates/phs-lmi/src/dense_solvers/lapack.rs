@@ -3,6 +3,7 @@
 //! to the number of rows; every routine reports `info ≠ 0` as a [`PhsError`].
 
 use faer::{Mat, MatRef};
+use phs_core::dense::check_square;
 use phs_core::{PhsError, Result};
 
 use crate::threads::single_threaded_blas;
@@ -41,10 +42,10 @@ struct ColMajor {
 }
 
 /// The start of every LAPACK call on a square `a` (BLAS pinned to one thread first): `None`
-/// for `n = 0`, else `a` as a [`ColMajor`].
+/// for `n = 0`, else `a` as a [`ColMajor`] (the `unsafe` calls rely on it being n×n).
 fn square_input(a: MatRef<'_, f64>, what: &str) -> Result<Option<ColMajor>> {
     single_threaded_blas();
-    let n = a.nrows();
+    let n = check_square(what, a)?;
     if n == 0 {
         return Ok(None);
     }
