@@ -1,10 +1,11 @@
 //! Output files that never look complete when they are not: everything is written to a
 //! temporary file in the target directory and renamed into place.
 
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use serde::{Serialize, Serializer};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use crate::error::PipelineError;
 
@@ -61,6 +62,30 @@ pub fn serialize_sorted<T: Serialize, S: Serializer>(value: &T, s: S) -> Result<
     sorted_json(value)
         .map_err(serde::ser::Error::custom)?
         .serialize(s)
+}
+
+/// A number as the JSON files store it: serde_json writes NaN and ±∞ as `null`, which reads
+/// back as NaN (`#[serde(deserialize_with = "crate::io::number_or_nan")]`).
+pub fn number_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// One number of a list or map, read by [`number_or_nan`].
+#[derive(Deserialize)]
+struct Number(#[serde(deserialize_with = "number_or_nan")] f64);
+
+/// [`number_or_nan`] for each number of a list.
+pub fn numbers_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+    let v = Vec::<Number>::deserialize(d)?;
+    Ok(v.into_iter().map(|Number(x)| x).collect())
+}
+
+/// [`number_or_nan`] for each value of a map.
+pub fn named_numbers_or_nan<'de, D: Deserializer<'de>>(
+    d: D,
+) -> Result<BTreeMap<String, f64>, D::Error> {
+    let m = BTreeMap::<String, Number>::deserialize(d)?;
+    Ok(m.into_iter().map(|(k, Number(x))| (k, x)).collect())
 }
 
 /// A CSV table: header and rows of numbers, written atomically.

@@ -41,8 +41,9 @@ pub struct Tolerance {
 pub enum MetricValue {
     /// A yes/no property.
     Flag(bool),
-    /// A measured number (integers in a baseline file read as numbers).
-    Number(f64),
+    /// A measured number (integers in a baseline file read as numbers; JSON's `null`, how a
+    /// non-finite number is written, as NaN).
+    Number(#[serde(deserialize_with = "crate::io::number_or_nan")] f64),
     /// A status word.
     Text(String),
 }

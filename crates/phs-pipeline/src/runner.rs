@@ -23,14 +23,17 @@ pub struct PointResult {
     /// Settling time \[s\], if the loop settled within the horizon.
     pub settling_time: Option<f64>,
     /// The certificate margins of the scenario's design (empty for a feedthrough scenario).
+    #[serde(deserialize_with = "crate::io::named_numbers_or_nan")]
     pub design: BTreeMap<String, f64>,
     /// The design's relax details, if its feedback has `relax = true`.
     pub relax: Option<RelaxInfo>,
     /// The settling signal's name.
     pub signal: String,
     /// Recorded times \[s\].
+    #[serde(deserialize_with = "crate::io::numbers_or_nan")]
     pub t: Vec<f64>,
     /// The settling signal at `t`.
+    #[serde(deserialize_with = "crate::io::numbers_or_nan")]
     pub s: Vec<f64>,
     /// Wall time of the simulation \[s\].
     pub sim_seconds: f64,

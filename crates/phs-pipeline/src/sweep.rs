@@ -571,6 +571,46 @@ mod tests {
         std::fs::remove_dir_all(&dir).ok();
     }
 
+    /// Non-finite numbers are stored as `null` and resumed as NaN: the point is not run again.
+    #[test]
+    fn non_finite_numbers_are_resumed() {
+        use crate::regress::MetricValue;
+        let dir = std::env::temp_dir().join(format!("phs-sweep-nan-{}", std::process::id()));
+        let p = dir.join("s.jsonl");
+        let nan_point = |_: usize, _: &[f64]| -> Result<PointResult, PipelineError> {
+            let mut r = PointResult {
+                t: vec![0.0, 1.0],
+                s: vec![1.0, f64::NAN],
+                ..PointResult::default()
+            };
+            r.design.insert("margin".into(), f64::INFINITY);
+            r.metrics
+                .insert("iae".into(), MetricValue::Number(f64::NEG_INFINITY));
+            Ok(r)
+        };
+        let space = SweepSpace::single("x", &[1.0]).unwrap();
+        let plan = SweepPlan::all(&space, "k".into());
+        run_plan(&plan, 1, &p, nan_point, &|_, _, _| {}).unwrap();
+        assert!(std::fs::read_to_string(&p).unwrap().contains("null"));
+        let calls = AtomicUsize::new(0);
+        let again = run_plan(
+            &plan,
+            1,
+            &p,
+            |i, v| {
+                calls.fetch_add(1, Ordering::SeqCst);
+                nan_point(i, v)
+            },
+            &|_, _, _| {},
+        )
+        .unwrap();
+        assert_eq!((again.resumed, calls.into_inner()), (1, 0));
+        let r = again.records[0].result.as_ref().unwrap();
+        assert!(r.s[1].is_nan() && r.design["margin"].is_nan());
+        assert!(r.metrics["iae"].as_f64().unwrap().is_nan());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
     #[test]
     fn parses_value_lists() {
         assert_eq!(parse_values("1e-3, 2,3").unwrap(), vec![1e-3, 2.0, 3.0]);

@@ -272,20 +272,26 @@ impl std::fmt::Display for Constraint {
     }
 }
 
-/// What one evaluation measured (stored under `"tune"` in its JSON-lines record).
+/// What one evaluation measured (stored under `"tune"` in its JSON-lines record; a non-finite
+/// number, written as `null`, reads back as NaN).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Measured {
     /// Settling time \[s\], if the loop settled within the horizon.
     pub settling_time: Option<f64>,
     /// `|s(T) − target| / |s(0) − target|`.
+    #[serde(deserialize_with = "crate::io::number_or_nan")]
     pub final_deviation_rel: f64,
     /// Overshoot relative to the initial deviation (0 if none).
+    #[serde(deserialize_with = "crate::io::number_or_nan")]
     pub overshoot: f64,
     /// `∫|e| dt / |e(0)|` \[s\].
+    #[serde(deserialize_with = "crate::io::number_or_nan")]
     pub iae: f64,
     /// `∫e² dt / e(0)²` \[s\].
+    #[serde(deserialize_with = "crate::io::number_or_nan")]
     pub ise: f64,
     /// Horizon \[s\].
+    #[serde(deserialize_with = "crate::io::number_or_nan")]
     pub horizon: f64,
     /// Certified closed-loop Hurwitz margin (OBSF scenarios).
     pub closed_loop_margin: Option<f64>,
