@@ -4,14 +4,15 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use phs_pipeline::io::write_json;
+use phs_pipeline::pipeline::DesignsFile;
 
 use crate::error::CliError;
-use crate::{design_options, designs_json, load};
+use crate::{design_options, load};
 
 pub(crate) fn cmd_design(config: &Path, out: &Path) -> Result<ExitCode, CliError> {
     let setup = load(config)?;
     let set = setup.design_all(&design_options(None));
-    write_json(out, &designs_json(&set))?;
+    write_json(out, &DesignsFile::of(&set))?;
     let mut code = ExitCode::SUCCESS;
     // An observer that no design uses is still designed; its failure is reported too.
     let used: std::collections::BTreeSet<&str> = setup

@@ -29,7 +29,7 @@ use clap::{CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use phs_lmi::design::DesignOptions;
 use phs_pipeline::config::{load_config, parse_config, LoadedConfig};
-use phs_pipeline::pipeline::{DesignSet, Setup};
+use phs_pipeline::pipeline::Setup;
 
 /// The default configs, embedded so that `cargo xtask reproduce` needs no arguments.
 pub const EMBEDDED: [(&str, &str); 2] = [
@@ -395,10 +395,6 @@ pub(crate) fn load(path: &Path) -> Result<Setup, CliError> {
         eprintln!("{w}");
     }
     Ok(Setup::new(l)?)
-}
-
-pub(crate) fn designs_json(set: &DesignSet) -> phs_pipeline::pipeline::DesignsFile {
-    phs_pipeline::pipeline::DesignsFile::of(set)
 }
 
 pub(crate) fn progress(total: u64, msg: &str) -> ProgressBar {

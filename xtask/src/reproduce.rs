@@ -10,12 +10,12 @@ use phs_pipeline::config::LoadedConfig;
 use phs_pipeline::io::write_atomic;
 use phs_pipeline::io::write_json;
 use phs_pipeline::nonlinear_plant::{refusal_of, Refusal};
-use phs_pipeline::pipeline::{DesignSet, Setup, SimOutcome};
+use phs_pipeline::pipeline::{DesignSet, DesignsFile, Setup, SimOutcome};
 
 use crate::error::CliError;
 use crate::simulate::write_scenario;
 use crate::sweep::{sweep_into, write_sweep_csv};
-use crate::{design_options, designs_json, embedded, progress, report, tune};
+use crate::{design_options, embedded, progress, report, tune};
 use phs_pipeline::grid::{config_hash, SweepSpace};
 use phs_pipeline::sweep::SweepPlan;
 use phs_pipeline::PipelineError;
@@ -110,7 +110,7 @@ fn reproduce_config(
     let set = setup.design_all(&design_options(Some(pb)));
     let design_wall = t0.elapsed().as_secs_f64();
     pb.inc((cfg.observer.len() + cfg.designs.len()) as u64);
-    write_json(&dir.join("designs.json"), &designs_json(&set))?;
+    write_json(&dir.join("designs.json"), &DesignsFile::of(&set))?;
     pb.set_message(format!("{}: simulations", cfg.name));
     let sims = simulate_all(setup, &set, pb)?;
     for (n, s) in &sims {

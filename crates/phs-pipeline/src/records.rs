@@ -132,35 +132,48 @@ impl DesignsFile {
     }
 
     /// The design set of the file's records (each record's controller is re-validated; the
-    /// observer gains are taken from the records, keyed by their observer name). `file` names
+    /// observer gains are taken from the records, see [`DesignSet::of_designs`]). `file` names
     /// the file in errors.
     pub fn into_set(self, file: &str) -> Result<DesignSet, PipelineError> {
-        let mut set = DesignSet::default();
+        let mut designs = BTreeMap::new();
         for (name, DesignEntry { record, params }) in self.designs {
             let controller = controller_from_record(&record)
                 .map_err(|e| PipelineError::file(file, format!("designs.{name}: {e}")))?;
-            let gain = ObserverGain {
-                l: record.l.clone(),
-                method: record.certificate.observer.method.clone(),
-                dual: None,
-                p: None,
-                certificate: record.certificate.observer.clone(),
-                solver: None,
+            let outcome = DesignOutcome {
+                record,
+                params,
+                controller,
+                seconds: 0.0,
             };
-            set.observers
-                .entry(params.observer.clone())
-                .or_insert(Ok(ObserverOutcome { gain, seconds: 0.0 }));
-            set.designs.insert(
-                name,
-                Ok(DesignOutcome {
-                    record,
-                    params,
-                    controller,
-                    seconds: 0.0,
-                }),
-            );
+            designs.insert(name, outcome);
         }
-        Ok(set)
+        Ok(DesignSet::of_designs(designs))
+    }
+}
+
+impl DesignSet {
+    /// The set of certified `designs` with the observer of each taken from its record, keyed by
+    /// the observer's name (the first design of an observer gives its gain).
+    pub fn of_designs(designs: BTreeMap<String, DesignOutcome>) -> Self {
+        let mut set = DesignSet::default();
+        for (name, d) in designs {
+            set.observers
+                .entry(d.params.observer.clone())
+                .or_insert_with(|| {
+                    let observer = &d.record.certificate.observer;
+                    let gain = ObserverGain {
+                        l: d.record.l.clone(),
+                        method: observer.method.clone(),
+                        dual: None,
+                        p: None,
+                        certificate: observer.clone(),
+                        solver: None,
+                    };
+                    Ok(ObserverOutcome { gain, seconds: 0.0 })
+                });
+            set.designs.insert(name, Ok(d));
+        }
+        set
     }
 }
 

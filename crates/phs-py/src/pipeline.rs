@@ -9,9 +9,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use phs_lmi::design::DesignOptions;
 use phs_pipeline::grid::{config_hash, ResolvedSweep, SweepRequest};
-use phs_pipeline::pipeline::{
-    designs_from_json, DesignOutcome, DesignSet, DesignsFile, ObserverOutcome, Setup,
-};
+use phs_pipeline::pipeline::{designs_from_json, DesignOutcome, DesignSet, ObserverOutcome, Setup};
 use phs_pipeline::runner::{design_for, scenario_needs, sim_metrics, sweep_point_at};
 use phs_pipeline::sweep::{run_plan, SweepPlan, SweepRecord};
 use phs_pipeline::PipelineError;
@@ -93,7 +91,7 @@ fn design_named(setup: &Setup, names: &[String], opts: &DesignOptions) -> Design
 fn design_set_of(design: &Bound<'_, PyAny>) -> PyResult<DesignSet> {
     let py = design.py();
     if let Ok(d) = design.downcast::<PyDict>() {
-        let mut set = DesignSet::default();
+        let mut designs = BTreeMap::new();
         for (k, v) in d.iter() {
             let name: String = k.extract()?;
             let ctl = v.downcast::<PyController>().map_err(|_| {
@@ -107,12 +105,9 @@ fn design_set_of(design: &Bound<'_, PyAny>) -> PyResult<DesignSet> {
                      no config design record; pass the dict returned by phs_obsf.design()"
                 ))
             })?;
-            set.designs.insert(name, Ok(outcome));
+            designs.insert(name, outcome);
         }
-        // The observers of a design set are rebuilt from the records, as for a design file.
-        return DesignsFile::of(&set)
-            .into_set("design")
-            .map_err(|m| config_err(py, m));
+        return Ok(DesignSet::of_designs(designs));
     }
     let path: PathBuf = design.extract().map_err(|_| {
         PyTypeError::new_err(
