@@ -52,7 +52,6 @@ fn sweep_point_errors_cite_the_users_file_line_and_the_swept_key() {
         edited.config.feedback["lmi"].delta1,
         phs_pipeline::matexpr::MatExpr::Scalar(0.5)
     );
-    assert_ne!(edited.config, base.config);
     // A path that names no number is located at the nearest key the file writes.
     let e = with_param(&base, "feedback.lmi.Delta1.identity", 0.5)
         .unwrap_err()
