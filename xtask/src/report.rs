@@ -370,10 +370,7 @@ fn designs_section(s: &mut String, r: &ConfigReport) {
                     cell(cl),
                     cell(m.get("margin.min_relative_bound").copied()),
                     cell(m.get("norm_K").copied()),
-                    d.params
-                        .relax
-                        .map(|x| format!("{:.4} (SDP estimate {:.4})", x.t_used, x.t_max))
-                        .unwrap_or_else(|| "—".into()),
+                    d.params.relax.map(relax_cell).unwrap_or_else(|| "—".into()),
                     d.record.solver.status,
                 );
             }
@@ -564,11 +561,7 @@ pub(crate) fn summary_table(reports: &[ConfigReport]) -> String {
         for (name, d) in &r.set.designs {
             if let Ok(d) = d {
                 if let Some(x) = d.params.relax {
-                    let _ = writeln!(
-                        s,
-                        "{:<12} {:<22} relax: Δ₁ scaled by the largest certified t = {:.4} (relax-SDP estimate t* = {:.4})",
-                        r.name, name, x.t_used, x.t_max
-                    );
+                    let _ = writeln!(s, "{:<12} {:<22} relax: {}", r.name, name, relax_line(&x));
                 }
             }
         }
@@ -594,5 +587,27 @@ mod tests {
             without_seconds("settled at 6.2447 s, overshoot 0.0 %"),
             "settled at 6.2447 s, overshoot 0.0 %"
         );
+    }
+}
+
+/// The relax column of the design table: the scaling used and the certified bracket.
+fn relax_cell(x: phs_pipeline::design::RelaxInfo) -> String {
+    match x.t_upper {
+        None => format!("{:.4} (Δ₁ as configured is feasible)", x.t_used),
+        Some(hi) => format!(
+            "{:.4} (0.9 × certified {:.4}; {:.4} not certified)",
+            x.t_used, x.t_certified, hi
+        ),
+    }
+}
+
+/// The relax line of the summary.
+fn relax_line(x: &phs_pipeline::design::RelaxInfo) -> String {
+    match x.t_upper {
+        None => "Δ₁ as configured is feasible (t = 1)".to_string(),
+        Some(hi) => format!(
+            "Δ₁ scaled by t = {:.4} = 0.9 × the largest certified t = {:.4} (bisection; t = {:.4} is not certified)",
+            x.t_used, x.t_certified, hi
+        ),
     }
 }

@@ -27,13 +27,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::certificate::{self, FeedbackCertificate};
 use crate::error::{Ctx, LmiError, LmiResult};
-use crate::margin::{
-    note_with, report_of, require_solved, scaling_desc, solve_margin, try_normalizations, MarginLmi,
-};
+use crate::margin::{note_with, scaling_desc, solve_margin, try_normalizations, MarginLmi};
 use crate::normalize::{inv_chol_factor, lower_normalizer, margin_metric, Normalization};
 use crate::observer::{check_definite, damped_matrix};
-use crate::options::{solve_problem, Centering, DesignOptions, SolverReport};
-use crate::problem::{LmiBlock, Objective, SolveStatus};
+use crate::options::{Centering, DesignOptions, SolverReport};
+use crate::problem::SolveStatus;
 use crate::scaling::{recip, resolve, scale, scale_cols, scale_rows};
 
 /// Parameters of Corollary 2 (eq. (14)), full symmetric `n×n` matrices.
@@ -259,15 +257,13 @@ fn finish(
     })
 }
 
-/// The blocks of eq. (14) in z-coordinates, normalized by their widths; `relax_delta1 = true`
-/// replaces `X ⪯ Δ₁⁻¹` by `X ⪯ sΔ₁⁻¹` (the `relax` SDP, see [`feedback_relax`]).
+/// The blocks of eq. (14) in z-coordinates, normalized by their widths.
 fn build_lmi(
     pr: &Prepared,
     l: MatRef<'_, f64>,
     p: &Corollary2Params,
     d: &[f64],
     centering: Centering,
-    relax_delta1: bool,
     norm: Normalization,
 ) -> LmiResult<MarginLmi> {
     let n = pr.a_d.nrows();
@@ -288,7 +284,7 @@ fn build_lmi(
     let id = Mat::<f64>::identity(n, n);
     let half = &id * faer::Scale(0.5);
     // Margins in the metric of the bound each side protects (normalize::margin_metric); blocks
-    // normalized by normalize::lower_normalizer (lower sides) and the width (upper sides); no margins in relax mode.
+    // normalized by normalize::lower_normalizer (lower sides) and the width (upper sides).
     let g1x2 = &g1z * faer::Scale(2.0);
     let g2x2 = &g2z * faer::Scale(2.0);
     let mg_lo = margin_metric(&g1x2, &wg);
@@ -299,8 +295,6 @@ fn build_lmi(
     let vg_hi = inv_chol_factor("Gamma2 - Gamma1", wg.as_ref())?;
     let vd_lo = lower_normalizer("Delta2^{-1} # W", &d2i, &wd, norm)?;
     let vd_hi = inv_chol_factor("Delta1^{-1} - Delta2^{-1}", wd.as_ref())?;
-    let on = |r: &Mat<f64>| if relax_delta1 { None } else { Some(r.clone()) };
-    let (mg_lo, mg_hi, md_lo, md_hi) = (on(&mg_lo), on(&mg_hi), on(&md_lo), on(&md_hi));
     let mut lmi = MarginLmi::new(n, centering);
     // 2Γ₁ − BLᵀ − LBᵀ + A_L X + X A_Lᵀ ⪯ 0  ⟺  (BLᵀ+LBᵀ − 2Γ₁) + (−A_L)X + X(−A_L)ᵀ ⪰ 0.
     lmi.add(
@@ -308,41 +302,29 @@ fn build_lmi(
         &vg_lo,
         &(&k0 - &g1x2),
         &[(-&alz, id.clone())],
-        mg_lo.as_ref(),
+        Some(&mg_lo),
     );
     lmi.add(
         "2Gamma2 - 2Rc >= 0 (eq. 14b)",
         &vg_hi,
         &(&g2x2 - &k0),
         &[(alz.clone(), id.clone())],
-        mg_hi.as_ref(),
+        Some(&mg_hi),
     );
     lmi.add(
         "X - Delta2^{-1} >= 0 (eq. 14d)",
         &vd_lo,
         &(-&d2i),
         &[(half.clone(), id.clone())],
-        md_lo.as_ref(),
+        Some(&md_lo),
     );
-    if relax_delta1 {
-        // s·Δ₁⁻¹ − X ⪰ 0, normalized by Δ₁⁻¹ = V Vᵀ: s·I − V⁻¹XV⁻ᵀ ⪰ 0.
-        let v1 = inv_chol_factor("Delta1^{-1}", d1i.as_ref())?;
-        let s = lmi.problem.add_scalar("s");
-        lmi.problem.objective = Objective::Minimize(vec![(s, 1.0)]);
-        lmi.problem.add_block(
-            LmiBlock::new("s Delta1^{-1} - X >= 0 (relax)", Mat::zeros(n, n))
-                .congruence(lmi.x, &v1 * faer::Scale(-0.5), v1.clone())
-                .scalar(s, id.clone()),
-        );
-    } else {
-        lmi.add(
-            "Delta1^{-1} - X >= 0 (eq. 14c)",
-            &vd_hi,
-            &d1i,
-            &[(-&half, id.clone())],
-            md_hi.as_ref(),
-        );
-    }
+    lmi.add(
+        "Delta1^{-1} - X >= 0 (eq. 14c)",
+        &vd_hi,
+        &d1i,
+        &[(-&half, id.clone())],
+        Some(&md_hi),
+    );
     Ok(lmi)
 }
 
@@ -360,7 +342,7 @@ pub fn feedback_lmi(
     let d = resolve(&opts.scaling, pr.a_d.as_ref(), pr.b.as_ref(), pr.c.as_ref())?;
     let what = "Corollary 2 (eq. 14)";
     try_normalizations(opts, |nm| {
-        let lmi = build_lmi(&pr, l, params, &d, opts.centering, false, nm)?;
+        let lmi = build_lmi(&pr, l, params, &d, opts.centering, nm)?;
         let (xz, _tau, mut report) =
             solve_margin(what, &lmi, opts, scaling_desc(&opts.scaling, &d)).map_err(
                 |e| match e {
@@ -510,32 +492,55 @@ pub fn feedback_constructive(
     )
 }
 
-/// Result of the `relax` mode.
+/// Relative resolution of the `relax` bisection: it stops when the bracket
+/// `[t_certified, t_upper]` satisfies `t_upper ≤ (1 + RELAX_RTOL)·t_certified`.
+pub const RELAX_RTOL: f64 = 1e-3;
+
+/// The smallest `t` the `relax` bracketing tries (`Δ₁ → 10⁻¹²Δ₁`) before it reports the
+/// problem infeasible for every scaling of Δ₁.
+pub const RELAX_T_MIN: f64 = 1e-12;
+
+/// Result of the `relax` mode (see [`feedback_relax`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RelaxReport {
-    /// The relax SDP's value `t* = 1/s*`: the largest `t` such that eq. (14) with
-    /// `Δ₁ → tΔ₁` is feasible, to the solver's accuracy (on badly scaled plants — the MEMS —
-    /// it can be optimistic; `t_used` is the certified value).
-    pub t_max: f64,
-    /// The `t` of the returned certified design: `min(backoff·t*, 1)`, or that value divided
-    /// by 10, 100 or 1000 when the design at the larger `t` could not be certified (see
-    /// `relax_solver.note`).
+    /// The largest `t ≤ 1` found with a certified design at `Δ₁ → tΔ₁`, to the relative
+    /// resolution [`RELAX_RTOL`] (`1` when the configured Δ₁ is feasible).
+    pub t_certified: f64,
+    /// The smallest `t` tried that gave no certified design (the upper end of the bracket);
+    /// `None` when `t = 1` is certified.
+    pub t_upper: Option<f64>,
+    /// The `t` of the returned design: `1` when the configured Δ₁ is feasible, else
+    /// `backoff·t_certified`.
     pub t_used: f64,
     /// Backoff factor (`0 < backoff < 1`).
     pub backoff: f64,
-    /// Whether a certified design exists at the original parameters (`t = 1`).
+    /// Whether a certified design exists at the configured parameters (`t = 1`).
     pub original_feasible: bool,
-    /// The relax SDP.
-    pub relax_solver: SolverReport,
+    /// The number of Corollary 2 designs tried by the bracketing and the bisection.
+    pub trials: usize,
     /// `t_used·Δ₁`.
     #[serde(rename = "Delta1_used", with = "phs_core::serde_mat")]
     pub delta1_used: Mat<f64>,
-    /// A certified design at `Δ₁ = t_used·Δ₁`.
+    /// The certified design at `Δ₁ = t_used·Δ₁` (the analytic centre of Corollary 2 there,
+    /// or the constructive design where the SDP gives none).
     pub design: FeedbackDesign,
 }
 
-/// `relax` mode: one SDP `min s` s.t. eq. (14) with `X ⪯ sΔ₁⁻¹` (`Q_c ⪰ Δ₁/s`), reporting
-/// `t* = 1/s*`, then a certified design at `Δ₁ → min(backoff·t*, 1)·Δ₁`.
+/// `relax` mode: the largest certified scaling of Δ₁, as a well-defined point.
+///
+/// Feasibility of eq. (14) with `Δ₁ → tΔ₁` is monotone in `t` (`Q_c ⪰ tΔ₁` only gets
+/// easier as `t` falls), so the largest feasible `t` is found by bisection on the certificate
+/// itself (a design at `t` is "feasible" when it is certified: the SDP design, else the
+/// constructive one):
+/// 1. `t = 1` certified: the configured design is returned (`t_used = 1`);
+/// 2. bracketing: `t = 10⁻¹, 10⁻², …` down to [`RELAX_T_MIN`] until a design is certified;
+/// 3. bisection in `log t` until the bracket is within [`RELAX_RTOL`] relative;
+/// 4. the design at `t_used = backoff·t_certified`, well inside the feasible set.
+///
+/// Every trial point is a fixed function of the outcomes before it, so two models that agree
+/// to rounding give the same `t` unless a certificate decision flips within `RELAX_RTOL` of
+/// the boundary, and the design at `t_used` is the analytic centre there: `t`, `L`-dependent
+/// `K` and the certificate are functions of the problem, not of a solver's estimate.
 pub fn feedback_relax(
     plant: &LinearPhs,
     dc: MatRef<'_, f64>,
@@ -550,91 +555,60 @@ pub fn feedback_relax(
             format!("must be in (0, 1), got {backoff}"),
         ));
     }
-    let pr = prepare(plant, dc, l, params)?;
-    let d = resolve(&opts.scaling, pr.a_d.as_ref(), pr.b.as_ref(), pr.c.as_ref())?;
-    try_normalizations(opts, |nm| {
-        let (t_max, mut report) = relax_sdp(&pr, l, params, &d, nm, opts)?;
-        let stage = Stage {
-            plant,
-            dc,
-            l,
-            params,
-            opts,
-        };
-        let found = stage.largest_certified(t_max, backoff)?;
-        if let Some(note) = &found.note {
-            report.note = format!("{}; {note}", report.note);
-        }
-        Ok(RelaxReport {
-            t_max,
-            t_used: found.t_used,
+    // The pre-checks (shapes, parameters, A_L Hurwitz) once, with their own errors.
+    prepare(plant, dc, l, params)?;
+    let stage = Stage {
+        plant,
+        dc,
+        l,
+        params,
+        opts,
+    };
+    let mut search = RelaxSearch::default();
+    if let Some(design) = search.try_at(&stage, 1.0) {
+        return Ok(RelaxReport {
+            t_certified: 1.0,
+            t_upper: None,
+            t_used: 1.0,
             backoff,
-            original_feasible: found.original_feasible,
-            relax_solver: report,
-            delta1_used: found.delta1_used,
-            design: found.design,
-        })
+            original_feasible: true,
+            trials: search.trials,
+            delta1_used: params.delta1.clone(),
+            design,
+        });
+    }
+    let (mut lo, mut hi) = search.bracket(&stage)?;
+    while hi > (1.0 + RELAX_RTOL) * lo {
+        let mid = (lo * hi).sqrt();
+        match search.try_at(&stage, mid) {
+            Some(_) => lo = mid,
+            None => hi = mid,
+        }
+    }
+    let t_used = backoff * lo;
+    let design = match search.try_at(&stage, t_used) {
+        Some(d) => d,
+        None => {
+            return Err(search.infeasible(&format!(
+            "t = {lo:.6e} is certified but backoff·t = {t_used:.6e} is not (the certificate is \
+             not monotone in t here)"
+        )))
+        }
+    };
+    Ok(RelaxReport {
+        t_certified: lo,
+        t_upper: Some(hi),
+        t_used,
+        backoff,
+        original_feasible: false,
+        trials: search.trials,
+        delta1_used: &params.delta1 * faer::Scale(t_used),
+        design,
     })
 }
 
-/// Name of the relax SDP in reports and errors.
-const RELAX_WHAT: &str = "Corollary 2 relax (min s: X ⪯ sΔ₁⁻¹)";
-
-/// The relax SDP with block normalization `nm`: `t* = 1/s*` and its solver report. Errors:
-/// certified infeasibility (the Γ bounds and `X ⪰ Δ₂⁻¹` conflict for every scaling of Δ₁), a
-/// failed solve or a non-positive `s*` (with the diagnosis of `A_L`).
-fn relax_sdp(
-    pr: &Prepared,
-    l: MatRef<'_, f64>,
-    params: &Corollary2Params,
-    d: &[f64],
-    nm: Normalization,
-    opts: &DesignOptions,
-) -> LmiResult<(f64, SolverReport)> {
-    let what = RELAX_WHAT;
-    let lmi = build_lmi(
-        pr,
-        l,
-        params,
-        d,
-        Centering::Feasibility { margin: 0.0 },
-        true,
-        nm,
-    )?;
-    let sol = solve_problem(&lmi.problem, opts)?;
-    let mut report = report_of(
-        what,
-        &lmi.problem,
-        &sol,
-        None,
-        scaling_desc(&opts.scaling, d),
-    );
-    report.note = note_with(&report.note, nm);
-    let detail = format!(
-        "{} iterations, {:.2} s, residuals {:.2e}/{:.2e}",
-        sol.iterations, sol.seconds, sol.primal_residual, sol.dual_residual
-    );
-    require_solved(
-        what,
-        sol.status,
-        || {
-            format!(
-                "infeasible for every scaling of Δ₁: the Γ bounds and X ⪰ Δ₂⁻¹ conflict \
-                 ({detail})"
-            )
-        },
-        || format!("{detail}; {}", al_diagnosis(pr)),
-    )?;
-    let s = sol.objective;
-    if !(s > 0.0 && s.is_finite()) {
-        return Err(LmiError::SolverFailed {
-            problem: what.into(),
-            status: sol.status,
-            detail: format!("s* = {s} is not positive ({detail}); {}", al_diagnosis(pr)),
-        });
-    }
-    Ok((1.0 / s, report))
-}
+/// Name of the relax search in reports and errors.
+const RELAX_WHAT: &str = "Corollary 2 relax (largest certified t: Δ₁ → tΔ₁)";
 
 /// The data of a Corollary 2 design at a scaled `Δ₁`.
 struct Stage<'a> {
@@ -645,91 +619,77 @@ struct Stage<'a> {
     opts: &'a DesignOptions,
 }
 
-/// The largest certified design found below the relax SDP's `t*`.
-struct Certified {
-    t_used: f64,
-    delta1_used: Mat<f64>,
-    design: FeedbackDesign,
-    original_feasible: bool,
-    /// What the search did when `t*` itself was not certifiable.
-    note: Option<String>,
-}
-
 impl Stage<'_> {
-    /// A certified design at `Δ₁ → tΔ₁`: the SDP design, else the constructive one.
-    fn certified_at(&self, t: f64) -> Result<(Mat<f64>, FeedbackDesign), String> {
+    /// A certified design at `Δ₁ → tΔ₁`: the SDP design, else the constructive one; the SDP's
+    /// error when neither is certified.
+    fn certified_at(&self, t: f64) -> LmiResult<FeedbackDesign> {
         let (plant, dc, l, opts) = (self.plant, self.dc, self.l, self.opts);
         let mut p2 = self.params.clone();
         p2.delta1 = &self.params.delta1 * faer::Scale(t);
-        match feedback_lmi(plant, dc, l, &p2, opts).or_else(|e1| {
-            feedback_constructive(plant, dc, l, &p2, AlphaChoice::default(), opts)
-                .map_err(|e2| format!("t = {t:.4e}: SDP: {e1}; constructive: {e2}"))
-        }) {
-            Ok(dsg) => Ok((p2.delta1, dsg)),
-            Err(msg) => Err(msg),
+        feedback_lmi(plant, dc, l, &p2, opts).or_else(|e1| {
+            feedback_constructive(plant, dc, l, &p2, AlphaChoice::default(), opts).map_err(|_| e1)
+        })
+    }
+}
+
+/// The trials of the relax search: their count and the first and last failure.
+#[derive(Default)]
+struct RelaxSearch {
+    trials: usize,
+    first_failure: Option<(f64, String)>,
+    last_failure: Option<(f64, String)>,
+}
+
+impl RelaxSearch {
+    /// The certified design at `t`, if any (a failure is recorded).
+    fn try_at(&mut self, stage: &Stage<'_>, t: f64) -> Option<FeedbackDesign> {
+        self.trials += 1;
+        match stage.certified_at(t) {
+            Ok(d) => Some(d),
+            Err(e) => {
+                let f = (t, e.to_string());
+                if self.first_failure.is_none() {
+                    self.first_failure = Some(f.clone());
+                }
+                self.last_failure = Some(f);
+                None
+            }
         }
     }
 
-    /// Certified design at `t = min(backoff·t*, 1)`, then at `t/10`, `t/100`, `t/1000` if the
-    /// design at `t` fails (`t*` comes from a margin-free SDP and may be optimistic to solver
-    /// accuracy); after a failure, 6 bisection steps in `log t` between the certified `t` and
-    /// the failed one keep the largest certified design.
-    fn largest_certified(&self, t_max: f64, backoff: f64) -> LmiResult<Certified> {
-        let mut t_used = (backoff * t_max).min(1.0);
-        let mut attempts = Vec::new();
-        let mut found = None;
-        let mut t_fail: Option<f64> = None;
-        for _ in 0..4 {
-            match self.certified_at(t_used) {
-                Ok(v) => {
-                    found = Some(v);
-                    break;
-                }
-                Err(msg) => {
-                    attempts.push(msg);
-                    t_fail = Some(t_used);
-                }
+    /// `(lo, hi)` with `lo` certified, `hi = 10·lo` not: decades down from `t = 1` (which
+    /// failed) to [`RELAX_T_MIN`].
+    fn bracket(&mut self, stage: &Stage<'_>) -> LmiResult<(f64, f64)> {
+        let mut hi = 1.0;
+        for k in 1..=12 {
+            let t = 10f64.powi(-k);
+            if self.try_at(stage, t).is_some() {
+                return Ok((t, hi));
             }
-            t_used *= 0.1;
+            hi = t;
         }
-        let Some((mut delta1_used, mut design)) = found else {
-            return Err(LmiError::Infeasible {
-                problem: RELAX_WHAT.into(),
-                status: SolveStatus::Infeasible,
-                max_margin: None,
-                detail: format!(
-                    "the relax SDP gave t* = {t_max:.4e} but no certified design was found at \
-                     min(0.9t*, 1), …, /1000: {}",
-                    attempts.join(" | ")
-                ),
-            });
+        Err(self.infeasible(&format!(
+            "no certified design for any t in [{RELAX_T_MIN:.0e}, 1] (decades tried)"
+        )))
+    }
+
+    fn infeasible(&self, what: &str) -> LmiError {
+        let fail = |f: &Option<(f64, String)>| {
+            f.as_ref()
+                .map(|(t, e)| format!("t = {t:.4e}: {e}"))
+                .unwrap_or_default()
         };
-        let mut note = None;
-        if let Some(mut hi) = t_fail {
-            for _ in 0..6 {
-                let mid = (t_used * hi).sqrt();
-                match self.certified_at(mid) {
-                    Ok((d1, dsg)) => {
-                        t_used = mid;
-                        delta1_used = d1;
-                        design = dsg;
-                    }
-                    Err(_) => hi = mid,
-                }
-            }
-            note = Some(format!(
-                "the relax SDP's t* = {t_max:.4e} was not certifiable: largest certified t = \
-                 {t_used:.4e} (bisection against the failed t = {hi:.4e}); first failure: {}",
-                attempts.first().map(String::as_str).unwrap_or("")
-            ));
+        LmiError::Infeasible {
+            problem: RELAX_WHAT.into(),
+            status: SolveStatus::Infeasible,
+            max_margin: None,
+            detail: format!(
+                "{what}; {} trials; first failure {}; last failure {}",
+                self.trials,
+                fail(&self.first_failure),
+                fail(&self.last_failure)
+            ),
         }
-        Ok(Certified {
-            t_used,
-            delta1_used,
-            design,
-            original_feasible: t_fail.is_none() && t_used >= 1.0,
-            note,
-        })
     }
 }
 

@@ -286,7 +286,6 @@ fn corollary1_core(
     let di = recip(dp);
     // z-coordinates: A_z = T⁻¹AT, B_z = T⁻¹B, Λ_z = TΛT, B⊥_z = B⊥T, X_z = T⁻¹XT⁻¹.
     let az = scale(a, &di, dp);
-    let bz = scale_rows(b, &di);
     let l1z = scale(p.lambda1.as_ref(), dp, dp);
     let l2z = scale(p.lambda2.as_ref(), dp, dp);
     let bpz = scale_cols(b_perp.as_ref(), dp);
@@ -340,54 +339,89 @@ fn corollary1_core(
     );
     let (xz, tau, mut report) = solve_margin(what, &lmi, opts, scaling)?;
     report.note = note_with(&report.note, norm);
-    let xz = sym_part(xz.as_ref());
-    // eq. (13): S_d = [B⊥; Bᵀ]⁻¹ [E⊥X; −BᵀXE⊥ᵀ(B⊥B⊥ᵀ)⁻¹B⊥ − γBᵀ].
-    let k = bpz.nrows();
-    let m = bz.ncols();
+    // X maps back exactly (X = T X_z T); the completion of eq. (13) and (9) is evaluated in
+    // the model's own coordinates with the user's B⊥ and γ (see `completion`).
+    let x = scale(sym_part(xz.as_ref()).as_ref(), dp, dp);
+    let mut design = completion(what, a, b, b_perp, p.gamma, x)?;
+    design.margin = tau;
+    design.params = Some(p.clone());
+    Ok((design, report))
+}
+
+/// The completion of Corollary 1 from `X`, in the coordinates of `a`, `b` and `b_perp` (the
+/// model's own): eq. (13)
+/// `S_d = [B⊥; Bᵀ]⁻¹ [E⊥X; −BᵀXE⊥ᵀ(B⊥B⊥ᵀ)⁻¹B⊥ − γBᵀ]` with `E⊥ = B⊥A`, then eq. (9)
+/// `J_d = ½(S_d − S_dᵀ)`, `R_d = −½(S_d + S_dᵀ)`, `Q_d = X⁻¹` and
+/// `F = (BᵀB)⁻¹Bᵀ(S_dQ_d − A)`.
+///
+/// The lower block of eq. (13) is not covariant under a change of coordinates `x = Tz` (`γBᵀ`
+/// and `(B⊥B⊥ᵀ)⁻¹` change with `T`), so it is evaluated here, never in the solver's scaled
+/// coordinates: `L` is then a function of the problem (`A`, `B`, `B⊥`, `γ` and the analytic
+/// centre `X`) alone. `F` is independent of the left inverse used: `S_dQ_d − A ∈ range B`
+/// exactly (`B⊥S_d = E⊥X`).
+pub fn completion(
+    what: &str,
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    b_perp: &Mat<f64>,
+    gamma: f64,
+    x: Mat<f64>,
+) -> LmiResult<Corollary1Design> {
+    let n = a.nrows();
+    let k = b_perp.nrows();
+    let m = b.ncols();
+    let e = matmul(b_perp.as_ref(), a);
     let tm = Mat::from_fn(
         n,
         n,
-        |i, j| if i < k { bpz[(i, j)] } else { bz[(j, i - k)] },
+        |i, j| {
+            if i < k {
+                b_perp[(i, j)]
+            } else {
+                b[(j, i - k)]
+            }
+        },
     );
-    let exz = matmul(ez.as_ref(), xz.as_ref());
-    let bbt = matmul(bpz.as_ref(), bpz.transpose());
-    let pinv = solve("B⊥B⊥ᵀ", bbt.as_ref(), bpz.as_ref()).ctx(what)?; // (B⊥B⊥ᵀ)⁻¹B⊥
-    let lower = -phs_core::dense::matmul3(bz.transpose(), exz.transpose(), pinv.as_ref())
-        - bz.transpose() * faer::Scale(p.gamma);
-    let rhs = Mat::from_fn(n, n, |i, j| {
-        if i < k {
-            exz[(i, j)]
-        } else {
-            lower[(i - k, j)]
-        }
-    });
-    let sz = solve("[B⊥; Bᵀ]", tm.as_ref(), rhs.as_ref()).ctx(what)?;
-    let jz = skew_part(sz.as_ref());
-    let rz = -sym_part(sz.as_ref());
-    let qz = spd_inverse("X", xz.as_ref()).ctx(what)?;
-    // F = (BᵀB)⁻¹Bᵀ(S_dQ_d − A).
-    let btb = matmul(bz.transpose(), bz.as_ref());
-    let sq = matmul(sz.as_ref(), qz.as_ref()) - &az;
-    let fz = solve(
+    let ex = matmul(e.as_ref(), x.as_ref());
+    let bbt = matmul(b_perp.as_ref(), b_perp.transpose());
+    let pinv = solve("B⊥B⊥ᵀ", bbt.as_ref(), b_perp.as_ref()).ctx(what)?; // (B⊥B⊥ᵀ)⁻¹B⊥
+    let lower = -phs_core::dense::matmul3(b.transpose(), ex.transpose(), pinv.as_ref())
+        - b.transpose() * faer::Scale(gamma);
+    let rhs = Mat::from_fn(
+        n,
+        n,
+        |i, j| {
+            if i < k {
+                ex[(i, j)]
+            } else {
+                lower[(i - k, j)]
+            }
+        },
+    );
+    let sd = solve("[B⊥; Bᵀ]", tm.as_ref(), rhs.as_ref()).ctx(what)?;
+    let jd = skew_part(sd.as_ref());
+    let rd = -sym_part(sd.as_ref());
+    let qd = spd_inverse("X", x.as_ref()).ctx(what)?;
+    let btb = matmul(b.transpose(), b);
+    let sq = matmul(sd.as_ref(), qd.as_ref()) - a;
+    let f = solve(
         "BᵀB",
         btb.as_ref(),
-        matmul(bz.transpose(), sq.as_ref()).as_ref(),
+        matmul(b.transpose(), sq.as_ref()).as_ref(),
     )
     .ctx(what)?;
-    debug_assert_eq!(fz.nrows(), m);
-    // Back to the original units.
-    let design = Corollary1Design {
-        x: scale(xz.as_ref(), dp, dp),
-        sd: scale(sz.as_ref(), dp, dp),
-        jd: scale(jz.as_ref(), dp, dp),
-        rd: scale(rz.as_ref(), dp, dp),
-        qd: scale(qz.as_ref(), &di, &di),
-        f: scale_cols(fz.as_ref(), &di),
+    debug_assert_eq!(f.nrows(), m);
+    Ok(Corollary1Design {
+        x,
+        sd,
+        jd,
+        rd,
+        qd,
+        f,
         b_perp: b_perp.clone(),
-        margin: tau,
-        params: Some(p.clone()),
-    };
-    Ok((design, report))
+        margin: None,
+        params: None,
+    })
 }
 
 fn resolve_annihilator(bp: &BPerp, b: MatRef<'_, f64>) -> LmiResult<Mat<f64>> {
@@ -570,8 +604,9 @@ pub fn observer_lqe(
 
 /// Observer gain by pole placement on the dual pair: `K = place(A_Dᵀ, Cᵀ, poles)`, `L = Kᵀ`, so
 /// that `eig(A_D − LC) = eig(A_Dᵀ − CᵀK)` = `poles`. Solved in the balanced coordinates of
-/// `opts.scaling` (the eigenvalues do not depend on them; the eigenvector conditioning that
-/// KNV optimizes does), certified in the original units.
+/// the plant, whatever `opts.scaling` says (the eigenvalues do not depend on the coordinates;
+/// the eigenvector conditioning that KNV optimizes does, and the balancing is equivariant, so
+/// the gain does not depend on the state's units), certified in the original units.
 pub fn observer_place(
     plant: &LinearPhs,
     dc: MatRef<'_, f64>,
@@ -590,7 +625,12 @@ pub fn observer_place(
     if let Some(&(re, im)) = params.poles.iter().find(|p| !(p.0 < 0.0)) {
         return Err(place_err(PlacementError::NotStable { re, im }));
     }
-    let d = resolve(&opts.scaling, a_d.as_ref(), plant.b(), c.as_ref())?;
+    // Always the balancing, whatever `opts.scaling` says: KNV maximises the eigenvector
+    // conditioning in the coordinates it works in, so its gain (for m > 1) depends on them.
+    // The balancing is equivariant under a change of state units (`scaling` module docs), so
+    // the gain is a function of the problem alone; a user scaling would make it a function of
+    // that choice.
+    let d = crate::scaling::balance(a_d.as_ref(), plant.b(), c.as_ref());
     let di = recip(&d);
     // Dual pair in z-coordinates x = diag(d) z: A_z = T⁻¹A_DT, C_z = CT, so (A_zᵀ, C_zᵀ).
     let adz_t = scale(a_d.as_ref(), &di, &d).transpose().to_owned();

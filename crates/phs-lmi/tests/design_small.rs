@@ -155,24 +155,33 @@ fn infeasible_parameters_and_relax() {
     }
     let r = feedback_relax(&plant, dc.as_ref(), obs.l.as_ref(), &p, 0.9, &opts).unwrap();
     assert!(!r.original_feasible);
-    assert!(r.t_max > 0.0 && r.t_max < 1.0, "t* = {}", r.t_max);
+    let hi = r
+        .t_upper
+        .expect("t = 1 is infeasible, so the bracket has an upper end");
     assert!(
-        r.t_used <= 0.9 * r.t_max * (1.0 + 1e-12),
-        "{} {}",
-        r.t_used,
-        r.t_max
+        r.t_certified > 0.0 && r.t_certified < 1.0,
+        "t_c = {}",
+        r.t_certified
     );
+    // The bracket is resolved to RELAX_RTOL, and the design sits at 0.9·t_c.
+    assert!(
+        hi > r.t_certified
+            && hi <= (1.0 + phs_lmi::feedback::RELAX_RTOL) * r.t_certified * (1.0 + 1e-12)
+    );
+    assert_eq!(r.t_used, 0.9 * r.t_certified);
     let (_, m_cl) = independent_margins(&plant, dc.as_ref(), obs.l.as_ref(), &r.design);
     assert!(m_cl > 0.0 && close(m_cl, r.design.certificate.hurwitz[2].margin, 1e-8));
     // Q_c ⪰ t_used·Δ₁ in the certified design.
     assert!(min_eig((r.design.controller.qc().to_owned() - &r.delta1_used).as_ref()) >= -1e-9);
-    // Slightly above t*: infeasible (t* is the largest feasible scaling, to solver accuracy).
-    let mut p2 = p.clone();
-    p2.delta1 = &p.delta1 * faer::Scale(r.t_max * 1.05);
-    assert!(matches!(
-        feedback_lmi(&plant, dc.as_ref(), obs.l.as_ref(), &p2, &opts),
-        Err(LmiError::Infeasible { .. })
-    ));
+    // Above the bracket: no certified design (t_upper is not certified, and the set only
+    // shrinks as t grows); at t_c: certified.
+    let at = |t: f64| {
+        let mut p2 = p.clone();
+        p2.delta1 = &p.delta1 * faer::Scale(t);
+        feedback_lmi(&plant, dc.as_ref(), obs.l.as_ref(), &p2, &opts)
+    };
+    assert!(at(hi * 1.05).is_err());
+    assert!(at(r.t_certified).is_ok());
 }
 
 #[test]

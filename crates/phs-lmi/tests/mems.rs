@@ -208,12 +208,13 @@ fn feedback_case(name: &str, l: &Mat<f64>, pf: &Corollary2Params) {
     let cl_margin = phs_core::analysis::hurwitz_margin("closed loop", cl.as_ref()).unwrap();
     assert!(cl_margin > 0.0);
     eprintln!(
-        "MEMS relax ({name}): relax-SDP t* = {:.4e}, certified t = {:.4e}, K = {:?}, \
-         closed-loop margin {cl_margin:.4e}; {}",
-        r.t_max,
+        "MEMS relax ({name}): certified t_c = {:.6e} (t = {:.6e} not certified, {} trials), \
+         t used = {:.6e}, K = {:?}, closed-loop margin {cl_margin:.4e}",
+        r.t_certified,
+        r.t_upper.unwrap_or(f64::NAN),
+        r.trials,
         r.t_used,
         (0..3).map(|i| r.design.k[(0, i)]).collect::<Vec<_>>(),
-        r.relax_solver.note
     );
 }
 

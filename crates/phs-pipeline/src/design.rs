@@ -23,15 +23,18 @@ use crate::matexpr::{MatContext, MatExpr};
 use crate::model::DesignModel;
 use crate::pipeline::{err, named, Setup};
 
-/// Back-off factor of the `relax` mode: the design uses `min(0.9·t*, 1)·Δ₁`.
+/// Back-off factor of the `relax` mode: the design uses `0.9·t_c·Δ₁`, `t_c` the largest
+/// certified scaling (or `Δ₁` itself when it is feasible).
 pub const RELAX_BACKOFF: f64 = 0.9;
 
-/// Relax-mode summary.
+/// Relax-mode summary (see `phs_lmi::feedback::feedback_relax`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RelaxInfo {
-    /// Largest feasible scaling t* of Δ₁.
-    pub t_max: f64,
-    /// Scaling used.
+    /// The largest certified scaling `t_c ≤ 1` of Δ₁, to the bisection's relative resolution.
+    pub t_certified: f64,
+    /// The smallest scaling tried that was not certified (`None` when `t = 1` is).
+    pub t_upper: Option<f64>,
+    /// Scaling used: `1`, or `0.9·t_c`.
     pub t_used: f64,
     /// Whether the configured Δ₁ (t = 1) was feasible.
     pub original_feasible: bool,
@@ -407,7 +410,8 @@ impl Setup {
                 let r = phs_lmi::feedback::feedback_relax(phs, dc, l, params, RELAX_BACKOFF, opts)
                     .map_err(at)?;
                 let info = RelaxInfo {
-                    t_max: r.t_max,
+                    t_certified: r.t_certified,
+                    t_upper: r.t_upper,
                     t_used: r.t_used,
                     original_feasible: r.original_feasible,
                 };

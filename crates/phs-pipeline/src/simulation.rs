@@ -225,26 +225,36 @@ impl Setup {
         let sim = self.simulation()?;
         let steps = self.step_plan(time)?;
         let t0 = Instant::now();
-        let (traj, target) = match plant {
+        let spec = |target: f64| SettlingSpec {
+            target,
+            band: Band::RelativeToInitial(sim.settle_band),
+        };
+        let traj = match plant {
             PlantModel::Linear {
                 plant, outputs, x0, ..
-            } => (
-                self.simulate_linear(plant, outputs, x0, observer, law, &steps)?,
-                sim.settle_target.unwrap_or(0.0),
-            ),
+            } => {
+                let rec = self.linear_recording(outputs, steps.record_every);
+                let rec = self.track_settling(rec, sim, spec(sim.settle_target.unwrap_or(0.0)))?;
+                self.simulate_linear(plant, x0, observer, law, &steps, &rec)?
+            }
             PlantModel::Nonlinear { plant, x0 } => {
-                let rec = plant.recording(steps.record_every, add_io_probes);
-                let dxh0 = plant.observer_initial(sim.observer_initial);
-                check_recording(&self.loaded, &steps, &rec)?;
-                let tr = plant.simulate(observer, law, steps.dt, x0, &dxh0, steps.n_steps, &rec)?;
                 let target = plant
                     .settle_target(&sim.settle_signal, sim.settle_target)
                     .map_err(|e| e.at(&self.loaded, "simulation.settle_signal"))?;
-                (tr, target)
+                let rec = plant.recording(steps.record_every, add_io_probes);
+                let rec = self.track_settling(rec, sim, spec(target))?;
+                let dxh0 = plant.observer_initial(sim.observer_initial);
+                check_recording(&self.loaded, &steps, &rec)?;
+                plant.simulate(observer, law, steps.dt, x0, &dxh0, steps.n_steps, &rec)?
             }
         };
         let seconds = t0.elapsed().as_secs_f64();
-        let metrics = self.settling_metrics(sim, &traj, target)?;
+        // The settle signal is the only tracked probe: its metrics, on every step.
+        let metrics = traj
+            .metrics
+            .first()
+            .cloned()
+            .ok_or_else(|| invalid("the simulator returned no metrics of the settle signal"))?;
         Ok(SimOutcome {
             trajectory: traj,
             metrics,
@@ -297,19 +307,15 @@ impl Setup {
         })
     }
 
-    /// The linear plant in closed loop: every named output row and its estimate, the inputs,
-    /// outputs and the plant energy are recorded.
-    fn simulate_linear(
+    /// The recording of a linear plant: every named output row and its estimate, the inputs,
+    /// outputs and the plant energy.
+    fn linear_recording(
         &self,
-        plant: &SparseLinearPlant,
         outputs: &BTreeMap<String, Vec<Vec<f64>>>,
-        x0: &[f64],
-        observer: Observer,
-        law: &ControlLaw,
-        steps: &StepPlan,
-    ) -> Result<Trajectory, PipelineError> {
+        record_every: usize,
+    ) -> Recording {
         let nd = self.design.phs.n();
-        let mut rec = Recording::new(steps.record_every);
+        let mut rec = Recording::new(record_every);
         for (name, rows) in outputs {
             let drows = self.design.outputs.get(name);
             for (i, row) in rows.iter().enumerate() {
@@ -325,23 +331,37 @@ impl Setup {
                 }
             }
         }
-        rec = add_io_probes(rec, self.design.phs.m());
-        let xh0 = vec![0.0; nd];
-        let lp = phs_sim::LinearClosedLoop::new(plant, observer, law, steps.dt)?;
-        check_recording(&self.loaded, steps, &rec)?;
-        Ok(lp.simulate(x0, &xh0, steps.n_steps, &Reference::Zero, &rec)?)
+        add_io_probes(rec, self.design.phs.m())
     }
 
-    /// Settling time and overshoot of the configured signal towards `target`.
-    fn settling_metrics(
+    /// The linear plant in closed loop, recorded by `rec`.
+    fn simulate_linear(
         &self,
+        plant: &SparseLinearPlant,
+        x0: &[f64],
+        observer: Observer,
+        law: &ControlLaw,
+        steps: &StepPlan,
+        rec: &Recording,
+    ) -> Result<Trajectory, PipelineError> {
+        let xh0 = vec![0.0; self.design.phs.n()];
+        let lp = phs_sim::LinearClosedLoop::new(plant, observer, law, steps.dt)?;
+        check_recording(&self.loaded, steps, rec)?;
+        Ok(lp.simulate(x0, &xh0, steps.n_steps, &Reference::Zero, rec)?)
+    }
+
+    /// `rec` with the configured settle signal tracked towards `spec` on every integration
+    /// step (settling time and overshoot do not depend on `record_every`); an unknown signal
+    /// is an error naming the recorded ones.
+    fn track_settling(
+        &self,
+        rec: Recording,
         sim: &SimulationConfig,
-        traj: &Trajectory,
-        target: f64,
-    ) -> Result<Metrics, PipelineError> {
-        let s = traj.signal(&sim.settle_signal).ok_or_else(|| {
-            let names: Vec<_> = traj.signals.iter().map(|(n, _)| format!("`{n}`")).collect();
-            err(
+        spec: SettlingSpec,
+    ) -> Result<Recording, PipelineError> {
+        if !rec.probes.iter().any(|p| p.name == sim.settle_signal) {
+            let names: Vec<_> = rec.probes.iter().map(|p| format!("`{}`", p.name)).collect();
+            return Err(err(
                 &self.loaded,
                 "simulation.settle_signal",
                 format!(
@@ -349,13 +369,9 @@ impl Setup {
                     sim.settle_signal,
                     names.join(", ")
                 ),
-            )
-        })?;
-        let spec = SettlingSpec {
-            target,
-            band: Band::RelativeToInitial(sim.settle_band),
-        };
-        Ok(Metrics::compute(&sim.settle_signal, &traj.t, s, spec)?)
+            ));
+        }
+        Ok(rec.track(sim.settle_signal.clone(), spec))
     }
 }
 

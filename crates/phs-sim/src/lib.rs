@@ -55,10 +55,10 @@ pub(crate) mod sparse;
 pub use control::{ControlLaw, Observer};
 pub use error::{Result, SimError};
 pub use linear::LinearClosedLoop;
-pub use metrics::{Band, Metrics, Settling, SettlingSpec};
+pub use metrics::{Band, Metrics, MetricsTracker, Settling, SettlingSpec};
 pub use nonlinear::{
     discrete_gradient, NewtonOptions, NewtonStats, NonlinearClosedLoop, OperatingPoint,
 };
 pub use plant::SparseLinearPlant;
-pub use record::{Probe, ProbeKind, Recording, Trajectory};
+pub use record::{Probe, ProbeKind, Recording, TrackedMetric, Trajectory};
 pub use reference::Reference;

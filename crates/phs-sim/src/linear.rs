@@ -46,7 +46,7 @@ use crate::banded::{inverse_perm, rcm, twist, BandLu};
 use crate::control::{colmajor, dot, gemv_acc, gemv_set, ControlLaw, Observer};
 use crate::error::{invalid, Result, SimError};
 use crate::plant::SparseLinearPlant;
-use crate::record::{resolve, Node, Recording, Trajectory};
+use crate::record::{resolve, Node, Recording, Trackers, Trajectory};
 use crate::reference::Reference;
 use crate::sparse::{Csr, PairDia};
 
@@ -563,23 +563,46 @@ impl LinearClosedLoop {
             n_steps / rec.every + 1,
         );
         let mut xprev = vec![0.0; if need_balance { n } else { 0 }];
-        let mut record = |k: usize, x: &[f64], xh: &[f64], balance: f64, traj: &mut Trajectory| {
+        let mut trackers = Trackers::new(rec, &probes)?;
+        // One node evaluation for the recording (when `traj` is given) and the trackers (every
+        // step); what no consumer reads is not computed.
+        let mut observe = |k: usize,
+                           x: &[f64],
+                           xh: &[f64],
+                           balance: f64,
+                           traj: Option<&mut Trajectory>,
+                           trackers: &mut Trackers| {
             let t = k as f64 * self.dt;
-            reference.eval(t, &mut r);
-            self.node_io(x, xh, &r, &mut u, &mut y);
+            let full = traj.is_some();
+            if full || trackers.needs_io {
+                reference.eval(t, &mut r);
+                self.node_io(x, xh, &r, &mut u, &mut y);
+            }
+            let energy = full || trackers.needs_energy;
             let nd = Node {
                 x,
                 xh,
                 u: &u,
                 y: &y,
                 r: &r,
-                h: self.plant.hamiltonian(x),
-                hc: self.observer.energy_of(xh).unwrap_or(f64::NAN),
+                h: if energy {
+                    self.plant.hamiltonian(x)
+                } else {
+                    f64::NAN
+                },
+                hc: if energy {
+                    self.observer.energy_of(xh).unwrap_or(f64::NAN)
+                } else {
+                    f64::NAN
+                },
                 balance,
             };
-            traj.push(t, &probes, &nd);
+            if let Some(traj) = traj {
+                traj.push(t, &probes, &nd);
+            }
+            trackers.push(t, &probes, &nd);
         };
-        record(0, &x, &xh, 0.0, &mut traj);
+        observe(0, &x, &xh, 0.0, Some(&mut traj), &mut trackers);
         let mut rm = vec![0.0; m];
         for k in 0..n_steps {
             if !rzero {
@@ -612,9 +635,12 @@ impl LinearClosedLoop {
                 } else {
                     0.0
                 };
-                record(k + 1, &x, &xh, bal, &mut traj);
+                observe(k + 1, &x, &xh, bal, Some(&mut traj), &mut trackers);
+            } else if !trackers.is_empty() {
+                observe(k + 1, &x, &xh, 0.0, None, &mut trackers);
             }
         }
+        traj.metrics = trackers.finish()?;
         Ok(traj)
     }
 

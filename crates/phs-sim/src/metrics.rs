@@ -95,7 +95,8 @@ pub struct Metrics {
 }
 
 impl Metrics {
-    /// Computes the metrics of samples `s` at times `t`.
+    /// Computes the metrics of samples `s` at times `t` (a [`MetricsTracker`] fed with every
+    /// sample: one definition of every metric).
     pub fn compute(name: &str, t: &[f64], s: &[f64], spec: SettlingSpec) -> Result<Self> {
         if t.is_empty() || t.len() != s.len() {
             return Err(invalid(
@@ -107,43 +108,11 @@ impl Metrics {
                 ),
             ));
         }
-        if s.iter().chain(t).any(|v| !v.is_finite()) || !spec.target.is_finite() {
-            return Err(invalid(
-                format!("metrics({name})"),
-                "non-finite sample or target",
-            ));
+        let mut tr = MetricsTracker::new(name, spec);
+        for (&ti, &si) in t.iter().zip(s) {
+            tr.push(ti, si);
         }
-        let settling = Self::settling_time(t, s, spec)?;
-        let target = spec.target;
-        let dev0 = s[0] - target;
-        let band = band_width(s[0], spec)?;
-        let (mut ip, mut maxdev) = (0, 0.0f64);
-        for (i, &v) in s.iter().enumerate() {
-            if (v - target).abs() > maxdev {
-                maxdev = (v - target).abs();
-                ip = i;
-            }
-        }
-        let (overshoot, overshoot_fraction) = if dev0 == 0.0 {
-            (None, None)
-        } else {
-            let dir = -dev0.signum();
-            let os = s.iter().map(|&v| (v - target) * dir).fold(0.0f64, f64::max);
-            (Some(os), Some(os / dev0.abs()))
-        };
-        Ok(Self {
-            signal: name.to_string(),
-            spec,
-            initial: s[0],
-            final_value: *s.last().expect("non-empty"),
-            band,
-            settling,
-            peak_value: s[ip],
-            peak_time: t[ip],
-            max_abs_deviation: maxdev,
-            overshoot,
-            overshoot_fraction,
-        })
+        tr.finish()
     }
 
     /// Settling time: the last exit from `[target − band, target + band]`.
@@ -151,35 +120,151 @@ impl Metrics {
         if t.is_empty() || t.len() != s.len() {
             return Err(invalid("settling_time", "needs equal non-zero lengths"));
         }
-        let band = band_width(s[0], spec)?;
-        let e = |i: usize| (s[i] - spec.target).abs();
-        let last = t.len() - 1;
-        if e(last) > band {
-            return Ok(Settling::NotSettled {
-                reason: format!(
-                    "outside the band at the horizon: |s(T) − target| = {:.4e} > {band:.4e}",
-                    e(last)
-                ),
-                final_deviation: e(last),
-                band,
-                horizon: t[last],
-            });
+        Ok(Self::compute("settling_time", t, s, spec)?.settling)
+    }
+}
+
+/// The metrics of one signal computed online, one sample at a time, in `O(1)` memory: the
+/// simulators feed it on every integration step, so settling time, overshoot, peak and final
+/// deviation do not depend on how the recording is decimated.
+///
+/// Settling time is the last exit from the band `|s − target| ≤ band`, interpolated linearly
+/// between the last sample outside the band and the sample after it (kept as the stream
+/// goes); the band is fixed by the first sample (`Band::RelativeToInitial`).
+#[derive(Debug)]
+pub struct MetricsTracker {
+    name: String,
+    spec: SettlingSpec,
+    /// `(t₀, s₀, band)` once the first sample has arrived.
+    first: Option<(f64, f64, f64)>,
+    /// The band could not be formed from the first sample.
+    band_error: Option<crate::error::SimError>,
+    /// A non-finite `(t, s)` was pushed.
+    non_finite: bool,
+    last: (f64, f64),
+    /// The last sample outside the band `(t, e)`, and the one after it.
+    last_out: Option<(f64, f64)>,
+    after_out: Option<(f64, f64)>,
+    peak: (f64, f64, f64),
+    overshoot: f64,
+}
+
+impl MetricsTracker {
+    /// A tracker of signal `name` towards `spec`.
+    pub fn new(name: &str, spec: SettlingSpec) -> Self {
+        Self {
+            name: name.to_string(),
+            spec,
+            first: None,
+            band_error: None,
+            non_finite: false,
+            last: (f64::NAN, f64::NAN),
+            last_out: None,
+            after_out: None,
+            peak: (f64::NAN, f64::NAN, 0.0),
+            overshoot: 0.0,
         }
-        match (0..last).rev().find(|&i| e(i) > band) {
-            None => Ok(Settling::Settled { time: t[0] }),
-            Some(i) => {
-                // Linear interpolation of the band crossing between samples i and i+1.
-                let (e0, e1) = (e(i), e(i + 1));
-                let th = if e0 > e1 {
-                    (e0 - band) / (e0 - e1)
-                } else {
-                    1.0
+    }
+
+    /// Feeds the sample `s` at time `t` (times increasing).
+    pub fn push(&mut self, t: f64, s: f64) {
+        if !(t.is_finite() && s.is_finite()) {
+            self.non_finite = true;
+            return;
+        }
+        let target = self.spec.target;
+        let (_, s0, band) = match self.first {
+            Some(f) => f,
+            None => {
+                let band = match band_width(s, self.spec) {
+                    Ok(b) => b,
+                    Err(e) => {
+                        self.band_error = Some(e);
+                        f64::NAN
+                    }
                 };
-                Ok(Settling::Settled {
-                    time: t[i] + th.clamp(0.0, 1.0) * (t[i + 1] - t[i]),
-                })
+                self.first = Some((t, s, band));
+                self.peak = (s, t, (s - target).abs());
+                (t, s, band)
             }
+        };
+        let e = (s - target).abs();
+        if e > self.peak.2 {
+            self.peak = (s, t, e);
         }
+        let dev0 = s0 - target;
+        if dev0 != 0.0 {
+            self.overshoot = self.overshoot.max((s - target) * -dev0.signum());
+        }
+        if self.last_out.is_some() && self.after_out.is_none() {
+            self.after_out = Some((t, e));
+        }
+        if e > band {
+            self.last_out = Some((t, e));
+            self.after_out = None;
+        }
+        self.last = (t, s);
+    }
+
+    /// The metrics of the samples pushed so far.
+    pub fn finish(self) -> Result<Metrics> {
+        let what = || format!("metrics({})", self.name);
+        if self.non_finite || !self.spec.target.is_finite() {
+            return Err(invalid(what(), "non-finite sample or target"));
+        }
+        let Some((t0, s0, band)) = self.first else {
+            return Err(invalid(what(), "no samples"));
+        };
+        if let Some(e) = self.band_error {
+            return Err(e);
+        }
+        let target = self.spec.target;
+        let (t_end, s_end) = self.last;
+        let e_end = (s_end - target).abs();
+        let settling = if e_end > band {
+            Settling::NotSettled {
+                reason: format!(
+                    "outside the band at the horizon: |s(T) − target| = {e_end:.4e} > {band:.4e}"
+                ),
+                final_deviation: e_end,
+                band,
+                horizon: t_end,
+            }
+        } else {
+            match (self.last_out, self.after_out) {
+                (Some((ti, e0)), Some((tn, e1))) => {
+                    // Linear interpolation of the band crossing between the two samples.
+                    let th = if e0 > e1 {
+                        (e0 - band) / (e0 - e1)
+                    } else {
+                        1.0
+                    };
+                    Settling::Settled {
+                        time: ti + th.clamp(0.0, 1.0) * (tn - ti),
+                    }
+                }
+                _ => Settling::Settled { time: t0 },
+            }
+        };
+        let dev0 = s0 - target;
+        let (overshoot, overshoot_fraction) = if dev0 == 0.0 {
+            (None, None)
+        } else {
+            (Some(self.overshoot), Some(self.overshoot / dev0.abs()))
+        };
+        Ok(Metrics {
+            signal: self.name,
+            spec: self.spec,
+            initial: s0,
+            final_value: s_end,
+            band,
+            settling,
+            peak_value: self.peak.0,
+            peak_time: self.peak.1,
+            max_abs_deviation: self.peak.2,
+            overshoot,
+            overshoot_fraction,
+        })
     }
 }
 

@@ -39,7 +39,7 @@ use phs_core::nonlinear::NonlinearPhs;
 
 use crate::control::{ControlLaw, Observer};
 use crate::error::{invalid, Result, SimError};
-use crate::record::{resolve, Node, Recording, Resolved, Trajectory};
+use crate::record::{resolve, Node, Recording, Resolved, Trackers, Trajectory};
 use crate::reference::Reference;
 
 /// 4-point Gauss–Legendre nodes on [0, 1] and weights.
@@ -391,7 +391,17 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
             n_steps / rec.every + 1,
         );
         let mut recorder = Recorder::new(n, m);
-        recorder.record(self, reference, &probes, 0, &z, 0.0, &mut traj);
+        let mut trackers = Trackers::new(rec, &probes)?;
+        recorder.observe(
+            self,
+            reference,
+            &probes,
+            0,
+            &z,
+            0.0,
+            Some(&mut traj),
+            &mut trackers,
+        );
         for k in 0..n_steps {
             let tk = k as f64 * self.dt;
             reference.eval(tk + 0.5 * self.dt, &mut solver.rm);
@@ -415,9 +425,30 @@ impl<'a, P: NonlinearPhs + ?Sized> NonlinearClosedLoop<'a, P> {
                 } else {
                     0.0
                 };
-                recorder.record(self, reference, &probes, k + 1, &z, bal, &mut traj);
+                recorder.observe(
+                    self,
+                    reference,
+                    &probes,
+                    k + 1,
+                    &z,
+                    bal,
+                    Some(&mut traj),
+                    &mut trackers,
+                );
+            } else if !trackers.is_empty() {
+                recorder.observe(
+                    self,
+                    reference,
+                    &probes,
+                    k + 1,
+                    &z,
+                    0.0,
+                    None,
+                    &mut trackers,
+                );
             }
         }
+        traj.metrics = trackers.finish()?;
         solver.stats.steps = n_steps;
         Ok((traj, solver.stats))
     }
@@ -651,9 +682,11 @@ impl Recorder {
         }
     }
 
-    /// Records node `k` (state `z = (x, δx̂)`): `y = gᵀ∇H(x)`, `u = u* + r − Kδx̂ − D(y − y*)`.
+    /// Evaluates node `k` (state `z = (x, δx̂)`): `y = gᵀ∇H(x)`,
+    /// `u = u* + r − Kδx̂ − D(y − y*)`; records it into `traj` when given and feeds the
+    /// trackers (what neither reads is not computed).
     #[allow(clippy::too_many_arguments)]
-    fn record<P: NonlinearPhs + ?Sized>(
+    fn observe<P: NonlinearPhs + ?Sized>(
         &mut self,
         lp: &NonlinearClosedLoop<'_, P>,
         reference: &Reference,
@@ -661,38 +694,54 @@ impl Recorder {
         k: usize,
         z: &[f64],
         bal: f64,
-        traj: &mut Trajectory,
+        traj: Option<&mut Trajectory>,
+        trackers: &mut Trackers,
     ) {
         let (n, nc, m) = (lp.plant.n(), lp.observer.n(), lp.plant.m());
         let t = k as f64 * lp.dt;
-        reference.eval(t, &mut self.r);
+        let full = traj.is_some();
         let (x, xh) = z.split_at(n);
-        lp.plant.grad_hamiltonian(x, &mut self.gh);
-        let g = lp.plant.g(x);
-        for j in 0..m {
-            self.y[j] = (0..n).map(|i| g[(i, j)] * self.gh[i]).sum();
-        }
-        for i in 0..m {
-            let mut v = lp.op.u[i] + self.r[i];
-            for j in 0..nc {
-                v -= lp.k[(i, j)] * xh[j];
-            }
+        if full || trackers.needs_io {
+            reference.eval(t, &mut self.r);
+            lp.plant.grad_hamiltonian(x, &mut self.gh);
+            let g = lp.plant.g(x);
             for j in 0..m {
-                v -= lp.d[(i, j)] * (self.y[j] - lp.op.y[j]);
+                self.y[j] = (0..n).map(|i| g[(i, j)] * self.gh[i]).sum();
             }
-            self.u[i] = v;
+            for i in 0..m {
+                let mut v = lp.op.u[i] + self.r[i];
+                for j in 0..nc {
+                    v -= lp.k[(i, j)] * xh[j];
+                }
+                for j in 0..m {
+                    v -= lp.d[(i, j)] * (self.y[j] - lp.op.y[j]);
+                }
+                self.u[i] = v;
+            }
         }
+        let energy = full || trackers.needs_energy;
         let nd = Node {
             x,
             xh,
             u: &self.u,
             y: &self.y,
             r: &self.r,
-            h: lp.plant.hamiltonian(x),
-            hc: lp.observer.energy_of(xh).unwrap_or(f64::NAN),
+            h: if energy {
+                lp.plant.hamiltonian(x)
+            } else {
+                f64::NAN
+            },
+            hc: if energy {
+                lp.observer.energy_of(xh).unwrap_or(f64::NAN)
+            } else {
+                f64::NAN
+            },
             balance: bal,
         };
-        traj.push(t, probes, &nd);
+        if let Some(traj) = traj {
+            traj.push(t, probes, &nd);
+        }
+        trackers.push(t, probes, &nd);
     }
 }
 

@@ -68,13 +68,27 @@ impl Probe {
     }
 }
 
-/// Which signals to record, every how many steps (samples at `t_k`, `k = 0, every, 2·every, …`).
+/// Which signals to record, every how many steps (samples at `t_k`, `k = 0, every, 2·every, …`),
+/// and which of them to measure at full resolution.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Recording {
     /// Decimation (≥ 1).
     pub every: usize,
     /// Signals.
     pub probes: Vec<Probe>,
+    /// Probes whose step-response metrics are tracked on every integration step (not only on
+    /// the recorded samples), in [`Trajectory::metrics`].
+    #[serde(default)]
+    pub tracked: Vec<TrackedMetric>,
+}
+
+/// A probe measured on every integration step ([`crate::metrics::MetricsTracker`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrackedMetric {
+    /// The probe's name (one of [`Recording::probes`]; not the power-balance residual).
+    pub probe: String,
+    /// Target and band of the settling test.
+    pub spec: crate::metrics::SettlingSpec,
 }
 
 impl Recording {
@@ -83,7 +97,16 @@ impl Recording {
         Self {
             every,
             probes: Vec::new(),
+            tracked: Vec::new(),
         }
+    }
+    /// Tracks the metrics of probe `probe` towards `spec` on every integration step.
+    pub fn track(mut self, probe: impl Into<String>, spec: crate::metrics::SettlingSpec) -> Self {
+        self.tracked.push(TrackedMetric {
+            probe: probe.into(),
+            spec,
+        });
+        self
     }
     /// Adds a probe.
     pub fn with(mut self, probe: Probe) -> Self {
@@ -136,6 +159,15 @@ pub(crate) struct Node<'a> {
 }
 
 impl Resolved {
+    /// Whether the probe reads `u`, `y` or `r` of a node.
+    pub(crate) fn needs_io(&self) -> bool {
+        matches!(self, Self::Input(_) | Self::Output(_) | Self::Reference(_))
+    }
+    /// Whether the probe reads an energy of a node.
+    pub(crate) fn needs_energy(&self) -> bool {
+        matches!(self, Self::PlantEnergy | Self::ControllerEnergy)
+    }
+
     pub(crate) fn eval(&self, nd: &Node<'_>) -> f64 {
         match self {
             Self::Plant(row) => row.iter().map(|&(i, v)| v * nd.x[i]).sum(),
@@ -237,6 +269,58 @@ pub(crate) fn resolve(
     Ok(out)
 }
 
+/// The tracked metrics of a recording, resolved: the probe index of each and its tracker.
+pub(crate) struct Trackers {
+    pub(crate) list: Vec<(usize, crate::metrics::MetricsTracker)>,
+    /// Whether some tracked probe reads `u`, `y` or `r`, or an energy.
+    pub(crate) needs_io: bool,
+    pub(crate) needs_energy: bool,
+}
+
+impl Trackers {
+    /// Resolves `rec.tracked` against the resolved `probes` (same order as `rec.probes`).
+    pub(crate) fn new(rec: &Recording, probes: &[Resolved]) -> Result<Self> {
+        let mut list = Vec::with_capacity(rec.tracked.len());
+        for (k, tm) in rec.tracked.iter().enumerate() {
+            let field = format!("recording.tracked[{k}] ({})", tm.probe);
+            let Some(i) = rec.probes.iter().position(|p| p.name == tm.probe) else {
+                return Err(invalid(field, "no probe of this name"));
+            };
+            if matches!(probes[i], Resolved::Balance) {
+                return Err(invalid(
+                    field,
+                    "the power-balance residual is formed on recorded steps only",
+                ));
+            }
+            list.push((i, crate::metrics::MetricsTracker::new(&tm.probe, tm.spec)));
+        }
+        let needs_io = list.iter().any(|(i, _)| probes[*i].needs_io());
+        let needs_energy = list.iter().any(|(i, _)| probes[*i].needs_energy());
+        Ok(Self {
+            list,
+            needs_io,
+            needs_energy,
+        })
+    }
+
+    /// Whether anything is tracked.
+    pub(crate) fn is_empty(&self) -> bool {
+        self.list.is_empty()
+    }
+
+    /// Feeds every tracker its probe's value at the node `nd` (time `t`).
+    pub(crate) fn push(&mut self, t: f64, probes: &[Resolved], nd: &Node<'_>) {
+        for (i, tr) in &mut self.list {
+            tr.push(t, probes[*i].eval(nd));
+        }
+    }
+
+    /// The metrics, in the order of `Recording::tracked`.
+    pub(crate) fn finish(self) -> Result<Vec<crate::metrics::Metrics>> {
+        self.list.into_iter().map(|(_, tr)| tr.finish()).collect()
+    }
+}
+
 /// Recorded time series: sample times and one column per probe.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Trajectory {
@@ -244,6 +328,9 @@ pub struct Trajectory {
     pub t: Vec<f64>,
     /// `(name, samples)` in probe order.
     pub signals: Vec<(String, Vec<f64>)>,
+    /// The metrics of [`Recording::tracked`], measured on every integration step.
+    #[serde(default)]
+    pub metrics: Vec<crate::metrics::Metrics>,
 }
 
 impl Trajectory {
@@ -251,6 +338,7 @@ impl Trajectory {
         Self {
             t: Vec::with_capacity(cap),
             signals: names.map(|n| (n, Vec::with_capacity(cap))).collect(),
+            metrics: Vec::new(),
         }
     }
 

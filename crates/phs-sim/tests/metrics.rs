@@ -110,6 +110,7 @@ fn csv_has_header_and_round_trips() {
     let bad = phs_sim::Trajectory {
         t: vec![],
         signals: vec![],
+        metrics: vec![],
     };
     assert!(bad.write_csv("/nonexistent-dir/x.csv").is_err());
 }

@@ -1,6 +1,8 @@
 #![allow(dead_code, unreachable_pub)]
 //! Test plants: a random small PHS and the paper's Timoshenko beam design model (n_d = 10).
 
+pub mod invariance;
+
 use faer::Mat;
 use phs_core::LinearPhs;
 use rand::{Rng, SeedableRng};
