@@ -54,10 +54,9 @@ fn assert_same_designs(a: &DesignSet, b: &DesignSet, rtol: f64, skip: &[&str]) {
 ///   linearizations agree to 1e−10.
 /// * At the same operating point the expression model's designs equal the built-in model's to
 ///   1e−9 (every design of the config, through the same design code).
-/// * Each with its own equilibrium: the LQE pair agrees to 1e−9 (`R_c` 1e−8); the LMI-observer pair's certified
-///   relax scaling `t` moves with the last ulp of `Q*` (its `R_d` spans ≈ 20 decades,
-///   docs/reproduction.md), so its gains are not compared there; every settling time agrees to
-///   0.1 %.
+/// * Each with its own equilibrium, every design (the relaxed ones too: relax is a bisection on
+///   the certificate) gives the same `t`, `L`, `K` and `Q_c` to 1e−6 (`R_c` 1e−5); every
+///   settling time agrees to 0.1 %.
 #[test]
 fn mems_expression_config_equals_the_built_in_mems() {
     let (built, expr) = (
@@ -90,7 +89,9 @@ fn mems_expression_config_equals_the_built_in_mems() {
     at_same.design.phs = phs_core::nonlinear::linearize(pb.model.as_ref(), &pe.x).unwrap();
     assert_same_designs(&se, &at_same.design_all(&opts), 1e-9, &[]);
     let sb = built.design_all(&opts);
-    assert_same_designs(&se, &sb, 1e-9, &["obsf_lmi_relaxed"]);
+    // Each model at its own equilibrium (one ulp of Q* apart): relax is a bisection on the
+    // certificate, so both give the same t, L and K to 1e−6 (measured: 2.4e−9 for K).
+    assert_same_designs(&se, &sb, 1e-6, &[]);
 
     let (plb, ple) = (built.plant(None).unwrap(), expr.plant(None).unwrap());
     let t = TimeSettings {

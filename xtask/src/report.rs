@@ -569,27 +569,6 @@ pub(crate) fn summary_table(reports: &[ConfigReport]) -> String {
     s
 }
 
-#[cfg(test)]
-mod tests {
-    use super::without_seconds;
-
-    #[test]
-    fn wall_clock_items_are_dropped_and_nothing_else() {
-        let e =
-            "Infeasible (35 iterations, 0.07 s, primal residual 1.08e-4, dual residual 3.03e-15); \
-                 max-margin formulation: 25 iterations, 12.50 s, residuals 1e-9/2e-9";
-        assert_eq!(
-            without_seconds(e),
-            "Infeasible (35 iterations, primal residual 1.08e-4, dual residual 3.03e-15); \
-             max-margin formulation: 25 iterations, residuals 1e-9/2e-9"
-        );
-        assert_eq!(
-            without_seconds("settled at 6.2447 s, overshoot 0.0 %"),
-            "settled at 6.2447 s, overshoot 0.0 %"
-        );
-    }
-}
-
 /// The relax column of the design table: the scaling used and the certified bracket.
 fn relax_cell(x: phs_pipeline::design::RelaxInfo) -> String {
     match x.t_upper {
@@ -609,5 +588,26 @@ fn relax_line(x: &phs_pipeline::design::RelaxInfo) -> String {
             "Δ₁ scaled by t = {:.4} = 0.9 × the largest certified t = {:.4} (bisection; t = {:.4} is not certified)",
             x.t_used, x.t_certified, hi
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::without_seconds;
+
+    #[test]
+    fn wall_clock_items_are_dropped_and_nothing_else() {
+        let e =
+            "Infeasible (35 iterations, 0.07 s, primal residual 1.08e-4, dual residual 3.03e-15); \
+                 max-margin formulation: 25 iterations, 12.50 s, residuals 1e-9/2e-9";
+        assert_eq!(
+            without_seconds(e),
+            "Infeasible (35 iterations, primal residual 1.08e-4, dual residual 3.03e-15); \
+             max-margin formulation: 25 iterations, residuals 1e-9/2e-9"
+        );
+        assert_eq!(
+            without_seconds("settled at 6.2447 s, overshoot 0.0 %"),
+            "settled at 6.2447 s, overshoot 0.0 %"
+        );
     }
 }

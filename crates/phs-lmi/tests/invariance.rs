@@ -9,6 +9,7 @@ use common::invariance::{assert_invariant, Problem};
 use common::{beam, random_phs, scaled_eye};
 use faer::Mat;
 use phs_core::LinearPhs;
+use phs_lmi::design::Solver;
 use phs_lmi::feedback::Corollary2Params;
 use phs_lmi::observer::{Corollary1Params, LqeParams};
 use phs_lmi::placement::PlaceParams;
@@ -41,7 +42,7 @@ fn beam_designs_do_not_depend_on_how_they_are_computed() {
         relax: None,
         plant,
     };
-    assert_invariant(&p, TOL, true);
+    assert_invariant(&p, TOL, Solver::Structured, true);
 }
 
 /// A random 6-state PHS with two ports: every observer method, every feedback method.
@@ -71,7 +72,7 @@ fn random_phs_designs_do_not_depend_on_how_they_are_computed() {
         relax: Some(Corollary2Params::scaled_identity(n, 1e-3, 1e3, 1e4, 1e5)),
         plant,
     };
-    assert_invariant(&p, TOL, true);
+    assert_invariant(&p, TOL, Solver::Structured, true);
 }
 
 /// Three masses in a chain (`m = [1, 2, 0.5]`, springs `k = [4, 1, 2]` from the wall, dampers
@@ -124,5 +125,5 @@ fn chain_designs_do_not_depend_on_how_they_are_computed() {
         relax: Some(Corollary2Params::scaled_identity(n, 1e-3, 1e3, 1e4, 1e5)),
         plant,
     };
-    assert_invariant(&p, TOL, true);
+    assert_invariant(&p, TOL, Solver::Structured, true);
 }

@@ -3,6 +3,7 @@
 //! computed here by `phs_core::nonlinear` (Newton, not the model's closed form) and its PH
 //! linearization `(J, R, ∇²H(x*), g)` checked against the closed form of eq. (16).
 
+mod common;
 use faer::Mat;
 use phs_core::nonlinear::{equilibrium_for_partial_state, linearize};
 use phs_core::LinearPhs;
@@ -274,4 +275,42 @@ fn designs_are_bit_identical_across_runs() {
     assert_eq!(bits(&l1), bits(&l2));
     assert_eq!(bits(&k1), bits(&k2));
     assert_eq!(t1.to_bits(), t2.to_bits());
+}
+
+/// The MEMS designs are functions of the problem alone (see `tests/invariance.rs`) where the
+/// backend certifies the same points: the Table IV LMI observer (natural annihilator, and
+/// rotations of it) followed by `relax` on its Table V column agrees to 1e−8 under a rotation
+/// of the annihilator and with the geometric-mean normalization alone, on the backend the MEMS
+/// configs use (Clarabel).
+///
+/// Not under the other variants: on the MEMS's Corollary 2 the start of the analytic centre
+/// (the backend's max-margin point) is not always strictly feasible — block 0, `2R_c ⪰ 2Γ₁`,
+/// fails — and whether it is depends on the SDP's scaling, the normalization and the backend
+/// (the structured backend fails at every scaling of Δ₁ tried and falls back to the
+/// constructive design). The largest `t` certified by the bisection is then the largest the
+/// computation can certify, not the problem's: 0.0857 here against 0.049 (structured) and
+/// one 10 % apart (no balancing); with the LQE observer the geometric-mean normalization alone moves it
+/// by 2 %. Each `t` is certified; they differ as the start does.
+#[test]
+fn mems_designs_do_not_depend_on_how_they_are_computed() {
+    let (plant, _, _) = mems_linear();
+    let lmi = table_iv_lmi(BPerp::Given(natural_annihilator(&plant)));
+    let p = common::invariance::Problem {
+        name: "MEMS (LMI observer, Table V LMI column)",
+        dc: eye(1, DC),
+        lqe: None,
+        lmi: Some(lmi),
+        place: None,
+        pf: table_v_lmi(),
+        feedback: (false, false),
+        relax: Some(table_v_lmi()),
+        plant,
+    };
+    common::invariance::assert_invariant_under(
+        &p,
+        1e-8,
+        phs_lmi::design::Solver::Clarabel,
+        false,
+        &|v| v == "rotated B⊥" || v == "GeometricMean normalization only",
+    );
 }

@@ -201,3 +201,153 @@ fn placed_poles_are_recorded_and_match_the_file() {
         assert!((r[0] - a[0]).hypot(r[1] - a[1]) <= 1e-8 * r[0].hypot(r[1]));
     }
 }
+
+// ---- eq. (13) recomputed from the file in plain dense algebra (no faer, no phs code) ----
+
+type Dense = Vec<Vec<f64>>;
+
+fn dense(v: &Value, key: &str) -> Dense {
+    serde_json::from_value(v[key].clone()).unwrap_or_else(|e| panic!("`{key}`: {e}"))
+}
+fn tr(a: &Dense) -> Dense {
+    (0..a[0].len())
+        .map(|j| a.iter().map(|r| r[j]).collect())
+        .collect()
+}
+fn mul(a: &Dense, b: &Dense) -> Dense {
+    a.iter()
+        .map(|r| {
+            (0..b[0].len())
+                .map(|j| r.iter().zip(b).map(|(x, row)| x * row[j]).sum())
+                .collect()
+        })
+        .collect()
+}
+fn lin(a: &Dense, sa: f64, b: &Dense, sb: f64) -> Dense {
+    a.iter()
+        .zip(b)
+        .map(|(r, s)| r.iter().zip(s).map(|(x, y)| sa * x + sb * y).collect())
+        .collect()
+}
+/// `A⁻¹B` by Gaussian elimination with partial pivoting.
+fn solve_dense(a: &Dense, b: &Dense) -> Dense {
+    let n = a.len();
+    let mut m: Dense = a
+        .iter()
+        .zip(b)
+        .map(|(r, s)| r.iter().chain(s).copied().collect())
+        .collect();
+    for k in 0..n {
+        let p = (k..n)
+            .max_by(|&i, &j| m[i][k].abs().total_cmp(&m[j][k].abs()))
+            .unwrap();
+        m.swap(k, p);
+        for i in k + 1..n {
+            let f = m[i][k] / m[k][k];
+            let (top, rest) = m.split_at_mut(i);
+            for (x, y) in rest[0].iter_mut().zip(&top[k]).skip(k) {
+                *x -= f * y;
+            }
+        }
+    }
+    let w = b[0].len();
+    let mut x = vec![vec![0.0; w]; n];
+    for k in (0..n).rev() {
+        for c in 0..w {
+            let s: f64 = (k + 1..n).map(|j| m[k][j] * x[j][c]).sum();
+            x[k][c] = (m[k][n + c] - s) / m[k][k];
+        }
+    }
+    x
+}
+fn rel_dense(a: &Dense, b: &Dense) -> f64 {
+    let d: f64 = a
+        .iter()
+        .flatten()
+        .zip(b.iter().flatten())
+        .map(|(x, y)| (x - y).powi(2))
+        .sum();
+    let s: f64 = b.iter().flatten().map(|y| y * y).sum();
+    (d / s).sqrt()
+}
+
+/// Eq. (13) on the dual problem (`A → A_Dᵀ`, `B → Cᵀ`) evaluated from the exported `X_d`,
+/// `B_perp` and `gamma` exactly as printed, in the model's units:
+/// `S_d = [B⊥; Bᵀ]⁻¹[E⊥X; −BᵀXE⊥ᵀ(B⊥B⊥ᵀ)⁻¹B⊥ − γBᵀ]`, `F = (BᵀB)⁻¹Bᵀ(S_dX⁻¹ − A)`,
+/// `L = −Fᵀ`; compared with the exported `S_d` and `L`.
+fn eq13_from_file(rec: &Value) -> (f64, f64) {
+    let s = &rec["observer_structure"];
+    let (a, b, c, dc) = (
+        dense(rec, "A"),
+        dense(rec, "B"),
+        dense(rec, "C"),
+        dense(rec, "Dc"),
+    );
+    let a_d = lin(&a, 1.0, &mul(&mul(&b, &dc), &c), -1.0);
+    let (ap, bp) = (tr(&a_d), tr(&c));
+    let (x, bperp) = (dense(s, "X_d"), dense(s, "B_perp"));
+    let gamma = s["gamma"].as_f64().unwrap();
+    let e = mul(&bperp, &ap);
+    let ex = mul(&e, &x);
+    let proj = solve_dense(&mul(&bperp, &tr(&bperp)), &bperp); // (B⊥B⊥ᵀ)⁻¹B⊥
+    let lower = lin(
+        &mul(&mul(&tr(&bp), &tr(&ex)), &proj),
+        -1.0,
+        &tr(&bp),
+        -gamma,
+    );
+    let t: Dense = bperp.iter().cloned().chain(tr(&bp)).collect();
+    let rhs: Dense = ex.into_iter().chain(lower).collect();
+    let sd = solve_dense(&t, &rhs);
+    let n = x.len();
+    let eye: Dense = (0..n)
+        .map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect())
+        .collect();
+    let q = solve_dense(&x, &eye);
+    let sq = lin(&mul(&sd, &q), 1.0, &ap, -1.0);
+    let f = solve_dense(&mul(&tr(&bp), &bp), &mul(&tr(&bp), &sq));
+    let l = lin(&tr(&f), -1.0, &tr(&f), 0.0);
+    (
+        rel_dense(&sd, &dense(s, "S_d")),
+        rel_dense(&l, &dense(rec, "L")),
+    )
+}
+
+#[test]
+fn exported_s_d_and_l_follow_eq_13_in_the_model_units() {
+    // A random PHS, with an orthonormal and with a non-orthonormal given annihilator.
+    let plant = random_phs(N, M, 7);
+    let dc = scaled_eye(M, 0.5);
+    let p = Corollary1Params::scaled_identity(N, M, 0.01, 1000.0, 0.01, 1000.0, 1.0);
+    let ct = plant.c().transpose().to_owned();
+    let bp = phs_lmi::observer::orthonormal_annihilator(ct.as_ref()).unwrap();
+    let g = Mat::from_fn(
+        N - M,
+        N - M,
+        |i, j| if i == j { 1.0 + i as f64 } else { 0.3 },
+    );
+    let given = Corollary1Params {
+        b_perp: phs_lmi::observer::BPerp::Given(matmul(g.as_ref(), bp.as_ref())),
+        ..p.clone()
+    };
+    for (what, params) in [("orthonormal B⊥", &p), ("given B⊥", &given)] {
+        let obs = observer_lmi(&plant, dc.as_ref(), params, &DesignOptions::default()).unwrap();
+        let (es, el) = eq13_from_file(&record_json(&obs));
+        eprintln!("random PHS, {what}: S_d {es:.3e}, L {el:.3e}");
+        assert!(es < 1e-9 && el < 1e-9, "{what}: S_d {es:.3e}, L {el:.3e}");
+    }
+    // The paper's beam (n_d = 10) with Table I and Table II (LMI column).
+    let beam = common::beam(10);
+    let (n, m) = (beam.n(), beam.m());
+    let dc = scaled_eye(m, 0.1);
+    let po = Corollary1Params::scaled_identity(n, m, 0.1, 5000.0, 1.0, 1000.0, 10.0);
+    let opts = DesignOptions::default();
+    let obs = observer_lmi(&beam, dc.as_ref(), &po, &opts).unwrap();
+    let pf = Corollary2Params::scaled_identity(n, 0.001, 1000.0, 0.002, 1.0);
+    let fb = feedback_lmi(&beam, dc.as_ref(), obs.l.as_ref(), &pf, &opts).unwrap();
+    let rec = DesignRecord::new(&beam, dc.as_ref(), &obs, &fb);
+    let v: Value = serde_json::from_str(&serde_json::to_string(&rec).unwrap()).unwrap();
+    let (es, el) = eq13_from_file(&v);
+    eprintln!("beam: S_d {es:.3e}, L {el:.3e}");
+    assert!(es < 1e-9 && el < 1e-9, "beam: S_d {es:.3e}, L {el:.3e}");
+}

@@ -2,7 +2,7 @@
 //! (`none`, `balance`, a random diagonal), a rotation of an annihilator `B⊥` (with Ξ multiples
 //! of the identity), each block normalization and both SDP backends. Every variant designs
 //! the whole chain again (its own `L`, then `K` from it), and every returned matrix is
-//! compared with the base run's.
+//! compared with the base run's (`J_c`, `R_c` against `‖BLᵀ‖ + ‖S_c‖`, see `feedback_mats`).
 
 use faer::Mat;
 use phs_core::LinearPhs;
@@ -40,27 +40,32 @@ pub struct Problem {
     pub relax: Option<Corollary2Params>,
 }
 
-/// The matrices one design chain returned, by name.
-pub type Outcome = Vec<(String, Mat<f64>)>;
+/// The matrices one design chain returned, by name, each with the scale its error is
+/// measured against (`None`: its own norm).
+pub type Outcome = Vec<(String, Mat<f64>, Option<f64>)>;
 
-fn feedback_mats(tag: &str, fb: &FeedbackDesign, out: &mut Outcome) {
+fn feedback_mats(tag: &str, fb: &FeedbackDesign, blt: f64, out: &mut Outcome) {
     let c = &fb.controller;
-    for (what, m) in [
-        ("K", fb.k.clone()),
-        ("X", fb.x.clone()),
-        ("J_c", c.jc().to_owned()),
-        ("R_c", c.rc().to_owned()),
-        ("Q_c", c.qc().to_owned()),
+    // J_c and R_c are the parts of S_c = A_L X − BLᵀ, a difference of terms that can be far
+    // larger than it (the MEMS: ‖BLᵀ‖ ≫ ‖R_c‖): their error is measured against ‖S_c‖'s
+    // terms, which carry the rounding of X and L.
+    let s_scale = blt + fb.sc.norm_l2();
+    for (what, m, scale) in [
+        ("K", fb.k.clone(), None),
+        ("X", fb.x.clone(), None),
+        ("J_c", c.jc().to_owned(), Some(s_scale)),
+        ("R_c", c.rc().to_owned(), Some(s_scale)),
+        ("Q_c", c.qc().to_owned(), None),
     ] {
-        out.push((format!("{tag} {what}"), m));
+        out.push((format!("{tag} {what}"), m, scale));
     }
 }
 
 fn observer_mats(tag: &str, obs: &ObserverGain, out: &mut Outcome) {
-    out.push((format!("{tag} L"), obs.l.clone()));
+    out.push((format!("{tag} L"), obs.l.clone(), None));
     if let Some(d) = &obs.dual {
-        out.push((format!("{tag} X_d"), d.x.clone()));
-        out.push((format!("{tag} S_d"), d.sd.clone()));
+        out.push((format!("{tag} X_d"), d.x.clone(), None));
+        out.push((format!("{tag} S_d"), d.sd.clone(), None));
     }
 }
 
@@ -88,22 +93,24 @@ pub fn design_chain(p: &Problem, o: &DesignOptions, lmi: Option<&Corollary1Param
     for (name, obs) in &observers {
         observer_mats(name, obs, &mut out);
         let l = obs.l.as_ref();
+        let blt = phs_core::dense::matmul(p.plant.b(), l.transpose()).norm_l2();
         if p.feedback.0 {
             let fb = feedback_lmi(&p.plant, dc, l, &p.pf, o).expect("Corollary 2");
-            feedback_mats(&format!("{name}+sdp"), &fb, &mut out);
+            feedback_mats(&format!("{name}+sdp"), &fb, blt, &mut out);
         }
         if p.feedback.1 {
             let fb = feedback_constructive(&p.plant, dc, l, &p.pf, AlphaChoice::default(), o)
                 .expect("constructive");
-            feedback_mats(&format!("{name}+constructive"), &fb, &mut out);
+            feedback_mats(&format!("{name}+constructive"), &fb, blt, &mut out);
         }
         if let Some(pr) = &p.relax {
             let r = feedback_relax(&p.plant, dc, l, pr, 0.9, o).expect("relax");
             out.push((
                 format!("{name}+relax t"),
                 Mat::from_fn(1, 1, |_, _| r.t_used),
+                None,
             ));
-            feedback_mats(&format!("{name}+relax"), &r.design, &mut out);
+            feedback_mats(&format!("{name}+relax"), &r.design, blt, &mut out);
         }
     }
     out
@@ -198,33 +205,51 @@ pub fn variants(
     v
 }
 
-/// Runs the base design chain (balanced, structured backend) and every variant; every matrix
-/// agrees to `tol` relative. Returns the largest difference seen per variant.
-pub fn assert_invariant(p: &Problem, tol: f64, clarabel: bool) {
+/// Runs the base design chain (balanced, backend `solver`) and every variant (with the other
+/// backend when `other_backend`); every matrix agrees to `tol` relative (the largest
+/// difference of each variant is printed).
+pub fn assert_invariant(p: &Problem, tol: f64, solver: Solver, other_backend: bool) {
+    assert_invariant_under(p, tol, solver, other_backend, &|_| true);
+}
+
+/// [`assert_invariant`] over the variants whose name `keep` accepts.
+pub fn assert_invariant_under(
+    p: &Problem,
+    tol: f64,
+    solver: Solver,
+    other_backend: bool,
+    keep: &dyn Fn(&str) -> bool,
+) {
     let base = DesignOptions {
-        solver: Solver::Structured,
+        solver,
         scaling: Scaling::Balance,
         ..DesignOptions::default()
     };
     let reference = design_chain(p, &base, p.lmi.as_ref());
-    for (what, o, po) in variants(p, &base, clarabel) {
+    let mut failures = Vec::new();
+    for (what, o, po) in variants(p, &base, other_backend) {
+        if !keep(&what) {
+            continue;
+        }
         let got = design_chain(p, &o, po.as_ref());
         assert_eq!(got.len(), reference.len());
         let mut worst = (0.0f64, String::new());
-        for ((name, a), (_, b)) in got.iter().zip(&reference) {
-            let r = rel(a, b);
+        for ((name, a, _), (_, b, scale)) in got.iter().zip(&reference) {
+            let r = match scale {
+                Some(s) if *s > 0.0 => (a - b).norm_l2() / s,
+                _ => rel(a, b),
+            };
             if r > worst.0 {
                 worst = (r, name.clone());
             }
-            assert!(
-                r <= tol,
-                "{}: {what}: {name} differs by {r:.3e} (relative)",
-                p.name
-            );
+            if r > tol {
+                failures.push(format!("{what}: {name} differs by {r:.3e} (relative)"));
+            }
         }
         eprintln!(
             "{}: {what}: largest relative difference {:.3e} ({})",
             p.name, worst.0, worst.1
         );
     }
+    assert!(failures.is_empty(), "{}: {}", p.name, failures.join("; "));
 }
