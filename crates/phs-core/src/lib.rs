@@ -31,6 +31,9 @@
 //!   staircase reduction ([`analysis::controllability`], [`analysis::observability`],
 //!   [`LinearPhs::check_controllable_observable`]), reliable at n = 400, with a PBH
 //!   cross-check ([`analysis::pbh_margin`]) for small n.
+//! * [`discrete`] — the controller for a sample time `h` (implicit midpoint, Tustin, zero-order
+//!   hold through [`expm`]) with its discrete certificate (energy balance, dissipation
+//!   inequality, eigenvalues in the unit disc).
 //! * [`nonlinear`] — nonlinear PHS as a trait ([`nonlinear::NonlinearPhs`], with
 //!   `y = gᵀ∇H` and `f(x, u)` as provided methods), finite-difference Hessians and Jacobians
 //!   with per-coordinate steps, equilibria by scaled Newton with a line search
@@ -47,7 +50,9 @@
 pub mod analysis;
 pub mod controller;
 pub mod dense;
+pub mod discrete;
 pub mod error;
+pub mod expm;
 pub mod linear;
 pub mod nonlinear;
 pub mod serde_mat;
