@@ -84,7 +84,11 @@ pub fn expm(name: &str, a: MatRef<'_, f64>) -> Result<Mat<f64>> {
     let v = v + lincomb(&[(b[6], &a6), (b[4], &a4), (b[2], &a2)], b[0], n);
     let num = &v + &u;
     let den = &v - &u;
-    let mut r = solve(&format!("Padé denominator of exp({name})"), den.as_ref(), num.as_ref())?;
+    let mut r = solve(
+        &format!("Padé denominator of exp({name})"),
+        den.as_ref(),
+        num.as_ref(),
+    )?;
     for _ in 0..s {
         r = matmul(r.as_ref(), r.as_ref());
     }

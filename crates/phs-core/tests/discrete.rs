@@ -86,7 +86,10 @@ fn midpoint_map_is_the_cayley_transform_and_equals_tustin() {
             (&mid.c, &tus.c, "C"),
             (&mid.d, &tus.d, "D"),
         ] {
-            assert!(max_diff(x, y) < 1e-13, "{what}: midpoint vs tustin, n = {n}");
+            assert!(
+                max_diff(x, y) < 1e-13,
+                "{what}: midpoint vs tustin, n = {n}"
+            );
         }
     }
 }
@@ -102,7 +105,10 @@ fn expm_matches_closed_forms_on_every_scaling() {
             [s * (w * t).cos(), s * (w * t).sin()],
             [-s * (w * t).sin(), s * (w * t).cos()]
         ];
-        assert!(max_diff(&e, &want) < 1e-13 * s.max(1e-300) * 10.0 + 1e-300, "t = {t}");
+        assert!(
+            max_diff(&e, &want) < 1e-13 * s.max(1e-300) * 10.0 + 1e-300,
+            "t = {t}"
+        );
     }
     // Nilpotent: exp(N) = I + N + N²/2 exactly.
     let nmat = mat![[0.0, 1.0, 2.0], [0.0, 0.0, 3.0], [0.0, 0.0, 0.0]];
@@ -135,8 +141,16 @@ fn zoh_pair_matches_the_integral_in_closed_form() {
     let ic = (w * s * sn - a * s * cs + a) / den;
     let is = -(w - s * (a * sn + w * cs)) / den;
     assert!((phi[(0, 0)] - s * cs).abs() < 1e-15 && (phi[(1, 0)] + s * sn).abs() < 1e-15);
-    assert!((gamma[(0, 0)] - ic).abs() < 1e-15, "{} vs {ic}", gamma[(0, 0)]);
-    assert!((gamma[(1, 0)] - is).abs() < 1e-15, "{} vs {is}", gamma[(1, 0)]);
+    assert!(
+        (gamma[(0, 0)] - ic).abs() < 1e-15,
+        "{} vs {ic}",
+        gamma[(0, 0)]
+    );
+    assert!(
+        (gamma[(1, 0)] - is).abs() < 1e-15,
+        "{} vs {is}",
+        gamma[(1, 0)]
+    );
 }
 
 #[test]
@@ -147,7 +161,10 @@ fn midpoint_certificate_passes_and_balances_to_rounding() {
             let (_, cert) = discretize_certified(&ctrl, h, method).unwrap();
             assert!(cert.energy_balance_residual < 1e-12, "{cert:?}");
             assert!(cert.dissipation_max_eig <= 1e-12, "{cert:?}");
-            assert!(cert.dissipation_closed_form_residual.unwrap() < 1e-12, "{cert:?}");
+            assert!(
+                cert.dissipation_closed_form_residual.unwrap() < 1e-12,
+                "{cert:?}"
+            );
             assert!(cert.feedthrough_sym_min_eig > 0.0 && cert.unit_disc_margin > 0.0);
         }
     }
@@ -159,7 +176,10 @@ fn a_wrong_realisation_fails_the_certificate() {
     let mut dc = discretize(&ctrl, 0.01, Method::Midpoint).unwrap();
     dc.d[(0, 0)] -= 0.3;
     let cert = certify(&ctrl, &dc).unwrap();
-    assert!(!cert.pass && cert.energy_balance_residual > 1e-6, "{cert:?}");
+    assert!(
+        !cert.pass && cert.energy_balance_residual > 1e-6,
+        "{cert:?}"
+    );
 }
 
 #[test]
@@ -167,7 +187,10 @@ fn zoh_without_feedthrough_is_not_passive_but_stable() {
     // D_c = 0: D_h = 0 while B_hᵀQ_cB_h ≻ 0, so the dissipation inequality fails.
     let ctrl = random_controller(6, 2, 0.0, 31);
     let (_, cert) = discretize_certified(&ctrl, 0.05, Method::Zoh).unwrap();
-    assert!(cert.stable && !cert.passive && cert.dissipation_max_eig > 0.0, "{cert:?}");
+    assert!(
+        cert.stable && !cert.passive && cert.dissipation_max_eig > 0.0,
+        "{cert:?}"
+    );
     assert!(cert.dissipation_closed_form_residual.is_none());
     // The midpoint map of the same controller is passive (D_h ≻ 0 even with D_c = 0).
     let (_, mid) = discretize_certified(&ctrl, 0.05, Method::Midpoint).unwrap();

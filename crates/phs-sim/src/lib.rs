@@ -34,6 +34,8 @@
 //! * [`NonlinearClosedLoop`] — nonlinear PHS ([`phs_core::nonlinear::NonlinearPhs`]) with the
 //!   average-vector-field discrete gradient (exact discrete energy balance for polynomial `H`) and Newton, controller in
 //!   deviation coordinates around an [`OperatingPoint`].
+//! * [`SampledLoop`] — the sampled-data loop: the plant between samples, a discrete controller
+//!   with its output held, and the one-period map of a linear plant ([`sampled::one_period_map`]).
 //! * [`Reference`], [`Recording`]/[`Probe`] → [`Trajectory`] (CSV), [`Metrics`] (JSON).
 
 // `!(x > tol)` is deliberate throughout: it rejects NaN as well. Index loops mirror the
@@ -50,6 +52,7 @@ pub mod nonlinear;
 pub mod plant;
 pub mod record;
 pub mod reference;
+pub mod sampled;
 pub(crate) mod sparse;
 
 pub use control::{ControlLaw, Observer};
@@ -62,3 +65,4 @@ pub use nonlinear::{
 pub use plant::SparseLinearPlant;
 pub use record::{Probe, ProbeKind, Recording, Trajectory};
 pub use reference::Reference;
+pub use sampled::SampledLoop;

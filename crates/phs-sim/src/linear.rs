@@ -618,6 +618,35 @@ impl LinearClosedLoop {
         Ok(traj)
     }
 
+    /// Advances `(x, x̂)` (plant state in the plant's own ordering) by `n_steps` midpoint steps
+    /// with the reference held at `r` (the sampled-data loop holds the plant input this way:
+    /// an open loop with `r = u_k`).
+    pub fn advance_held(
+        &self,
+        x: &mut [f64],
+        xh: &mut [f64],
+        r: &[f64],
+        n_steps: usize,
+    ) -> Result<()> {
+        let (n, nc, m) = (self.n, self.nc, self.m);
+        if x.len() != n || xh.len() != nc || r.len() != m {
+            return Err(invalid(
+                "x/xhat/r",
+                format!("lengths must be {n}, {nc} and {m}"),
+            ));
+        }
+        let mut xi: Vec<f64> = self.perm.iter().map(|&p| x[p]).collect();
+        let mut w = Work::new(&self.lu, n, nc, m);
+        let rzero = r.iter().all(|&v| v == 0.0);
+        for _ in 0..n_steps {
+            self.step(&mut xi, xh, r, rzero, &mut w, false);
+        }
+        for (i, &p) in self.perm.iter().enumerate() {
+            x[p] = xi[i];
+        }
+        Ok(())
+    }
+
     /// Runs `n_steps` with `r ≡ 0` and returns only the final `(x, x̂)` (plant state in the
     /// plant's ordering) — the kernel timed by the benchmark.
     pub fn run_final(
