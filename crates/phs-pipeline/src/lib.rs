@@ -59,11 +59,14 @@
 //!   parallel resumable sweeps and their shards, the search of design parameters for the best
 //!   certified closed loop, regression baselines; [`design_file`] checks design files against
 //!   the config's model; [`io`] writes output files atomically.
+//! * [`codegen`] — a design record re-certified, discretized for a sample time with its
+//!   discrete certificate, and written for another program: C99 code, JSON, `.npz`.
 //! * [`error`] — [`PipelineError`]: every error names the config file, line, column and key
 //!   (or the other file) and the reason.
 //!
 //! Only this crate and the command line (xtask) read and write TOML and JSON.
 
+pub mod codegen;
 pub mod config;
 pub mod design;
 pub mod design_file;
