@@ -1,5 +1,5 @@
 //! The project's command line: reproduce the paper, design, simulate, export, sweep, tune,
-//! regress.
+//! regress, controller.
 //!
 //! Two binaries run it: `phs-obsf` (installed by `cargo install --path xtask`, works from any
 //! directory: the built-in configs and baselines are embedded) and `xtask`, the in-repo front
@@ -7,6 +7,7 @@
 //! written outside the paths given on the command line (`--out`, `--baseline`, …).
 
 mod configs;
+mod controller;
 mod design;
 mod error;
 mod export;
@@ -192,6 +193,9 @@ enum Cmd {
         #[arg(long)]
         config: Vec<PathBuf>,
     },
+    /// Discretize a certified design for a sample time and write it for a processor (C99,
+    /// JSON, npz) with its discrete certificate; `--sample-times` runs the sample-rate study.
+    Controller(controller::ControllerArgs),
     /// The built-in configs (the ones `reproduce` runs) and their baseline.
     Configs {
         #[command(subcommand)]
@@ -293,6 +297,7 @@ pub fn run_as(name: &'static str) -> ExitCode {
         } => with_pool(None, || {
             regress::cmd_regress(bless, baseline.as_deref(), &config)
         }),
+        Cmd::Controller(args) => with_pool(None, || controller::cmd_controller(&args)),
         Cmd::Configs { cmd } => match cmd {
             ConfigsCmd::List => configs::cmd_list(),
             ConfigsCmd::Export { dir, force } => configs::cmd_export(&dir, force),

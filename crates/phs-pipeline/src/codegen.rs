@@ -42,11 +42,49 @@ pub const MAX_NAME_LEN: usize = 48;
 
 /// C99 keywords (and the C11 ones, which a C99 compiler in a later mode reserves).
 const C_KEYWORDS: [&str; 44] = [
-    "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else",
-    "enum", "extern", "float", "for", "goto", "if", "inline", "int", "long", "register",
-    "restrict", "return", "short", "signed", "sizeof", "static", "struct", "switch", "typedef",
-    "union", "unsigned", "void", "volatile", "while", "_Bool", "_Complex", "_Imaginary",
-    "_Alignas", "_Alignof", "_Atomic", "_Generic", "_Noreturn", "_Static_assert",
+    "auto",
+    "break",
+    "case",
+    "char",
+    "const",
+    "continue",
+    "default",
+    "do",
+    "double",
+    "else",
+    "enum",
+    "extern",
+    "float",
+    "for",
+    "goto",
+    "if",
+    "inline",
+    "int",
+    "long",
+    "register",
+    "restrict",
+    "return",
+    "short",
+    "signed",
+    "sizeof",
+    "static",
+    "struct",
+    "switch",
+    "typedef",
+    "union",
+    "unsigned",
+    "void",
+    "volatile",
+    "while",
+    "_Bool",
+    "_Complex",
+    "_Imaginary",
+    "_Alignas",
+    "_Alignof",
+    "_Atomic",
+    "_Generic",
+    "_Noreturn",
+    "_Static_assert",
     "_Thread_local",
 ];
 
@@ -152,9 +190,9 @@ pub fn recertify(
     let k_residual = rel_residual(rec.k.as_ref(), ctrl.k().as_ref());
     let bdc = matmul(rec.b.as_ref(), rec.dc.as_ref());
     let a_d = &rec.a - &matmul(bdc.as_ref(), rec.c.as_ref());
-    let lhs = &(&a_d - &matmul(rec.l.as_ref(), rec.c.as_ref())) - &matmul(rec.b.as_ref(), rec.k.as_ref());
-    let matching_residual =
-        (&lhs - &ctrl.a()).norm_l2() / a_d.norm_l2().max(f64::MIN_POSITIVE);
+    let lhs =
+        &(&a_d - &matmul(rec.l.as_ref(), rec.c.as_ref())) - &matmul(rec.b.as_ref(), rec.k.as_ref());
+    let matching_residual = (&lhs - &ctrl.a()).norm_l2() / a_d.norm_l2().max(f64::MIN_POSITIVE);
     let a_c = ctrl.a();
     let hc = hurwitz_check("(Jc - Rc) Qc", a_c.as_ref()).map_err(|e| fail(e.to_string()))?;
     let cl = closed_loop_matrix(
@@ -180,7 +218,10 @@ pub fn recertify(
     }
     for h in [&hc, &hcl] {
         if !h.pass {
-            failures.push(format!("{} is not Hurwitz (margin {:.3e})", h.name, h.margin));
+            failures.push(format!(
+                "{} is not Hurwitz (margin {:.3e})",
+                h.name, h.margin
+            ));
         }
     }
     if !isp.isp {
@@ -220,7 +261,8 @@ pub struct ControllerExport {
 }
 
 /// The `convention` text of [`ControllerExport`].
-pub const CONVENTION: &str = "at t_k = k h with the sampled plant output y_k: u_k = -(C x_k + D y_k) \
+pub const CONVENTION: &str =
+    "at t_k = k h with the sampled plant output y_k: u_k = -(C x_k + D y_k) \
      held on [t_k, t_(k+1)), x_(k+1) = A x_k + B y_k, x_0 = 0";
 
 impl ControllerExport {
@@ -278,8 +320,7 @@ fn certificate_comment(e: &ControllerExport, p: Precision) -> String {
         p.c_type()
     ));
     line(
-        "At t_k = k h: u_k = -(C x_k + D y_k), held until t_(k+1); x_(k+1) = A x_k + B y_k."
-            .into(),
+        "At t_k = k h: u_k = -(C x_k + D y_k), held until t_(k+1); x_(k+1) = A x_k + B y_k.".into(),
     );
     line(format!("Sample time h = {:e} s.", c.h));
     line("Discrete certificate:".into());
@@ -287,7 +328,10 @@ fn certificate_comment(e: &ControllerExport, p: Precision) -> String {
         "  spectral radius of A = {:e} (unit-disc margin {:e}), stable: {}",
         c.spectral_radius, c.unit_disc_margin, c.stable
     ));
-    line(format!("  lambda_min(D + D^T) = {:e}", c.feedthrough_sym_min_eig));
+    line(format!(
+        "  lambda_min(D + D^T) = {:e}",
+        c.feedthrough_sym_min_eig
+    ));
     line(format!(
         "  dissipation inequality: lambda_max(Pi)/scale = {:e}, lambda_min = {:e}, passive: {}",
         c.dissipation_max_eig, c.dissipation_min_eig, c.passive
@@ -335,7 +379,13 @@ pub fn c_files(e: &ControllerExport, p: Precision) -> Result<(String, String), P
     );
     let ctl = &e.controller;
     for (suffix, mat) in [("A", &ctl.a), ("B", &ctl.b), ("C", &ctl.c), ("D", &ctl.d)] {
-        c_matrix(&mut c, &format!("{nm}_{suffix}"), &format!("{nm}_real"), mat.as_ref(), p);
+        c_matrix(
+            &mut c,
+            &format!("{nm}_{suffix}"),
+            &format!("{nm}_real"),
+            mat.as_ref(),
+            p,
+        );
     }
     c.push_str(&format!(
         "\nconst {nm}_real {nm}_sample_time = {};\n\n",
@@ -366,7 +416,8 @@ pub fn c_files(e: &ControllerExport, p: Precision) -> Result<(String, String), P
 fn npy_bytes(m: MatRef<'_, f64>) -> Result<Vec<u8>, PipelineError> {
     let mut out = Vec::new();
     {
-        let mut w = npyz::WriteOptions::new()
+        use npyz::WriterBuilder;
+        let mut w = npyz::WriteOptions::<f64>::new()
             .default_dtype()
             .shape(&[m.nrows() as u64, m.ncols() as u64])
             .writer(&mut out)

@@ -60,7 +60,8 @@
 //!   certified closed loop, regression baselines; [`design_file`] checks design files against
 //!   the config's model; [`io`] writes output files atomically.
 //! * [`codegen`] — a design record re-certified, discretized for a sample time with its
-//!   discrete certificate, and written for another program: C99 code, JSON, `.npz`.
+//!   discrete certificate, and written for another program: C99 code, JSON, `.npz`;
+//!   [`sample_rate`] — the sample-rate study of a scenario's sampled-data loop.
 //! * [`error`] — [`PipelineError`]: every error names the config file, line, column and key
 //!   (or the other file) and the reason.
 //!
@@ -83,6 +84,7 @@ pub mod pipeline;
 pub mod records;
 pub mod regress;
 pub mod runner;
+pub mod sample_rate;
 pub mod shard;
 pub mod simulation;
 pub mod sources;

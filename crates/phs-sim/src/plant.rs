@@ -196,6 +196,15 @@ impl SparseLinearPlant {
         }
         m
     }
+    /// `C = BᵀQ` as a dense matrix.
+    pub fn c_dense(&self) -> Mat<f64> {
+        let c = self.b.transpose().matmul(&self.q);
+        let mut m = Mat::zeros(c.nrows, c.ncols);
+        for (i, j, v) in c.triplets() {
+            m[(i, j)] = v;
+        }
+        m
+    }
     /// `B` as a dense matrix.
     pub fn b_dense(&self) -> Mat<f64> {
         let mut m = Mat::zeros(self.b.nrows, self.b.ncols);

@@ -121,6 +121,7 @@ impl SampledLoop {
                 .into_iter()
                 .map(|nm| (nm, Vec::with_capacity(n_samples + 1)))
                 .collect(),
+            metrics: Vec::new(),
         };
         let (mut x, mut xc) = (x0.to_vec(), xc0.to_vec());
         let (mut y, mut u, mut held) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
