@@ -208,14 +208,20 @@ fn cmd_study(a: &ControllerArgs) -> Result<ExitCode, CliError> {
         &a.out.join(format!("{stem}.svg")),
     )?;
     print!("{}", study_csv(&study));
+    if study.linearized {
+        println!(
+            "nonlinear plant: stability of the linearization only (no sampled-data simulation)"
+        );
+    }
+    for (m, h) in &study.largest_stable_h {
+        println!("{m}: largest h of the grid with a stable loop: {}", opt(*h));
+    }
     for (m, h) in &study.largest_h {
-        match h {
-            Some(h) => println!(
-                "{m}: largest h stable and within 5 % of the continuous settling time: {h:e} s"
-            ),
-            None => println!(
-                "{m}: no h of the grid is stable and within 5 % of the continuous settling time"
-            ),
+        if !study.linearized {
+            println!(
+                "{m}: largest h stable and within 5 % of the continuous settling time: {}",
+                opt(*h)
+            );
         }
     }
     Ok(ExitCode::SUCCESS)

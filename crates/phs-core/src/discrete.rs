@@ -47,6 +47,9 @@
 //! (`ē = G(x_k, y_k)`), and the eigenvalues of `A_h` inside the unit disc with the margin
 //! `1 − ρ(A_h)`.
 
+// Index loops mirror the matrix formulas they implement (and the generated C code's order).
+#![allow(clippy::needless_range_loop)]
+
 use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 

@@ -212,7 +212,7 @@ pub fn recertify(
         ("K − B_cᵀQ_c", k_residual),
         ("matching residual (eq. 12)", matching_residual),
     ] {
-        if !(v <= RECERTIFY_RTOL) {
+        if v.is_nan() || v > RECERTIFY_RTOL {
             failures.push(format!("{name} = {v:.3e} > {RECERTIFY_RTOL:e}"));
         }
     }

@@ -54,6 +54,93 @@ pub struct SampleStudy {
     /// Per method, the largest `h` of the grid that is stable and within the slack (every
     /// smaller `h` of the grid too).
     pub largest_h: BTreeMap<String, Option<f64>>,
+    /// Per method, the largest `h` of the grid with a stable loop (every smaller `h` too).
+    pub largest_stable_h: BTreeMap<String, Option<f64>>,
+    /// The plant is nonlinear: stability is that of its linearization (the design model) and
+    /// no sampled-data simulation is run.
+    pub linearized: bool,
+}
+
+/// The study of a nonlinear plant: the spectral radius of the one-period map of its
+/// linearization `lin` only.
+fn linearized_study(
+    lin: &phs_sim::SparseLinearPlant,
+    ctrl: &phs_core::PhController,
+    scenario: &str,
+    design: &str,
+    hs: &[f64],
+    methods: &[Method],
+    delay: bool,
+) -> SampleStudy {
+    let (a, b, c) = (lin.a_dense(), lin.b_dense(), lin.c_dense());
+    let mut points = Vec::new();
+    for &method in methods {
+        for &h in &sorted(hs) {
+            let rho = discretize_certified(ctrl, h, method)
+                .map_err(PipelineError::from)
+                .and_then(|(dc, _)| {
+                    Ok(one_period_spectral_radius(
+                        a.as_ref(),
+                        b.as_ref(),
+                        c.as_ref(),
+                        &dc,
+                        delay,
+                    )?)
+                });
+            points.push(SamplePoint {
+                h,
+                method,
+                spectral_radius: rho.as_ref().ok().copied(),
+                settling_time: None,
+                overshoot: None,
+                within_slack: false,
+                error: rho.err().map(|e| e.to_string()),
+            });
+        }
+    }
+    let largest_stable_h = largest(&points, methods, |p| {
+        p.spectral_radius.is_some_and(|r| r < 1.0)
+    });
+    SampleStudy {
+        scenario: scenario.to_string(),
+        design: design.to_string(),
+        continuous_settling_time: None,
+        delay,
+        largest_h: methods
+            .iter()
+            .map(|m| (m.name().to_string(), None))
+            .collect(),
+        largest_stable_h,
+        linearized: true,
+        points,
+    }
+}
+
+fn sorted(hs: &[f64]) -> Vec<f64> {
+    let mut v = hs.to_vec();
+    v.sort_by(f64::total_cmp);
+    v
+}
+
+/// Per method, the largest `h` such that `ok` holds at it and at every smaller `h`.
+fn largest(
+    points: &[SamplePoint],
+    methods: &[Method],
+    ok: impl Fn(&SamplePoint) -> bool,
+) -> BTreeMap<String, Option<f64>> {
+    methods
+        .iter()
+        .map(|m| {
+            let mut best = None;
+            for p in points.iter().filter(|p| p.method == *m) {
+                if !ok(p) {
+                    break;
+                }
+                best = Some(p.h);
+            }
+            (m.name().to_string(), best)
+        })
+        .collect()
 }
 
 /// What a sampled run needs of the scenario.
@@ -78,7 +165,7 @@ fn run_point(
     let p = case.plant;
     let (a, b, c) = (p.a_dense(), p.b_dense(), p.c_dense());
     let rho = one_period_spectral_radius(a.as_ref(), b.as_ref(), c.as_ref(), &dc, delay)?;
-    if !(rho < 1.0) {
+    if rho.is_nan() || rho >= 1.0 {
         return Ok((rho, None, None));
     }
     let dt = case.dt.min(h);
@@ -129,9 +216,16 @@ pub fn sample_rate_study(
         ..
     } = &plant
     else {
-        return Err(PipelineError::invalid(
-            "the sample-rate study needs a linear plant (the sampled-data loop of a nonlinear \
-             plant has no one-period map)",
+        // A nonlinear plant: the one-period map of its linearization (the design model) only.
+        let lin = phs_sim::SparseLinearPlant::from_dense(&setup.design.phs);
+        return Ok(linearized_study(
+            &lin,
+            &outcome.controller,
+            scenario,
+            &design,
+            hs,
+            methods,
+            delay,
         ));
     };
     let rows = outputs.get(&sim.settle_signal).ok_or_else(|| {
@@ -152,27 +246,19 @@ pub fn sample_rate_study(
         signal: sim.settle_signal.clone(),
     };
     let mut points = Vec::new();
-    let mut largest_h = BTreeMap::new();
     for &method in methods {
-        let mut sorted: Vec<f64> = hs.to_vec();
-        sorted.sort_by(f64::total_cmp);
-        let mut largest = None;
-        let mut ok_so_far = true;
-        for h in sorted {
-            let p = match run_point(&case, &outcome.controller, h, method, delay) {
-                Ok((rho, ts, os)) => {
-                    let within = rho < 1.0
-                        && matches!((ts, cont_ts), (Some(t), Some(c)) if t <= c * (1.0 + SETTLING_SLACK));
-                    SamplePoint {
-                        h,
-                        method,
-                        spectral_radius: Some(rho),
-                        settling_time: ts,
-                        overshoot: os,
-                        within_slack: within,
-                        error: None,
-                    }
-                }
+        for h in sorted(hs) {
+            points.push(match run_point(&case, &outcome.controller, h, method, delay) {
+                Ok((rho, ts, os)) => SamplePoint {
+                    h,
+                    method,
+                    spectral_radius: Some(rho),
+                    settling_time: ts,
+                    overshoot: os,
+                    within_slack: rho < 1.0
+                        && matches!((ts, cont_ts), (Some(t), Some(c)) if t <= c * (1.0 + SETTLING_SLACK)),
+                    error: None,
+                },
                 Err(e) => SamplePoint {
                     h,
                     method,
@@ -182,15 +268,13 @@ pub fn sample_rate_study(
                     within_slack: false,
                     error: Some(e.to_string()),
                 },
-            };
-            ok_so_far &= p.within_slack;
-            if ok_so_far {
-                largest = Some(h);
-            }
-            points.push(p);
+            });
         }
-        largest_h.insert(method.name().to_string(), largest);
     }
+    let largest_h = largest(&points, methods, |p| p.within_slack);
+    let largest_stable_h = largest(&points, methods, |p| {
+        p.spectral_radius.is_some_and(|r| r < 1.0)
+    });
     Ok(SampleStudy {
         scenario: scenario.to_string(),
         design,
@@ -198,5 +282,7 @@ pub fn sample_rate_study(
         delay,
         points,
         largest_h,
+        largest_stable_h,
+        linearized: false,
     })
 }
