@@ -254,6 +254,8 @@ fn study_csv(s: &SampleStudy) -> String {
     out
 }
 
+/// Settling time against `h` per method (with the continuous loop's as a line); for a
+/// nonlinear plant, the spectral radius of the linearization's one-period map.
 fn study_figure<'a>(s: &SampleStudy, title: &'a str) -> Figure<'a, Curve> {
     let mut series: Vec<Curve> = Method::ALL
         .iter()
@@ -262,7 +264,14 @@ fn study_figure<'a>(s: &SampleStudy, title: &'a str) -> Figure<'a, Curve> {
                 .points
                 .iter()
                 .filter(|p| p.method == *m)
-                .filter_map(|p| p.settling_time.map(|t| (p.h, t)))
+                .filter_map(|p| {
+                    let v = if s.linearized {
+                        p.spectral_radius
+                    } else {
+                        p.settling_time
+                    };
+                    v.map(|v| (p.h, v))
+                })
                 .collect();
             (!points.is_empty()).then(|| Curve {
                 label: m.name().to_string(),
@@ -285,7 +294,11 @@ fn study_figure<'a>(s: &SampleStudy, title: &'a str) -> Figure<'a, Curve> {
     Figure {
         title,
         x_label: "sample time h [s]",
-        y_label: "settling time [s]",
+        y_label: if s.linearized {
+            "spectral radius of the one-period map (linearization)"
+        } else {
+            "settling time [s]"
+        },
         log_x: true,
         log_y: false,
         series,

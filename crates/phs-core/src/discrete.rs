@@ -45,7 +45,8 @@
 //! (`H_c(x_{k+1}) − H_c(x_k) ≤ h y_kᵀy_{c,k}` for every `x_k`, `y_k`), its closed form for the
 //! midpoint map, `Π = −2h(GᵀR_cG + blkdiag(0, D_c))` with `G = [Q_cM⁻¹, (h/2)Q_cM⁻¹B_c]`
 //! (`ē = G(x_k, y_k)`), and the eigenvalues of `A_h` inside the unit disc with the margin
-//! `1 − ρ(A_h)`.
+//! `1 − ρ(A_h)`. The balance and dissipation checks hold "to rounding": to a relative
+//! tolerance `max(1e−10, 10³ ε κ₂(M))` that grows with the condition number of the solves.
 
 // Index loops mirror the matrix formulas they implement (and the generated C code's order).
 #![allow(clippy::needless_range_loop)]
@@ -57,8 +58,14 @@ use crate::controller::PhController;
 use crate::dense::{eigenvalues, inverse, matmul, matmul3, max_abs, solve, sym_eig_range};
 use crate::error::{PhsError, Result};
 
-/// Relative tolerance of the energy balance and of the dissipation inequality.
+/// Relative tolerance of the energy balance and of the dissipation inequality for a
+/// well-conditioned `M = I − (h/2)A_c`; the tolerance used is
+/// `max(BALANCE_RTOL, ROUNDING_FACTOR · ε · κ₂(M))` (rounding of the solves with `M` grows with
+/// its condition number: the MEMS controllers at `h ≥ 5 µs` have `κ₂(M)` of order 1e6).
 pub const BALANCE_RTOL: f64 = 1e-10;
+
+/// The factor of `ε · κ₂(M)` in the tolerance of the certificate (see [`BALANCE_RTOL`]).
+pub const ROUNDING_FACTOR: f64 = 1e3;
 
 /// Number of steps of the pseudo-random input sequence of the energy-balance check.
 pub const BALANCE_STEPS: usize = 200;
@@ -273,6 +280,11 @@ pub struct DiscreteCertificate {
     pub energy_balance_residual: f64,
     /// Steps of the input sequence.
     pub energy_balance_steps: usize,
+    /// `κ₂(M)`, `M = I − (h/2)A_c` (the solves of the midpoint and Tustin maps).
+    pub midpoint_condition: f64,
+    /// The relative tolerance of the balance and dissipation checks,
+    /// `max(BALANCE_RTOL, ROUNDING_FACTOR · ε · κ₂(M))`.
+    pub tolerance: f64,
     /// The dissipation inequality holds (to rounding) and `D_h + D_hᵀ ⪰ 0`.
     pub passive: bool,
     /// `ρ(A_h) < 1`.
@@ -419,8 +431,14 @@ pub fn certify(ctrl: &PhController, dc: &DiscreteController) -> Result<DiscreteC
         None
     };
     let balance = energy_balance_residual(ctrl, dc);
-    let dtol = BALANCE_RTOL * max_abs(dc.d.as_ref()).max(f64::MIN_POSITIVE);
-    let passive = pmax / scale <= BALANCE_RTOL && dmin >= -dtol;
+    let sv = crate::dense::singular_values(
+        "I − (h/2)(Jc − Rc)Qc",
+        midpoint_matrix(ctrl, dc.h).as_ref(),
+    )?;
+    let kappa = sv.first().copied().unwrap_or(1.0) / sv.last().copied().unwrap_or(1.0);
+    let tol = BALANCE_RTOL.max(ROUNDING_FACTOR * f64::EPSILON * kappa);
+    let dtol = tol * max_abs(dc.d.as_ref()).max(f64::MIN_POSITIVE);
+    let passive = pmax / scale <= tol && dmin >= -dtol;
     let stable = rho < 1.0;
     let mut failures = Vec::new();
     if !stable {
@@ -435,15 +453,15 @@ pub fn certify(ctrl: &PhController, dc: &DiscreteController) -> Result<DiscreteC
                 pmax / scale
             ));
         }
-        if !(balance <= BALANCE_RTOL) {
+        if !(balance <= tol) {
             failures.push(format!(
-                "energy balance residual {balance:.3e} > {BALANCE_RTOL:e}"
+                "energy balance residual {balance:.3e} > {tol:.3e} (κ₂(M) = {kappa:.3e})"
             ));
         }
         if let Some(r) = closed {
-            if !(r <= BALANCE_RTOL) {
+            if !(r <= tol) {
                 failures.push(format!(
-                    "Π differs from its closed form by {r:.3e} > {BALANCE_RTOL:e}"
+                    "Π differs from its closed form by {r:.3e} > {tol:.3e} (κ₂(M) = {kappa:.3e})"
                 ));
             }
         }
@@ -460,6 +478,8 @@ pub fn certify(ctrl: &PhController, dc: &DiscreteController) -> Result<DiscreteC
         dissipation_closed_form_residual: closed,
         energy_balance_residual: balance,
         energy_balance_steps: BALANCE_STEPS,
+        midpoint_condition: kappa,
+        tolerance: tol,
         passive,
         stable,
         pass: failures.is_empty(),

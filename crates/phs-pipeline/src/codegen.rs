@@ -340,8 +340,8 @@ fn certificate_comment(e: &ControllerExport, p: Precision) -> String {
         line(format!("  Pi against its closed form: {cf:e} (relative)"));
     }
     line(format!(
-        "  energy balance residual over {} steps: {:e} (relative)",
-        c.energy_balance_steps, c.energy_balance_residual
+        "  energy balance residual over {} steps: {:e} (relative; tolerance {:e}, cond(M) = {:e})",
+        c.energy_balance_steps, c.energy_balance_residual, c.tolerance, c.midpoint_condition
     ));
     line("Continuous design, re-certified:".into());
     line(format!(

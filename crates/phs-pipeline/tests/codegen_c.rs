@@ -82,13 +82,22 @@ fn driver(name: &str) -> String {
 /// The plant outputs of the sampled-data loop (recorded), and the Rust controller's `u`.
 fn recorded(dc: &DiscreteController) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
     let (setup, _) = designs();
+    let x0 = [0.1, 0.0, -0.05, 0.02];
+    recorded_on(&setup, &x0, 400, dc)
+}
+
+fn recorded_on(
+    setup: &Setup,
+    x0: &[f64],
+    samples: usize,
+    dc: &DiscreteController,
+) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
     let plant = SparseLinearPlant::from_dense(&setup.design.phs);
     let lp = SampledLoop::new(&plant, dc.clone(), dc.h / 10.0, false).unwrap();
     let nc = dc.n();
     let qc = faer::Mat::<f64>::identity(nc, nc);
-    let x0 = [0.1, 0.0, -0.05, 0.02];
     let traj = lp
-        .simulate(&x0, &vec![0.0; nc], qc.as_ref(), 400, &[])
+        .simulate(x0, &vec![0.0; nc], qc.as_ref(), samples, &[])
         .unwrap();
     let m = dc.m();
     let ys: Vec<Vec<f64>> = (0..traj.len())
@@ -182,6 +191,30 @@ fn generated_c_matches_the_rust_controller() {
         std::fs::remove_dir_all(&dir).ok();
         std::fs::remove_dir_all(&dirf).ok();
     }
+}
+
+/// The beam's OBSF-LQE design (configs/timoshenko.toml) exported at h = 1 ms: the C code
+/// compiles, runs on the sampled outputs of the 40-state design model and matches.
+#[test]
+fn beam_design_at_one_millisecond_compiles_runs_and_matches() {
+    let text = include_str!("../../../configs/timoshenko.toml");
+    let setup = Setup::new(parse_config(text, Path::new("timoshenko.toml")).unwrap()).unwrap();
+    let file = DesignsFile::of(&setup.design_all(&Default::default()));
+    let rec = &file.designs["obsf_lqe"].record;
+    let e = export_record(rec, "obsf_lqe", "beam_ctrl", 1e-3, Method::Midpoint).unwrap();
+    let n = setup.design.phs.n();
+    let x0: Vec<f64> = (0..n).map(|i| 1e-3 * ((i as f64) * 0.7).sin()).collect();
+    let (ys, us) = recorded_on(&setup, &x0, 2000, &e.controller);
+    let dir = tmp("beam");
+    let c = run_c(&dir, &e, Precision::Double, &ys);
+    let err = rel_error(&c, &us);
+    assert!(err <= 1e-12, "beam: double, relative error {err:e}");
+    let cf = run_c(&dir, &e, Precision::Float, &ys);
+    eprintln!(
+        "beam at 1 ms: C double {err:.3e}, C float {:.3e}",
+        rel_error(&cf, &us)
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
