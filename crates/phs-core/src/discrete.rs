@@ -46,7 +46,7 @@
 //! midpoint map, `Π = −2h(GᵀR_cG + blkdiag(0, D_c))` with `G = [Q_cM⁻¹, (h/2)Q_cM⁻¹B_c]`
 //! (`ē = G(x_k, y_k)`), and the eigenvalues of `A_h` inside the unit disc with the margin
 //! `1 − ρ(A_h)`. The balance and dissipation checks hold "to rounding": to a relative
-//! tolerance `max(1e−10, 10³ ε κ₂(M))` that grows with the condition number of the solves.
+//! tolerance `max(1e−10, 10 ε κ₂(M))` that grows with the condition number of the solves.
 
 // Index loops mirror the matrix formulas they implement (and the generated C code's order).
 #![allow(clippy::needless_range_loop)]
@@ -65,7 +65,7 @@ use crate::error::{PhsError, Result};
 pub const BALANCE_RTOL: f64 = 1e-10;
 
 /// The factor of `ε · κ₂(M)` in the tolerance of the certificate (see [`BALANCE_RTOL`]).
-pub const ROUNDING_FACTOR: f64 = 1e3;
+pub const ROUNDING_FACTOR: f64 = 10.0;
 
 /// Number of steps of the pseudo-random input sequence of the energy-balance check.
 pub const BALANCE_STEPS: usize = 200;
