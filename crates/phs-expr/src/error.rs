@@ -3,7 +3,7 @@
 
 use thiserror::Error;
 
-pub use crate::graph::DomainKind;
+pub use crate::graph::{DomainKind, Limit};
 
 /// Why an expression model was rejected or could not be evaluated.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -15,7 +15,7 @@ pub enum ExprError {
         key: String,
         /// The entry (`J[0][1]`, `parameters.k1`, …).
         item: String,
-        /// The expression.
+        /// The expression (an excerpt around the position when it is long).
         text: String,
         /// 1-based character position.
         pos: usize,
@@ -29,7 +29,7 @@ pub enum ExprError {
         key: String,
         /// The entry.
         item: String,
-        /// The expression.
+        /// The expression (an excerpt around the position when it is long).
         text: String,
         /// 1-based character position.
         pos: usize,
@@ -46,7 +46,7 @@ pub enum ExprError {
         key: String,
         /// The entry.
         item: String,
-        /// The expression.
+        /// The expression (an excerpt around the position when it is long).
         text: String,
         /// 1-based character position of the offending operation.
         pos: usize,
@@ -56,6 +56,21 @@ pub enum ExprError {
         kind: DomainKind,
         /// `" at x = (q = …, …)"`, or empty for constants.
         at: String,
+    },
+    /// An expression beyond a bound of [`crate::Limits`] (nesting depth, nodes with its
+    /// derivatives, differentiation steps, length).
+    #[error("{item}: {limit} at position {pos} of \"{text}\"; simplify it or split it into parameters and outputs")]
+    TooLarge {
+        /// The key of the model table.
+        key: String,
+        /// The entry.
+        item: String,
+        /// The expression (an excerpt around the position when it is long).
+        text: String,
+        /// 1-based character position where the bound was exceeded.
+        pos: usize,
+        /// The bound.
+        limit: Limit,
     },
     /// A model that is not a port-Hamiltonian system at a state (J not skew, R not symmetric
     /// positive semidefinite, a domain condition violated) or is malformed (shapes, names).
@@ -78,7 +93,19 @@ impl ExprError {
             ExprError::Syntax { key, .. }
             | ExprError::UnknownSymbol { key, .. }
             | ExprError::Domain { key, .. }
+            | ExprError::TooLarge { key, .. }
             | ExprError::Invalid { key, .. } => key,
+        }
+    }
+
+    /// The entry the error is about (`hamiltonian`, `J[0][1]`, `parameters.k1`, …).
+    pub fn item(&self) -> &str {
+        match self {
+            ExprError::Syntax { item, .. }
+            | ExprError::UnknownSymbol { item, .. }
+            | ExprError::Domain { item, .. }
+            | ExprError::TooLarge { item, .. }
+            | ExprError::Invalid { item, .. } => item,
         }
     }
 

@@ -224,32 +224,143 @@ fn call(f: Func, a: f64) -> Result<f64, DomainKind> {
     })
 }
 
-/// A constant-folding failure while building: the operation and where it is.
+/// The bounds on the size of an expression and on the work its derivatives may take, so that
+/// no input can exhaust the stack or the memory (see the crate documentation for the values).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Limits {
+    /// Nesting levels of one expression: each `(`, function call, sign (`−x`, `+x`) and
+    /// exponent (`a^…`) opens one level.
+    pub depth: usize,
+    /// Nodes of the graph of one expression together with every derivative taken of it.
+    pub nodes: usize,
+    /// Steps of symbolic differentiation of one expression (one per node and variable).
+    pub diff_steps: usize,
+    /// Characters of one expression.
+    pub chars: usize,
+}
+
+impl Limits {
+    /// The defaults: depth 256, 500 000 nodes, 4 000 000 differentiation steps, 1 000 000
+    /// characters.
+    pub const DEFAULT: Limits = Limits {
+        depth: 256,
+        nodes: 500_000,
+        diff_steps: 4_000_000,
+        chars: 1_000_000,
+    };
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits::DEFAULT
+    }
+}
+
+/// Which bound of [`Limits`] an expression exceeded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Limit {
+    /// [`Limits::depth`].
+    Depth(usize),
+    /// [`Limits::nodes`].
+    Nodes(usize),
+    /// [`Limits::diff_steps`].
+    DiffSteps(usize),
+    /// [`Limits::chars`].
+    Chars(usize),
+}
+
+impl std::fmt::Display for Limit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Limit::Depth(d) => write!(
+                f,
+                "nested more than {d} levels deep (each `(`, function call, sign and exponent \
+                 is one level)"
+            ),
+            Limit::Nodes(n) => write!(
+                f,
+                "the expression with its derivatives needs more than {n} nodes"
+            ),
+            Limit::DiffSteps(n) => write!(
+                f,
+                "differentiating the expression takes more than {n} steps (nodes × states)"
+            ),
+            Limit::Chars(n) => write!(f, "the expression is longer than {n} characters"),
+        }
+    }
+}
+
+/// Why building a node failed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum FoldKind {
+    /// A constant operation outside its domain.
+    Domain(DomainKind),
+    /// A bound of [`Limits`].
+    Limit(Limit),
+}
+
+/// A failure while building: constant folding outside the domain, or a limit; and where.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct FoldError {
-    pub(crate) kind: DomainKind,
+    pub(crate) kind: FoldKind,
     pub(crate) span: Span,
 }
 
 /// An arena of expression nodes; children always precede their parents.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub(crate) struct Graph {
     pub(crate) ops: Vec<Op>,
     pub(crate) spans: Vec<Span>,
     dedup: HashMap<Key, Id>,
+    limits: Limits,
+    /// Differentiation steps taken so far.
+    steps: usize,
+}
+
+/// The arguments of `op` (`.1` of them are used).
+pub(crate) fn args(op: Op) -> ([Id; 2], usize) {
+    match op {
+        Op::Const(_) | Op::Var(_) => ([0, 0], 0),
+        Op::Neg(a) | Op::Powi(a, _) | Op::Call(_, a) => ([a, 0], 1),
+        Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) | Op::Pow(a, b) => {
+            ([a, b], 2)
+        }
+    }
 }
 
 impl Graph {
-    fn push(&mut self, op: Op, span: Span) -> Id {
+    /// An empty graph bounded by `limits`.
+    pub(crate) fn new(limits: Limits) -> Graph {
+        Graph {
+            ops: Vec::new(),
+            spans: Vec::new(),
+            dedup: HashMap::new(),
+            limits,
+            steps: 0,
+        }
+    }
+
+    /// The limits of this graph.
+    pub(crate) fn limits(&self) -> Limits {
+        self.limits
+    }
+
+    fn push(&mut self, op: Op, span: Span) -> Result<Id, FoldError> {
         let key = key(op);
         if let Some(&id) = self.dedup.get(&key) {
-            return id;
+            return Ok(id);
+        }
+        if self.ops.len() >= self.limits.nodes {
+            return Err(FoldError {
+                kind: FoldKind::Limit(Limit::Nodes(self.limits.nodes)),
+                span,
+            });
         }
         let id = self.ops.len() as Id;
         self.ops.push(op);
         self.spans.push(span);
         self.dedup.insert(key, id);
-        id
+        Ok(id)
     }
 
     fn constant(&self, id: Id) -> Option<f64> {
@@ -266,7 +377,7 @@ impl Graph {
     /// Folds `op` when every argument is constant.
     fn fold(&mut self, op: Op, span: Span) -> Result<Id, FoldError> {
         let (a, b) = match op {
-            Op::Const(_) | Op::Var(_) => return Ok(self.push(op, span)),
+            Op::Const(_) | Op::Var(_) => return self.push(op, span),
             Op::Neg(a) | Op::Powi(a, _) | Op::Call(_, a) => (self.constant(a), Some(0.0)),
             Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) | Op::Pow(a, b) => {
                 (self.constant(a), self.constant(b))
@@ -274,18 +385,21 @@ impl Graph {
         };
         match (a, b) {
             (Some(a), Some(b)) => {
-                let v = apply(op, a, b).map_err(|kind| FoldError { kind, span })?;
-                Ok(self.push(Op::Const(v), span))
+                let v = apply(op, a, b).map_err(|kind| FoldError {
+                    kind: FoldKind::Domain(kind),
+                    span,
+                })?;
+                self.push(Op::Const(v), span)
             }
-            _ => Ok(self.push(op, span)),
+            _ => self.push(op, span),
         }
     }
 
-    pub(crate) fn konst(&mut self, c: f64, span: Span) -> Id {
+    pub(crate) fn konst(&mut self, c: f64, span: Span) -> Result<Id, FoldError> {
         self.push(Op::Const(c), span)
     }
 
-    pub(crate) fn var(&mut self, i: u32, span: Span) -> Id {
+    pub(crate) fn var(&mut self, i: u32, span: Span) -> Result<Id, FoldError> {
         self.push(Op::Var(i), span)
     }
 
@@ -314,14 +428,14 @@ impl Graph {
             return self.neg(b, span);
         }
         if a == b {
-            return Ok(self.konst(0.0, span));
+            return self.konst(0.0, span);
         }
         self.fold(Op::Sub(a, b), span)
     }
 
     pub(crate) fn mul(&mut self, a: Id, b: Id, span: Span) -> Result<Id, FoldError> {
         if self.is(a, 0.0) || self.is(b, 0.0) {
-            return Ok(self.konst(0.0, span));
+            return self.konst(0.0, span);
         }
         if self.is(a, 1.0) {
             return Ok(b);
@@ -347,7 +461,7 @@ impl Graph {
 
     pub(crate) fn powi(&mut self, a: Id, k: i32, span: Span) -> Result<Id, FoldError> {
         match k {
-            0 => Ok(self.konst(1.0, span)),
+            0 => self.konst(1.0, span),
             1 => Ok(a),
             _ => self.fold(Op::Powi(a, k), span),
         }
@@ -367,60 +481,68 @@ impl Graph {
         self.fold(Op::Call(f, a), span)
     }
 
-    /// `∂(node)/∂x_var`, memoized in `memo` (one memo per variable).
+    /// `∂(root)/∂x_var`, memoized in `memo` (one memo per variable). Iterative (an explicit
+    /// stack, children before parents), so the depth of the graph costs no call stack; every
+    /// node differentiated counts one step against [`Limits::diff_steps`] and every node built
+    /// against [`Limits::nodes`].
     pub(crate) fn diff(
         &mut self,
-        node: Id,
+        root: Id,
         var: u32,
         memo: &mut HashMap<Id, Id>,
     ) -> Result<Id, FoldError> {
-        if let Some(&d) = memo.get(&node) {
-            return Ok(d);
+        let mut stack = vec![root];
+        while let Some(&node) = stack.last() {
+            if memo.contains_key(&node) {
+                stack.pop();
+                continue;
+            }
+            let (ch, k) = args(self.ops[node as usize]);
+            let before = stack.len();
+            stack.extend(ch[..k].iter().filter(|c| !memo.contains_key(c)));
+            if stack.len() > before {
+                continue;
+            }
+            stack.pop();
+            self.steps += 1;
+            if self.steps > self.limits.diff_steps {
+                return Err(FoldError {
+                    kind: FoldKind::Limit(Limit::DiffSteps(self.limits.diff_steps)),
+                    span: self.spans[node as usize],
+                });
+            }
+            let d = self.diff_node(node, var, memo)?;
+            memo.insert(node, d);
         }
+        Ok(memo[&root])
+    }
+
+    /// The derivative of `node` from the derivatives of its arguments (in `memo`).
+    fn diff_node(&mut self, node: Id, var: u32, memo: &HashMap<Id, Id>) -> Result<Id, FoldError> {
         let op = self.ops[node as usize];
         let sp = self.spans[node as usize];
-        let d = match op {
+        let (ch, _) = args(op);
+        let d = |i: usize| memo[&ch[i]];
+        match op {
             Op::Const(_) => self.konst(0.0, sp),
             Op::Var(i) => self.konst(if i == var { 1.0 } else { 0.0 }, sp),
-            Op::Neg(a) => {
-                let da = self.diff(a, var, memo)?;
-                self.neg(da, sp)?
-            }
-            Op::Add(a, b) | Op::Sub(a, b) => {
-                let (da, db) = (self.diff(a, var, memo)?, self.diff(b, var, memo)?);
-                if matches!(op, Op::Add(..)) {
-                    self.add(da, db, sp)?
-                } else {
-                    self.sub(da, db, sp)?
-                }
-            }
+            Op::Neg(_) => self.neg(d(0), sp),
+            Op::Add(..) => self.add(d(0), d(1), sp),
+            Op::Sub(..) => self.sub(d(0), d(1), sp),
             Op::Mul(a, b) => {
-                let (da, db) = (self.diff(a, var, memo)?, self.diff(b, var, memo)?);
-                let (l, r) = (self.mul(da, b, sp)?, self.mul(a, db, sp)?);
-                self.add(l, r, sp)?
+                let (l, r) = (self.mul(d(0), b, sp)?, self.mul(a, d(1), sp)?);
+                self.add(l, r, sp)
             }
-            Op::Div(a, b) => {
-                let (da, db) = (self.diff(a, var, memo)?, self.diff(b, var, memo)?);
-                self.quotient_rule(a, b, da, db, sp)?
-            }
+            Op::Div(a, b) => self.quotient_rule(a, b, d(0), d(1), sp),
             Op::Powi(a, k) => {
-                let da = self.diff(a, var, memo)?;
-                let kc = self.konst(k as f64, sp);
+                let kc = self.konst(k as f64, sp)?;
                 let p = self.powi(a, k - 1, sp)?;
                 let kp = self.mul(kc, p, sp)?;
-                self.mul(kp, da, sp)?
+                self.mul(kp, d(0), sp)
             }
-            Op::Pow(a, b) => {
-                let (da, db) = (self.diff(a, var, memo)?, self.diff(b, var, memo)?);
-                self.power_rule(node, a, b, da, db, sp)?
-            }
-            Op::Call(f, a) => {
-                let da = self.diff(a, var, memo)?;
-                self.chain_rule(node, f, a, da, sp)?
-            }
-        };
-        memo.insert(node, d);
-        Ok(d)
+            Op::Pow(a, b) => self.power_rule(node, a, b, d(0), d(1), sp),
+            Op::Call(f, a) => self.chain_rule(node, f, a, d(0), sp),
+        }
     }
 
     /// `∂(a/b) = da/b − a·db/b²` (the second term left out when `db = 0`).
@@ -461,12 +583,12 @@ impl Graph {
     /// `∂f(a) = f′(a)·da` for `node = f(a)`.
     fn chain_rule(&mut self, node: Id, f: Func, a: Id, da: Id, sp: Span) -> Result<Id, FoldError> {
         if self.is(da, 0.0) {
-            return Ok(self.konst(0.0, sp));
+            return self.konst(0.0, sp);
         }
-        let one = self.konst(1.0, sp);
+        let one = self.konst(1.0, sp)?;
         let outer = match f {
             Func::Sqrt => {
-                let two = self.konst(2.0, sp);
+                let two = self.konst(2.0, sp)?;
                 let den = self.mul(two, node, sp)?;
                 return self.div(da, den, sp);
             }
@@ -493,7 +615,7 @@ impl Graph {
                 self.sub(one, v2, sp)?
             }
             Func::Abs => self.call(Func::Sign, a, sp)?,
-            Func::Sign => return Ok(self.konst(0.0, sp)),
+            Func::Sign => return self.konst(0.0, sp),
         };
         self.mul(outer, da, sp)
     }

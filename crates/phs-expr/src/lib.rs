@@ -60,6 +60,6 @@ pub mod model;
 mod parse;
 mod program;
 
-pub use error::{DomainKind, ExprError};
-pub use graph::Func;
-pub use model::{ExprPhs, ModelSpec, Value};
+pub use error::{DomainKind, ExprError, Limit};
+pub use graph::{Func, Limits};
+pub use model::{clear_fault, take_fault, ExprPhs, ModelSpec, Value};

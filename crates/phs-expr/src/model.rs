@@ -9,6 +9,7 @@
 //! (`J = −Jᵀ`, `R = Rᵀ ⪰ 0`) at construction, otherwise at every state handed to
 //! [`NonlinearPhs::check_state`] (the equilibrium and every simulated step).
 
+use std::cell::RefCell;
 use std::collections::HashMap;
 
 use faer::Mat;
@@ -17,8 +18,8 @@ use phs_core::nonlinear::NonlinearPhs;
 use phs_core::PhsError;
 
 use crate::error::ExprError;
-use crate::graph::{Func, Graph, Id};
-use crate::parse::{parse_into, ParseFailure, Symbol};
+use crate::graph::{FoldKind, Func, Graph, Id, Limit, Limits, Span};
+use crate::parse::{names, parse_into, ParseFailure, Symbol};
 use crate::program::{EvalFailure, Program};
 
 /// A number or an expression string.
@@ -51,6 +52,8 @@ pub struct ModelSpec {
     pub positive: Vec<String>,
     /// Typical magnitudes of the states (default all ones).
     pub scale: Option<Vec<f64>>,
+    /// Bounds on every expression ([`Limits::DEFAULT`] by default).
+    pub limits: Limits,
 }
 
 /// Where a text sits in the model table.
@@ -59,6 +62,23 @@ struct Source {
     key: String,
     item: String,
     text: String,
+}
+
+/// Characters of an expression shown in a message (an excerpt around the position when the
+/// expression is longer), and of the offending part.
+const EXCERPT: usize = 100;
+const PART: usize = 60;
+
+/// At most `max` names of `names`, then how many more.
+fn capped_list<'a>(names: impl ExactSizeIterator<Item = &'a str>, max: usize) -> String {
+    let total = names.len();
+    let out: Vec<&str> = names.take(max).collect();
+    let more = if total > max {
+        format!(", … ({} more)", total - max)
+    } else {
+        String::new()
+    };
+    format!("{}{more}", out.join(", "))
 }
 
 impl Source {
@@ -71,37 +91,74 @@ impl Source {
     }
 
     fn part(&self, start: u32, end: u32) -> String {
-        self.text
+        let len = (end.max(start + 1) - start) as usize;
+        let mut p: String = self
+            .text
             .chars()
             .skip(start as usize)
-            .take((end.max(start + 1) - start) as usize)
-            .collect()
+            .take(len.min(PART))
+            .collect();
+        if len > PART {
+            p.push('…');
+        }
+        p
+    }
+
+    /// The text, or an excerpt of [`EXCERPT`] characters around the 0-based position `at`.
+    fn excerpt(&self, at: u32) -> String {
+        let n = self.text.chars().count();
+        if n <= EXCERPT {
+            return self.text.clone();
+        }
+        let start = (at as usize).saturating_sub(EXCERPT / 2).min(n - EXCERPT);
+        let body: String = self.text.chars().skip(start).take(EXCERPT).collect();
+        let pre = if start > 0 { "…" } else { "" };
+        let post = if start + EXCERPT < n { "…" } else { "" };
+        format!("{pre}{body}{post}")
+    }
+
+    fn too_large(&self, limit: Limit, span: Span) -> ExprError {
+        ExprError::TooLarge {
+            key: self.key.clone(),
+            item: self.item.clone(),
+            text: self.excerpt(span.start),
+            pos: span.start as usize + 1,
+            limit,
+        }
     }
 
     fn parse_error(&self, f: ParseFailure, known: &str) -> ExprError {
         match f {
-            ParseFailure::Syntax { reason, span } => ExprError::Syntax {
-                key: self.key.clone(),
-                item: self.item.clone(),
-                text: self.text.clone(),
-                pos: span.start as usize + 1,
-                reason,
-            },
+            ParseFailure::Syntax { reason, span } => self.syntax(span, reason),
             ParseFailure::Unknown { name, span } => ExprError::UnknownSymbol {
                 key: self.key.clone(),
                 item: self.item.clone(),
-                text: self.text.clone(),
+                text: self.excerpt(span.start),
                 pos: span.start as usize + 1,
                 name,
                 known: known.into(),
             },
-            ParseFailure::Fold(e) => self.domain(
-                EvalFailure {
-                    kind: e.kind,
-                    span: e.span,
-                },
-                String::new(),
-            ),
+            ParseFailure::Limit { limit, span } => self.too_large(limit, span),
+            ParseFailure::Fold(e) => match e.kind {
+                FoldKind::Domain(kind) => self.domain(
+                    EvalFailure {
+                        kind,
+                        span: e.span,
+                    },
+                    String::new(),
+                ),
+                FoldKind::Limit(limit) => self.too_large(limit, e.span),
+            },
+        }
+    }
+
+    fn syntax(&self, span: Span, reason: String) -> ExprError {
+        ExprError::Syntax {
+            key: self.key.clone(),
+            item: self.item.clone(),
+            text: self.excerpt(span.start),
+            pos: span.start as usize + 1,
+            reason,
         }
     }
 
@@ -109,7 +166,7 @@ impl Source {
         ExprError::Domain {
             key: self.key.clone(),
             item: self.item.clone(),
-            text: self.text.clone(),
+            text: self.excerpt(f.span.start),
             pos: f.span.start as usize + 1,
             part: self.part(f.span.start, f.span.end),
             kind: f.kind,
@@ -148,15 +205,44 @@ impl Entry {
         }
     }
 
-    /// `∂/∂x` into `out` (zeros for constants).
-    fn grad(&self, x: &[f64], out: &mut [f64]) {
+    /// `∂/∂x` into `out` (zeros for constants; NaN and the failure outside the domain).
+    fn grad(&self, x: &[f64], out: &mut [f64]) -> Result<(), (&Source, EvalFailure)> {
         match self {
-            Entry::Const(_) => out.iter_mut().for_each(|v| *v = 0.0),
-            Entry::Expr { grad, .. } => {
-                let _ = grad.eval(x, out);
+            Entry::Const(_) => {
+                out.iter_mut().for_each(|v| *v = 0.0);
+                Ok(())
             }
+            Entry::Expr { grad, src, .. } => grad.eval(x, out).map_err(|f| (src, f)),
         }
     }
+}
+
+thread_local! {
+    /// The last evaluation on this thread that failed inside the [`NonlinearPhs`] methods
+    /// (which return NaN, not an error): see [`take_fault`].
+    static FAULT: RefCell<Option<ExprError>> = const { RefCell::new(None) };
+}
+
+/// The last evaluation of an [`ExprPhs`] on this thread that failed (an operation outside its
+/// domain or an overflow) inside a [`NonlinearPhs`] method, which returns NaN there, as the
+/// simulation's and the equilibrium's Newton iterations expect; `None` if none failed since
+/// the last call. Taking it clears it.
+///
+/// The error names the entry (`hamiltonian`, `R[1][1]`, …), the operation and its position,
+/// and the state. Recording costs nothing while every value is finite: it happens only when an
+/// evaluation fails. Call it (or [`clear_fault`]) before a computation and again when the
+/// computation fails to learn which expression produced the NaN.
+pub fn take_fault() -> Option<ExprError> {
+    FAULT.with(|f| f.borrow_mut().take())
+}
+
+/// Forgets the fault [`take_fault`] would return.
+pub fn clear_fault() {
+    FAULT.with(|f| *f.borrow_mut() = None);
+}
+
+fn record_fault(e: ExprError) {
+    FAULT.with(|f| *f.borrow_mut() = Some(e));
 }
 
 /// A nonlinear PHS given by expressions (see the module documentation).
@@ -175,12 +261,14 @@ pub struct ExprPhs {
     positive: Vec<(Source, Program)>,
     scale: Vec<f64>,
     constant_structure: bool,
+    parameters: Vec<(String, f64)>,
 }
 
 /// The symbol table: parameters folded to numbers, then states.
 struct Symbols {
     map: HashMap<String, Symbol>,
     params: Vec<String>,
+    limits: Limits,
 }
 
 impl Symbols {
@@ -191,7 +279,7 @@ impl Symbols {
         }
         names.extend(self.params.iter().map(String::as_str));
         names.push("pi");
-        names.join(", ")
+        capped_list(names.into_iter(), 40)
     }
 }
 
@@ -253,7 +341,9 @@ fn fold_parameters(spec: &ModelSpec) -> Result<Symbols, ExprError> {
             let item = format!("parameters.{name}");
             let value = match v {
                 Value::Number(x) => Ok(*x),
-                Value::Expr(text) => parameter_value(&item, text, &map, &params, &state_names),
+                Value::Expr(text) => {
+                    parameter_value(&item, text, &map, &params, &state_names, spec.limits)
+                }
             };
             match value {
                 Ok(value) if !value.is_finite() => {
@@ -275,28 +365,75 @@ fn fold_parameters(spec: &ModelSpec) -> Result<Symbols, ExprError> {
             }
         }
         if let (true, Some(e)) = (deferred.len() == pending.len(), first_err) {
-            return Err(match e {
-                ExprError::UnknownSymbol {
-                    key,
-                    item,
-                    text,
-                    pos,
-                    name,
-                    ..
-                } => ExprError::Syntax {
-                    key,
-                    item,
-                    text,
-                    pos,
-                    reason: format!("the parameters refer to each other in a cycle (`{name}`)"),
-                },
-                e => e,
-            });
+            return Err(parameter_cycle(&deferred, &map).unwrap_or(e));
         }
         pending = deferred;
     }
     map.extend(state_names);
-    Ok(Symbols { map, params })
+    Ok(Symbols {
+        map,
+        params,
+        limits: spec.limits,
+    })
+}
+
+/// The error for parameters that wait for each other (`stuck`, each using at least one of the
+/// others): a cycle found by following, from the first of them, the first parameter of `stuck`
+/// each one names; reported at the member of the cycle declared first, with the position
+/// where it names the next one.
+fn parameter_cycle(
+    stuck: &[&(String, Value)],
+    done: &HashMap<String, Symbol>,
+) -> Option<ExprError> {
+    let index: HashMap<&str, usize> = stuck
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (p.0.as_str(), i))
+        .collect();
+    // The first reference of each stuck parameter to another stuck one: (target, span).
+    let next: Vec<Option<(usize, Span)>> = stuck
+        .iter()
+        .map(|p| match &p.1 {
+            Value::Expr(text) => names(text).into_iter().find_map(|(n, sp)| {
+                (!done.contains_key(&n))
+                    .then(|| index.get(n.as_str()).map(|&i| (i, sp)))
+                    .flatten()
+            }),
+            Value::Number(_) => None,
+        })
+        .collect();
+    let mut seen = vec![usize::MAX; stuck.len()];
+    let mut path = Vec::new();
+    let mut at = 0;
+    while seen[at] == usize::MAX {
+        seen[at] = path.len();
+        path.push(at);
+        at = next[at]?.0;
+    }
+    let cycle = &path[seen[at]..];
+    let lowest = *cycle.iter().min()?;
+    let first = cycle.iter().position(|&i| i == lowest)?;
+    let order: Vec<usize> = cycle[first..].iter().chain(&cycle[..first]).copied().collect();
+    let (name, text) = (&stuck[order[0]].0, match &stuck[order[0]].1 {
+        Value::Expr(t) => t.as_str(),
+        Value::Number(_) => return None,
+    });
+    let (_, span) = next[order[0]]?;
+    let reason = if order.len() == 1 {
+        format!("`{name}` is defined in terms of itself")
+    } else {
+        let chain: Vec<&str> = order
+            .iter()
+            .chain(std::iter::once(&order[0]))
+            .map(|&i| stuck[i].0.as_str())
+            .collect();
+        format!(
+            "the parameters refer to each other in a cycle: {}",
+            chain.join(" → ")
+        )
+    };
+    let src = Source::new("parameters", format!("parameters.{name}"), text);
+    Some(src.syntax(span, reason))
 }
 
 /// Whether `e` is an unknown symbol that is a parameter not evaluated yet.
@@ -316,24 +453,23 @@ fn parameter_value(
     map: &HashMap<String, Symbol>,
     params: &[String],
     states: &HashMap<String, Symbol>,
+    limits: Limits,
 ) -> Result<f64, ExprError> {
     let src = Source::new("parameters", item, text);
-    let mut g = Graph::default();
+    let mut g = Graph::new(limits);
     let known = Symbols {
         map: HashMap::new(),
         params: params.to_vec(),
+        limits,
     };
     let root = parse_into(text, &mut g, map).map_err(|f| match f {
-        ParseFailure::Unknown { name, span } if states.contains_key(&name) => ExprError::Syntax {
-            key: "parameters".into(),
-            item: item.into(),
-            text: text.into(),
-            pos: span.start as usize + 1,
-            reason: format!(
-                "`{name}` is a state: a parameter is a number or an expression of earlier \
+        ParseFailure::Unknown { name, span } if states.contains_key(&name) => src.syntax(
+            span,
+            format!(
+                "`{name}` is a state: a parameter is a number or an expression of other \
                  parameters"
             ),
-        },
+        ),
         f => src.parse_error(f, &known.known(false, &[])),
     })?;
     match g.ops[root as usize] {
@@ -356,7 +492,7 @@ fn parse_with_gradient(
     syms: &Symbols,
     states: &[String],
 ) -> Result<Differentiated, ExprError> {
-    let mut g = Graph::default();
+    let mut g = Graph::new(syms.limits);
     let root = parse_into(&src.text, &mut g, &syms.map)
         .map_err(|f| src.parse_error(f, &syms.known(true, states)))?;
     let mut memos = vec![HashMap::new(); states.len()];
@@ -364,7 +500,7 @@ fn parse_with_gradient(
     for (k, memo) in memos.iter_mut().enumerate() {
         let d = g
             .diff(root, k as u32, memo)
-            .map_err(|e| src.parse_error(ParseFailure::Fold(e), ""))?;
+            .map_err(|e| src.parse_error(e.into(), ""))?;
         grads.push(d);
     }
     Ok((g, root, grads, memos))
@@ -492,6 +628,14 @@ impl ExprPhs {
             }
         };
         let constant_structure = j.iter().chain(&r).chain(&g).all(Entry::is_const);
+        let parameters = spec
+            .parameters
+            .iter()
+            .filter_map(|(name, _)| match syms.map.get(name) {
+                Some(Symbol::Value(v)) => Some((name.clone(), *v)),
+                _ => None,
+            })
+            .collect();
         let model = ExprPhs {
             states: states.clone(),
             m,
@@ -506,6 +650,7 @@ impl ExprPhs {
             positive,
             scale,
             constant_structure,
+            parameters,
         };
         if constant_structure {
             model.check_structure(&vec![0.0; n])?;
@@ -516,6 +661,18 @@ impl ExprPhs {
     /// State names.
     pub fn state_names(&self) -> &[String] {
         &self.states
+    }
+
+    /// The parameters with their values, in the order of the [`ModelSpec`].
+    pub fn parameters(&self) -> &[(String, f64)] {
+        &self.parameters
+    }
+
+    /// Records the failure of an evaluation at `x` for [`take_fault`].
+    fn note<T>(&self, r: Result<T, (&Source, EvalFailure)>, x: &[f64]) {
+        if let Err((src, f)) = r {
+            record_fault(src.domain(f, self.at(x)));
+        }
     }
 
     /// Output names, in the order of [`ExprPhs::outputs_at`].
@@ -538,7 +695,7 @@ impl ExprPhs {
             .iter()
             .map(|(_, e)| {
                 let mut row = vec![0.0; self.states.len()];
-                e.grad(x, &mut row);
+                self.note(e.grad(x, &mut row), x);
                 row
             })
             .collect()
@@ -583,7 +740,7 @@ impl ExprPhs {
                     src.item.clone(),
                     format!(
                         "`{}` = {:e} must be > 0 (outside the model's domain){}",
-                        src.text,
+                        src.excerpt(0),
                         v[0],
                         self.at(x)
                     ),
@@ -645,7 +802,7 @@ fn hamiltonian_programs(
         for (k, memo) in memos.iter_mut().enumerate().skip(i) {
             let d = g
                 .diff(gi, k as u32, memo)
-                .map_err(|e| src.parse_error(ParseFailure::Fold(e), ""))?;
+                .map_err(|e| src.parse_error(e.into(), ""))?;
             hess.push(d);
         }
     }
@@ -714,12 +871,7 @@ fn check_psd(r: &Mat<f64>, rtol: f64, at: &str) -> Result<(), ExprError> {
 
 /// The [`PhsError`] of an [`ExprError`]: named by its entry.
 fn to_phs(e: ExprError) -> PhsError {
-    let item = match &e {
-        ExprError::Syntax { item, .. }
-        | ExprError::UnknownSymbol { item, .. }
-        | ExprError::Domain { item, .. }
-        | ExprError::Invalid { item, .. } => item.clone(),
-    };
+    let item = e.item().to_string();
     let msg = e.to_string();
     let reason = msg
         .strip_prefix(&format!("{item}: "))
@@ -743,18 +895,21 @@ impl NonlinearPhs for ExprPhs {
 
     fn hamiltonian(&self, x: &[f64]) -> f64 {
         let mut v = [0.0];
-        let _ = self.h_value.eval(x, &mut v);
+        let r = self.h_value.eval(x, &mut v);
+        self.note(r.map_err(|f| (&self.h_src, f)), x);
         v[0]
     }
 
     fn grad_hamiltonian(&self, x: &[f64], out: &mut [f64]) {
-        let _ = self.h_grad.eval(x, out);
+        let r = self.h_grad.eval(x, out);
+        self.note(r.map_err(|f| (&self.h_src, f)), x);
     }
 
     fn hessian(&self, x: &[f64]) -> Option<Mat<f64>> {
         let n = self.states.len();
         let mut tri = vec![0.0; self.h_hess.len()];
-        let _ = self.h_hess.eval(x, &mut tri);
+        let r = self.h_hess.eval(x, &mut tri);
+        self.note(r.map_err(|f| (&self.h_src, f)), x);
         let mut h = Mat::zeros(n, n);
         let mut t = 0;
         for i in 0..n {
@@ -769,20 +924,26 @@ impl NonlinearPhs for ExprPhs {
 
     fn j(&self, x: &[f64]) -> Mat<f64> {
         let n = self.states.len();
-        self.eval_matrix(&self.j, n, x)
-            .unwrap_or_else(|_| Mat::from_fn(n, n, |_, _| f64::NAN))
+        self.eval_matrix(&self.j, n, x).unwrap_or_else(|e| {
+            record_fault(e);
+            Mat::from_fn(n, n, |_, _| f64::NAN)
+        })
     }
 
     fn r(&self, x: &[f64]) -> Mat<f64> {
         let n = self.states.len();
-        self.eval_matrix(&self.r, n, x)
-            .unwrap_or_else(|_| Mat::from_fn(n, n, |_, _| f64::NAN))
+        self.eval_matrix(&self.r, n, x).unwrap_or_else(|e| {
+            record_fault(e);
+            Mat::from_fn(n, n, |_, _| f64::NAN)
+        })
     }
 
     fn g(&self, x: &[f64]) -> Mat<f64> {
         let n = self.states.len();
-        self.eval_matrix(&self.g, n, x)
-            .unwrap_or_else(|_| Mat::from_fn(n, self.m, |_, _| f64::NAN))
+        self.eval_matrix(&self.g, n, x).unwrap_or_else(|e| {
+            record_fault(e);
+            Mat::from_fn(n, self.m, |_, _| f64::NAN)
+        })
     }
 
     fn state_scale(&self) -> Vec<f64> {
@@ -809,14 +970,14 @@ impl NonlinearPhs for ExprPhs {
                 for k in 0..n {
                     jx[(i, k)] += jr * hess[(l, k)];
                 }
-                self.j[i * n + l].grad(x, &mut dj);
-                self.r[i * n + l].grad(x, &mut dr);
+                self.note(self.j[i * n + l].grad(x, &mut dj), x);
+                self.note(self.r[i * n + l].grad(x, &mut dr), x);
                 for k in 0..n {
                     jx[(i, k)] += (dj[k] - dr[k]) * e[l];
                 }
             }
             for (c, uc) in u.iter().enumerate().take(m) {
-                self.g[i * m + c].grad(x, &mut dj);
+                self.note(self.g[i * m + c].grad(x, &mut dj), x);
                 for k in 0..n {
                     jx[(i, k)] += dj[k] * uc;
                 }

@@ -11,10 +11,16 @@
 //! `-x^2` is `-(x^2)`; `2^-1` is `0.5`. Names are symbols (states, parameters), the constant
 //! `pi`, or functions ([`Func::NAMES`]). Constants are folded while parsing, so an expression of
 //! parameters only is a number, and `log(-1)` is an error at its position.
+//!
+//! The recursion is bounded: every `(`, function call, sign and exponent opens one level, and
+//! more than [`Limits::depth`] levels is an error at the position of the level that exceeds it
+//! (each level costs at most five stack frames of this parser, so the default 256 levels fit
+//! easily in the 2 MiB stack of a test thread). A number is a whole token: `2.0.0`, `1e5e3`
+//! or `2x` is an error naming it, as is a literal that is not finite (`1e999`).
 
 use std::collections::HashMap;
 
-use crate::graph::{FoldError, Func, Graph, Id, Span};
+use crate::graph::{FoldError, FoldKind, Func, Graph, Id, Limit, Limits, Span};
 
 /// What a name stands for.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,11 +37,18 @@ pub(crate) enum ParseFailure {
     Syntax { reason: String, span: Span },
     Unknown { name: String, span: Span },
     Fold(FoldError),
+    Limit { limit: Limit, span: Span },
 }
 
 impl From<FoldError> for ParseFailure {
     fn from(e: FoldError) -> Self {
-        ParseFailure::Fold(e)
+        match e.kind {
+            FoldKind::Limit(limit) => ParseFailure::Limit {
+                limit,
+                span: e.span,
+            },
+            FoldKind::Domain(_) => ParseFailure::Fold(e),
+        }
     }
 }
 
@@ -68,11 +81,7 @@ fn lex(text: &str) -> Result<Vec<(Tok, Span)>, ParseFailure> {
         if c.is_ascii_digit() || (c == '.' && chars.get(i + 1).is_some_and(|d| d.is_ascii_digit()))
         {
             i = number_end(&chars, i);
-            let s: String = chars[start..i].iter().collect();
-            let v: f64 = s.parse().map_err(|_| ParseFailure::Syntax {
-                reason: format!("`{s}` is not a number"),
-                span: span(start, i),
-            })?;
+            let v = number(&chars, start, i)?;
             out.push((Tok::Num(v), span(start, i)));
             continue;
         }
@@ -109,6 +118,50 @@ fn lex(text: &str) -> Result<Vec<(Tok, Span)>, ParseFailure> {
     Ok(out)
 }
 
+/// The value of the number `chars[start..end]` (see [`number_end`]): an error when it runs on
+/// into more digits, points or letters (`2.0.0`, `1e5e3`, `2x`) or is not finite (`1e999`).
+fn number(chars: &[char], start: usize, end: usize) -> Result<f64, ParseFailure> {
+    let glued = |c: &char| c.is_alphanumeric() || *c == '.' || *c == '_';
+    let tail = chars[end..].iter().take_while(|c| glued(c)).count();
+    let span = |b: usize| Span {
+        start: start as u32,
+        end: b as u32,
+    };
+    let s: String = chars[start..end].iter().collect();
+    if tail > 0 {
+        let whole: String = chars[start..end + tail].iter().collect();
+        let next = chars[end];
+        let numeric = whole.chars().all(|c| c.is_ascii_digit() || ".eE".contains(c));
+        let reason = if !numeric && (next.is_alphabetic() || next == '_') {
+            let name: String = chars[end..end + tail].iter().collect();
+            format!(
+                "malformed number `{whole}`: a number followed by `{name}` (write `{s}*{name}` \
+                 for a product)"
+            )
+        } else {
+            format!(
+                "malformed number `{whole}` (a number has one decimal point and one exponent, \
+                 e.g. `2.5e-3`)"
+            )
+        };
+        return Err(ParseFailure::Syntax {
+            reason,
+            span: span(end + tail),
+        });
+    }
+    let v: f64 = s.parse().map_err(|_| ParseFailure::Syntax {
+        reason: format!("malformed number `{s}`"),
+        span: span(end),
+    })?;
+    if !v.is_finite() {
+        return Err(ParseFailure::Syntax {
+            reason: format!("the number `{s}` is not finite (beyond ±1.8e308)"),
+            span: span(end),
+        });
+    }
+    Ok(v)
+}
+
 /// End of the number starting at `i`: digits, an optional fraction, an optional exponent.
 fn number_end(chars: &[char], mut i: usize) -> usize {
     let digits = |i: &mut usize| {
@@ -139,20 +192,37 @@ struct Parser<'a> {
     pos: usize,
     graph: &'a mut Graph,
     symbols: &'a HashMap<String, Symbol>,
+    /// Levels open (see [`Limits::depth`]).
+    depth: usize,
+    max_depth: usize,
 }
 
-/// Parses `text` into `graph`, resolving names with `symbols`; returns the root node.
+/// Parses `text` into `graph`, resolving names with `symbols`; returns the root node. The
+/// graph's [`Limits`] bound the length, the nesting and the number of nodes.
 pub(crate) fn parse_into(
     text: &str,
     graph: &mut Graph,
     symbols: &HashMap<String, Symbol>,
 ) -> Result<Id, ParseFailure> {
+    let limits: Limits = graph.limits();
+    if let Some((at, _)) = text.char_indices().nth(limits.chars) {
+        let at = text[..at].chars().count() as u32;
+        return Err(ParseFailure::Limit {
+            limit: Limit::Chars(limits.chars),
+            span: Span {
+                start: at,
+                end: at + 1,
+            },
+        });
+    }
     let toks = lex(text)?;
     let mut p = Parser {
         toks,
         pos: 0,
         graph,
         symbols,
+        depth: 0,
+        max_depth: limits.depth,
     };
     if matches!(p.peek(), Tok::End) {
         return Err(ParseFailure::Syntax {
@@ -169,6 +239,29 @@ pub(crate) fn parse_into(
 }
 
 impl Parser<'_> {
+    /// Opens one level of nesting at the current token (an error beyond the limit).
+    fn enter(&mut self) -> Result<(), ParseFailure> {
+        if self.depth >= self.max_depth {
+            return Err(ParseFailure::Limit {
+                limit: Limit::Depth(self.max_depth),
+                span: self.span(),
+            });
+        }
+        self.depth += 1;
+        Ok(())
+    }
+
+    /// `f()` inside one more level of nesting (opened at the current token).
+    fn nested(
+        &mut self,
+        f: impl FnOnce(&mut Self) -> Result<Id, ParseFailure>,
+    ) -> Result<Id, ParseFailure> {
+        self.enter()?;
+        let r = f(self);
+        self.depth -= 1;
+        r
+    }
+
     fn peek(&self) -> &Tok {
         &self.toks[self.pos].0
     }
@@ -218,14 +311,16 @@ impl Parser<'_> {
         match *self.peek() {
             Tok::Op('-') => {
                 let sp = self.span();
-                self.pos += 1;
-                let a = self.unary()?;
+                let a = self.nested(|p| {
+                    p.pos += 1;
+                    p.unary()
+                })?;
                 Ok(self.graph.neg(a, sp)?)
             }
-            Tok::Op('+') => {
-                self.pos += 1;
-                self.unary()
-            }
+            Tok::Op('+') => self.nested(|p| {
+                p.pos += 1;
+                p.unary()
+            }),
             _ => self.power(),
         }
     }
@@ -234,8 +329,10 @@ impl Parser<'_> {
         let base = self.primary()?;
         if matches!(self.peek(), Tok::Pow) {
             let sp = self.span();
-            self.pos += 1;
-            let e = self.unary()?;
+            let e = self.nested(|p| {
+                p.pos += 1;
+                p.unary()
+            })?;
             return Ok(self.graph.pow(base, e, sp)?);
         }
         Ok(base)
@@ -246,14 +343,14 @@ impl Parser<'_> {
         match self.peek().clone() {
             Tok::Num(v) => {
                 self.pos += 1;
-                Ok(self.graph.konst(v, sp))
+                Ok(self.graph.konst(v, sp)?)
             }
-            Tok::LParen => {
-                self.pos += 1;
-                let e = self.expr()?;
-                self.close_paren(sp)?;
+            Tok::LParen => self.nested(|p| {
+                p.pos += 1;
+                let e = p.expr()?;
+                p.close_paren(sp)?;
                 Ok(e)
-            }
+            }),
             Tok::Name(name) => {
                 self.pos += 1;
                 self.name(name, sp)
@@ -284,9 +381,12 @@ impl Parser<'_> {
                 });
             };
             let open = self.span();
-            self.pos += 1;
-            let a = self.expr()?;
-            self.close_paren(open)?;
+            let a = self.nested(|p| {
+                p.pos += 1;
+                let a = p.expr()?;
+                p.close_paren(open)?;
+                Ok(a)
+            })?;
             let call_span = Span {
                 start: sp.start,
                 end: self.toks[self.pos - 1].1.end,
@@ -294,9 +394,9 @@ impl Parser<'_> {
             return Ok(self.graph.call(f, a, call_span)?);
         }
         match self.symbols.get(&name) {
-            Some(Symbol::State(i)) => Ok(self.graph.var(*i, sp)),
-            Some(Symbol::Value(v)) => Ok(self.graph.konst(*v, sp)),
-            None if name == "pi" => Ok(self.graph.konst(std::f64::consts::PI, sp)),
+            Some(Symbol::State(i)) => Ok(self.graph.var(*i, sp)?),
+            Some(Symbol::Value(v)) => Ok(self.graph.konst(*v, sp)?),
+            None if name == "pi" => Ok(self.graph.konst(std::f64::consts::PI, sp)?),
             None if Func::by_name(&name).is_some() => Err(ParseFailure::Syntax {
                 reason: format!("`{name}` is a function: write `{name}(…)`"),
                 span: sp,
@@ -304,4 +404,18 @@ impl Parser<'_> {
             None => Err(ParseFailure::Unknown { name, span: sp }),
         }
     }
+}
+
+/// The names in `text` with their spans, in order (empty when `text` does not lex).
+pub(crate) fn names(text: &str) -> Vec<(String, Span)> {
+    lex(text)
+        .map(|toks| {
+            toks.into_iter()
+                .filter_map(|(t, sp)| match t {
+                    Tok::Name(n) => Some((n, sp)),
+                    _ => None,
+                })
+                .collect()
+        })
+        .unwrap_or_default()
 }

@@ -5,7 +5,7 @@
 //! Evaluation allocates nothing for programs of up to [`STACK_SLOTS`] slots (the slots live on
 //! the stack), which keeps the nonlinear simulation's inner loop free of allocations.
 
-use crate::graph::{apply, DomainKind, Graph, Id, Op, Span};
+use crate::graph::{apply, args, DomainKind, Graph, Id, Op, Span};
 
 /// Programs with at most this many slots evaluate without a heap allocation.
 pub(crate) const STACK_SLOTS: usize = 256;
@@ -43,7 +43,8 @@ impl Program {
         }
         for i in (0..n).rev() {
             if needed[i] {
-                for c in children(graph.ops[i]) {
+                let (ch, k) = args(graph.ops[i]);
+                for &c in &ch[..k] {
                     needed[c as usize] = true;
                 }
             }
@@ -55,9 +56,9 @@ impl Program {
                 continue;
             }
             let op = graph.ops[i];
-            let ch = children(op);
-            let a = ch.first().map_or(0, |&c| slot[c as usize]);
-            let b = ch.get(1).map_or(0, |&c| slot[c as usize]);
+            let (ch, k) = args(op);
+            let a = if k > 0 { slot[ch[0] as usize] } else { 0 };
+            let b = if k > 1 { slot[ch[1] as usize] } else { 0 };
             let a = match op {
                 Op::Var(v) => v,
                 _ => a,
@@ -108,15 +109,5 @@ impl Program {
             *o = vals[r as usize];
         }
         Ok(())
-    }
-}
-
-fn children(op: Op) -> Vec<Id> {
-    match op {
-        Op::Const(_) | Op::Var(_) => vec![],
-        Op::Neg(a) | Op::Powi(a, _) | Op::Call(_, a) => vec![a],
-        Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) | Op::Pow(a, b) => {
-            vec![a, b]
-        }
     }
 }

@@ -521,18 +521,14 @@ fn model_spec(c: &NonlinearConfig) -> ModelSpec {
             .collect(),
         positive: c.positive.clone(),
         scale: c.scale.clone(),
+        limits: phs_expr::Limits::DEFAULT,
     }
 }
 
 /// The config key of an expression error: `model.nonlinear.KEY` (`parameters.NAME`,
 /// `outputs.NAME` for those tables).
 fn expr_path(e: &ExprError) -> String {
-    let item = match e {
-        ExprError::Syntax { item, .. }
-        | ExprError::UnknownSymbol { item, .. }
-        | ExprError::Domain { item, .. }
-        | ExprError::Invalid { item, .. } => item.as_str(),
-    };
+    let item = e.item();
     match e.key() {
         k @ ("parameters" | "outputs") if item.starts_with(k) && !item.contains('[') => {
             format!("model.nonlinear.{item}")
