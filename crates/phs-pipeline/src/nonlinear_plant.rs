@@ -257,8 +257,11 @@ impl NonlinearPlant {
             state_scale: c.scale.clone(),
             ..EqOptions::default()
         };
-        let eq = equilibrium(&model, &spec_eq, &x0, u0.as_deref(), &opts)
-            .map_err(|e| err(loaded, &format!("{KEY}.equilibrium"), e.to_string()))?;
+        phs_expr::clear_fault();
+        let eq = equilibrium(&model, &spec_eq, &x0, u0.as_deref(), &opts).map_err(|e| {
+            let hints = equilibrium_hints(&model, &spec_eq, &x0, u0.as_deref());
+            err(loaded, &format!("{KEY}.equilibrium"), format!("{e}{hints}"))
+        })?;
         model
             .check_at(&eq.x)
             .map_err(|e| expr_err_at(loaded, &e, "at the equilibrium"))?;
@@ -452,7 +455,16 @@ impl NonlinearPlant {
             ..Default::default()
         };
         let lp = NonlinearClosedLoop::new(model, observer, law, op, dt, opts)?;
-        Ok(lp.simulate(x0, dxh0, n_steps, &Reference::Zero, rec)?)
+        phs_expr::clear_fault();
+        lp.simulate(x0, dxh0, n_steps, &Reference::Zero, rec)
+            .map_err(|e| match phs_expr::take_fault() {
+                // An expression evaluated to NaN or ∞ in the Newton steps: name it.
+                Some(f) => invalid(format!(
+                    "{e}; the last expression that could not be evaluated: {} ({f})",
+                    expr_path(&f)
+                )),
+                None => e.into(),
+            })
     }
 }
 
@@ -543,6 +555,74 @@ fn expr_err(loaded: &LoadedConfig, e: &ExprError) -> PipelineError {
 
 fn expr_err_at(loaded: &LoadedConfig, e: &ExprError, when: &str) -> PipelineError {
     err(loaded, &expr_path(e), format!("{e} ({when})"))
+}
+
+/// What the user can change when the equilibrium's Newton iteration fails, from the model at
+/// the initial guess `(x0, u0)`: the last expression that could not be evaluated (NaN or ∞),
+/// the unknowns that do not enter `f` (a zero column of `∂f/∂(x_free, u)`, e.g. an input whose
+/// column of `g` is zero), the components of `f` that no unknown moves, the residual there,
+/// and the parameters. One paragraph, starting with `"; "`.
+fn equilibrium_hints(
+    model: &ExprPhs,
+    spec: &EquilibriumSpec,
+    x0: &[f64],
+    u0: Option<&[f64]>,
+) -> String {
+    let (n, m) = (model.n(), model.m());
+    let states = model.state_names();
+    let u0 = u0.map_or_else(|| vec![0.0; m], <[f64]>::to_vec);
+    let mut hints = Vec::new();
+    if let Some(f) = phs_expr::take_fault() {
+        hints.push(format!(
+            "the last expression that could not be evaluated: {} ({f})",
+            expr_path(&f)
+        ));
+    }
+    let fixed: Vec<usize> = match spec {
+        EquilibriumSpec::PartialState(f) => f.iter().map(|p| p.0).collect(),
+        _ => Vec::new(),
+    };
+    let f = model.rhs(x0, &u0);
+    if let Some((jx, ju)) = model.rhs_jacobian(x0, &u0) {
+        // Columns of the unknowns: free states, then inputs.
+        let mut cols: Vec<(String, Vec<f64>)> = (0..n)
+            .filter(|i| !fixed.contains(i))
+            .map(|k| (format!("`{}`", states[k]), (0..n).map(|i| jx[(i, k)]).collect()))
+            .collect();
+        cols.extend((0..m).map(|k| (format!("the input u{k}"), (0..n).map(|i| ju[(i, k)]).collect())));
+        for (name, col) in &cols {
+            if col.iter().all(|v| *v == 0.0) {
+                let why = if name.starts_with("the input") {
+                    " (its column of g is zero: model.nonlinear.g)"
+                } else {
+                    ""
+                };
+                hints.push(format!("{name} has no effect on ẋ{why}"));
+            }
+        }
+        for i in 0..n {
+            if f[i] != 0.0 && cols.iter().all(|(_, c)| c[i] == 0.0) {
+                hints.push(format!(
+                    "ẋ_{} = {:e} is not moved by any unknown (its row of J, R, g and ∇H)",
+                    states[i], f[i]
+                ));
+            }
+        }
+    }
+    let res: Vec<String> = (0..n).map(|i| format!("ẋ_{} = {:e}", states[i], f[i])).collect();
+    hints.push(format!("f(x0, u0) = ({})", res.join(", ")));
+    let params: Vec<String> = model
+        .parameters()
+        .iter()
+        .take(20)
+        .map(|(p, v)| format!("{p} = {v:e}"))
+        .collect();
+    if !params.is_empty() {
+        let more = model.parameters().len().saturating_sub(20);
+        let more = if more > 0 { format!(", … ({more} more)") } else { String::new() };
+        hints.push(format!("parameters: {}{more}", params.join(", ")));
+    }
+    format!("; at the initial guess: {}", hints.join("; "))
 }
 
 /// The Newton problem of `equilibrium`: one state fixed (solve for the others and `u`) or the
