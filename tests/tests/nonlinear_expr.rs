@@ -223,7 +223,50 @@ type Case<'a> = (&'a [(&'a str, &'a str)], &'a str, &'a [&'a str]);
 #[test]
 fn bad_expressions_are_located_at_file_line_key_and_position() {
     let h = "hamiltonian = \"p^2 / (2*I) + m*g0*l*(1 - cos(theta))\"";
-    let cases: [Case; 6] = [
+    let cases: [Case; 10] = [
+        (
+            &[(
+                h,
+                "hamiltonian = \"p^2 / (2*I) + 2.0.0*m*g0*l*(1 - cos(theta))\"",
+            )],
+            "hamiltonian =",
+            &[
+                "model.nonlinear.hamiltonian",
+                "malformed number `2.0.0`",
+                "position 15",
+            ],
+        ),
+        (
+            &[(
+                h,
+                "hamiltonian = \"p^2 / (2*I) + m*g0*l*(1 - cos(theta)) + 1e999\"",
+            )],
+            "hamiltonian =",
+            &[
+                "model.nonlinear.hamiltonian",
+                "the number `1e999` is not finite",
+                "position 41",
+            ],
+        ),
+        (
+            &[("m = 1.0", "m = \"m + 1\"")],
+            "parameters =",
+            &[
+                "model.nonlinear.parameters.m",
+                "parameters.m: `m` is defined in terms of itself at position 1 of \"m + 1\"",
+            ],
+        ),
+        (
+            &[("g = [[0], [1]]", "g = [[0], [0]]")],
+            "equilibrium =",
+            &[
+                "model.nonlinear.equilibrium",
+                "equilibrium Newton did not converge",
+                "the input u0 has no effect on ẋ (its column of g is zero: model.nonlinear.g)",
+                "f(x0, u0) = (ẋ_theta = 0e0, ẋ_p = -2.7",
+                "parameters: I = 2.5e-1, b = 5e-2, g0 = 9.81e0, l = 5e-1, m = 1e0",
+            ],
+        ),
         (
             &[(h, "hamiltonian = \"p^2 / (2*I) + m*g0*l*(1 - cos(theta)\"")],
             "hamiltonian =",
@@ -294,5 +337,38 @@ fn bad_expressions_are_located_at_file_line_key_and_position() {
         for n in needles {
             assert!(e.contains(n), "missing `{n}` in: {e}");
         }
+    }
+}
+
+/// A square root of a negative number reached in mid-simulation (the pendulum spun past
+/// θ = 1.4): the error names the expression, the operation, its position and the state.
+#[test]
+fn a_domain_error_in_mid_simulation_names_the_expression_and_the_state() {
+    let h = "hamiltonian = \"p^2 / (2*I) + m*g0*l*(1 - cos(theta))\"";
+    let text = pendulum_with(&[
+        (
+            h,
+            "hamiltonian = \"p^2 / (2*I) + m*g0*l*(1 - cos(theta)) + 0.01*sqrt(1.4 - theta)\"",
+        ),
+        (
+            "initial_state = { values = [1.1, 0.0] }",
+            "initial_state = { values = [1.1, 4.0] }",
+        ),
+    ]);
+    let setup = Setup::new(parse_config(&text, Path::new("bad.toml")).unwrap()).unwrap();
+    let set = setup.design_all(&DesignOptions::default());
+    let plant = setup.plant(None).unwrap();
+    let e = setup
+        .run_scenario(&plant, &set, "feedthrough", None)
+        .unwrap_err()
+        .to_string();
+    for needle in [
+        "bad.toml:",
+        "hamiltonian: sqrt of a negative number",
+        "of \"p^2 / (2*I) + m*g0*l*(1 - cos(theta)) + 0.01*sqrt(1.4 - theta)\"",
+        "(in `sqrt(1.4 - theta)`)",
+        " at x = (theta = 1.4",
+    ] {
+        assert!(e.contains(needle), "missing `{needle}` in: {e}");
     }
 }

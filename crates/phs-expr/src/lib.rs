@@ -8,13 +8,41 @@
 //! it like any hand-written model.
 //!
 //! * `parse.rs` — the grammar (`+ − * / ^`, `sqrt exp log sin cos tan sinh cosh
-//!   tanh atan abs`, `pi`), constants folded while parsing;
+//!   tanh atan abs`, `pi`), constants folded while parsing, nesting bounded;
 //! * `graph.rs` — the expression DAG (hash-consed, so shared subexpressions are computed once),
-//!   its simplifications and the derivative rules;
+//!   its simplifications and the derivative rules (applied iteratively), its size bounded;
 //! * `program.rs` — compiled, allocation-free evaluation with domain checks (division by zero,
 //!   `log`/`sqrt` of a negative number, overflow) that report the position in the string;
 //! * [`model`] — [`ModelSpec`] → [`ExprPhs`], with `J` skew and `R ⪰ 0` checks that name the
 //!   entry and the state.
+//!
+//! ## Bounds
+//!
+//! Every expression is bounded, so no input exhausts the stack or the memory; beyond a bound the
+//! model is refused with [`ExprError::TooLarge`], naming the key, the entry and the position
+//! where the bound was met. The bounds are [`Limits`] (a field of [`ModelSpec`]); the defaults:
+//!
+//! | bound | default | what it counts |
+//! |---|---|---|
+//! | [`Limits::depth`] | 256 | nesting levels: each `(`, function call, sign (`−x`) and exponent (`a^…`) |
+//! | [`Limits::nodes`] | 500 000 | nodes of one expression's graph with all its derivatives (∇, ∇²), checked as each node is built |
+//! | [`Limits::diff_steps`] | 4 000 000 | steps of symbolic differentiation of one expression (one per node and state) |
+//! | [`Limits::chars`] | 1 000 000 | characters of one expression |
+//!
+//! Only parsing recurses (at most five stack frames per level; the deepest expression allowed
+//! parses within 512 KiB of stack, a quarter of a test thread's 2 MiB); hash-consing,
+//! differentiation (an explicit stack), compilation and evaluation are iterative, so a flat sum
+//! of 200 000 terms costs no stack. Messages show an excerpt of at most 100 characters around
+//! the position.
+//!
+//! ## Numbers and faults
+//!
+//! A number is one token (`2.0.0`, `1e5e3`, `2x` are errors naming it) and must be finite
+//! (`1e999` is an error); a constant that folds to ±∞ or NaN (`exp(1000)`, `1e300*1e300`) is an
+//! error at its operation. The [`phs_core::nonlinear::NonlinearPhs`] methods return NaN where
+//! an operation leaves its domain at a state (as Newton iterations expect); the last such
+//! failure on the thread is kept, with the entry, the operation, its position and the state,
+//! for [`take_fault`].
 //!
 //! Why a small parser over symbolic derivatives rather than a crate: the derivative nodes keep
 //! the position of the text they come from (so a domain error in `∂²H/∂q²` points at the part of

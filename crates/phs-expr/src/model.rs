@@ -140,13 +140,9 @@ impl Source {
             },
             ParseFailure::Limit { limit, span } => self.too_large(limit, span),
             ParseFailure::Fold(e) => match e.kind {
-                FoldKind::Domain(kind) => self.domain(
-                    EvalFailure {
-                        kind,
-                        span: e.span,
-                    },
-                    String::new(),
-                ),
+                FoldKind::Domain(kind) => {
+                    self.domain(EvalFailure { kind, span: e.span }, String::new())
+                }
                 FoldKind::Limit(limit) => self.too_large(limit, e.span),
             },
         }
@@ -413,11 +409,18 @@ fn parameter_cycle(
     let cycle = &path[seen[at]..];
     let lowest = *cycle.iter().min()?;
     let first = cycle.iter().position(|&i| i == lowest)?;
-    let order: Vec<usize> = cycle[first..].iter().chain(&cycle[..first]).copied().collect();
-    let (name, text) = (&stuck[order[0]].0, match &stuck[order[0]].1 {
-        Value::Expr(t) => t.as_str(),
-        Value::Number(_) => return None,
-    });
+    let order: Vec<usize> = cycle[first..]
+        .iter()
+        .chain(&cycle[..first])
+        .copied()
+        .collect();
+    let (name, text) = (
+        &stuck[order[0]].0,
+        match &stuck[order[0]].1 {
+            Value::Expr(t) => t.as_str(),
+            Value::Number(_) => return None,
+        },
+    );
     let (_, span) = next[order[0]]?;
     let reason = if order.len() == 1 {
         format!("`{name}` is defined in terms of itself")

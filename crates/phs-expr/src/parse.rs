@@ -131,7 +131,9 @@ fn number(chars: &[char], start: usize, end: usize) -> Result<f64, ParseFailure>
     if tail > 0 {
         let whole: String = chars[start..end + tail].iter().collect();
         let next = chars[end];
-        let numeric = whole.chars().all(|c| c.is_ascii_digit() || ".eE".contains(c));
+        let numeric = whole
+            .chars()
+            .all(|c| c.is_ascii_digit() || ".eE".contains(c));
         let reason = if !numeric && (next.is_alphabetic() || next == '_') {
             let name: String = chars[end..end + tail].iter().collect();
             format!(
@@ -375,10 +377,12 @@ impl Parser<'_> {
     fn name(&mut self, name: String, sp: Span) -> Result<Id, ParseFailure> {
         if matches!(self.peek(), Tok::LParen) {
             let Some(f) = Func::by_name(&name) else {
-                return Err(ParseFailure::Syntax {
-                    reason: format!("unknown function `{name}` (known: {})", Func::NAMES),
-                    span: sp,
-                });
+                let reason = if self.symbols.contains_key(&name) || name == "pi" {
+                    format!("`{name}` is not a function: write `{name}*(…)` for a product")
+                } else {
+                    format!("unknown function `{name}` (known: {})", Func::NAMES)
+                };
+                return Err(ParseFailure::Syntax { reason, span: sp });
             };
             let open = self.span();
             let a = self.nested(|p| {

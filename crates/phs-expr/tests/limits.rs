@@ -3,6 +3,9 @@
 //! whose derivative recursed once per term), each at and beyond its limit, on a thread with a
 //! 2 MiB stack (the stack of a `cargo test` thread, a quarter of the main thread's).
 
+// The model errors are returned whole, as the library does (see its `lib.rs`).
+#![allow(clippy::result_large_err)]
+
 use phs_core::nonlinear::NonlinearPhs;
 use phs_expr::{ExprError, ExprPhs, Limit, Limits, ModelSpec, Value};
 
@@ -52,13 +55,19 @@ fn assert_too_large(r: Result<ExprPhs, ExprError>, limit: Limit, pos: Option<usi
             if let Some(pos) = pos {
                 assert_eq!(*p, pos, "{e}");
             }
-            assert!(text.chars().count() <= 102, "excerpt, not the whole text: {e}");
+            assert!(
+                text.chars().count() <= 102,
+                "excerpt, not the whole text: {e}"
+            );
         }
         _ => panic!("not TooLarge: {e}"),
     }
     let msg = e.to_string();
     assert!(msg.len() < 400, "a short message: {msg}");
-    assert!(msg.starts_with("hamiltonian: ") && msg.contains("at position"), "{msg}");
+    assert!(
+        msg.starts_with("hamiltonian: ") && msg.contains("at position"),
+        "{msg}"
+    );
 }
 
 const D: usize = Limits::DEFAULT.depth;

@@ -4,6 +4,9 @@
 //! evaluate as a direct evaluation of the same tree does, and their symbolic gradient and
 //! Hessian agree with central finite differences (the oracle) wherever those are finite.
 
+// The model errors are returned whole, as the library does (see its `lib.rs`).
+#![allow(clippy::result_large_err)]
+
 use phs_core::nonlinear::NonlinearPhs;
 use phs_expr::{ExprError, ExprPhs, Limit, Limits, ModelSpec, Value};
 use proptest::prelude::*;
@@ -47,7 +50,11 @@ fn build_checked(h: String) -> Result<ExprPhs, ExprError> {
             ExprError::Invalid { .. } => None,
         };
         if let Some(pos) = pos {
-            assert!(pos >= 1 && pos <= len + 1, "position {pos} outside 1..={}: {e}", len + 1);
+            assert!(
+                pos >= 1 && pos <= len + 1,
+                "position {pos} outside 1..={}: {e}",
+                len + 1
+            );
         }
         assert_eq!(e.key(), "hamiltonian", "{e}");
         let msg = e.to_string();

@@ -587,9 +587,19 @@ fn equilibrium_hints(
         // Columns of the unknowns: free states, then inputs.
         let mut cols: Vec<(String, Vec<f64>)> = (0..n)
             .filter(|i| !fixed.contains(i))
-            .map(|k| (format!("`{}`", states[k]), (0..n).map(|i| jx[(i, k)]).collect()))
+            .map(|k| {
+                (
+                    format!("`{}`", states[k]),
+                    (0..n).map(|i| jx[(i, k)]).collect(),
+                )
+            })
             .collect();
-        cols.extend((0..m).map(|k| (format!("the input u{k}"), (0..n).map(|i| ju[(i, k)]).collect())));
+        cols.extend((0..m).map(|k| {
+            (
+                format!("the input u{k}"),
+                (0..n).map(|i| ju[(i, k)]).collect(),
+            )
+        }));
         for (name, col) in &cols {
             if col.iter().all(|v| *v == 0.0) {
                 let why = if name.starts_with("the input") {
@@ -609,7 +619,9 @@ fn equilibrium_hints(
             }
         }
     }
-    let res: Vec<String> = (0..n).map(|i| format!("ẋ_{} = {:e}", states[i], f[i])).collect();
+    let res: Vec<String> = (0..n)
+        .map(|i| format!("ẋ_{} = {:e}", states[i], f[i]))
+        .collect();
     hints.push(format!("f(x0, u0) = ({})", res.join(", ")));
     let params: Vec<String> = model
         .parameters()
@@ -619,7 +631,11 @@ fn equilibrium_hints(
         .collect();
     if !params.is_empty() {
         let more = model.parameters().len().saturating_sub(20);
-        let more = if more > 0 { format!(", … ({more} more)") } else { String::new() };
+        let more = if more > 0 {
+            format!(", … ({more} more)")
+        } else {
+            String::new()
+        };
         hints.push(format!("parameters: {}{more}", params.join(", ")));
     }
     format!("; at the initial guess: {}", hints.join("; "))
