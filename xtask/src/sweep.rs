@@ -296,7 +296,10 @@ fn summary_markdown(m: &ShardManifest, records: &[SweepRecord]) -> String {
             .and_then(MetricValue::as_f64)
             .map(|o| format!("{:.2} %", 100.0 * o))
             .unwrap_or_else(|| "—".into());
-        let coords: Vec<String> = m.space.points[r.index]
+        let coords: Vec<String> = m
+            .space
+            .point(r.index)
+            .unwrap_or_default()
             .iter()
             .map(|v| phs_pipeline::matexpr::fmt_num(*v))
             .collect();

@@ -13,24 +13,25 @@
 //! The index of a point is its position in this order; it does not depend on sharding, jobs or
 //! the machine.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashSet};
 use std::hash::Hasher;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
 use crate::config::{LoadedConfig, SweepConfig};
-use crate::error::{invalid, PipelineError};
+use crate::error::{invalid, shown, PipelineError};
+use crate::limits::{BadLimitVar, Limit, Limits, OverLimit};
 use crate::pipeline::named;
 
 /// What is wrong with a sweep's points.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GridError {
     /// A parameter has no values.
-    #[error("parameter `{0}` has no values")]
+    #[error("parameter `{}` has no values", shown(.0))]
     NoValues(String),
     /// A value is NaN or infinite.
-    #[error("value {index} of `{param}` is not finite: {value}")]
+    #[error("value {index} of `{}` is not finite: {value}", shown(.param))]
     NotFinite {
         /// The parameter path.
         param: String,
@@ -39,8 +40,16 @@ pub enum GridError {
         /// The value.
         value: f64,
     },
-    /// A points file cannot be read or parsed.
-    #[error("{file}:{line}: {message}")]
+    /// A points file that cannot be read at all.
+    #[error("cannot read the points file {}: {message}", file.display())]
+    PointsRead {
+        /// The file.
+        file: PathBuf,
+        /// The operating system's reason.
+        message: String,
+    },
+    /// A points file whose content is malformed.
+    #[error("{}:{line}: {message}", file.display())]
     PointsFile {
         /// The file.
         file: PathBuf,
@@ -52,15 +61,95 @@ pub enum GridError {
     /// The sweep table does not say which points to run.
     #[error("{0}")]
     Definition(String),
+    /// More points or parameters than the limits allow (counted before any point is built).
+    #[error("{0}")]
+    OverLimit(OverLimit),
+    /// A limit variable that is not a positive integer.
+    #[error(transparent)]
+    BadLimitVar(#[from] BadLimitVar),
 }
 
-/// The ordered points of a sweep.
+/// Where the points of a points file came from (for messages about its columns).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PointsOrigin {
+    /// The CSV file.
+    pub file: PathBuf,
+    /// 1-based line of its header.
+    pub header_line: usize,
+}
+
+/// The ordered points of a sweep. A grid is kept as its axes and its points are decoded from
+/// their index (mixed radix, the last parameter fastest), so a shard of a large grid never
+/// builds the whole grid.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "SpaceRepr", into = "SpaceRepr")]
 pub struct SweepSpace {
     /// Dotted config paths, one per coordinate.
     pub params: Vec<String>,
-    /// The points, each with one value per parameter, in index order.
-    pub points: Vec<Vec<f64>>,
+    points: Points,
+    origin: Option<PointsOrigin>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum Points {
+    /// The points one by one (a parameter's values, a points file, a tune's evaluations).
+    List(Vec<Vec<f64>>),
+    /// The cartesian product of one list of values per parameter, `len` points.
+    Grid { axes: Vec<Vec<f64>>, len: usize },
+}
+
+/// How a [`SweepSpace`] is written in a shard manifest: `points` (one list per point) or `axes`
+/// (one list of values per parameter of a grid).
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SpaceRepr {
+    params: Vec<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    points: Option<Vec<Vec<f64>>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    axes: Option<Vec<Vec<f64>>>,
+}
+
+impl From<SweepSpace> for SpaceRepr {
+    fn from(s: SweepSpace) -> Self {
+        let (points, axes) = match s.points {
+            Points::List(p) => (Some(p), None),
+            Points::Grid { axes, .. } => (None, Some(axes)),
+        };
+        SpaceRepr {
+            params: s.params,
+            points,
+            axes,
+        }
+    }
+}
+
+impl TryFrom<SpaceRepr> for SweepSpace {
+    type Error = GridError;
+
+    fn try_from(r: SpaceRepr) -> Result<Self, GridError> {
+        match (r.points, r.axes) {
+            (Some(points), None) => Self::from_points(r.params, points),
+            (None, Some(axes)) => {
+                if axes.len() != r.params.len() {
+                    return Err(GridError::Definition(format!(
+                        "a grid of {} parameter(s) with {} list(s) of values",
+                        r.params.len(),
+                        axes.len()
+                    )));
+                }
+                if !r.params.windows(2).all(|w| w[0] < w[1]) {
+                    return Err(GridError::Definition(
+                        "the parameters of a grid are not sorted by path without repeats".into(),
+                    ));
+                }
+                Self::grid(&r.params.into_iter().zip(axes).collect())
+            }
+            _ => Err(GridError::Definition(
+                "a sweep's points are given by exactly one of `points` and `axes`".into(),
+            )),
+        }
+    }
 }
 
 impl SweepSpace {
@@ -70,52 +159,116 @@ impl SweepSpace {
             return Err(GridError::NoValues(param.to_string()));
         }
         check_finite(param, values)?;
+        Limits::from_env()?
+            .check(
+                Limit::SweepPoints,
+                values.len() as f64,
+                format!("the values of `{}`", shown(param)),
+            )
+            .map_err(GridError::OverLimit)?;
         Ok(Self {
             params: vec![param.to_string()],
-            points: values.iter().map(|&v| vec![v]).collect(),
+            points: Points::List(values.iter().map(|&v| vec![v]).collect()),
+            origin: None,
+        })
+    }
+
+    /// Points given one by one: `params`, one finite value each per point, at least one point.
+    pub fn from_points(params: Vec<String>, points: Vec<Vec<f64>>) -> Result<Self, GridError> {
+        check_params(&params)?;
+        if points.is_empty() {
+            return Err(GridError::Definition("no points".into()));
+        }
+        let limits = Limits::from_env()?;
+        limits
+            .check(Limit::SweepPoints, points.len() as f64, "the points")
+            .map_err(GridError::OverLimit)?;
+        for (i, p) in points.iter().enumerate() {
+            if p.len() != params.len() {
+                return Err(GridError::Definition(format!(
+                    "point {i} has {} coordinate(s) for {} parameter(s)",
+                    p.len(),
+                    params.len()
+                )));
+            }
+            for (name, &v) in params.iter().zip(p) {
+                if !v.is_finite() {
+                    return Err(GridError::NotFinite {
+                        param: name.clone(),
+                        index: i,
+                        value: v,
+                    });
+                }
+            }
+        }
+        Ok(Self {
+            params,
+            points: Points::List(points),
+            origin: None,
         })
     }
 
     /// The cartesian product of `grid` (parameters sorted by path, the last varying fastest).
+    /// The number of points is counted (without overflow) and checked against
+    /// [`Limits::sweep_points`] before anything is built; the points themselves are never
+    /// built, [`Self::point`] decodes them from their index.
     pub fn grid(grid: &BTreeMap<String, Vec<f64>>) -> Result<Self, GridError> {
         if grid.is_empty() {
             return Err(GridError::Definition("`grid` has no parameters".into()));
         }
+        let params: Vec<String> = grid.keys().cloned().collect();
+        check_params(&params)?;
         for (p, vals) in grid {
             if vals.is_empty() {
                 return Err(GridError::NoValues(p.clone()));
             }
             check_finite(p, vals)?;
         }
-        let mut points: Vec<Vec<f64>> = vec![Vec::new()];
-        for vals in grid.values() {
-            points = points
-                .into_iter()
-                .flat_map(|prefix| {
-                    vals.iter().map(move |&v| {
-                        let mut p = prefix.clone();
-                        p.push(v);
-                        p
-                    })
-                })
-                .collect();
-        }
+        let limits = Limits::from_env()?;
+        let counts: Vec<usize> = grid.values().map(Vec::len).collect();
+        let len = counts.iter().try_fold(1usize, |a, &n| a.checked_mul(n));
+        let estimate = counts.iter().map(|&n| n as f64).product::<f64>();
+        let how = || {
+            let c: Vec<String> = counts.iter().map(usize::to_string).collect();
+            format!(
+                "a grid of {} parameter(s) with {} values",
+                counts.len(),
+                c.join(" × ")
+            )
+        };
+        let len = len
+            .filter(|&l| l as u64 <= limits.sweep_points)
+            .ok_or_else(|| over(&limits, Limit::SweepPoints, estimate, how()))?;
         Ok(Self {
-            params: grid.keys().cloned().collect(),
-            points,
+            params,
+            points: Points::Grid {
+                axes: grid.values().cloned().collect(),
+                len,
+            },
+            origin: None,
         })
     }
 
     /// The rows of a CSV file: a header of parameter paths, then one point per line (blank
-    /// lines and lines starting with `#` are skipped).
+    /// lines and lines starting with `#` are skipped; a leading UTF-8 byte-order mark is
+    /// ignored). Checked in one pass, in time linear in the file's size; the columns and rows
+    /// are checked against [`Limits::sweep_params`] and [`Limits::sweep_points`].
     pub fn from_csv(file: &Path) -> Result<Self, GridError> {
         let err = |line: usize, message: String| GridError::PointsFile {
             file: file.to_path_buf(),
             line,
             message,
         };
-        let text =
-            std::fs::read_to_string(file).map_err(|e| err(0, format!("cannot read: {e}")))?;
+        let limits = Limits::from_env()?;
+        let bytes = std::fs::read(file).map_err(|e| GridError::PointsRead {
+            file: file.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let text = std::str::from_utf8(&bytes).map_err(|e| {
+            let line = bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() + 1;
+            err(line, "not UTF-8 text (save the file as UTF-8 CSV)".into())
+        })?;
+        let text = text.strip_prefix('\u{FEFF}').unwrap_or(text);
         let mut rows = text
             .lines()
             .enumerate()
@@ -127,55 +280,32 @@ impl SweepSpace {
                 "empty file (expected a header of parameter paths)".into(),
             )
         })?;
-        let params: Vec<String> = header.split(',').map(|c| c.trim().to_string()).collect();
-        if let Some(c) = params.iter().position(|p| p.is_empty()) {
-            return Err(err(
-                hline,
-                format!("column {} of the header is empty", c + 1),
-            ));
-        }
-        for (i, p) in params.iter().enumerate() {
-            if params[..i].contains(p) {
-                return Err(err(hline, format!("parameter `{p}` appears twice")));
-            }
-        }
+        let params = header_params(header, &limits).map_err(|m| err(hline, m))?;
         let mut points = Vec::new();
         for (line, row) in rows {
-            let cells: Vec<&str> = row.split(',').map(str::trim).collect();
-            if cells.len() != params.len() {
-                return Err(err(
-                    line,
-                    format!(
-                        "{} value(s), expected {} (one per column: {})",
-                        cells.len(),
-                        params.len(),
-                        params.join(", ")
-                    ),
-                ));
+            if points.len() as u64 >= limits.sweep_points {
+                let n = points.len() as f64 + 1.0;
+                let o = over(&limits, Limit::SweepPoints, n, "the rows of the points file".into());
+                return Err(err(line, o.to_string()));
             }
-            let mut point = Vec::with_capacity(cells.len());
-            for (c, cell) in cells.iter().enumerate() {
-                let v: f64 = cell.parse().map_err(|e| {
-                    err(
-                        line,
-                        format!("`{cell}` ({}) is not a number: {e}", params[c]),
-                    )
-                })?;
-                if !v.is_finite() {
-                    return Err(err(line, format!("`{cell}` ({}) is not finite", params[c])));
-                }
-                point.push(v);
-            }
-            points.push(point);
+            points.push(csv_row(row, &params).map_err(|m| err(line, m))?);
         }
         if points.is_empty() {
             return Err(err(hline, "no points after the header".into()));
         }
-        Ok(Self { params, points })
+        Ok(Self {
+            params,
+            points: Points::List(points),
+            origin: Some(PointsOrigin {
+                file: file.to_path_buf(),
+                header_line: hline,
+            }),
+        })
     }
 
     /// The points of a config's `[sweep.NAME]` (a points file is relative to the config's
-    /// directory). Errors name the file, line and key.
+    /// directory). Errors name the file, line and key (a points file's own errors name that
+    /// file and its line).
     pub fn of_config(loaded: &LoadedConfig, name: &str) -> Result<Self, PipelineError> {
         let path = format!("sweep.{name}");
         let sw: &SweepConfig = named(loaded, &loaded.config.sweep, name, "sweep", "sweep")?;
@@ -205,36 +335,66 @@ impl SweepSpace {
         }
         let file = sw.points.as_ref().map(|p| loaded.base_dir.join(p));
         let file = file.unwrap_or_default();
-        Self::from_csv(&file).map_err(|e| PipelineError::from(at("points", e)))
+        Self::from_csv(&file).map_err(|e| match e {
+            GridError::PointsFile { .. } => PipelineError::Grid(e),
+            e => PipelineError::from(at("points", e)),
+        })
     }
 
     /// Number of points.
     pub fn len(&self) -> usize {
-        self.points.len()
+        match &self.points {
+            Points::List(p) => p.len(),
+            Points::Grid { len, .. } => *len,
+        }
     }
 
     /// Whether there are no points.
     pub fn is_empty(&self) -> bool {
-        self.points.is_empty()
+        self.len() == 0
     }
 
-    /// The identity of point `index`: (path, value) per parameter.
+    /// The points file the points were read from.
+    pub fn origin(&self) -> Option<&PointsOrigin> {
+        self.origin.as_ref()
+    }
+
+    /// The values of point `index` (one per parameter), `None` past the last point.
+    pub fn point(&self, index: usize) -> Option<Vec<f64>> {
+        match &self.points {
+            Points::List(p) => p.get(index).cloned(),
+            Points::Grid { axes, len } => {
+                if index >= *len {
+                    return None;
+                }
+                let mut rest = index;
+                let mut out = vec![0.0; axes.len()];
+                for (slot, axis) in out.iter_mut().zip(axes).rev() {
+                    *slot = axis[rest % axis.len()];
+                    rest /= axis.len();
+                }
+                Some(out)
+            }
+        }
+    }
+
+    /// The identity of point `index`: (path, value) per parameter (empty past the last point).
     pub fn identity(&self, index: usize) -> Vec<(String, f64)> {
         self.params
             .iter()
             .cloned()
-            .zip(self.points[index].iter().copied())
+            .zip(self.point(index).unwrap_or_default())
             .collect()
     }
 
     /// Whether `point` is point `index` (bit for bit).
     pub fn is_point(&self, index: usize, point: &[(String, f64)]) -> bool {
-        self.points.get(index).is_some_and(|p| {
+        self.point(index).is_some_and(|p| {
             p.len() == point.len()
                 && self
                     .params
                     .iter()
-                    .zip(p)
+                    .zip(&p)
                     .zip(point)
                     .all(|((name, v), (n, w))| name == n && v.to_bits() == w.to_bits())
         })
@@ -242,7 +402,7 @@ impl SweepSpace {
 
     /// `path = value, …` of point `index`, for messages.
     pub fn describe(&self, index: usize) -> String {
-        match self.points.get(index) {
+        match self.point(index) {
             Some(_) => describe_point(&self.identity(index)),
             None => format!("(no point {index})"),
         }
@@ -255,6 +415,98 @@ impl SweepSpace {
             _ => crate::pipeline::slug(name),
         }
     }
+}
+
+/// `estimate` over `limit` (for counts known to be over it, or too large to count).
+fn over(limits: &Limits, limit: Limit, estimate: f64, how: String) -> GridError {
+    GridError::OverLimit(OverLimit {
+        limit,
+        estimate,
+        max: limits.get(limit),
+        how,
+    })
+}
+
+/// Parameters are non-empty and distinct, and not more than [`Limits::sweep_params`].
+fn check_params(params: &[String]) -> Result<(), GridError> {
+    let limits = Limits::from_env()?;
+    limits
+        .check(Limit::SweepParams, params.len() as f64, "the sweep's parameters")
+        .map_err(GridError::OverLimit)?;
+    let mut seen = HashSet::new();
+    for p in params {
+        if p.is_empty() {
+            return Err(GridError::Definition("a parameter path is empty".into()));
+        }
+        if !seen.insert(p.as_str()) {
+            return Err(GridError::Definition(format!(
+                "parameter `{}` appears twice",
+                shown(p)
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The parameter paths of a points file's header (linear time: the columns are counted and
+/// checked against the limit first, repeats found with a hash set).
+fn header_params(header: &str, limits: &Limits) -> Result<Vec<String>, String> {
+    let columns = header.bytes().filter(|&b| b == b',').count() + 1;
+    limits
+        .check(
+            Limit::SweepParams,
+            columns as f64,
+            "the header's columns (one per parameter)",
+        )
+        .map_err(|o| o.to_string())?;
+    let params: Vec<String> = header.split(',').map(|c| c.trim().to_string()).collect();
+    let mut seen = HashSet::new();
+    for (c, p) in params.iter().enumerate() {
+        if p.is_empty() {
+            return Err(format!("column {} of the header is empty", c + 1));
+        }
+        if !seen.insert(p.as_str()) {
+            return Err(format!(
+                "column {}: parameter `{}` appears twice in the header",
+                c + 1,
+                shown(p)
+            ));
+        }
+    }
+    Ok(params)
+}
+
+/// One row of a points file: one finite number per column.
+fn csv_row(row: &str, params: &[String]) -> Result<Vec<f64>, String> {
+    let cells = row.split(',').count();
+    if cells != params.len() {
+        return Err(format!(
+            "{cells} value(s), expected {} (one per column: {})",
+            params.len(),
+            shown(&params.join(", "))
+        ));
+    }
+    let mut point = Vec::with_capacity(cells);
+    for (c, cell) in row.split(',').map(str::trim).enumerate() {
+        let v: f64 = cell.parse().map_err(|e| {
+            format!(
+                "`{}` (column {}, {}) is not a number: {e}",
+                shown(cell),
+                c + 1,
+                shown(&params[c])
+            )
+        })?;
+        if !v.is_finite() {
+            return Err(format!(
+                "`{}` (column {}, {}) is not finite",
+                shown(cell),
+                c + 1,
+                shown(&params[c])
+            ));
+        }
+        point.push(v);
+    }
+    Ok(point)
 }
 
 /// `path = value, …`.
@@ -278,7 +530,8 @@ fn check_finite(param: &str, values: &[f64]) -> Result<(), GridError> {
 }
 
 /// A 64-bit FNV-1a hash (hex) of everything that determines a sweep's numbers: the config text,
-/// the scenario, and every point bit for bit. Records and shard files carry it, so results of
+/// the scenario, and every point bit for bit (a grid's values per axis, which determine its
+/// points). Records and shard files carry it, so results of
 /// different inputs are never mixed. FNV is used for being fixed by its definition (the standard
 /// library's hasher may change between Rust releases); it is not a cryptographic hash.
 pub fn config_hash(config_source: &str, scenario: &str, space: &SweepSpace) -> String {
@@ -292,9 +545,22 @@ pub fn config_hash(config_source: &str, scenario: &str, space: &SweepSpace) -> S
     for p in &space.params {
         field(p.as_bytes());
     }
-    for point in &space.points {
-        for v in point {
-            field(&v.to_bits().to_le_bytes());
+    match &space.points {
+        Points::List(points) => {
+            for point in points {
+                for v in point {
+                    field(&v.to_bits().to_le_bytes());
+                }
+            }
+        }
+        Points::Grid { axes, .. } => {
+            field(b"grid axes");
+            for axis in axes {
+                field(&(axis.len() as u64).to_le_bytes());
+                for v in axis {
+                    field(&v.to_bits().to_le_bytes());
+                }
+            }
         }
     }
     format!("{:016x}", h.finish())
@@ -351,8 +617,22 @@ impl SweepRequest {
                 invalid("a scenario is required (the config has no single [sweep.NAME])")
             })?;
         let mut probe = loaded.clone();
-        for (p, v) in space.identity(0) {
-            probe = crate::config::with_param(&probe, &p, v)?;
+        for (c, (p, v)) in space.identity(0).into_iter().enumerate() {
+            probe = crate::config::with_param(&probe, &p, v).map_err(|e| match space.origin() {
+                Some(o) => PipelineError::Grid(GridError::PointsFile {
+                    file: o.file.clone(),
+                    line: o.header_line,
+                    message: format!(
+                        "column {} `{}` (with the first row's value {}): {} (the config {})",
+                        c + 1,
+                        shown(&p),
+                        crate::matexpr::fmt_num(v),
+                        e.message,
+                        loaded.file.display()
+                    ),
+                }),
+                None => PipelineError::from(e),
+            })?;
         }
         let label = sw
             .and_then(|s| s.label.clone())
@@ -414,9 +694,10 @@ mod tests {
         assert_eq!(s.params, vec!["a.x", "b.y"]);
         assert_eq!(s.len(), 6);
         // i = i_a·3 + i_b.
-        assert_eq!(s.points[0], vec![1.0, 10.0]);
-        assert_eq!(s.points[2], vec![1.0, 30.0]);
-        assert_eq!(s.points[4], vec![2.0, 20.0]);
+        assert_eq!(s.point(0), Some(vec![1.0, 10.0]));
+        assert_eq!(s.point(2), Some(vec![1.0, 30.0]));
+        assert_eq!(s.point(4), Some(vec![2.0, 20.0]));
+        assert_eq!(s.point(6), None);
         assert_eq!(s.describe(5), "a.x = 2, b.y = 30");
         assert!(s.is_point(4, &s.identity(4)));
         assert!(!s.is_point(3, &s.identity(4)));
@@ -432,7 +713,9 @@ mod tests {
         std::fs::write(&f, "# two parameters\na.x, b.y\n1,2\n\n3e-3,4\n").unwrap();
         let s = SweepSpace::from_csv(&f).unwrap();
         assert_eq!(s.params, vec!["a.x", "b.y"]);
-        assert_eq!(s.points, vec![vec![1.0, 2.0], vec![3e-3, 4.0]]);
+        assert_eq!(s.point(0), Some(vec![1.0, 2.0]));
+        assert_eq!(s.point(1), Some(vec![3e-3, 4.0]));
+        assert_eq!(s.len(), 2);
         std::fs::write(&f, "a.x,b.y\n1,2\n3\n").unwrap();
         let e = SweepSpace::from_csv(&f).unwrap_err().to_string();
         assert!(
@@ -441,7 +724,7 @@ mod tests {
         );
         std::fs::write(&f, "a.x\nfoo\n").unwrap();
         let e = SweepSpace::from_csv(&f).unwrap_err().to_string();
-        assert!(e.contains("p.csv:2: `foo` (a.x) is not a number"), "{e}");
+        assert!(e.contains("p.csv:2: `foo` (column 1, a.x) is not a number"), "{e}");
         std::fs::write(&f, "a.x\n").unwrap();
         assert!(SweepSpace::from_csv(&f)
             .unwrap_err()
@@ -477,7 +760,7 @@ observer = "lqe"
         let mut l = with_sweep("[sweep.file]\npoints = \"pts.csv\"\nscenario = \"s\"\n").unwrap();
         l.base_dir = dir.clone();
         let s = SweepSpace::of_config(&l, "file").unwrap();
-        assert_eq!(s.points, vec![vec![0.001], vec![0.002]]);
+        assert_eq!((s.len(), s.point(1)), (2, Some(vec![0.002])));
         assert_eq!(s.slug("file"), "feedback.lmi.Delta1");
         let e = with_sweep(
             "[sweep.both]\nparam = \"feedback.lmi.Delta1\"\nvalues = [1.0]\n\

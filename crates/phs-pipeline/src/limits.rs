@@ -13,6 +13,8 @@
 //! | time steps of one simulation | 100 000 000 | `PHS_OBSF_MAX_STEPS` |
 //! | recorded values of one simulation (samples × signals, 8 bytes each) | 250 000 000 | `PHS_OBSF_MAX_RECORDED` |
 //! | entries of one matrix read from a file | 16 000 000 | `PHS_OBSF_MAX_MATRIX_ENTRIES` |
+//! | points of one sweep (a grid's product, a points file's rows) or evaluations of one tune | 1 000 000 | `PHS_OBSF_MAX_SWEEP_POINTS` |
+//! | parameters of one sweep or tune (grid keys, points-file columns, `--param`s) | 64 | `PHS_OBSF_MAX_SWEEP_PARAMS` |
 //!
 //! The variable holds a positive integer (`1e9` notation is accepted too).
 
@@ -31,6 +33,10 @@ pub struct Limits {
     pub recorded: u64,
     /// Most entries of one matrix file.
     pub matrix_entries: u64,
+    /// Most points of one sweep, or evaluations of one tune.
+    pub sweep_points: u64,
+    /// Most parameters of one sweep or tune.
+    pub sweep_params: u64,
 }
 
 impl Default for Limits {
@@ -41,6 +47,8 @@ impl Default for Limits {
             steps: 100_000_000,
             recorded: 250_000_000,
             matrix_entries: 16_000_000,
+            sweep_points: 1_000_000,
+            sweep_params: 64,
         }
     }
 }
@@ -58,6 +66,10 @@ pub enum Limit {
     Recorded,
     /// [`Limits::matrix_entries`].
     MatrixEntries,
+    /// [`Limits::sweep_points`].
+    SweepPoints,
+    /// [`Limits::sweep_params`].
+    SweepParams,
 }
 
 impl Limit {
@@ -69,6 +81,8 @@ impl Limit {
             Limit::Steps => "PHS_OBSF_MAX_STEPS",
             Limit::Recorded => "PHS_OBSF_MAX_RECORDED",
             Limit::MatrixEntries => "PHS_OBSF_MAX_MATRIX_ENTRIES",
+            Limit::SweepPoints => "PHS_OBSF_MAX_SWEEP_POINTS",
+            Limit::SweepParams => "PHS_OBSF_MAX_SWEEP_PARAMS",
         }
     }
 
@@ -79,15 +93,19 @@ impl Limit {
             Limit::Steps => "time steps",
             Limit::Recorded => "recorded values",
             Limit::MatrixEntries => "matrix entries",
+            Limit::SweepPoints => "points",
+            Limit::SweepParams => "parameters",
         }
     }
 
-    const ALL: [Limit; 5] = [
+    const ALL: [Limit; 7] = [
         Limit::DesignStates,
         Limit::PlantStates,
         Limit::Steps,
         Limit::Recorded,
         Limit::MatrixEntries,
+        Limit::SweepPoints,
+        Limit::SweepParams,
     ];
 }
 
@@ -129,7 +147,7 @@ pub fn show_count(v: f64) -> String {
 
 /// A limit variable that is set but not a positive number.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("environment variable {var} = `{value}` is not a positive integer")]
+#[error("environment variable {var} = `{}` is not a positive integer", crate::error::shown(.value))]
 pub struct BadLimitVar {
     /// The variable.
     pub var: &'static str,
@@ -161,6 +179,8 @@ impl Limits {
             Limit::Steps => &mut self.steps,
             Limit::Recorded => &mut self.recorded,
             Limit::MatrixEntries => &mut self.matrix_entries,
+            Limit::SweepPoints => &mut self.sweep_points,
+            Limit::SweepParams => &mut self.sweep_params,
         }
     }
 

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{invalid, PipelineError};
+use crate::error::{capped, invalid, shown, PipelineError};
 use crate::grid::{describe_point, SweepSpace};
 use crate::sweep::{complete_len, SweepRecord};
 
@@ -222,28 +222,22 @@ pub fn merge_dir(dir: &Path, slug: Option<&str>) -> Result<Merged, ShardError> {
     check_same_config(&manifests)?;
     let mut by_index: BTreeMap<usize, Vec<(String, SweepRecord)>> = BTreeMap::new();
     let mut mixed = Vec::new();
+    let mut torn = Vec::new();
     let mut files = Vec::new();
     for (_, m) in &manifests {
         let file = dir.join(m.jsonl_name());
-        for (line, rec) in read_records(&file)? {
+        let (records, torn_line) = read_records(&file)?;
+        if let Some(line) = torn_line {
+            torn.push(format!(
+                "  {}:{line}: an incomplete last record (a shard still running, or killed)",
+                file.display()
+            ));
+        }
+        for (line, rec) in records {
             let at = format!("{}:{line}", file.display());
-            if rec.config_hash.as_deref() != Some(first.config_hash.as_str()) {
-                mixed.push(format!(
-                    "  {at}: point {} has config hash {} (the manifests: {})",
-                    rec.index,
-                    rec.config_hash.as_deref().unwrap_or("(none)"),
-                    first.config_hash
-                ));
-            } else if !first.space.is_point(rec.index, &rec.point) {
-                mixed.push(format!(
-                    "  {at}: record {} ({}) is not point {} of the sweep ({})",
-                    rec.index,
-                    describe_point(&rec.point),
-                    rec.index,
-                    first.space.describe(rec.index)
-                ));
-            } else {
-                by_index.entry(rec.index).or_default().push((at, rec));
+            match foreign(first, m, &rec) {
+                Some(why) => mixed.push(format!("  {at}: {why}")),
+                None => by_index.entry(rec.index).or_default().push((at, rec)),
             }
         }
         files.push(file);
@@ -251,12 +245,70 @@ pub fn merge_dir(dir: &Path, slug: Option<&str>) -> Result<Merged, ShardError> {
     if !mixed.is_empty() {
         return Err(ShardError::MixedConfigs(limit(mixed)));
     }
-    let records = check_complete(&first.space, by_index)?;
+    let records = check_complete(&first.space, by_index, &torn)?;
     Ok(Merged {
         manifest: first.common(),
         records,
         files,
     })
+}
+
+/// Why `rec`, read from the records file of shard manifest `m`, is not a record of the sweep
+/// `first` describes: another config hash, a point that is not its index's, an index outside
+/// the shard, a `param`/`value` that disagree with the point, no outcome or two.
+fn foreign(first: &ShardManifest, m: &ShardManifest, rec: &SweepRecord) -> Option<String> {
+    let space = &first.space;
+    if rec.config_hash.as_deref() != Some(first.config_hash.as_str()) {
+        return Some(format!(
+            "point {} has config hash {} (the manifests: {})",
+            rec.index,
+            rec.config_hash.as_deref().map_or("(none)".into(), shown),
+            first.config_hash
+        ));
+    }
+    if rec.index >= space.len() {
+        return Some(format!(
+            "record {} is past the last point of the sweep ({} points)",
+            rec.index,
+            space.len()
+        ));
+    }
+    if !space.is_point(rec.index, &rec.point) {
+        return Some(format!(
+            "record {} ({}) is not point {} of the sweep ({})",
+            rec.index,
+            shown(&describe_point(&rec.point)),
+            rec.index,
+            space.describe(rec.index)
+        ));
+    }
+    let v0 = space.point(rec.index).and_then(|p| p.first().copied());
+    if rec.param != space.params[0] || v0.map(f64::to_bits) != Some(rec.value.to_bits()) {
+        return Some(format!(
+            "record {} says {} = {}, but its point is {}",
+            rec.index,
+            shown(&rec.param),
+            crate::matexpr::fmt_num(rec.value),
+            space.describe(rec.index)
+        ));
+    }
+    if m.shard_n > 0 && rec.index % m.shard_n != m.shard_k {
+        return Some(format!(
+            "point {} does not belong to shard {}/{} (its points have index mod {} = {})",
+            rec.index, m.shard_k, m.shard_n, m.shard_n, m.shard_k
+        ));
+    }
+    match (&rec.result, &rec.error) {
+        (None, None) => Some(format!(
+            "record {} has neither a result nor an error (truncated?)",
+            rec.index
+        )),
+        (Some(_), Some(_)) => Some(format!(
+            "record {} has both a result and an error",
+            rec.index
+        )),
+        _ => None,
+    }
 }
 
 /// The manifests of `dir` (sorted by file name), of one sweep.
@@ -275,8 +327,14 @@ fn read_manifests(
     for p in paths {
         let text = std::fs::read_to_string(&p)
             .map_err(|e| ShardError::Io(format!("cannot read {}: {e}", p.display())))?;
-        let m: ShardManifest = serde_json::from_str(&text)
-            .map_err(|e| ShardError::Io(format!("{}: not a shard manifest: {e}", p.display())))?;
+        let m: ShardManifest = serde_json::from_str(&text).map_err(|e| {
+            ShardError::Io(format!(
+                "{}: not a shard manifest: {}",
+                p.display(),
+                shown(&e.to_string())
+            ))
+        })?;
+        check_manifest_name(&p, &m)?;
         if slug.is_none_or(|s| s == m.slug || s == m.stem()) {
             out.push((p, m));
         }
@@ -297,6 +355,30 @@ fn read_manifests(
         });
     }
     Ok(out)
+}
+
+/// A manifest describes the shard its file is named after (`K < N`), so that no records file is
+/// read twice or under another shard's name.
+fn check_manifest_name(p: &Path, m: &ShardManifest) -> Result<(), ShardError> {
+    let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+    if let Some(why) = crate::names::name_problem(&m.config_name) {
+        return Err(ShardError::Io(format!(
+            "{}: config_name `{}` {why}",
+            p.display(),
+            shown(&m.config_name)
+        )));
+    }
+    if m.shard_n == 0 || m.shard_k >= m.shard_n || name != m.file_name() {
+        return Err(ShardError::Io(format!(
+            "{}: the manifest describes shard {}/{} of `{}` (file {}), not this file",
+            p.display(),
+            m.shard_k,
+            m.shard_n,
+            shown(&m.slug),
+            shown(&m.file_name())
+        )));
+    }
+    Ok(())
 }
 
 /// `….shard-K-of-N.json`.
@@ -325,9 +407,9 @@ fn check_same_config(manifests: &[(PathBuf, ShardManifest)]) -> Result<(), Shard
             format!(
                 "  {} (config hash {}) differs from {} (config hash {})",
                 p.display(),
-                m.config_hash,
+                shown(&m.config_hash),
                 p0.display(),
-                m0.config_hash
+                shown(&m0.config_hash)
             )
         })
         .collect();
@@ -338,12 +420,14 @@ fn check_same_config(manifests: &[(PathBuf, ShardManifest)]) -> Result<(), Shard
     }
 }
 
-/// The complete records of a shard file with their 1-based line numbers (a torn last line, a
-/// shard still running or killed mid-write, is left out).
-fn read_records(file: &Path) -> Result<Vec<(usize, SweepRecord)>, ShardError> {
+/// The complete records of a shard file with their 1-based line numbers, and the line of a
+/// torn last record (a shard still running or killed mid-write), which is left out.
+type Records = (Vec<(usize, SweepRecord)>, Option<usize>);
+
+fn read_records(file: &Path) -> Result<Records, ShardError> {
     let bytes = match std::fs::read(file) {
         Ok(b) => b,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok((Vec::new(), None)),
         Err(e) => {
             return Err(ShardError::Io(format!(
                 "cannot read {}: {e}",
@@ -351,28 +435,30 @@ fn read_records(file: &Path) -> Result<Vec<(usize, SweepRecord)>, ShardError> {
             )))
         }
     };
-    let text = String::from_utf8_lossy(&bytes[..complete_len(&bytes)]).into_owned();
+    let complete = complete_len(&bytes);
     let mut out = Vec::new();
-    for (i, line) in text.lines().enumerate() {
+    let mut lines = 0;
+    for (i, line) in bytes[..complete].split(|&b| b == b'\n').enumerate() {
+        lines = i;
+        let at = |what: String| ShardError::Io(capped(&format!("{}:{}: {what}", file.display(), i + 1)));
+        let line = std::str::from_utf8(line).map_err(|_| at("not UTF-8 text".into()))?;
         if line.trim().is_empty() {
             continue;
         }
-        let rec: SweepRecord = serde_json::from_str(line).map_err(|e| {
-            ShardError::Io(format!(
-                "{}:{}: not a sweep record: {e}",
-                file.display(),
-                i + 1
-            ))
-        })?;
+        let rec: SweepRecord = serde_json::from_str(line)
+            .map_err(|e| at(format!("not a sweep record: {}", shown(&e.to_string()))))?;
         out.push((i + 1, rec));
     }
-    Ok(out)
+    let torn = (complete < bytes.len() && !bytes[complete..].iter().all(u8::is_ascii_whitespace))
+        .then_some(lines + 1);
+    Ok((out, torn))
 }
 
 /// One record per point, or the missing and duplicated points.
 fn check_complete(
     space: &SweepSpace,
     mut by_index: BTreeMap<usize, Vec<(String, SweepRecord)>>,
+    torn: &[String],
 ) -> Result<Vec<SweepRecord>, ShardError> {
     let missing: Vec<usize> = (0..space.len())
         .filter(|i| !by_index.contains_key(i))
@@ -416,6 +502,7 @@ fn check_complete(
         if missing.len() > NAMED {
             msg.push(format!("    … and {} more", missing.len() - NAMED));
         }
+        msg.extend(torn.iter().cloned());
         msg.push(
             "  (rerun the shards that hold them: a rerun resumes and computes only what is missing)"
                 .into(),

@@ -210,8 +210,7 @@ fn same_point(space: &SweepSpace, rec: &SweepRecord) -> bool {
         space.params.len() == 1
             && rec.param == space.params[0]
             && space
-                .points
-                .get(rec.index)
+                .point(rec.index)
                 .is_some_and(|p| p[0].to_bits() == rec.value.to_bits())
     } else {
         space.is_point(rec.index, &rec.point)
@@ -273,21 +272,7 @@ where
 /// `params`, one finite value each per point, in the order the points were proposed. Under the
 /// same key, a store's records of the points so far are resumed by [`run_plan`].
 pub fn points_space(params: &[String], points: &[Vec<f64>]) -> Result<SweepSpace, PipelineError> {
-    if let Some((i, p)) = points
-        .iter()
-        .enumerate()
-        .find(|(_, p)| p.len() != params.len() || p.iter().any(|v| !v.is_finite()))
-    {
-        return Err(invalid(format!(
-            "point {i} has {} coordinates for {} parameters, or a non-finite one: {p:?}",
-            p.len(),
-            params.len()
-        )));
-    }
-    Ok(SweepSpace {
-        params: params.to_vec(),
-        points: points.to_vec(),
-    })
+    Ok(SweepSpace::from_points(params.to_vec(), points.to_vec())?)
 }
 
 /// Runs the points of `plan` not yet in `jsonl` on a pool of `jobs` threads. `eval(index,
@@ -390,9 +375,9 @@ fn evaluate<F>(plan: &SweepPlan, index: usize, here: &Provenance, eval: &F) -> S
 where
     F: Fn(usize, &[f64]) -> Result<PointResult, PipelineError> + Sync,
 {
-    let point = &plan.space.points[index];
+    let point = plan.space.point(index).unwrap_or_default();
     let t0 = Instant::now();
-    let outcome = catch_unwind(AssertUnwindSafe(|| eval(index, point)))
+    let outcome = catch_unwind(AssertUnwindSafe(|| eval(index, &point)))
         .unwrap_or_else(|p| Err(invalid(format!("panicked: {}", panic_message(&p)))));
     let (result, error) = match outcome {
         Ok(v) => (Some(v), None),
@@ -401,7 +386,7 @@ where
     SweepRecord {
         index,
         param: plan.space.params[0].clone(),
-        value: point[0],
+        value: point.first().copied().unwrap_or(f64::NAN),
         result,
         error,
         seconds: t0.elapsed().as_secs_f64(),

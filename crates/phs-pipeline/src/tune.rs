@@ -56,6 +56,7 @@ use thiserror::Error;
 
 use crate::config::{with_param, LoadedConfig, TuneConfig, TuneObjective, TuneScale};
 use crate::error::PipelineError;
+use crate::limits::{Limit, Limits};
 use crate::pipeline::{DesignSet, ObserverOutcome, Setup, SimOutcome};
 use crate::runner::{point_run, scenario_needs, PointResult};
 use crate::sweep::{points_space, read_finished_plan, run_plan, SweepPlan, SweepRecord};
@@ -403,13 +404,15 @@ fn stencil_half_width(d: usize) -> usize {
 }
 
 /// The default budget: 30 for one parameter (the grid and five refinements), the grid and three
-/// refinements for several (49 for two).
-pub fn default_budget(d: usize) -> usize {
+/// refinements for several (49 for two); `None` when that number does not fit in a `usize`.
+pub fn default_budget(d: usize) -> Option<usize> {
     if d == 1 {
-        30
-    } else {
-        grid_points(d).pow(d as u32) + 3 * (3usize.pow(d as u32) - 1)
+        return Some(30);
     }
+    let d32 = u32::try_from(d).ok()?;
+    let grid = grid_points(d).checked_pow(d32)?;
+    let refinements = 3usize.checked_pow(d32)?.checked_sub(1)?.checked_mul(3)?;
+    grid.checked_add(refinements)
 }
 
 impl TuneSpec {
@@ -431,7 +434,17 @@ impl TuneSpec {
             .iter()
             .map(|c| c.parse())
             .collect::<Result<Vec<Constraint>, _>>()?;
-        let budget = t.budget.unwrap_or_else(|| default_budget(params.len()));
+        let d = params.len();
+        let budget = match t.budget {
+            Some(b) => b,
+            None => default_budget(d).ok_or_else(|| {
+                TuneError::Spec(format!(
+                    "the default budget of {d} parameters ({g}^{d} grid points and three \
+                     refinements of 3^{d} − 1) is too large to count; give `budget` (--budget)",
+                    g = grid_points(d)
+                ))
+            })?,
+        };
         let spec = TuneSpec {
             scenario: t.scenario.clone(),
             params,
@@ -458,6 +471,22 @@ impl TuneSpec {
                 )));
             }
         }
+        let limits = Limits::from_env().map_err(|e| TuneError::Spec(e.to_string()))?;
+        limits
+            .check(
+                Limit::SweepParams,
+                self.params.len() as f64,
+                "the tune's parameters",
+            )
+            .map_err(|e| TuneError::Spec(e.to_string()))?;
+        limits
+            .check(
+                Limit::SweepPoints,
+                self.budget as f64,
+                "the tune's budget (`budget` or --budget; by default the first grid and three \
+                 refinements)",
+            )
+            .map_err(|e| TuneError::Spec(e.to_string()))?;
         if self.budget < 2 {
             return Err(TuneError::Spec(format!(
                 "budget {} is too small (at least 2 evaluations)",
@@ -645,7 +674,7 @@ where
     let key = spec.key();
     let mut evals: Vec<Evaluation> = Vec::new();
     let mut spacing = 1.0 / (g - 1) as f64;
-    let mut batch = grid(d, g);
+    let mut batch: Box<dyn Iterator<Item = Vec<f64>>> = Box::new(grid(d, g));
     let mut round = 0;
     let mut resumed = 0;
     let best_so_far: Mutex<Option<(usize, f64)>> = Mutex::new(None);
@@ -845,25 +874,35 @@ fn without_numbers(s: &str) -> String {
     out
 }
 
-/// The round-0 grid: `g` points per axis, the first axis fastest.
-fn grid(d: usize, g: usize) -> Vec<Vec<f64>> {
-    let n = g.pow(d as u32);
-    (0..n)
-        .map(|mut k| {
-            (0..d)
-                .map(|_| {
-                    let j = k % g;
-                    k /= g;
-                    j as f64 / (g - 1) as f64
-                })
-                .collect()
-        })
-        .collect()
+/// The round-0 grid: `g` points per axis, the first axis fastest. Generated one point at a
+/// time (an odometer over the digits), so a round cut by the budget builds only what it runs.
+fn grid(d: usize, g: usize) -> impl Iterator<Item = Vec<f64>> {
+    let axis: Vec<f64> = (0..g).map(|j| j as f64 / (g - 1) as f64).collect();
+    Odometer::new(vec![axis; d], false)
 }
 
 /// The refinement stencil around `centre` with step `h`: offsets `j·h`, `j ∈ {−m, …, m}^d \ {0}`,
-/// nearest first (by max |j|, then lexicographically).
-fn stencil(centre: &[f64], h: f64, m: usize) -> Vec<Vec<f64>> {
+/// nearest first (by max |j|, then lexicographically), without the points outside the box.
+/// For several parameters (`m = 1`) every offset has max |j| = 1, so the order is the
+/// lexicographic one, generated lazily over the offsets that stay inside the box per axis.
+fn stencil(centre: &[f64], h: f64, m: usize) -> Box<dyn Iterator<Item = Vec<f64>>> {
+    let inside = |x: f64| (-BOX_EPS..=1.0 + BOX_EPS).contains(&x);
+    if m == 1 {
+        let axes: Vec<Vec<f64>> = centre
+            .iter()
+            .map(|&c| {
+                [-1.0, 0.0, 1.0]
+                    .iter()
+                    .map(|j| c + j * h)
+                    .filter(|&x| inside(x))
+                    .collect()
+            })
+            .collect();
+        let centre = centre.to_vec();
+        return Box::new(
+            Odometer::new(axes, true).filter(move |p| p.iter().zip(&centre).any(|(a, b)| a != b)),
+        );
+    }
     let d = centre.len();
     let w = 2 * m + 1;
     let mut offsets: Vec<Vec<i64>> = (0..w.pow(d as u32))
@@ -879,27 +918,82 @@ fn stencil(centre: &[f64], h: f64, m: usize) -> Vec<Vec<f64>> {
         .filter(|o: &Vec<i64>| o.iter().any(|&j| j != 0))
         .collect();
     offsets.sort_by_key(|o| (o.iter().map(|j| j.abs()).max(), o.clone()));
-    offsets
+    let points: Vec<Vec<f64>> = offsets
         .iter()
         .map(|o| {
             centre
                 .iter()
                 .zip(o)
                 .map(|(&c, &j)| c + j as f64 * h)
-                .collect()
+                .collect::<Vec<f64>>()
         })
-        .collect()
+        .filter(|p| p.iter().all(|&x| inside(x)))
+        .collect();
+    Box::new(points.into_iter())
 }
 
-/// The points of `batch` inside the box and not yet evaluated, at most `room` of them.
-fn new_points(evals: &[Evaluation], batch: Vec<Vec<f64>>, room: usize) -> Vec<Vec<f64>> {
-    const EPS: f64 = 1e-12;
+/// Tolerance of the box `[0, 1]^d` for grid and stencil points.
+const BOX_EPS: f64 = 1e-12;
+
+/// The points of the cartesian product of `axes`, the first axis fastest (or the last, with
+/// `last_fastest`), one at a time.
+struct Odometer {
+    axes: Vec<Vec<f64>>,
+    digits: Option<Vec<usize>>,
+    last_fastest: bool,
+}
+
+impl Odometer {
+    fn new(axes: Vec<Vec<f64>>, last_fastest: bool) -> Self {
+        let digits = axes.iter().all(|a| !a.is_empty()).then(|| vec![0; axes.len()]);
+        Odometer {
+            axes,
+            digits,
+            last_fastest,
+        }
+    }
+}
+
+impl Iterator for Odometer {
+    type Item = Vec<f64>;
+
+    fn next(&mut self) -> Option<Vec<f64>> {
+        let digits = self.digits.as_mut()?;
+        let point = digits.iter().zip(&self.axes).map(|(&k, a)| a[k]).collect();
+        let order: Box<dyn Iterator<Item = usize>> = if self.last_fastest {
+            Box::new((0..digits.len()).rev())
+        } else {
+            Box::new(0..digits.len())
+        };
+        let mut carried = true;
+        for i in order {
+            digits[i] += 1;
+            if digits[i] < self.axes[i].len() {
+                carried = false;
+                break;
+            }
+            digits[i] = 0;
+        }
+        if carried {
+            self.digits = None;
+        }
+        Some(point)
+    }
+}
+
+/// The points of `batch` inside the box and not yet evaluated, at most `room` of them (the
+/// batch is read only as far as needed).
+fn new_points(
+    evals: &[Evaluation],
+    batch: impl Iterator<Item = Vec<f64>>,
+    room: usize,
+) -> Vec<Vec<f64>> {
     let mut out: Vec<Vec<f64>> = Vec::new();
     for u in batch {
         if out.len() == room {
             break;
         }
-        if u.iter().any(|&x| !(-EPS..=1.0 + EPS).contains(&x)) {
+        if u.iter().any(|&x| !(-BOX_EPS..=1.0 + BOX_EPS).contains(&x)) {
             continue;
         }
         let u: Vec<f64> = u.iter().map(|x| x.clamp(0.0, 1.0)).collect();
@@ -1244,15 +1338,51 @@ mod tests {
 
     #[test]
     fn grid_and_stencil_shapes() {
-        assert_eq!(grid(1, 9).len(), 9);
-        assert_eq!(grid(2, 5).len(), 25);
-        let s = stencil(&[0.5], 0.1, 2);
+        assert_eq!(grid(1, 9).count(), 9);
+        assert_eq!(grid(2, 5).count(), 25);
+        let g: Vec<Vec<f64>> = grid(2, 3).take(4).collect();
+        assert_eq!(g[1], vec![0.5, 0.0], "first axis fastest");
+        assert_eq!(g[3], vec![0.0, 0.5]);
+        let s: Vec<Vec<f64>> = stencil(&[0.5], 0.1, 2).collect();
         let v: Vec<f64> = s.iter().map(|p| p[0]).collect();
         let want = [0.4, 0.6, 0.3, 0.7];
         assert!(
             v.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12),
             "{v:?}"
         );
-        assert_eq!(stencil(&[0.5, 0.5], 0.1, 1).len(), 8);
+        assert_eq!(stencil(&[0.5, 0.5], 0.1, 1).count(), 8);
+        let s: Vec<Vec<f64>> = stencil(&[0.5, 0.5], 0.1, 1).collect();
+        assert_eq!(s[0], vec![0.4, 0.4]);
+        assert_eq!(s[3], vec![0.5, 0.4], "lexicographic");
+        assert_eq!(s[4], vec![0.5, 0.6], "the centre left out");
+        // At a corner only the offsets into the box remain.
+        assert_eq!(stencil(&[0.0, 1.0], 0.1, 1).count(), 3);
+    }
+
+    #[test]
+    fn many_parameters_build_only_what_the_budget_runs() {
+        // 3^40 grid points, 3^40 − 1 stencil points: counted lazily, never built.
+        let first: Vec<Vec<f64>> = grid(40, 3).take(3).collect();
+        assert_eq!(first[2][0], 1.0);
+        let u = new_points(&[], stencil(&[0.0; 40], 0.25, 1), 5);
+        assert_eq!(u.len(), 5);
+        assert!(u.iter().all(|p| p.iter().all(|&x| (0.0..=0.25).contains(&x))));
+        assert_eq!(default_budget(2), Some(49));
+        assert_eq!(default_budget(60), None);
+        let mut spec = one_param(1e-3, 1.0, 10);
+        spec.params = (0..22)
+            .map(|i| ParamSpec {
+                path: format!("p{i}"),
+                ..spec.params[0].clone()
+            })
+            .collect();
+        spec.budget = 10;
+        spec.validate().unwrap();
+        spec.budget = 10_000_000;
+        let e = spec.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("budget") && e.contains("10000000") && e.contains("PHS_OBSF_MAX_SWEEP_POINTS"),
+            "{e}"
+        );
     }
 }
