@@ -46,8 +46,21 @@ impl<'de> Deserialize<'de> for Coefficient {
                 self,
                 seq: A,
             ) -> std::result::Result<Coefficient, A::Error> {
-                Vec::<[f64; 2]>::deserialize(de::value::SeqAccessDeserializer::new(seq))
-                    .map(Coefficient::Table)
+                let rows = Vec::<Vec<f64>>::deserialize(de::value::SeqAccessDeserializer::new(seq))?;
+                let mut table = Vec::with_capacity(rows.len());
+                for (i, r) in rows.iter().enumerate() {
+                    match r.as_slice() {
+                        [z, v] => table.push([*z, *v]),
+                        _ => {
+                            return Err(de::Error::custom(format!(
+                                "row {} of the table has {} number(s), a [ζ, value] pair has 2",
+                                i + 1,
+                                r.len()
+                            )))
+                        }
+                    }
+                }
+                Ok(Coefficient::Table(table))
             }
         }
         d.deserialize_any(V)

@@ -233,13 +233,111 @@ pub enum ObserverMethod {
 
 /// One requested pole: a real number, or `[re, im]` for `re + i·im` (its conjugate
 /// `[re, −im]` must be listed as well).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum PoleEntry {
     /// A real pole.
     Real(f64),
     /// `[re, im]`.
     Complex([f64; 2]),
+}
+
+/// What a pole entry may be, for messages.
+const POLE_FORMS: &str =
+    "a pole: a real number (`-2.0`) or a pair `[re, im]` for re + i·im (`[-1.0, 2.0]`)";
+
+/// Hand-written so that a malformed entry says which forms are accepted (serde's untagged
+/// enums only say "did not match any variant").
+impl<'de> Deserialize<'de> for PoleEntry {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::{self, SeqAccess, Visitor};
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = PoleEntry;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str(POLE_FORMS)
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<PoleEntry, E> {
+                Ok(PoleEntry::Real(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<PoleEntry, E> {
+                Ok(PoleEntry::Real(v as f64))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<PoleEntry, E> {
+                Ok(PoleEntry::Real(v as f64))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<PoleEntry, A::Error> {
+                let [re, im] = exact_numbers::<2, A>(seq, "a complex pole `[re, im]`")?;
+                Ok(PoleEntry::Complex([re, im]))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// Exactly `N` numbers from `seq`, else an error saying what `what` takes and how many were
+/// given.
+fn exact_numbers<'de, const N: usize, A: serde::de::SeqAccess<'de>>(
+    mut seq: A,
+    what: &str,
+) -> Result<[f64; N], A::Error> {
+    use serde::de::Error;
+    let mut out = [0.0; N];
+    let mut n = 0;
+    while let Some(v) = seq.next_element::<NumberOnly>()? {
+        if n < N {
+            out[n] = v.0;
+        }
+        n += 1;
+    }
+    if n != N {
+        return Err(A::Error::custom(format!(
+            "{what} takes {N} numbers, got {n}"
+        )));
+    }
+    Ok(out)
+}
+
+/// A number (integer or float) with a message naming what it must be.
+struct NumberOnly(f64);
+
+impl<'de> Deserialize<'de> for NumberOnly {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::{self, Visitor};
+        struct V;
+        impl Visitor<'_> for V {
+            type Value = NumberOnly;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<NumberOnly, E> {
+                Ok(NumberOnly(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<NumberOnly, E> {
+                Ok(NumberOnly(v as f64))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<NumberOnly, E> {
+                Ok(NumberOnly(v as f64))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// `range = [lo, hi]`: exactly two numbers.
+fn range_pair<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
+    use serde::de::{SeqAccess, Visitor};
+    struct V;
+    impl<'de> Visitor<'de> for V {
+        type Value = [f64; 2];
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("`range = [lo, hi]`, two numbers")
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<[f64; 2], A::Error> {
+            exact_numbers::<2, A>(seq, "`range = [lo, hi]`")
+        }
+    }
+    d.deserialize_seq(V)
 }
 
 impl PoleEntry {
@@ -530,6 +628,7 @@ pub struct TuneParamConfig {
     /// Dotted path of a numeric config value (as for `[sweep.NAME]`).
     pub path: String,
     /// `[lo, hi]`, lo < hi (both > 0 on a log scale).
+    #[serde(deserialize_with = "range_pair")]
     pub range: [f64; 2],
     /// `"log"` (default) or `"linear"`.
     #[serde(default)]
@@ -646,9 +745,9 @@ impl fmt::Display for ConfigError {
             write!(f, ":{l}:{c}")?;
         }
         if let Some(p) = &self.path {
-            write!(f, ": {p}")?;
+            write!(f, ": {}", crate::error::shown(p))?;
         }
-        write!(f, ": {}", self.message)
+        write!(f, ": {}", crate::error::capped(&self.message))
     }
 }
 
@@ -868,5 +967,40 @@ Delta2 = 1
         let pos = phs_discretize::Sign::Positive;
         assert!(c.validate("c", 0.0, 1.0, phs_discretize::Sign::Any).is_ok());
         assert!(c.validate("c", 0.0, 1.0, pos).is_err());
+    }
+}
+
+#[cfg(test)]
+mod locate_tests {
+    use super::*;
+
+    #[test]
+    fn an_implicit_table_is_located_at_its_first_header_not_at_a_comment() {
+        let src = "name = \"x\"\n# the tune `fast` was removed; see [tune.slow]\n\n[tune.slow]\nscenario = \"s\"\n";
+        let at = locate(src, "tune");
+        assert_eq!(at, Some((4, 2)), "{src}");
+    }
+
+    #[test]
+    fn a_bad_name_is_located_at_its_key_not_at_a_comment() {
+        let src = format!(
+            "{}\n# [tune.\"a b\"] tunes Delta1\n[tune.\"a b\"]\nscenario = \"s\"\n\
+             params = [{{ path = \"feedback.lmi.Delta1\", range = [1e-4, 1e-2] }}]\n",
+            tests::MINI
+        );
+        let e = parse_config(&src, Path::new("m.toml")).unwrap_err();
+        let line = src.lines().position(|l| l.starts_with("[tune")).unwrap() + 1;
+        assert_eq!(e.location.map(|l| l.0), Some(line), "{e}");
+    }
+
+    #[test]
+    fn a_range_takes_two_numbers() {
+        let src = format!(
+            "{}\n[tune.t]\nscenario = \"s\"\n\
+             params = [{{ path = \"feedback.lmi.Delta1\", range = [1e-4, 5e-3, 1e-2] }}]\n",
+            tests::MINI
+        );
+        let e = parse_config(&src, Path::new("m.toml")).unwrap_err().to_string();
+        assert!(e.contains("`range = [lo, hi]` takes 2 numbers, got 3"), "{e}");
     }
 }

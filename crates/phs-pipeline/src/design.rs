@@ -504,8 +504,8 @@ fn method_fields(o: &ObserverConfig) -> [(&'static str, bool, &'static [Observer
         ("Qbar", o.qbar.is_some(), &[Lqe]),
         ("Rbar", o.rbar.is_some(), &[Lqe]),
         ("Nbar", o.nbar.is_some(), &[Lqe]),
-        ("centering", o.centering.is_some(), &[Lmi, Lqe]),
-        ("solver", o.solver.is_some(), &[Lmi, Lqe]),
+        ("centering", o.centering.is_some(), &[Lmi]),
+        ("solver", o.solver.is_some(), &[Lmi]),
         ("poles", o.poles.is_some(), &[Place]),
     ]
 }

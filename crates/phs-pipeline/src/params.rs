@@ -109,6 +109,8 @@ enum MissKind {
         what: &'static str,
         hint: &'static str,
     },
+    /// The path names a key that exists but holds no number that can be set.
+    NotSettable { what: &'static str },
     /// A count set to a value that is not a whole non-negative number.
     NotWhole { value: f64 },
     /// The path continues below a table the config leaves out.
@@ -134,6 +136,9 @@ impl MissKind {
                 format!("`{last}` is {what}, which has no key `{key}`")
             }
             MissKind::NotNumber { what, hint } => format!("`{last}` is {what}, not a number{hint}"),
+            MissKind::NotSettable { what } => format!(
+                "`{last}` is {what}, not a number: a parameter path must end at a numeric value"
+            ),
             MissKind::NotWhole { value } => {
                 format!("`{last}` is a count; {value} is not a whole non-negative number")
             }
@@ -290,11 +295,34 @@ macro_rules! numeric_keys {
                 let (key, rest) = split(keys, "a table", "")?;
                 match key {
                     $($key => self.$field.set(rest, value),)+
-                    _ => Err(no_key(keys, &[$($key),+])),
+                    _ => Err(other_key(&*self, keys, &[$($key),+])),
                 }
             }
         }
     };
+}
+
+/// The miss of `keys[0]` in a struct whose numeric keys are `known`: a key the struct has but
+/// that holds no number (a string such as `method`, a flag, a list of names) is named as such;
+/// any other is absent. The struct is serialized only on this error path, to see its keys as
+/// the file writes them.
+fn other_key<T: serde::Serialize>(value: &T, keys: &[&str], known: &[&str]) -> Miss {
+    let found = serde_json::to_value(value).ok().and_then(|v| match v {
+        serde_json::Value::Object(mut m) => m.remove(keys[0]),
+        _ => None,
+    });
+    let what = match found {
+        None | Some(serde_json::Value::Null) => return no_key(keys, known),
+        Some(serde_json::Value::String(_)) => "a string",
+        Some(serde_json::Value::Bool(_)) => "a flag (true/false)",
+        Some(serde_json::Value::Array(_)) => "a list that holds no settable number",
+        Some(serde_json::Value::Object(_)) => "a table that holds no settable number",
+        Some(serde_json::Value::Number(_)) => "a number that cannot be swept",
+    };
+    Miss {
+        remaining: keys.len() - 1,
+        kind: MissKind::NotSettable { what },
+    }
 }
 
 numeric_keys!(Config {
@@ -623,7 +651,8 @@ mod tests {
                 "simulation.horizon",
                 "`simulation` is not written in the config",
             ),
-            ("name", "no key `name` here"),
+            ("name", "`name` is a string, not a number"),
+            ("observer.lqe.method", "`method` is a string, not a number"),
             ("feedback..Delta1", "empty component"),
         ];
         for (path, expected) in cases {

@@ -208,27 +208,29 @@ fn walk_value(v: &toml_edit::Value, path: &mut Vec<String>, found: &mut Option<(
     }
 }
 
-/// An error at `table.NAME`, located at the name's key (or its table when the name itself,
-/// e.g. one containing dots, cannot be looked up as a path).
+/// An error at `table.NAME`, located at the name's key (looked up as one key, so that a name
+/// containing dots or quotes is found where it is written, never in a comment that mentions it).
 fn name_error(loaded: &LoadedConfig, table: &str, name: &str, e: BadName) -> ConfigError {
-    let full = format!("{table}.{name}");
-    let location = crate::config::locate(&loaded.source, &full)
-        .or_else(|| locate_quoted_key(&loaded.source, name))
+    let location = locate_name(&loaded.source, table, name)
         .or_else(|| crate::config::locate(&loaded.source, table));
     ConfigError {
         file: loaded.file.clone(),
         location,
-        path: Some(format!("{table}.{name:?}")),
+        path: Some(format!("{table}.{:?}", crate::error::shown(name))),
         message: e.to_string(),
     }
 }
 
-/// The first line and column where `name` appears as a quoted key.
-fn locate_quoted_key(src: &str, name: &str) -> Option<(usize, usize)> {
-    let quoted = format!("{name:?}");
-    src.find(&quoted)
-        .or_else(|| src.find(&format!("'{name}'")))
-        .map(|o| crate::config::line_col(src, o))
+/// The line and column of the key `name` of the table at the dotted path `table`.
+fn locate_name(src: &str, table: &str, name: &str) -> Option<(usize, usize)> {
+    let doc = toml_edit::ImDocument::parse(src).ok()?;
+    let mut item: &toml_edit::Item = doc.as_item();
+    for key in table.split('.') {
+        item = item.as_table_like()?.get(key)?;
+    }
+    let (k, v) = item.as_table_like()?.get_key_value(name)?;
+    let span = k.span().or_else(|| v.span())?;
+    Some(crate::config::line_col(src, span.start))
 }
 
 fn check_names(loaded: &LoadedConfig) -> Result<(), ConfigError> {
@@ -543,12 +545,12 @@ fn scenario_list(c: &Config) -> String {
 }
 
 /// A clearer message for serde's "wanted exactly 1 element" on an externally tagged enum
-/// (`[model]` or `initial_state` with two kinds), located at the table; `None` when the raw
-/// text shows no such case.
+/// (`[model]`, `initial_state` or a `centering` with two kinds), located at the table; `None`
+/// when the raw text shows no such case. A `*` in a case's path stands for every name.
 pub fn explain_enum_count(text: &str) -> Option<(String, usize, String)> {
     let doc = toml_edit::ImDocument::parse(text).ok()?;
-    let root = doc.as_table();
-    let cases: [(&[&str], &str); 2] = [
+    let centering = "`max_margin = CAP` or `feasibility = MARGIN` (or the string \"analytic\")";
+    let cases: [(&[&str], &str); 4] = [
         (
             &["model"],
             "`timoshenko`, `mems`, `linear`, `string`, `bcphs`, `nonlinear`",
@@ -557,44 +559,61 @@ pub fn explain_enum_count(text: &str) -> Option<(String, usize, String)> {
             &["simulation", "initial_state"],
             "`profile`, `equilibrium_scale`, `values`",
         ),
+        (&["observer", "*", "centering"], centering),
+        (&["feedback", "*", "centering"], centering),
     ];
     for (path, allowed) in cases {
-        let mut item: &dyn toml_edit::TableLike = root;
-        let mut span = None;
-        let mut ok = true;
-        for k in path.iter() {
-            match item.get_key_value(k) {
-                Some((key, v)) => {
-                    span = v.span().or_else(|| key.span()).or(span);
-                    match v.as_table_like() {
-                        Some(t) => item = t,
-                        None => {
-                            ok = false;
-                            break;
-                        }
-                    }
-                }
-                None => {
-                    ok = false;
-                    break;
-                }
+        let mut found = Vec::new();
+        tables_at(doc.as_table(), path, String::new(), None, &mut found);
+        for (at, item, span) in found {
+            if item.len() == 1 {
+                continue;
             }
+            let keys: Vec<String> = item.iter().map(|(k, _)| format!("`{k}`")).collect();
+            let msg = if keys.is_empty() {
+                format!("needs exactly one of {allowed}; found none")
+            } else {
+                format!(
+                    "needs exactly one of {allowed}; found {}: {}",
+                    keys.len(),
+                    keys.join(", ")
+                )
+            };
+            return Some((at, span.map_or(0, |s| s.start), msg));
         }
-        if !ok || item.len() == 1 {
-            continue;
-        }
-        let found: Vec<String> = item.iter().map(|(k, _)| format!("`{k}`")).collect();
-        let offset = span.map_or(0, |s| s.start);
-        let msg = if found.is_empty() {
-            format!("needs exactly one of {allowed}; found none")
-        } else {
-            format!(
-                "needs exactly one of {allowed}; found {}: {}",
-                found.len(),
-                found.join(", ")
-            )
-        };
-        return Some((path.join("."), offset, msg));
     }
     None
+}
+
+/// The tables at `path` under `item` (`*` matching every key), with their dotted paths and the
+/// span of the innermost written key or value.
+fn tables_at<'a>(
+    item: &'a dyn toml_edit::TableLike,
+    path: &[&str],
+    at: String,
+    span: Option<std::ops::Range<usize>>,
+    out: &mut Vec<(String, &'a dyn toml_edit::TableLike, Option<std::ops::Range<usize>>)>,
+) {
+    let Some((first, rest)) = path.split_first() else {
+        out.push((at, item, span));
+        return;
+    };
+    for (key, v) in item.iter() {
+        if *first != "*" && key != *first {
+            continue;
+        }
+        let Some(t) = v.as_table_like() else {
+            continue;
+        };
+        let span = v
+            .span()
+            .or_else(|| item.get_key_value(key).and_then(|(k, _)| k.span()))
+            .or(span.clone());
+        let at = if at.is_empty() {
+            key.to_string()
+        } else {
+            format!("{at}.{key}")
+        };
+        tables_at(t, rest, at, span, out);
+    }
 }
