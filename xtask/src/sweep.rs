@@ -179,11 +179,15 @@ pub(crate) fn cmd_sweep(
     let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
         .into_iter()
         .collect();
-    let mut plan = SweepPlan::all(&sw.space, manifest.config_hash.clone());
+    // Only this run's indices are listed (a shard of a large grid never lists the whole grid).
+    let plan = SweepPlan {
+        space: &sw.space,
+        indices: shard.unwrap_or(Shard::ALL).indices(sw.space.len()),
+        config_hash: manifest.config_hash.clone(),
+        exclusive: shard.is_some(),
+    };
     let jsonl = match shard {
-        Some(s) => {
-            plan.indices = s.indices(sw.space.len());
-            plan.exclusive = true;
+        Some(_) => {
             write_json(&out.join(manifest.file_name()), &manifest)?;
             out.join(manifest.jsonl_name())
         }

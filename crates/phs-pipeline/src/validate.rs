@@ -216,7 +216,7 @@ fn name_error(loaded: &LoadedConfig, table: &str, name: &str, e: BadName) -> Con
     ConfigError {
         file: loaded.file.clone(),
         location,
-        path: Some(format!("{table}.{:?}", crate::error::shown(name))),
+        path: Some(format!("{table}.\"{}\"", crate::error::shown(name))),
         message: e.to_string(),
     }
 }
