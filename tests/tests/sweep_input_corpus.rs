@@ -220,7 +220,10 @@ fn config_cases_name_the_key_and_reason() {
         assert!(e.contains(want), "{what}: {}", &e[..e.len().min(2000)]);
         assert!(e.len() < 6000, "{what}: a message of {} bytes", e.len());
         assert!(t0.elapsed().as_secs() < 20, "{what}: {:?}", t0.elapsed());
-        assert!(e.starts_with(&dir.join("case.toml").display().to_string()), "{what}: {e}");
+        assert!(
+            e.starts_with(&dir.join("case.toml").display().to_string()),
+            "{what}: {e}"
+        );
     }
     assert!(n >= 23);
     std::fs::remove_dir_all(&dir).ok();
@@ -233,11 +236,7 @@ fn a_bad_name_is_located_at_its_key_not_at_a_comment_mentioning_it() {
         None,
         "# the tune \"fast one\" below searches Delta1\n\n[tune.\"fast one\"]\nscenario = \"obsf_lmi\"\nparams = [{ path = \"Dc\", range = [1.0, 2.0] }]\n",
     );
-    let line = text
-        .lines()
-        .position(|l| l.starts_with("[tune."))
-        .unwrap()
-        + 1;
+    let line = text.lines().position(|l| l.starts_with("[tune.")).unwrap() + 1;
     let e = config_error(&text, &dir);
     let file = dir.join("case.toml").display().to_string();
     assert!(e.starts_with(&format!("{file}:{line}:")), "{e}");
@@ -362,12 +361,18 @@ fn points_files_are_refused_with_their_file_and_line() {
     // A missing file is located at the config's key.
     std::fs::remove_file(dir.join("pts.csv")).ok();
     let loaded = parse_config(
-        &edited(None, "[sweep.p]\npoints = \"none.csv\"\nscenario = \"obsf_lmi\"\n"),
+        &edited(
+            None,
+            "[sweep.p]\npoints = \"none.csv\"\nscenario = \"obsf_lmi\"\n",
+        ),
         &dir.join("case.toml"),
     )
     .unwrap();
     let e = SweepSpace::of_config(&loaded, "p").unwrap_err().to_string();
-    assert!(e.contains("sweep.p.points: cannot read the points file"), "{e}");
+    assert!(
+        e.contains("sweep.p.points: cannot read the points file"),
+        "{e}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -407,11 +412,7 @@ fn shards(dir: &Path) -> SweepSpace {
             shard_k: k,
             shard_n: 2,
         };
-        std::fs::write(
-            dir.join(m.file_name()),
-            serde_json::to_string(&m).unwrap(),
-        )
-        .unwrap();
+        std::fs::write(dir.join(m.file_name()), serde_json::to_string(&m).unwrap()).unwrap();
         let plan = SweepPlan {
             space: &space,
             indices: s.indices(space.len()),
@@ -667,7 +668,10 @@ fn merge_refuses_edited_truncated_and_foreign_records() {
     for (what, edit, at, want) in cases {
         let dir = tmp("merge");
         shards(&dir);
-        assert!(merge_dir(&dir, None).is_ok(), "{what}: the unedited set merges");
+        assert!(
+            merge_dir(&dir, None).is_ok(),
+            "{what}: the unedited set merges"
+        );
         edit(&dir);
         let e = merge_dir(&dir, None).unwrap_err().to_string();
         assert!(e.contains(want), "{what}: {}", &e[..e.len().min(2000)]);
@@ -805,8 +809,14 @@ fn a_shard_of_a_large_grid_decodes_its_points_without_building_the_grid() {
     // and agree with the row-major order of the whole grid.
     let g = [
         ("a".to_string(), (0..40).map(f64::from).collect::<Vec<_>>()),
-        ("b".to_string(), (0..40).map(|i| 100.0 + f64::from(i)).collect()),
-        ("c".to_string(), (0..40).map(|i| 1000.0 + f64::from(i)).collect()),
+        (
+            "b".to_string(),
+            (0..40).map(|i| 100.0 + f64::from(i)).collect(),
+        ),
+        (
+            "c".to_string(),
+            (0..40).map(|i| 1000.0 + f64::from(i)).collect(),
+        ),
     ]
     .into_iter()
     .collect();
@@ -821,7 +831,11 @@ fn a_shard_of_a_large_grid_decodes_its_points_without_building_the_grid() {
     assert!(idx.iter().all(|&i| s.point(i).is_some()));
     // The manifest stores the axes, not the points.
     let json = serde_json::to_string(&s).unwrap();
-    assert!(json.len() < 2000 && json.contains("\"axes\""), "{}", json.len());
+    assert!(
+        json.len() < 2000 && json.contains("\"axes\""),
+        "{}",
+        json.len()
+    );
     let back: SweepSpace = serde_json::from_str(&json).unwrap();
     assert_eq!(back, s);
 }

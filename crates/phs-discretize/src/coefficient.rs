@@ -46,7 +46,8 @@ impl<'de> Deserialize<'de> for Coefficient {
                 self,
                 seq: A,
             ) -> std::result::Result<Coefficient, A::Error> {
-                let rows = Vec::<Vec<f64>>::deserialize(de::value::SeqAccessDeserializer::new(seq))?;
+                let rows =
+                    Vec::<Vec<f64>>::deserialize(de::value::SeqAccessDeserializer::new(seq))?;
                 let mut table = Vec::with_capacity(rows.len());
                 for (i, r) in rows.iter().enumerate() {
                     match r.as_slice() {

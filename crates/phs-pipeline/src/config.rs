@@ -1000,7 +1000,12 @@ mod locate_tests {
              params = [{{ path = \"feedback.lmi.Delta1\", range = [1e-4, 5e-3, 1e-2] }}]\n",
             tests::MINI
         );
-        let e = parse_config(&src, Path::new("m.toml")).unwrap_err().to_string();
-        assert!(e.contains("`range = [lo, hi]` takes 2 numbers, got 3"), "{e}");
+        let e = parse_config(&src, Path::new("m.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("`range = [lo, hi]` takes 2 numbers, got 3"),
+            "{e}"
+        );
     }
 }

@@ -265,7 +265,11 @@ impl SweepSpace {
             message: e.to_string(),
         })?;
         let text = std::str::from_utf8(&bytes).map_err(|e| {
-            let line = bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() + 1;
+            let line = bytes[..e.valid_up_to()]
+                .iter()
+                .filter(|&&b| b == b'\n')
+                .count()
+                + 1;
             err(line, "not UTF-8 text (save the file as UTF-8 CSV)".into())
         })?;
         let text = text.strip_prefix('\u{FEFF}').unwrap_or(text);
@@ -285,7 +289,12 @@ impl SweepSpace {
         for (line, row) in rows {
             if points.len() as u64 >= limits.sweep_points {
                 let n = points.len() as f64 + 1.0;
-                let o = over(&limits, Limit::SweepPoints, n, "the rows of the points file".into());
+                let o = over(
+                    &limits,
+                    Limit::SweepPoints,
+                    n,
+                    "the rows of the points file".into(),
+                );
                 return Err(err(line, o.to_string()));
             }
             points.push(csv_row(row, &params).map_err(|m| err(line, m))?);
@@ -431,7 +440,11 @@ fn over(limits: &Limits, limit: Limit, estimate: f64, how: String) -> GridError 
 fn check_params(params: &[String]) -> Result<(), GridError> {
     let limits = Limits::from_env()?;
     limits
-        .check(Limit::SweepParams, params.len() as f64, "the sweep's parameters")
+        .check(
+            Limit::SweepParams,
+            params.len() as f64,
+            "the sweep's parameters",
+        )
         .map_err(GridError::OverLimit)?;
     let mut seen = HashSet::new();
     for p in params {
@@ -724,7 +737,10 @@ mod tests {
         );
         std::fs::write(&f, "a.x\nfoo\n").unwrap();
         let e = SweepSpace::from_csv(&f).unwrap_err().to_string();
-        assert!(e.contains("p.csv:2: `foo` (column 1, a.x) is not a number"), "{e}");
+        assert!(
+            e.contains("p.csv:2: `foo` (column 1, a.x) is not a number"),
+            "{e}"
+        );
         std::fs::write(&f, "a.x\n").unwrap();
         assert!(SweepSpace::from_csv(&f)
             .unwrap_err()

@@ -440,7 +440,8 @@ fn read_records(file: &Path) -> Result<Records, ShardError> {
     let mut lines = 0;
     for (i, line) in bytes[..complete].split(|&b| b == b'\n').enumerate() {
         lines = i;
-        let at = |what: String| ShardError::Io(capped(&format!("{}:{}: {what}", file.display(), i + 1)));
+        let at =
+            |what: String| ShardError::Io(capped(&format!("{}:{}: {what}", file.display(), i + 1)));
         let line = std::str::from_utf8(line).map_err(|_| at("not UTF-8 text".into()))?;
         if line.trim().is_empty() {
             continue;

@@ -945,7 +945,10 @@ struct Odometer {
 
 impl Odometer {
     fn new(axes: Vec<Vec<f64>>, last_fastest: bool) -> Self {
-        let digits = axes.iter().all(|a| !a.is_empty()).then(|| vec![0; axes.len()]);
+        let digits = axes
+            .iter()
+            .all(|a| !a.is_empty())
+            .then(|| vec![0; axes.len()]);
         Odometer {
             axes,
             digits,
@@ -1366,7 +1369,9 @@ mod tests {
         assert_eq!(first[2][0], 1.0);
         let u = new_points(&[], stencil(&[0.0; 40], 0.25, 1), 5);
         assert_eq!(u.len(), 5);
-        assert!(u.iter().all(|p| p.iter().all(|&x| (0.0..=0.25).contains(&x))));
+        assert!(u
+            .iter()
+            .all(|p| p.iter().all(|&x| (0.0..=0.25).contains(&x))));
         assert_eq!(default_budget(2), Some(49));
         assert_eq!(default_budget(60), None);
         let mut spec = one_param(1e-3, 1.0, 10);
@@ -1381,7 +1386,9 @@ mod tests {
         spec.budget = 10_000_000;
         let e = spec.validate().unwrap_err().to_string();
         assert!(
-            e.contains("budget") && e.contains("10000000") && e.contains("PHS_OBSF_MAX_SWEEP_POINTS"),
+            e.contains("budget")
+                && e.contains("10000000")
+                && e.contains("PHS_OBSF_MAX_SWEEP_POINTS"),
             "{e}"
         );
     }

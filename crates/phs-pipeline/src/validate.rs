@@ -592,7 +592,11 @@ fn tables_at<'a>(
     path: &[&str],
     at: String,
     span: Option<std::ops::Range<usize>>,
-    out: &mut Vec<(String, &'a dyn toml_edit::TableLike, Option<std::ops::Range<usize>>)>,
+    out: &mut Vec<(
+        String,
+        &'a dyn toml_edit::TableLike,
+        Option<std::ops::Range<usize>>,
+    )>,
 ) {
     let Some((first, rest)) = path.split_first() else {
         out.push((at, item, span));
