@@ -463,6 +463,14 @@ fn edit_record(dir: &Path, file: &str, line: usize, f: &dyn Fn(&mut serde_json::
 
 type Edit = Box<dyn Fn(&Path)>;
 
+/// A merge case: what, the edit, the `file:line` the error names, the reason it gives.
+type MergeCase = (
+    &'static str,
+    Edit,
+    Option<(&'static str, usize)>,
+    &'static str,
+);
+
 #[test]
 fn merge_refuses_edited_truncated_and_foreign_records() {
     let set = |k: &'static str, v: serde_json::Value| -> Box<dyn Fn(&mut serde_json::Value)> {
@@ -471,7 +479,7 @@ fn merge_refuses_edited_truncated_and_foreign_records() {
     let rec = |file: &'static str, line: usize, f: Box<dyn Fn(&mut serde_json::Value)>| -> Edit {
         Box::new(move |d| edit_record(d, file, line, &*f))
     };
-    let cases: Vec<(&str, Edit, Option<(&str, usize)>, &str)> = vec![
+    let cases: Vec<MergeCase> = vec![
         (
             "an edited value",
             rec(S0, 1, set("value", serde_json::json!(0.0011))),

@@ -585,6 +585,13 @@ pub fn explain_enum_count(text: &str) -> Option<(String, usize, String)> {
     None
 }
 
+/// Tables found by [`tables_at`]: dotted path, table, span of the innermost written key or value.
+type FoundTables<'a> = Vec<(
+    String,
+    &'a dyn toml_edit::TableLike,
+    Option<std::ops::Range<usize>>,
+)>;
+
 /// The tables at `path` under `item` (`*` matching every key), with their dotted paths and the
 /// span of the innermost written key or value.
 fn tables_at<'a>(
@@ -592,11 +599,7 @@ fn tables_at<'a>(
     path: &[&str],
     at: String,
     span: Option<std::ops::Range<usize>>,
-    out: &mut Vec<(
-        String,
-        &'a dyn toml_edit::TableLike,
-        Option<std::ops::Range<usize>>,
-    )>,
+    out: &mut FoundTables<'a>,
 ) {
     let Some((first, rest)) = path.split_first() else {
         out.push((at, item, span));
