@@ -123,6 +123,7 @@ mod tests {
             res_primal: 2e-6,
             res_dual: 3e-5,
             elapsed: 2.0,
+            cg_iterations: 0,
         };
         assert_eq!(
             describe(&it),

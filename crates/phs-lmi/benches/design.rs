@@ -77,10 +77,66 @@ fn main() {
         dc,
     };
     let structured_total = structured_pair(&b, runs);
+    matrix_free_pair(&b, runs);
+    if std::env::var_os("PHS_BENCH_STRUCTURED_ONLY").is_some() {
+        return;
+    }
     let (rust_total, l_obs) = clarabel_pair(&b, &opts, runs, structured_total);
     cvxpy_baseline(&b, &l_obs, runs, rust_total);
     lqe_timing(&b, &opts, runs);
     constructive_timings(&b.dc, &opts, runs);
+}
+
+fn rel_diff(a: &Mat<f64>, b: &Mat<f64>) -> f64 {
+    (a - b).norm_max() / b.norm_max()
+}
+
+/// The same pair on the matrix-free path (`NewtonPath::MatrixFree`: phase 1 + CG Newton, no
+/// SDP backend), with the relative difference of both stages' `X` to the dense path's.
+fn matrix_free_pair(b: &Beam, runs: usize) {
+    let (plant, dc, po, pf) = (&b.plant, &b.dc, &b.po, &b.pf);
+    let dense = DesignOptions {
+        solver: phs_lmi::design::Solver::Structured,
+        newton: phs_lmi::design::NewtonPath::Dense,
+        ..DesignOptions::default()
+    };
+    let mf = DesignOptions {
+        newton: phs_lmi::design::NewtonPath::MatrixFree,
+        ..dense.clone()
+    };
+    let sruns = (2 * runs + 1).max(5);
+    let (mut sums, mut walls, mut last) = (vec![], vec![], None);
+    for _ in 0..sruns {
+        let s = Instant::now();
+        let obs = observer_lmi(plant, dc.as_ref(), po, &mf).expect("Corollary 1 (matrix-free)");
+        let fb = feedback_lmi(plant, dc.as_ref(), obs.l.as_ref(), pf, &mf)
+            .expect("Corollary 2 (matrix-free)");
+        walls.push(s.elapsed().as_secs_f64());
+        let r1 = obs.solver.clone().expect("an SDP design reports its solve");
+        sums.push(r1.seconds + fb.solver.seconds);
+        last = Some((obs, fb));
+    }
+    let (obs, fb) = last.expect("at least one run");
+    let d_obs = observer_lmi(plant, dc.as_ref(), po, &dense).expect("Corollary 1 (dense)");
+    let d_fb = feedback_lmi(plant, dc.as_ref(), d_obs.l.as_ref(), pf, &dense).expect("Corollary 2");
+    let x1 = |o: &phs_lmi::observer::ObserverGain| o.dual.as_ref().expect("dual design").x.clone();
+    let r1 = obs.solver.as_ref().expect("report");
+    println!(
+        "beam n=40 matrix-free ({sruns} runs): sum of solver times {:.3} s (min {:.3}), with \
+         set-up and certificates {:.3} s; Corollary 1: {} phase-1 + {} Newton steps, {} CG; \
+         Corollary 2: {} + {} Newton, {} CG; X vs dense path: {:.1e} (Cor. 1), {:.1e} (Cor. 2)",
+        median(sums.clone()),
+        sums.iter().copied().fold(f64::INFINITY, f64::min),
+        median(walls),
+        r1.iterations,
+        r1.newton_iterations,
+        r1.cg_iterations,
+        fb.solver.iterations,
+        fb.solver.newton_iterations,
+        fb.solver.cg_iterations,
+        rel_diff(&x1(&obs), &x1(&d_obs)),
+        rel_diff(&fb.x, &d_fb.x),
+    );
 }
 
 /// Beam full design, Tables I/II (LMI column), structured backend (target: Corollary 1 +

@@ -10,6 +10,10 @@
 //! cargo bench -p phs-lmi --bench structured -- 20 40 80 --clarabel-max 40 --reps 3
 //! cargo test  -p phs-lmi --bench structured -- 120 --reps 1 --clarabel-max 0   # test profile
 //! ... --instance feasible|negative|both   (default feasible; see [`Instance`])
+//! ... --matrix-free   (also: the matrix-free path of the design layer — phase 1 by the method
+//!                   of centres on this margin problem, then the analytic centre of the four
+//!                   blocks by CG Newton; `--dense-max N` skips the dense rows above n = N,
+//!                   `--plain-cg` uses no preconditioner)
 //! ... --analytic   (also: the analytic centre of the four blocks without τ, by
 //!                   phs_lmi::analytic_centre from the structured max-τ point — the design
 //!                   layer's default point; its row adds the start solve's time)
@@ -188,10 +192,57 @@ fn centre_rows(
     (median(times), last.expect("at least one rep"))
 }
 
+/// The matrix-free path: phase 1 on `p` (margin `τ`, cap 100), then the analytic centre of the
+/// margin-free blocks; median seconds, the centre, phase-1 rounds/steps/CG, and the start.
+fn matrix_free_rows(
+    p: &LmiProblem,
+    reps: usize,
+    plain: bool,
+) -> (
+    f64,
+    phs_lmi::analytic_centre::AnalyticCentre,
+    phs_lmi::analytic_centre::phase1::MarginStart,
+) {
+    use phs_lmi::analytic_centre::{CgPreconditioner, NewtonSettings, NewtonSystem};
+    let settings = NewtonSettings {
+        system: NewtonSystem::MatrixFree,
+        preconditioner: if plain {
+            CgPreconditioner::Identity
+        } else {
+            CgPreconditioner::BoundBlocks
+        },
+        ..Default::default()
+    };
+    let q = margin_free(p);
+    let mut times = Vec::new();
+    let mut last = None;
+    for _ in 0..reps {
+        let t0 = Instant::now();
+        let st = phs_lmi::analytic_centre::phase1::margin_start(
+            p,
+            VarId(1),
+            1e-9,
+            &settings,
+            &Default::default(),
+        )
+        .expect("phase 1");
+        assert!(st.feasible, "phase 1: τ = {}, u = {}", st.margin, st.upper);
+        let c = phs_lmi::analytic_centre::analytic_centre(&q, &st.values[..1], &settings)
+            .expect("analytic centre");
+        times.push(t0.elapsed().as_secs_f64());
+        last = Some((c, st));
+    }
+    let (c, st) = last.expect("at least one rep");
+    (median(times), c, st)
+}
+
 fn main() {
     phs_lmi::threads::sequential_kernels();
     let mut sizes = Vec::new();
     let mut analytic = false;
+    let mut matrix_free = false;
+    let mut plain_cg = false;
+    let mut dense_max = usize::MAX;
     let mut clarabel_max = 40usize;
     let mut reps = 3usize;
     let mut verbose = false;
@@ -205,6 +256,14 @@ fn main() {
             "--reps" => reps = args.next().and_then(|v| v.parse().ok()).unwrap_or(1).max(1),
             "--verbose" => verbose = true,
             "--analytic" => analytic = true,
+            "--matrix-free" => matrix_free = true,
+            "--plain-cg" => plain_cg = true,
+            "--dense-max" => {
+                dense_max = args
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or(usize::MAX)
+            }
             "--instance" => {
                 instances = match args.next().as_deref() {
                     Some("negative") => vec![Instance::Negative],
@@ -232,6 +291,25 @@ fn main() {
     {
         let p = corollary2_like(n, n as u64, inst);
         let m = n * (n + 1) / 2 + 1;
+        if matrix_free {
+            let (t, c, st) = matrix_free_rows(&p, reps, plain_cg);
+            println!(
+                "| {n} | {m} | {inst:?} | matrix-free phase 1 + analytic centre | {t:.3} | \
+                 {} rounds, {} + {} Newton, {} + {} CG | {:?} (λ = {:.1e}) | {:.9} (start) | — | {:.0} |",
+                st.rounds,
+                st.newton_iterations,
+                c.iterations,
+                st.cg_iterations,
+                c.cg_iterations,
+                c.status,
+                c.decrement,
+                st.margin,
+                vm_hwm_mb()
+            );
+        }
+        if n > dense_max {
+            continue;
+        }
         let st = StructuredSettings::default();
         let mut times = Vec::new();
         let mut last = None;

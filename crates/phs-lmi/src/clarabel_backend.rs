@@ -471,6 +471,7 @@ pub fn solve_observed(
                 res_primal: info.res_primal,
                 res_dual: info.res_dual,
                 elapsed: start.elapsed().as_secs_f64(),
+                cg_iterations: 0,
             });
             false
         });

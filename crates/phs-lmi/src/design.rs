@@ -10,7 +10,8 @@ use crate::problem::SolveStatus;
 pub use crate::margin::{ANALYTIC_ACCEPT_DECREMENT, EVIDENCE_CAP};
 pub use crate::normalize::Normalization;
 pub use crate::options::{
-    solve_problem, Centering, DesignOptions, DesignOptionsBuilder, Solver, SolverReport,
+    solve_problem, Centering, DesignOptions, DesignOptionsBuilder, NewtonPath, Solver,
+    SolverReport, MATRIX_FREE_FROM_N,
 };
 
 /// Certificates of both stages of an OBSF design.

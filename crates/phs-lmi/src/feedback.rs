@@ -493,6 +493,7 @@ pub fn feedback_constructive(
         centering: String::new(),
         newton_decrement: None,
         newton_iterations: 0,
+        cg_iterations: 0,
     };
     // finish() works from X in balanced coordinates: X_z = T⁻¹XT⁻¹ (exact diagonal scaling).
     let xz = scale(x.as_ref(), &di, &di);

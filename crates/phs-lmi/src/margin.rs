@@ -34,6 +34,7 @@
 
 use faer::Mat;
 
+use crate::analytic_centre::{CentreError, CentreStatus, NewtonSettings, NewtonSystem};
 use crate::error::{LmiError, LmiResult};
 use crate::normalize::Normalization;
 use crate::options::{solve_problem, Centering, DesignOptions, SolverReport};
@@ -278,12 +279,27 @@ pub(crate) fn solve_margin(
     finish_margin(what, lmi, sol, tau, report, opts, None)
 }
 
-/// The analytic centre of `lmi`'s margin-free blocks: the max-margin solve
-/// (`τ ≤` [`EVIDENCE_CAP`], on the selected backend) gives a strictly feasible start — or, with
-/// `τ* < min_margin`, the evidence of infeasibility, reported as by [`solve_margin`] — and
-/// [`crate::analytic_centre::analytic_centre`] moves it to the centre. The report adds the
-/// Newton iterations and time to the start solve's and records the final decrement.
+/// The analytic centre of `lmi`'s margin-free blocks, on the path [`DesignOptions::newton`]
+/// selects for its size: dense ([`solve_analytic_dense`]) or matrix-free
+/// ([`solve_analytic_matrix_free`]).
 fn solve_analytic(
+    what: &str,
+    lmi: &MarginLmi,
+    opts: &DesignOptions,
+    scaling_desc: String,
+) -> LmiResult<(Mat<f64>, Option<f64>, SolverReport)> {
+    match opts.newton.resolve(lmi.n) {
+        NewtonSystem::Dense => solve_analytic_dense(what, lmi, opts, scaling_desc),
+        NewtonSystem::MatrixFree => solve_analytic_matrix_free(what, lmi, opts, scaling_desc),
+    }
+}
+
+/// Dense path: the max-margin solve (`τ ≤` [`EVIDENCE_CAP`], on the selected backend) gives a
+/// strictly feasible start — or, with `τ* < min_margin`, the evidence of infeasibility,
+/// reported as by [`solve_margin`] — and [`crate::analytic_centre::analytic_centre`] moves it
+/// to the centre. The report adds the Newton iterations and time to the start solve's and
+/// records the final decrement.
+fn solve_analytic_dense(
     what: &str,
     lmi: &MarginLmi,
     opts: &DesignOptions,
@@ -295,31 +311,174 @@ fn solve_analytic(
         .tau
         .and_then(|t| sol.values.get(t.0).and_then(|v| v.as_scalar()));
     let start_report = report_of(what, &ev.problem, &sol, tau, scaling_desc);
-    let (x0, tau, mut report) = finish_margin(what, &ev, sol, tau, start_report, opts, None)?;
-    let settings = crate::analytic_centre::NewtonSettings::default();
-    let start = vec![crate::problem::VarValue::Symmetric(x0)];
-    let centre =
-        crate::analytic_centre::analytic_centre(&lmi.problem, &start, &settings).map_err(|e| {
-            LmiError::SolverFailed {
-                problem: what.into(),
-                status: SolveStatus::NumericalError,
-                detail: format!(
-                    "{e} (start: the {} backend's max-margin point, reported τ* = {:.3e}{})",
-                    report.backend,
-                    tau.unwrap_or(f64::NAN),
-                    if matches!(
-                        e,
-                        crate::analytic_centre::CentreError::StartNotInterior { .. }
-                    ) {
-                        ": the backend's point is less accurate than its reported margin"
-                    } else {
-                        ""
-                    }
-                ),
+    let (x0, tau, report) = finish_margin(what, &ev, sol, tau, start_report, opts, None)?;
+    let start = format!(
+        "max-margin solve (τ ≤ {EVIDENCE_CAP:.0e}, τ* = {:.4e})",
+        tau.unwrap_or(f64::NAN)
+    );
+    let from = format!(
+        "start: the {} backend's max-margin point, reported τ* = {:.3e}",
+        report.backend,
+        tau.unwrap_or(f64::NAN)
+    );
+    let (x, report) = centre_from(
+        what,
+        lmi,
+        x0,
+        NewtonSystem::Dense,
+        report,
+        &start,
+        &from,
+        opts,
+    )?;
+    Ok((x, tau, report))
+}
+
+/// Matrix-free path: the method of centres on the margin
+/// ([`crate::analytic_centre::phase1::margin_start`]) gives a strictly feasible start — or,
+/// when its dual estimate of `τ*` is below `min_margin`, [`LmiError::Infeasible`] with the
+/// margin reached, the estimate and a Farkas check of the multipliers — and the centring runs
+/// with CG Newton systems. No SDP backend is called and nothing of size `m²` is allocated.
+fn solve_analytic_matrix_free(
+    what: &str,
+    lmi: &MarginLmi,
+    opts: &DesignOptions,
+    scaling_desc: String,
+) -> LmiResult<(Mat<f64>, Option<f64>, SolverReport)> {
+    let ev = lmi.with_centering(Centering::MaxMargin { cap: EVIDENCE_CAP });
+    let tau_var = ev
+        .tau
+        .ok_or_else(|| LmiError::param("tau", "the max-margin problem has no margin"))?;
+    let settings = NewtonSettings {
+        system: NewtonSystem::MatrixFree,
+        ..NewtonSettings::default()
+    };
+    let failed = |e: CentreError| LmiError::SolverFailed {
+        problem: what.into(),
+        status: SolveStatus::NumericalError,
+        detail: format!("{e} (matrix-free phase 1)"),
+    };
+    let st = crate::analytic_centre::phase1::margin_start(
+        &ev.problem,
+        tau_var,
+        opts.min_margin,
+        &settings,
+        &opts.progress,
+    )
+    .map_err(failed)?;
+    if !st.feasible {
+        return Err(phase1_infeasible(what, lmi, &st, opts));
+    }
+    let x0 = st.values[ev.x.0]
+        .as_matrix()
+        .cloned()
+        .ok_or_else(|| LmiError::param("X", "phase 1 returned no matrix value"))?;
+    let report = SolverReport {
+        problem: what.into(),
+        backend: "matrix-free".into(),
+        status: SolveStatus::Solved,
+        iterations: st.newton_iterations,
+        seconds: st.seconds,
+        primal_residual: 0.0,
+        dual_residual: 0.0,
+        objective: st.margin,
+        margin: Some(st.margin),
+        unknowns: ev.problem.num_unknowns(),
+        blocks: ev.problem.blocks.iter().map(|b| b.size()).collect(),
+        scaling: scaling_desc,
+        note: String::new(),
+        centering: String::new(),
+        newton_decrement: None,
+        newton_iterations: 0,
+        cg_iterations: st.cg_iterations,
+    };
+    let start = format!(
+        "method of centres on the margin ({} rounds, {} Newton steps, {} CG iterations; τ =          {:.4e} reached, dual estimate τ* ≤ {:.4e})",
+        st.rounds, st.newton_iterations, st.cg_iterations, st.margin, st.upper
+    );
+    let from = format!("start: phase-1 point with margin τ = {:.3e}", st.margin);
+    let (x, report) = centre_from(
+        what,
+        lmi,
+        x0,
+        NewtonSystem::MatrixFree,
+        report,
+        &start,
+        &from,
+        opts,
+    )?;
+    Ok((x, Some(st.margin), report))
+}
+
+/// [`LmiError::Infeasible`] from a phase 1 whose dual estimate is below `min_margin`: the
+/// margin reached (certified by the factorizations at the point), the estimate, and
+/// [`crate::structured::verify_farkas`] on the margin-free blocks with the multipliers.
+fn phase1_infeasible(
+    what: &str,
+    lmi: &MarginLmi,
+    st: &crate::analytic_centre::phase1::MarginStart,
+    opts: &DesignOptions,
+) -> LmiError {
+    // `with_centering(MaxMargin)` puts the cap block first; the others are `lmi`'s blocks.
+    let farkas = if st.duals.len() == lmi.problem.blocks.len() + 1 {
+        let f = crate::structured::verify_farkas(&lmi.problem, &st.duals[1..]);
+        format!(
+            "Farkas check of the multipliers: {} (radius {:.3e})",
+            if f.valid { "valid" } else { "not valid" },
+            f.radius
+        )
+    } else {
+        "no Farkas check (block lists differ)".into()
+    };
+    LmiError::Infeasible {
+        problem: what.into(),
+        status: SolveStatus::Infeasible,
+        max_margin: Some(st.upper),
+        detail: format!(
+            "matrix-free phase 1: the largest relative margin is τ* ≤ {:.4e} (dual estimate at              an approximate centre) < {:.1e}; best margin reached τ = {:.4e} (certified at the              point) after {} rounds, {} Newton steps; {farkas}",
+            st.upper, opts.min_margin, st.margin, st.rounds, st.newton_iterations
+        ),
+    }
+}
+
+/// Newton from the strictly feasible `x0` to the analytic centre of `lmi`'s blocks on
+/// `system`; the report of the start gets the centring's iterations, time, decrement and a
+/// note naming `start`. `from` describes the start in an error.
+#[allow(clippy::too_many_arguments)]
+fn centre_from(
+    what: &str,
+    lmi: &MarginLmi,
+    x0: Mat<f64>,
+    system: NewtonSystem,
+    mut report: SolverReport,
+    start: &str,
+    from: &str,
+    opts: &DesignOptions,
+) -> LmiResult<(Mat<f64>, SolverReport)> {
+    let settings = NewtonSettings {
+        system,
+        ..NewtonSettings::default()
+    };
+    let start_values = vec![crate::problem::VarValue::Symmetric(x0)];
+    let centre = crate::analytic_centre::analytic_centre_observed(
+        &lmi.problem,
+        &start_values,
+        &settings,
+        &opts.progress,
+    )
+    .map_err(|e| LmiError::SolverFailed {
+        problem: what.into(),
+        status: SolveStatus::NumericalError,
+        detail: format!(
+            "{e} ({from}{})",
+            if matches!(e, CentreError::StartNotInterior { .. }) {
+                ": the start is less accurate than its reported margin"
+            } else {
+                ""
             }
-        })?;
-    if centre.status != crate::analytic_centre::CentreStatus::Converged
-        && !(centre.decrement <= ANALYTIC_ACCEPT_DECREMENT)
+        ),
+    })?;
+    if centre.status != CentreStatus::Converged && !(centre.decrement <= ANALYTIC_ACCEPT_DECREMENT)
     {
         return Err(LmiError::SolverFailed {
             problem: what.into(),
@@ -334,18 +493,27 @@ fn solve_analytic(
     report.centering = Centering::Analytic.describe();
     report.newton_decrement = Some(centre.decrement);
     report.newton_iterations = centre.iterations;
+    report.cg_iterations += centre.cg_iterations;
     report.note = format!(
-        "start: max-margin solve (τ ≤ {EVIDENCE_CAP:.0e}, τ* = {:.4e}); analytic centre: {:?}          after {} Newton steps, decrement {:.3e}",
-        tau.unwrap_or(f64::NAN),
+        "start: {start}; analytic centre ({}): {:?} after {} Newton steps{}, decrement {:.3e}",
+        match system {
+            NewtonSystem::Dense => "dense Newton",
+            NewtonSystem::MatrixFree => "matrix-free Newton",
+        },
         centre.status,
         centre.iterations,
+        if centre.cg_iterations > 0 {
+            format!(" ({} CG iterations)", centre.cg_iterations)
+        } else {
+            String::new()
+        },
         centre.decrement
     );
     let x = centre.values[lmi.x.0]
         .as_matrix()
         .cloned()
         .ok_or_else(|| LmiError::param("X", "analytic centre returned no matrix value"))?;
-    Ok((x, tau, report))
+    Ok((x, report))
 }
 
 /// A Newton iteration that stalls at the rounding floor is accepted when its decrement is at
@@ -446,6 +614,7 @@ pub(crate) fn report_of(
         centering: String::new(),
         newton_decrement: None,
         newton_iterations: 0,
+        cg_iterations: 0,
     }
 }
 

@@ -61,6 +61,40 @@ impl Centering {
     }
 }
 
+/// How the analytic centring solves its Newton systems (and finds its start).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NewtonPath {
+    /// [`NewtonPath::Dense`] below `n =` [`MATRIX_FREE_FROM_N`] states, else
+    /// [`NewtonPath::MatrixFree`] (where it is measured faster; `docs/benchmarks.md`).
+    #[default]
+    Auto,
+    /// Start from the backend's max-margin solve, Newton systems by the assembled `m×m`
+    /// Hessian (the test oracle of the matrix-free path).
+    Dense,
+    /// Start from the method of centres on the margin
+    /// ([`crate::analytic_centre::phase1`]) and Newton systems by preconditioned CG on the
+    /// matrix-free Hessian product ([`crate::analytic_centre::matrix_free`]): no SDP backend
+    /// and nothing of size `m²`.
+    MatrixFree,
+}
+
+/// Size `n` of `X` from which [`NewtonPath::Auto`] takes the matrix-free path.
+pub const MATRIX_FREE_FROM_N: usize = 60;
+
+impl NewtonPath {
+    /// The path taken for an `n×n` unknown `X`.
+    pub fn resolve(self, n: usize) -> crate::analytic_centre::NewtonSystem {
+        use crate::analytic_centre::NewtonSystem;
+        match self {
+            NewtonPath::Dense => NewtonSystem::Dense,
+            NewtonPath::MatrixFree => NewtonSystem::MatrixFree,
+            NewtonPath::Auto if n >= MATRIX_FREE_FROM_N => NewtonSystem::MatrixFree,
+            NewtonPath::Auto => NewtonSystem::Dense,
+        }
+    }
+}
+
 /// Options of every design.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DesignOptions {
@@ -73,6 +107,9 @@ pub struct DesignOptions {
     pub structured: StructuredSettings,
     /// Which point.
     pub centering: Centering,
+    /// How the analytic centring solves its Newton systems ([`Centering::Analytic`] only).
+    #[serde(default)]
+    pub newton: NewtonPath,
     /// Coordinates in which the SDP is solved.
     pub scaling: Scaling,
     /// A margin formulation is accepted as feasible only if `τ* ≥ min_margin`.
@@ -100,6 +137,7 @@ impl Default for DesignOptions {
             clarabel: ClarabelSettings::default(),
             structured: StructuredSettings::default(),
             centering: Centering::default(),
+            newton: NewtonPath::default(),
             scaling: Scaling::Balance,
             min_margin: 1e-9,
             tol: crate::certificate::CertTol::default(),
@@ -151,6 +189,11 @@ impl DesignOptionsBuilder {
     /// [`DesignOptions::centering`].
     pub fn centering(mut self, centering: Centering) -> Self {
         self.0.centering = centering;
+        self
+    }
+    /// [`DesignOptions::newton`].
+    pub fn newton(mut self, newton: NewtonPath) -> Self {
+        self.0.newton = newton;
         self
     }
     /// [`DesignOptions::scaling`].
@@ -224,6 +267,10 @@ pub struct SolverReport {
     /// Newton iterations of the analytic centring (0 otherwise).
     #[serde(default)]
     pub newton_iterations: u32,
+    /// Conjugate-gradient iterations (matrix-free Hessian products) of the matrix-free path,
+    /// phase 1 and centring together (0 otherwise).
+    #[serde(default)]
+    pub cg_iterations: u32,
 }
 
 /// Solves with the selected backend.

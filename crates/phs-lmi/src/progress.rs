@@ -19,7 +19,8 @@ pub struct Iteration {
     pub iteration: u32,
     /// Iteration limit of the solve.
     pub max_iter: u32,
-    /// Relative duality gap.
+    /// Relative duality gap (for the Newton iterations of the analytic centre, solver
+    /// `"newton"`: the Newton decrement `λ`).
     pub gap_rel: f64,
     /// Relative primal residual (feasibility of the equality constraints).
     pub res_primal: f64,
@@ -27,6 +28,8 @@ pub struct Iteration {
     pub res_dual: f64,
     /// Seconds since the solve started.
     pub elapsed: f64,
+    /// Conjugate-gradient iterations of this step (matrix-free Newton; 0 otherwise).
+    pub cg_iterations: u32,
 }
 
 /// Receives the iterations of every SDP solve of a design (possibly from several threads).

@@ -311,6 +311,21 @@ pub struct ObserverConfig {
     pub solver: Option<SolverChoice>,
     /// Which feasible point the LMI design returns (default `"analytic"`).
     pub centering: Option<CenteringChoice>,
+    /// How the analytic centring solves its Newton systems (default `"auto"`).
+    pub newton: Option<NewtonChoice>,
+}
+
+/// How the analytic centring solves its Newton systems (phs-lmi's `NewtonPath`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NewtonChoice {
+    /// Dense below phs-lmi's `MATRIX_FREE_FROM_N` states, matrix-free from there on.
+    Auto,
+    /// Max-margin start on the backend, assembled `m×m` Hessian.
+    Dense,
+    /// Phase 1 by the method of centres and CG on the matrix-free Hessian product (no SDP
+    /// backend, nothing of size `m²`).
+    MatrixFree,
 }
 
 /// Which feasible point of an LMI is returned (phs-lmi's `Centering`).
@@ -374,6 +389,8 @@ pub struct FeedbackConfig {
     pub solver: Option<SolverChoice>,
     /// Which feasible point the SDP returns (default `"analytic"`).
     pub centering: Option<CenteringChoice>,
+    /// How the analytic centring solves its Newton systems (default `"auto"`).
+    pub newton: Option<NewtonChoice>,
 }
 
 /// An OBSF design: an observer and a feedback parameter set, both by name.

@@ -8,7 +8,7 @@ use std::time::Instant;
 use faer::Mat;
 use phs_core::dense::sym_eigenvalues;
 use phs_core::PhController;
-use phs_lmi::design::{Centering, DesignOptions, DesignRecord, Solver};
+use phs_lmi::design::{Centering, DesignOptions, DesignRecord, NewtonPath, Solver};
 use phs_lmi::feedback::{AlphaChoice, Corollary2Params, FeedbackDesign};
 use phs_lmi::observer::{BPerp, Corollary1Params, LqeParams, ObserverGain};
 use rayon::prelude::*;
@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{
     BPerpChoice, BPerpNamed, CenteringChoice, FeedbackConfig, FeedbackMethod, LoadedConfig,
-    ObserverConfig, ObserverMethod, SolverChoice,
+    NewtonChoice, ObserverConfig, ObserverMethod, SolverChoice,
 };
 use crate::error::{invalid, PipelineError};
 use crate::matexpr::{MatContext, MatExpr};
@@ -125,15 +125,24 @@ impl Setup {
         eval_param(&self.loaded, &self.design, path, e, dim, state, Some(def))
     }
 
-    /// `base` with the `solver` and `centering` of the table at `path`, where it gives them.
+    /// `base` with the `solver`, `centering` and `newton` of the table at `path`, where it
+    /// gives them.
     fn options(
         &self,
         base: &DesignOptions,
         solver: Option<SolverChoice>,
         centering: Option<CenteringChoice>,
+        newton: Option<NewtonChoice>,
         path: &str,
     ) -> Result<DesignOptions, PipelineError> {
         let mut opts = base.clone();
+        if let Some(n) = newton {
+            opts.newton = match n {
+                NewtonChoice::Auto => NewtonPath::Auto,
+                NewtonChoice::Dense => NewtonPath::Dense,
+                NewtonChoice::MatrixFree => NewtonPath::MatrixFree,
+            };
+        }
         if let Some(s) = solver {
             opts.solver = solver_of(s);
         }
@@ -153,7 +162,7 @@ impl Setup {
         let cfg = &self.loaded.config;
         let o = named(&self.loaded, &cfg.observer, name, "observer", "observer")?;
         let path = format!("observer.{name}");
-        let opts = self.options(base, o.solver, o.centering, &path)?;
+        let opts = self.options(base, o.solver, o.centering, o.newton, &path)?;
         let t0 = Instant::now();
         let gain = match o.method {
             ObserverMethod::Lmi => {
@@ -345,7 +354,7 @@ impl Setup {
             &format!("designs.{design_name}.feedback"),
             "feedback",
         )?;
-        let opts = self.options(base, f.solver, f.centering, &fpath)?;
+        let opts = self.options(base, f.solver, f.centering, f.newton, &fpath)?;
         let params = self.corollary2_params(f, &fpath)?;
         let t0 = Instant::now();
         let (design, relax) = self.solve_feedback(f, &fpath, observer, &params, &opts)?;
@@ -492,7 +501,7 @@ fn solver_of(s: SolverChoice) -> Solver {
 
 /// The method-specific fields of an observer table in the order they are checked: the name,
 /// whether it is given, the methods that use it.
-fn method_fields(o: &ObserverConfig) -> [(&'static str, bool, &'static [ObserverMethod]); 12] {
+fn method_fields(o: &ObserverConfig) -> [(&'static str, bool, &'static [ObserverMethod]); 13] {
     use ObserverMethod::{Lmi, Lqe, Place};
     [
         ("Lambda1", o.lambda1.is_some(), &[Lmi]),
@@ -506,6 +515,7 @@ fn method_fields(o: &ObserverConfig) -> [(&'static str, bool, &'static [Observer
         ("Nbar", o.nbar.is_some(), &[Lqe]),
         ("centering", o.centering.is_some(), &[Lmi, Lqe]),
         ("solver", o.solver.is_some(), &[Lmi, Lqe]),
+        ("newton", o.newton.is_some(), &[Lmi]),
         ("poles", o.poles.is_some(), &[Place]),
     ]
 }

@@ -755,6 +755,7 @@ fn run_timed(
             res_primal: r.pres,
             res_dual: r.dres,
             elapsed: t_start.elapsed().as_secs_f64(),
+            cg_iterations: 0,
         });
         log::debug!(
             "{iter:4}  {:+.6e}  {:+.6e}  {:.2e}  {:.2e}  {:.2e}  {:.2e}  {:.2e}  {:.2e}",

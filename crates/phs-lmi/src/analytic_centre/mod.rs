@@ -41,16 +41,35 @@
 //! `λ ≤ tol_decrement` ([`NewtonSettings`], default `1e-9`): then `φ(y) − φ* ≤ λ²` (to first
 //! order) and `‖y − y*‖_{H(y*)} ≲ λ`. The decrement of the returned point is reported.
 
+pub mod matrix_free;
+pub mod phase1;
+
 use std::time::Instant;
 
 use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::{Mat, Par};
 
 use crate::problem::{BackendError, LmiProblem, Objective, VarValue};
+use crate::progress::{Iteration, Progress};
 use crate::structured::dense::{
     chol, chol_in_place, chol_solve_in_place, mm_tn, sym, sym_eig, wrw,
 };
 use crate::structured::model::{sidx, IVar, Model};
+use matrix_free::{pcg, Forcing, Preconditioner};
+
+/// How the Newton system `H Δ = −g` is solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NewtonSystem {
+    /// `H` assembled (`m×m`, `m` the number of scalar unknowns) and factored by Cholesky; the
+    /// step refined once against the matrix-free product.
+    #[default]
+    Dense,
+    /// Preconditioned conjugate gradients on the matrix-free product `H v = 𝒜(W 𝒜ᵀ(v) W)`
+    /// with inexact-Newton forcing terms ([`crate::matrix_free`]); nothing of size `m²` is
+    /// allocated.
+    MatrixFree,
+}
 
 /// Settings of the Newton iteration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -59,6 +78,22 @@ pub struct NewtonSettings {
     pub tol_decrement: f64,
     /// Iteration limit.
     pub max_iter: u32,
+    /// How the Newton system is solved.
+    pub system: NewtonSystem,
+    /// Conjugate-gradient iteration limit per Newton step ([`NewtonSystem::MatrixFree`]).
+    pub cg_max_iter: u32,
+    /// Preconditioner of the CG iterations ([`NewtonSystem::MatrixFree`]).
+    pub preconditioner: CgPreconditioner,
+}
+
+/// Preconditioner of the matrix-free Newton systems ([`matrix_free`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CgPreconditioner {
+    /// The exact inverse of the bound blocks' part of the Hessian (scalars: their diagonal).
+    #[default]
+    BoundBlocks,
+    /// None (plain CG; for comparison).
+    Identity,
 }
 
 impl Default for NewtonSettings {
@@ -66,6 +101,9 @@ impl Default for NewtonSettings {
         Self {
             tol_decrement: 1e-9,
             max_iter: 200,
+            system: NewtonSystem::Dense,
+            cg_max_iter: 500,
+            preconditioner: CgPreconditioner::BoundBlocks,
         }
     }
 }
@@ -95,6 +133,9 @@ pub struct AnalyticCentre {
     pub barrier: f64,
     /// Newton iterations (steps taken).
     pub iterations: u32,
+    /// Conjugate-gradient iterations over all Newton steps (0 with [`NewtonSystem::Dense`]);
+    /// each is one matrix-free Hessian product.
+    pub cg_iterations: u32,
     /// Wall-clock seconds (reporting only).
     pub seconds: f64,
 }
@@ -130,6 +171,9 @@ pub enum CentreError {
         /// Iteration.
         iteration: u32,
     },
+    /// The phase-1 problem (a strictly feasible start) found none and could not decide.
+    #[error("analytic centre: phase 1: {0}")]
+    Phase1(String),
 }
 
 /// Computes the analytic centre of `problem`'s blocks (its objective is ignored) by damped
@@ -139,34 +183,113 @@ pub fn analytic_centre(
     start: &[VarValue],
     settings: &NewtonSettings,
 ) -> Result<AnalyticCentre, CentreError> {
+    analytic_centre_observed(problem, start, settings, &Progress::none())
+}
+
+/// [`analytic_centre`], reporting each Newton step to `progress` (solver `"newton"`, the
+/// Newton decrement in [`Iteration::gap_rel`], the step's CG iterations in
+/// [`Iteration::cg_iterations`]).
+pub fn analytic_centre_observed(
+    problem: &LmiProblem,
+    start: &[VarValue],
+    settings: &NewtonSettings,
+    progress: &Progress,
+) -> Result<AnalyticCentre, CentreError> {
     let t0 = Instant::now();
-    let model = barrier_model(problem)?;
-    let mut y = pack(&model, problem, start)?;
-    let mut fac = factor_blocks(&model, &y).map_err(|block| CentreError::StartNotInterior {
+    let bar = Barrier::unit(barrier_model(problem)?);
+    let y = pack(&bar.model, problem, start)?;
+    let fac = factor_blocks(&bar, &y).map_err(|block| CentreError::StartNotInterior {
         block,
         name: problem.blocks[block].name.clone(),
     })?;
+    let run = newton(&bar, y, fac, settings, progress, t0)?;
+    Ok(AnalyticCentre {
+        values: unpack(&bar.model, problem, &run.y),
+        status: run.status,
+        decrement: run.fac.decrement,
+        barrier: run.fac.barrier,
+        iterations: run.iterations,
+        cg_iterations: run.cg_iterations,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// A weighted barrier `φ(y) = −Σ_k w_k log det F_k(y)` (`w_k ≥ 1`, so `φ` stays
+/// self-concordant) over a compiled model.
+pub(crate) struct Barrier {
+    pub model: Model,
+    pub weights: Vec<f64>,
+}
+
+impl Barrier {
+    /// Every block with weight one.
+    pub(crate) fn unit(model: Model) -> Self {
+        let weights = vec![1.0; model.blocks.len()];
+        Self { model, weights }
+    }
+}
+
+/// The end of a Newton run.
+pub(crate) struct NewtonRun {
+    pub y: Vec<f64>,
+    pub fac: Factored,
+    pub status: CentreStatus,
+    pub iterations: u32,
+    pub cg_iterations: u32,
+}
+
+/// Damped Newton with the exact line search from the strictly feasible `y` (factored in
+/// `fac`) until `λ ≤ settings.tol_decrement`.
+pub(crate) fn newton(
+    bar: &Barrier,
+    mut y: Vec<f64>,
+    mut fac: Factored,
+    settings: &NewtonSettings,
+    progress: &Progress,
+    t0: Instant,
+) -> Result<NewtonRun, CentreError> {
     let mut iterations = 0u32;
+    let mut cg_total = 0u32;
+    let mut forcing = Forcing::new();
     let status = loop {
-        let (dir, lambda) = newton_direction(&model, &fac, iterations)?;
+        let (dir, lambda, cg) = match settings.system {
+            NewtonSystem::Dense => {
+                let (d, l) = newton_direction(bar, &fac, iterations)?;
+                (d, l, 0)
+            }
+            NewtonSystem::MatrixFree => {
+                matrix_free_direction(bar, &fac, iterations, settings, &mut forcing)?
+            }
+        };
+        cg_total += cg;
         fac.decrement = lambda;
         log::debug!(
-            "newton {iterations}: λ = {lambda:.3e}, φ = {:.15e}",
+            "newton {iterations}: λ = {lambda:.3e}, φ = {:.15e}, CG {cg}",
             fac.barrier
         );
+        progress.report(&Iteration {
+            solver: "newton",
+            iteration: iterations,
+            max_iter: settings.max_iter,
+            gap_rel: lambda,
+            res_primal: 0.0,
+            res_dual: 0.0,
+            elapsed: t0.elapsed().as_secs_f64(),
+            cg_iterations: cg,
+        });
         if lambda <= settings.tol_decrement {
             break CentreStatus::Converged;
         }
         if iterations >= settings.max_iter {
             break CentreStatus::MaxIterations;
         }
-        let Some(alpha) = line_search(&model, &fac, &dir, lambda, iterations)? else {
+        let Some(alpha) = line_search(bar, &fac, &dir, lambda, iterations)? else {
             break CentreStatus::Stalled;
         };
         let trial: Vec<f64> = y.iter().zip(&dir).map(|(a, d)| a + alpha * d).collect();
         // The decrease `−Σ log(1 + αμ) > 0` is guaranteed by the line search (comparing two
         // barrier values instead would stop at `λ ≈ (ε|φ|)^{1/2}`, far above the tolerance).
-        match factor_blocks(&model, &trial) {
+        match factor_blocks(bar, &trial) {
             Ok(f) => {
                 y = trial;
                 fac = f;
@@ -175,19 +298,18 @@ pub fn analytic_centre(
             Err(_) => break CentreStatus::Stalled,
         }
     };
-    Ok(AnalyticCentre {
-        values: unpack(&model, problem, &y),
+    Ok(NewtonRun {
+        y,
+        fac,
         status,
-        decrement: fac.decrement,
-        barrier: fac.barrier,
         iterations,
-        seconds: t0.elapsed().as_secs_f64(),
+        cg_iterations: cg_total,
     })
 }
 
 /// The structured backend's compiled model of the blocks alone (no objective, so no internal
 /// margin variable; its positive per-block scale factors only add constants to `φ`).
-fn barrier_model(problem: &LmiProblem) -> Result<Model, CentreError> {
+pub(crate) fn barrier_model(problem: &LmiProblem) -> Result<Model, CentreError> {
     let blocks_only = LmiProblem {
         vars: problem.vars.clone(),
         blocks: problem.blocks.clone(),
@@ -196,7 +318,11 @@ fn barrier_model(problem: &LmiProblem) -> Result<Model, CentreError> {
     Ok(Model::compile(&blocks_only)?)
 }
 
-fn pack(model: &Model, problem: &LmiProblem, start: &[VarValue]) -> Result<Vec<f64>, CentreError> {
+pub(crate) fn pack(
+    model: &Model,
+    problem: &LmiProblem,
+    start: &[VarValue],
+) -> Result<Vec<f64>, CentreError> {
     if start.len() != problem.vars.len() {
         return Err(CentreError::StartShape(format!(
             "{} values for {} variables",
@@ -229,7 +355,7 @@ fn pack(model: &Model, problem: &LmiProblem, start: &[VarValue]) -> Result<Vec<f
     Ok(y)
 }
 
-fn unpack(model: &Model, problem: &LmiProblem, y: &[f64]) -> Vec<VarValue> {
+pub(crate) fn unpack(model: &Model, problem: &LmiProblem, y: &[f64]) -> Vec<VarValue> {
     (0..problem.vars.len())
         .map(|v| match model.vars[v] {
             IVar::Sym { .. } => VarValue::Symmetric(model.unpack(v, y)),
@@ -239,24 +365,25 @@ fn unpack(model: &Model, problem: &LmiProblem, y: &[f64]) -> Vec<VarValue> {
 }
 
 /// The blocks at one point: Cholesky factors `F_k = L_k L_kᵀ`, `W_k = F_k⁻¹`, `φ`.
-struct Factored {
-    l: Vec<Mat<f64>>,
-    w: Vec<Mat<f64>>,
-    barrier: f64,
-    decrement: f64,
+pub(crate) struct Factored {
+    pub l: Vec<Mat<f64>>,
+    pub w: Vec<Mat<f64>>,
+    pub barrier: f64,
+    pub decrement: f64,
 }
 
 /// Factors every `F_k(y)`; `Err(k)` names the first block that is not positive definite.
-fn factor_blocks(model: &Model, y: &[f64]) -> Result<Factored, usize> {
+pub(crate) fn factor_blocks(bar: &Barrier, y: &[f64]) -> Result<Factored, usize> {
+    let model = &bar.model;
     let lin = model.lin(y);
     let mut l = Vec::with_capacity(lin.len());
     let mut w = Vec::with_capacity(lin.len());
     let mut barrier = 0.0;
-    for (k, (blk, lk)) in model.blocks.iter().zip(&lin).enumerate() {
+    for (k, ((blk, lk), wt)) in model.blocks.iter().zip(&lin).zip(&bar.weights).enumerate() {
         let f = sym((&blk.c + lk).as_ref());
         let lf = chol(f.as_ref()).ok_or(k)?;
         let s = lf.nrows();
-        barrier -= 2.0 * (0..s).map(|i| lf[(i, i)].ln()).sum::<f64>();
+        barrier -= wt * 2.0 * (0..s).map(|i| lf[(i, i)].ln()).sum::<f64>();
         let mut linv = Mat::<f64>::identity(s, s);
         solve_lower_triangular_in_place(lf.as_ref(), linv.as_mut(), Par::Seq);
         w.push(sym(mm_tn(linv.as_ref(), linv.as_ref()).as_ref()));
@@ -273,17 +400,35 @@ fn factor_blocks(model: &Model, y: &[f64]) -> Result<Factored, usize> {
     })
 }
 
+/// `−g = 𝒜(w·W)`.
+pub(crate) fn neg_gradient(bar: &Barrier, fac: &Factored) -> Vec<f64> {
+    let ww: Vec<Mat<f64>> = fac
+        .w
+        .iter()
+        .zip(&bar.weights)
+        .map(|(w, &c)| w * faer::Scale(c))
+        .collect();
+    bar.model.adj(&ww)
+}
+
 /// `Δ = H⁻¹𝒜(W)` (one refinement step against the matrix-free `H`) and
 /// `λ = (𝒜(W)ᵀΔ)^{1/2}`.
 fn newton_direction(
-    model: &Model,
+    bar: &Barrier,
     fac: &Factored,
     iteration: u32,
 ) -> Result<(Vec<f64>, f64), CentreError> {
+    let model = &bar.model;
     let m = model.m;
-    let rhs = model.adj(&fac.w); // −g
+    let rhs = neg_gradient(bar, fac);
     let mut h = Mat::<f64>::zeros(m, m);
-    model.assemble_schur(&fac.w, h.as_mut());
+    let sw: Vec<Mat<f64>> = fac
+        .w
+        .iter()
+        .zip(&bar.weights)
+        .map(|(w, &c)| w * faer::Scale(c.sqrt()))
+        .collect();
+    model.assemble_schur(&sw, h.as_mut());
     let dinv = crate::structured::equilibrate(h.as_mut());
     chol_in_place(h.as_mut()).map_err(|_| CentreError::SingularHessian { iteration })?;
     let solve = |r: &[f64]| -> Vec<f64> {
@@ -292,7 +437,7 @@ fn newton_direction(
         (0..m).map(|i| x[(i, 0)] * dinv[i]).collect()
     };
     let mut dir = solve(&rhs);
-    let hd = hessian_apply(model, &fac.w, &dir);
+    let hd = hessian_apply(bar, &fac.w, &dir);
     let res: Vec<f64> = rhs.iter().zip(&hd).map(|(r, a)| r - a).collect();
     for (d, c) in dir.iter_mut().zip(solve(&res)) {
         *d += c;
@@ -304,41 +449,75 @@ fn newton_direction(
     Ok((dir, lam2.max(0.0).sqrt()))
 }
 
-/// `H v = 𝒜(W 𝒜ᵀ(v) W)` matrix-free (`O(s³)` per block; no copy of the `m×m` matrix).
-fn hessian_apply(model: &Model, w: &[Mat<f64>], v: &[f64]) -> Vec<f64> {
-    let r: Vec<Mat<f64>> = model
+/// `Δ ≈ H⁻¹𝒜(W)` by preconditioned CG on the matrix-free product, to the relative
+/// (preconditioned) residual of the forcing term; `λ = (𝒜(W)ᵀΔ)^{1/2}` and the CG count.
+fn matrix_free_direction(
+    bar: &Barrier,
+    fac: &Factored,
+    iteration: u32,
+    settings: &NewtonSettings,
+    forcing: &mut Forcing,
+) -> Result<(Vec<f64>, f64, u32), CentreError> {
+    let rhs = neg_gradient(bar, fac);
+    let pre = match settings.preconditioner {
+        CgPreconditioner::BoundBlocks => Preconditioner::build(bar, fac),
+        CgPreconditioner::Identity => Preconditioner::identity(bar.model.m),
+    };
+    let apply = |v: &[f64]| hessian_apply(bar, &fac.w, v);
+    let out = pcg(&apply, &pre, &rhs, forcing, settings.cg_max_iter);
+    if out.x.iter().any(|v| !v.is_finite()) || !(out.x.iter().any(|v| *v != 0.0)) {
+        if rhs.iter().all(|v| *v == 0.0) {
+            return Ok((out.x, 0.0, out.iterations));
+        }
+        return Err(CentreError::SingularHessian { iteration });
+    }
+    let lam2: f64 = rhs.iter().zip(&out.x).map(|(r, d)| r * d).sum();
+    Ok((out.x, lam2.max(0.0).sqrt(), out.iterations))
+}
+
+/// `H v = 𝒜(w·W 𝒜ᵀ(v) W)` matrix-free (`O(s³)` per block; no copy of the `m×m` matrix).
+pub(crate) fn hessian_apply(bar: &Barrier, w: &[Mat<f64>], v: &[f64]) -> Vec<f64> {
+    let r: Vec<Mat<f64>> = bar
+        .model
         .lin(v)
         .iter()
         .zip(w)
-        .map(|(lk, wk)| wrw(wk.as_ref(), lk.as_ref()))
+        .zip(&bar.weights)
+        .map(|((lk, wk), &c)| {
+            let mut t = wrw(wk.as_ref(), lk.as_ref());
+            if c != 1.0 {
+                t *= faer::Scale(c);
+            }
+            t
+        })
         .collect();
-    model.adj(&r)
+    bar.model.adj(&r)
 }
 
 /// The step length minimising `φ(y + αΔ)` exactly (see the module docs), or `None` when no
 /// step decreases it in floating point.
 fn line_search(
-    model: &Model,
+    bar: &Barrier,
     fac: &Factored,
     dir: &[f64],
     lambda: f64,
     iteration: u32,
 ) -> Result<Option<f64>, CentreError> {
-    let mu = step_eigenvalues(model, fac, dir).ok_or(CentreError::SingularHessian { iteration })?;
+    let mu = step_eigenvalues(bar, fac, dir).ok_or(CentreError::SingularHessian { iteration })?;
     let alpha_max = mu
         .iter()
-        .filter(|&&v| v < 0.0)
-        .map(|&v| -1.0 / v)
+        .filter(|&&(v, _)| v < 0.0)
+        .map(|&(v, _)| -1.0 / v)
         .fold(f64::INFINITY, f64::min);
     if !alpha_max.is_finite() {
         return Err(CentreError::Unbounded { iteration });
     }
-    let dphi = |a: f64| -> f64 { -mu.iter().map(|&v| v / (1.0 + a * v)).sum::<f64>() };
+    let dphi = |a: f64| -> f64 { -mu.iter().map(|&(v, c)| c * v / (1.0 + a * v)).sum::<f64>() };
     let d2phi = |a: f64| -> f64 {
         mu.iter()
-            .map(|&v| {
+            .map(|&(v, c)| {
                 let q = v / (1.0 + a * v);
-                q * q
+                c * q * q
             })
             .sum::<f64>()
     };
@@ -368,17 +547,17 @@ fn line_search(
     Ok((a > 0.0 && a < alpha_max).then_some(a))
 }
 
-/// Eigenvalues of `L_k⁻¹ 𝒜ᵀ(Δ)_k L_k⁻ᵀ` of every block, concatenated.
-fn step_eigenvalues(model: &Model, fac: &Factored, dir: &[f64]) -> Option<Vec<f64>> {
-    let d = model.lin(dir);
+/// Eigenvalues of `L_k⁻¹ 𝒜ᵀ(Δ)_k L_k⁻ᵀ` of every block with the block's weight, concatenated.
+fn step_eigenvalues(bar: &Barrier, fac: &Factored, dir: &[f64]) -> Option<Vec<(f64, f64)>> {
+    let d = bar.model.lin(dir);
     let mut mu = Vec::new();
-    for (lk, dk) in fac.l.iter().zip(&d) {
+    for ((lk, dk), &c) in fac.l.iter().zip(&d).zip(&bar.weights) {
         let mut t = dk.clone();
         solve_lower_triangular_in_place(lk.as_ref(), t.as_mut(), Par::Seq);
         let mut u = t.transpose().to_owned();
         solve_lower_triangular_in_place(lk.as_ref(), u.as_mut(), Par::Seq);
         let (vals, _) = sym_eig(u.as_ref(), false)?;
-        mu.extend(vals);
+        mu.extend(vals.into_iter().map(|v| (v, c)));
     }
     Some(mu)
 }
