@@ -30,8 +30,15 @@ struct SolverProgress {
     sink: Mutex<Sink>,
 }
 
-/// One line: solver, iteration, relative gap and feasibility (the larger relative residual).
+/// One line: solver, iteration, relative gap and feasibility (the larger relative residual);
+/// for the analytic centre's Newton steps the decrement and the step's CG iterations.
 fn describe(it: &Iteration) -> String {
+    if it.solver == "newton" {
+        return format!(
+            "newton: step {}/{}, decrement {:.2e}, CG {}",
+            it.iteration, it.max_iter, it.gap_rel, it.cg_iterations
+        );
+    }
     format!(
         "{}: iteration {}/{}, gap {:.2e}, feasibility {:.2e}",
         it.solver,
@@ -128,6 +135,18 @@ mod tests {
         assert_eq!(
             describe(&it),
             "clarabel: iteration 7/200, gap 1.50e-3, feasibility 3.00e-5"
+        );
+        let newton = Iteration {
+            solver: "newton",
+            iteration: 3,
+            max_iter: 200,
+            gap_rel: 2.5e-4,
+            cg_iterations: 41,
+            ..it
+        };
+        assert_eq!(
+            describe(&newton),
+            "newton: step 3/200, decrement 2.50e-4, CG 41"
         );
     }
 

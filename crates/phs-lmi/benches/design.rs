@@ -78,6 +78,14 @@ fn main() {
     };
     let structured_total = structured_pair(&b, runs);
     matrix_free_pair(&b, runs);
+    if let Ok(list) = std::env::var("PHS_BENCH_CROSSOVER") {
+        for nd in list
+            .split(',')
+            .filter_map(|v| v.trim().parse::<usize>().ok())
+        {
+            crossover(nd, &b.dc);
+        }
+    }
     if std::env::var_os("PHS_BENCH_STRUCTURED_ONLY").is_some() {
         return;
     }
@@ -85,6 +93,49 @@ fn main() {
     cvxpy_baseline(&b, &l_obs, runs, rust_total);
     lqe_timing(&b, &opts, runs);
     constructive_timings(&b.dc, &opts, runs);
+}
+
+/// The beam pair (Tables I/II numbers) at `n_d` elements on both paths, one run each:
+/// where the matrix-free path overtakes the dense one (`PHS_BENCH_CROSSOVER=15,20`).
+fn crossover(nd: usize, dc: &Mat<f64>) {
+    let plant = beam(nd);
+    let n = plant.n();
+    let po = Corollary1Params::scaled_identity(n, 2, 0.1, 5000.0, 1.0, 1000.0, 10.0);
+    let pf = Corollary2Params::scaled_identity(n, 0.001, 1000.0, 0.002, 1.0);
+    for newton in [
+        phs_lmi::design::NewtonPath::Dense,
+        phs_lmi::design::NewtonPath::MatrixFree,
+    ] {
+        let o = DesignOptions {
+            solver: phs_lmi::design::Solver::Structured,
+            newton,
+            ..DesignOptions::default()
+        };
+        let s = Instant::now();
+        let out = observer_lmi(&plant, dc.as_ref(), &po, &o).and_then(|obs| {
+            let r1 = obs.solver.clone().expect("report");
+            feedback_lmi(&plant, dc.as_ref(), obs.l.as_ref(), &pf, &o).map(|fb| (r1, fb.solver))
+        });
+        match out {
+            Ok((r1, r2)) => println!(
+                "beam n={n} {newton:?}: pair {:.3} s (Cor. 1 {:.3} s, {} + {} steps, {} CG; \
+                 Cor. 2 {:.3} s, {} + {} steps, {} CG)",
+                s.elapsed().as_secs_f64(),
+                r1.seconds,
+                r1.iterations,
+                r1.newton_iterations,
+                r1.cg_iterations,
+                r2.seconds,
+                r2.iterations,
+                r2.newton_iterations,
+                r2.cg_iterations
+            ),
+            Err(e) => println!(
+                "beam n={n} {newton:?}: {:.3} s, no design: {e}",
+                s.elapsed().as_secs_f64()
+            ),
+        }
+    }
 }
 
 fn rel_diff(a: &Mat<f64>, b: &Mat<f64>) -> f64 {
@@ -174,11 +225,18 @@ fn structured_pair(b: &Beam, runs: usize) -> f64 {
         centering: phs_lmi::design::Centering::Feasibility { margin: 1e-6 },
         ..sopts.clone()
     };
+    let mut first_error = None;
     let feas: Vec<f64> = (0..sruns)
         .map(|_| {
             let s = Instant::now();
             let obs = observer_lmi(plant, dc.as_ref(), po, &fopts).expect("Corollary 1");
-            feedback_lmi(plant, dc.as_ref(), obs.l.as_ref(), pf, &fopts).expect("Corollary 2");
+            // With the feasibility point's observer gain, Table II's Corollary 2 can be
+            // infeasible: the time to that answer is still the cost of the pair.
+            if let Err(e) = feedback_lmi(plant, dc.as_ref(), obs.l.as_ref(), pf, &fopts) {
+                if first_error.is_none() {
+                    first_error = Some(e.to_string());
+                }
+            }
             s.elapsed().as_secs_f64()
         })
         .collect();
@@ -188,6 +246,9 @@ fn structured_pair(b: &Beam, runs: usize) -> f64 {
         median(feas.clone()),
         structured_total / median(feas)
     );
+    if let Some(e) = first_error {
+        println!("  (feasibility centring: Corollary 2 not designed: {e})");
+    }
     println!(
         "beam n=40 structured ({sruns} runs): Corollary 1 solver {:.3} s ({} it.), Corollary 2 \
          solver {:.3} s ({} it.), sum of solver times {:.3} s (min {:.3}, max {:.3}); with \

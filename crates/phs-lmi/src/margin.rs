@@ -393,7 +393,7 @@ fn solve_analytic_matrix_free(
         cg_iterations: st.cg_iterations,
     };
     let start = format!(
-        "method of centres on the margin ({} rounds, {} Newton steps, {} CG iterations; τ =          {:.4e} reached, dual estimate τ* ≤ {:.4e})",
+        "method of centres on the margin ({} rounds, {} Newton steps, {} CG iterations; τ = {:.4e} reached, dual estimate τ* ≤ {:.4e})",
         st.rounds, st.newton_iterations, st.cg_iterations, st.margin, st.upper
     );
     let from = format!("start: phase-1 point with margin τ = {:.3e}", st.margin);
@@ -435,7 +435,7 @@ fn phase1_infeasible(
         status: SolveStatus::Infeasible,
         max_margin: Some(st.upper),
         detail: format!(
-            "matrix-free phase 1: the largest relative margin is τ* ≤ {:.4e} (dual estimate at              an approximate centre) < {:.1e}; best margin reached τ = {:.4e} (certified at the              point) after {} rounds, {} Newton steps; {farkas}",
+            "matrix-free phase 1: the largest relative margin is τ* ≤ {:.4e} (dual estimate at an approximate centre) < {:.1e}; best margin reached τ = {:.4e} (certified at the point) after {} rounds, {} Newton steps; {farkas}",
             st.upper, opts.min_margin, st.margin, st.rounds, st.newton_iterations
         ),
     }
@@ -484,7 +484,7 @@ fn centre_from(
             problem: what.into(),
             status: SolveStatus::InsufficientProgress,
             detail: format!(
-                "analytic centring stopped ({:?}) after {} Newton steps with decrement {:.3e}                  > {ANALYTIC_ACCEPT_DECREMENT:.0e}",
+                "analytic centring stopped ({:?}) after {} Newton steps with decrement {:.3e} > {ANALYTIC_ACCEPT_DECREMENT:.0e}",
                 centre.status, centre.iterations, centre.decrement
             ),
         });

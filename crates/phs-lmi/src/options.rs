@@ -80,7 +80,7 @@ pub enum NewtonPath {
 }
 
 /// Size `n` of `X` from which [`NewtonPath::Auto`] takes the matrix-free path.
-pub const MATRIX_FREE_FROM_N: usize = 60;
+pub const MATRIX_FREE_FROM_N: usize = 100;
 
 impl NewtonPath {
     /// The path taken for an `n×n` unknown `X`.

@@ -108,6 +108,7 @@ mod tests {
                 res_primal: 1.0,
                 res_dual: 1.0,
                 elapsed: 0.0,
+                cg_iterations: 0,
             });
         }
         assert_eq!(*log.0.lock().unwrap(), vec![0, 1, 2]);

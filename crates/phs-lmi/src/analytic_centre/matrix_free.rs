@@ -18,7 +18,9 @@
 //! ## Forcing terms
 //! Eisenstat–Walker choice 2 in the preconditioned norm `ν = (rᵀP⁻¹r)^{1/2}` of the
 //! gradient: `η_k = 0.9 (ν_k/ν_{k−1})²`, safeguarded by `η_k ≥ 0.9 η_{k−1}²` when that is above
-//! `0.1`, capped at `½`, floored at `10⁻¹⁰` (rounding in the product); CG stops when the
+//! `0.1`, and by `η_k ≥ min(ν_k, 0.1)` (no more accuracy than the quadratic rate needs),
+//! capped at `0.1` (so the decrement `λ² = rᵀΔ` of a truncated solve is within about 1 % of
+//! the exact one), floored at `10⁻¹⁰` (rounding in the product); CG stops when the
 //! preconditioned residual is at most `η_k ν_k`. Every CG iterate from zero is a descent
 //! direction (`rᵀx > 0`), so a truncated solve still gives a step for the exact line search.
 
@@ -294,7 +296,7 @@ pub(crate) struct Forcing {
 }
 
 /// Largest and smallest forcing term.
-const ETA_MAX: f64 = 0.5;
+const ETA_MAX: f64 = 0.1;
 const ETA_MIN: f64 = 1e-10;
 
 impl Forcing {
@@ -307,7 +309,7 @@ impl Forcing {
 
     /// The forcing term of a step whose gradient has preconditioned norm `nu`.
     fn next(&mut self, nu: f64) -> f64 {
-        let eta = match self.prev_nu {
+        let ew = match self.prev_nu {
             None => ETA_MAX,
             Some(p) if p > 0.0 => {
                 let mut e = 0.9 * (nu / p).powi(2);
@@ -315,10 +317,13 @@ impl Forcing {
                 if safe > 0.1 {
                     e = e.max(safe);
                 }
-                e.clamp(ETA_MIN, ETA_MAX)
+                e
             }
             Some(_) => ETA_MIN,
         };
+        // Never more accurate than the quadratic rate needs (`η ≥ ν`): choice 2 alone asks
+        // for tiny `η` after one good step (CG hits its limit on the beam at n = 60).
+        let eta = ew.max(nu.min(ETA_MAX)).clamp(ETA_MIN, ETA_MAX);
         self.prev_nu = Some(nu);
         self.prev_eta = eta;
         eta

@@ -26,7 +26,7 @@ use std::time::Instant;
 use faer::Mat;
 
 use super::{barrier_model, factor_blocks, newton, pack, unpack, Barrier, CentreError};
-use super::{Factored, NewtonSettings};
+use super::{CentreStatus, Factored, NewtonSettings};
 use crate::problem::{LmiProblem, VarId, VarValue};
 use crate::progress::Progress;
 use crate::structured::dense::inner;
@@ -42,6 +42,8 @@ const MAX_ROUNDS: u32 = 80;
 const FLOOR_WEIGHT: f64 = 16.0;
 /// Fraction of `τ − t` by which the floor is raised after each round.
 const FLOOR_STEP: f64 = 0.9;
+/// Decrement to which an infeasible round is centred before its multipliers are reported.
+const POLISH_DECREMENT: f64 = 1e-6;
 /// Decrement to which each round is centred.
 const ROUND_DECREMENT: f64 = 0.25;
 
@@ -191,7 +193,10 @@ fn margin_start_from(
         let margin = y[tau_off];
         let (mut upper, mut duals) = dual_estimate(&bar, &run.fac, tau.0);
         let feasible = margin >= min_margin && margin >= 0.5 * upper;
-        if !feasible && upper < min_margin {
+        // The estimate is a bound only at a centre: an infeasibility is claimed from a
+        // centred round only, and after centring it to the Newton tolerance.
+        let centred = run.status == CentreStatus::Converged;
+        if !feasible && centred && upper < min_margin {
             // Infeasible: centre this round exactly, so that the multipliers leave no
             // residual `𝒜(Z)` beyond rounding (a Farkas certificate, not only an estimate).
             let polish = NewtonSettings {
@@ -206,9 +211,16 @@ fn margin_start_from(
             newton_iterations += run.iterations;
             cg_iterations += run.cg_iterations;
             y = run.y;
+            if !(run.fac.decrement <= POLISH_DECREMENT) {
+                return Err(CentreError::Phase1(format!(
+                    "round {round}: the margin estimate {upper:.4e} < {min_margin:.1e} could not \
+                     be confirmed (centring stopped with decrement {:.3e})",
+                    run.fac.decrement
+                )));
+            }
             (upper, duals) = dual_estimate(&bar, &run.fac, tau.0);
         }
-        if feasible || upper < min_margin {
+        if feasible || (centred && upper < min_margin) {
             let margin = y[tau_off];
             return Ok(MarginStart {
                 values: unpack(&bar.model, problem, &y),
