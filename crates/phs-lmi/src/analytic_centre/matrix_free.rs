@@ -18,10 +18,12 @@
 //! ## Forcing terms
 //! Eisenstat–Walker choice 2 in the preconditioned norm `ν = (rᵀP⁻¹r)^{1/2}` of the
 //! gradient: `η_k = 0.9 (ν_k/ν_{k−1})²`, safeguarded by `η_k ≥ 0.9 η_{k−1}²` when that is above
-//! `0.1`, and by `η_k ≥ min(ν_k, 0.1)` (no more accuracy than the quadratic rate needs),
-//! capped at `0.1` (so the decrement `λ² = rᵀΔ` of a truncated solve is within about 1 % of
-//! the exact one), floored at `10⁻¹⁰` (rounding in the product); CG stops when the
-//! preconditioned residual is at most `η_k ν_k`. Every CG iterate from zero is a descent
+//! `0.1`, capped at `½`, floored at `10⁻¹⁰` (rounding in the product); CG stops when the
+//! preconditioned residual is at most `η_k ν_k`. Measured against a variant with
+//! `η_k ≥ min(ν_k, 0.1)` and the cap `0.1`: on the beam pair at n = 40 3.6 s against 6.4 s, on
+//! the Corollary-2-like LMI at n = 40 19 + 5 Newton steps and 88 CG iterations against
+//! 31 + 4 and 395. Near the centre `ν` falls quadratically and `η_k` with it, so the decrement
+//! `λ² = rᵀΔ` of the stopping test comes from an accurate solve. Every CG iterate from zero is a descent
 //! direction (`rᵀx > 0`), so a truncated solve still gives a step for the exact line search.
 
 use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
@@ -296,7 +298,7 @@ pub(crate) struct Forcing {
 }
 
 /// Largest and smallest forcing term.
-const ETA_MAX: f64 = 0.1;
+const ETA_MAX: f64 = 0.5;
 const ETA_MIN: f64 = 1e-10;
 
 impl Forcing {
@@ -321,9 +323,7 @@ impl Forcing {
             }
             Some(_) => ETA_MIN,
         };
-        // Never more accurate than the quadratic rate needs (`η ≥ ν`): choice 2 alone asks
-        // for tiny `η` after one good step (CG hits its limit on the beam at n = 60).
-        let eta = ew.max(nu.min(ETA_MAX)).clamp(ETA_MIN, ETA_MAX);
+        let eta = ew.clamp(ETA_MIN, ETA_MAX);
         self.prev_nu = Some(nu);
         self.prev_eta = eta;
         eta
