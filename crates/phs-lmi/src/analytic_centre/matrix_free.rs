@@ -1,19 +1,19 @@
 //! The matrix-free Newton system of the analytic centre: preconditioned conjugate gradients
 //! on `H v = 𝒜(W 𝒜ᵀ(v) W)`, the preconditioner, and the inexact-Newton forcing terms.
 //!
-//! ## Preconditioner: the bound blocks, inverted exactly
+//! ## Preconditioner: the bound blocks inverted exactly, the rest by its diagonal
 //! A congruence term `A X Bᵀ + B X Aᵀ` with `A = c B` (a *bound block*: `X ⪰ Λ`, `X ⪯ Λ'`, the
-//! `Δ`, `Λ` and `Ξ` sides of Corollaries 1 and 2 after normalization) contributes to the
-//! diagonal block `H_XX` exactly `X ↦ K X K` with `K = 2|c|·√w·BᵀWB` (`w` the block's barrier
-//! weight), written in the packed coordinates. For each symmetric variable the preconditioner
-//! is the exact inverse of the sum of (at most) two such parts, `K₁ X K₁ + K₂ X K₂ = G`:
-//! with `K₂ = LLᵀ`, `L⁻¹K₁L⁻ᵀ = U D Uᵀ`, `T⁻¹ = UᵀL⁻¹`, it is
-//! `X = T⁻ᵀ [(T⁻¹ G T⁻ᵀ) ⊘ (d dᵀ + 1)] T⁻¹` — `O(k³)` to build (one Cholesky, one symmetric
-//! eigendecomposition) and `4k³` flops per application (`≈ 1/6` of a Hessian product of the
-//! four-block LMIs). The Lyapunov-type blocks (`A_L X + X A_Lᵀ`, `E X B⊥ᵀ + …`) are left to
-//! CG. A variable without bound blocks gets the identity, a scalar its exact diagonal entry
-//! `H_tt`. Measured against the identity and against the bound blocks of the *start* point
-//! (frozen): see `docs/structured-solver.md`.
+//! `Δ` and `Λ` sides of Corollaries 1 and 2 after normalization) contributes to the diagonal
+//! block `H_XX` exactly `X ↦ K X K` with `K = 2|c|·√w·BᵀWB` (`w` the block's barrier weight),
+//! written in the packed coordinates. The two largest such parts are diagonalised together:
+//! with `K₂ = LLᵀ`, `L⁻¹K₁L⁻ᵀ = U D Uᵀ`, `T⁻¹ = UᵀL⁻¹`, their sum is `Y ↦ (d dᵀ + 1) ∘ Y` in
+//! `Y = TᵀXT`. Every other own-term contribution `X ↦ PXT + TXP + QXQ + QᵀXQᵀ` (`P = AᵀWA`,
+//! `T = BᵀWB`, `Q = AᵀWB`: the Lyapunov-type blocks) is added by its diagonal in that basis, so
+//! `P⁻¹` is `X = T⁻ᵀ [(T⁻¹ G T⁻ᵀ) ⊘ δ] T⁻¹` — symmetric positive definite, `O(k³)` to build
+//! (one Cholesky, one symmetric eigendecomposition, a few `k×k` products per term) and `4k³`
+//! flops per application. A scalar gets its exact diagonal entry `H_tt`. Measured against no
+//! preconditioner in `docs/benchmarks.md` (it halves the centring's CG products on the
+//! Corollary-2-like LMI).
 //!
 //! ## Forcing terms
 //! Eisenstat–Walker choice 2 in the preconditioned norm `ν = (rᵀP⁻¹r)^{1/2}` of the
