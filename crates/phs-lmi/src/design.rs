@@ -78,6 +78,31 @@ pub struct DesignRecord {
     /// The observer's own structure (see [`crate::observer_structure`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub observer_structure: Option<crate::observer_structure::ObserverStructure>,
+    /// What the feedback certificate was computed from beyond the matrices above (see
+    /// [`FeedbackStructure`]); `None` only in records assembled by [`DesignRecord::new`]
+    /// without it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feedback_structure: Option<FeedbackStructure>,
+}
+
+/// The controller's structure as recorded beside `K, J_c, R_c, Q_c`, so that the feedback
+/// certificate can be recomputed from the record alone ([`crate::recheck`]): `X = Q_c⁻¹` (the
+/// LMI variable), `A_c = (J_c − R_c)Q_c`, the parameters `Γ₁, Γ₂, Δ₁, Δ₂` of eq. (14) as the
+/// evaluated matrices the certificate checked (in `relax` mode `Δ₁` is the relaxed one), and
+/// the diagonal balancing `d` (`x = diag(d) z`) of the residuals in balanced coordinates.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FeedbackStructure {
+    /// `X = Q_c⁻¹`.
+    #[serde(rename = "X", with = "phs_core::serde_mat")]
+    pub x: Mat<f64>,
+    /// `A_c = (J_c − R_c)Q_c`, the controller's state matrix.
+    #[serde(rename = "A_c", with = "phs_core::serde_mat")]
+    pub a_c: Mat<f64>,
+    /// `Γ₁, Γ₂, Δ₁, Δ₂` as checked by the certificate.
+    #[serde(flatten)]
+    pub params: crate::feedback::Corollary2Params,
+    /// The balancing `d` of the certificate's scaled residuals.
+    pub balancing: Vec<f64>,
 }
 
 fn severity(s: SolveStatus) -> u8 {
@@ -130,6 +155,27 @@ impl DesignRecord {
                 stages,
             },
             observer_structure: crate::observer_structure::ObserverStructure::of(observer),
+            feedback_structure: None,
         }
+    }
+
+    /// [`DesignRecord::new`] with the [`FeedbackStructure`] of `feedback`: the parameters
+    /// `params` its certificate checked and the balancing `balancing` it used.
+    pub fn certified(
+        plant: &phs_core::LinearPhs,
+        dc: MatRef<'_, f64>,
+        observer: &crate::observer::ObserverGain,
+        feedback: &crate::feedback::FeedbackDesign,
+        params: &crate::feedback::Corollary2Params,
+        balancing: Vec<f64>,
+    ) -> Self {
+        let mut rec = Self::new(plant, dc, observer, feedback);
+        rec.feedback_structure = Some(FeedbackStructure {
+            x: feedback.x.clone(),
+            a_c: feedback.controller.a(),
+            params: params.clone(),
+            balancing,
+        });
+        rec
     }
 }

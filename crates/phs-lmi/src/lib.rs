@@ -51,23 +51,26 @@
 //!   mapping of a backend's status to errors.
 //! * [`design`] — the serializable [`design::DesignRecord`] of an OBSF design (and the options,
 //!   re-exported).
+//! * [`recheck`] — a design record's certificate recomputed from the record's own matrices and
+//!   compared with the stored one (how a design file is read back).
 //!
 //! ## Layering
 //! Module imports point one way, from the top of this list to the bottom (a module names only
 //! modules below it):
 //!
-//! 1. [`design`] — the design record;
-//! 2. [`feedback`], [`observer_structure`] — over [`observer`];
-//! 3. [`observer`] — the observer designs;
-//! 4. [`margin`] — the margin formulation and the solve of one SDP stage;
-//! 5. [`options`] — design options and the choice of backend;
-//! 6. [`certificate`] — the certificates;
-//! 7. [`normalize`], [`scaling`] — over [`error`];
-//! 8. [`error`] — [`LmiError`], naming [`problem`]'s statuses and [`placement`]'s errors;
-//! 9. the numerical kernels, each on phs-core and the leaves only: [`placement`] and
-//!    [`riccati`] over [`lyapunov`] (LAPACK wrappers); the SDP backends [`analytic_centre`]
-//!    over [`structured`], and [`clarabel_backend`];
-//! 10. the leaves [`problem`], [`progress`], [`threads`].
+//! 1. [`recheck`] — a record re-checked, over [`design`];
+//! 2. [`design`] — the design record;
+//! 3. [`feedback`], [`observer_structure`] — over [`observer`];
+//! 4. [`observer`] — the observer designs;
+//! 5. [`margin`] — the margin formulation and the solve of one SDP stage;
+//! 6. [`options`] — design options and the choice of backend;
+//! 7. [`certificate`] — the certificates;
+//! 8. [`normalize`], [`scaling`] — over [`error`];
+//! 9. [`error`] — [`LmiError`], naming [`problem`]'s statuses and [`placement`]'s errors;
+//! 10. the numerical kernels, each on phs-core and the leaves only: [`placement`] and
+//!     [`riccati`] over [`lyapunov`] (LAPACK wrappers); the SDP backends [`analytic_centre`]
+//!     over [`structured`], and [`clarabel_backend`];
+//! 11. the leaves [`problem`], [`progress`], [`threads`].
 // `!(x > tol)` is used on purpose throughout: it is true for NaN, so a NaN never passes a check.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
@@ -86,6 +89,7 @@ pub mod options;
 pub mod placement;
 pub mod problem;
 pub mod progress;
+pub mod recheck;
 pub mod riccati;
 pub mod scaling;
 pub mod structured;

@@ -7,7 +7,7 @@
 //!   Corollary 1 can be re-checked: `Λ₁ ≺ Q_d ≺ Λ₂`, `Ξ₁ ⪯ M ⪯ Ξ₂` with
 //!   `M = −(E X_d B⊥ᵀ + B⊥ X_d Eᵀ)`, `E = B⊥A_Dᵀ`, `A_D = A − BD_cC`, and `R_d ≻ 0`, as well as
 //!   the matching `A_Dᵀ − CᵀLᵀ = (J_d − R_d)Q_d` and `A_D − LC = Q_d(−J_d − R_d)` Hurwitz.
-//! * **LQE**: the Riccati solution `P` (`L = PCᵀR̄⁻¹`).
+//! * **LQE**: the Riccati solution `P` (`L = PCᵀR̄⁻¹`) and the weights `Q̄, R̄, N̄`.
 //! * **Pole placement**: the requested poles, the eigenvalues of `A_D − LC` matched to them and
 //!   the eigenvector conditioning of the assignment.
 //!
@@ -31,6 +31,10 @@ pub enum ObserverStructure {
         /// The stabilizing Riccati solution `P`.
         #[serde(rename = "P", with = "phs_core::serde_mat")]
         p: Mat<f64>,
+        /// The weights `Q̄, R̄, N̄` the Riccati equation was solved with (`None` when the
+        /// record was assembled without them).
+        #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
+        weights: Option<crate::observer::LqeParams>,
     },
     /// Pole placement.
     #[serde(rename = "pole placement")]
@@ -104,7 +108,10 @@ impl ObserverStructure {
             )));
         }
         if let Some(p) = &gain.p {
-            return Some(ObserverStructure::Lqe { p: p.clone() });
+            return Some(ObserverStructure::Lqe {
+                p: p.clone(),
+                weights: None,
+            });
         }
         gain.certificate
             .placement

@@ -11,6 +11,7 @@ use phs_core::PhController;
 use phs_lmi::design::{Centering, DesignOptions, DesignRecord, Solver};
 use phs_lmi::feedback::{AlphaChoice, Corollary2Params, FeedbackDesign};
 use phs_lmi::observer::{BPerp, Corollary1Params, LqeParams, ObserverGain};
+use phs_lmi::observer_structure::ObserverStructure;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -53,6 +54,35 @@ pub struct DesignParams {
     pub relax: Option<RelaxInfo>,
     /// The design's `note`.
     pub note: String,
+    /// The operating point the design model was linearized at (nonlinear models only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub operating_point: Option<OperatingPoint>,
+}
+
+/// The equilibrium `(x*, u*, y*)` of a nonlinear model, recorded in design files so that the
+/// linearization a design was made for can be re-checked.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OperatingPoint {
+    /// State names, in the order of `x_star`.
+    pub states: Vec<String>,
+    /// `x*`.
+    pub x_star: Vec<f64>,
+    /// `u*`.
+    pub u_star: Vec<f64>,
+    /// `y* = g(x*)ᵀ∇H(x*)`.
+    pub y_star: Vec<f64>,
+}
+
+impl OperatingPoint {
+    /// The operating point of a nonlinear plant.
+    pub fn of(p: &crate::nonlinear_plant::NonlinearPlant) -> Self {
+        OperatingPoint {
+            states: p.states.clone(),
+            x_star: p.x.clone(),
+            u_star: p.u.clone(),
+            y_star: p.y.clone(),
+        }
+    }
 }
 
 /// A certified OBSF design.
@@ -73,6 +103,8 @@ pub struct DesignOutcome {
 pub struct ObserverOutcome {
     /// The gain and its certificate.
     pub gain: ObserverGain,
+    /// The weights of an LQE observer (recorded in design files beside `P`).
+    pub lqe_weights: Option<LqeParams>,
     /// Wall time \[s\].
     pub seconds: f64,
 }
@@ -155,6 +187,7 @@ impl Setup {
         let path = format!("observer.{name}");
         let opts = self.options(base, o.solver, o.centering, &path)?;
         let t0 = Instant::now();
+        let mut lqe_weights = None;
         let gain = match o.method {
             ObserverMethod::Lmi => {
                 let params = self.corollary1_params(o, &path)?;
@@ -163,13 +196,21 @@ impl Setup {
             }
             ObserverMethod::Lqe => {
                 let params = self.lqe_params(o, &path)?;
-                phs_lmi::observer::observer_lqe(&self.design.phs, self.dc.as_ref(), &params, &opts)
-                    .map_err(|e| err(&self.loaded, &path, e.to_string()))?
+                let gain = phs_lmi::observer::observer_lqe(
+                    &self.design.phs,
+                    self.dc.as_ref(),
+                    &params,
+                    &opts,
+                )
+                .map_err(|e| err(&self.loaded, &path, e.to_string()))?;
+                lqe_weights = Some(params);
+                gain
             }
             ObserverMethod::Place => self.design_observer_place(o, &path, &opts)?,
         };
         Ok(ObserverOutcome {
             gain,
+            lqe_weights,
             seconds: t0.elapsed().as_secs_f64(),
         })
     }
@@ -348,7 +389,8 @@ impl Setup {
         let opts = self.options(base, f.solver, f.centering, &fpath)?;
         let params = self.corollary2_params(f, &fpath)?;
         let t0 = Instant::now();
-        let (design, relax) = self.solve_feedback(f, &fpath, observer, &params, &opts)?;
+        let (design, relax, certified) =
+            self.solve_feedback(f, &fpath, observer, &params, &opts)?;
         let seconds = t0.elapsed().as_secs_f64();
         let params = DesignParams {
             observer: d.observer.clone(),
@@ -357,14 +399,45 @@ impl Setup {
             feedback_params: f.clone(),
             relax,
             note: d.note.clone(),
+            operating_point: self.nonlinear.as_ref().map(OperatingPoint::of),
         };
-        let record = DesignRecord::new(&self.design.phs, self.dc.as_ref(), &observer.gain, &design);
+        let record = self.record(observer, &design, &certified, &opts)?;
         Ok(DesignOutcome {
             record,
             params,
             controller: design.controller,
             seconds,
         })
+    }
+
+    /// The record of a certified design, with what its certificate was computed from:
+    /// `certified` (the parameters its certificate checked), the balancing of `opts`, and the
+    /// weights of an LQE observer.
+    fn record(
+        &self,
+        observer: &ObserverOutcome,
+        design: &FeedbackDesign,
+        certified: &Corollary2Params,
+        opts: &DesignOptions,
+    ) -> Result<DesignRecord, PipelineError> {
+        let phs = &self.design.phs;
+        let a_d = phs_lmi::observer::damped_matrix(phs, self.dc.as_ref())
+            .map_err(|e| invalid(e.to_string()))?;
+        let balancing =
+            phs_lmi::scaling::resolve(&opts.scaling, a_d.as_ref(), phs.b(), phs.c().as_ref())
+                .map_err(|e| invalid(e.to_string()))?;
+        let mut record = DesignRecord::certified(
+            phs,
+            self.dc.as_ref(),
+            &observer.gain,
+            design,
+            certified,
+            balancing,
+        );
+        if let Some(ObserverStructure::Lqe { weights, .. }) = &mut record.observer_structure {
+            weights.clone_from(&observer.lqe_weights);
+        }
+        Ok(record)
     }
 
     /// The parameters of Corollary 2 at `fpath`, evaluated and checked.
@@ -386,7 +459,8 @@ impl Setup {
     }
 
     /// The feedback design of `f`'s method on the observer's gain: Corollary 2 (with the
-    /// relax mode's details when `relax = true`) or the constructive design.
+    /// relax mode's details when `relax = true`) or the constructive design; with the
+    /// parameters its certificate checked (`params`, or with the relaxed `Δ₁`).
     fn solve_feedback(
         &self,
         f: &FeedbackConfig,
@@ -394,7 +468,7 @@ impl Setup {
         observer: &ObserverOutcome,
         params: &Corollary2Params,
         opts: &DesignOptions,
-    ) -> Result<(FeedbackDesign, Option<RelaxInfo>), PipelineError> {
+    ) -> Result<(FeedbackDesign, Option<RelaxInfo>, Corollary2Params), PipelineError> {
         let (phs, dc) = (&self.design.phs, self.dc.as_ref());
         let l = observer.gain.l.as_ref();
         let at = |e: phs_lmi::LmiError| err(&self.loaded, fpath, e.to_string());
@@ -402,6 +476,7 @@ impl Setup {
             (FeedbackMethod::Lmi, false) => Ok((
                 phs_lmi::feedback::feedback_lmi(phs, dc, l, params, opts).map_err(at)?,
                 None,
+                params.clone(),
             )),
             (FeedbackMethod::Lmi, true) => {
                 let r = phs_lmi::feedback::feedback_relax(phs, dc, l, params, RELAX_BACKOFF, opts)
@@ -411,7 +486,11 @@ impl Setup {
                     t_used: r.t_used,
                     original_feasible: r.original_feasible,
                 };
-                Ok((r.design, Some(info)))
+                let certified = Corollary2Params {
+                    delta1: r.delta1_used,
+                    ..params.clone()
+                };
+                Ok((r.design, Some(info), certified))
             }
             (FeedbackMethod::Constructive, true) => Err(err(
                 &self.loaded,
@@ -429,6 +508,7 @@ impl Setup {
                 )
                 .map_err(at)?,
                 None,
+                params.clone(),
             )),
         }
     }

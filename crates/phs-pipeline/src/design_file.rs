@@ -15,6 +15,7 @@ use std::collections::BTreeMap;
 use faer::{Mat, MatRef};
 use phs_lmi::design::DesignRecord;
 
+use crate::design::OperatingPoint;
 use crate::error::PipelineError;
 use crate::pipeline::{DesignEntry, DesignSet, DesignsFile, Setup};
 
@@ -74,6 +75,26 @@ pub enum DesignFileError {
         /// `max |X_rec − X| / max |X|`.
         diff: f64,
     },
+    /// The operating point of the record is not the config's.
+    #[error("{file}: designs.{design}.params.operating_point: {reason}; run `design` again")]
+    OperatingPoint {
+        /// The file.
+        file: String,
+        /// The record.
+        design: String,
+        /// Why.
+        reason: String,
+    },
+    /// The certificate recomputed from the record fails, or the stored one is stale.
+    #[error("{file}: designs.{design}: {source}")]
+    Certificate {
+        /// The file.
+        file: String,
+        /// The record.
+        design: String,
+        /// What failed.
+        source: phs_lmi::recheck::RecheckError,
+    },
 }
 
 /// Parses a design file and checks every record against `setup`'s model.
@@ -107,6 +128,14 @@ fn read_checked(setup: &Setup, text: &str, file: &str) -> Result<DesignsFile, De
         let entry: DesignEntry = serde_json::from_value(rec.clone())
             .map_err(|e| malformed(format!("designs.{name}: {e}")))?;
         check_record(setup, &entry.record, name, file)?;
+        check_operating_point(setup, entry.params.operating_point.as_ref(), name, file)?;
+        phs_lmi::recheck::recheck(&entry.record).map_err(|source| {
+            DesignFileError::Certificate {
+                file: file.to_string(),
+                design: name.clone(),
+                source,
+            }
+        })?;
         out.designs.insert(name.clone(), entry);
     }
     Ok(out)
@@ -164,6 +193,63 @@ fn check_record(
                 field,
                 diff,
             });
+        }
+    }
+    Ok(())
+}
+
+/// The recorded operating point against the config's nonlinear model (none for a linear one).
+fn check_operating_point(
+    setup: &Setup,
+    op: Option<&OperatingPoint>,
+    design: &str,
+    file: &str,
+) -> Result<(), DesignFileError> {
+    let fail = |reason: String| DesignFileError::OperatingPoint {
+        file: file.to_string(),
+        design: design.to_string(),
+        reason,
+    };
+    let (plant, op) = match (&setup.nonlinear, op) {
+        (None, None) => return Ok(()),
+        (None, Some(_)) => {
+            return Err(fail(
+                "recorded, but the config's model is linear (the design was made for a \
+                 nonlinear model)"
+                    .into(),
+            ))
+        }
+        (Some(_), None) => {
+            return Err(fail(
+                "missing: the config's model is nonlinear and the design does not record the \
+                 equilibrium it was linearized at"
+                    .into(),
+            ))
+        }
+        (Some(p), Some(op)) => (p, op),
+    };
+    if op.states != plant.states {
+        return Err(fail(format!(
+            "states {:?}, the config's model has {:?}",
+            op.states, plant.states
+        )));
+    }
+    for (field, got, want) in [
+        ("x_star", &op.x_star, &plant.x),
+        ("u_star", &op.u_star, &plant.u),
+        ("y_star", &op.y_star, &plant.y),
+    ] {
+        let as_col = |v: &[f64]| Mat::from_fn(v.len(), 1, |i, _| v[i]);
+        let diff = if got.len() == want.len() {
+            relative_max_diff(as_col(got).as_ref(), as_col(want).as_ref())
+        } else {
+            f64::NAN
+        };
+        if diff.is_nan() || diff > MODEL_RTOL {
+            return Err(fail(format!(
+                "{field} = {got:?} differs from the config's {want:?} (relative {diff:.3e}, \
+                 tolerance {MODEL_RTOL:e})"
+            )));
         }
     }
     Ok(())

@@ -7,6 +7,7 @@ use phs_core::dense::matmul;
 use phs_core::PhController;
 use phs_lmi::design::DesignRecord;
 use phs_lmi::observer::ObserverGain;
+use phs_lmi::observer_structure::ObserverStructure;
 use serde::{Deserialize, Serialize};
 
 use crate::design::{DesignOutcome, DesignParams, DesignSet, ObserverOutcome};
@@ -161,6 +162,10 @@ impl DesignSet {
                 .entry(d.params.observer.clone())
                 .or_insert_with(|| {
                     let observer = &d.record.certificate.observer;
+                    let lqe_weights = match &d.record.observer_structure {
+                        Some(ObserverStructure::Lqe { weights, .. }) => weights.clone(),
+                        _ => None,
+                    };
                     let gain = ObserverGain {
                         l: d.record.l.clone(),
                         method: observer.method.clone(),
@@ -169,7 +174,11 @@ impl DesignSet {
                         certificate: observer.clone(),
                         solver: None,
                     };
-                    Ok(ObserverOutcome { gain, seconds: 0.0 })
+                    Ok(ObserverOutcome {
+                        gain,
+                        lqe_weights,
+                        seconds: 0.0,
+                    })
                 });
             set.designs.insert(name, Ok(d));
         }
@@ -177,8 +186,13 @@ impl DesignSet {
     }
 }
 
-/// Rebuilds a design set from the text of a design file (see [`DesignsFile::into_set`]).
+/// Rebuilds a design set from the text of a design file (see [`DesignsFile::into_set`]), each
+/// record's certificate recomputed from its matrices first ([`phs_lmi::recheck::recheck`]).
 pub fn designs_from_json(text: &str, file: &str) -> Result<DesignSet, PipelineError> {
     let f: DesignsFile = serde_json::from_str(text).map_err(|e| PipelineError::file(file, e))?;
+    for (name, entry) in &f.designs {
+        phs_lmi::recheck::recheck(&entry.record)
+            .map_err(|e| PipelineError::file(file, format!("designs.{name}: {e}")))?;
+    }
     f.into_set(file)
 }
