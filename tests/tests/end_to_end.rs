@@ -359,3 +359,44 @@ fn structured_and_clarabel_agree_on_the_max_margin_design() {
         _ => panic!("one loop settles, the other does not: {t0:?} vs {t1:?}"),
     }
 }
+
+/// The design files of the nonlinear configs (the MEMS, badly scaled; `relax` designs; an
+/// expression model) read back: every certificate recomputed from the file passes and matches
+/// the stored one, and the record carries the operating point, which must be the config's.
+#[test]
+fn nonlinear_design_files_recheck_and_carry_their_operating_point() {
+    for name in ["mems", "pendulum"] {
+        let setup = Setup::new(default_config(name)).unwrap();
+        let set = setup.design_all(&DesignOptions::default());
+        let v = serde_json::to_value(phs_pipeline::pipeline::DesignsFile::of(&set)).unwrap();
+        let text = v.to_string();
+        let back = phs_pipeline::design_file::read_designs(&setup, &text, "d.json")
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let (first, rec) = v["designs"].as_object().unwrap().iter().next().unwrap();
+        assert_eq!(
+            back.designs.len(),
+            v["designs"].as_object().unwrap().len(),
+            "{name}"
+        );
+        let op = &rec["params"]["operating_point"];
+        let nl = setup.nonlinear.as_ref().unwrap();
+        assert_eq!(op["x_star"], serde_json::json!(nl.x), "{name}");
+        assert_eq!(op["u_star"], serde_json::json!(nl.u), "{name}");
+        assert!(rec["feedback_structure"]["X"].is_array(), "{name}");
+        assert!(rec["feedback_structure"]["A_c"].is_array(), "{name}");
+        assert!(rec["feedback_structure"]["Delta1"].is_array(), "{name}");
+        // Another equilibrium: refused, naming the field.
+        let mut bad = v.clone();
+        let x0 = &mut bad["designs"][first]["params"]["operating_point"]["x_star"][0];
+        *x0 = serde_json::json!(x0.as_f64().unwrap() * 1.001 + 1e-3);
+        let e = phs_pipeline::design_file::read_designs(&setup, &bad.to_string(), "d.json")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(&format!(
+                "designs.{first}.params.operating_point: x_star = "
+            )),
+            "{name}: {e}"
+        );
+    }
+}
