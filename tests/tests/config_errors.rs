@@ -180,3 +180,72 @@ fn feedback_centering_is_validated_and_used() {
         .to_string();
     assert!(e.contains("max_margin") && e.contains("feasibility"), "{e}");
 }
+
+/// Matrix parameters accept arithmetic strings, as model parameters do (`Delta1 = "1/0.6"`,
+/// also for `scale`, `identity`, `CtC`); a malformed one is a located error naming the reason.
+#[test]
+fn matrix_parameters_accept_arithmetic_strings() {
+    let base = small();
+    let text = base
+        .source
+        .replace("Delta1 = 0.01", "Delta1 = \"1/100\"")
+        .replace("Qbar = { identity = 1,", "Qbar = { identity = \"2/2\",");
+    let l = parse_config(&text, Path::new("tests/data/small.toml")).unwrap();
+    assert_eq!(l.config, base.config);
+    let text = base.source.replace("Delta1 = 0.01", "Delta1 = \"1/\"");
+    let e = parse_config(&text, Path::new("tests/data/small.toml"))
+        .unwrap_err()
+        .to_string();
+    let line = line_of(&text, "Delta1 = \"1/\"");
+    assert!(
+        e.starts_with(&format!("tests/data/small.toml:{line}:")) && e.contains("Delta1"),
+        "{e}"
+    );
+    let text = base.source.replace("Delta1 = 0.01", "Delta1 = \"k/2\"");
+    let e = parse_config(&text, Path::new("tests/data/small.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("`k`"), "{e}");
+}
+
+/// A misspelled `settle_signal` is a config error when the config is made ready (before any
+/// design or simulation), naming the closest recorded signal and the recorded ones.
+#[test]
+fn a_misspelled_settle_signal_is_a_config_error() {
+    let base = small();
+    let text = base
+        .source
+        .replace("settle_signal = \"C_q1\"", "settle_signal = \"C_ql\"");
+    let l = parse_config(&text, Path::new("tests/data/small.toml")).unwrap();
+    let e = Setup::new(l).unwrap_err();
+    let line = line_of(&text, "settle_signal");
+    let msg = e.to_string();
+    assert!(
+        matches!(e, phs_pipeline::PipelineError::Config(_))
+            && msg.starts_with(&format!("tests/data/small.toml:{line}:"))
+            && msg.contains("did you mean `C_q1`?")
+            && msg.contains("`C_p2_hat`")
+            && !msg.contains("settle_target"),
+        "{msg}"
+    );
+    // A nonlinear model: the states, their estimates, u, y, H.
+    let base = default_config("pendulum");
+    let sig = base
+        .config
+        .simulation
+        .as_ref()
+        .unwrap()
+        .settle_signal
+        .clone();
+    let text = base.source.replace(
+        &format!("settle_signal = \"{sig}\""),
+        &format!("settle_signal = \"{sig}x\""),
+    );
+    let mut l = parse_config(&text, Path::new("configs/pendulum.toml")).unwrap();
+    l.base_dir = base.base_dir.clone();
+    let msg = Setup::new(l).unwrap_err().to_string();
+    assert!(
+        msg.contains(&format!("did you mean `{sig}`?")) && msg.contains("`H`"),
+        "{msg}"
+    );
+}

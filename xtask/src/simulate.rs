@@ -71,6 +71,10 @@ pub(crate) fn cmd_simulate(
         Some(p) => set_from_file(&setup, p)?,
         None => design_for(&setup, &names, &design_options(None))?,
     };
+    let names = match design {
+        Some(p) if only.is_empty() => servable(&setup, &set, names, p)?,
+        _ => names,
+    };
     let plant = setup.plant(None)?;
     let mut code = ExitCode::SUCCESS;
     for name in &names {
@@ -86,4 +90,50 @@ pub(crate) fn cmd_simulate(
         }
     }
     Ok(code)
+}
+
+/// The scenarios of `names` that the design file `file` can serve (an `obsf` scenario needs its
+/// design in the file, a `feedthrough` one its observer); each other one is noted on stderr.
+/// An error when none can be served.
+fn servable(
+    setup: &Setup,
+    set: &DesignSet,
+    names: Vec<String>,
+    file: &Path,
+) -> Result<Vec<String>, CliError> {
+    let sim = setup.simulation()?;
+    let held: Vec<String> = set.designs.keys().map(|k| format!("`{k}`")).collect();
+    let mut keep = Vec::new();
+    for name in names {
+        let Some(sc) = sim.scenarios.get(&name) else {
+            keep.push(name);
+            continue;
+        };
+        let missing = match (&sc.design, &sc.observer) {
+            (Some(d), _) if !set.designs.contains_key(d) => Some(format!("design `{d}`")),
+            (None, Some(o)) if !set.observers.contains_key(o) => Some(format!("observer `{o}`")),
+            _ => None,
+        };
+        match missing {
+            Some(what) => eprintln!(
+                "{name}: skipped: its {what} is not in {} (the file holds the designs {}); pass \
+                 `--scenario NAME` to choose scenarios",
+                file.display(),
+                held.join(", ")
+            ),
+            None => keep.push(name),
+        }
+    }
+    if keep.is_empty() {
+        return Err(PipelineError::file(
+            file,
+            format!(
+                "serves none of the config's scenarios (the file holds the designs {}); run \
+                 `design` with this config, or pass `--scenario NAME`",
+                held.join(", ")
+            ),
+        )
+        .into());
+    }
+    Ok(keep)
 }

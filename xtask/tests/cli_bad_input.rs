@@ -201,3 +201,66 @@ fn a_design_for_another_model_is_rejected_by_simulate() {
     );
     assert!(!out.exists());
 }
+
+/// `simulate --design F.json` without `--scenario` runs the scenarios the file can serve and
+/// notes the others (exit 0); a file that serves none is an error with a hint.
+#[test]
+fn simulate_with_a_partial_design_file_runs_what_it_can_serve() {
+    let dir = tmp("partial");
+    let cfg = small();
+    let path = dir.join("cfg.toml");
+    std::fs::write(&path, &cfg).unwrap();
+    let d = dir.join("d.json");
+    let o = xtask(&[
+        "design",
+        "--config",
+        path.to_str().unwrap(),
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&d).unwrap()).expect("design file is JSON");
+    v["designs"].as_object_mut().unwrap().remove("lqe_cons");
+    let partial = dir.join("partial.json");
+    std::fs::write(&partial, v.to_string()).unwrap();
+    let out = dir.join("out");
+    let o = xtask(&[
+        "simulate",
+        "--config",
+        path.to_str().unwrap(),
+        "--design",
+        partial.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(out.join("obsf_lmi.metrics.json").exists(), "{err}");
+    assert!(!out.join("obsf_cons.metrics.json").exists(), "{err}");
+    assert!(
+        err.contains("obsf_cons: skipped: its design `lqe_cons` is not in")
+            && err.contains("ft: skipped: its observer `lqe` is not in")
+            && err.contains("--scenario"),
+        "{err}"
+    );
+    // A file that serves none of the scenarios.
+    v["designs"].as_object_mut().unwrap().clear();
+    std::fs::write(&partial, v.to_string()).unwrap();
+    let out = dir.join("out2");
+    let o = xtask(&[
+        "simulate",
+        "--config",
+        path.to_str().unwrap(),
+        "--design",
+        partial.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("serves none of the config's scenarios"),
+        "{err}"
+    );
+}

@@ -3,8 +3,12 @@
 //! binary into `--out`, the baseline is found next to the exported configs, and nothing but
 //! what was asked for is written.
 //!
-//! The install reuses this test's target directory and the dev profile (`--debug`), so it only
-//! links the binary the test harness has already compiled.
+//! The install reuses this test's target directory and the dev profile (`--debug`), but
+//! `cargo install` resolves the features of `phs-obsf`'s dependencies alone (no dev-dependencies,
+//! no other workspace member), so it rebuilds most of the workspace's dependency graph: minutes
+//! on two cores. The test is therefore `#[ignore]`d in a plain `cargo test` (reported as
+//! ignored, never as passed) and `.ci/run` runs it explicitly with
+//! `cargo test -p xtask --test install -- --ignored`.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -25,6 +29,7 @@ fn listing(dir: &Path) -> Vec<String> {
 }
 
 #[test]
+#[ignore = "runs `cargo install` (a rebuild of the dependency graph); .ci/run runs it with --ignored"]
 fn installed_binary_works_in_an_empty_directory() {
     let tmp = std::env::temp_dir().join(format!("phs-obsf-install-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);

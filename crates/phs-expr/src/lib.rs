@@ -62,4 +62,4 @@ mod program;
 
 pub use error::{DomainKind, ExprError};
 pub use graph::Func;
-pub use model::{ExprPhs, ModelSpec, Value};
+pub use model::{constant_value, ExprPhs, ModelSpec, Value};

@@ -437,10 +437,12 @@ pub fn feedback_constructive(
             max_margin: None,
             detail: format!(
                 "no α satisfies 2Γ₁ ⪯ αI ⪯ 2Γ₂ and Δ₂⁻¹ ⪯ X₁ + αP ⪯ Δ₁⁻¹: the Γ bounds give \
-                 [{:.4e}, {:.4e}], the Δ box gives [{lo_delta:.4e}, {hi_delta:.4e}]; the SDP \
-                 (feedback_lmi) or `relax` may still succeed",
+                 [{:.4e}, {:.4e}], the Δ box gives [{lo_delta:.4e}, {hi_delta:.4e}]; {}; \
+                 method = \"lmi\" (the SDP, whose R_c is not restricted to α/2·I, and its \
+                 `relax`) may also succeed",
                 2.0 * g1max,
-                2.0 * g2min
+                2.0 * g2min,
+                constructive_hint(&x1, &pm, &d1i, lo, 2.0 * g2min)?
             ),
         });
     }
@@ -490,6 +492,38 @@ pub fn feedback_constructive(
         report,
         opts,
     )
+}
+
+/// What would make the constructive design feasible, from its interval: the largest `t` such
+/// that `Δ₁ → tΔ₁` admits `α = lo` (`X₁ + lo·P ⪯ Δ₁⁻¹/t`, i.e.
+/// `t = 1/λ_max(V⁻¹(X₁ + lo·P)V⁻ᵀ)` with `Δ₁⁻¹ = VVᵀ`), or that no `Δ₁` can when `lo` exceeds
+/// the upper end `hi_gamma = 2λ_min(Γ₂)`.
+fn constructive_hint(
+    x1: &Mat<f64>,
+    p: &Mat<f64>,
+    d1i: &Mat<f64>,
+    lo: f64,
+    hi_gamma: f64,
+) -> LmiResult<String> {
+    if !(lo <= hi_gamma) {
+        return Ok(format!(
+            "no Δ₁ helps: the lower end {lo:.4e} (from Γ₁ and Δ₂) exceeds 2λ_min(Γ₂) = \
+             {hi_gamma:.4e}; raise Γ₂ or lower Γ₁, Δ₂⁻¹"
+        ));
+    }
+    let vinv = inv_chol_factor("Delta1^{-1}", d1i.as_ref())?;
+    let m = x1 + p * faer::Scale(lo);
+    let g = phs_core::dense::matmul3(vinv.as_ref(), m.as_ref(), vinv.transpose());
+    let (_, mu) = sym_eig_range("V⁻¹(X₁ + α_lo P)V⁻ᵀ", g.as_ref()).ctx("constructive")?;
+    if !(mu > 0.0) {
+        return Ok("no scaling of Δ₁ helps (X₁ + α_lo·P is not positive definite)".into());
+    }
+    let t = 1.0 / mu;
+    Ok(format!(
+        "Δ₁ → t·Δ₁ admits α = {lo:.4e} for every t ≤ {t:.4e} (e.g. Delta1 = {:.4e} × the \
+         configured Delta1, with a 10 % margin)",
+        0.9 * t
+    ))
 }
 
 /// Relative resolution of the `relax` bisection: it stops when the bracket

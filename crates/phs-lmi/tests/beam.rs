@@ -81,6 +81,56 @@ fn beam_table_i_and_table_ii_lmi_designs_are_certified() {
     );
 }
 
+/// An infeasible constructive design names the Δ₁ that would be feasible (from the α interval
+/// it computed) and does not suggest `relax` as if it applied to it; the design at the proposed
+/// Δ₁ is certified.
+#[test]
+fn constructive_infeasibility_names_a_feasible_delta1() {
+    let plant = beam(10);
+    let (n, m) = (plant.n(), plant.m());
+    let dc = scaled_eye(2, 0.1);
+    let opts = DesignOptions::default();
+    let po = Corollary1Params::scaled_identity(n, m, 0.1, 5000.0, 1.0, 1000.0, 10.0);
+    let obs = observer_lmi(&plant, dc.as_ref(), &po, &opts).unwrap();
+    // A narrow Δ box: Δ₁ = 0.5 I, Δ₂ = I.
+    let pf = Corollary2Params::scaled_identity(n, 0.001, 1000.0, 0.5, 1.0);
+    let e = feedback_constructive(
+        &plant,
+        dc.as_ref(),
+        obs.l.as_ref(),
+        &pf,
+        AlphaChoice::default(),
+        &opts,
+    )
+    .unwrap_err();
+    assert!(matches!(e, LmiError::Infeasible { .. }), "{e}");
+    let msg = e.to_string();
+    // It names the Δ₁ that would be feasible, and that Δ₁ is: the design at the proposed
+    // multiple of Δ₁ is certified.
+    assert!(msg.contains("method = \"lmi\""), "{msg}");
+    let t: f64 = msg
+        .split("e.g. Delta1 = ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no proposed Delta1 in: {msg}"));
+    assert!(t > 0.0 && t < 1.0, "{msg}");
+    let relaxed = Corollary2Params {
+        delta1: &pf.delta1 * faer::Scale(t),
+        ..pf.clone()
+    };
+    let fb = feedback_constructive(
+        &plant,
+        dc.as_ref(),
+        obs.l.as_ref(),
+        &relaxed,
+        AlphaChoice::default(),
+        &opts,
+    )
+    .unwrap_or_else(|e| panic!("at the proposed Δ₁ = {t}·Δ₁: {e}"));
+    assert!(fb.certificate.pass);
+}
+
 #[test]
 fn beam_lqe_observer_and_constructive_feedback() {
     let plant = beam(10);

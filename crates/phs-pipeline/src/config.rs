@@ -405,7 +405,8 @@ pub enum InitialState {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum ObserverInit {
-    /// x̂(0) = 0 (for models designed on a linearization: δx̂(0) = 0, i.e. at the equilibrium).
+    /// x̂(0) = 0 in the model's own (absolute) coordinates — the default; for a model designed
+    /// on a linearization this is δx̂(0) = −x*, an estimate far from the equilibrium.
     #[default]
     Zero,
     /// x̂(0) = x* (models designed on a linearization; δx̂(0) = 0). Same as `zero` for linear models.

@@ -7,7 +7,11 @@
 //! Qbar   = { outputs = { C_w = 1000, C_phi = 1000, C_1 = 100, C_2 = 100 } }
 //! Lambda1 = { scale = 1e-2, diag = [1, 200, 1] }   # 1e−2·diag(1, 200, 1)  (Table IV)
 //! Xi1    = { matrix = [[1, 0], [0, 2]] }           # explicit (or { matrix = { file = "X.npy" } })
+//! Delta1 = "1/0.6"                                 # an arithmetic string: (1/0.6)·I
 //! ```
+//!
+//! A number — the scalar form and `scale`, `identity`, `CtC` — may be written as an arithmetic
+//! string with the operators and functions of model parameters (no names).
 //!
 //! The value is `scale · (identity·I + diag(d) + CtC·CᵀC + Σᵢ wᵢ·CᵢᵀCᵢ + M)`; `scale` defaults
 //! to 1 and every term is optional (an empty table is the zero matrix).
@@ -39,16 +43,29 @@ pub enum MatExpr {
 #[serde(deny_unknown_fields)]
 pub struct MatTerms {
     /// Overall factor (default 1).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "number_or_arithmetic",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub scale: Option<f64>,
     /// Coefficient of the identity.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "number_or_arithmetic",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub identity: Option<f64>,
     /// Diagonal entries.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub diag: Option<Vec<f64>>,
     /// Coefficient of `CᵀC` with `C = BᵀQ` the design model's collocated output.
-    #[serde(default, rename = "CtC", skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        rename = "CtC",
+        deserialize_with = "number_or_arithmetic",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub ctc: Option<f64>,
     /// Coefficients of `CᵢᵀCᵢ` for named output rows `Cᵢ` of the model.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
@@ -65,8 +82,9 @@ impl<'de> Deserialize<'de> for MatExpr {
             type Value = MatExpr;
             fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
                 f.write_str(
-                    "a number c (meaning c·I) or a table with keys among `scale`, `identity`, \
-                     `diag`, `CtC`, `outputs`, `matrix`",
+                    "a number c (meaning c·I; also an arithmetic string such as \"1/0.6\") or a \
+                     table with keys among `scale`, `identity`, `diag`, `CtC`, `outputs`, \
+                     `matrix`",
                 )
             }
             fn visit_f64<E: de::Error>(self, v: f64) -> Result<MatExpr, E> {
@@ -78,6 +96,9 @@ impl<'de> Deserialize<'de> for MatExpr {
             fn visit_u64<E: de::Error>(self, v: u64) -> Result<MatExpr, E> {
                 Ok(MatExpr::Scalar(v as f64))
             }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<MatExpr, E> {
+                arithmetic(v).map(MatExpr::Scalar)
+            }
             fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<MatExpr, A::Error> {
                 MatTerms::deserialize(de::value::MapAccessDeserializer::new(map))
                     .map(MatExpr::Terms)
@@ -85,6 +106,36 @@ impl<'de> Deserialize<'de> for MatExpr {
         }
         d.deserialize_any(V)
     }
+}
+
+/// The value of an arithmetic string (`"1/0.6"`, `"2*pi"`, `"1e-3^2"`; the operators and
+/// functions of model parameters, no names) as a deserialization error on failure.
+fn arithmetic<E: de::Error>(text: &str) -> Result<f64, E> {
+    phs_expr::constant_value("value", "value", text).map_err(|e| E::custom(e.to_string()))
+}
+
+/// A number or an arithmetic string (see [`arithmetic`]), for the coefficients of [`MatTerms`].
+fn number_or_arithmetic<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+    struct N;
+    impl<'de> Visitor<'de> for N {
+        type Value = f64;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("a number or an arithmetic string such as \"1/0.6\"")
+        }
+        fn visit_f64<E: de::Error>(self, v: f64) -> Result<f64, E> {
+            Ok(v)
+        }
+        fn visit_i64<E: de::Error>(self, v: i64) -> Result<f64, E> {
+            Ok(v as f64)
+        }
+        fn visit_u64<E: de::Error>(self, v: u64) -> Result<f64, E> {
+            Ok(v as f64)
+        }
+        fn visit_str<E: de::Error>(self, v: &str) -> Result<f64, E> {
+            arithmetic(v)
+        }
+    }
+    d.deserialize_any(N).map(Some)
 }
 
 /// What a [`MatExpr`] may refer to when it is evaluated.

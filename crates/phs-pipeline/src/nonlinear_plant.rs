@@ -158,6 +158,9 @@ pub struct NonlinearPlant {
     pub newton_scales: Vec<f64>,
     /// Named outputs: (name, gradient row at `x*`, value at `x*`).
     pub outputs: Vec<(String, Vec<f64>, f64)>,
+    /// The expression model, whose named outputs are evaluated on the recorded states
+    /// (`None` for the MEMS, which has none).
+    pub expr: Option<Arc<ExprPhs>>,
     /// The config table of the model (`model.mems`, `model.nonlinear`).
     pub key: &'static str,
 }
@@ -227,6 +230,7 @@ impl NonlinearPlant {
             y: vec![eq.y],
             newton_scales,
             outputs: Vec::new(),
+            expr: None,
             key: "model.mems",
         })
     }
@@ -264,7 +268,7 @@ impl NonlinearPlant {
             .map_err(|e| expr_err_at(loaded, &e, "at the equilibrium"))?;
         let newton_scales = match &c.scale {
             Some(s) => s.clone(),
-            None => default_scales(loaded, &c.states, &eq.x)?,
+            None => default_scales(loaded, &model, &c.states, &eq.x)?,
         };
         let values = model
             .outputs_at(&eq.x)
@@ -278,8 +282,10 @@ impl NonlinearPlant {
             .collect();
         let y = output_at(&model, &eq.x);
         debug_assert_eq!(eq.x.len(), n);
+        let model = Arc::new(model);
         Ok(NonlinearPlant {
-            model: Arc::new(model),
+            expr: Some(model.clone()),
+            model,
             states: c.states.clone(),
             x: eq.x,
             u: eq.u,
@@ -452,7 +458,53 @@ impl NonlinearPlant {
             ..Default::default()
         };
         let lp = NonlinearClosedLoop::new(model, observer, law, op, dt, opts)?;
-        Ok(lp.simulate(x0, dxh0, n_steps, &Reference::Zero, rec)?)
+        let mut traj = lp.simulate(x0, dxh0, n_steps, &Reference::Zero, rec)?;
+        self.add_named_outputs(&mut traj)?;
+        Ok(traj)
+    }
+
+    /// Appends each named output `NAME` of an expression model, evaluated on the recorded
+    /// plant states, and its estimate `NAME_hat`, evaluated on the recorded estimates `x̂`.
+    fn add_named_outputs(&self, traj: &mut phs_sim::Trajectory) -> Result<(), PipelineError> {
+        let Some(expr) = &self.expr else {
+            return Ok(());
+        };
+        if self.outputs.is_empty() {
+            return Ok(());
+        }
+        let columns = |suffix: &str| -> Option<Vec<&[f64]>> {
+            self.states
+                .iter()
+                .map(|nm| traj.signal(&format!("{nm}{suffix}")))
+                .collect()
+        };
+        let mut added = Vec::new();
+        for suffix in ["", "_hat"] {
+            let Some(cols) = columns(suffix) else {
+                continue;
+            };
+            let len = cols.first().map_or(0, |c| c.len());
+            let mut values = vec![Vec::with_capacity(len); self.outputs.len()];
+            let mut x = vec![0.0; self.states.len()];
+            for k in 0..len {
+                for (xi, c) in x.iter_mut().zip(&cols) {
+                    *xi = c[k];
+                }
+                let v = expr.outputs_at(&x).map_err(|e| {
+                    invalid(format!(
+                        "a named output at the recorded state{suffix} of sample {k}: {e}"
+                    ))
+                })?;
+                for (col, v) in values.iter_mut().zip(v) {
+                    col.push(v);
+                }
+            }
+            for ((name, ..), col) in self.outputs.iter().zip(values) {
+                added.push((format!("{name}{suffix}"), col));
+            }
+        }
+        traj.signals.extend(added);
+        Ok(())
     }
 }
 
@@ -603,23 +655,65 @@ fn equilibrium_spec(
     Ok((EquilibriumSpec::PartialState(fixed), x0))
 }
 
-/// `|x*_i|` as the Newton scale of each state; an error naming the state where it is 0.
+/// `|x*_i|` as the Newton scale of each state; an error naming the state where it is 0, with a
+/// proposed `scale` (see [`proposed_scales`]).
 fn default_scales(
     loaded: &LoadedConfig,
+    model: &ExprPhs,
     states: &[String],
     x: &[f64],
 ) -> Result<Vec<f64>, PipelineError> {
     match x.iter().position(|v| *v == 0.0) {
         None => Ok(x.iter().map(|v| v.abs()).collect()),
-        Some(i) => Err(err(
-            loaded,
-            "model.nonlinear.scale",
-            format!(
-                "the state `{}` is 0 at the equilibrium, so its typical magnitude is unknown: \
-                 give `scale = [...]` ({} entries, one per state)",
-                states[i],
-                states.len()
-            ),
-        )),
+        Some(i) => {
+            let proposal = match proposed_scales(model, x) {
+                Some(s) => format!(
+                    "; the energy-equivalent magnitudes (each state carrying the energy \
+                     ½·∂²H/∂x_i²·s_i² of the largest nonzero state) would be `scale = [{}]`",
+                    s.iter()
+                        .map(|v| format!("{v:.4e}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+                None => String::new(),
+            };
+            Err(err(
+                loaded,
+                "model.nonlinear.scale",
+                format!(
+                    "the state `{}` is 0 at the equilibrium, so its typical magnitude is \
+                     unknown: give `scale = [...]` ({} entries, one per state; see \
+                     docs/configs.md for the rule){proposal}",
+                    states[i],
+                    states.len()
+                ),
+            ))
+        }
     }
+}
+
+/// The scale rule of docs/configs.md: `s_i = |x*_i|` where it is nonzero; for a state that is 0
+/// at `x*`, the magnitude at which it carries the same quadratic energy as the largest nonzero
+/// state, `½ h_ii s_i² = E = max_j ½ h_jj x*_j²` (`h = ∇²H(x*)`), i.e. `s_i = √(2E/h_ii)`.
+/// `None` when no state is nonzero, `E = 0` or some `h_ii ≤ 0` (no energy-based rule applies).
+pub fn proposed_scales(model: &dyn NonlinearPhs, x: &[f64]) -> Option<Vec<f64>> {
+    let (h, _) = phs_core::nonlinear::hessian_or_fd(model, x).ok()?;
+    let e = (0..x.len())
+        .filter(|&j| x[j] != 0.0)
+        .map(|j| 0.5 * h[(j, j)] * x[j] * x[j])
+        .fold(0.0_f64, f64::max);
+    if !(e > 0.0 && e.is_finite()) {
+        return None;
+    }
+    (0..x.len())
+        .map(|i| {
+            if x[i] != 0.0 {
+                Some(x[i].abs())
+            } else if h[(i, i)] > 0.0 {
+                Some((2.0 * e / h[(i, i)]).sqrt())
+            } else {
+                None
+            }
+        })
+        .collect()
 }

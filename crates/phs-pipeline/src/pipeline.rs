@@ -65,12 +65,14 @@ impl Setup {
             false,
             Some(Def::Pd),
         )?;
-        Ok(Setup {
+        let setup = Setup {
             loaded,
             design,
             dc,
             nonlinear,
-        })
+        };
+        setup.check_settle_signal()?;
+        Ok(setup)
     }
 }
 

@@ -114,6 +114,58 @@ impl Setup {
         })
     }
 
+    /// The names of the signals a simulation of this config records and can track: for a
+    /// nonlinear model each state and its estimate `NAME_hat`; for a linear one each named
+    /// output row and its estimate; then `u`, `y` (`u0`, `y0`, … for m > 1) and `H`.
+    pub fn trackable_signals(&self) -> Vec<String> {
+        let names = match &self.nonlinear {
+            Some(plant) => plant.recording(1, add_io_probes).probes,
+            None => {
+                let outputs = self
+                    .design
+                    .outputs
+                    .iter()
+                    .map(|(k, m)| {
+                        let rows = (0..m.nrows())
+                            .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+                            .collect();
+                        (k.clone(), rows)
+                    })
+                    .collect();
+                self.linear_recording(&outputs, 1).probes
+            }
+        };
+        names.into_iter().map(|p| p.name).collect()
+    }
+
+    /// `[simulation].settle_signal` is one of [`Self::trackable_signals`]: checked when the
+    /// config is made ready, so a misspelling is a config error before any design or
+    /// simulation (with the closest name proposed).
+    pub(crate) fn check_settle_signal(&self) -> Result<(), PipelineError> {
+        let Some(sim) = &self.loaded.config.simulation else {
+            return Ok(());
+        };
+        let names = self.trackable_signals();
+        if names.iter().any(|n| *n == sim.settle_signal) {
+            return Ok(());
+        }
+        let closest = names
+            .iter()
+            .min_by_key(|n| strsim::levenshtein(n, &sim.settle_signal))
+            .map(|n| format!("did you mean `{n}`? "))
+            .unwrap_or_default();
+        let listed: Vec<_> = names.iter().map(|n| format!("`{n}`")).collect();
+        Err(err(
+            &self.loaded,
+            "simulation.settle_signal",
+            format!(
+                "no signal `{}` is recorded; {closest}the recorded signals are {}",
+                sim.settle_signal,
+                listed.join(", ")
+            ),
+        ))
+    }
+
     /// Time settings of the config's `[simulation]`, with an optional horizon override.
     pub fn time_settings(&self, horizon: Option<f64>) -> Result<TimeSettings, PipelineError> {
         let sim = self.simulation()?;

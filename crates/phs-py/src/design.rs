@@ -589,7 +589,10 @@ fn alpha_choice(alpha: &Bound<'_, PyAny>) -> PyResult<AlphaChoice> {
 /// geometric centre, ``"midpoint"``, or a number). Raises ``Infeasible`` when the interval is
 /// empty.
 #[pyfunction]
-#[pyo3(signature = (plant, L, *, Dc, Gamma1, Gamma2, Delta1, Delta2, alpha=None))]
+#[pyo3(
+    signature = (plant, L, *, Dc, Gamma1, Gamma2, Delta1, Delta2, alpha=None),
+    text_signature = "(plant, L, *, Dc, Gamma1, Gamma2, Delta1, Delta2, alpha='geometric')"
+)]
 #[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn feedback_constructive(
     py: Python<'_>,
