@@ -146,7 +146,7 @@ impl Setup {
             return Ok(());
         };
         let names = self.trackable_signals();
-        if names.iter().any(|n| *n == sim.settle_signal) {
+        if names.contains(&sim.settle_signal) {
             return Ok(());
         }
         let closest = names
