@@ -90,4 +90,4 @@ mod program;
 
 pub use error::{DomainKind, ExprError, Limit};
 pub use graph::{Func, Limits};
-pub use model::{clear_fault, take_fault, ExprPhs, ModelSpec, Value};
+pub use model::{clear_fault, constant_value, take_fault, ExprPhs, ModelSpec, Value};
