@@ -31,6 +31,10 @@ pub(crate) enum CliError {
     /// A Slurm job array that cannot be prepared or submitted.
     #[error("{0}")]
     Slurm(String),
+    /// A value of `slurm` that cannot go into a job script (the option, what is wrong, what the
+    /// option accepts).
+    #[error(transparent)]
+    ScriptValue(#[from] crate::slurm::BadValue),
     /// A tuning run that found nothing to report.
     #[error(transparent)]
     Tune(Box<TuneError>),

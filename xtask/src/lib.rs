@@ -139,8 +139,8 @@ enum Cmd {
         /// config's `[sweep.NAME]` given by --name (or its only sweep).
         #[arg(long)]
         param: Option<String>,
-        /// Comma-separated values v1,v2,…
-        #[arg(long)]
+        /// Comma-separated values v1,v2,… (the first may be negative: `--values -1,0,1`).
+        #[arg(long, allow_hyphen_values = true)]
         values: Option<String>,
         /// A `[sweep.NAME]` of the config providing param, values and scenario.
         #[arg(long)]
@@ -231,10 +231,14 @@ pub fn run() -> ExitCode {
 /// Parses the command line and runs the command; `name` is how help and errors call the
 /// program (the body of both binaries).
 pub fn run_as(name: &'static str) -> ExitCode {
-    let matches = Cli::command().name(name).bin_name(name).get_matches();
+    let mut command = Cli::command().name(name).bin_name(name);
+    let matches = match command.try_get_matches_from_mut(std::env::args_os()) {
+        Ok(m) => m,
+        Err(e) => return clap_exit(&e),
+    };
     let cli = match Cli::from_arg_matches(&matches) {
         Ok(c) => c,
-        Err(e) => e.exit(),
+        Err(e) => return clap_exit(&e.format(&mut command)),
     };
     QUIET.store(cli.quiet, Ordering::Relaxed);
     init_logger(cli.quiet, cli.verbose);
@@ -304,6 +308,20 @@ pub fn run_as(name: &'static str) -> ExitCode {
             eprintln!("error: {e}");
             ExitCode::FAILURE
         }
+    }
+}
+
+/// What clap's own exit would do, but with the statuses of the README: `--help` and `--version`
+/// print on stdout and exit 0; an argument the parser refuses (unknown, missing, malformed, out of
+/// range) is an error on stderr with status 1, as every other usage error (clap exits 2, which
+/// here means "some point failed").
+fn clap_exit(e: &clap::Error) -> ExitCode {
+    // A closed stdout or stderr leaves nothing to report to.
+    let _ = e.print();
+    if e.use_stderr() {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
     }
 }
 

@@ -17,6 +17,11 @@ use phs_pipeline::io::write_atomic;
 use crate::error::{slurm, CliError};
 use crate::load;
 
+mod values;
+
+pub(crate) use values::BadValue;
+use values::sh_quote;
+
 /// `cargo xtask slurm`.
 #[derive(Args)]
 pub(crate) struct SlurmArgs {
@@ -32,15 +37,26 @@ pub(crate) struct SlurmArgs {
     /// CPUs per task (the sweep's --jobs inside each task).
     #[arg(long, default_value_t = 1)]
     cpus_per_task: usize,
-    /// Memory per task (sbatch --mem).
+    /// Memory per task (sbatch --mem: a whole number of megabytes, or with a unit K, M, G, T).
     #[arg(long, default_value = "1G")]
     mem: String,
-    /// Time limit per task (sbatch --time).
+    /// Time limit per task (sbatch --time: minutes, minutes:seconds, hours:minutes:seconds,
+    /// days-hours, days-hours:minutes or days-hours:minutes:seconds).
     #[arg(long, default_value = "02:00:00")]
     time: String,
-    /// Partition (sbatch --partition; default: the cluster's default).
+    /// Partition(s), comma-separated (sbatch --partition; default: the cluster's default).
     #[arg(long)]
     partition: Option<String>,
+    /// Account charged for the jobs (sbatch --account; default: the user's default).
+    #[arg(long)]
+    account: Option<String>,
+    /// Quality of service (sbatch --qos; default: the account's default).
+    #[arg(long)]
+    qos: Option<String>,
+    /// Node features the tasks need (sbatch --constraint, e.g. `avx2`), to keep a sweep on one
+    /// node type.
+    #[arg(long)]
+    constraint: Option<String>,
     /// Output directory of the shards and of the merged results.
     #[arg(long, default_value = "results/sweep")]
     out: PathBuf,
@@ -52,35 +68,48 @@ pub(crate) struct SlurmArgs {
     submit: bool,
 }
 
-/// What goes into the scripts, with absolute paths.
+/// The `#SBATCH` values of both scripts, each checked against the syntax sbatch accepts.
+struct Resources {
+    mem: String,
+    time: String,
+    partition: Option<String>,
+    account: Option<String>,
+    qos: Option<String>,
+    constraint: Option<String>,
+}
+
+/// What goes into the scripts: checked values and absolute UTF-8 paths.
 struct Job {
     name: String,
     slug: String,
     points: usize,
-    config: PathBuf,
-    out: PathBuf,
-    xtask: PathBuf,
+    tasks: usize,
+    cpus: usize,
+    config: String,
+    out: String,
+    xtask: String,
+    resources: Resources,
 }
 
 pub(crate) fn cmd_slurm(a: &SlurmArgs) -> Result<ExitCode, CliError> {
     let job = check(a)?;
-    let dir = job.out.join("slurm");
+    let dir = Path::new(&job.out).join("slurm");
     let array = dir.join(format!("{}.array.sbatch", job.name));
     let merge = dir.join(format!("{}.merge.sbatch", job.name));
-    write_script(&array, &array_script(a, &job, &dir))?;
-    write_script(&merge, &merge_script(a, &job, &dir))?;
+    write_script(&array, &array_script(&job))?;
+    write_script(&merge, &merge_script(&job))?;
     println!(
         "{} points in {} task(s) ({}–{} per task): wrote {} and {}",
         job.points,
-        a.array,
-        job.points / a.array,
-        job.points.div_ceil(a.array),
+        job.tasks,
+        job.points / job.tasks,
+        job.points.div_ceil(job.tasks),
         array.display(),
         merge.display()
     );
     if a.submit {
         let id = sbatch(&[], &array)?;
-        println!("submitted array job {id} ({} tasks)", a.array);
+        println!("submitted array job {id} ({} tasks)", job.tasks);
         let mid = sbatch(&[format!("--dependency=afterok:{id}")], &merge).map_err(|e| {
             slurm(format!(
                 "{e} (the array job {id} is submitted; merge by hand later)"
@@ -93,118 +122,134 @@ pub(crate) fn cmd_slurm(a: &SlurmArgs) -> Result<ExitCode, CliError> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Validates the arguments against the config before anything is written.
+/// The `#SBATCH` values, checked (no file is read).
+fn resources(a: &SlurmArgs) -> Result<Resources, BadValue> {
+    Ok(Resources {
+        mem: values::mem(&a.mem)?,
+        time: values::time(&a.time)?,
+        partition: a.partition.as_deref().map(values::partition).transpose()?,
+        account: a.account.as_deref().map(values::account).transpose()?,
+        qos: a.qos.as_deref().map(values::qos).transpose()?,
+        constraint: a.constraint.as_deref().map(values::constraint).transpose()?,
+    })
+}
+
+/// Validates the arguments, then checks them against the config, before anything is written.
 fn check(a: &SlurmArgs) -> Result<Job, CliError> {
-    let setup = load(&a.config)?;
-    let space = SweepSpace::of_config(&setup.loaded, &a.name)?;
-    if a.array == 0 {
-        return Err(slurm("--array must be at least 1"));
-    }
-    if a.array > space.len() {
-        return Err(slurm(format!(
-            "--array {} exceeds the {} point(s) of sweep `{}`: some tasks would have nothing to do",
-            a.array,
-            space.len(),
-            a.name
-        )));
-    }
-    if a.cpus_per_task == 0 {
-        return Err(slurm("--cpus-per-task must be at least 1"));
-    }
+    let name = values::sweep_name(&a.name)?;
+    let resources = resources(a)?;
     let xtask = match &a.xtask {
         Some(p) => p.clone(),
         None => {
             std::env::current_exe().map_err(|e| slurm(format!("cannot locate this binary: {e}")))?
         }
     };
-    let config = absolute(&a.config)?;
-    let out = absolute(&a.out)?;
-    let xtask = absolute(&xtask)?;
-    if !xtask.is_file() {
-        return Err(slurm(format!("--xtask {}: no such file", xtask.display())));
+    let config = values::command_path("--config", &absolute("--config", &a.config)?)?;
+    let out = values::log_dir("--out", &absolute("--out", &a.out)?)?;
+    let xtask = values::command_path("--xtask", &absolute("--xtask", &xtask)?)?;
+    if a.array == 0 {
+        return Err(slurm("--array must be at least 1"));
     }
+    if a.cpus_per_task == 0 {
+        return Err(slurm("--cpus-per-task must be at least 1"));
+    }
+    if !Path::new(&xtask).is_file() {
+        return Err(slurm(format!("--xtask {xtask}: no such file")));
+    }
+    let setup = load(&a.config)?;
+    let space = SweepSpace::of_config(&setup.loaded, &name)?;
+    if a.array > space.len() {
+        return Err(slurm(format!(
+            "--array {} exceeds the {} point(s) of sweep `{name}`: some tasks would have nothing \
+             to do",
+            a.array,
+            space.len(),
+        )));
+    }
+    let slug = space.slug(&name);
+    // The slug is made of the config's names and paths (ASCII letters, digits, `.` and `_`);
+    // checked all the same, since it becomes a word of the merge command.
+    values::command_path("--name", Path::new(&slug))?;
     Ok(Job {
-        name: a.name.clone(),
-        slug: space.slug(&a.name),
+        slug,
         points: space.len(),
+        tasks: a.array,
+        cpus: a.cpus_per_task,
+        name,
         config,
         out,
         xtask,
+        resources,
     })
 }
 
-fn absolute(p: &Path) -> Result<PathBuf, CliError> {
-    std::path::absolute(p).map_err(|e| slurm(format!("{}: {e}", p.display())))
+fn absolute(option: &str, p: &Path) -> Result<PathBuf, CliError> {
+    std::path::absolute(p).map_err(|e| slurm(format!("{option} {}: {e}", p.display())))
 }
 
 /// The `#SBATCH` lines shared by both scripts.
-fn header(a: &SlurmArgs, job_name: &str, cpus: usize, log: &Path) -> String {
+fn header(r: &Resources, job_name: &str, cpus: usize, log: &str) -> String {
     let mut s = String::from("#!/bin/bash\n");
     s.push_str(&format!("#SBATCH --job-name={job_name}\n"));
     s.push_str(&format!("#SBATCH --cpus-per-task={cpus}\n"));
-    s.push_str(&format!("#SBATCH --mem={}\n", a.mem));
-    s.push_str(&format!("#SBATCH --time={}\n", a.time));
-    if let Some(p) = &a.partition {
-        s.push_str(&format!("#SBATCH --partition={p}\n"));
+    s.push_str(&format!("#SBATCH --mem={}\n", r.mem));
+    s.push_str(&format!("#SBATCH --time={}\n", r.time));
+    for (key, v) in [
+        ("partition", &r.partition),
+        ("account", &r.account),
+        ("qos", &r.qos),
+        ("constraint", &r.constraint),
+    ] {
+        if let Some(v) = v {
+            s.push_str(&format!("#SBATCH --{key}={v}\n"));
+        }
     }
-    s.push_str(&format!("#SBATCH --output={}\n", log.display()));
+    s.push_str(&format!("#SBATCH --output={log}\n"));
     s
 }
 
-fn array_script(a: &SlurmArgs, job: &Job, dir: &Path) -> String {
-    let mut s = header(
-        a,
-        &format!("phs-{}", job.name),
-        a.cpus_per_task,
-        &dir.join(format!("{}-%A_%a.out", job.name)),
-    );
-    s.push_str(&format!("#SBATCH --array=0-{}\n", a.array - 1));
+fn array_script(job: &Job) -> String {
+    let log = format!("{}/slurm/{}-%A_%a.out", job.out, job.name);
+    let mut s = header(&job.resources, &format!("phs-{}", job.name), job.cpus, &log);
+    s.push_str(&format!("#SBATCH --array=0-{}\n", job.tasks - 1));
     s.push_str(&format!(
         "# {} points of sweep `{}`, shard K = SLURM_ARRAY_TASK_ID of N = {} (points i with i mod N = K).\n\
          # Resubmitting some tasks (sbatch --array=3,5 THIS_FILE) resumes their shards.\n",
-        job.points, job.name, a.array
+        job.points, job.name, job.tasks
     ));
     s.push_str("set -u\nexport OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1\n");
     s.push_str(&format!(
         "{} sweep --config {} --name {} --shard \"${{SLURM_ARRAY_TASK_ID}}/{}\" --jobs \"${{SLURM_CPUS_PER_TASK:-{}}}\" --out {}\n",
         sh_quote(&job.xtask),
         sh_quote(&job.config),
-        sh_quote(Path::new(&job.name)),
-        a.array,
-        a.cpus_per_task,
+        sh_quote(&job.name),
+        job.tasks,
+        job.cpus,
         sh_quote(&job.out)
     ));
     s.push_str(RC_TAIL);
     s
 }
 
-fn merge_script(a: &SlurmArgs, job: &Job, dir: &Path) -> String {
-    let mut s = header(
-        a,
-        &format!("phs-{}-merge", job.name),
-        1,
-        &dir.join(format!("{}-merge-%j.out", job.name)),
-    );
+fn merge_script(job: &Job) -> String {
+    let log = format!("{}/slurm/{}-merge-%j.out", job.out, job.name);
+    let mut s = header(&job.resources, &format!("phs-{}-merge", job.name), 1, &log);
     s.push_str("set -u\n");
     s.push_str(&format!(
         "{} sweep merge {} --sweep {}\n",
         sh_quote(&job.xtask),
         sh_quote(&job.out),
-        sh_quote(Path::new(&job.slug))
+        sh_quote(&job.slug)
     ));
     s.push_str(RC_TAIL);
     s
 }
 
-/// Exit status 2 means "every point is recorded, some failed": a result, not a crashed task.
+/// Exit status 2 of xtask means "every point is recorded, some failed": a result, not a crashed
+/// task (usage errors exit 1).
 const RC_TAIL: &str =
     "rc=$?\n# 2: every point was recorded and some of them failed (a result, not a crash)\n\
                        if [ \"$rc\" -eq 2 ]; then rc=0; fi\nexit \"$rc\"\n";
-
-/// Single-quoted for sh (`'` written as `'\''`).
-fn sh_quote(p: &Path) -> String {
-    format!("'{}'", p.display().to_string().replace('\'', r"'\''"))
-}
 
 fn write_script(path: &Path, text: &str) -> Result<(), CliError> {
     write_atomic(path, text.as_bytes())?;
@@ -244,15 +289,4 @@ fn sbatch(args: &[String], script: &Path) -> Result<String, CliError> {
         )));
     }
     Ok(id)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn quotes_for_sh() {
-        assert_eq!(sh_quote(Path::new("/a b/c")), "'/a b/c'");
-        assert_eq!(sh_quote(Path::new("it's")), r"'it'\''s'");
-    }
 }

@@ -35,8 +35,9 @@ pub(crate) struct TuneArgs {
     /// Dotted path of a parameter (repeatable, one --range each).
     #[arg(long)]
     pub param: Vec<String>,
-    /// Range `lo,hi[,log|linear]` of the --param at the same position (log by default).
-    #[arg(long)]
+    /// Range `lo,hi[,log|linear]` of the --param at the same position (log by default); `lo`
+    /// may be negative (`--range -0.05,0.05,linear`).
+    #[arg(long, allow_hyphen_values = true)]
     pub range: Vec<String>,
     /// Scenario designed and simulated at each evaluation.
     #[arg(long)]
