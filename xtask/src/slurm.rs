@@ -19,8 +19,8 @@ use crate::load;
 
 mod values;
 
-pub(crate) use values::BadValue;
 use values::sh_quote;
+pub(crate) use values::BadValue;
 
 /// `cargo xtask slurm`.
 #[derive(Args)]
@@ -130,7 +130,11 @@ fn resources(a: &SlurmArgs) -> Result<Resources, BadValue> {
         partition: a.partition.as_deref().map(values::partition).transpose()?,
         account: a.account.as_deref().map(values::account).transpose()?,
         qos: a.qos.as_deref().map(values::qos).transpose()?,
-        constraint: a.constraint.as_deref().map(values::constraint).transpose()?,
+        constraint: a
+            .constraint
+            .as_deref()
+            .map(values::constraint)
+            .transpose()?,
     })
 }
 

@@ -201,3 +201,308 @@ fn a_design_for_another_model_is_rejected_by_simulate() {
     );
     assert!(!out.exists());
 }
+
+/// `xtask slurm` with the options `extra` and, for those of `--name`, `--array`, `--config` and
+/// `--out` that `extra` does not give, valid values (the small config's 4-point sweep, `--out
+/// dir/out`).
+fn slurm(dir: &Path, extra: &[&std::ffi::OsStr]) -> Output {
+    let cfg = dir.join("cfg.toml");
+    if !cfg.exists() {
+        std::fs::write(&cfg, small()).unwrap();
+    }
+    let given = |opt: &str| {
+        extra.iter().any(|a| {
+            let a = a.to_string_lossy();
+            a == opt || a.starts_with(&format!("{opt}="))
+        })
+    };
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_xtask"));
+    cmd.arg("slurm");
+    let defaults: [(&str, std::ffi::OsString); 4] = [
+        ("--name", "delta1".into()),
+        ("--array", "2".into()),
+        ("--config", cfg.into()),
+        ("--out", dir.join("out").into()),
+    ];
+    for (opt, v) in defaults {
+        if !given(opt) {
+            cmd.arg(opt).arg(v);
+        }
+    }
+    // No `sbatch` on PATH: these calls do not submit.
+    cmd.args(extra).env("PATH", dir.join("no-such-dir"));
+    cmd.output().expect("xtask runs")
+}
+
+#[test]
+fn slurm_values_that_would_break_the_job_script_are_refused_naming_the_option() {
+    let dir = tmp("slurm-values");
+    let d = dir.display().to_string();
+    let long = "9".repeat(300);
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (vec!["--partition".into(), "p\ntouch INJECTED".into()],
+            "--partition: contains a newline (U+000A) at byte 1; Slurm partition names are ASCII letters"),
+        (vec!["--partition".into(), "a b".into()], "--partition: contains a space (U+0020) at byte 1"),
+        (vec!["--partition".into(), "a,,b".into()], "--partition: \"a,,b\" is not of the accepted form"),
+        (vec!["--partition".into(), "gpu;rm".into()], "--partition: contains `;` (U+003B) at byte 3"),
+        (vec!["--partition=".into()], "--partition: is empty"),
+        (vec!["--partition".into(), "a\u{202E}b".into()],
+            "--partition: contains an invisible format character (U+202E) at byte 1"),
+        (vec!["--mem".into(), "1.5G".into()],
+            "--mem: \"1.5G\" is not of the accepted form; sbatch --mem takes a whole number"),
+        (vec!["--mem".into(), "1G\nexit 0".into()], "--mem: contains a newline (U+000A) at byte 2"),
+        (vec!["--mem".into(), "1G #x".into()], "--mem: contains a space (U+0020) at byte 2"),
+        (vec!["--mem=".into()], "--mem: is empty"),
+        (vec!["--mem".into(), "1GB".into()], "--mem: \"1GB\" is not of the accepted form"),
+        (vec!["--mem".into(), long.clone()], "--mem: has 300 bytes, at most 256 are allowed"),
+        (vec!["--time".into(), "2:00:00:00".into()],
+            "--time: \"2:00:00:00\" is not of the accepted form; sbatch --time takes whole numbers"),
+        (vec!["--time".into(), "02:00:00\r".into()],
+            "--time: contains a carriage return (U+000D) at byte 8"),
+        (vec!["--time".into(), "1-".into()], "--time: \"1-\" is not of the accepted form"),
+        (vec!["--time".into(), "$(reboot)".into()], "--time: \"$(reboot)\" is not of the accepted form"),
+        (vec!["--time".into(), "tomorrow".into()], "--time: \"tomorrow\" is not of the accepted form"),
+        (vec!["--time=-5".into()], "--time: \"-5\" is not of the accepted form"),
+        (vec!["--account".into(), "a\"b".into()], "--account: contains `\"` (U+0022) at byte 1; Slurm account names"),
+        (vec!["--account".into(), "x\ty".into()], "--account: contains a tab (U+0009) at byte 1"),
+        (vec!["--qos".into(), "q#1".into()], "--qos: contains `#` (U+0023) at byte 1; Slurm QOS names"),
+        (vec!["--qos".into(), "\u{1b}[2J".into()], "--qos: contains a control character (U+001B) at byte 0"),
+        (vec!["--constraint".into(), "avx2 && fma".into()],
+            "--constraint: contains a space (U+0020) at byte 4; node features are"),
+        (vec!["--constraint".into(), "a`id`".into()], "--constraint: contains a backtick (U+0060) at byte 1"),
+        (vec!["--name".into(), "delta1\nx".into()],
+            "--name: contains a newline (U+000A) at byte 6; sweep names are"),
+        (vec!["--name".into(), "../x".into()], "--name: contains `/` (U+002F) at byte 2"),
+        (vec!["--name=-x".into()], "--name: \"-x\" is not of the accepted form"),
+        (vec!["--name".into(), "nosuch".into()], "sweep: no sweep `nosuch`; defined: `delta1`"),
+        (vec!["--out".into(), format!("{d}/a b")],
+            "/a b\": contains a space (U+0020) at byte"),
+        (vec!["--out".into(), format!("{d}/a%j")], "/a%j\": contains `%` (U+0025) at byte"),
+        (vec!["--out".into(), format!("{d}/a#b")], "/a#b\": contains `#` (U+0023) at byte"),
+        (vec!["--out".into(), format!("{d}/a\nb")], "/a\\nb\": contains a newline (U+000A) at byte"),
+        (vec!["--out".into(), format!("{d}/it's")], "/it's\": contains `'` (U+0027) at byte"),
+        (vec!["--out".into(), format!("{d}/a\\b")], "/a\\\\b\": contains `\\` (U+005C) at byte"),
+        (vec!["--config".into(), format!("{d}/c\nfg.toml")],
+            "/c\\nfg.toml\": contains a newline (U+000A) at byte"),
+        (vec!["--xtask".into(), format!("{d}/x\u{7f}")], "/x\\u{7f}\": contains a control character (U+007F) at byte"),
+        (vec!["--xtask".into(), format!("{d}/missing")], "/missing: no such file"),
+        (vec!["--array".into(), "0".into()], "--array must be at least 1"),
+        (vec!["--array".into(), "5".into()], "--array 5 exceeds the 4 point(s) of sweep `delta1`"),
+        (vec!["--array=-1".into()], "invalid value '-1' for '--array <ARRAY>'"),
+        (vec!["--cpus-per-task".into(), "0".into()], "--cpus-per-task must be at least 1"),
+        (vec!["--cpus-per-task".into(), "two".into()], "invalid value 'two' for '--cpus-per-task"),
+        (vec!["--partition".into()], "a value is required for '--partition <PARTITION>'"),
+    ];
+    assert!(cases.len() >= 40);
+    for (extra, want) in &cases {
+        let extra: Vec<&std::ffi::OsStr> = extra.iter().map(std::ffi::OsStr::new).collect();
+        let o = slurm(&dir, &extra);
+        let err = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{extra:?}: {err}");
+        assert!(
+            err.starts_with("error: ") && err.contains(want),
+            "{extra:?}:\n{err}\n  wanted: {want}"
+        );
+        assert!(text(&o.stdout).is_empty(), "{extra:?}: {}", text(&o.stdout));
+        // Nothing is written: the directory holds the config only.
+        assert_eq!(files_under(&dir), vec![dir.join("cfg.toml")], "{extra:?}");
+    }
+    // A config path that is not UTF-8 could not be written into the script as it is.
+    use std::os::unix::ffi::OsStringExt;
+    let raw = std::ffi::OsString::from_vec([d.as_bytes(), b"/c\xff.toml"].concat());
+    let o = slurm(&dir, &[std::ffi::OsStr::new("--config"), &raw]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("--config \"") && err.contains("is not valid UTF-8 (from byte"),
+        "{err}"
+    );
+    assert_eq!(files_under(&dir), vec![dir.join("cfg.toml")]);
+}
+
+#[test]
+fn slurm_writes_accepted_values_verbatim_and_a_failed_submission_says_so() {
+    let dir = tmp("slurm-ok");
+    let opts = [
+        "--partition",
+        "short,long",
+        "--account",
+        "proj-42",
+        "--qos",
+        "normal",
+        "--constraint",
+        "avx2&fma",
+        "--mem",
+        "500M",
+        "--time",
+        "1-12:30",
+    ];
+    let extra: Vec<&std::ffi::OsStr> = opts.iter().map(std::ffi::OsStr::new).collect();
+    let o = slurm(&dir, &extra);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let script = std::fs::read_to_string(dir.join("out/slurm/delta1.array.sbatch")).unwrap();
+    for line in [
+        "#SBATCH --partition=short,long",
+        "#SBATCH --account=proj-42",
+        "#SBATCH --qos=normal",
+        "#SBATCH --constraint=avx2&fma",
+        "#SBATCH --mem=500M",
+        "#SBATCH --time=1-12:30",
+        &format!(
+            "#SBATCH --output={}/out/slurm/delta1-%A_%a.out",
+            dir.display()
+        ),
+    ] {
+        assert!(
+            script.lines().any(|l| l == line),
+            "no `{line}` in\n{script}"
+        );
+    }
+    // --submit with an sbatch that fails, then with one that prints no job id.
+    let bin = dir.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let sbatch = bin.join("sbatch");
+    for (body, want) in [
+        (
+            "echo 'sbatch: error: invalid partition' >&2; exit 1",
+            "sbatch: error: invalid partition",
+        ),
+        (
+            "echo 'Submitted batch job'",
+            "sbatch printed no job id: `Submitted batch job`",
+        ),
+    ] {
+        std::fs::write(&sbatch, format!("#!/bin/sh\n{body}\n")).unwrap();
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&sbatch, std::fs::Permissions::from_mode(0o755)).unwrap();
+        let o = Command::new(env!("CARGO_BIN_EXE_xtask"))
+            .args([
+                "slurm", "--name", "delta1", "--array", "2", "--submit", "--config",
+            ])
+            .arg(dir.join("cfg.toml"))
+            .arg("--out")
+            .arg(dir.join("out"))
+            .env("PATH", format!("{}:/usr/bin:/bin", bin.display()))
+            .output()
+            .unwrap();
+        let err = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(err.contains(want), "{err}");
+    }
+}
+
+#[test]
+fn argument_errors_exit_1_help_and_version_exit_0() {
+    let cases: [(&[&str], &str); 7] = [
+        (
+            &["tune", "--config", "c.toml", "--budget", "1e12"],
+            "invalid value '1e12' for '--budget <BUDGET>'",
+        ),
+        (
+            &["design", "--bogus"],
+            "unexpected argument '--bogus' found",
+        ),
+        (
+            &["design"],
+            "the following required arguments were not provided",
+        ),
+        (
+            &["sweep", "--config", "c.toml", "--jobs", "-1"],
+            "unexpected argument '-1' found",
+        ),
+        (
+            &[
+                "export", "--config", "c.toml", "--out", "o.json", "--model", "fine",
+            ],
+            "invalid value 'fine' for '--model <MODEL>'",
+        ),
+        (&["bogus"], "unrecognized subcommand 'bogus'"),
+        (&[], "Usage: cargo xtask [OPTIONS] <COMMAND>"),
+    ];
+    for (args, want) in cases {
+        let o = xtask(args);
+        let err = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+        assert!(text(&o.stdout).is_empty(), "{args:?}");
+    }
+    for args in [
+        &["--help"][..],
+        &["slurm", "--help"],
+        &["--version"],
+        &["help", "tune"],
+    ] {
+        let o = xtask(args);
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", text(&o.stderr));
+        assert!(
+            !text(&o.stdout).is_empty() && text(&o.stderr).is_empty(),
+            "{args:?}"
+        );
+    }
+}
+
+#[test]
+fn negative_numbers_are_values_of_range_and_values() {
+    let dir = tmp("negative");
+    let path = dir.join("cfg.toml");
+    std::fs::write(&path, small()).unwrap();
+    let cfg = path.to_str().unwrap();
+    // Written as the docs write it; the objective, read after the ranges, is what fails.
+    let o = xtask(&[
+        "tune",
+        "--config",
+        cfg,
+        "--param",
+        "feedback.lmi.Delta1",
+        "--range",
+        "-0.05,0.05,linear",
+        "--scenario",
+        "obsf_lmi",
+        "--objective",
+        "fastest",
+        "--out",
+        dir.join("t").to_str().unwrap(),
+    ]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("--objective `fastest`: expected one of"),
+        "{err}"
+    );
+    let o = xtask(&[
+        "tune",
+        "--config",
+        cfg,
+        "--param",
+        "feedback.lmi.Delta1",
+        "--range",
+        "-0.05,x",
+        "--scenario",
+        "obsf_lmi",
+        "--out",
+        dir.join("t").to_str().unwrap(),
+    ]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("--range -0.05,x: `x` is not a number"),
+        "{err}"
+    );
+    // A leading negative value of a sweep is a value (and its point fails: Δ₁ < 0).
+    let o = xtask(&[
+        "sweep",
+        "--config",
+        cfg,
+        "--values",
+        "-1",
+        "--out",
+        dir.join("s").to_str().unwrap(),
+    ]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("FAILED: at feedback.lmi.Delta1 = -1e0:"),
+        "{err}"
+    );
+    assert!(!dir.join("t").exists());
+}

@@ -334,7 +334,12 @@ fn run_case(n: usize, c: &Case) -> Result<bool, TestCaseError> {
             .filter(|opt| stderr.contains(opt))
             .collect();
         prop_assert!(!named.is_empty(), "the error names no option: {}", stderr);
-        prop_assert_eq!(files(&s.root), before, "a refused call wrote files: {}", stderr);
+        prop_assert_eq!(
+            files(&s.root),
+            before,
+            "a refused call wrote files: {}",
+            stderr
+        );
         prop_assert!(!s.out.exists(), "{}", stderr);
         std::fs::remove_dir_all(&s.root).ok();
         return Ok(false);
@@ -367,7 +372,12 @@ fn check_scripts(c: &Case, s: &Sandbox) -> Result<(), TestCaseError> {
     for script in [&array, &merge] {
         let body = std::fs::read_to_string(script).unwrap();
         let n = s.cmd("bash").arg("-n").arg(script).output().unwrap();
-        prop_assert!(n.status.success(), "bash -n {}:\n{}", script.display(), body);
+        prop_assert!(
+            n.status.success(),
+            "bash -n {}:\n{}",
+            script.display(),
+            body
+        );
         let lines: Vec<&str> = body.lines().collect();
         for want in &sbatch_lines {
             prop_assert!(lines.contains(&want.as_str()), "no `{}` in\n{}", want, body);
@@ -397,7 +407,14 @@ fn check_scripts(c: &Case, s: &Sandbox) -> Result<(), TestCaseError> {
                 "--jobs", &cpus, "--out", &out,
             ]),
             // The sweep's only parameter names the shard files (its slug).
-            argv(&[&xtask, "sweep", "merge", &out, "--sweep", "feedback.lmi.Delta1"]),
+            argv(&[
+                &xtask,
+                "sweep",
+                "merge",
+                &out,
+                "--sweep",
+                "feedback.lmi.Delta1"
+            ]),
         ]
     );
     prop_assert_eq!(s.calls("srun.log"), Vec::<Vec<String>>::new());
@@ -432,10 +449,15 @@ fn check_scripts(c: &Case, s: &Sandbox) -> Result<(), TestCaseError> {
 
 /// The files a sandbox starts with.
 fn files_before(s: &Sandbox) -> BTreeSet<PathBuf> {
-    [&s.config, &s.xtask, &s.path.join("sbatch"), &s.path.join("srun")]
-        .iter()
-        .map(|p| p.strip_prefix(&s.root).unwrap().to_path_buf())
-        .collect()
+    [
+        &s.config,
+        &s.xtask,
+        &s.path.join("sbatch"),
+        &s.path.join("srun"),
+    ]
+    .iter()
+    .map(|p| p.strip_prefix(&s.root).unwrap().to_path_buf())
+    .collect()
 }
 
 #[test]

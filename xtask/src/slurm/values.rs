@@ -110,7 +110,9 @@ impl fmt::Display for Problem {
             Problem::Char { ch, at } => write!(f, "contains {} at byte {at}", char_name(*ch)),
             Problem::NotUtf8 { at } => write!(f, "is not valid UTF-8 (from byte {at})"),
             Problem::Empty => write!(f, "is empty"),
-            Problem::TooLong { len, max } => write!(f, "has {len} bytes, at most {max} are allowed"),
+            Problem::TooLong { len, max } => {
+                write!(f, "has {len} bytes, at most {max} are allowed")
+            }
             Problem::Form { value } => write!(f, "{value} is not of the accepted form"),
         }
     }
@@ -124,6 +126,7 @@ pub(crate) fn char_name(c: char) -> String {
         '\r' => "a carriage return".to_string(),
         '\t' => "a tab".to_string(),
         ' ' => "a space".to_string(),
+        '`' => "a backtick".to_string(),
         c if c.is_control() => "a control character".to_string(),
         c if is_format(c) => "an invisible format character".to_string(),
         c if c.is_whitespace() => "a whitespace character".to_string(),
@@ -219,7 +222,9 @@ fn slurm_name(option: &'static str, rule: &'static str, v: &str) -> Result<Strin
 /// `--partition`: one or more partition names separated by commas.
 pub(crate) fn partition(v: &str) -> Result<String, BadValue> {
     const OPT: &str = "--partition";
-    checked(OPT, PARTITION_RULE, v, MAX_VALUE, |c| name_char(c) || c == ',')?;
+    checked(OPT, PARTITION_RULE, v, MAX_VALUE, |c| {
+        name_char(c) || c == ','
+    })?;
     if v.split(',').any(str::is_empty) {
         return Err(form(OPT, PARTITION_RULE, v));
     }
@@ -248,7 +253,9 @@ pub(crate) fn constraint(v: &str) -> Result<String, BadValue> {
 pub(crate) fn mem(v: &str) -> Result<String, BadValue> {
     const OPT: &str = "--mem";
     checked(OPT, MEM_RULE, v, MAX_VALUE, |c| !c.is_whitespace())?;
-    let digits = v.strip_suffix(['K', 'M', 'G', 'T', 'k', 'm', 'g', 't']).unwrap_or(v);
+    let digits = v
+        .strip_suffix(['K', 'M', 'G', 'T', 'k', 'm', 'g', 't'])
+        .unwrap_or(v);
     if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
         return Err(form(OPT, MEM_RULE, v));
     }
@@ -296,12 +303,16 @@ pub(crate) fn command_path(option: &'static str, p: &Path) -> Result<String, Bad
     let bytes = p.as_os_str().as_bytes();
     let s = std::str::from_utf8(bytes).map_err(|e| BadValue {
         path: shown(),
-        ..bad(option, PATH_RULE, Problem::NotUtf8 { at: e.valid_up_to() })
+        ..bad(
+            option,
+            PATH_RULE,
+            Problem::NotUtf8 {
+                at: e.valid_up_to(),
+            },
+        )
     })?;
-    checked(option, PATH_RULE, s, MAX_PATH, |_| true).map_err(|e| BadValue {
-        path: shown(),
-        ..e
-    })?;
+    checked(option, PATH_RULE, s, MAX_PATH, |_| true)
+        .map_err(|e| BadValue { path: shown(), ..e })?;
     Ok(s.to_string())
 }
 
@@ -338,7 +349,14 @@ mod tests {
     #[test]
     fn accepts_what_sbatch_accepts() {
         for t in [
-            "90", "0", "30:30", "02:00:00", "4-12", "4-12:15", "4-12:15:30", "UNLIMITED",
+            "90",
+            "0",
+            "30:30",
+            "02:00:00",
+            "4-12",
+            "4-12:15",
+            "4-12:15:30",
+            "UNLIMITED",
             "infinite",
         ] {
             assert_eq!(time(t).as_deref(), Ok(t), "{t}");
@@ -368,23 +386,41 @@ mod tests {
             "{e}"
         );
         let cases: [(Result<String, BadValue>, &str); 22] = [
-            (time("1:2:3:4"), "--time: \"1:2:3:4\" is not of the accepted form"),
+            (
+                time("1:2:3:4"),
+                "--time: \"1:2:3:4\" is not of the accepted form",
+            ),
             (time("1-2-3"), "--time: \"1-2-3\" is not"),
             (time("-1"), "--time: \"-1\" is not"),
             (time("1:"), "--time: \"1:\" is not"),
             (time("2 h"), "--time: contains a space (U+0020) at byte 1"),
-            (time("02:00:00\r"), "--time: contains a carriage return (U+000D) at byte 8"),
+            (
+                time("02:00:00\r"),
+                "--time: contains a carriage return (U+000D) at byte 8",
+            ),
             (mem("1.5G"), "--mem: \"1.5G\" is not"),
             (mem("G"), "--mem: \"G\" is not"),
             (mem("1GB"), "--mem: \"1GB\" is not"),
             (mem("1G\0"), "--mem: contains NUL (U+0000) at byte 2"),
             (mem(""), "--mem: is empty"),
             (partition("a,,b"), "--partition: \"a,,b\" is not"),
-            (partition("a b"), "--partition: contains a space (U+0020) at byte 1"),
-            (partition("a#b"), "--partition: contains `#` (U+0023) at byte 1"),
+            (
+                partition("a b"),
+                "--partition: contains a space (U+0020) at byte 1",
+            ),
+            (
+                partition("a#b"),
+                "--partition: contains `#` (U+0023) at byte 1",
+            ),
             (account("a'b"), "--account: contains `'` (U+0027) at byte 1"),
-            (qos("q\u{202E}"), "--qos: contains an invisible format character (U+202E) at byte 1"),
-            (constraint("a;b"), "--constraint: contains `;` (U+003B) at byte 1"),
+            (
+                qos("q\u{202E}"),
+                "--qos: contains an invisible format character (U+202E) at byte 1",
+            ),
+            (
+                constraint("a;b"),
+                "--constraint: contains `;` (U+003B) at byte 1",
+            ),
             (sweep_name("-x"), "--name: \"-x\" is not"),
             (sweep_name("a/b"), "--name: contains `/` (U+002F) at byte 1"),
             (
@@ -405,7 +441,10 @@ mod tests {
             assert!(e.starts_with(want), "{e}\n  wanted: {want}");
         }
         let long = partition(&"p".repeat(300)).unwrap_err();
-        assert!(long.to_string().contains("has 300 bytes, at most 256"), "{long}");
+        assert!(
+            long.to_string().contains("has 300 bytes, at most 256"),
+            "{long}"
+        );
         let not_utf8 = std::ffi::OsStr::from_bytes(b"/tmp/\xff");
         let e = command_path("--xtask", Path::new(not_utf8)).unwrap_err();
         assert!(
@@ -421,8 +460,8 @@ mod tests {
     fn hostile() -> impl Strategy<Value = String> {
         let pieces = prop::sample::select(vec![
             "\n", "\r", "\0", "\t", " ", "'", "\"", "\\", "$(", ")", "`", ";", "&", "|", "#", "%",
-            "*", "?", "<", ">", "!", "{", "}", "~", "=", ",", "-", ":", "é", "\u{202E}", "\u{200B}",
-            "\u{7F}", "\u{85}", "a", "Z", "0", "9", "G", "_", ".", "/",
+            "*", "?", "<", ">", "!", "{", "}", "~", "=", ",", "-", ":", "é", "\u{202E}",
+            "\u{200B}", "\u{7F}", "\u{85}", "a", "Z", "0", "9", "G", "_", ".", "/",
         ]);
         prop::collection::vec(pieces, 0..12).prop_map(|v| v.concat())
     }
