@@ -456,6 +456,9 @@ mod tests {
         assert!(e.len() < 600, "a long value is quoted in part: {e}");
     }
 
+    /// One of the checks of an `#SBATCH` value.
+    type Check = fn(&str) -> Result<String, BadValue>;
+
     /// Characters that mean something to bash or to sbatch, and ordinary ones.
     fn hostile() -> impl Strategy<Value = String> {
         let pieces = prop::sample::select(vec![
@@ -473,7 +476,7 @@ mod tests {
         /// refuses is named by its option.
         #[test]
         fn sbatch_values_are_safe_or_refused(v in prop_oneof![hostile(), any::<String>()]) {
-            let checks: [(&str, fn(&str) -> Result<String, BadValue>); 7] = [
+            let checks: [(&str, Check); 7] = [
                 ("--partition", partition), ("--account", account), ("--qos", qos),
                 ("--constraint", constraint), ("--mem", mem), ("--time", time),
                 ("--name", sweep_name),
