@@ -308,6 +308,23 @@ fn options(c: &Case, s: &Sandbox) -> Vec<(&'static str, std::ffi::OsString)> {
     v
 }
 
+/// Whether the case gives `opt` one of the values listed as valid for it.
+fn known_good(c: &Case, opt: &str) -> bool {
+    let (value, valid): (Option<&String>, &[&str]) = match opt {
+        "--name" => (Some(&c.name), NAMES),
+        "--array" => (Some(&c.array), NUMBERS),
+        "--cpus-per-task" => (Some(&c.cpus), NUMBERS),
+        "--mem" => (Some(&c.mem), MEMS),
+        "--time" => (Some(&c.time), TIMES),
+        "--partition" => (c.partition.as_ref(), PARTITIONS),
+        "--account" => (c.account.as_ref(), ACCOUNTS),
+        "--qos" => (c.qos.as_ref(), QOSES),
+        "--constraint" => (c.constraint.as_ref(), CONSTRAINTS),
+        _ => (None, &[]),
+    };
+    value.is_some_and(|v| valid.contains(&v.as_str()))
+}
+
 /// Runs one case; whether the tool accepted it.
 fn run_case(n: usize, c: &Case) -> Result<bool, TestCaseError> {
     let s = Sandbox::new(n, c);
@@ -328,12 +345,23 @@ fn run_case(n: usize, c: &Case) -> Result<bool, TestCaseError> {
     let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
     if !o.status.success() {
         prop_assert_eq!(o.status.code(), Some(1), "{}", stderr);
+        // The tool's own errors start with the option; clap's quote it with its value name
+        // (and the value as given, newlines included).
         let named: Vec<&str> = opts
             .iter()
             .map(|(opt, _)| *opt)
-            .filter(|opt| stderr.contains(opt))
+            .filter(|opt| {
+                stderr.starts_with(&format!("error: {opt}"))
+                    || stderr.contains(&format!("' for '{opt} <"))
+            })
             .collect();
-        prop_assert!(!named.is_empty(), "the error names no option: {}", stderr);
+        prop_assert_eq!(named.len(), 1, "the error names no option: {}", stderr);
+        prop_assert!(
+            !known_good(c, named[0]),
+            "{} was refused with a valid value: {}",
+            named[0],
+            stderr
+        );
         prop_assert_eq!(
             files(&s.root),
             before,
