@@ -119,9 +119,12 @@ proptest! {
     }
 }
 
+/// Files of a shard set: (name, bytes), and the grid they belong to.
+type ShardSet = (Vec<(String, Vec<u8>)>, SweepSpace);
+
 /// The files of a valid two-shard set of a 3 × 3 grid (name, bytes), and the grid.
-fn shard_set() -> &'static (Vec<(String, Vec<u8>)>, SweepSpace) {
-    static SET: OnceLock<(Vec<(String, Vec<u8>)>, SweepSpace)> = OnceLock::new();
+fn shard_set() -> &'static ShardSet {
+    static SET: OnceLock<ShardSet> = OnceLock::new();
     SET.get_or_init(|| {
         let dir = tmp("set");
         let g = [

@@ -488,24 +488,30 @@ fn parameter_value(
 /// The value of a constant expression `text` (numbers, `+ − * / ^`, the functions and `pi`;
 /// no names), e.g. `"1/0.6"`; the error names `key` and `item` like a parameter's.
 pub fn constant_value(key: &str, item: &str, text: &str) -> Result<f64, ExprError> {
-    let v = parameter_value(item, text, &HashMap::new(), &[], &HashMap::new()).map_err(
-        |e| match e {
-            ExprError::Syntax {
-                item,
-                text,
-                pos,
-                reason,
-                ..
-            } => ExprError::Syntax {
-                key: key.into(),
-                item,
-                text,
-                pos,
-                reason,
-            },
-            e => e,
+    let v = parameter_value(
+        item,
+        text,
+        &HashMap::new(),
+        &[],
+        &HashMap::new(),
+        Limits::DEFAULT,
+    )
+    .map_err(|e| match e {
+        ExprError::Syntax {
+            item,
+            text,
+            pos,
+            reason,
+            ..
+        } => ExprError::Syntax {
+            key: key.into(),
+            item,
+            text,
+            pos,
+            reason,
         },
-    )?;
+        e => e,
+    })?;
     if !v.is_finite() {
         return Err(ExprError::invalid(
             key,
