@@ -200,7 +200,7 @@ fn config_cases_name_the_key_and_reason() {
         (
             "a 10 MB string where a number goes",
             edited(Some(("Delta1 = 0.01", &format!("Delta1 = \"{huge}\""))), ""),
-            "more bytes)",
+            "the expression is longer than 1000000 characters",
         ),
         (
             "an invisible character in a sweep name",

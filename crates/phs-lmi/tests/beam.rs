@@ -47,8 +47,8 @@ fn beam_table_i_and_table_ii_lmi_designs_are_certified() {
     // The analytic centre does not depend on the backend: these are the margins of the
     // structured-backend design of configs/timoshenko.toml (configs/baselines.toml,
     // design.obsf_lmi), to the baselines' default tolerance.
-    assert!(close(m_obs, 0.17338342652449557, 1e-3), "{m_obs:.6e}");
-    assert!(close(m_cl, 0.014469969651448977, 1e-3), "{m_cl:.6e}");
+    assert!(close(m_obs, 0.17354506451244545, 1e-3), "{m_obs:.6e}");
+    assert!(close(m_cl, 0.018602104406244546, 1e-3), "{m_cl:.6e}");
     eprintln!(
         "beam Corollary 2: {:.2} s, {} iterations, ‖K‖_F = {:.3e}, closed-loop margin {:.3e}",
         t_fb,
@@ -62,7 +62,7 @@ fn beam_table_i_and_table_ii_lmi_designs_are_certified() {
     assert_eq!(rec.k, fb.k);
 
     // Constructive design (no SDP) with the same L: with Table II's Δ box the family
-    // X₁ + αP admits no α (the Δ box alone gives the empty interval [95.8, 84.1]), while the
+    // X₁ + αP admits no α (the Δ box alone gives the empty interval [224.8, 85.4]), while the
     // SDP above is certified.
     let e = feedback_constructive(
         &plant,
@@ -76,7 +76,7 @@ fn beam_table_i_and_table_ii_lmi_designs_are_certified() {
     assert!(matches!(e, LmiError::Infeasible { .. }), "{e}");
     let msg = e.to_string();
     assert!(
-        msg.contains("no α satisfies") && msg.contains("the Δ box gives [9.5822e1, 8.4133e1]"),
+        msg.contains("no α satisfies") && msg.contains("the Δ box gives [2.2479e2, 8.5431e1]"),
         "{msg}"
     );
 }

@@ -1,7 +1,10 @@
-//! Conditioning: a design computed in balanced coordinates does not depend on the units of the
-//! state. Plant x' = Dx (random diagonal D spanning 1e−3…1e3) with the parameters transformed
-//! so that the feasible set is the same: Λ' = DΛD, B⊥' = B⊥D (Corollary 1), Γ' = DΓD,
-//! Δ' = D⁻¹ΔD⁻¹ (Corollary 2). Expected: L' = DL, K' = KD⁻¹, Q_c' = D⁻¹Q_cD⁻¹.
+//! Conditioning: the analytic centres do not depend on the units of the state. Plant x' = Dx
+//! (random diagonal D spanning 1e−3…1e3) with the parameters transformed so that the feasible
+//! set is the same: Λ' = DΛD, B⊥' = B⊥D (Corollary 1), Γ' = DΓD, Δ' = D⁻¹ΔD⁻¹ (Corollary 2).
+//! Expected: X_d' = D⁻¹X_dD⁻¹ and, for a given L' = DL, K' = KD⁻¹, Q_c' = D⁻¹Q_cD⁻¹. The
+//! observer gain itself is not unit-covariant: eq. (13)'s `γBᵀ` term (evaluated in the model's
+//! units, as printed) sets the damping `γBᵀB` seen through `B`, whose meaning depends on the
+//! units, so the same γ in other units is another design (asserted below).
 
 mod common;
 use common::{random_phs, scaled_eye};
@@ -41,9 +44,16 @@ fn design_is_invariant_under_diagonal_state_rescaling() {
     po2.b_perp = BPerp::Given(scale_cols(bp.as_ref(), &dd));
     let o1 = observer_lmi(&plant, dc.as_ref(), &po, &opts).unwrap();
     let o2 = observer_lmi(&p2, dc.as_ref(), &po2, &opts).unwrap();
+    let (x1, x2) = (&o1.dual.as_ref().unwrap().x, &o2.dual.as_ref().unwrap().x);
+    let x_back = scale(x2.as_ref(), &dd, &dd);
+    let rel = (&x_back - x1).norm_l2() / x1.norm_l2();
+    assert!(rel < 1e-5, "observer: ‖DX_d'D − X_d‖/‖X_d‖ = {rel:.3e}");
     let l_back = scale_rows(o2.l.as_ref(), &di);
     let rel = (&l_back - &o1.l).norm_l2() / o1.l.norm_l2();
-    assert!(rel < 1e-5, "observer: ‖D⁻¹L' − L‖/‖L‖ = {rel:.3e}");
+    assert!(
+        rel > 1e-3,
+        "observer: ‖D⁻¹L' − L‖/‖L‖ = {rel:.3e} (γBᵀ is not covariant)"
+    );
 
     let pf = Corollary2Params::scaled_identity(n, 1e-3, 1e3, 1e-3, 1e3);
     let pf2 = Corollary2Params {
