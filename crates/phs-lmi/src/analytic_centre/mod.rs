@@ -66,7 +66,7 @@ pub enum NewtonSystem {
     #[default]
     Dense,
     /// Preconditioned conjugate gradients on the matrix-free product `H v = 𝒜(W 𝒜ᵀ(v) W)`
-    /// with inexact-Newton forcing terms ([`crate::matrix_free`]); nothing of size `m²` is
+    /// with inexact-Newton forcing terms (the `matrix_free` submodule); nothing of size `m²` is
     /// allocated.
     MatrixFree,
 }
