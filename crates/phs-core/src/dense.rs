@@ -307,3 +307,21 @@ mod tests {
         assert_eq!(scaled_max_abs(&[f64::INFINITY], None), f64::INFINITY);
     }
 }
+
+/// SplitMix64 (Steele, Lea, Flood 2014): a fixed, portable pseudo-random sequence in `[−1, 1)`
+/// for deterministic starts and test inputs (the same numbers on every machine and build).
+#[derive(Debug, Clone)]
+pub struct SplitMix(pub u64);
+
+impl SplitMix {
+    /// The next number of the sequence, in `[−1, 1)`.
+    #[allow(clippy::should_implement_trait)]
+    pub fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+}

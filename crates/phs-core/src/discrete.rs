@@ -352,21 +352,6 @@ fn dissipation_closed_form(ctrl: &PhController, h: f64) -> Result<Mat<f64>> {
     }))
 }
 
-/// A fixed pseudo-random sequence in [−1, 1) (SplitMix64), so that the certificate is
-/// reproducible.
-struct Sequence(u64);
-
-impl Sequence {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-    }
-}
-
 fn quad(q: MatRef<'_, f64>, x: &[f64], y: &[f64]) -> f64 {
     let mut s = 0.0;
     for i in 0..x.len() {
@@ -381,7 +366,7 @@ fn quad(q: MatRef<'_, f64>, x: &[f64], y: &[f64]) -> f64 {
 /// over [`BALANCE_STEPS`] steps of a pseudo-random input from a pseudo-random state.
 pub fn energy_balance_residual(ctrl: &PhController, dc: &DiscreteController) -> f64 {
     let (n, m, h) = (dc.n(), dc.m(), dc.h);
-    let mut rng = Sequence(0x5EED);
+    let mut rng = crate::dense::SplitMix(0x5EED);
     let mut x: Vec<f64> = (0..n).map(|_| rng.next()).collect();
     let mut u = vec![0.0; m];
     let mut worst = 0.0f64;

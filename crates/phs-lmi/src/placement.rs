@@ -437,20 +437,6 @@ fn check_subspace_rank(s: &[f64], re: f64, im: f64, k: usize) -> Result<(), Plac
     Ok(())
 }
 
-/// splitmix64: a fixed, portable pseudo-random sequence in `[−1, 1)`.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-    }
-}
-
 /// The subspaces of every slot, in the column order of `X`.
 fn build_slots(
     a: MatRef<'_, f64>,
@@ -496,7 +482,7 @@ fn build_slots(
 
 /// Initial `X`: a fixed pseudo-random unit vector in each subspace.
 fn initial_x(slots: &[(Slot, usize)], n: usize) -> Mat<f64> {
-    let mut rng = SplitMix(0x05EE_D0F1_C0DE);
+    let mut rng = phs_core::dense::SplitMix(0x05EE_D0F1_C0DE);
     let mut x = Mat::<f64>::zeros(n, n);
     for (slot, _) in slots {
         match slot {
