@@ -24,6 +24,18 @@ pub struct SettlingSpec {
     pub band: Band,
 }
 
+impl SettlingSpec {
+    /// A spec whose band holds every finite value (`Band::Absolute(f64::MAX)`): for a signal
+    /// tracked for its peak deviation from `target` and its error integrals only (a control
+    /// input), whose settling test is then trivially passed.
+    pub fn unbounded(target: f64) -> Self {
+        Self {
+            target,
+            band: Band::Absolute(f64::MAX),
+        }
+    }
+}
+
 impl Default for SettlingSpec {
     fn default() -> Self {
         Self {
@@ -92,6 +104,26 @@ pub struct Metrics {
     pub overshoot: Option<f64>,
     /// Overshoot relative to `|s(t_0) − target|`.
     pub overshoot_fraction: Option<f64>,
+    /// `∫|s − target| dt` over the samples (trapezoidal rule; on every integration step when
+    /// tracked by a simulator).
+    #[serde(default)]
+    pub iae: f64,
+    /// `∫(s − target)² dt` (trapezoidal rule).
+    #[serde(default)]
+    pub ise: f64,
+    /// `∫(t − t₀)|s − target| dt` (trapezoidal rule).
+    #[serde(default)]
+    pub itae: f64,
+}
+
+impl Metrics {
+    /// `(∫|e| dt, ∫e² dt, ∫(t − t₀)|e| dt)` divided by `|e(0)|`, `e(0)²` and `|e(0)|`
+    /// (`e = s − target`): the error integrals of a step response in seconds (and s²), independent
+    /// of the signal's unit and size; `None` when `s(t₀) = target`.
+    pub fn relative_integrals(&self) -> Option<(f64, f64, f64)> {
+        let e0 = (self.initial - self.spec.target).abs();
+        (e0 > 0.0).then(|| (self.iae / e0, self.ise / (e0 * e0), self.itae / e0))
+    }
 }
 
 impl Metrics {
@@ -130,7 +162,9 @@ impl Metrics {
 ///
 /// Settling time is the last exit from the band `|s − target| ≤ band`, interpolated linearly
 /// between the last sample outside the band and the sample after it (kept as the stream
-/// goes); the band is fixed by the first sample (`Band::RelativeToInitial`).
+/// goes); the band is fixed by the first sample (`Band::RelativeToInitial`). The error integrals
+/// `∫|e|`, `∫e²`, `∫t|e|` (`e = s − target`) accumulate by the trapezoidal rule between
+/// consecutive samples.
 #[derive(Debug)]
 pub struct MetricsTracker {
     name: String,
@@ -147,6 +181,8 @@ pub struct MetricsTracker {
     after_out: Option<(f64, f64)>,
     peak: (f64, f64, f64),
     overshoot: f64,
+    /// `(∫|e|, ∫e², ∫(t − t₀)|e|)` so far.
+    integrals: (f64, f64, f64),
 }
 
 impl MetricsTracker {
@@ -163,6 +199,7 @@ impl MetricsTracker {
             after_out: None,
             peak: (f64::NAN, f64::NAN, 0.0),
             overshoot: 0.0,
+            integrals: (0.0, 0.0, 0.0),
         }
     }
 
@@ -174,7 +211,10 @@ impl MetricsTracker {
         }
         let target = self.spec.target;
         let (_, s0, band) = match self.first {
-            Some(f) => f,
+            Some(f) => {
+                self.accumulate(f.0, t, s);
+                f
+            }
             None => {
                 let band = match band_width(s, self.spec) {
                     Ok(b) => b,
@@ -204,6 +244,18 @@ impl MetricsTracker {
             self.after_out = None;
         }
         self.last = (t, s);
+    }
+
+    /// Adds the trapezoid from the previous sample to `(t, s)` to the error integrals.
+    fn accumulate(&mut self, t0: f64, t: f64, s: f64) {
+        let target = self.spec.target;
+        let (tp, sp) = self.last;
+        let dt = t - tp;
+        let (a, b) = ((sp - target).abs(), (s - target).abs());
+        let (i, q, w) = &mut self.integrals;
+        *i += 0.5 * dt * (a + b);
+        *q += 0.5 * dt * (a * a + b * b);
+        *w += 0.5 * dt * ((tp - t0) * a + (t - t0) * b);
     }
 
     /// The metrics of the samples pushed so far.
@@ -264,6 +316,9 @@ impl MetricsTracker {
             max_abs_deviation: self.peak.2,
             overshoot,
             overshoot_fraction,
+            iae: self.integrals.0,
+            ise: self.integrals.1,
+            itae: self.integrals.2,
         })
     }
 }

@@ -114,3 +114,35 @@ fn csv_has_header_and_round_trips() {
     };
     assert!(bad.write_csv("/nonexistent-dir/x.csv").is_err());
 }
+
+#[test]
+fn error_integrals_against_closed_forms() {
+    // e(t) = 3e^{−t} on [0, 20] about the target 2: ∫|e| = 3, ∫e² = 9/2, ∫t|e| = 3 (less the
+    // tails e^{−20}); relative: 1, 1/2, 1.
+    let t: Vec<f64> = (0..=20_000).map(|k| k as f64 * 1e-3).collect();
+    let s: Vec<f64> = t.iter().map(|t| 2.0 + 3.0 * (-t).exp()).collect();
+    let spec = SettlingSpec {
+        target: 2.0,
+        band: Band::RelativeToInitial(0.02),
+    };
+    let m = Metrics::compute("s", &t, &s, spec).unwrap();
+    assert!((m.iae - 3.0).abs() < 1e-6, "{}", m.iae);
+    assert!((m.ise - 4.5).abs() < 1e-5, "{}", m.ise);
+    assert!((m.itae - 3.0).abs() < 1e-5, "{}", m.itae);
+    let (iae, ise, itae) = m.relative_integrals().unwrap();
+    assert!((iae - 1.0).abs() < 1e-6 && (ise - 0.5).abs() < 1e-6 && (itae - 1.0).abs() < 1e-6);
+    // A time offset t₀ = 5 does not change ∫(t − t₀)|e|.
+    let t5: Vec<f64> = t.iter().map(|t| t + 5.0).collect();
+    let m5 = Metrics::compute("s", &t5, &s, spec).unwrap();
+    assert!((m5.itae - m.itae).abs() < 1e-9);
+    // A sign change: e = sin t on [0, 2π] about 0 gives ∫|e| = 4, ∫e² = π.
+    let t: Vec<f64> = (0..=62_832).map(|k| k as f64 * 1e-4).collect();
+    let s: Vec<f64> = t.iter().map(|t| t.sin()).collect();
+    let m = Metrics::compute("s", &t, &s, SettlingSpec::unbounded(0.0)).unwrap();
+    assert!((m.iae - 4.0).abs() < 1e-4, "{}", m.iae);
+    assert!((m.ise - std::f64::consts::PI).abs() < 1e-4, "{}", m.ise);
+    // The unbounded band measures the peak without a settling test.
+    assert!((m.max_abs_deviation - 1.0).abs() < 1e-8);
+    assert!(m.settling.time().is_some());
+    assert!(m.relative_integrals().is_none(), "s(t₀) = target");
+}
