@@ -137,7 +137,11 @@ fn reproduce_config(
             .join("figures")
             .join(format!("{}_tune_{tname}.svg", cfg.name));
         let log = |l: &str| pb.suspend(|| eprintln!("{l}"));
-        let r = tune::tune_into(setup, &set.observers, tname, tc, jobs, &dir, &svg, &log)?;
+        let topts = tune::TuneOptions {
+            jobs,
+            front_designs: false,
+        };
+        let r = tune::tune_into(setup, &set.observers, tname, tc, topts, &dir, &svg, &log)?;
         pb.inc(1);
         let mut md = tune::summary_markdown(setup, &r);
         md.push_str(&sweep_comparison(cfg, tc, &sweeps));
@@ -229,11 +233,16 @@ fn refusals_markdown(refusals: &[Refused]) -> String {
     s
 }
 
-/// The config's `[tune.NAME]` tables of one parameter (`reproduce` runs these).
+/// The config's `[tune.NAME]` tables of one parameter without a robustness set (`reproduce`
+/// runs these, the two-objective ones included).
 fn one_parameter_tunes(
     c: &phs_pipeline::config::Config,
 ) -> impl Iterator<Item = (&String, &phs_pipeline::config::TuneConfig)> {
-    c.tune.iter().filter(|(_, t)| t.params.len() == 1)
+    // A robust tune evaluates several loops per candidate: run by its own command
+    // (docs/reproduction.md), not here.
+    c.tune
+        .iter()
+        .filter(|(_, t)| t.params.len() == 1 && t.neighbourhood.is_none() && t.plants.is_empty())
 }
 
 /// "Best point of `[sweep.S]`: …" for the sweeps over the tune's parameter and scenario.

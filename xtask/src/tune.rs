@@ -9,12 +9,15 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::config::{TuneConfig, TuneObjective, TuneParamConfig, TuneScale};
+use phs_pipeline::config::{
+    TuneConfig, TuneNeighbourhood, TuneObjective, TuneParamConfig, TuneScale,
+};
 use phs_pipeline::io::{write_atomic, write_json};
 use phs_pipeline::pipeline::{named, DesignsFile, ObserverOutcome, Setup};
 use phs_pipeline::tune::{
-    apply_params, config_fingerprint, design_at, evaluate_point, search, Evaluation, Measured,
-    Standing, TuneOutcome, TuneProgress, TuneSpec,
+    apply_params, config_fingerprint, design_at, fragile, pareto, search, sensitivity, Evaluation,
+    Measured, RobustContext, SensitivityRow, Standing, TuneError, TuneOutcome, TuneProgress,
+    TuneSpec,
 };
 use plotters::style::RGBColor;
 
@@ -24,6 +27,8 @@ use crate::plot::{self, Figure, Group, Shape};
 use phs_pipeline::PipelineError;
 use serde::de::IntoDeserializer;
 use serde::Deserialize;
+
+mod front;
 
 // The command-line form of a tune (each given flag overrides the `[tune.NAME]` table); a
 // comment, not a doc comment, which clap would take for the `tune` command's description.
@@ -51,6 +56,32 @@ pub(crate) struct TuneArgs {
     /// Maximum number of evaluations (default 30 for one parameter, 49 for two).
     #[arg(long)]
     pub budget: Option<usize>,
+    /// Two objectives `A,B` minimized together: the tune returns their Pareto front.
+    #[arg(long)]
+    pub objectives: Option<String>,
+    /// Robustness: also evaluate each parameter × (1 ± EPS), e.g. 0.02.
+    #[arg(long)]
+    pub neighbourhood: Option<f64>,
+    /// Robustness: a plant variant `PATH=VALUE[,PATH=VALUE…]` set on the simulated plant only
+    /// (repeatable).
+    #[arg(long)]
+    pub plant: Vec<String>,
+    /// With a robustness set: score each point by this quantile of its values (default 1, the
+    /// worst case).
+    #[arg(long)]
+    pub quantile: Option<f64>,
+    /// Write one design file per point of the Pareto front (`tune_NAME_front_K_design.json`).
+    #[arg(long)]
+    pub front_designs: bool,
+}
+
+/// How a tune runs (not part of its definition).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct TuneOptions {
+    /// Worker threads.
+    pub jobs: usize,
+    /// One design file per Pareto-front point.
+    pub front_designs: bool,
 }
 
 /// A finished tune and the files it wrote.
@@ -69,6 +100,11 @@ pub(crate) struct TuneReport {
     pub wall: f64,
     /// Jobs used.
     pub jobs: usize,
+    /// The best point's sensitivity: its nominal standing and the table's rows.
+    pub sensitivity: Option<(Standing, Vec<SensitivityRow>)>,
+    /// The Pareto front of a two-objective tune: (evaluation, first, second objective), by the
+    /// first objective.
+    pub front: Vec<(usize, f64, f64)>,
 }
 
 pub(crate) fn cmd_tune(
@@ -78,6 +114,10 @@ pub(crate) fn cmd_tune(
     out: &Path,
 ) -> Result<ExitCode, CliError> {
     let setup = load(config)?;
+    let topts = TuneOptions {
+        jobs,
+        front_designs: args.front_designs,
+    };
     let (name, tc) = resolve(&setup, args)?;
     let (obs, _) = phs_pipeline::runner::scenario_needs(&setup, &tc.scenario)?;
     let opts = DesignOptions::default();
@@ -86,7 +126,7 @@ pub(crate) fn cmd_tune(
         .collect();
     let svg = out.join(format!("tune_{name}.svg"));
     let log = |l: &str| eprintln!("{l}");
-    let report = tune_into(&setup, &observers, &name, &tc, jobs, out, &svg, &log)?;
+    let report = tune_into(&setup, &observers, &name, &tc, topts, out, &svg, &log)?;
     println!("{}", summary_markdown(&setup, &report));
     println!("wall time {:.1} s on {} job(s)", report.wall, report.jobs);
     Ok(ExitCode::SUCCESS)
@@ -119,6 +159,26 @@ fn resolve(setup: &Setup, a: TuneArgs) -> Result<(String, TuneConfig), CliError>
         a.constraint
     };
     let budget = a.budget.or_else(|| table.and_then(|t| t.budget));
+    let objectives = match &a.objectives {
+        Some(o) => o
+            .split(',')
+            .map(|s| parse_objective(s.trim()))
+            .collect::<Result<Vec<_>, _>>()?,
+        None => table.map(|t| t.objectives.clone()).unwrap_or_default(),
+    };
+    let plants = if a.plant.is_empty() {
+        table.map(|t| t.plants.clone()).unwrap_or_default()
+    } else {
+        a.plant
+            .iter()
+            .map(|p| flag_plant(p))
+            .collect::<Result<Vec<_>, _>>()?
+    };
+    let neighbourhood = match a.neighbourhood {
+        Some(relative) => Some(TuneNeighbourhood { relative }),
+        None => table.and_then(|t| t.neighbourhood),
+    };
+    let quantile = a.quantile.or_else(|| table.and_then(|t| t.quantile));
     let name = a
         .name
         .clone()
@@ -134,6 +194,10 @@ fn resolve(setup: &Setup, a: TuneArgs) -> Result<(String, TuneConfig), CliError>
             objective,
             constraints,
             budget,
+            objectives,
+            neighbourhood,
+            plants,
+            quantile,
         },
     ))
 }
@@ -196,64 +260,80 @@ fn flag_params(paths: &[String], ranges: &[String]) -> Result<Vec<TuneParamConfi
 fn parse_objective(s: &str) -> Result<TuneObjective, CliError> {
     TuneObjective::deserialize(s.into_deserializer()).map_err(|_: serde::de::value::Error| {
         usage(format!(
-            "--objective `{s}`: expected one of settling_time, overshoot, iae, ise"
+            "objective `{s}`: expected one of settling_time, overshoot, iae, ise, itae, peak_u"
         ))
     })
 }
 
+/// `--plant PATH=VALUE[,PATH=VALUE…]`.
+fn flag_plant(s: &str) -> Result<BTreeMap<String, f64>, CliError> {
+    s.split(',')
+        .map(|kv| {
+            let (k, v) = kv.split_once('=').ok_or_else(|| {
+                usage(format!(
+                    "--plant {s}: `{kv}` is not PATH=VALUE (e.g. model.timoshenko.plant_n_d=50)"
+                ))
+            })?;
+            let v: f64 = v
+                .trim()
+                .parse()
+                .map_err(|e| usage(format!("--plant {s}: `{}` is not a number ({e})", v.trim())))?;
+            Ok((k.trim().to_string(), v))
+        })
+        .collect()
+}
+
 /// Runs a tune into `dir`: `tune_NAME.jsonl` (evaluations, resumable), `tune_NAME.csv`,
-/// `tune_NAME_design.json` (the best design), `tune_NAME.md`, and the figure `svg`. `log`
-/// receives one progress line per finished evaluation.
+/// `tune_NAME_design.json` (the best design), `tune_NAME.md`, and the figure `svg`; for a
+/// two-objective tune also `tune_NAME_front.csv`, `tune_NAME_front.svg` (and with
+/// `front_designs` one design file per front point). `log` receives one progress line per
+/// finished evaluation.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn tune_into(
     setup: &Setup,
     observers: &BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
     name: &str,
     tc: &TuneConfig,
-    jobs: usize,
+    topts: TuneOptions,
     dir: &Path,
     svg: &Path,
     log: &(dyn Fn(&str) + Sync),
 ) -> Result<TuneReport, CliError> {
     let t0 = Instant::now();
     let loaded = &setup.loaded;
-    let at = format!("tune.{name}");
-    let spec = TuneSpec::from_config(tc, config_fingerprint(loaded))
-        .map_err(|e| loaded.error(&at, e.to_string()))?;
-    let paths: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
-    // A wrong path or scenario fails once, before any evaluation.
-    apply_params(loaded, &paths, &spec.values(&vec![0.0; paths.len()]))?;
-    phs_pipeline::runner::scenario_needs(setup, &spec.scenario)?;
+    let spec = tune_spec(setup, name, tc)?;
     let opts = DesignOptions::default();
+    let ctx = RobustContext {
+        base: setup,
+        base_observers: observers,
+        scenario: &spec.scenario,
+        params: &spec.params,
+        opts: &opts,
+    };
     let jsonl = dir.join(format!("tune_{name}.jsonl"));
     let labels: Vec<String> = spec.params.iter().map(|p| p.label.clone()).collect();
     let progress = |p: TuneProgress<'_>| log(&progress_line(name, &labels, spec.objective, p));
     let outcome = search(
         &spec,
-        jobs,
+        topts.jobs,
         &jsonl,
-        |x| evaluate_point(setup, observers, &spec.scenario, &paths, x, &opts),
+        |x| ctx.evaluate(&spec.robust, x),
         &progress,
     )
-    .map_err(|e| PipelineError::file(&loaded.file, format!("{at}: {e}")))?;
-    let best = outcome.best();
-    let set = design_at(setup, &spec.scenario, &paths, &best.point, &opts)?;
-    let design_name = phs_pipeline::runner::scenario_needs(setup, &spec.scenario)?.1;
-    let margins = match design_name.as_ref().and_then(|d| set.designs.get(d)) {
-        Some(Ok(d)) => phs_pipeline::pipeline::design_metrics(d),
-        Some(Err(e)) => {
-            return Err(usage(format!(
-                "the best point's design failed when redone: {e}"
-            )))
-        }
-        None => BTreeMap::new(),
+    .map_err(|e| PipelineError::file(&loaded.file, format!("tune.{name}: {e}")))?;
+    let best = outcome.best().point.clone();
+    let (margins, mut files) = write_design(
+        setup,
+        &spec,
+        &best,
+        &dir.join(format!("tune_{name}_design.json")),
+    )?;
+    files.insert(0, jsonl.clone());
+    let front = front_of(&spec, &outcome);
+    let sens = match spec.second {
+        None => Some(sensitivity(&ctx, &spec, &best, topts.jobs)?),
+        Some(_) => None,
     };
-    let mut files = vec![jsonl.clone()];
-    if design_name.is_some() {
-        let p = dir.join(format!("tune_{name}_design.json"));
-        write_json(&p, &DesignsFile::of(&set))?;
-        files.push(p);
-    }
     let csv = dir.join(format!("tune_{name}.csv"));
     write_atomic(&csv, evaluations_csv(&spec, &outcome).as_bytes())?;
     files.push(csv);
@@ -265,6 +345,17 @@ pub(crate) fn tune_into(
     let obj = objective_name(spec.objective);
     plot::write(&figure(&title, &spec, &outcome, obj), svg)?;
     files.push(svg.to_path_buf());
+    if spec.second.is_some() {
+        files.extend(front::write(
+            setup,
+            &spec,
+            &outcome,
+            &front,
+            name,
+            dir,
+            topts.front_designs,
+        )?);
+    }
     let mut report = TuneReport {
         name: name.to_string(),
         config: tc.clone(),
@@ -272,13 +363,87 @@ pub(crate) fn tune_into(
         margins,
         files,
         wall: 0.0,
-        jobs,
+        jobs: topts.jobs,
+        sensitivity: sens,
+        front,
     };
     report.wall = t0.elapsed().as_secs_f64();
     let md = dir.join(format!("tune_{name}.md"));
     report.files.push(md.clone());
     write_atomic(&md, summary_markdown(setup, &report).as_bytes())?;
     Ok(report)
+}
+
+/// The search of `[tune.NAME]` (with the flags applied), checked against the config: a wrong
+/// key, parameter path, plant-variant path or scenario fails once, before any evaluation, naming
+/// the file, line and key.
+pub(crate) fn tune_spec(setup: &Setup, name: &str, tc: &TuneConfig) -> Result<TuneSpec, CliError> {
+    let loaded = &setup.loaded;
+    let at = format!("tune.{name}");
+    let spec = TuneSpec::from_config(tc, config_fingerprint(loaded)).map_err(|e| match e {
+        TuneError::Key { key, message } => loaded.error(&format!("{at}.{key}"), message),
+        e => loaded.error(&at, e.to_string()),
+    })?;
+    let paths: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
+    apply_params(loaded, &paths, &spec.values(&vec![0.0; paths.len()]))?;
+    for (k, plant) in spec.robust.plants.iter().enumerate() {
+        let (vp, vv): (Vec<String>, Vec<f64>) = plant.iter().cloned().unzip();
+        apply_params(loaded, &vp, &vv).map_err(|e| {
+            loaded.error(&format!("{at}.plants"), format!("plant variant {k}: {e}"))
+        })?;
+    }
+    phs_pipeline::runner::scenario_needs(setup, &spec.scenario)?;
+    Ok(spec)
+}
+
+/// Redoes the design of the scenario at `point` (deterministic: the design the search
+/// evaluated), writes it to `file` if the scenario has one, and returns its certificate margins
+/// and the files written.
+fn write_design(
+    setup: &Setup,
+    spec: &TuneSpec,
+    point: &[f64],
+    file: &Path,
+) -> Result<(BTreeMap<String, f64>, Vec<PathBuf>), CliError> {
+    let opts = DesignOptions::default();
+    let paths: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
+    let set = design_at(setup, &spec.scenario, &paths, point, &opts)?;
+    let design_name = phs_pipeline::runner::scenario_needs(setup, &spec.scenario)?.1;
+    let margins = match design_name.as_ref().and_then(|d| set.designs.get(d)) {
+        Some(Ok(d)) => phs_pipeline::pipeline::design_metrics(d),
+        Some(Err(e)) => {
+            return Err(usage(format!(
+                "the design at {point:?} failed when redone: {e}"
+            )))
+        }
+        None => BTreeMap::new(),
+    };
+    let mut files = Vec::new();
+    if design_name.is_some() {
+        write_json(file, &DesignsFile::of(&set))?;
+        files.push(file.to_path_buf());
+    }
+    Ok((margins, files))
+}
+
+/// The Pareto front of a two-objective tune (evaluation indices by the first objective; empty
+/// for one objective).
+fn front_of(spec: &TuneSpec, o: &TuneOutcome) -> Vec<(usize, f64, f64)> {
+    if spec.second.is_none() {
+        return Vec::new();
+    }
+    let pts: Vec<(f64, f64)> = o
+        .evaluations
+        .iter()
+        .map(|e| match (&e.standing, spec.objective_values(&e.record)) {
+            (Standing::Admissible { .. }, Some(v)) => (v[0], v[1]),
+            _ => (f64::NAN, f64::NAN),
+        })
+        .collect();
+    pareto::front(&pts)
+        .into_iter()
+        .map(|i| (i, pts[i].0, pts[i].1))
+        .collect()
 }
 
 /// The progress line of a finished evaluation (plain text: readable in a batch log).
@@ -328,6 +493,8 @@ fn objective_name(o: TuneObjective) -> &'static str {
         TuneObjective::Overshoot => "overshoot",
         TuneObjective::Iae => "∫|e|dt/|e(0)| [s]",
         TuneObjective::Ise => "∫e²dt/e(0)² [s]",
+        TuneObjective::Itae => "∫t|e|dt/|e(0)| [s²]",
+        TuneObjective::PeakU => "peak |u − u*|",
     }
 }
 
@@ -368,7 +535,7 @@ fn evaluations_csv(spec: &TuneSpec, o: &TuneOutcome) -> String {
     for p in &spec.params {
         let _ = write!(s, ",{}", p.path);
     }
-    s.push_str(",standing,objective,settled,settling_time,overshoot,final_deviation_rel,iae,ise,closed_loop_margin,seconds,reason\n");
+    s.push_str(",standing,objective,nominal_objective,settled,settling_time,overshoot,final_deviation_rel,iae,ise,itae,peak_u,closed_loop_margin,seconds,reason\n");
     for e in &o.evaluations {
         let _ = write!(s, "{},{}", e.index, e.round);
         for v in &e.point {
@@ -383,8 +550,9 @@ fn evaluations_csv(spec: &TuneSpec, o: &TuneOutcome) -> String {
         };
         let _ = writeln!(
             s,
-            ",{kind},{},{},{},{},{},{},{},{},{:.3},\"{}\"",
+            ",{kind},{},{},{},{},{},{},{},{},{},{},{},{:.3},\"{}\"",
             f(e.standing.objective()),
+            f(e.nominal.objective()),
             m.map(|m| m.settling_time.is_some().to_string())
                 .unwrap_or_default(),
             f(m.and_then(|m| m.settling_time)),
@@ -392,6 +560,8 @@ fn evaluations_csv(spec: &TuneSpec, o: &TuneOutcome) -> String {
             f(m.map(|m| m.final_deviation_rel)),
             f(m.map(|m| m.iae)),
             f(m.map(|m| m.ise)),
+            f(m.map(|m| m.itae)),
+            f(m.and_then(|m| m.peak_u)),
             f(m.and_then(|m| m.closed_loop_margin)),
             e.record.seconds,
             reason.replace(['"', '\n'], "'")
@@ -667,6 +837,9 @@ pub(crate) fn summary_markdown(setup: &Setup, r: &TuneReport) -> String {
         o.rounds,
         o.stop,
     );
+    s.push_str(&robust_lines(r));
+    s.push_str(&sensitivity_table(r));
+    s.push_str(&front_table(r, &labels));
     if o.resumed > 0 {
         let _ = writeln!(
             s,
@@ -680,6 +853,115 @@ pub(crate) fn summary_markdown(setup: &Setup, r: &TuneReport) -> String {
         .map(|f| format!("`{}`", f.display()))
         .collect();
     let _ = writeln!(s, "\nFiles: {}", files.join(", "));
+    s
+}
+
+/// For a robust tune: the best point's score over its robustness set against its nominal value.
+fn robust_lines(r: &TuneReport) -> String {
+    let c = &r.config;
+    if c.neighbourhood.is_none() && c.plants.is_empty() {
+        return String::new();
+    }
+    let best = r.outcome.best();
+    let q = c.quantile.unwrap_or(1.0);
+    let what = if q == 1.0 {
+        "worst case".to_string()
+    } else {
+        format!("{q} quantile")
+    };
+    let mut set = Vec::new();
+    if let Some(n) = c.neighbourhood {
+        set.push(format!("each parameter × (1 ± {})", n.relative));
+    }
+    for p in &c.plants {
+        let v: Vec<String> = p.iter().map(|(k, v)| format!("`{k}` = {v}")).collect();
+        set.push(format!("plant {}", v.join(", ")));
+    }
+    match (best.standing.objective(), best.nominal.objective()) {
+        (Some(w), Some(n)) => format!(
+            "\nRobust objective: the {what} over the nominal loop and {}: **{}** at the best \
+             point, whose nominal value is {} ({:+.2} %).\n",
+            set.join("; "),
+            num(w),
+            num(n),
+            (w / n - 1.0) * 100.0
+        ),
+        _ => String::new(),
+    }
+}
+
+/// The best point's objective at ±1 % and ±5 % of each parameter and on each plant variant.
+fn sensitivity_table(r: &TuneReport) -> String {
+    let Some((nominal, rows)) = &r.sensitivity else {
+        return String::new();
+    };
+    let Some(n) = nominal.objective() else {
+        return String::new();
+    };
+    let obj = objective_name(r.config.objective);
+    let mut s = format!(
+        "\nSensitivity of the best point (nominal loop, {obj}):\n\n| variant | {obj} | change |\n|---|---|---|\n| nominal | {} | — |\n",
+        num(n)
+    );
+    for row in rows {
+        let (v, ch) = match &row.standing {
+            Standing::Failed { reason } => {
+                (format!("failed: {}", first_line(reason, 80)), "—".into())
+            }
+            st => {
+                let v = st.objective().unwrap_or(f64::NAN);
+                let note = match st {
+                    Standing::Violating { what, .. } => format!(" (violates {what})"),
+                    _ => String::new(),
+                };
+                (
+                    format!("{}{note}", num(v)),
+                    format!("{:+.2} %", row.change(n) * 100.0),
+                )
+            }
+        };
+        let _ = writeln!(s, "| {} | {v} | {ch} |", row.name);
+    }
+    let verdict = if fragile(n, rows) {
+        format!(
+            "**fragile**: a neighbour or plant variant is more than {:.0} % worse (or fails)",
+            phs_pipeline::tune::FRAGILE * 100.0
+        )
+    } else {
+        format!(
+            "not fragile: every neighbour and plant variant is within {:.0} %",
+            phs_pipeline::tune::FRAGILE * 100.0
+        )
+    };
+    let _ = writeln!(s, "\nThe best point is {verdict}.");
+    s
+}
+
+/// The Pareto front of a two-objective tune.
+fn front_table(r: &TuneReport, labels: &[String]) -> String {
+    let Some(second) = r.config.objectives.get(1) else {
+        return String::new();
+    };
+    let o = &r.outcome;
+    let (a, b) = (
+        objective_name(r.config.objectives[0]),
+        objective_name(*second),
+    );
+    let mut s = format!(
+        "\nPareto front ({} of {} evaluations):\n\n| point | {a} | {b} |\n|---|---|---|\n",
+        r.front.len(),
+        o.evaluations.len()
+    );
+    for &(i, a, b) in &r.front {
+        let e = &o.evaluations[i];
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} |",
+            point_text(labels, &e.point),
+            num(a),
+            num(b)
+        );
+    }
     s
 }
 
@@ -699,11 +981,16 @@ mod tests {
             objective: TuneObjective::SettlingTime,
             constraints: vec![],
             budget: Some(13),
+            ..TuneConfig::default()
         };
         let lines = std::sync::Mutex::new(Vec::new());
         let log = |l: &str| lines.lock().unwrap().push(l.to_string());
         let svg = dir.join("t.svg");
-        let r = tune_into(&setup, &BTreeMap::new(), "d1", &tc, 2, &dir, &svg, &log).unwrap();
+        let topts = TuneOptions {
+            jobs: 2,
+            front_designs: false,
+        };
+        let r = tune_into(&setup, &BTreeMap::new(), "d1", &tc, topts, &dir, &svg, &log).unwrap();
         assert_eq!(r.outcome.evaluations.len(), 13);
         // One progress line per evaluation, with the best so far and the evaluations left.
         let lines = lines.into_inner().unwrap();

@@ -621,7 +621,7 @@ pub struct SweepConfig {
 }
 
 /// A search of design parameters for the best closed loop of one scenario (`cargo xtask tune`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TuneConfig {
     /// The scenario designed and simulated at each evaluation.
@@ -637,6 +637,28 @@ pub struct TuneConfig {
     /// Maximum number of evaluations (default: 30 for one parameter, 49 for two; see
     /// [`crate::tune::default_budget`]).
     pub budget: Option<usize>,
+    /// Two objectives minimized together (`["settling_time", "peak_u"]`): the tune returns the
+    /// Pareto front of its evaluations; `objective` is then not given.
+    #[serde(default)]
+    pub objectives: Vec<TuneObjective>,
+    /// Robustness: the objective also at each tuned parameter × (1 ± `relative`).
+    pub neighbourhood: Option<TuneNeighbourhood>,
+    /// Robustness: plant variants, each a table of config paths and values applied to the
+    /// simulated plant only (the design stays the candidate's), e.g.
+    /// `[{ "model.timoshenko.plant_n_d" = 50 }, { "model.timoshenko.plant_n_d" = 200 }]`.
+    #[serde(default)]
+    pub plants: Vec<BTreeMap<String, f64>>,
+    /// With a robustness set, the score of a candidate: the `quantile` of its values over the
+    /// nominal loop and every variant (default 1: the worst case).
+    pub quantile: Option<f64>,
+}
+
+/// The neighbourhood of a robust tune.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TuneNeighbourhood {
+    /// `ε`: each parameter is also evaluated at `value · (1 ± ε)`, one at a time.
+    pub relative: f64,
 }
 
 /// One searched parameter: a numeric config path and its range.
@@ -680,6 +702,11 @@ pub enum TuneObjective {
     Iae,
     /// `∫ e(t)² dt / e(0)²`.
     Ise,
+    /// `∫ t·|e(t)| dt / |e(0)|`.
+    Itae,
+    /// The peak control effort `max_t |u(t) − u*|` (over the inputs), `u*` the equilibrium
+    /// input (0 for a linear plant).
+    PeakU,
 }
 
 /// What a figure shows.

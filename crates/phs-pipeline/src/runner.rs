@@ -12,7 +12,7 @@ use crate::pipeline::{
     design_metrics, named, DesignSet, ObserverOutcome, RelaxInfo, Setup, SimOutcome, TimeSettings,
 };
 use crate::regress::{MetricSet, MetricValue, Metrics as BaselineMetrics};
-use crate::tune::Measured;
+use crate::tune::{Measured, VariantResult};
 
 /// The result of one sweep or tune point (`result` of its JSON-lines record).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -40,6 +40,9 @@ pub struct PointResult {
     /// What a tune measured (tune points only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tune: Option<Measured>,
+    /// What a robust tune measured on the point's neighbours and plant variants.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub variants: Vec<VariantResult>,
 }
 
 /// Flat metrics of a simulated scenario.
@@ -181,8 +184,10 @@ pub struct PointRun {
     pub set: DesignSet,
     /// The scenario's OBSF design, if it has one.
     pub design: Option<String>,
-    /// The simulation.
+    /// The simulation (with the inputs tracked: [`SimOutcome::inputs`]).
     pub sim: SimOutcome,
+    /// The modified config made ready (a tune's plant variants start from it).
+    pub setup: Setup,
 }
 
 impl PointRun {
@@ -213,6 +218,7 @@ impl PointRun {
             s: sim.trajectory.signal(signal).unwrap_or(&[]).to_vec(),
             sim_seconds: sim.seconds,
             tune: None,
+            variants: Vec::new(),
         }
     }
 }
@@ -248,11 +254,12 @@ pub fn point_run(
     };
     let set = DesignSet { observers, designs };
     let plant = setup.plant(None)?;
-    let sim = setup.run_scenario(&plant, &set, scenario, None)?;
+    let sim = setup.run_scenario_tracking(&plant, &set, scenario, None, true)?;
     Ok(PointRun {
         set,
         design: design_name,
         sim,
+        setup,
     })
 }
 

@@ -57,6 +57,10 @@ pub struct SimOutcome {
     pub trajectory: Trajectory,
     /// Metrics of the settling signal.
     pub metrics: Metrics,
+    /// Metrics of each input `u_j` towards its equilibrium value `u*_j` (0 for a linear plant),
+    /// measured on every integration step: their `max_abs_deviation` is the peak control effort
+    /// `max_t |u_j − u*_j|`. Empty unless asked for ([`Setup::run_scenario_tracking`]).
+    pub inputs: Vec<Metrics>,
     /// Horizon used \[s\].
     pub horizon: f64,
     /// Step used \[s\].
@@ -184,6 +188,19 @@ impl Setup {
         name: &str,
         time: Option<TimeSettings>,
     ) -> Result<SimOutcome, PipelineError> {
+        self.run_scenario_tracking(plant, set, name, time, false)
+    }
+
+    /// [`Self::run_scenario`], with the inputs tracked on every integration step as well when
+    /// `inputs` is set ([`SimOutcome::inputs`]: the peak control effort of a tune).
+    pub fn run_scenario_tracking(
+        &self,
+        plant: &PlantModel,
+        set: &DesignSet,
+        name: &str,
+        time: Option<TimeSettings>,
+        inputs: bool,
+    ) -> Result<SimOutcome, PipelineError> {
         let sim = self.simulation()?;
         let sc = named(
             &self.loaded,
@@ -235,7 +252,7 @@ impl Setup {
                 let law = ControlLaw::FeedthroughOnly {
                     dc: self.dc.clone(),
                 };
-                self.simulate(plant, observer, &law, time)
+                self.simulate_tracking(plant, observer, &law, time, inputs)
                     .map_err(|e| located(&self.loaded, &path, e))
             }
             Law::Obsf => {
@@ -259,7 +276,7 @@ impl Setup {
                 let observer = Observer::from_controller(&d.controller, self.design.phs.b())
                     .map_err(|e| located(&self.loaded, &path, e))?;
                 let law = ControlLaw::obsf(&d.controller);
-                self.simulate(plant, observer, &law, time)
+                self.simulate_tracking(plant, observer, &law, time, inputs)
                     .map_err(|e| located(&self.loaded, &path, e))
             }
         }
@@ -274,6 +291,19 @@ impl Setup {
         law: &ControlLaw,
         time: TimeSettings,
     ) -> Result<SimOutcome, PipelineError> {
+        self.simulate_tracking(plant, observer, law, time, false)
+    }
+
+    /// [`Self::simulate`], tracking every input towards its equilibrium value as well when
+    /// `inputs` is set.
+    pub fn simulate_tracking(
+        &self,
+        plant: &PlantModel,
+        observer: Observer,
+        law: &ControlLaw,
+        time: TimeSettings,
+        inputs: bool,
+    ) -> Result<SimOutcome, PipelineError> {
         let sim = self.simulation()?;
         let steps = self.step_plan(time)?;
         let t0 = Instant::now();
@@ -287,6 +317,7 @@ impl Setup {
             } => {
                 let rec = self.linear_recording(outputs, steps.record_every);
                 let rec = self.track_settling(rec, sim, spec(sim.settle_target.unwrap_or(0.0)))?;
+                let rec = track_inputs(rec, inputs, self.design.phs.m(), |_| Ok(0.0))?;
                 self.simulate_linear(plant, x0, observer, law, &steps, &rec)?
             }
             PlantModel::Nonlinear { plant, x0 } => {
@@ -295,6 +326,11 @@ impl Setup {
                     .map_err(|e| e.at(&self.loaded, "simulation.settle_signal"))?;
                 let rec = plant.recording(steps.record_every, add_io_probes);
                 let rec = self.track_settling(rec, sim, spec(target))?;
+                let rec = track_inputs(rec, inputs, plant.u.len(), |name| {
+                    plant
+                        .settle_target(name, None)
+                        .map_err(|e| e.at(&self.loaded, "simulation"))
+                })?;
                 let dxh0 = plant.observer_initial(sim.observer_initial);
                 check_recording(&self.loaded, &steps, &rec)?;
                 plant.simulate(observer, law, steps.dt, x0, &dxh0, steps.n_steps, &rec)?
@@ -307,9 +343,11 @@ impl Setup {
             .first()
             .cloned()
             .ok_or_else(|| invalid("the simulator returned no metrics of the settle signal"))?;
+        let inputs = traj.metrics[1..].to_vec();
         Ok(SimOutcome {
             trajectory: traj,
             metrics,
+            inputs,
             horizon: time.horizon,
             dt: time.dt,
             seconds,
@@ -457,10 +495,37 @@ pub(crate) fn check_recording(
         .map_err(|e| err(loaded, "simulation.record_every", e.to_string()))
 }
 
+/// The name of input `j` of `m` in the recording (`u`, or `u0`, `u1`, …).
+fn input_name(j: usize, m: usize) -> String {
+    if m == 1 {
+        "u".into()
+    } else {
+        format!("u{j}")
+    }
+}
+
+/// `rec` with each of the `m` inputs tracked towards its equilibrium value (`target(name)`) when
+/// `on`, with an unbounded band (only the peak deviation and the integrals are read).
+fn track_inputs(
+    mut rec: Recording,
+    on: bool,
+    m: usize,
+    target: impl Fn(&str) -> Result<f64, PipelineError>,
+) -> Result<Recording, PipelineError> {
+    if on {
+        for j in 0..m {
+            let name = input_name(j, m);
+            let spec = SettlingSpec::unbounded(target(&name)?);
+            rec = rec.track(name, spec);
+        }
+    }
+    Ok(rec)
+}
+
 pub(crate) fn add_io_probes(mut rec: Recording, m: usize) -> Recording {
     for j in 0..m {
         let sfx = if m == 1 { String::new() } else { j.to_string() };
-        rec = rec.with(Probe::new(format!("u{sfx}"), ProbeKind::Input(j)));
+        rec = rec.with(Probe::new(input_name(j, m), ProbeKind::Input(j)));
         rec = rec.with(Probe::new(format!("y{sfx}"), ProbeKind::Output(j)));
     }
     rec.with(Probe::new("H", ProbeKind::PlantEnergy))

@@ -55,11 +55,19 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::config::{with_param, LoadedConfig, TuneConfig, TuneObjective, TuneScale};
+
+pub mod pareto;
+mod robust;
+
 use crate::error::PipelineError;
 use crate::limits::{Limit, Limits};
 use crate::pipeline::{DesignSet, ObserverOutcome, Setup, SimOutcome};
 use crate::runner::{point_run, scenario_needs, PointResult};
 use crate::sweep::{points_space, read_finished_plan, run_plan, SweepPlan, SweepRecord};
+pub use robust::{
+    fragile, neighbour, sensitivity, variant_plant, RobustContext, Robustness, SensitivityRow,
+    Variant, VariantResult, FRAGILE, SENSITIVITY_FACTORS,
+};
 
 /// Refinement stops when the grid spacing in `u ∈ [0, 1]` falls below this.
 pub const TOLERANCE: f64 = 1e-4;
@@ -70,6 +78,14 @@ pub enum TuneError {
     /// The search itself is ill-posed (range, scale, budget, constraint).
     #[error("{0}")]
     Spec(String),
+    /// A key of the `[tune.NAME]` table is wrong (`key` relative to the table).
+    #[error("{key}: {message}")]
+    Key {
+        /// The key, e.g. `neighbourhood.relative`.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
     /// Reading or writing the evaluations failed.
     #[error("{0}")]
     Store(Box<PipelineError>),
@@ -163,6 +179,10 @@ pub enum Metric {
     Iae,
     /// `∫e² dt / e(0)²` \[s\].
     Ise,
+    /// `∫t|e| dt / |e(0)|` \[s²\].
+    Itae,
+    /// Peak control effort `max_t |u − u*|` (over the inputs).
+    PeakU,
     /// Certified Hurwitz margin of the closed loop `[[A_D, −BK], [LC, (J_c−R_c)Q_c]]` [1/s].
     ClosedLoopMargin,
     /// Certified Hurwitz margin of the error dynamics `A_D − LC` [1/s].
@@ -173,11 +193,13 @@ pub enum Metric {
 
 impl Metric {
     /// All metrics with their names in constraints.
-    pub const ALL: [(Metric, &'static str); 7] = [
+    pub const ALL: [(Metric, &'static str); 9] = [
         (Metric::SettlingTime, "settling_time"),
         (Metric::Overshoot, "overshoot"),
         (Metric::Iae, "iae"),
         (Metric::Ise, "ise"),
+        (Metric::Itae, "itae"),
+        (Metric::PeakU, "peak_u"),
         (Metric::ClosedLoopMargin, "closed_loop_margin"),
         (Metric::ErrorDynamicsMargin, "error_dynamics_margin"),
         (Metric::MinRelativeBound, "min_relative_bound"),
@@ -199,6 +221,8 @@ impl From<TuneObjective> for Metric {
             TuneObjective::Overshoot => Metric::Overshoot,
             TuneObjective::Iae => Metric::Iae,
             TuneObjective::Ise => Metric::Ise,
+            TuneObjective::Itae => Metric::Itae,
+            TuneObjective::PeakU => Metric::PeakU,
         }
     }
 }
@@ -291,6 +315,12 @@ pub struct Measured {
     /// `∫e² dt / e(0)²` \[s\].
     #[serde(deserialize_with = "crate::io::number_or_nan")]
     pub ise: f64,
+    /// `∫t|e| dt / |e(0)|` \[s²\].
+    #[serde(default = "nan", deserialize_with = "crate::io::number_or_nan")]
+    pub itae: f64,
+    /// Peak control effort `max_t |u − u*|` over the inputs (`None` if not measured).
+    #[serde(default)]
+    pub peak_u: Option<f64>,
     /// Horizon \[s\].
     #[serde(deserialize_with = "crate::io::number_or_nan")]
     pub horizon: f64,
@@ -314,6 +344,8 @@ impl Measured {
             Metric::Overshoot => Some(self.overshoot),
             Metric::Iae => Some(self.iae),
             Metric::Ise => Some(self.ise),
+            Metric::Itae => Some(self.itae),
+            Metric::PeakU => self.peak_u,
             Metric::ClosedLoopMargin => self.closed_loop_margin,
             Metric::ErrorDynamicsMargin => self.error_dynamics_margin,
             Metric::MinRelativeBound => self.min_relative_bound,
@@ -374,8 +406,12 @@ pub struct TuneSpec {
     pub scenario: String,
     /// The parameters.
     pub params: Vec<ParamSpec>,
-    /// What is minimized.
+    /// What is minimized (the first of two objectives).
     pub objective: TuneObjective,
+    /// The second objective of a Pareto tune.
+    pub second: Option<TuneObjective>,
+    /// The variants each candidate is also evaluated on, and its score over them.
+    pub robust: Robustness,
     /// Constraints.
     pub constraints: Vec<Constraint>,
     /// Maximum number of evaluations.
@@ -415,6 +451,32 @@ pub fn default_budget(d: usize) -> Option<usize> {
     grid.checked_add(refinements)
 }
 
+/// `objective`, or the two `objectives` of a Pareto tune.
+fn objectives_of(t: &TuneConfig) -> Result<(TuneObjective, Option<TuneObjective>), TuneError> {
+    let key = |message: String| TuneError::Key {
+        key: "objectives".into(),
+        message,
+    };
+    match t.objectives.as_slice() {
+        [] => Ok((t.objective, None)),
+        [a, b] if a == b => Err(key(format!(
+            "the two objectives are the same (`{}`)",
+            Metric::from(*a).name()
+        ))),
+        [a, b] if t.objective == TuneObjective::default() || t.objective == *a => {
+            Ok((*a, Some(*b)))
+        }
+        [_, _] => Err(key(
+            "give either `objective` or `objectives`, not both".into()
+        )),
+        o => Err(key(format!(
+            "{} objective(s) given; a Pareto tune takes exactly two (e.g. \
+             [\"settling_time\", \"peak_u\"])",
+            o.len()
+        ))),
+    }
+}
+
 impl TuneSpec {
     /// Builds a search from a `[tune.NAME]` table (constraints parsed, ranges checked).
     pub fn from_config(t: &TuneConfig, context: String) -> Result<Self, TuneError> {
@@ -445,10 +507,15 @@ impl TuneSpec {
                 ))
             })?,
         };
+        let (objective, second) = objectives_of(t)?;
+        let robust =
+            Robustness::from_config(t.neighbourhood.map(|n| n.relative), &t.plants, t.quantile)?;
         let spec = TuneSpec {
             scenario: t.scenario.clone(),
             params,
-            objective: t.objective,
+            objective,
+            second,
+            robust,
             constraints,
             budget,
             context,
@@ -506,10 +573,11 @@ impl TuneSpec {
             .map(|p| format!("{} in [{:e}, {:e}] {:?}", p.path, p.lo, p.hi, p.scale))
             .collect();
         format!(
-            "tune scenario={}; {}; {}",
+            "tune scenario={}; {}; {}; measures=tracked{}",
             self.scenario,
             ps.join("; "),
-            self.context
+            self.context,
+            self.robust.key()
         )
     }
 
@@ -522,17 +590,91 @@ impl TuneSpec {
             .collect()
     }
 
-    /// The standing of a stored record.
+    /// The standing of a stored record: its score over the nominal loop and the variants (the
+    /// nominal loop's standing without a robustness set).
     pub fn standing(&self, rec: &SweepRecord) -> Standing {
-        if let Some(e) = &rec.error {
-            return Standing::Failed { reason: e.clone() };
+        let all = self.variant_standings(rec);
+        if self.robust.is_empty() {
+            return all.into_iter().next().unwrap_or(Standing::Failed {
+                reason: "no measurement".into(),
+            });
         }
-        let Some(m) = rec.result.as_ref().and_then(|r| r.tune.as_ref()) else {
-            return Standing::Failed {
-                reason: "the record has no tune measurements".into(),
+        self.robust.score(all)
+    }
+
+    /// The standing of the nominal loop of a stored record.
+    pub fn nominal_standing(&self, rec: &SweepRecord) -> Standing {
+        match self.measured_of(rec) {
+            Ok(m) => self.standing_of(m),
+            Err(reason) => Standing::Failed { reason },
+        }
+    }
+
+    fn measured_of<'r>(&self, rec: &'r SweepRecord) -> Result<&'r Measured, String> {
+        if let Some(e) = &rec.error {
+            return Err(e.clone());
+        }
+        rec.result
+            .as_ref()
+            .and_then(|r| r.tune.as_ref())
+            .ok_or_else(|| "the record has no tune measurements".into())
+    }
+
+    /// The standings of the nominal loop and of each variant of the robustness set, in variant
+    /// order (a variant missing from the record, or failed, is a failed standing naming it).
+    pub fn variant_standings(&self, rec: &SweepRecord) -> Vec<Standing> {
+        let nominal = self.nominal_standing(rec);
+        if matches!(nominal, Standing::Failed { .. }) || self.robust.is_empty() {
+            return vec![nominal];
+        }
+        let stored: &[VariantResult] = rec.result.as_ref().map_or(&[], |r| &r.variants);
+        let mut out = vec![nominal];
+        for (k, v) in self
+            .robust
+            .variants(self.params.len())
+            .into_iter()
+            .enumerate()
+        {
+            let name = self.robust.name(v, &self.params);
+            let standing = match stored.get(k) {
+                Some(r) if r.name == name => match (&r.tune, &r.error) {
+                    (Some(m), _) => self.standing_of(m),
+                    (None, e) => Standing::Failed {
+                        reason: format!(
+                            "variant {name}: {}",
+                            e.as_deref().unwrap_or("no measurement")
+                        ),
+                    },
+                },
+                _ => Standing::Failed {
+                    reason: format!("the record has no result of variant {name}"),
+                },
             };
-        };
-        self.standing_of(m)
+            out.push(standing);
+        }
+        out
+    }
+
+    /// The objective values of a stored record, scored over its variants: `[first]`, or
+    /// `[first, second]` for a Pareto tune (`None` unless every one is finite).
+    pub fn objective_values(&self, rec: &SweepRecord) -> Option<Vec<f64>> {
+        let mut objs = vec![self.objective];
+        objs.extend(self.second);
+        let mut measured: Vec<&Measured> = vec![self.measured_of(rec).ok()?];
+        if let Some(r) = &rec.result {
+            measured.extend(r.variants.iter().filter_map(|v| v.tune.as_ref()));
+        }
+        let out: Vec<f64> = objs
+            .iter()
+            .map(|&o| {
+                let vals: Vec<f64> = measured
+                    .iter()
+                    .map(|m| m.metric(o.into()).unwrap_or(f64::INFINITY))
+                    .collect();
+                self.robust.score_values(vals)
+            })
+            .collect();
+        out.iter().all(|v| v.is_finite()).then_some(out)
     }
 
     /// The standing of a measured closed loop.
@@ -578,8 +720,10 @@ pub struct Evaluation {
     pub unit: Vec<f64>,
     /// Parameter values.
     pub point: Vec<f64>,
-    /// Its standing.
+    /// Its standing (its score over the variants of a robust tune).
     pub standing: Standing,
+    /// The standing of its nominal loop (the same as `standing` without a robustness set).
+    pub nominal: Standing,
     /// The stored record (result JSON, error, wall time).
     pub record: SweepRecord,
 }
@@ -793,6 +937,7 @@ where
             unit: u.clone(),
             point: rec.coordinates(),
             standing,
+            nominal: spec.nominal_standing(rec),
             record: rec.clone(),
         });
     }
@@ -1009,28 +1154,20 @@ fn new_points(
     out
 }
 
-/// `∫|e| dt / |e(0)|` and `∫e² dt / e(0)²` of samples `s` at times `t`, `e = s − target`, by the
-/// trapezoidal rule (both 0 if `e(0) = 0`).
-pub fn error_integrals(t: &[f64], s: &[f64], target: f64) -> (f64, f64) {
-    let e0 = s.first().map_or(0.0, |s0| s0 - target);
-    if e0 == 0.0 {
-        return (0.0, 0.0);
-    }
-    let (mut iae, mut ise) = (0.0, 0.0);
-    for k in 1..t.len().min(s.len()) {
-        let (a, b) = ((s[k - 1] - target) / e0, (s[k] - target) / e0);
-        let dt = t[k] - t[k - 1];
-        iae += 0.5 * dt * (a.abs() + b.abs());
-        ise += 0.5 * dt * (a * a + b * b);
-    }
-    (iae, ise)
+fn nan() -> f64 {
+    f64::NAN
 }
 
 /// What a tune measures on one simulated point.
 pub fn measure(sim: &SimOutcome, margins: &BTreeMap<String, f64>) -> Measured {
     let m = &sim.metrics;
-    let signal = sim.trajectory.signal(&m.signal).unwrap_or(&[]);
-    let (iae, ise) = error_integrals(&sim.trajectory.t, signal, m.spec.target);
+    // The error integrals and the effort come from the trackers: every integration step.
+    let (iae, ise, itae) = m.relative_integrals().unwrap_or((0.0, 0.0, 0.0));
+    let peak_u = sim
+        .inputs
+        .iter()
+        .map(|u| u.max_abs_deviation)
+        .reduce(f64::max);
     let dev0 = (m.initial - m.spec.target).abs();
     let final_deviation_rel = if dev0 > 0.0 {
         (m.final_value - m.spec.target).abs() / dev0
@@ -1047,6 +1184,8 @@ pub fn measure(sim: &SimOutcome, margins: &BTreeMap<String, f64>) -> Measured {
         overshoot: m.overshoot_fraction.unwrap_or(0.0),
         iae,
         ise,
+        itae,
+        peak_u,
         horizon: sim.horizon,
         closed_loop_margin,
         error_dynamics_margin: margins.get("margin.error_dynamics").copied(),
@@ -1139,6 +1278,8 @@ mod tests {
             overshoot: 0.0,
             iae: objective,
             ise: objective,
+            itae: objective,
+            peak_u: Some(objective),
             horizon: 100.0,
             closed_loop_margin: Some(1.0),
             error_dynamics_margin: Some(1.0),
@@ -1165,6 +1306,8 @@ mod tests {
                 scale: TuneScale::Log,
             }],
             objective: TuneObjective::SettlingTime,
+            second: None,
+            robust: Robustness::none(),
             constraints: vec![],
             budget,
             context: "test".into(),
@@ -1327,16 +1470,6 @@ mod tests {
         assert!(matches!(e, TuneError::NoAdmissible { .. }), "{s}");
         assert!(s.contains("settling_time <= 0.5"), "{s}");
         std::fs::remove_dir_all(&dir).ok();
-    }
-
-    #[test]
-    fn error_integrals_of_an_exponential() {
-        // e(t) = e^{-t}: ∫|e| = 1, ∫e² = 1/2 (on [0, 20], trapezoid with dt = 1e-3).
-        let t: Vec<f64> = (0..20_001).map(|k| k as f64 * 1e-3).collect();
-        let s: Vec<f64> = t.iter().map(|t| 2.0 + 3.0 * (-t).exp()).collect();
-        let (iae, ise) = error_integrals(&t, &s, 2.0);
-        assert!((iae - 1.0).abs() < 1e-6, "{iae}");
-        assert!((ise - 0.5).abs() < 1e-6, "{ise}");
     }
 
     #[test]
