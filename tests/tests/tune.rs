@@ -11,8 +11,8 @@ use phs_pipeline::config::{parse_config, LoadedConfig};
 use phs_pipeline::pipeline::{ObserverOutcome, Setup};
 use phs_pipeline::runner::PointResult;
 use phs_pipeline::tune::{
-    config_fingerprint, evaluate_point, search, Measured, Standing, TuneError, TuneOutcome,
-    TuneSpec,
+    config_fingerprint, evaluate_point, search, Measured, RobustContext, Standing, TuneError,
+    TuneOutcome, TuneSpec,
 };
 use phs_pipeline::PipelineError;
 
@@ -126,6 +126,107 @@ fn finds_the_optimal_damping_of_an_oscillator() {
     }
     let m: &Measured = best.record.result.as_ref().unwrap().tune.as_ref().unwrap();
     assert!((m.ise - 0.5).abs() < 1e-3, "{m:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The robust ISE of the oscillator at damping `c`: the worst of the nominal loop, the dampings
+/// `c·(1 ± 5 %)` and the plants of stiffness 3.6 and 4.4 (the design, here the feedthrough law,
+/// stays the candidate's).
+fn robust_ise(c: f64) -> f64 {
+    let ise = |c: f64, k: f64| 1.0 / (2.0 * c) + c / (2.0 * k);
+    [
+        ise(c, 4.0),
+        ise(0.95 * c, 4.0),
+        ise(1.05 * c, 4.0),
+        ise(c, 3.6),
+        ise(c, 4.4),
+    ]
+    .into_iter()
+    .fold(f64::NEG_INFINITY, f64::max)
+}
+
+#[test]
+fn a_robust_tune_scores_the_worst_case_of_its_variants_and_resumes_them() {
+    let text = format!(
+        "{OSCILLATOR}\n[tune.robust]\nscenario = \"ft\"\nobjective = \"ise\"\n\
+         params = [{{ path = \"Dc\", range = [0.4, 10.0] }}]\nbudget = 13\n\
+         neighbourhood = {{ relative = 0.05 }}\n\
+         plants = [{{ \"model.linear.Q.0.0\" = 3.6 }}, {{ \"model.linear.Q.0.0\" = 4.4 }}]\n"
+    );
+    let l = parse_config(&text, Path::new("oscillator.toml")).unwrap();
+    let spec = spec_of(&l, "robust");
+    assert_eq!(spec.robust.variants(1).len(), 4);
+    let setup = Setup::new(l).unwrap();
+    let dir = tmpdir("tune-robust");
+    let opts = DesignOptions::default();
+    let observers = BTreeMap::new();
+    let ctx = RobustContext {
+        base: &setup,
+        base_observers: &observers,
+        scenario: &spec.scenario,
+        params: &spec.params,
+        opts: &opts,
+    };
+    let calls = AtomicUsize::new(0);
+    let go = |jobs: usize, file: &str| {
+        search(
+            &spec,
+            jobs,
+            &dir.join(file),
+            |x| {
+                calls.fetch_add(1, Ordering::SeqCst);
+                ctx.evaluate(&spec.robust, x)
+            },
+            &|_| {},
+        )
+        .unwrap()
+    };
+    let a = go(2, "a.jsonl");
+    for e in &a.evaluations {
+        let c = e.point[0];
+        let (Some(score), Some(nominal)) = (e.standing.objective(), e.nominal.objective()) else {
+            panic!("{c}: {:?}", e.standing)
+        };
+        let want = robust_ise(c);
+        assert!(
+            (score - want).abs() < 3e-4 * want,
+            "c = {c}: {score} vs {want}"
+        );
+        assert!(score >= nominal);
+        let variants = &e.record.result.as_ref().unwrap().variants;
+        assert_eq!(variants.len(), 4);
+        assert_eq!(variants[3].name, "plant: model.linear.Q.0.0 = 4.4");
+    }
+    // The robust optimum lies where the softest plant's and the lightest damping's ISE balance,
+    // not at the nominal optimum c = 2.
+    let best = a.best().point[0];
+    let grid: Vec<f64> = (0..2000)
+        .map(|k| 0.4 * (25f64).powf(k as f64 / 1999.0))
+        .collect();
+    let brute = grid
+        .iter()
+        .copied()
+        .map(robust_ise)
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        robust_ise(best) < 1.01 * brute,
+        "{best}: {} vs {brute}",
+        robust_ise(best)
+    );
+    // Same search on one job; a second run takes every evaluation, variants included, from the
+    // file.
+    let b = go(1, "b.jsonl");
+    let points = |o: &TuneOutcome| -> Vec<(Vec<f64>, Standing)> {
+        o.evaluations
+            .iter()
+            .map(|e| (e.point.clone(), e.standing.clone()))
+            .collect()
+    };
+    assert_eq!(points(&a), points(&b));
+    let before = calls.load(Ordering::SeqCst);
+    let c = go(2, "a.jsonl");
+    assert_eq!(calls.load(Ordering::SeqCst), before);
+    assert_eq!(points(&c), points(&a));
     std::fs::remove_dir_all(&dir).ok();
 }
 
