@@ -717,6 +717,7 @@ fn tune_config(params: usize, budget: Option<usize>) -> TuneConfig {
         objective: Default::default(),
         constraints: Vec::new(),
         budget,
+        ..TuneConfig::default()
     }
 }
 

@@ -293,6 +293,7 @@ mod tests {
             objective: Default::default(),
             constraints: vec![],
             budget: None,
+            ..Default::default()
         };
         let rec = |index, value, t: Option<f64>| SweepRecord {
             index,

@@ -778,9 +778,16 @@ pub(crate) fn summary_markdown(setup: &Setup, r: &TuneReport) -> String {
         .collect();
     let _ = writeln!(
         s,
-        "Parameters: {}; objective: {}{}.\n",
+        "Parameters: {}; {}{}.\n",
         params.join(", "),
-        objective_name(r.config.objective),
+        match r.config.objectives.as_slice() {
+            [a, b] => format!(
+                "objectives: {} and {} (Pareto front; the best point is the first's)",
+                objective_name(*a),
+                objective_name(*b)
+            ),
+            _ => format!("objective: {}", objective_name(r.config.objective)),
+        },
         if r.config.constraints.is_empty() {
             String::new()
         } else {
