@@ -1,5 +1,5 @@
 //! The project's command line: reproduce the paper, design, simulate, export, sweep, tune,
-//! regress, controller.
+//! regress, controller, and the Python wheel.
 //!
 //! Two binaries run it: `phs-obsf` (installed by `cargo install --path xtask`, works from any
 //! directory: the built-in configs and baselines are embedded) and `xtask`, the in-repo front
@@ -20,6 +20,7 @@ mod slurm;
 mod solver_progress;
 mod sweep;
 mod tune;
+mod wheel;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -201,6 +202,14 @@ enum Cmd {
         #[command(subcommand)]
         cmd: ConfigsCmd,
     },
+    /// Build the Python package (crates/phs-py) as a self-contained wheel with maturin: release,
+    /// abi3 (CPython >= 3.9), OpenBLAS bundled (needs maturin and patchelf on PATH:
+    /// `pip install "maturin[patchelf]"`).
+    Wheel {
+        /// Output directory of the wheel.
+        #[arg(long, default_value = "target/wheels")]
+        out: PathBuf,
+    },
 }
 
 #[derive(Subcommand)]
@@ -306,6 +315,7 @@ pub fn run_as(name: &'static str) -> ExitCode {
             ConfigsCmd::List => configs::cmd_list(),
             ConfigsCmd::Export { dir, force } => configs::cmd_export(&dir, force),
         },
+        Cmd::Wheel { out } => wheel::cmd_wheel(&out),
     };
     match res {
         Ok(code) => code,
