@@ -457,7 +457,9 @@ pub(crate) fn check_recording(
         .map_err(|e| err(loaded, "simulation.record_every", e.to_string()))
 }
 
-pub(crate) fn add_io_probes(mut rec: Recording, m: usize) -> Recording {
+/// `rec` with the probes every closed-loop recording has: the inputs and outputs (`u`, `y`, or
+/// `u0`, `y0`, `u1`, … for `m > 1`) and the plant energy `H`.
+pub fn add_io_probes(mut rec: Recording, m: usize) -> Recording {
     for j in 0..m {
         let sfx = if m == 1 { String::new() } else { j.to_string() };
         rec = rec.with(Probe::new(format!("u{sfx}"), ProbeKind::Input(j)));

@@ -5,14 +5,19 @@
 //!
 //! ```text
 //! Error(Exception)
-//! ├── ModelError(Error, ValueError)      a matrix or model property (shape, skewness, R ⪰ 0, …)
-//! ├── ParameterError(Error, ValueError)  a design parameter (Λ₁ ≺ Λ₂, Γ₁ ⪰ 0, α, …)
+//! ├── ShapeError(Error, ValueError)      an array argument of the wrong dimension or shape
+//! ├── NonFiniteError(Error, ValueError)  an argument with a NaN or ±∞ entry
+//! ├── InputTypeError(Error, TypeError)   an argument of the wrong type (dtype, bool, …)
+//! ├── ModelError(Error, ValueError)      a model property (J = −Jᵀ, R ⪰ 0, Q ≻ 0, rank B)
+//! ├── ParameterError(Error, ValueError)  a design parameter (Λ₁ ≺ Λ₂, Γ₁ ⪰ 0, D_c ≻ 0, α, …)
 //! ├── ConfigError(Error, ValueError)     a config file (file:line:col: key: reason)
 //! ├── Infeasible(Error)                  the LMIs have no solution; .max_margin, .problem, .status
 //! ├── CertificateError(Error)            a design whose independent certificate failed
 //! ├── SolverError(Error)                 the SDP backend stopped without an answer
-//! ├── DesignError(Error)                 a config design failed; .failed, .designs
-//! └── SimulationError(Error)             a scenario could not be simulated
+//! ├── DesignError(Error)                 a design's precondition failed (A_D − LC not
+//! │                                      Hurwitz, a marginal mode), or config designs
+//! │                                      failed (.failed, .designs)
+//! └── SimulationError(Error)             a closed loop could not be simulated
 //! ```
 
 use phs_core::PhsError;
@@ -26,11 +31,26 @@ const HIERARCHY: &str = r#"
 class Error(Exception):
     """Base class of every phs_obsf error."""
 
+class ShapeError(Error, ValueError):
+    """An array argument has the wrong dimension or shape.
+
+    The message reads "NAME has shape (r, c), expected (R, C)" (or "expected a 2-D array",
+    "expected a square array", "expected a 1-D array").
+    """
+
+class NonFiniteError(Error, ValueError):
+    """An argument holds NaN or an infinity; the message names the argument and the entry."""
+
+class InputTypeError(Error, TypeError):
+    """An argument has the wrong type: a boolean, complex, object or string array where real
+    numbers are expected, or an object of the wrong class."""
+
 class ModelError(Error, ValueError):
-    """A model matrix or a model property is wrong (shape, finiteness, J = -J^T, R >= 0, Q > 0, rank B)."""
+    """A model property is wrong (J = -J^T, R >= 0, Q > 0, rank B = m)."""
 
 class ParameterError(Error, ValueError):
-    """A design parameter is invalid (its shape, symmetry or ordering, e.g. Gamma1 < Gamma2)."""
+    """A design or simulation parameter is invalid (symmetry, ordering such as Gamma1 <= Gamma2,
+    Dc > 0, alpha, the solver name, a time grid)."""
 
 class ConfigError(Error, ValueError):
     """A config file is invalid; the message names the file, line, key and reason."""
@@ -63,9 +83,14 @@ class SolverError(Error):
     """The SDP backend stopped without a usable answer."""
 
 class DesignError(Error):
-    """Designs of a config failed.
+    """A design could not be made.
 
-    Attributes: failed (name -> message), designs (name -> Controller, the designs that passed).
+    Raised by the design functions when a precondition of the method fails (Corollary 2
+    needs A_D - L C Hurwitz: an unstable or marginally stable observer gain L), and by
+    design() when designs of a config failed.
+
+    Attributes: failed (name -> message), designs (name -> Controller, the designs that
+    passed); both empty for the design functions.
     """
 
     def __init__(self, message, failed=None, designs=None):
@@ -74,12 +99,15 @@ class DesignError(Error):
         self.designs = dict(designs or {})
 
 class SimulationError(Error):
-    """A scenario of a config could not be simulated."""
+    """A closed loop could not be simulated (a scenario of a config, or simulate() on a plant)."""
 "#;
 
 /// The names of the exception classes, in the order of `HIERARCHY`.
-pub const NAMES: [&str; 9] = [
+pub const NAMES: [&str; 12] = [
     "Error",
+    "ShapeError",
+    "NonFiniteError",
+    "InputTypeError",
     "ModelError",
     "ParameterError",
     "ConfigError",
@@ -132,16 +160,72 @@ pub fn new_err(
     build().unwrap_or_else(|e| e)
 }
 
-/// A model error (`ModelError`).
+/// A shape as NumPy prints it: `(8,)`, `(8, 7)`.
+pub fn fmt_shape(s: &[usize]) -> String {
+    match s {
+        [a] => format!("({a},)"),
+        _ => format!(
+            "({})",
+            s.iter()
+                .map(|v| v.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
+/// `ShapeError`: "NAME has shape (r, c), expected EXPECTED" — the one format of every shape
+/// message (`expected` is a shape such as `(8, 8)` or a phrase such as `a 2-D array`).
+pub fn shape_err(py: Python<'_>, name: &str, got: &[usize], expected: &str) -> PyErr {
+    new_err(
+        py,
+        "ShapeError",
+        format!("{name} has shape {}, expected {expected}", fmt_shape(got)),
+        None,
+    )
+}
+
+/// `NonFiniteError` with `message`.
+pub fn non_finite_err(py: Python<'_>, message: String) -> PyErr {
+    new_err(py, "NonFiniteError", message, None)
+}
+
+/// `InputTypeError` with `message`.
+pub fn type_err(py: Python<'_>, message: String) -> PyErr {
+    new_err(py, "InputTypeError", message, None)
+}
+
+/// `ParameterError` with `message`.
+pub fn param_err(py: Python<'_>, message: String) -> PyErr {
+    new_err(py, "ParameterError", message, None)
+}
+
+/// The exception of a model error: `ShapeError`, `NonFiniteError`, or `ModelError` for the
+/// structural properties.
 pub fn model_err(py: Python<'_>, e: &PhsError) -> PyErr {
-    new_err(py, "ModelError", e.to_string(), None)
+    let class = match e {
+        PhsError::Shape { .. } => "ShapeError",
+        PhsError::NonFinite { .. } => "NonFiniteError",
+        _ => "ModelError",
+    };
+    new_err(py, class, e.to_string(), None)
 }
 
 /// The exception of a design-layer error.
 pub fn lmi_err(py: Python<'_>, e: &LmiError) -> PyErr {
     let message = e.to_string();
     match e {
-        LmiError::Model { .. } => new_err(py, "ModelError", message, None),
+        // A precondition of the method on the gain or the model (Corollary 2 needs
+        // A_L = A_D − LC Hurwitz): the design cannot be made, the model itself is valid.
+        LmiError::Model {
+            source: PhsError::NotHurwitz { .. },
+            ..
+        } => new_err(py, "DesignError", message, None),
+        LmiError::Model { source, .. } => match source {
+            PhsError::Shape { .. } => new_err(py, "ShapeError", message, None),
+            PhsError::NonFinite { .. } => new_err(py, "NonFiniteError", message, None),
+            _ => new_err(py, "ModelError", message, None),
+        },
         LmiError::Parameter { .. } | LmiError::Placement { .. } => {
             new_err(py, "ParameterError", message, None)
         }

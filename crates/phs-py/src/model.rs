@@ -2,35 +2,50 @@
 //! (eq. (1) of the paper), validated by `phs_core::LinearPhs`.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 
-use faer::Mat;
+use faer::{Mat, MatRef};
 use numpy::PyArray2;
 use phs_core::LinearPhs;
-use phs_pipeline::config::load_config;
-use phs_pipeline::pipeline::Setup;
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{matrix, to_numpy};
-use crate::errors::{config_err, model_err};
+use crate::config::setup_of;
+use crate::convert::{check_shape, matrix, square_matrix, square_param, to_numpy, vector};
+use crate::errors::{model_err, param_err};
 use crate::statespace::state_space;
 
-/// A config loaded and made ready (design model, `D_c`), with config errors as `ConfigError`.
-pub fn setup_of(py: Python<'_>, path: PathBuf) -> PyResult<Setup> {
-    py.allow_threads(|| {
-        let loaded = load_config(&path)?;
-        Setup::new(loaded)
-    })
-    .map_err(|m| config_err(py, m))
-}
-
-/// A linear port-Hamiltonian system ``dx/dt = (J - R) Q x + B u``, ``y = B^T Q x``.
+/// A linear port-Hamiltonian plant ``dx/dt = (J - R) Q x + B u``, ``y = B^T Q x``.
 ///
-/// ``LinearPhs(J, R, Q, B)`` validates the structure: ``J = -J^T``, ``R = R^T >= 0``,
-/// ``Q = Q^T > 0``, ``B`` of full column rank ``m`` (``phs_obsf.ModelError`` otherwise).
-/// Arrays are copied (any real dtype and memory layout; see the package docs).
+/// The structure is validated: ``J = -J^T``, ``R = R^T >= 0``, ``Q = Q^T > 0`` and ``B`` of
+/// full column rank ``m``. Arrays are copied (any real dtype and memory layout).
+///
+/// Parameters
+/// ----------
+/// J : array_like, shape (n, n)
+///     Skew-symmetric interconnection matrix.
+/// R : array_like, shape (n, n)
+///     Symmetric positive semidefinite dissipation matrix.
+/// Q : array_like, shape (n, n)
+///     Symmetric positive definite energy matrix, ``H(x) = 1/2 x^T Q x``.
+/// B : array_like, shape (n, m)
+///     Input matrix of full column rank.
+/// Dc : float or array_like, shape (m, m), optional
+///     The feedthrough gain ``D_c`` (symmetric positive definite; a scalar ``c`` means
+///     ``c I``) of the law ``u = -K x_hat - D_c y``. Stored on the plant: the design
+///     functions use it unless given their own ``Dc``. Default ``None`` (no stored gain).
+///
+/// Raises
+/// ------
+/// ShapeError
+///     An array of the wrong shape.
+/// NonFiniteError
+///     A NaN or infinite entry.
+/// InputTypeError
+///     An array that is not of real numbers.
+/// ModelError
+///     A structural property fails (skewness, ``R >= 0``, ``Q > 0``, rank of ``B``).
+/// ParameterError
+///     ``Dc`` is not symmetric positive definite.
 #[pyclass(name = "LinearPhs", module = "phs_obsf", frozen)]
 pub struct PyLinearPhs {
     pub(crate) inner: LinearPhs,
@@ -39,19 +54,50 @@ pub struct PyLinearPhs {
 }
 
 impl PyLinearPhs {
-    pub(crate) fn wrap(inner: LinearPhs) -> Self {
+    /// The plant of a config's design model, with its named outputs and `D_c`.
+    pub(crate) fn of_setup(setup: &phs_pipeline::pipeline::Setup) -> Self {
         Self {
-            inner,
-            outputs: BTreeMap::new(),
-            dc: None,
+            inner: setup.design.phs.clone(),
+            outputs: setup.design.outputs.clone(),
+            dc: Some(setup.dc.clone()),
         }
     }
+
+    /// The `D_c` of a design call: `given` (a matrix or a scalar `c·I`), else the plant's;
+    /// checked (m×m, finite, symmetric positive definite) as `(D_c, A_D = A − B D_c C)`.
+    pub(crate) fn dc_in_use(
+        &self,
+        py: Python<'_>,
+        given: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<(Mat<f64>, Mat<f64>)> {
+        let m = self.inner.m();
+        let dc = match (given, &self.dc) {
+            (Some(g), _) if !g.is_none() => square_param("Dc", g, m)?,
+            (_, Some(d)) => d.clone(),
+            _ => {
+                return Err(param_err(
+                    py,
+                    "Dc is needed: store it on the plant (LinearPhs(J, R, Q, B, Dc=...)) or \
+                     pass Dc=... to this call"
+                        .into(),
+                ))
+            }
+        };
+        let a_d = damped(py, &self.inner, dc.as_ref())?;
+        Ok((dc, a_d))
+    }
+}
+
+/// `A_D = A − B D_c C`, with `D_c` checked (a `ParameterError` if it is not symmetric positive
+/// definite).
+pub(crate) fn damped(py: Python<'_>, plant: &LinearPhs, dc: MatRef<'_, f64>) -> PyResult<Mat<f64>> {
+    phs_lmi::observer::damped_matrix(plant, dc).map_err(|e| param_err(py, e.to_string()))
 }
 
 #[pymethods]
 impl PyLinearPhs {
     #[new]
-    #[pyo3(signature = (J, R, Q, B))]
+    #[pyo3(signature = (J, R, Q, B, *, Dc=None))]
     #[allow(non_snake_case)]
     fn new(
         py: Python<'_>,
@@ -59,36 +105,50 @@ impl PyLinearPhs {
         R: &Bound<'_, PyAny>,
         Q: &Bound<'_, PyAny>,
         B: &Bound<'_, PyAny>,
+        Dc: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let (j, r, q, b) = (
-            matrix("J", J)?,
-            matrix("R", R)?,
-            matrix("Q", Q)?,
-            matrix("B", B)?,
-        );
-        if j.nrows() != j.ncols() {
-            return Err(PyValueError::new_err(format!(
-                "J must be square, got shape ({}, {})",
-                j.nrows(),
-                j.ncols()
-            )));
-        }
+        let j = square_matrix("J", J)?;
+        let n = j.nrows();
+        let (r, q, b) = (matrix("R", R)?, matrix("Q", Q)?, matrix("B", B)?);
+        check_shape(py, "R", &r, n, n)?;
+        check_shape(py, "Q", &q, n, n)?;
+        check_shape(py, "B", &b, n, b.ncols())?;
         let inner = LinearPhs::new(j, r, q, b).map_err(|e| model_err(py, &e))?;
-        Ok(Self::wrap(inner))
+        let mut plant = Self {
+            inner,
+            outputs: BTreeMap::new(),
+            dc: None,
+        };
+        if let Some(d) = Dc.filter(|d| !d.is_none()) {
+            plant.dc = Some(plant.dc_in_use(py, Some(d))?.0);
+        }
+        Ok(plant)
     }
 
-    /// The design model of a config file, for every model kind (``timoshenko``, ``string``,
-    /// ``bcphs``: the discretization at ``design_n_d``; ``mems``: the linearization at the
-    /// computed equilibrium; ``linear``: the given matrices). Its named output rows are in
-    /// ``outputs`` and the config's ``D_c`` in ``Dc``.
+    /// The design model of a config, for every model kind.
+    ///
+    /// ``timoshenko``, ``string``, ``bcphs``: the discretization at ``design_n_d``;
+    /// ``mems`` and ``nonlinear``: the linearization at the computed equilibrium; ``linear``:
+    /// the given matrices. Its named output rows are in ``outputs`` and the config's ``D_c``
+    /// in ``Dc``.
+    ///
+    /// Parameters
+    /// ----------
+    /// config : str, os.PathLike or Config
+    ///     A config file (TOML) or a loaded ``Config``.
+    ///
+    /// Returns
+    /// -------
+    /// LinearPhs
+    ///     The design model, with ``Dc`` and ``outputs``.
+    ///
+    /// Raises
+    /// ------
+    /// ConfigError
+    ///     The config cannot be read or is invalid (file, line, key and reason).
     #[staticmethod]
-    fn from_config(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
-        let setup = setup_of(py, path)?;
-        Ok(Self {
-            inner: setup.design.phs.clone(),
-            outputs: setup.design.outputs.clone(),
-            dc: Some(setup.dc.clone()),
-        })
+    fn from_config(py: Python<'_>, config: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(Self::of_setup(&setup_of(py, config)?))
     }
 
     /// State dimension n.
@@ -139,7 +199,7 @@ impl PyLinearPhs {
         to_numpy(py, self.inner.c().as_ref())
     }
 
-    /// The config's ``D_c`` (``from_config`` only, else ``None``).
+    /// The stored feedthrough gain ``D_c`` (m×m), or ``None``.
     #[getter(Dc)]
     fn dc<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
         self.dc.as_ref().map(|d| to_numpy(py, d.as_ref()))
@@ -155,19 +215,40 @@ impl PyLinearPhs {
         Ok(d)
     }
 
-    /// The Hamiltonian ``H(x) = ½ xᵀQx``.
-    fn hamiltonian(&self, x: Vec<f64>) -> PyResult<f64> {
-        if x.len() != self.inner.n() {
-            return Err(PyValueError::new_err(format!(
-                "x has length {}, expected n = {}",
-                x.len(),
-                self.inner.n()
-            )));
-        }
+    /// The energy ``H(x) = 1/2 x^T Q x``.
+    ///
+    /// Parameters
+    /// ----------
+    /// x : array_like, shape (n,)
+    ///     A state.
+    ///
+    /// Returns
+    /// -------
+    /// float
+    ///     ``H(x)``.
+    ///
+    /// Raises
+    /// ------
+    /// ShapeError
+    ///     ``x`` is not of length ``n``.
+    /// NonFiniteError
+    ///     ``x`` has a NaN or infinite entry.
+    fn hamiltonian(&self, x: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let x = vector("x", x, Some(self.inner.n()))?;
         Ok(self.inner.hamiltonian(&x))
     }
 
-    /// The plant as ``control.StateSpace(A, B, C, 0)`` (needs python-control).
+    /// The plant as a python-control state space.
+    ///
+    /// Returns
+    /// -------
+    /// control.StateSpace
+    ///     ``StateSpace(A, B, C, 0)``.
+    ///
+    /// Raises
+    /// ------
+    /// ImportError
+    ///     python-control is not installed (``pip install control``).
     fn to_statespace<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let p = &self.inner;
         let d = Mat::<f64>::zeros(p.m(), p.m());
@@ -175,6 +256,7 @@ impl PyLinearPhs {
     }
 
     fn __repr__(&self) -> String {
-        format!("LinearPhs(n={}, m={})", self.inner.n(), self.inner.m())
+        let dc = if self.dc.is_some() { ", Dc stored" } else { "" };
+        format!("LinearPhs(n={}, m={}{dc})", self.inner.n(), self.inner.m())
     }
 }

@@ -1,7 +1,8 @@
-//! Config-level runs: `design(config_path)`, `simulate(config_path, design)` and `sweep(…)`,
-//! on `phs_pipeline::pipeline` / `runner` / `sweep` (the functions behind `cargo xtask design`,
-//! `simulate` and `sweep`, with the same default options, so that the numbers are the same).
-//! The GIL is released while they run.
+//! Config-level runs: `design(config)`, the scenarios of `simulate(config, design=…)` and
+//! `sweep(…)`, on `phs_pipeline::pipeline` / `runner` / `sweep` (the functions behind
+//! `cargo xtask design`, `simulate` and `sweep`, with the same default options, so that the
+//! numbers are the same). A config is a path or a `phs_obsf.Config`. The GIL is released while
+//! they run.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -10,31 +11,48 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use phs_lmi::design::DesignOptions;
 use phs_pipeline::grid::{config_hash, ResolvedSweep, SweepRequest};
 use phs_pipeline::pipeline::{designs_from_json, DesignOutcome, DesignSet, ObserverOutcome, Setup};
-use phs_pipeline::runner::{design_for, scenario_needs, sim_metrics, sweep_point_at};
+use phs_pipeline::runner::{design_for, scenario_needs, sweep_point_at};
 use phs_pipeline::sweep::{run_plan, SweepPlan, SweepRecord};
 use phs_pipeline::PipelineError;
-use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use pythonize::pythonize;
 
-use crate::convert::vec_to_numpy;
+use crate::config::{setup_of, type_name};
 use crate::design::PyController;
-use crate::errors::{config_err, new_err};
-use crate::model::setup_of;
+use crate::errors::{config_err, new_err, param_err, type_err};
+use crate::simulation::outcome_dict;
 
-/// Designs every ``[designs.NAME]`` of a config (or only ``names``) exactly as
-/// ``cargo xtask design`` does, and returns ``{NAME: Controller}``. If a design fails, raises
-/// ``DesignError`` whose ``failed`` maps each failed name to its message and whose
-/// ``designs`` holds the ones that passed.
+/// Designs the ``[designs.NAME]`` of a config exactly as ``cargo xtask design`` does.
+///
+/// Parameters
+/// ----------
+/// config : str, os.PathLike or Config
+///     The config file (TOML) or a loaded ``Config``.
+/// names : list of str, optional
+///     Only these designs (with the observers they need). Default all.
+///
+/// Returns
+/// -------
+/// dict of str to Controller
+///     ``{NAME: Controller}``; each ``Controller.record`` is the record ``cargo xtask
+///     design`` writes.
+///
+/// Raises
+/// ------
+/// ConfigError
+///     The config is invalid.
+/// DesignError
+///     A design failed: ``failed`` maps each failed name to its message, ``designs`` holds
+///     the ones that passed.
 #[pyfunction]
-#[pyo3(signature = (config_path, names=None))]
+#[pyo3(signature = (config, names=None))]
 pub fn design<'py>(
     py: Python<'py>,
-    config_path: PathBuf,
+    config: &Bound<'py, PyAny>,
     names: Option<Vec<String>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let setup = setup_of(py, config_path.clone())?;
+    let setup = setup_of(py, config)?;
     let opts = DesignOptions::default();
     let set = py.allow_threads(|| match &names {
         None => setup.design_all(&opts),
@@ -63,7 +81,7 @@ pub fn design<'py>(
         "DesignError",
         format!(
             "{}: {} design(s) failed:\n{}",
-            config_path.display(),
+            setup.loaded.file.display(),
             failed.len(),
             lines.join("\n")
         ),
@@ -95,24 +113,37 @@ fn design_set_of(design: &Bound<'_, PyAny>) -> PyResult<DesignSet> {
         for (k, v) in d.iter() {
             let name: String = k.extract()?;
             let ctl = v.downcast::<PyController>().map_err(|_| {
-                PyTypeError::new_err(format!(
-                    "design[{name:?}]: expected a Controller returned by phs_obsf.design()"
-                ))
+                type_err(
+                    py,
+                    format!(
+                        "design[{name:?}]: expected a Controller returned by phs_obsf.design(), \
+                         got {}",
+                        type_name(&v)
+                    ),
+                )
             })?;
             let outcome: DesignOutcome = ctl.get().outcome().cloned().ok_or_else(|| {
-                PyTypeError::new_err(format!(
-                    "design[{name:?}]: a Controller of feedback_lmi/feedback_constructive has \
-                     no config design record; pass the dict returned by phs_obsf.design()"
-                ))
+                type_err(
+                    py,
+                    format!(
+                        "design[{name:?}]: a Controller of feedback_lmi/feedback_constructive \
+                         has no config design record; pass the dict returned by \
+                         phs_obsf.design(), or simulate(config, controller, x0=..., t=...)"
+                    ),
+                )
             })?;
             designs.insert(name, outcome);
         }
         return Ok(DesignSet::of_designs(designs));
     }
     let path: PathBuf = design.extract().map_err(|_| {
-        PyTypeError::new_err(
-            "design: expected None, a path to a `cargo xtask design` JSON file, or the dict \
-             returned by phs_obsf.design()",
+        type_err(
+            py,
+            format!(
+                "design: expected None, a path to a `cargo xtask design` JSON file, or the dict \
+                 returned by phs_obsf.design(), got {}",
+                type_name(design)
+            ),
         )
     })?;
     let text = std::fs::read_to_string(&path)
@@ -120,20 +151,15 @@ fn design_set_of(design: &Bound<'_, PyAny>) -> PyResult<DesignSet> {
     designs_from_json(&text, &path.display().to_string()).map_err(|m| config_err(py, m))
 }
 
-/// Simulates the scenarios of a config's ``[simulation]`` (all, or ``scenarios``) as
-/// ``cargo xtask simulate`` does, with the designs they need (computed, or taken from
-/// ``design``: a ``cargo xtask design`` JSON file or the dict of ``design()``). Returns
-/// ``{SCENARIO: {"t": array, "signals": {NAME: array}, "metrics": dict, "summary": dict,
-/// "horizon": float, "dt": float, "seconds": float}}``.
-#[pyfunction]
-#[pyo3(signature = (config_path, design=None, scenarios=None))]
-pub fn simulate<'py>(
+/// The scenarios of a config's ``[simulation]`` (all, or `scenarios`) as ``cargo xtask
+/// simulate`` runs them, with the designs they need (computed, or taken from `design`: a
+/// ``cargo xtask design`` JSON file or the dict of ``design()``), as `{SCENARIO: run}`.
+pub fn scenarios<'py>(
     py: Python<'py>,
-    config_path: PathBuf,
+    setup: &Setup,
     design: Option<&Bound<'py, PyAny>>,
     scenarios: Option<Vec<String>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let setup = setup_of(py, config_path)?;
     let sim = setup.simulation().map_err(|e| config_err(py, e))?;
     let names: Vec<String> = scenarios.unwrap_or_else(|| sim.scenarios.keys().cloned().collect());
     let given = match design {
@@ -143,7 +169,7 @@ pub fn simulate<'py>(
     let runs = py.allow_threads(|| -> Result<Vec<_>, PipelineError> {
         let set = match given {
             Some(s) => s,
-            None => design_for(&setup, &names, &DesignOptions::default())?,
+            None => design_for(setup, &names, &DesignOptions::default())?,
         };
         let plant = setup.plant(None)?;
         Ok(names
@@ -155,19 +181,7 @@ pub fn simulate<'py>(
     let out = PyDict::new(py);
     for (name, r) in runs {
         let s = r.map_err(|m| new_err(py, "SimulationError", format!("{name}: {m}"), None))?;
-        let d = PyDict::new(py);
-        d.set_item("t", vec_to_numpy(py, &s.trajectory.t))?;
-        let sig = PyDict::new(py);
-        for (k, v) in &s.trajectory.signals {
-            sig.set_item(k, vec_to_numpy(py, v))?;
-        }
-        d.set_item("signals", sig)?;
-        d.set_item("metrics", pythonize(py, &s.metrics)?)?;
-        d.set_item("summary", pythonize(py, &sim_metrics(&s))?)?;
-        d.set_item("horizon", s.horizon)?;
-        d.set_item("dt", s.dt)?;
-        d.set_item("seconds", s.seconds)?;
-        out.set_item(name, d)?;
+        out.set_item(name, outcome_dict(py, &s)?)?;
     }
     Ok(out)
 }
@@ -220,19 +234,47 @@ fn run_points(
     Ok(outcome.records)
 }
 
-/// Sweeps one numeric config parameter (a dotted path, e.g. ``"feedback.lmi.Delta1.identity"``)
-/// over ``values`` on ``jobs`` threads, as ``cargo xtask sweep`` does (the same numbers for
-/// any ``jobs``). ``name`` takes ``param``, ``values`` and ``scenario`` from ``[sweep.NAME]``.
-/// With ``out`` (a directory) the points are appended to ``out/sweep_PARAM.jsonl`` and a rerun
-/// resumes from it; without it a private temporary file is used and removed. Returns one dict
-/// per point: ``index``, ``param``, ``value``, ``result`` (metrics, design margins, the
-/// settling signal) or ``error``, ``seconds``.
+/// Sweeps one numeric config parameter as ``cargo xtask sweep`` does.
+///
+/// The scenario is re-designed and re-simulated at each value, on ``jobs`` threads (the same
+/// numbers for any ``jobs``).
+///
+/// Parameters
+/// ----------
+/// config : str, os.PathLike or Config
+///     The config file (TOML) or a loaded ``Config``.
+/// param : str, optional
+///     The dotted path of the parameter, e.g. ``"feedback.lmi.Delta1.identity"``.
+/// values : list of float, optional
+///     The values of ``param``.
+/// name : str, optional
+///     A ``[sweep.NAME]`` of the config providing ``param``, ``values`` and ``scenario``.
+/// scenario : str, optional
+///     The scenario run at each point (default the sweep's).
+/// jobs : int, optional
+///     Worker threads, at least 1. Default 1.
+/// out : str or os.PathLike, optional
+///     A directory: the points are appended to ``out/sweep_PARAM.jsonl`` and a rerun
+///     resumes from it. Default a private temporary file, removed afterwards.
+///
+/// Returns
+/// -------
+/// list of dict
+///     One dict per point: ``index``, ``param``, ``value``, ``result`` (metrics, design
+///     margins, the settling signal) or ``error``, ``seconds``.
+///
+/// Raises
+/// ------
+/// ConfigError
+///     The config or the sweep request is invalid.
+/// ParameterError
+///     ``jobs`` is 0.
 #[pyfunction]
-#[pyo3(signature = (config_path, param=None, values=None, *, name=None, scenario=None, jobs=1, out=None))]
+#[pyo3(signature = (config, param=None, values=None, *, name=None, scenario=None, jobs=1, out=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn sweep<'py>(
     py: Python<'py>,
-    config_path: PathBuf,
+    config: &Bound<'py, PyAny>,
     param: Option<String>,
     values: Option<Vec<f64>>,
     name: Option<String>,
@@ -241,9 +283,9 @@ pub fn sweep<'py>(
     out: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyList>> {
     if jobs == 0 {
-        return Err(PyValueError::new_err("jobs must be at least 1"));
+        return Err(param_err(py, "jobs must be at least 1".into()));
     }
-    let setup = setup_of(py, config_path)?;
+    let setup = setup_of(py, config)?;
     let request = SweepRequest {
         param,
         values,

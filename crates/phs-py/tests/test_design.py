@@ -161,20 +161,40 @@ def test_scalars_are_multiples_of_the_identity(chain_plant, lqe):
 
 
 def test_parameter_errors(chain_plant, lqe):
-    with pytest.raises(ValueError, match=r"Gamma1 has shape \(3, 3\), expected \(8, 8\)"):
+    with pytest.raises(phs_obsf.ShapeError, match=r"^Gamma1 has shape \(3, 3\), expected \(8, 8\)$"):
         phs_obsf.feedback_lmi(chain_plant, lqe, Dc=DC, **dict(FB, Gamma1=np.eye(3)))
     with pytest.raises(phs_obsf.ParameterError, match="Gamma"):
         phs_obsf.feedback_lmi(chain_plant, lqe, Dc=DC, **dict(FB, Gamma1=1e4))
-    with pytest.raises(ValueError, match=r"L has shape \(8, 2\), expected \(8, 1\)"):
+    with pytest.raises(phs_obsf.ShapeError, match=r"^L has shape \(8, 2\), expected \(8, 1\)$"):
         phs_obsf.feedback_lmi(chain_plant, np.ones((8, 2)), Dc=DC, **FB)
-    with pytest.raises(ValueError, match="(?i)gamma = nan is not finite"):
+    with pytest.raises(phs_obsf.NonFiniteError, match="(?i)gamma = nan is not finite") as e:
         phs_obsf.observer_lmi(chain_plant, Dc=DC, **dict(OBS, gamma=float("nan")))
-    with pytest.raises(TypeError, match="bool"):
+    assert isinstance(e.value, ValueError)
+    with pytest.raises(phs_obsf.NonFiniteError, match=r"Delta1 has a non-finite entry inf at \(0, 0\)"):
+        phs_obsf.feedback_lmi(chain_plant, lqe, Dc=DC, **dict(FB, Delta1=np.diag([np.inf] + [1.0] * 7)))
+    with pytest.raises(phs_obsf.InputTypeError, match="bool") as e:
         phs_obsf.observer_lmi(chain_plant, Dc=DC, **dict(OBS, gamma=True))
-    with pytest.raises(ValueError, match="solver"):
+    assert isinstance(e.value, TypeError)
+    with pytest.raises(phs_obsf.ParameterError, match="solver"):
         phs_obsf.observer_lmi(chain_plant, Dc=DC, solver="mosek", **OBS)
+    with pytest.raises(phs_obsf.ParameterError, match="Dc"):
+        phs_obsf.observer_lqe(chain_plant, Dc=-1.0, Qbar=1.0, Rbar=1.0)
+    with pytest.raises(phs_obsf.ParameterError, match="alpha"):
+        phs_obsf.feedback_constructive(chain_plant, lqe, Dc=DC, alpha="centre", **FB)
+    with pytest.raises(phs_obsf.InputTypeError, match="alpha"):
+        phs_obsf.feedback_constructive(chain_plant, lqe, Dc=DC, alpha=None, **FB)
     with pytest.raises(TypeError):
         phs_obsf.observer_lmi(chain_plant, Dc=DC, Lambda1=0.1)  # missing keywords
+
+
+def test_an_unstable_gain_is_a_design_error_not_a_model_error(chain_plant):
+    L = -2.0 * np.ones((8, 1))
+    assert np.linalg.eigvals(damped(chain_plant) - L @ chain_plant.C).real.max() > 0.1
+    for design in (phs_obsf.feedback_lmi, phs_obsf.feedback_constructive):
+        with pytest.raises(phs_obsf.DesignError, match="A_L = A_D − LC Hurwitz") as e:
+            design(chain_plant, L, Dc=DC, **FB)
+        assert not isinstance(e.value, phs_obsf.ModelError)
+        assert e.value.failed == {} and e.value.designs == {}
 
 
 def test_infeasible_carries_the_largest_margin(chain_plant, lqe):

@@ -37,16 +37,24 @@ def test_structure_violations_raise_model_error(which, bad, needle):
     assert isinstance(e.value, ValueError) and isinstance(e.value, phs_obsf.Error)
 
 
-def test_wrong_shape_is_a_clear_error():
+def test_wrong_shape_is_a_shape_error_with_one_message_format():
     J, R, Q, B = chain()
-    with pytest.raises(ValueError, match=r"J must be a 2-D array, got shape \(8,\)"):
-        phs_obsf.LinearPhs(J[0], R, Q, B)
-    with pytest.raises(ValueError, match="J must be square"):
-        phs_obsf.LinearPhs(J[:, :7], R, Q, B)
-    with pytest.raises(phs_obsf.ModelError, match="R has shape 7×7"):
-        phs_obsf.LinearPhs(J, R[:7, :7], Q, B)
-    with pytest.raises(phs_obsf.ModelError, match="B has shape 7×1"):
-        phs_obsf.LinearPhs(J, R, Q, B[:7])
+    cases = [
+        (dict(J=J[0]), r"J has shape \(8,\), expected a 2-D array"),
+        (dict(J=J[:, :7]), r"J has shape \(8, 7\), expected a square array"),
+        (dict(R=R[:7, :7]), r"R has shape \(7, 7\), expected \(8, 8\)"),
+        (dict(Q=Q[:, :7]), r"Q has shape \(8, 7\), expected \(8, 8\)"),
+        (dict(B=B[:7]), r"B has shape \(7, 1\), expected \(8, 1\)"),
+    ]
+    for bad, message in cases:
+        mats = dict(J=J, R=R, Q=Q, B=B)
+        mats.update(bad)
+        with pytest.raises(phs_obsf.ShapeError, match=f"^{message}$") as e:
+            phs_obsf.LinearPhs(**mats)
+        assert isinstance(e.value, ValueError) and isinstance(e.value, phs_obsf.Error)
+    p = phs_obsf.LinearPhs(J, R, Q, B)
+    with pytest.raises(phs_obsf.ShapeError, match=r"^x has shape \(7,\), expected \(8,\)$"):
+        p.hamiltonian(np.zeros(7))
 
 
 @pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
@@ -54,8 +62,11 @@ def test_non_finite_entries_are_named(value):
     J, R, Q, B = chain()
     Q = Q.copy()
     Q[2, 3] = value
-    with pytest.raises(ValueError, match=r"Q has a non-finite entry .* at \(2, 3\)"):
+    with pytest.raises(phs_obsf.NonFiniteError, match=r"Q has a non-finite entry .* at \(2, 3\)") as e:
         phs_obsf.LinearPhs(J, R, Q, B)
+    assert isinstance(e.value, ValueError) and isinstance(e.value, phs_obsf.Error)
+    with pytest.raises(phs_obsf.NonFiniteError, match=r"x has a non-finite entry .* at \(1,\)"):
+        phs_obsf.LinearPhs(*chain()).hamiltonian([0.0, value] + [0.0] * 6)
 
 
 @pytest.mark.parametrize(
@@ -69,8 +80,9 @@ def test_non_finite_entries_are_named(value):
 )
 def test_non_real_dtypes_are_rejected(make, needle):
     J, R, Q, B = chain()
-    with pytest.raises(TypeError, match="B: " if "cannot" in needle else needle):
+    with pytest.raises(phs_obsf.InputTypeError, match="B: " if "cannot" in needle else needle) as e:
         phs_obsf.LinearPhs(J, R, Q, make(B))
+    assert isinstance(e.value, TypeError) and isinstance(e.value, phs_obsf.Error)
 
 
 def test_conversions_integer_float32_lists_and_layouts():

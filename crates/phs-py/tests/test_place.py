@@ -108,7 +108,7 @@ def test_impossible_requests(chain_plant, poles, message):
 def test_pole_list_types(chain_plant):
     with pytest.raises(TypeError, match="poles: expected real or complex numbers"):
         phs_obsf.observer_place(chain_plant, ["-1"] * 8, Dc=DC)
-    with pytest.raises(ValueError, match=r"poles: expected a 1-D list .* shape \(4, 2\)"):
+    with pytest.raises(phs_obsf.ShapeError, match=r"poles has shape \(4, 2\), expected a 1-D list"):
         phs_obsf.observer_place(chain_plant, np.full((4, 2), -1.0), Dc=DC)
 
 
