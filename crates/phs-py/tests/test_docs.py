@@ -13,18 +13,18 @@ def examples():
     return re.findall(r"```python\n(.*?)```", text, flags=re.S)
 
 
-def test_the_docs_have_two_examples():
+def test_the_docs_have_three_examples():
     ex = examples()
-    assert len(ex) == 2
-    assert "LinearPhs(J, R, Q, B)" in ex[0] and "configs/timoshenko.toml" in ex[1]
+    assert len(ex) == 3
+    assert "LinearPhs(J, R, " in ex[0] and "simulate(plant, ctl" in ex[0]
+    assert "configs/pendulum.toml" in ex[1] and "configs/timoshenko.toml" in ex[2]
     # "a 20-line example": the chain example, without blank lines.
     assert len([l for l in ex[0].splitlines() if l.strip()]) <= 20
 
 
-@pytest.mark.parametrize("index, figure", [(0, "chain.png"), (1, "beam.png")])
+@pytest.mark.parametrize("index, figure", [(0, "chain.png"), (1, "pendulum.png"), (2, "beam.png")])
 def test_docs_example_runs(index, figure, tmp_path, monkeypatch, capsys):
     pytest.importorskip("matplotlib")
-    pytest.importorskip("control")
     import matplotlib
 
     matplotlib.use("Agg")
