@@ -837,7 +837,7 @@ pub fn feedback_lmi(
 }
 
 /// The `alpha` argument of `feedback_constructive`: kept as given, parsed by
-/// [`alpha_choice`] (so that a wrong value raises the package's exceptions, not the
+/// `alpha_choice` (so that a wrong value raises the package's exceptions, not the
 /// argument parser's `TypeError`).
 pub struct AlphaArg(Option<Py<PyAny>>);
 

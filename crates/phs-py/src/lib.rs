@@ -25,9 +25,6 @@
 //! are numpydoc (the `///` comments of the Python-facing items); the type stubs are
 //! `phs_obsf.pyi` next to `Cargo.toml`, which maturin packs with `py.typed`.
 
-// The Python-facing doc comments are numpydoc docstrings: their indented blocks are not Rust.
-#![allow(rustdoc::invalid_rust_codeblocks)]
-
 pub mod config;
 pub mod convert;
 pub mod design;
