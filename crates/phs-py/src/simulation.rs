@@ -126,12 +126,18 @@ pub fn simulate<'py>(
     scenarios: Option<Vec<String>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let controller = controller.filter(|c| !c.is_none());
-    let loop_args = [("x0", x0), ("t", t), ("xhat0", xhat0), ("dt", dt)];
+    let given = |v: Option<&Bound<'py, PyAny>>| v.is_some_and(|v| !v.is_none());
+    let loop_args = [
+        ("x0", given(x0)),
+        ("t", given(t)),
+        ("xhat0", given(xhat0)),
+        ("dt", given(dt)),
+        ("settle_signal", settle_signal.is_some()),
+        ("settle_band", given(settle_band)),
+        ("settle_target", given(settle_target)),
+    ];
     let Some(controller) = controller else {
-        if let Some((name, _)) = loop_args
-            .iter()
-            .find(|(_, v)| v.is_some_and(|v| !v.is_none()))
-        {
+        if let Some((name, _)) = loop_args.iter().find(|(_, g)| *g) {
             return Err(param_err(
                 py,
                 format!(
@@ -148,7 +154,7 @@ pub fn simulate<'py>(
         }
         return scenarios_of(py, model, design, scenarios);
     };
-    if design.is_some_and(|d| !d.is_none()) || scenarios.is_some() {
+    if given(design) || scenarios.is_some() {
         return Err(param_err(
             py,
             "design and scenarios are for the scenarios of a config (simulate(config, \

@@ -213,6 +213,10 @@ def test_bad_loop_arguments(chain_loop, pendulum):
         phs_obsf.simulate(plant, ctl, t=t)
     with pytest.raises(phs_obsf.ParameterError, match="x0 is for simulate"):
         phs_obsf.simulate(DATA / "chain.toml", x0=x0)
+    with pytest.raises(phs_obsf.ParameterError, match="settle_band is for simulate"):
+        phs_obsf.simulate(DATA / "chain.toml", settle_band=0.05)
+    with pytest.raises(phs_obsf.ParameterError, match="design and scenarios are for the scenarios"):
+        phs_obsf.simulate(plant, ctl, x0=x0, t=t, scenarios=["obsf_lqe"])
     with pytest.raises(phs_obsf.InputTypeError, match="needs a Controller"):
         phs_obsf.simulate(plant)
     with pytest.raises(phs_obsf.InputTypeError, match="expected a phs_obsf.Controller"):
