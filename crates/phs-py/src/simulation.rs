@@ -487,6 +487,7 @@ impl Target {
             outcome: SimOutcome {
                 trajectory: traj,
                 metrics,
+                inputs: Vec::new(),
                 horizon: grid.n_steps as f64 * grid.dt,
                 dt: grid.dt,
                 seconds,
