@@ -16,8 +16,8 @@ use phs_pipeline::io::{write_atomic, write_json};
 use phs_pipeline::pipeline::{named, DesignsFile, ObserverOutcome, Setup};
 use phs_pipeline::tune::{
     apply_params, config_fingerprint, design_at, fragile, pareto, search, sensitivity, Evaluation,
-    Measured, RobustContext, SensitivityRow, Standing, TuneError, TuneOutcome, TuneProgress,
-    TuneSpec,
+    Measured, RobustContext, SearchStatus, SensitivityRow, Standing, TuneError, TuneOutcome,
+    TuneProgress, TuneSpec,
 };
 use plotters::style::RGBColor;
 
@@ -453,6 +453,24 @@ fn progress_line(name: &str, labels: &[String], obj: TuneObjective, p: TuneProgr
             format!(
                 "tune {name}: round {round}: {count} finished evaluation(s) taken from the file"
             )
+        }
+        TuneProgress::Round {
+            round,
+            evaluations,
+            centres,
+            refined,
+            status,
+        } => {
+            let next = match status {
+                SearchStatus::Running => format!(
+                    "refining around {centres} point(s), {refined} of {} parameter(s) still \
+                     refined at the best",
+                    labels.len()
+                ),
+                SearchStatus::Paused { .. } => "paused".into(),
+                SearchStatus::Stopped(why) => format!("stopped: {why}"),
+            };
+            format!("tune {name}: round {round} done, {evaluations} evaluation(s); {next}")
         }
         TuneProgress::Finished {
             done,

@@ -18,23 +18,11 @@
 //! penalty `T·(1 + d)`, `d` the final deviation relative to the initial one: it exceeds every
 //! settled time and orders unsettled loops by how far they are from settling.
 //!
-//! # The search: a parallel grid-and-refine
+//! # The search
 //!
-//! Each parameter is mapped to `u ∈ [0, 1]` (uniform in `log(value)` for `scale = "log"`, the
-//! default). Round 0 evaluates a grid of `g` points per axis, `u_k = k/(g−1)` (`g` = 9, 5, 3 for
-//! one, two, three or more parameters), with spacing `h = 1/(g−1)`. Each later round takes the
-//! best point `u_b` so far and evaluates the stencil `u_b + (j₁, …, j_d)·h/(m+1)`,
-//! `j_i ∈ {−m, …, m}` not all zero, inside the box (`m = 2` for one parameter: four points per
-//! round; `m = 1` for several: `3^d − 1` points), then `h ← h/(m+1)`. The new points interleave
-//! the old ones (they never coincide), so the search brackets the optimum ever more finely. It
-//! stops when the budget is used (the last round is cut in the stencil's fixed order), when the
-//! spacing falls below [`TOLERANCE`], or when a round has no new point.
-//!
-//! Why not a crate's one-dimensional (argmin's Brent, golden-section) or simplex (Nelder–Mead)
-//! method: they propose one point at a time, so only one of the `--jobs` would work, and they
-//! need a value at every point, while here whole regions are infeasible and the settling time is
-//! piecewise smooth with jumps (when a peak of the response leaves the band). A round of
-//! independent points keeps every job busy and a grid is indifferent to jumps and holes.
+//! A parallel grid-and-refine with restarts from the first round's best local minima and steps
+//! scaled per parameter by measured sensitivity: see [`search`] (the module), which takes the
+//! evaluation of a point as an [`Evaluator`] and the evaluation of a round as a [`RoundRunner`].
 //!
 //! # Determinism and resuming
 //!
@@ -46,9 +34,7 @@
 //! computes only the missing ones.
 
 use std::collections::BTreeMap;
-use std::path::Path;
 use std::str::FromStr;
-use std::sync::Mutex;
 
 use phs_lmi::design::DesignOptions;
 use serde::{Deserialize, Serialize};
@@ -58,19 +44,21 @@ use crate::config::{with_param, LoadedConfig, TuneConfig, TuneObjective, TuneSca
 
 pub mod pareto;
 mod robust;
+pub mod search;
 
 use crate::error::PipelineError;
 use crate::limits::{Limit, Limits};
 use crate::pipeline::{DesignSet, ObserverOutcome, Setup, SimOutcome};
 use crate::runner::{point_run, scenario_needs, PointResult};
-use crate::sweep::{points_space, read_finished_plan, run_plan, SweepPlan, SweepRecord};
+use crate::sweep::SweepRecord;
 pub use robust::{
     fragile, neighbour, sensitivity, variant_plant, RobustContext, Robustness, SensitivityRow,
     Variant, VariantResult, FRAGILE, SENSITIVITY_FACTORS,
 };
-
-/// Refinement stops when the grid spacing in `u ∈ [0, 1]` falls below this.
-pub const TOLERANCE: f64 = 1e-4;
+pub use search::{
+    default_budget, grid_points, search, Evaluation, Evaluator, LocalRounds, RoundRunner, Search,
+    SearchStatus, StopReason, TuneOutcome, TuneProgress, FLAT, RESTARTS, TOLERANCE,
+};
 
 /// Errors of a tune.
 #[derive(Debug, Clone, Error)]
@@ -421,37 +409,6 @@ pub struct TuneSpec {
     pub context: String,
 }
 
-/// Grid points per axis of round 0 for `d` parameters.
-pub fn grid_points(d: usize) -> usize {
-    match d {
-        1 => 9,
-        2 => 5,
-        _ => 3,
-    }
-}
-
-/// Stencil half-width `m` of the refinement rounds for `d` parameters.
-fn stencil_half_width(d: usize) -> usize {
-    if d == 1 {
-        2
-    } else {
-        1
-    }
-}
-
-/// The default budget: 30 for one parameter (the grid and five refinements), the grid and three
-/// refinements for several (49 for two); `None` when that number does not fit in a `usize`.
-pub fn default_budget(d: usize) -> Option<usize> {
-    if d == 1 {
-        return Some(30);
-    }
-    let d32 = u32::try_from(d).ok()?;
-    let grid = grid_points(d).checked_pow(d32)?;
-    let refinements = 3usize.checked_pow(d32)?.checked_sub(1)?.checked_mul(3)?;
-    grid.checked_add(refinements)
-}
-
-/// `objective`, or the two `objectives` of a Pareto tune.
 fn objectives_of(t: &TuneConfig) -> Result<(TuneObjective, Option<TuneObjective>), TuneError> {
     let key = |message: String| TuneError::Key {
         key: "objectives".into(),
@@ -709,451 +666,6 @@ impl TuneSpec {
     }
 }
 
-/// One evaluation of a tune.
-#[derive(Debug, Clone)]
-pub struct Evaluation {
-    /// Evaluation index (the record's index).
-    pub index: usize,
-    /// The round that proposed it (0: the grid).
-    pub round: usize,
-    /// Unit coordinates `u ∈ [0, 1]^d`.
-    pub unit: Vec<f64>,
-    /// Parameter values.
-    pub point: Vec<f64>,
-    /// Its standing (its score over the variants of a robust tune).
-    pub standing: Standing,
-    /// The standing of its nominal loop (the same as `standing` without a robustness set).
-    pub nominal: Standing,
-    /// The stored record (result JSON, error, wall time).
-    pub record: SweepRecord,
-}
-
-/// Why a search stopped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum StopReason {
-    /// The budget is used.
-    Budget,
-    /// The grid spacing fell below [`TOLERANCE`].
-    Resolution,
-    /// A round had no new point inside the box.
-    NoNewPoints,
-}
-
-impl std::fmt::Display for StopReason {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            StopReason::Budget => "budget used",
-            StopReason::Resolution => "grid spacing below the tolerance",
-            StopReason::NoNewPoints => "no new point to evaluate",
-        })
-    }
-}
-
-/// The result of a search.
-#[derive(Debug, Clone)]
-pub struct TuneOutcome {
-    /// Every evaluation, in index order.
-    pub evaluations: Vec<Evaluation>,
-    /// Index of the best admissible evaluation.
-    pub best: usize,
-    /// Rounds run (including the grid).
-    pub rounds: usize,
-    /// Evaluations taken from the JSON-lines file instead of recomputed.
-    pub resumed: usize,
-    /// Why the search stopped.
-    pub stop: StopReason,
-    /// Final grid spacing in unit coordinates.
-    pub spacing: f64,
-}
-
-impl TuneOutcome {
-    /// The best evaluation.
-    pub fn best(&self) -> &Evaluation {
-        &self.evaluations[self.best]
-    }
-}
-
-/// What the progress callback is told.
-#[derive(Debug, Clone)]
-pub enum TuneProgress<'a> {
-    /// Evaluations of a round taken from the file instead of recomputed.
-    Resumed {
-        /// The round (0: the grid).
-        round: usize,
-        /// How many.
-        count: usize,
-    },
-    /// An evaluation finished.
-    Finished {
-        /// Evaluations done so far (resumed ones included).
-        done: usize,
-        /// The budget.
-        budget: usize,
-        /// The parameter values.
-        point: &'a [f64],
-        /// Its standing.
-        standing: &'a Standing,
-        /// The best admissible (values, objective) so far.
-        best: Option<(Vec<f64>, f64)>,
-    },
-}
-
-/// Runs the search. `eval(values)` designs and simulates one point and returns its record's
-/// result, which must hold a [`Measured`] in `tune` (see [`evaluate_point`]); an `Err` is a
-/// failed point. Evaluations are stored in (and resumed from) `jsonl`.
-pub fn search<F>(
-    spec: &TuneSpec,
-    jobs: usize,
-    jsonl: &Path,
-    eval: F,
-    progress: &(dyn Fn(TuneProgress<'_>) + Sync),
-) -> Result<TuneOutcome, TuneError>
-where
-    F: Fn(&[f64]) -> Result<PointResult, PipelineError> + Sync,
-{
-    spec.validate()?;
-    let d = spec.params.len();
-    let g = grid_points(d);
-    let m = stencil_half_width(d);
-    let key = spec.key();
-    let mut evals: Vec<Evaluation> = Vec::new();
-    let mut spacing = 1.0 / (g - 1) as f64;
-    let mut batch: Box<dyn Iterator<Item = Vec<f64>>> = Box::new(grid(d, g));
-    let mut round = 0;
-    let mut resumed = 0;
-    let best_so_far: Mutex<Option<(usize, f64)>> = Mutex::new(None);
-    let stop = loop {
-        let fresh = new_points(&evals, batch, spec.budget - evals.len());
-        if fresh.is_empty() {
-            break StopReason::NoNewPoints;
-        }
-        let start = evals.len();
-        run_round(
-            spec,
-            &key,
-            jobs,
-            jsonl,
-            &eval,
-            progress,
-            &fresh,
-            round,
-            &mut evals,
-            &best_so_far,
-            &mut resumed,
-        )?;
-        debug_assert_eq!(evals.len(), start + fresh.len());
-        if round == 0 {
-            check_some_certified(&evals)?;
-        }
-        round += 1;
-        if evals.len() >= spec.budget {
-            break StopReason::Budget;
-        }
-        let next = spacing / (m + 1) as f64;
-        if next < TOLERANCE {
-            break StopReason::Resolution;
-        }
-        let centre = ranked_first(&evals).unit.clone();
-        batch = stencil(&centre, next, m);
-        spacing = next;
-    };
-    let best = ranked_first(&evals);
-    if let Standing::Violating { what, .. } = &best.standing {
-        return Err(TuneError::NoAdmissible {
-            evaluations: evals.len(),
-            point: best.point.clone(),
-            violation: what.clone(),
-        });
-    }
-    let best = best.index;
-    Ok(TuneOutcome {
-        evaluations: evals,
-        best,
-        rounds: round,
-        resumed,
-        stop,
-        spacing,
-    })
-}
-
-/// Evaluates one round's points (appending to the store) and adds them to `evals`.
-#[allow(clippy::too_many_arguments)]
-fn run_round<F>(
-    spec: &TuneSpec,
-    key: &str,
-    jobs: usize,
-    jsonl: &Path,
-    eval: &F,
-    progress: &(dyn Fn(TuneProgress<'_>) + Sync),
-    fresh: &[Vec<f64>],
-    round: usize,
-    evals: &mut Vec<Evaluation>,
-    best_so_far: &Mutex<Option<(usize, f64)>>,
-    resumed: &mut usize,
-) -> Result<(), TuneError>
-where
-    F: Fn(&[f64]) -> Result<PointResult, PipelineError> + Sync,
-{
-    let start = evals.len();
-    let mut points: Vec<Vec<f64>> = evals.iter().map(|e| e.point.clone()).collect();
-    points.extend(fresh.iter().map(|u| spec.values(u)));
-    let note = |done: usize, _total: usize, rec: Option<&SweepRecord>| match rec {
-        None => {
-            if done > start {
-                progress(TuneProgress::Resumed {
-                    round,
-                    count: done - start,
-                });
-            }
-        }
-        Some(rec) => {
-            let standing = spec.standing(rec);
-            let best = note_best(best_so_far, rec.index, &standing);
-            let point = rec.coordinates();
-            progress(TuneProgress::Finished {
-                done,
-                budget: spec.budget,
-                point: &point,
-                standing: &standing,
-                best: best.map(|(i, o)| (points[i].clone(), o)),
-            });
-        }
-    };
-    // Evaluations of this round already in the file count for the best so far at once.
-    let store = |e: PipelineError| TuneError::Store(Box::new(e));
-    let params: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
-    let space = points_space(&params, &points).map_err(store)?;
-    let plan = SweepPlan::all(&space, key.to_string());
-    for rec in read_finished_plan(jsonl, &plan).map_err(store)?.values() {
-        note_best(best_so_far, rec.index, &spec.standing(rec));
-    }
-    let outcome = run_plan(&plan, jobs, jsonl, |_, p| eval(p), &note).map_err(store)?;
-    *resumed += outcome.resumed.saturating_sub(start);
-    for (rec, u) in outcome.records[start..].iter().zip(fresh) {
-        let standing = spec.standing(rec);
-        evals.push(Evaluation {
-            index: rec.index,
-            round,
-            unit: u.clone(),
-            point: rec.coordinates(),
-            standing,
-            nominal: spec.nominal_standing(rec),
-            record: rec.clone(),
-        });
-    }
-    Ok(())
-}
-
-/// Records an evaluation in the best-so-far of the progress lines (smallest objective, then
-/// index) and returns the best.
-fn note_best(
-    best: &Mutex<Option<(usize, f64)>>,
-    index: usize,
-    standing: &Standing,
-) -> Option<(usize, f64)> {
-    let mut b = best.lock().unwrap_or_else(|p| p.into_inner());
-    if let Standing::Admissible { objective } = *standing {
-        if b.is_none_or(|(i, o)| (objective, index) < (o, i)) {
-            *b = Some((index, objective));
-        }
-    }
-    *b
-}
-
-/// The evaluation ranked first: smallest (class, value), then smallest index.
-fn ranked_first(evals: &[Evaluation]) -> &Evaluation {
-    evals
-        .iter()
-        .min_by(|a, b| {
-            let (ka, kb) = (a.standing.key(), b.standing.key());
-            ka.0.cmp(&kb.0)
-                .then(ka.1.total_cmp(&kb.1))
-                .then(a.index.cmp(&b.index))
-        })
-        .expect("a round evaluates at least one point")
-}
-
-fn check_some_certified(evals: &[Evaluation]) -> Result<(), TuneError> {
-    if evals
-        .iter()
-        .any(|e| !matches!(e.standing, Standing::Failed { .. }))
-    {
-        return Ok(());
-    }
-    let mut reasons: Vec<(String, usize, Vec<f64>)> = Vec::new();
-    let mut shapes: Vec<String> = Vec::new();
-    for e in evals {
-        if let Standing::Failed { reason } = &e.standing {
-            let shape = without_numbers(reason);
-            match shapes.iter().position(|s| *s == shape) {
-                Some(k) => reasons[k].1 += 1,
-                None => {
-                    shapes.push(shape);
-                    reasons.push((reason.clone(), 1, e.point.clone()));
-                }
-            }
-        }
-    }
-    Err(TuneError::AllFailed {
-        evaluations: evals.len(),
-        reasons,
-    })
-}
-
-/// A message with its numbers replaced by `#`, so that failures differing only in measured
-/// values count as one reason.
-fn without_numbers(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    let mut in_num = false;
-    for c in s.chars() {
-        let numeric = c.is_ascii_digit() || (in_num && matches!(c, '.' | 'e' | 'E' | '+' | '-'));
-        if numeric {
-            if !in_num {
-                out.push('#');
-            }
-        } else {
-            out.push(c);
-        }
-        in_num = numeric;
-    }
-    out
-}
-
-/// The round-0 grid: `g` points per axis, the first axis fastest. Generated one point at a
-/// time (an odometer over the digits), so a round cut by the budget builds only what it runs.
-fn grid(d: usize, g: usize) -> impl Iterator<Item = Vec<f64>> {
-    let axis: Vec<f64> = (0..g).map(|j| j as f64 / (g - 1) as f64).collect();
-    Odometer::new(vec![axis; d], false)
-}
-
-/// The refinement stencil around `centre` with step `h`: offsets `j·h`, `j ∈ {−m, …, m}^d \ {0}`,
-/// nearest first (by max |j|, then lexicographically), without the points outside the box.
-/// For several parameters (`m = 1`) every offset has max |j| = 1, so the order is the
-/// lexicographic one, generated lazily over the offsets that stay inside the box per axis.
-fn stencil(centre: &[f64], h: f64, m: usize) -> Box<dyn Iterator<Item = Vec<f64>>> {
-    let inside = |x: f64| (-BOX_EPS..=1.0 + BOX_EPS).contains(&x);
-    if m == 1 {
-        let axes: Vec<Vec<f64>> = centre
-            .iter()
-            .map(|&c| {
-                [-1.0, 0.0, 1.0]
-                    .iter()
-                    .map(|j| c + j * h)
-                    .filter(|&x| inside(x))
-                    .collect()
-            })
-            .collect();
-        let centre = centre.to_vec();
-        return Box::new(
-            Odometer::new(axes, true).filter(move |p| p.iter().zip(&centre).any(|(a, b)| a != b)),
-        );
-    }
-    let d = centre.len();
-    let w = 2 * m + 1;
-    let mut offsets: Vec<Vec<i64>> = (0..w.pow(d as u32))
-        .map(|mut k| {
-            (0..d)
-                .map(|_| {
-                    let j = (k % w) as i64 - m as i64;
-                    k /= w;
-                    j
-                })
-                .collect::<Vec<i64>>()
-        })
-        .filter(|o: &Vec<i64>| o.iter().any(|&j| j != 0))
-        .collect();
-    offsets.sort_by_key(|o| (o.iter().map(|j| j.abs()).max(), o.clone()));
-    let points: Vec<Vec<f64>> = offsets
-        .iter()
-        .map(|o| {
-            centre
-                .iter()
-                .zip(o)
-                .map(|(&c, &j)| c + j as f64 * h)
-                .collect::<Vec<f64>>()
-        })
-        .filter(|p| p.iter().all(|&x| inside(x)))
-        .collect();
-    Box::new(points.into_iter())
-}
-
-/// Tolerance of the box `[0, 1]^d` for grid and stencil points.
-const BOX_EPS: f64 = 1e-12;
-
-/// The points of the cartesian product of `axes`, the first axis fastest (or the last, with
-/// `last_fastest`), one at a time.
-struct Odometer {
-    axes: Vec<Vec<f64>>,
-    digits: Option<Vec<usize>>,
-    last_fastest: bool,
-}
-
-impl Odometer {
-    fn new(axes: Vec<Vec<f64>>, last_fastest: bool) -> Self {
-        let digits = axes
-            .iter()
-            .all(|a| !a.is_empty())
-            .then(|| vec![0; axes.len()]);
-        Odometer {
-            axes,
-            digits,
-            last_fastest,
-        }
-    }
-}
-
-impl Iterator for Odometer {
-    type Item = Vec<f64>;
-
-    fn next(&mut self) -> Option<Vec<f64>> {
-        let digits = self.digits.as_mut()?;
-        let point = digits.iter().zip(&self.axes).map(|(&k, a)| a[k]).collect();
-        let order: Box<dyn Iterator<Item = usize>> = if self.last_fastest {
-            Box::new((0..digits.len()).rev())
-        } else {
-            Box::new(0..digits.len())
-        };
-        let mut carried = true;
-        for i in order {
-            digits[i] += 1;
-            if digits[i] < self.axes[i].len() {
-                carried = false;
-                break;
-            }
-            digits[i] = 0;
-        }
-        if carried {
-            self.digits = None;
-        }
-        Some(point)
-    }
-}
-
-/// The points of `batch` inside the box and not yet evaluated, at most `room` of them (the
-/// batch is read only as far as needed).
-fn new_points(
-    evals: &[Evaluation],
-    batch: impl Iterator<Item = Vec<f64>>,
-    room: usize,
-) -> Vec<Vec<f64>> {
-    let mut out: Vec<Vec<f64>> = Vec::new();
-    for u in batch {
-        if out.len() == room {
-            break;
-        }
-        if u.iter().any(|&x| !(-BOX_EPS..=1.0 + BOX_EPS).contains(&x)) {
-            continue;
-        }
-        let u: Vec<f64> = u.iter().map(|x| x.clamp(0.0, 1.0)).collect();
-        let same = |v: &Vec<f64>| v.iter().zip(&u).all(|(a, b)| (a - b).abs() <= 1e-9);
-        if evals.iter().any(|e| same(&e.unit)) || out.iter().any(same) {
-            continue;
-        }
-        out.push(u);
-    }
-    out
-}
-
 fn nan() -> f64 {
     f64::NAN
 }
@@ -1328,11 +840,13 @@ mod tests {
         let dir = tmp("bowl");
         let spec = one_param(1e-6, 1e-1, 30);
         let out = search(&spec, 2, &dir.join("t.jsonl"), bowl, &|_| {}).unwrap();
-        assert_eq!(out.evaluations.len(), 30);
-        assert_eq!(out.stop, StopReason::Budget);
+        // The bowl's bottom is flat to 0.1 % within 0.03 decade of x*: the search stops there,
+        // inside the budget, with the objective within 0.1 % of the minimum.
+        assert_eq!(out.stop, StopReason::Resolution);
+        assert!(out.evaluations.len() < 30, "{}", out.evaluations.len());
         let best = out.best().point[0];
-        // 5 decades, grid spacing 5/8 decade, refined by 3 five times: 0.0026 decade.
-        assert!((best / 3e-4).log10().abs() < 0.003, "best {best:e}");
+        assert!((best / 3e-4).log10().abs() < 0.035, "best {best:e}");
+        assert!(out.best().standing.objective().unwrap() < 1.0 + FLAT);
         // The infeasible points are recorded, not fatal.
         assert!(out.evaluations.iter().any(
             |e| matches!(&e.standing, Standing::Failed { reason } if reason.contains("above"))
@@ -1473,38 +987,7 @@ mod tests {
     }
 
     #[test]
-    fn grid_and_stencil_shapes() {
-        assert_eq!(grid(1, 9).count(), 9);
-        assert_eq!(grid(2, 5).count(), 25);
-        let g: Vec<Vec<f64>> = grid(2, 3).take(4).collect();
-        assert_eq!(g[1], vec![0.5, 0.0], "first axis fastest");
-        assert_eq!(g[3], vec![0.0, 0.5]);
-        let s: Vec<Vec<f64>> = stencil(&[0.5], 0.1, 2).collect();
-        let v: Vec<f64> = s.iter().map(|p| p[0]).collect();
-        let want = [0.4, 0.6, 0.3, 0.7];
-        assert!(
-            v.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12),
-            "{v:?}"
-        );
-        assert_eq!(stencil(&[0.5, 0.5], 0.1, 1).count(), 8);
-        let s: Vec<Vec<f64>> = stencil(&[0.5, 0.5], 0.1, 1).collect();
-        assert_eq!(s[0], vec![0.4, 0.4]);
-        assert_eq!(s[3], vec![0.5, 0.4], "lexicographic");
-        assert_eq!(s[4], vec![0.5, 0.6], "the centre left out");
-        // At a corner only the offsets into the box remain.
-        assert_eq!(stencil(&[0.0, 1.0], 0.1, 1).count(), 3);
-    }
-
-    #[test]
     fn many_parameters_build_only_what_the_budget_runs() {
-        // 3^40 grid points, 3^40 − 1 stencil points: counted lazily, never built.
-        let first: Vec<Vec<f64>> = grid(40, 3).take(3).collect();
-        assert_eq!(first[2][0], 1.0);
-        let u = new_points(&[], stencil(&[0.0; 40], 0.25, 1), 5);
-        assert_eq!(u.len(), 5);
-        assert!(u
-            .iter()
-            .all(|p| p.iter().all(|&x| (0.0..=0.25).contains(&x))));
         assert_eq!(default_budget(2), Some(49));
         assert_eq!(default_budget(60), None);
         let mut spec = one_param(1e-3, 1.0, 10);
