@@ -159,9 +159,8 @@ pub fn read_finished_plan(
     jsonl: &Path,
     plan: &SweepPlan,
 ) -> Result<BTreeMap<usize, SweepRecord>, PipelineError> {
-    let mut done = BTreeMap::new();
     if !jsonl.exists() {
-        return Ok(done);
+        return Ok(BTreeMap::new());
     }
     let bytes = std::fs::read(jsonl).map_err(|e| PipelineError::io("read", jsonl, e))?;
     let complete = complete_len(&bytes);
@@ -173,8 +172,32 @@ pub fn read_finished_plan(
         f.set_len(complete as u64)
             .map_err(|e| PipelineError::io("truncate", jsonl, e))?;
     }
+    plan_records(jsonl, &bytes[..complete], plan)
+}
+
+/// The finished points of `plan` in `jsonl` without writing to it: a torn last line (a line
+/// being written by another process) is ignored, not truncated. For files other processes may
+/// be appending to.
+pub fn read_plan_records(
+    jsonl: &Path,
+    plan: &SweepPlan,
+) -> Result<BTreeMap<usize, SweepRecord>, PipelineError> {
+    if !jsonl.exists() {
+        return Ok(BTreeMap::new());
+    }
+    let bytes = std::fs::read(jsonl).map_err(|e| PipelineError::io("read", jsonl, e))?;
+    plan_records(jsonl, &bytes[..complete_len(&bytes)], plan)
+}
+
+/// The records of `plan` among the complete lines `bytes` of `jsonl`.
+fn plan_records(
+    jsonl: &Path,
+    bytes: &[u8],
+    plan: &SweepPlan,
+) -> Result<BTreeMap<usize, SweepRecord>, PipelineError> {
+    let mut done = BTreeMap::new();
     let share: std::collections::BTreeSet<usize> = plan.indices.iter().copied().collect();
-    for (n, line) in bytes[..complete].lines().enumerate() {
+    for (n, line) in bytes.lines().enumerate() {
         let line = line.map_err(|e| PipelineError::file(jsonl, e))?;
         if line.trim().is_empty() {
             continue;

@@ -56,8 +56,9 @@ pub use robust::{
     Variant, VariantResult, FRAGILE, SENSITIVITY_FACTORS,
 };
 pub use search::{
-    default_budget, grid_points, search, Evaluation, Evaluator, LocalRounds, RoundRunner, Search,
-    SearchStatus, StopReason, TuneOutcome, TuneProgress, FLAT, RESTARTS, TOLERANCE,
+    default_budget, grid_points, max_rounds, search, Evaluation, Evaluator, LocalRounds,
+    RoundRunner, Search, SearchStatus, ShardRole, ShardedRounds, StopReason, TuneOutcome,
+    TuneProgress, FLAT, RESTARTS, TOLERANCE,
 };
 
 /// Errors of a tune.

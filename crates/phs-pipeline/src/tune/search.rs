@@ -44,13 +44,17 @@
 //! jobs or shards. A killed search run again replays the same rounds and takes the finished
 //! evaluations from the store.
 
-use std::path::Path;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use super::{Standing, TuneError, TuneSpec};
+use crate::error::invalid;
 use crate::error::PipelineError;
 use crate::runner::PointResult;
-use crate::sweep::{points_space, read_finished_plan, run_plan, SweepPlan, SweepRecord};
+use crate::sweep::{
+    points_space, read_finished_plan, read_plan_records, run_plan, SweepPlan, SweepRecord,
+};
 
 /// A parameter stops being refined when its step in `u ∈ [0, 1]` (a fraction of its range)
 /// falls below this.
@@ -85,7 +89,7 @@ pub type PlanNote<'a> = dyn Fn(usize, usize, Option<&SweepRecord>) + Sync + 'a;
 /// How a round's points become records.
 pub trait RoundRunner {
     /// Evaluates the points of `plan` (every point of the search so far, the round's new points
-    /// last) that are not stored yet, reporting each through `note`, and returns the records of
+    /// last, from index `first` on) that are not stored yet, reporting each through `note`, and returns the records of
     /// all of them in index order with the number taken from the store; `None` when this runner
     /// does not have the whole round (a shard that evaluated its share): the search then stops
     /// with [`SearchStatus::Paused`].
@@ -93,6 +97,7 @@ pub trait RoundRunner {
         &mut self,
         plan: &SweepPlan<'_>,
         round: usize,
+        first: usize,
         eval: &dyn Evaluator,
         note: &PlanNote<'_>,
     ) -> Result<Option<(Vec<SweepRecord>, usize)>, PipelineError>;
@@ -114,6 +119,7 @@ impl RoundRunner for LocalRounds<'_> {
         &mut self,
         plan: &SweepPlan<'_>,
         _round: usize,
+        _first: usize,
         eval: &dyn Evaluator,
         note: &PlanNote<'_>,
     ) -> Result<Option<(Vec<SweepRecord>, usize)>, PipelineError> {
@@ -126,6 +132,146 @@ impl RoundRunner for LocalRounds<'_> {
             .into_values()
             .collect())
     }
+}
+
+/// The rounds of a search run as shards on several machines: shard `k` of `n` of round `r`
+/// (its new points `i` with `(i − first) mod n = k`, `first` the round's first index) is stored
+/// in `file(r, k)`. Earlier rounds are read from their shard files without writing to them.
+pub struct ShardedRounds<F: Fn(usize, usize) -> PathBuf> {
+    /// The shard file of (round, shard).
+    pub file: F,
+    /// Shards per round.
+    pub shards: usize,
+    /// What this process does.
+    pub role: ShardRole,
+}
+
+/// The part of a sharded search a process plays.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShardRole {
+    /// Evaluate shard `shard` of round `round` on `jobs` threads (every earlier round must be
+    /// complete in its files); the search pauses after it.
+    Task {
+        /// The round.
+        round: usize,
+        /// The shard (0 ≤ shard < shards).
+        shard: usize,
+        /// Worker threads.
+        jobs: usize,
+    },
+    /// Read every round from its files (the merge): the search runs to its end without
+    /// evaluating anything.
+    Merge,
+}
+
+impl<F: Fn(usize, usize) -> PathBuf> ShardedRounds<F> {
+    /// The records of `plan` in the shard files of rounds `0..=upto`.
+    fn read(
+        &self,
+        plan: &SweepPlan<'_>,
+        upto: usize,
+    ) -> Result<BTreeMap<usize, SweepRecord>, PipelineError> {
+        let mut found = BTreeMap::new();
+        for r in 0..=upto {
+            for k in 0..self.shards {
+                found.extend(read_plan_records(&(self.file)(r, k), plan)?);
+            }
+        }
+        Ok(found)
+    }
+
+    /// The records of every point of `plan`, or an error naming the first missing ones.
+    fn complete(
+        &self,
+        plan: &SweepPlan<'_>,
+        round: usize,
+    ) -> Result<Vec<SweepRecord>, PipelineError> {
+        let mut found = self.read(plan, round)?;
+        let missing: Vec<usize> = plan
+            .indices
+            .iter()
+            .copied()
+            .filter(|i| !found.contains_key(i))
+            .collect();
+        if let Some(&first) = missing.first() {
+            return Err(invalid(format!(
+                "round {round} is not complete: {} evaluation(s) missing (the first: index {first}, \
+                 {}) in its shard files such as {}; run (or resubmit) that round's tasks first",
+                missing.len(),
+                plan.space.describe(first),
+                (self.file)(round, 0).display()
+            )));
+        }
+        Ok(plan
+            .indices
+            .iter()
+            .filter_map(|i| found.remove(i))
+            .collect())
+    }
+}
+
+impl<F: Fn(usize, usize) -> PathBuf> RoundRunner for ShardedRounds<F> {
+    fn run(
+        &mut self,
+        plan: &SweepPlan<'_>,
+        round: usize,
+        first: usize,
+        eval: &dyn Evaluator,
+        note: &PlanNote<'_>,
+    ) -> Result<Option<(Vec<SweepRecord>, usize)>, PipelineError> {
+        let (task_round, shard, jobs) = match self.role {
+            ShardRole::Task {
+                round: r,
+                shard,
+                jobs,
+            } if r == round => (r, shard, jobs),
+            _ => {
+                let records = self.complete(plan, round)?;
+                let n = records.len();
+                return Ok(Some((records, n)));
+            }
+        };
+        if shard >= self.shards {
+            return Err(invalid(format!(
+                "shard {shard} of {} does not exist",
+                self.shards
+            )));
+        }
+        let mine = SweepPlan {
+            space: plan.space,
+            indices: plan.indices[first..]
+                .iter()
+                .copied()
+                .filter(|i| (i - first) % self.shards == shard)
+                .collect(),
+            config_hash: plan.config_hash.clone(),
+            exclusive: true,
+        };
+        run_plan(
+            &mine,
+            jobs,
+            &(self.file)(task_round, shard),
+            |_, p| eval.evaluate(p),
+            note,
+        )?;
+        Ok(None)
+    }
+
+    fn stored(&self, plan: &SweepPlan<'_>) -> Result<Vec<SweepRecord>, PipelineError> {
+        let upto = match self.role {
+            ShardRole::Task { round, .. } => round,
+            ShardRole::Merge => return Ok(Vec::new()),
+        };
+        Ok(self.read(plan, upto)?.into_values().collect())
+    }
+}
+
+/// An upper bound of the rounds of a search of `d` parameters (the grid included): every
+/// refinement round divides each refined step by at least 2 and a step stops above
+/// [`TOLERANCE`].
+pub fn max_rounds(d: usize) -> usize {
+    let h0 = 1.0 / (grid_points(d) - 1) as f64;
+    1 + (h0 / TOLERANCE).log2().floor() as usize
 }
 
 /// Runs the search on this machine (`jobs` threads), stored in and resumed from `jsonl`;
@@ -340,7 +486,9 @@ impl<'s> Search<'s> {
                 });
             }
         };
-        let out = rounds.run(&plan, round, eval, &note).map_err(store)?;
+        let out = rounds
+            .run(&plan, round, start, eval, &note)
+            .map_err(store)?;
         Ok(out.map(|(records, resumed)| (records, resumed.saturating_sub(start))))
     }
 
@@ -1033,12 +1181,95 @@ mod tests {
     }
 
     #[test]
+    fn sharded_rounds_merge_to_the_local_search() {
+        let dir = tmp("sharded");
+        let spec = unit_spec(1, 30);
+        let f = |p: &[f64]| scored(two_basins(p[0]));
+        let local = search(&spec, 1, &dir.join("local.jsonl"), f, &|_| {}).unwrap();
+        assert!(local.rounds <= max_rounds(1));
+        let file = |r: usize, k: usize| dir.join(format!("t.round-{r}.shard-{k}-of-3.jsonl"));
+        // One process per (round, shard), in the order of a chain of job arrays; a task past
+        // the end of the search finds it stopped.
+        for round in 0..max_rounds(1) {
+            for shard in 0..3 {
+                let mut rounds = ShardedRounds {
+                    file,
+                    shards: 3,
+                    role: ShardRole::Task {
+                        round,
+                        shard,
+                        jobs: 2,
+                    },
+                };
+                let mut s = Search::new(&spec).unwrap();
+                while s.status() == SearchStatus::Running {
+                    s.step(&mut rounds, &f, &|_| {}).unwrap();
+                }
+                let want = if round < local.rounds {
+                    SearchStatus::Paused { round }
+                } else {
+                    SearchStatus::Stopped(local.stop)
+                };
+                assert_eq!(s.status(), want);
+            }
+        }
+        // A merge with a shard file of round 2 missing names the round.
+        let lost = |r: usize, k: usize| {
+            if (r, k) == (2, 1) {
+                dir.join("lost.jsonl")
+            } else {
+                file(r, k)
+            }
+        };
+        let mut partial = ShardedRounds {
+            file: lost,
+            shards: 3,
+            role: ShardRole::Merge,
+        };
+        let e = Search::new(&spec)
+            .unwrap()
+            .run(&mut partial, &f, &|_| {})
+            .map(|o| o.evaluations.len())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("round 2 is not complete"), "{e}");
+        let mut merge = ShardedRounds {
+            file,
+            shards: 3,
+            role: ShardRole::Merge,
+        };
+        let calls = std::sync::atomic::AtomicUsize::new(0);
+        let counted = |p: &[f64]| {
+            calls.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            f(p)
+        };
+        let merged = Search::new(&spec)
+            .unwrap()
+            .run(&mut merge, &counted, &|_| {})
+            .unwrap();
+        assert_eq!(calls.load(std::sync::atomic::Ordering::SeqCst), 0);
+        let pts = |o: &TuneOutcome| -> Vec<(usize, Vec<f64>, Standing)> {
+            o.evaluations
+                .iter()
+                .map(|e| (e.index, e.point.clone(), e.standing.clone()))
+                .collect()
+        };
+        assert_eq!(pts(&merged), pts(&local));
+        assert_eq!(
+            (merged.best, merged.rounds, merged.stop),
+            (local.best, local.rounds, local.stop)
+        );
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
     fn a_shard_runner_pauses_the_search() {
         struct Half;
         impl RoundRunner for Half {
             fn run(
                 &mut self,
                 _: &SweepPlan<'_>,
+                _: usize,
                 _: usize,
                 _: &dyn Evaluator,
                 _: &PlanNote<'_>,
