@@ -140,6 +140,7 @@ fn reproduce_config(
         let topts = tune::TuneOptions {
             jobs,
             front_designs: false,
+            from_shards: None,
         };
         let r = tune::tune_into(setup, &set.observers, tname, tc, topts, &dir, &svg, &log)?;
         pb.inc(1);

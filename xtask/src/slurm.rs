@@ -3,6 +3,8 @@
 //! `NAME.merge.sbatch` (`sweep merge OUT`), and with `--submit` submits the array, then the merge
 //! job with `--dependency=afterok:ARRAY_ID`, and prints both job ids.
 //!
+//! With `--tune NAME` instead of `--name`, the rounds of a `[tune.NAME]` (see [`tune`]).
+//!
 //! The shard count `N` is written into the array script rather than read from
 //! `SLURM_ARRAY_TASK_COUNT`, so that resubmitting a few tasks (`sbatch --array=3,5 …`) runs the
 //! same shards as the first submission.
@@ -17,6 +19,7 @@ use phs_pipeline::io::write_atomic;
 use crate::error::{slurm, CliError};
 use crate::load;
 
+mod tune;
 mod values;
 
 use values::sh_quote;
@@ -29,8 +32,12 @@ pub(crate) struct SlurmArgs {
     #[arg(long)]
     config: PathBuf,
     /// The `[sweep.NAME]` to run.
+    #[arg(long, required_unless_present = "tune", conflicts_with = "tune")]
+    name: Option<String>,
+    /// The `[tune.NAME]` to run instead: one job array per round, chained with afterok, and a
+    /// merge job.
     #[arg(long)]
-    name: String,
+    tune: Option<String>,
     /// Number of array tasks (shards).
     #[arg(long)]
     array: usize,
@@ -92,6 +99,9 @@ struct Job {
 }
 
 pub(crate) fn cmd_slurm(a: &SlurmArgs) -> Result<ExitCode, CliError> {
+    if let Some(t) = &a.tune {
+        return tune::cmd_slurm_tune(a, t);
+    }
     let job = check(a)?;
     let dir = Path::new(&job.out).join("slurm");
     let array = dir.join(format!("{}.array.sbatch", job.name));
@@ -139,8 +149,16 @@ fn resources(a: &SlurmArgs) -> Result<Resources, BadValue> {
 }
 
 /// Validates the arguments, then checks them against the config, before anything is written.
-fn check(a: &SlurmArgs) -> Result<Job, CliError> {
-    let name = values::sweep_name(&a.name)?;
+/// The values both kinds of jobs share: resources, the config, out and xtask paths (absolute,
+/// checked), and the task counts.
+struct Common {
+    resources: Resources,
+    config: String,
+    out: String,
+    xtask: String,
+}
+
+fn check_common(a: &SlurmArgs) -> Result<Common, CliError> {
     let resources = resources(a)?;
     let xtask = match &a.xtask {
         Some(p) => p.clone(),
@@ -160,6 +178,22 @@ fn check(a: &SlurmArgs) -> Result<Job, CliError> {
     if !Path::new(&xtask).is_file() {
         return Err(slurm(format!("--xtask {xtask}: no such file")));
     }
+    Ok(Common {
+        resources,
+        config,
+        out,
+        xtask,
+    })
+}
+
+fn check(a: &SlurmArgs) -> Result<Job, CliError> {
+    let name = values::sweep_name(a.name.as_deref().unwrap_or_default())?;
+    let Common {
+        resources,
+        config,
+        out,
+        xtask,
+    } = check_common(a)?;
     let setup = load(&a.config)?;
     let space = SweepSpace::of_config(&setup.loaded, &name)?;
     if a.array > space.len() {

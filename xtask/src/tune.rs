@@ -14,10 +14,11 @@ use phs_pipeline::config::{
 };
 use phs_pipeline::io::{write_atomic, write_json};
 use phs_pipeline::pipeline::{named, DesignsFile, ObserverOutcome, Setup};
+use phs_pipeline::shard::Shard;
 use phs_pipeline::tune::{
     apply_params, config_fingerprint, design_at, fragile, pareto, search, sensitivity, Evaluation,
-    Measured, RobustContext, SearchStatus, SensitivityRow, Standing, TuneError, TuneOutcome,
-    TuneProgress, TuneSpec,
+    Evaluator, Measured, RobustContext, Search, SearchStatus, SensitivityRow, ShardRole,
+    ShardedRounds, Standing, TuneError, TuneOutcome, TuneProgress, TuneSpec,
 };
 use plotters::style::RGBColor;
 
@@ -73,6 +74,18 @@ pub(crate) struct TuneArgs {
     /// Write one design file per point of the Pareto front (`tune_NAME_front_K_design.json`).
     #[arg(long)]
     pub front_designs: bool,
+    /// With --shard: the round whose share this run evaluates (0: the grid); every earlier
+    /// round must be complete in its shard files in --out.
+    #[arg(long)]
+    pub round: Option<usize>,
+    /// Evaluate only shard K of N of --round's new points, into
+    /// `tune_NAME.round-R.shard-K-of-N.jsonl`, and stop (a Slurm array task).
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Run the tune from the shard files of N shards per round (every round complete), without
+    /// evaluating, and write the outputs of a one-machine run.
+    #[arg(long, value_name = "N")]
+    pub merge_shards: Option<usize>,
 }
 
 /// How a tune runs (not part of its definition).
@@ -82,6 +95,13 @@ pub(crate) struct TuneOptions {
     pub jobs: usize,
     /// One design file per Pareto-front point.
     pub front_designs: bool,
+    /// Read every round from the shard files of this many shards instead of evaluating.
+    pub from_shards: Option<usize>,
+}
+
+/// The shard file of round `round`, shard `k` of `n`, of tune `name` in `dir`.
+pub(crate) fn round_file(dir: &Path, name: &str, round: usize, k: usize, n: usize) -> PathBuf {
+    dir.join(format!("tune_{name}.round-{round}.shard-{k}-of-{n}.jsonl"))
 }
 
 /// A finished tune and the files it wrote.
@@ -117,15 +137,40 @@ pub(crate) fn cmd_tune(
     let topts = TuneOptions {
         jobs,
         front_designs: args.front_designs,
+        from_shards: args.merge_shards,
     };
+    if topts.from_shards == Some(0) {
+        return Err(usage("--merge-shards must be at least 1"));
+    }
+    let task = match (&args.shard, args.round) {
+        (Some(k), Some(r)) => Some((Shard::parse(k).map_err(|e| usage(e.to_string()))?, r)),
+        (None, None) => None,
+        _ => return Err(usage("--shard and --round go together")),
+    };
+    if task.is_some() && topts.from_shards.is_some() {
+        return Err(usage(
+            "--merge-shards runs no shard: give either it or --shard/--round",
+        ));
+    }
     let (name, tc) = resolve(&setup, args)?;
     let (obs, _) = phs_pipeline::runner::scenario_needs(&setup, &tc.scenario)?;
     let opts = DesignOptions::default();
     let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
         .into_iter()
         .collect();
-    let svg = out.join(format!("tune_{name}.svg"));
     let log = |l: &str| eprintln!("{l}");
+    if let Some((shard, round)) = task {
+        return tune_shard(
+            &setup,
+            &observers,
+            &name,
+            &tc,
+            (shard, round, jobs),
+            out,
+            &log,
+        );
+    }
+    let svg = out.join(format!("tune_{name}.svg"));
     let report = tune_into(&setup, &observers, &name, &tc, topts, out, &svg, &log)?;
     println!("{}", summary_markdown(&setup, &report));
     println!("wall time {:.1} s on {} job(s)", report.wall, report.jobs);
@@ -313,13 +358,11 @@ pub(crate) fn tune_into(
     let jsonl = dir.join(format!("tune_{name}.jsonl"));
     let labels: Vec<String> = spec.params.iter().map(|p| p.label.clone()).collect();
     let progress = |p: TuneProgress<'_>| log(&progress_line(name, &labels, spec.objective, p));
-    let outcome = search(
-        &spec,
-        topts.jobs,
-        &jsonl,
-        |x| ctx.evaluate(&spec.robust, x),
-        &progress,
-    )
+    let eval = |x: &[f64]| ctx.evaluate(&spec.robust, x);
+    let outcome = match topts.from_shards {
+        None => search(&spec, topts.jobs, &jsonl, eval, &progress),
+        Some(n) => merge_rounds(&spec, dir, name, n, &eval, &progress, &jsonl),
+    }
     .map_err(|e| PipelineError::file(&loaded.file, format!("tune.{name}: {e}")))?;
     let best = outcome.best().point.clone();
     let (margins, mut files) = write_design(
@@ -372,6 +415,86 @@ pub(crate) fn tune_into(
     report.files.push(md.clone());
     write_atomic(&md, summary_markdown(setup, &report).as_bytes())?;
     Ok(report)
+}
+
+/// The search replayed from the shard files of `n` shards per round (nothing evaluated); the
+/// records go to `jsonl` in index order, as a one-machine run would have stored them.
+fn merge_rounds(
+    spec: &TuneSpec,
+    dir: &Path,
+    name: &str,
+    n: usize,
+    eval: &dyn Evaluator,
+    progress: &(dyn Fn(TuneProgress<'_>) + Sync),
+    jsonl: &Path,
+) -> Result<TuneOutcome, TuneError> {
+    let mut rounds = ShardedRounds {
+        file: |r: usize, k: usize| round_file(dir, name, r, k, n),
+        shards: n,
+        role: ShardRole::Merge,
+    };
+    let outcome = Search::new(spec)?.run(&mut rounds, eval, progress)?;
+    let mut text = String::new();
+    for e in &outcome.evaluations {
+        let line = serde_json::to_string(&e.record)
+            .map_err(|e| TuneError::Store(Box::new(PipelineError::file(jsonl, e))))?;
+        text.push_str(&line);
+        text.push('\n');
+    }
+    write_atomic(jsonl, text.as_bytes()).map_err(|e| TuneError::Store(Box::new(e)))?;
+    Ok(outcome)
+}
+
+/// One Slurm array task of a tune: shard `K/N` of round `R` into its shard file (the earlier
+/// rounds read from theirs); a round past the end of the search does nothing.
+fn tune_shard(
+    setup: &Setup,
+    observers: &BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
+    name: &str,
+    tc: &TuneConfig,
+    (shard, round, jobs): (Shard, usize, usize),
+    dir: &Path,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<ExitCode, CliError> {
+    let loaded = &setup.loaded;
+    let spec = tune_spec(setup, name, tc)?;
+    let opts = DesignOptions::default();
+    let ctx = RobustContext {
+        base: setup,
+        base_observers: observers,
+        scenario: &spec.scenario,
+        params: &spec.params,
+        opts: &opts,
+    };
+    let labels: Vec<String> = spec.params.iter().map(|p| p.label.clone()).collect();
+    let progress = |p: TuneProgress<'_>| log(&progress_line(name, &labels, spec.objective, p));
+    let eval = |x: &[f64]| ctx.evaluate(&spec.robust, x);
+    let mut rounds = ShardedRounds {
+        file: |r: usize, k: usize| round_file(dir, name, r, k, shard.n),
+        shards: shard.n,
+        role: ShardRole::Task {
+            round,
+            shard: shard.k,
+            jobs,
+        },
+    };
+    let in_file = |e: TuneError| PipelineError::file(&loaded.file, format!("tune.{name}: {e}"));
+    let mut search = Search::new(&spec).map_err(in_file)?;
+    while search.status() == SearchStatus::Running {
+        search
+            .step(&mut rounds, &eval, &progress)
+            .map_err(in_file)?;
+    }
+    match search.status() {
+        SearchStatus::Paused { .. } => println!(
+            "tune {name}: round {round}, shard {}/{}: done ({})",
+            shard.k,
+            shard.n,
+            round_file(dir, name, round, shard.k, shard.n).display()
+        ),
+        s => println!("tune {name}: round {round}, shard {}/{}: nothing to do, the search ended before this round ({s:?})", shard.k, shard.n),
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// The search of `[tune.NAME]` (with the flags applied), checked against the config: a wrong
@@ -1014,6 +1137,7 @@ mod tests {
         let topts = TuneOptions {
             jobs: 2,
             front_designs: false,
+            from_shards: None,
         };
         let r = tune_into(&setup, &BTreeMap::new(), "d1", &tc, topts, &dir, &svg, &log).unwrap();
         assert_eq!(r.outcome.evaluations.len(), 13);

@@ -267,23 +267,7 @@ fn finished(state: &str) -> bool {
 #[test]
 #[ignore = "needs Slurm (slurm-wlm) and munge, as root: .ci/run runs it with -- --ignored"]
 fn sweep_on_a_slurm_job_array_matches_a_local_run() {
-    let missing: Vec<&str> = PROGRAMS
-        .iter()
-        .copied()
-        .filter(|p| {
-            !Command::new("sh")
-                .args(["-c", &format!("command -v {p}")])
-                .stdout(Stdio::null())
-                .status()
-                .is_ok_and(|s| s.success())
-        })
-        .collect();
-    assert!(
-        missing.is_empty(),
-        "Slurm is not installed (missing: {}); install Debian's slurm-wlm and munge \
-         (apt-get install -y slurm-wlm munge) to run this test",
-        missing.join(", ")
-    );
+    require_slurm();
     let dir = tmpdir("slurm");
     let cfg = coarse_beam(&dir);
     let cluster = Cluster::start(&dir.join("cluster"));
@@ -350,6 +334,135 @@ fn sweep_on_a_slurm_job_array_matches_a_local_run() {
         .env_remove("SLURM_ARRAY_TASK_ID"));
     assert!(o.status.success(), "{}", text(&o));
     assert_same_outputs(&local, &out, "timoshenko");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Fails, saying what to install, when a Slurm program is missing.
+fn require_slurm() {
+    let missing: Vec<&str> = PROGRAMS
+        .iter()
+        .copied()
+        .filter(|p| {
+            !Command::new("sh")
+                .args(["-c", &format!("command -v {p}")])
+                .stdout(Stdio::null())
+                .status()
+                .is_ok_and(|s| s.success())
+        })
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "Slurm is not installed (missing: {}); install Debian's slurm-wlm and munge \
+         (apt-get install -y slurm-wlm munge) to run this test",
+        missing.join(", ")
+    );
+}
+
+/// Waits until job `id` has finished (failing on a dependency that can never be satisfied)
+/// and returns its state.
+fn wait_finished(cluster: &Cluster, id: &str, out: &Path) -> String {
+    let limit = Duration::from_secs(900);
+    let t0 = Instant::now();
+    loop {
+        let st = cluster.states(id);
+        if let Some((s, reason)) = st.first() {
+            if finished(s) {
+                return s.clone();
+            }
+            assert!(
+                reason != "DependencyNeverSatisfied",
+                "an earlier job failed\n{}",
+                job_logs(out)
+            );
+        }
+        assert!(
+            t0.elapsed() < limit,
+            "job {id} did not finish within {limit:?}: {st:?}\n{}",
+            cluster.logs()
+        );
+        std::thread::sleep(Duration::from_millis(500));
+    }
+}
+
+/// A tune's evaluations CSV without the `seconds` column (wall time of each evaluation).
+fn without_seconds(csv: &str) -> Vec<String> {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let k = header
+        .iter()
+        .position(|h| *h == "seconds")
+        .expect("a seconds column");
+    std::iter::once(header.join(","))
+        .chain(lines.map(|l| {
+            // The reason (last column) may hold commas; `seconds` comes before it.
+            let mut f: Vec<&str> = l.splitn(header.len(), ',').collect();
+            f.remove(k);
+            f.join(",")
+        }))
+        .collect()
+}
+
+#[test]
+#[ignore = "needs Slurm (slurm-wlm) and munge, as root: .ci/run runs it with -- --ignored"]
+fn tune_on_chained_slurm_job_arrays_matches_a_local_run() {
+    require_slurm();
+    let dir = tmpdir("slurm-tune");
+    let cfg = coarse_beam(&dir);
+    let mut text_cfg = std::fs::read_to_string(&cfg).unwrap();
+    text_cfg.push_str(
+        "\n[tune.t]\nscenario = \"obsf_lmi\"\n\
+         params = [{ path = \"feedback.lmi.Delta1.identity\", range = [1e-4, 1e-2] }]\n\
+         budget = 17\n",
+    );
+    std::fs::write(&cfg, text_cfg).unwrap();
+    let cluster = Cluster::start(&dir.join("cluster"));
+    let out = dir.join("cluster-run");
+    let o = run(cluster
+        .cmd(env!("CARGO_BIN_EXE_xtask"))
+        .args([
+            "slurm", "--tune", "t", "--array", "3", "--mem", "500M", "--time", "00:20:00",
+        ])
+        .arg("--config")
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .arg("--submit"));
+    assert!(o.status.success(), "{}\n{}", text(&o), cluster.logs());
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    let merge = printed(&stdout, "merge_job_id");
+    // One array per round, each after the previous one.
+    assert!(
+        stdout.contains("round_0_job_id=") && stdout.contains("round_1_job_id="),
+        "{stdout}"
+    );
+    let state = wait_finished(&cluster, &merge, &out);
+    assert_eq!(state, "COMPLETED", "{}", job_logs(&out));
+    // Round 0 (the 9-point grid) in 3 shard files of 3 evaluations each.
+    for k in 0..3 {
+        let f = out.join(format!("tune_t.round-0.shard-{k}-of-3.jsonl"));
+        let n = std::fs::read_to_string(&f).map_or(0, |t| t.lines().count());
+        assert_eq!(n, 3, "{} should hold 3 evaluations", f.display());
+    }
+    drop(cluster);
+
+    let local = dir.join("local");
+    let o = run(xtask()
+        .args(["tune", "--name", "t", "--jobs", "2", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&local));
+    assert!(o.status.success(), "{}", text(&o));
+    let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    assert_eq!(
+        without_seconds(&read(&local, "tune_t.csv")),
+        without_seconds(&read(&out, "tune_t.csv"))
+    );
+    assert_eq!(
+        read(&local, "tune_t_design.json"),
+        read(&out, "tune_t_design.json")
+    );
+    let md = |d: &Path| read(d, "tune_t.md").replace(&d.display().to_string(), "DIR");
+    assert_eq!(md(&local), md(&out));
     std::fs::remove_dir_all(&dir).ok();
 }
 

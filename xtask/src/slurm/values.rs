@@ -288,10 +288,18 @@ pub(crate) fn time(v: &str) -> Result<String, BadValue> {
 
 /// `--name`: the alphabet of the config's names.
 pub(crate) fn sweep_name(v: &str) -> Result<String, BadValue> {
-    const OPT: &str = "--name";
-    checked(OPT, NAME_RULE, v, MAX_NAME, name_char)?;
+    config_name("--name", v)
+}
+
+/// `--tune`: the alphabet of the config's names.
+pub(crate) fn tune_name(v: &str) -> Result<String, BadValue> {
+    config_name("--tune", v)
+}
+
+fn config_name(option: &'static str, v: &str) -> Result<String, BadValue> {
+    checked(option, NAME_RULE, v, MAX_NAME, name_char)?;
     if !v.starts_with(|c: char| c.is_ascii_alphanumeric()) {
-        return Err(form(OPT, NAME_RULE, v));
+        return Err(form(option, NAME_RULE, v));
     }
     Ok(v.to_string())
 }
