@@ -457,11 +457,25 @@ fn tune_on_chained_slurm_job_arrays_matches_a_local_run() {
         without_seconds(&read(&local, "tune_t.csv")),
         without_seconds(&read(&out, "tune_t.csv"))
     );
-    assert_eq!(
-        read(&local, "tune_t_design.json"),
-        read(&out, "tune_t_design.json")
-    );
-    let md = |d: &Path| read(d, "tune_t.md").replace(&d.display().to_string(), "DIR");
+    // The design files agree but for the solver's wall times.
+    let design = |d: &Path| -> Vec<String> {
+        read(d, "tune_t_design.json")
+            .lines()
+            .filter(|l| !l.trim_start().starts_with("\"seconds\":"))
+            .map(String::from)
+            .collect()
+    };
+    assert_eq!(design(&local), design(&out));
+    // The summaries agree but for the paths and the merge's note that it took every
+    // evaluation from the files.
+    let md = |d: &Path| {
+        read(d, "tune_t.md")
+            .replace(&d.display().to_string(), "DIR")
+            .lines()
+            .filter(|l| !l.contains("resumed from the JSON-lines file"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
     assert_eq!(md(&local), md(&out));
     std::fs::remove_dir_all(&dir).ok();
 }

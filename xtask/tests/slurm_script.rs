@@ -1,7 +1,7 @@
-//! `xtask slurm` with arbitrary strings in every option (newlines, quotes, `$(…)`, backticks,
+//! `xtask slurm` (a sweep's `--name` or a tune's `--tune`) with arbitrary strings in every option (newlines, quotes, `$(…)`, backticks,
 //! `;`, `#`, `%`, unicode, bidirectional overrides, control characters): either the tool refuses
 //! with status 1 and an error naming one of the options, writing nothing, or both job scripts
-//! pass `bash -n`, carry the `#SBATCH` values verbatim, and, run by bash with stand-ins for
+//! (all job scripts: one per round and a merge for a tune) pass `bash -n`, carry the `#SBATCH` values verbatim, and, run by bash with stand-ins for
 //! `sbatch`, `srun` and the xtask binary on `PATH` (each logs its argv), execute nothing but the
 //! xtask binary, with exactly the intended argv; no file appears but the logs.
 //!
@@ -126,6 +126,8 @@ struct Case {
     xtask: String,
     submit: bool,
     rc: u8,
+    /// `--tune NAME` (a `[tune.NAME]` of the config) instead of `--name NAME`.
+    tune: bool,
 }
 
 fn case() -> impl Strategy<Value = Case> {
@@ -147,12 +149,13 @@ fn case() -> impl Strategy<Value = Case> {
             file_name(&["xtask", "phs obsf"]),
             any::<bool>(),
             prop::sample::select(vec![0u8, 2, 3]),
+            any::<bool>(),
         ),
     )
         .prop_map(
             |(
                 (name, array, cpus, mem, time, partition, account),
-                (qos, constraint, config, out, xtask, submit, rc),
+                (qos, constraint, config, out, xtask, submit, rc, tune),
             )| Case {
                 name,
                 array,
@@ -168,6 +171,7 @@ fn case() -> impl Strategy<Value = Case> {
                 xtask,
                 submit,
                 rc,
+                tune,
             },
         )
 }
@@ -257,12 +261,17 @@ impl Sandbox {
     }
 }
 
-/// `tests/data/small.toml` with its sweep named `name` (a TOML-quoted key, whatever `name` is).
+/// `tests/data/small.toml` with its sweep named `name` (a TOML-quoted key, whatever `name` is)
+/// and a one-parameter `[tune.NAME]` of the same parameter.
 fn config_text(name: &str) -> String {
     let text = std::fs::read_to_string(common::root().join("tests/data/small.toml")).unwrap();
     let key = toml::Value::String(name.to_string()).to_string();
-    let out = text.replace("[sweep.delta1]", &format!("[sweep.{key}]"));
+    let mut out = text.replace("[sweep.delta1]", &format!("[sweep.{key}]"));
     assert_ne!(out, text);
+    out.push_str(&format!(
+        "\n[tune.{key}]\nscenario = \"obsf_lmi\"\n\
+         params = [{{ path = \"feedback.lmi.Delta1\", range = [0.001, 0.03] }}]\n"
+    ));
     out
 }
 
@@ -287,7 +296,10 @@ fn files(dir: &Path) -> BTreeSet<PathBuf> {
 fn options(c: &Case, s: &Sandbox) -> Vec<(&'static str, std::ffi::OsString)> {
     let mut v: Vec<(&str, std::ffi::OsString)> = vec![
         ("--config", s.config.clone().into()),
-        ("--name", c.name.clone().into()),
+        (
+            if c.tune { "--tune" } else { "--name" },
+            c.name.clone().into(),
+        ),
         ("--array", c.array.clone().into()),
         ("--cpus-per-task", c.cpus.clone().into()),
         ("--mem", c.mem.clone().into()),
@@ -311,7 +323,7 @@ fn options(c: &Case, s: &Sandbox) -> Vec<(&'static str, std::ffi::OsString)> {
 /// Whether the case gives `opt` one of the values listed as valid for it.
 fn known_good(c: &Case, opt: &str) -> bool {
     let (value, valid): (Option<&String>, &[&str]) = match opt {
-        "--name" => (Some(&c.name), NAMES),
+        "--name" | "--tune" => (Some(&c.name), NAMES),
         "--array" => (Some(&c.array), NUMBERS),
         "--cpus-per-task" => (Some(&c.cpus), NUMBERS),
         "--mem" => (Some(&c.mem), MEMS),
@@ -372,7 +384,11 @@ fn run_case(n: usize, c: &Case) -> Result<bool, TestCaseError> {
         std::fs::remove_dir_all(&s.root).ok();
         return Ok(false);
     }
-    check_scripts(c, &s)?;
+    if c.tune {
+        check_tune_scripts(c, &s)?;
+    } else {
+        check_scripts(c, &s)?;
+    }
     std::fs::remove_dir_all(&s.root).ok();
     Ok(true)
 }
@@ -383,20 +399,7 @@ fn check_scripts(c: &Case, s: &Sandbox) -> Result<(), TestCaseError> {
     let (config, out, xtask) = (text(&s.config), text(&s.out), text(&s.xtask));
     let array = s.out.join(format!("slurm/{}.array.sbatch", c.name));
     let merge = s.out.join(format!("slurm/{}.merge.sbatch", c.name));
-    let mut sbatch_lines = vec![
-        format!("#SBATCH --mem={}", c.mem),
-        format!("#SBATCH --time={}", c.time),
-    ];
-    for (key, v) in [
-        ("partition", &c.partition),
-        ("account", &c.account),
-        ("qos", &c.qos),
-        ("constraint", &c.constraint),
-    ] {
-        if let Some(v) = v {
-            sbatch_lines.push(format!("#SBATCH --{key}={v}"));
-        }
-    }
+    let sbatch_lines = sbatch_lines(c);
     for script in [&array, &merge] {
         let body = std::fs::read_to_string(script).unwrap();
         let n = s.cmd("bash").arg("-n").arg(script).output().unwrap();
@@ -470,6 +473,108 @@ fn check_scripts(c: &Case, s: &Sandbox) -> Result<(), TestCaseError> {
         .chain(if c.submit { &["sbatch.log"][..] } else { &[] })
     {
         want_files.insert(PathBuf::from("logs").join(log));
+    }
+    prop_assert_eq!(files(&s.root), want_files);
+    Ok(())
+}
+
+/// The `#SBATCH` lines every script of a case carries.
+fn sbatch_lines(c: &Case) -> Vec<String> {
+    let mut v = vec![
+        format!("#SBATCH --mem={}", c.mem),
+        format!("#SBATCH --time={}", c.time),
+    ];
+    for (key, val) in [
+        ("partition", &c.partition),
+        ("account", &c.account),
+        ("qos", &c.qos),
+        ("constraint", &c.constraint),
+    ] {
+        if let Some(val) = val {
+            v.push(format!("#SBATCH --{key}={val}"));
+        }
+    }
+    v
+}
+
+/// The scripts of an accepted tune case: one per round (the rounds' bound of one parameter)
+/// and the merge; syntax, `#SBATCH` values, what runs, what sbatch is given.
+fn check_tune_scripts(c: &Case, s: &Sandbox) -> Result<(), TestCaseError> {
+    let text = |p: &Path| p.to_str().expect("accepted paths are UTF-8").to_string();
+    let (config, out, xtask) = (text(&s.config), text(&s.out), text(&s.xtask));
+    let rounds = phs_pipeline::tune::max_rounds(1);
+    let mut scripts: Vec<PathBuf> = (0..rounds)
+        .map(|r| {
+            s.out
+                .join(format!("slurm/{}.tune-round-{r}.sbatch", c.name))
+        })
+        .collect();
+    scripts.push(s.out.join(format!("slurm/{}.tune-merge.sbatch", c.name)));
+    let expected_rc = if c.rc == 2 { 0 } else { i32::from(c.rc) };
+    let shard = format!("0/{}", c.array);
+    let mut want_calls = Vec::new();
+    for (r, script) in scripts.iter().enumerate() {
+        let body = std::fs::read_to_string(script).unwrap();
+        let n = s.cmd("bash").arg("-n").arg(script).output().unwrap();
+        prop_assert!(
+            n.status.success(),
+            "bash -n {}:\n{}",
+            script.display(),
+            body
+        );
+        let lines: Vec<&str> = body.lines().collect();
+        for want in &sbatch_lines(c) {
+            prop_assert!(lines.contains(&want.as_str()), "no `{}` in\n{}", want, body);
+        }
+        let o = s
+            .cmd("bash")
+            .arg(script)
+            .env("SLURM_ARRAY_TASK_ID", "0")
+            .env("FAKE_RC", c.rc.to_string())
+            .output()
+            .unwrap();
+        prop_assert_eq!(o.status.code(), Some(expected_rc), "{:?}", o);
+        let round = r.to_string();
+        let tail: Vec<&str> = if r < rounds {
+            vec!["--round", &round, "--shard", &shard]
+        } else {
+            vec!["--merge-shards", &c.array]
+        };
+        let mut argv: Vec<String> = [&xtask, "tune", "--config", &config, "--name", &c.name]
+            .iter()
+            .chain(&tail)
+            .map(|w| w.to_string())
+            .collect();
+        argv.extend(["--jobs", &c.cpus, "--out", &out].map(String::from));
+        want_calls.push(argv);
+    }
+    prop_assert_eq!(s.calls("xtask.log"), want_calls);
+    prop_assert_eq!(s.calls("srun.log"), Vec::<Vec<String>>::new());
+    let sbatch = text(&s.path.join("sbatch"));
+    let want_sbatch: Vec<Vec<String>> = if c.submit {
+        scripts
+            .iter()
+            .enumerate()
+            .map(|(r, p)| {
+                let mut v = vec![sbatch.clone(), "--parsable".to_string()];
+                if r > 0 {
+                    v.push("--dependency=afterok:4242".into());
+                }
+                v.push(text(p));
+                v
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    prop_assert_eq!(s.calls("sbatch.log"), want_sbatch);
+    let mut want_files = files_before(s);
+    for f in &scripts {
+        want_files.insert(f.strip_prefix(&s.root).unwrap().to_path_buf());
+    }
+    want_files.insert(PathBuf::from("logs/xtask.log"));
+    if c.submit {
+        want_files.insert(PathBuf::from("logs/sbatch.log"));
     }
     prop_assert_eq!(files(&s.root), want_files);
     Ok(())
