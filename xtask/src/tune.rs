@@ -348,13 +348,7 @@ pub(crate) fn tune_into(
     let loaded = &setup.loaded;
     let spec = tune_spec(setup, name, tc)?;
     let opts = DesignOptions::default();
-    let ctx = RobustContext {
-        base: setup,
-        base_observers: observers,
-        scenario: &spec.scenario,
-        params: &spec.params,
-        opts: &opts,
-    };
+    let ctx = context(setup, observers, &spec, &opts);
     let jsonl = dir.join(format!("tune_{name}.jsonl"));
     let labels: Vec<String> = spec.params.iter().map(|p| p.label.clone()).collect();
     let progress = |p: TuneProgress<'_>| log(&progress_line(name, &labels, spec.objective, p));
@@ -417,6 +411,22 @@ pub(crate) fn tune_into(
     Ok(report)
 }
 
+/// The evaluation context of `spec`'s points.
+fn context<'a>(
+    setup: &'a Setup,
+    observers: &'a BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
+    spec: &'a TuneSpec,
+    opts: &'a DesignOptions,
+) -> RobustContext<'a> {
+    RobustContext {
+        base: setup,
+        base_observers: observers,
+        scenario: &spec.scenario,
+        params: &spec.params,
+        opts,
+    }
+}
+
 /// The search replayed from the shard files of `n` shards per round (nothing evaluated); the
 /// records go to `jsonl` in index order, as a one-machine run would have stored them.
 fn merge_rounds(
@@ -459,13 +469,7 @@ fn tune_shard(
     let loaded = &setup.loaded;
     let spec = tune_spec(setup, name, tc)?;
     let opts = DesignOptions::default();
-    let ctx = RobustContext {
-        base: setup,
-        base_observers: observers,
-        scenario: &spec.scenario,
-        params: &spec.params,
-        opts: &opts,
-    };
+    let ctx = context(setup, observers, &spec, &opts);
     let labels: Vec<String> = spec.params.iter().map(|p| p.label.clone()).collect();
     let progress = |p: TuneProgress<'_>| log(&progress_line(name, &labels, spec.objective, p));
     let eval = |x: &[f64]| ctx.evaluate(&spec.robust, x);
@@ -1140,13 +1144,20 @@ mod tests {
             from_shards: None,
         };
         let r = tune_into(&setup, &BTreeMap::new(), "d1", &tc, topts, &dir, &svg, &log).unwrap();
-        assert_eq!(r.outcome.evaluations.len(), 13);
-        // One progress line per evaluation, with the best so far and the evaluations left.
+        // The grid (9) and refinements within the budget (the search may stop before it).
+        let n = r.outcome.evaluations.len();
+        assert!((9..=13).contains(&n), "{n}");
+        // One progress line per evaluation, with the best so far and the evaluations left, and
+        // one per round.
         let lines = lines.into_inner().unwrap();
-        assert_eq!(lines.iter().filter(|l| l.contains("left]")).count(), 13);
+        assert_eq!(lines.iter().filter(|l| l.contains("left]")).count(), n);
+        let last = format!("[{n}/13, {} left]", 13 - n);
         assert!(lines
             .iter()
-            .any(|l| l.contains("[13/13, 0 left]") && l.contains("| best")));
+            .any(|l| l.contains(&last) && l.contains("| best")));
+        assert!(lines
+            .iter()
+            .any(|l| l.contains("round 0 done, 9 evaluation(s)")));
         for f in [
             "tune_d1.jsonl",
             "tune_d1.csv",

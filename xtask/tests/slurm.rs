@@ -288,29 +288,7 @@ fn sweep_on_a_slurm_job_array_matches_a_local_run() {
     let array = printed(&stdout, "array_job_id");
     let merge = printed(&stdout, "merge_job_id");
 
-    let limit = Duration::from_secs(600);
-    let t0 = Instant::now();
-    let merge_state = loop {
-        let st = cluster.states(&merge);
-        if let Some((s, reason)) = st.first() {
-            if finished(s) {
-                break s.clone();
-            }
-            assert!(
-                reason != "DependencyNeverSatisfied",
-                "an array task failed: {:?}\n{}",
-                cluster.states(&array),
-                job_logs(&out)
-            );
-        }
-        assert!(
-            t0.elapsed() < limit,
-            "the jobs did not finish within {limit:?}: array {:?}, merge {st:?}\n{}",
-            cluster.states(&array),
-            cluster.logs()
-        );
-        std::thread::sleep(Duration::from_millis(500));
-    };
+    let merge_state = wait_finished(&cluster, &merge, &out);
     assert_eq!(
         merge_state,
         "COMPLETED",
@@ -472,7 +450,7 @@ fn tune_on_chained_slurm_job_arrays_matches_a_local_run() {
         read(d, "tune_t.md")
             .replace(&d.display().to_string(), "DIR")
             .lines()
-            .filter(|l| !l.contains("resumed from the JSON-lines file"))
+            .filter(|l| !l.is_empty() && !l.contains("resumed from the JSON-lines file"))
             .collect::<Vec<_>>()
             .join("\n")
     };

@@ -355,7 +355,8 @@ impl<'s> Search<'s> {
         &self.evals
     }
 
-    /// Runs rounds until the search stops or pauses; returns the status.
+    /// Runs rounds until the search stops or pauses; returns its outcome (an error when it
+    /// paused: see [`Search::outcome`]).
     pub fn run(
         &mut self,
         rounds: &mut dyn RoundRunner,
