@@ -1168,7 +1168,7 @@ mod tests {
             assert!(dir.join(f).exists(), "{f}");
         }
         let csv = std::fs::read_to_string(dir.join("tune_d1.csv")).unwrap();
-        assert_eq!(csv.lines().count(), 14);
+        assert_eq!(csv.lines().count(), n + 1);
         // `simulate --design` reads the best design and reproduces the best closed loop.
         let set = crate::simulate::set_from_file(&setup, &dir.join("tune_d1_design.json")).unwrap();
         let plant = setup.plant(None).unwrap();
