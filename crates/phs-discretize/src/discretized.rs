@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::coefficient::{Profile, Sign};
 use crate::error::{DiscretizeError, Result};
-use crate::scheme::sparse_from_triplets;
+use crate::sparse::{sparse_entries, sparse_from_triplets, sparse_matvec};
 use crate::spec::{End, VariableKind};
 
 /// One PDE variable on its grid: block `offset .. offset + n_d` of the state vector.
@@ -66,34 +66,6 @@ pub struct Discretized {
     pub(crate) q_diag: Vec<f64>,
     pub(crate) b: SparseColMat<usize, f64>,
     pub(crate) outputs: BTreeMap<String, Vec<f64>>,
-}
-
-fn sparse_matvec(m: &SparseColMat<usize, f64>, x: &[f64], y: &mut [f64]) {
-    let cp = m.symbolic().col_ptr();
-    let ri = m.symbolic().row_idx();
-    let v = m.val();
-    for j in 0..m.ncols() {
-        let xj = x[j];
-        if xj == 0.0 {
-            continue;
-        }
-        for p in cp[j]..cp[j + 1] {
-            y[ri[p]] += v[p] * xj;
-        }
-    }
-}
-
-fn sparse_entries(m: &SparseColMat<usize, f64>) -> Vec<(usize, usize, f64)> {
-    let cp = m.symbolic().col_ptr();
-    let ri = m.symbolic().row_idx();
-    let v = m.val();
-    let mut out = Vec::with_capacity(v.len());
-    for j in 0..m.ncols() {
-        for p in cp[j]..cp[j + 1] {
-            out.push((ri[p], j, v[p]));
-        }
-    }
-    out
 }
 
 impl Discretized {

@@ -46,11 +46,24 @@
 //! Entry point: [`discretize`] on a general [`BcPhsSpec`] (the Timoshenko beam and the string
 //! are instances of it in phs-examples); the result is a sparse [`Discretized`] with
 //! [`Discretized::to_linear_phs`] and [`ExportedModel`] (every matrix as nested rows, for files).
+//!
+//! ## Layers
+//!
+//! A module names only modules of the layers below its own (checked by `tests/tests/tidy.rs`):
+//!
+//! ```text
+//! scheme                       — the staggered-grid scheme: a spec to a discretized model
+//! discretized                  — the sparse discretized model, its output rows and export
+//! spec                         — the BC-PHS class
+//! coefficient sparse           — coefficient profiles; sparse helpers
+//! error                        — DiscretizeError
+//! ```
 
 pub mod coefficient;
 pub mod discretized;
 pub mod error;
 pub mod scheme;
+mod sparse;
 pub mod spec;
 
 pub use coefficient::{Coefficient, Profile, Sign};

@@ -23,10 +23,9 @@
 
 use std::collections::BTreeMap;
 
-use faer::sparse::{SparseColMat, Triplet};
-
 use crate::discretized::{Discretized, GridVariable, InputInfo};
 use crate::error::{DiscretizeError, Result};
+use crate::sparse::sparse_from_triplets;
 use crate::spec::{BcPhsSpec, BoundaryCondition, End, Normalized, VariableKind};
 
 /// A neighbour of a grid point on the other (staggered) grid.
@@ -34,25 +33,6 @@ use crate::spec::{BcPhsSpec, BoundaryCondition, End, Normalized, VariableKind};
 enum Nbr {
     Interior(usize),
     Boundary,
-}
-
-/// Builds a sparse matrix from triplets, summing duplicates and dropping exact zeros.
-pub(crate) fn sparse_from_triplets(
-    nrows: usize,
-    ncols: usize,
-    mut t: Vec<(usize, usize, f64)>,
-) -> SparseColMat<usize, f64> {
-    t.sort_by_key(|e| (e.1, e.0));
-    let mut merged: Vec<Triplet<usize, usize, f64>> = Vec::with_capacity(t.len());
-    for (i, j, v) in t {
-        match merged.last_mut() {
-            Some(last) if last.row == i && last.col == j => last.val += v,
-            _ => merged.push(Triplet::new(i, j, v)),
-        }
-    }
-    merged.retain(|e| e.val != 0.0);
-    SparseColMat::try_new_from_triplets(nrows, ncols, &merged)
-        .expect("indices are in range and unique by construction")
 }
 
 /// The two staggered grids. Velocity end at `a`: `p_k` at `a + (k+1)h`, `q_i` at `a + (i+½)h`;
