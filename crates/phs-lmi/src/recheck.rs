@@ -61,7 +61,7 @@ pub fn recheck(rec: &DesignRecord) -> Result<RecordCertificate, RecheckError> {
         f.extend(recomputed.feedback.failures.iter().cloned());
         return Err(RecheckError::Fails(f));
     }
-    compare(&rec.certificate, &recomputed).map_err(RecheckError::Stale)?;
+    compare(&rec.certificate, &recomputed)?;
     Ok(recomputed)
 }
 
@@ -271,16 +271,19 @@ fn recertify_observer(
 }
 
 /// `Ok` when `stored` describes the same checks as `recomputed` (see the module docs), else
-/// the first difference.
-pub fn compare(stored: &RecordCertificate, recomputed: &RecordCertificate) -> Result<(), String> {
+/// [`RecheckError::Stale`] with the first difference.
+pub fn compare(
+    stored: &RecordCertificate,
+    recomputed: &RecordCertificate,
+) -> Result<(), RecheckError> {
     if !stored.pass || !stored.observer.pass || !stored.feedback.pass {
-        return Err("`certificate.pass` is false in the file".into());
+        return Err(stale("`certificate.pass` is false in the file"));
     }
     if stored.observer.method != recomputed.observer.method {
-        return Err(format!(
+        return Err(stale(format!(
             "certificate.observer.method is {:?}, the file's observer structure is {:?}",
             stored.observer.method, recomputed.observer.method
-        ));
+        )));
     }
     hurwitz_same(
         "certificate.observer.error_dynamics",
@@ -298,7 +301,9 @@ pub fn compare(stored: &RecordCertificate, recomputed: &RecordCertificate) -> Re
         &recomputed.feedback.bounds,
     )?;
     if stored.feedback.hurwitz.len() != recomputed.feedback.hurwitz.len() {
-        return Err("certificate.feedback.hurwitz: another number of checks".into());
+        return Err(stale(
+            "certificate.feedback.hurwitz: another number of checks",
+        ));
     }
     for (s, r) in stored
         .feedback
@@ -310,42 +315,47 @@ pub fn compare(stored: &RecordCertificate, recomputed: &RecordCertificate) -> Re
     }
     let (sp, rp) = (&stored.feedback.passivity, &recomputed.feedback.passivity);
     if (sp.isp, sp.osp, sp.zsd) != (rp.isp, rp.osp, rp.zsd) {
-        return Err(format!(
+        return Err(stale(format!(
             "certificate.feedback.passivity: ISP/OSP/ZSD are {}/{}/{} in the file, recomputed \
              {}/{}/{}",
             sp.isp, sp.osp, sp.zsd, rp.isp, rp.osp, rp.zsd
-        ));
+        )));
     }
     Ok(())
 }
 
-fn hurwitz_same(at: &str, s: &HurwitzCheck, r: &HurwitzCheck) -> Result<(), String> {
+fn hurwitz_same(at: &str, s: &HurwitzCheck, r: &HurwitzCheck) -> Result<(), RecheckError> {
     let scale = r.spectral_radius.max(f64::MIN_POSITIVE);
     if s.name != r.name || !((s.margin - r.margin).abs() <= STALE_RTOL * scale) {
-        return Err(format!(
+        return Err(stale(format!(
             "{at}[\"{}\"].margin is {:.6e} in the file, recomputed {:.6e} (\"{}\")",
             s.name, s.margin, r.margin, r.name
-        ));
+        )));
     }
     Ok(())
 }
 
-fn bounds_same(at: &str, s: &[BoundCheck], r: &[BoundCheck]) -> Result<(), String> {
+fn bounds_same(at: &str, s: &[BoundCheck], r: &[BoundCheck]) -> Result<(), RecheckError> {
     if s.len() != r.len() {
-        return Err(format!(
+        return Err(stale(format!(
             "{at}: {} checks in the file, {} recomputed",
             s.len(),
             r.len()
-        ));
+        )));
     }
     for (s, r) in s.iter().zip(r) {
         let tol = STALE_RTOL * r.relative_margin.abs().max(1.0);
         if s.name != r.name || !((s.relative_margin - r.relative_margin).abs() <= tol) {
-            return Err(format!(
+            return Err(stale(format!(
                 "{at}[\"{}\"].relative_margin is {:.6e} in the file, recomputed {:.6e} (\"{}\")",
                 s.name, s.relative_margin, r.relative_margin, r.name
-            ));
+            )));
         }
     }
     Ok(())
+}
+
+/// [`RecheckError::Stale`].
+fn stale(why: impl Into<String>) -> RecheckError {
+    RecheckError::Stale(why.into())
 }
