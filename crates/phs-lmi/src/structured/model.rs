@@ -693,12 +693,12 @@ mod tests {
         Mat::from_fn(r, c, |_, _| pseudo(seed))
     }
 
-    /// Schur complement from the Kronecker formulas against the definition
-    /// `M_ij = Σ_k ⟨F_{k,i}, W_k F_{k,j} W_k⟩` with the basis images `F_{k,i}` formed explicitly.
-    #[test]
-    fn schur_matches_explicit_basis() {
-        let mut seed = 7u64;
-        let (k1, k2, s1, s2) = (3usize, 2usize, 4usize, 3usize);
+    /// Two random blocks (sizes `s1`, `s2`) in a scalar and two symmetric variables (sizes `k1`,
+    /// `k2`), congruence and scalar terms, the same variable twice in a block.
+    fn two_block_problem(
+        seed: &mut u64,
+        (k1, k2, s1, s2): (usize, usize, usize, usize),
+    ) -> LmiProblem {
         let vars = vec![
             VarDecl {
                 name: "t".into(),
@@ -713,59 +713,69 @@ mod tests {
                 kind: VarKind::Symmetric(k2),
             },
         ];
-        let sym_rand = |n: usize, seed: &mut u64| {
-            let a = rand_mat(n, n, seed);
-            &a + a.transpose()
-        };
         let blk1 = LmiBlock {
             name: "b1".into(),
-            constant: sym_rand(s1, &mut seed),
+            constant: sym_rand(s1, seed),
             terms: vec![
                 Term::Congruence {
                     var: VarId(1),
-                    a: rand_mat(s1, k1, &mut seed),
-                    b: rand_mat(s1, k1, &mut seed),
+                    a: rand_mat(s1, k1, seed),
+                    b: rand_mat(s1, k1, seed),
                 },
                 Term::Congruence {
                     var: VarId(1),
-                    a: rand_mat(s1, k1, &mut seed),
-                    b: rand_mat(s1, k1, &mut seed),
+                    a: rand_mat(s1, k1, seed),
+                    b: rand_mat(s1, k1, seed),
                 },
                 Term::Congruence {
                     var: VarId(2),
-                    a: rand_mat(s1, k2, &mut seed),
-                    b: rand_mat(s1, k2, &mut seed),
+                    a: rand_mat(s1, k2, seed),
+                    b: rand_mat(s1, k2, seed),
                 },
                 Term::Scalar {
                     var: VarId(0),
-                    m: sym_rand(s1, &mut seed),
+                    m: sym_rand(s1, seed),
                 },
             ],
         };
         let blk2 = LmiBlock {
             name: "b2".into(),
-            constant: sym_rand(s2, &mut seed),
+            constant: sym_rand(s2, seed),
             terms: vec![
                 Term::Scalar {
                     var: VarId(0),
-                    m: sym_rand(s2, &mut seed),
+                    m: sym_rand(s2, seed),
                 },
                 Term::Congruence {
                     var: VarId(2),
-                    a: rand_mat(s2, k2, &mut seed),
-                    b: rand_mat(s2, k2, &mut seed),
+                    a: rand_mat(s2, k2, seed),
+                    b: rand_mat(s2, k2, seed),
                 },
                 Term::Scalar {
                     var: VarId(0),
-                    m: sym_rand(s2, &mut seed),
+                    m: sym_rand(s2, seed),
                 },
             ],
         };
-        let problem = LmiProblem {
+        LmiProblem {
             vars,
             blocks: vec![blk1, blk2],
             objective: Objective::Maximize(vec![(VarId(0), 1.0)]),
-        };
+        }
+    }
+
+    fn sym_rand(n: usize, seed: &mut u64) -> Mat<f64> {
+        let a = rand_mat(n, n, seed);
+        &a + a.transpose()
+    }
+
+    /// Schur complement from the Kronecker formulas against the definition
+    /// `M_ij = Σ_k ⟨F_{k,i}, W_k F_{k,j} W_k⟩` with the basis images `F_{k,i}` formed explicitly.
+    #[test]
+    fn schur_matches_explicit_basis() {
+        let mut seed = 7u64;
+        let (s1, s2) = (4usize, 3usize);
+        let problem = two_block_problem(&mut seed, (3, 2, s1, s2));
         let model = Model::compile(&problem).unwrap();
         let m = model.m;
         assert_eq!(m, 1 + 6 + 3);
