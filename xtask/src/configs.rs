@@ -6,8 +6,8 @@ use std::process::ExitCode;
 
 use phs_pipeline::io::write_atomic;
 
+use crate::common::{BASELINES, EMBEDDED, EXAMPLES};
 use crate::error::{usage, CliError};
-use crate::{BASELINES, EMBEDDED, EXAMPLES};
 
 /// The embedded files under their exported names (`timoshenko.toml`, `mems.toml`, the
 /// nonlinear examples `pendulum.toml` and `maglev.toml`, and `baselines.toml`).

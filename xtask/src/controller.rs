@@ -101,7 +101,7 @@ fn read_designs(path: &Path, config: Option<&Path>) -> Result<DesignsFile, CliEr
     let text = std::fs::read_to_string(path).map_err(|e| PipelineError::io("read", path, e))?;
     let shown = path.display().to_string();
     if let Some(cfg) = config {
-        let setup = crate::load(cfg)?;
+        let setup = crate::common::load(cfg)?;
         phs_pipeline::design_file::check_designs(&setup, &text, &shown)
             .map_err(|e| PipelineError::file(path, e))?;
     }
@@ -188,7 +188,7 @@ fn cmd_study(a: &ControllerArgs) -> Result<ExitCode, CliError> {
             "--sample-times: {h:e} is not a positive finite time"
         )));
     }
-    let setup = crate::load(cfg)?;
+    let setup = crate::common::load(cfg)?;
     let set = crate::simulate::set_from_file(&setup, &a.design)?;
     let methods: Vec<Method> = match a.method {
         Some(m) => vec![m.method()],

@@ -6,8 +6,8 @@ use std::process::ExitCode;
 use phs_pipeline::io::write_json;
 use phs_pipeline::pipeline::DesignsFile;
 
+use crate::common::{design_options, load};
 use crate::error::CliError;
-use crate::{design_options, load};
 
 pub(crate) fn cmd_design(config: &Path, out: &Path) -> Result<ExitCode, CliError> {
     let setup = load(config)?;

@@ -34,7 +34,7 @@ pub(crate) enum CliError {
     /// A value of `slurm` that cannot go into a job script (the option, what is wrong, what the
     /// option accepts).
     #[error(transparent)]
-    ScriptValue(#[from] crate::slurm::BadValue),
+    ScriptValue(#[from] crate::script_values::BadValue),
     /// A tuning run that found nothing to report.
     #[error(transparent)]
     Tune(Box<TuneError>),

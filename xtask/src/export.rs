@@ -12,7 +12,6 @@ use phs_pipeline::io::write_json;
 use phs_pipeline::pipeline::{discretize_model, resolutions, Setup};
 
 use crate::error::{usage, CliError};
-use crate::ModelChoice;
 
 pub(crate) fn cmd_export(
     config: &Path,
@@ -110,4 +109,12 @@ impl MatrixModel {
             }),
         }
     }
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub(crate) enum ModelChoice {
+    /// The model the controller is designed on.
+    Design,
+    /// The (finer) simulation plant.
+    Plant,
 }

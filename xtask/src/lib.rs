@@ -5,7 +5,28 @@
 //! directory: the built-in configs and baselines are embedded) and `xtask`, the in-repo front
 //! door behind `cargo xtask`. Relative paths are relative to the current directory; nothing is
 //! written outside the paths given on the command line (`--out`, `--baseline`, …).
+//!
+//! Each command is a module that maps its arguments onto phs-pipeline's operations and writes
+//! what they return; `lib.rs` parses the command line, sets up the logger and dispatches.
+//!
+//! ## Layers
+//!
+//! A module names only modules of the layers below its own (checked by `tests/tests/tidy.rs`):
+//!
+//! ```text
+//! commands:
+//!     reproduce                                  — every built-in config end to end
+//!     configs controller design export regress slurm sweep tune
+//!     simulate                                   — also the scenario files of reproduce
+//!     report                                     — summaries, timings, figures of a config
+//!     plot                                       — SVG figures
+//! shared:
+//!     common                                     — built-in configs, loading, pools, progress
+//!     error                                      — CliError
+//!     script_values solver_progress              — job-script values; solver progress lines
+//! ```
 
+mod common;
 mod configs;
 mod controller;
 mod design;
@@ -15,51 +36,20 @@ mod plot;
 mod regress;
 mod report;
 mod reproduce;
+mod script_values;
 mod simulate;
 mod slurm;
 mod solver_progress;
 mod sweep;
 mod tune;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::error::{usage, CliError};
-use clap::{CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
-use phs_lmi::design::DesignOptions;
-use phs_pipeline::config::{load_config, parse_config, LoadedConfig};
-use phs_pipeline::pipeline::Setup;
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
-/// The default configs, embedded so that `cargo xtask reproduce` needs no arguments.
-pub const EMBEDDED: [(&str, &str); 2] = [
-    (
-        "configs/timoshenko.toml",
-        include_str!("../../configs/timoshenko.toml"),
-    ),
-    ("configs/mems.toml", include_str!("../../configs/mems.toml")),
-];
-
-/// Nonlinear examples beyond the paper, run by `reproduce` after the embedded configs (not in
-/// the regression baseline): a pendulum the method applies to, and a magnetic levitation it
-/// must refuse.
-pub const EXAMPLES: [(&str, &str); 2] = [
-    (
-        "configs/pendulum.toml",
-        include_str!("../../configs/pendulum.toml"),
-    ),
-    (
-        "configs/maglev.toml",
-        include_str!("../../configs/maglev.toml"),
-    ),
-];
-
-/// The regression baseline of the embedded configs.
-pub const BASELINES: (&str, &str) = (
-    "configs/baselines.toml",
-    include_str!("../../configs/baselines.toml"),
-);
+use crate::common::with_pool;
+pub use crate::common::{BASELINES, EMBEDDED, EXAMPLES};
 
 #[derive(Parser)]
 #[command(
@@ -122,7 +112,7 @@ enum Cmd {
         config: PathBuf,
         /// Which model.
         #[arg(long, value_enum, default_value = "design")]
-        model: ModelChoice,
+        model: export::ModelChoice,
         /// Output JSON file.
         #[arg(long)]
         out: PathBuf,
@@ -217,16 +207,6 @@ enum ConfigsCmd {
     },
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum ModelChoice {
-    /// The model the controller is designed on.
-    Design,
-    /// The (finer) simulation plant.
-    Plant,
-}
-
-static QUIET: AtomicBool = AtomicBool::new(false);
-
 /// Parses the command line and runs the command, named `cargo xtask` in help and errors.
 pub fn run() -> ExitCode {
     run_as("cargo xtask")
@@ -244,7 +224,7 @@ pub fn run_as(name: &'static str) -> ExitCode {
         Ok(c) => c,
         Err(e) => return clap_exit(&e.format(&mut command)),
     };
-    QUIET.store(cli.quiet, Ordering::Relaxed);
+    common::set_quiet(cli.quiet);
     init_logger(cli.quiet, cli.verbose);
     // Every numerical kernel runs sequentially (OpenBLAS pinned to one thread whatever
     // OPENBLAS_NUM_THREADS says, faer sequential): parallelism is across independent designs
@@ -330,47 +310,6 @@ fn clap_exit(e: &clap::Error) -> ExitCode {
     }
 }
 
-pub(crate) fn with_pool<T: Send>(
-    jobs: Option<usize>,
-    f: impl FnOnce() -> Result<T, CliError> + Send,
-) -> Result<T, CliError> {
-    let n = jobs.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
-    if n == 0 {
-        return Err(usage("--jobs must be at least 1"));
-    }
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(n)
-        .build()
-        .map_err(|e| usage(format!("cannot build a pool of {n} threads: {e}")))?
-        .install(f)
-}
-
-/// The embedded configs; files they name (matrix sources) are relative to the current
-/// directory.
-pub(crate) fn embedded() -> Result<Vec<LoadedConfig>, CliError> {
-    parse_embedded(&EMBEDDED)
-}
-
-/// [`EXAMPLES`], parsed.
-pub(crate) fn examples() -> Result<Vec<LoadedConfig>, CliError> {
-    parse_embedded(&EXAMPLES)
-}
-
-fn parse_embedded(files: &[(&str, &str)]) -> Result<Vec<LoadedConfig>, CliError> {
-    files
-        .iter()
-        .map(|(p, text)| {
-            let mut l = parse_config(text, Path::new(p))?;
-            l.base_dir = PathBuf::from(".");
-            Ok(l)
-        })
-        .collect()
-}
-
 /// The `log` records of the numerical crates on stderr, at the level `-v` gives (`-v` debug,
 /// `-vv` trace; warnings otherwise, nothing with `-q`). Written here rather than taken from
 /// env_logger: the level comes from the command line only, and a record is one plain line.
@@ -396,41 +335,6 @@ fn init_logger(quiet: bool, verbose: u8) {
     if log::set_logger(&Stderr).is_ok() {
         log::set_max_level(level);
     }
-}
-
-/// Whether `-q` was given.
-pub(crate) fn quiet() -> bool {
-    QUIET.load(Ordering::Relaxed)
-}
-
-/// The design options of every command: the defaults, with solver progress on stderr unless
-/// `-q` (as `bar`'s message when the command shows a bar).
-pub(crate) fn design_options(bar: Option<&ProgressBar>) -> DesignOptions {
-    DesignOptions {
-        progress: solver_progress::observer(quiet(), bar),
-        ..DesignOptions::default()
-    }
-}
-
-pub(crate) fn load(path: &Path) -> Result<Setup, CliError> {
-    let l = load_config(path)?;
-    for w in phs_pipeline::validate::warnings(&l) {
-        eprintln!("{w}");
-    }
-    Ok(Setup::new(l)?)
-}
-
-pub(crate) fn progress(total: u64, msg: &str) -> ProgressBar {
-    if quiet() {
-        return ProgressBar::hidden();
-    }
-    let pb = ProgressBar::new(total);
-    pb.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    pb.set_message(msg.to_string());
-    pb
 }
 
 /// The workspace root, for tests that read the checkout's files (`tests/data/…`).

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
+use crate::common::{design_options, embedded, BASELINES};
 use crate::error::{usage, CliError};
-use crate::{design_options, embedded, BASELINES};
 use phs_pipeline::config::{load_config, LoadedConfig};
 use phs_pipeline::io::write_atomic;
 use phs_pipeline::pipeline::Setup;

@@ -12,10 +12,11 @@ use phs_pipeline::io::write_json;
 use phs_pipeline::nonlinear_plant::{refusal_of, Refusal};
 use phs_pipeline::pipeline::{DesignSet, DesignsFile, Setup, SimOutcome};
 
+use crate::common::{design_options, embedded, examples, progress};
 use crate::error::CliError;
 use crate::simulate::write_scenario;
 use crate::sweep::{sweep_into, write_sweep_csv};
-use crate::{design_options, embedded, progress, report, tune};
+use crate::{report, tune};
 use phs_pipeline::grid::{config_hash, SweepSpace};
 use phs_pipeline::sweep::SweepPlan;
 use phs_pipeline::PipelineError;
@@ -26,7 +27,7 @@ type Refused = (String, String, Refusal);
 pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, CliError> {
     let t_all = Instant::now();
     let mut configs = embedded()?;
-    configs.extend(crate::examples()?);
+    configs.extend(examples()?);
     let jobs = rayon::current_num_threads();
     let (setups, refusals) = set_up_or_refuse(configs, out)?;
     let pb = progress(setups.iter().map(work_units).sum(), "reproduce");
@@ -270,7 +271,7 @@ mod tests {
 
     #[test]
     fn compares_a_tune_with_the_best_point_of_its_sweep() {
-        let setup = crate::load(&crate::root().join("tests/data/small.toml")).unwrap();
+        let setup = crate::common::load(&crate::root().join("tests/data/small.toml")).unwrap();
         let cfg = &setup.loaded.config;
         let sw = &cfg.sweep["delta1"];
         let tc = phs_pipeline::config::TuneConfig {

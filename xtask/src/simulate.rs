@@ -10,8 +10,9 @@ use phs_pipeline::runner::{design_for, sim_metrics};
 use phs_sim::metrics::Metrics;
 use serde::Serialize;
 
+use crate::common::{design_options, load};
 use crate::error::CliError;
-use crate::{design_options, load, report};
+use crate::report;
 use phs_pipeline::PipelineError;
 
 /// Rebuilds a design set from a `design --out` file, checked against the config's model.

@@ -14,13 +14,10 @@ use clap::Args;
 use phs_pipeline::grid::SweepSpace;
 use phs_pipeline::io::write_atomic;
 
+use crate::common::load;
 use crate::error::{slurm, CliError};
-use crate::load;
 
-mod values;
-
-use values::sh_quote;
-pub(crate) use values::BadValue;
+use crate::script_values::{self as values, sh_quote, BadValue};
 
 /// `cargo xtask slurm`.
 #[derive(Args)]

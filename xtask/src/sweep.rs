@@ -19,8 +19,9 @@ use phs_pipeline::runner::sweep_point_at;
 use phs_pipeline::shard::{merge_dir, Shard, ShardManifest};
 use phs_pipeline::sweep::{parse_values, run_plan, SweepPlan, SweepRecord};
 
+use crate::common::{load, progress};
 use crate::error::{usage, CliError};
-use crate::{load, progress, report};
+use crate::report;
 use phs_pipeline::PipelineError;
 
 /// `sweep merge`.

@@ -18,8 +18,8 @@ use phs_pipeline::tune::{
 };
 use plotters::style::RGBColor;
 
+use crate::common::load;
 use crate::error::{usage, CliError};
-use crate::load;
 use crate::plot::{self, Figure, Group, Shape};
 use phs_pipeline::PipelineError;
 use serde::de::IntoDeserializer;
