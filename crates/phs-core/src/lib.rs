@@ -40,6 +40,19 @@
 //!   ([`nonlinear::equilibrium`]) and linearization to a [`LinearPhs`]
 //!   ([`nonlinear::linearize`]).
 //!
+//! ## Layers
+//!
+//! A module names only modules of the layers below its own (checked by `tests/tests/tidy.rs`):
+//!
+//! ```text
+//! discrete                     — the sampled controller and its certificate
+//! controller nonlinear         — the PH controller; nonlinear PHS and their linearization
+//! linear                       — the linear PHS of eq. (1)
+//! analysis expm serde_mat      — Hurwitz and staircase analysis, expm, matrix JSON
+//! dense                        — sequential dense kernels
+//! error                        — PhsError
+//! ```
+//!
 //! Matrices are `faer::Mat<f64>` in owned structs and `faer::MatRef<'_, f64>` at API boundaries.
 //! Every computation here uses sequential faer kernels (`Par::Seq`), so results do not depend on
 //! the number of threads.

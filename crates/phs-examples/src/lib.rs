@@ -21,6 +21,14 @@
 //! * [`instances`] — the Timoshenko beam of Section III-A and the vibrating string, as
 //!   boundary-controlled PHS discretized by phs-discretize.
 //!
+//! ## Layers
+//!
+//! The two modules are independent (checked by `tests/tests/tidy.rs`):
+//!
+//! ```text
+//! instances mems
+//! ```
+//!
 //! The numerical crates' tests and benches take these models from here (one copy of each).
 
 pub mod instances;

@@ -74,6 +74,16 @@
 //! assert!((h[(1, 1)] - 4.0).abs() < 1e-14);
 //! # Ok::<(), phs_expr::ExprError>(())
 //! ```
+//!
+//! ## Layers
+//!
+//! A module names only modules of the layers below its own (checked by `tests/tests/tidy.rs`):
+//!
+//! ```text
+//! model                        — ExprPhs: the model, its derivatives and evaluation
+//! parse program error          — the parser; compiled programs; ExprError
+//! graph                        — the expression graph and its limits
+//! ```
 
 #![warn(missing_docs)]
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

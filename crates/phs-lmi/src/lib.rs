@@ -54,23 +54,29 @@
 //! * [`recheck`] — a design record's certificate recomputed from the record's own matrices and
 //!   compared with the stored one (how a design file is read back).
 //!
-//! ## Layering
-//! Module imports point one way, from the top of this list to the bottom (a module names only
-//! modules below it):
+//! ## Layers
 //!
-//! 1. [`recheck`] — a record re-checked, over [`design`];
-//! 2. [`design`] — the design record;
-//! 3. [`feedback`], [`observer_structure`] — over [`observer`];
-//! 4. [`observer`] — the observer designs;
-//! 5. [`margin`] — the margin formulation and the solve of one SDP stage;
-//! 6. [`options`] — design options and the choice of backend;
-//! 7. [`certificate`] — the certificates;
-//! 8. [`normalize`], [`scaling`] — over [`error`];
-//! 9. [`error`] — [`LmiError`], naming [`problem`]'s statuses and [`placement`]'s errors;
-//! 10. the numerical kernels, each on phs-core and the leaves only: [`placement`] and
-//!     [`riccati`] over [`lyapunov`] (LAPACK wrappers); the SDP backends [`analytic_centre`]
-//!     over [`structured`], and [`clarabel_backend`];
-//! 11. the leaves [`problem`], [`progress`], [`threads`].
+//! Module imports point one way: a module names only modules of the layers below its own
+//! (checked by `tests/tests/tidy.rs`). The numerical kernels know nothing of designs or
+//! certificates, so the types that [`error`] and [`certificate`] name (`PlacementError`,
+//! `PoleCheck`) live in [`placement`].
+//!
+//! ```text
+//! recheck                                   — a record re-checked
+//! design                                    — the design record
+//! feedback observer_structure               — Corollary 2; the observer's structure
+//! observer                                  — the observer designs
+//! margin                                    — the margin formulation, one SDP stage solved
+//! options                                   — design options, the choice of backend
+//! certificate                               — the certificates
+//! normalize scaling                         — block normalizations; balancing
+//! error                                     — LmiError
+//! kernels:
+//!     placement riccati analytic_centre clarabel_backend
+//!     lyapunov structured                   — LAPACK wrappers; the structured SDP solver
+//! leaves:
+//!     problem progress threads
+//! ```
 // `!(x > tol)` is used on purpose throughout: it is true for NaN, so a NaN never passes a check.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 

@@ -15,6 +15,18 @@
 //! * [`convert`] — the NumPy input policy (dtype, layout, shape, finiteness);
 //! * [`errors`] — the exception hierarchy (`ModelError`, `Infeasible` with its `max_margin`, …).
 //!
+//! ## Layers
+//!
+//! A module names only modules of the layers below its own (checked by `tests/tests/tidy.rs`):
+//!
+//! ```text
+//! pipeline                     — config runs, over the design objects
+//! design                       — observer and controller designs
+//! model                        — LinearPhs
+//! statespace                   — python-control
+//! convert errors               — NumPy input policy; exceptions
+//! ```
+//!
 //! The Rust designs run with the GIL released.
 
 pub mod convert;

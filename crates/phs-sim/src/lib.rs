@@ -37,6 +37,19 @@
 //! * [`SampledLoop`] — the sampled-data loop: the plant between samples, a discrete controller
 //!   with its output held, and the one-period map of a linear plant ([`sampled::one_period_map`]).
 //! * [`Reference`], [`Recording`]/[`Probe`] → [`Trajectory`] (CSV), [`Metrics`] (JSON).
+//!
+//! ## Layers
+//!
+//! A module names only modules of the layers below its own (checked by `tests/tests/tidy.rs`):
+//!
+//! ```text
+//! sampled                          — the sampled-data loop
+//! linear nonlinear                 — the closed loops
+//! plant record reference control   — plant, recording, references, control laws and observers
+//! banded metrics                   — band LU; settling metrics
+//! sparse                           — sparse kernels
+//! error cpu                        — SimError; the CPU features of the kernels
+//! ```
 
 // `!(x > tol)` is deliberate throughout: it rejects NaN as well. Index loops mirror the
 // matrix formulas they implement.
