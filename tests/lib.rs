@@ -6,9 +6,9 @@ use faer::Mat;
 use phs_core::dense::matmul;
 use phs_lmi::certificate::HurwitzCheck;
 use phs_lmi::design::DesignRecord;
-use phs_pipeline::config::{
-    load_config, parse_config, FeedbackMethod, LoadedConfig, ObserverMethod, SolverChoice,
-};
+use phs_pipeline::config::{FeedbackMethod, ObserverMethod, SolverChoice};
+use phs_pipeline::load::{load_config, parse_config};
+use phs_pipeline::loaded::LoadedConfig;
 
 /// The workspace root.
 pub fn root() -> PathBuf {

@@ -4,14 +4,16 @@
 
 use phs_integration_tests::{default_config, set_solver, small};
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::config::{with_param, LoadedConfig, SolverChoice};
-use phs_pipeline::pipeline::Setup;
+use phs_pipeline::config::SolverChoice;
+use phs_pipeline::load::with_param;
+use phs_pipeline::loaded::LoadedConfig;
+use phs_pipeline::setup::Setup;
 
 /// The settling time of each scenario.
 fn settle(loaded: LoadedConfig, scenarios: &[&str]) -> Vec<f64> {
     let setup = Setup::new(loaded).unwrap();
     let names: Vec<String> = scenarios.iter().map(|s| s.to_string()).collect();
-    let set = phs_pipeline::runner::design_for(&setup, &names, &DesignOptions::default()).unwrap();
+    let set = setup.design_for(&names, &DesignOptions::default()).unwrap();
     let plant = setup.plant(None).unwrap();
     scenarios
         .iter()

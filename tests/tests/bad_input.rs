@@ -6,28 +6,22 @@ use std::path::Path;
 
 use phs_integration_tests::{default_config, line_of, small};
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::config::{parse_config, with_param};
 use phs_pipeline::design_file::read_designs;
-use phs_pipeline::pipeline::{DesignsFile, Setup};
-use phs_pipeline::runner::sweep_point;
+use phs_pipeline::load::{parse_config, with_param};
+use phs_pipeline::point::StudyBase;
+use phs_pipeline::records::DesignsFile;
+use phs_pipeline::setup::Setup;
 use phs_pipeline::validate::warnings;
 
 #[test]
 fn sweep_point_errors_cite_the_users_file_line_and_the_swept_key() {
     let base = small();
     let setup = Setup::new(base.clone()).unwrap();
-    let opts = DesignOptions::default();
-    let observers = BTreeMap::from([("lmi".to_string(), setup.design_observer("lmi", &opts))]);
-    let e = sweep_point(
-        &setup,
-        &observers,
-        "obsf_lmi",
-        "feedback.lmi.Delta1",
-        -1.0,
-        &opts,
-    )
-    .unwrap_err()
-    .to_string();
+    let base_run = StudyBase::new(&setup, "obsf_lmi", DesignOptions::default()).unwrap();
+    let e = base_run
+        .point(&[("feedback.lmi.Delta1".to_string(), -1.0)])
+        .unwrap_err()
+        .to_string();
     let file = base.file.display().to_string();
     let line = line_of(&base.source, "Delta1 = 0.01");
     assert!(
@@ -69,7 +63,7 @@ fn small_design_json() -> (Setup, serde_json::Value) {
     let opts = DesignOptions::default();
     let observers = BTreeMap::from([("lqe".to_string(), setup.design_observer("lqe", &opts))]);
     let designs = setup.design_some(&observers, &["lqe_cons".to_string()], &opts);
-    let set = phs_pipeline::pipeline::DesignSet { observers, designs };
+    let set = phs_pipeline::design::DesignSet { observers, designs };
     let v = serde_json::to_value(DesignsFile::of(&set)).unwrap();
     assert!(v["designs"]["lqe_cons"].is_object(), "{v}");
     (setup, v)
@@ -274,7 +268,7 @@ fn a_tampered_design_file_is_refused_naming_the_failing_condition() {
             "{design}.{field}: {e}"
         );
         // Without the config's model, too (Python's `run(design=…)`).
-        let e = phs_pipeline::pipeline::designs_from_json(&bad, "d.json").unwrap_err();
+        let e = phs_pipeline::records::designs_from_json(&bad, "d.json").unwrap_err();
         assert!(e.to_string().contains(want), "{design}.{field}: {e}");
     }
     // A stored certificate that does not describe the file's matrices is stale.

@@ -3,8 +3,8 @@
 use std::path::Path;
 
 use phs_integration_tests::{default_config, line_of, small};
-use phs_pipeline::config::parse_config;
-use phs_pipeline::pipeline::Setup;
+use phs_pipeline::load::parse_config;
+use phs_pipeline::setup::Setup;
 
 #[test]
 fn unknown_key_names_file_line_and_allowed_keys() {
@@ -129,7 +129,7 @@ fn scenario_dt_must_divide_the_recording_interval() {
     l.base_dir = base.base_dir.clone();
     let setup = Setup::new(l).unwrap();
     let plant = setup.plant(None).unwrap();
-    let set = phs_pipeline::pipeline::DesignSet::default();
+    let set = phs_pipeline::design::DesignSet::default();
     let e = setup
         .run_scenario(&plant, &set, "feedthrough_lmi", None)
         .unwrap_err()
@@ -153,19 +153,19 @@ fn feedback_centering_is_validated_and_used() {
     let mut l = parse_config(&bad, Path::new("configs/timoshenko.toml")).unwrap();
     l.base_dir = base.base_dir.clone();
     let setup = Setup::new(l).unwrap();
-    let e = phs_pipeline::runner::design_for(
-        &setup,
-        &["obsf_lmi".into()],
-        &phs_lmi::design::DesignOptions::default(),
-    )
-    .map(|set| {
-        set.designs["obsf_lmi"]
-            .clone()
-            .err()
-            .map(|e| e.to_string())
-            .unwrap_or_default()
-    })
-    .unwrap_or_else(|e| e.to_string());
+    let e = setup
+        .design_for(
+            &["obsf_lmi".into()],
+            &phs_lmi::design::DesignOptions::default(),
+        )
+        .map(|set| {
+            set.designs["obsf_lmi"]
+                .clone()
+                .err()
+                .map(|e| e.to_string())
+                .unwrap_or_default()
+        })
+        .unwrap_or_else(|e| e.to_string());
     assert!(
         e.contains("feedback.lmi.centering") && e.contains("max_margin = 2"),
         "{e}"

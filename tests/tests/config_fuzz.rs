@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
-use phs_pipeline::config::parse_config;
-use phs_pipeline::pipeline::Setup;
+use phs_pipeline::load::parse_config;
+use phs_pipeline::setup::Setup;
 use proptest::prelude::*;
 
 const SMALL: &str = include_str!("../data/small.toml");

@@ -7,8 +7,11 @@ use phs_integration_tests::{
     set_solver, small,
 };
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::config::{with_param, ModelConfig};
-use phs_pipeline::pipeline::{matching_residual, PlantModel, Setup};
+use phs_pipeline::config::ModelConfig;
+use phs_pipeline::load::with_param;
+use phs_pipeline::records::matching_residual;
+use phs_pipeline::setup::Setup;
+use phs_pipeline::simulation::PlantModel;
 
 #[test]
 fn small_linear_config_designs_certifies_and_settles() {
@@ -63,12 +66,12 @@ fn beam_on_a_coarse_grid_end_to_end() {
     (sim.horizon, sim.dt, sim.record_every) = (3.0, 1e-3, 10);
     let setup = Setup::new(loaded).unwrap();
     assert_eq!(setup.design.phs.n(), 12);
-    let set = phs_pipeline::runner::design_for(
-        &setup,
-        &["obsf_lmi".to_string(), "feedthrough_lqe".to_string()],
-        &DesignOptions::default(),
-    )
-    .unwrap();
+    let set = setup
+        .design_for(
+            &["obsf_lmi".to_string(), "feedthrough_lqe".to_string()],
+            &DesignOptions::default(),
+        )
+        .unwrap();
     let d = set.designs["obsf_lmi"].as_ref().unwrap();
     // The certified margins are the spectral abscissae of the loops assembled here from the
     // record, computed by another eigenvalue routine.
@@ -86,7 +89,7 @@ fn beam_on_a_coarse_grid_end_to_end() {
     let PlantModel::Linear { outputs, x0, .. } = &plant else {
         panic!("the beam's plant is linear")
     };
-    let fine = phs_pipeline::pipeline::discretize_model(&setup.loaded, 9)
+    let fine = phs_pipeline::model::discretize_model(&setup.loaded, 9)
         .unwrap()
         .expect("a BC-PHS model")
         .to_linear_phs()
@@ -150,10 +153,10 @@ fn mems_equilibrium_linearization_and_lqe_loop() {
     let phs = &setup.design.phs;
     let ed = error_dynamics(&phs.a(), &phs.b().to_owned(), &c, &setup.dc, &obs.gain.l);
     assert_certified_margin(&obs.gain.certificate.error_dynamics, &ed);
-    let mut set = phs_pipeline::pipeline::DesignSet::default();
+    let mut set = phs_pipeline::design::DesignSet::default();
     set.observers.insert("lqe".into(), Ok(obs));
     let plant = setup.plant(None).unwrap();
-    let t = phs_pipeline::pipeline::TimeSettings {
+    let t = phs_pipeline::simulation::TimeSettings {
         horizon: 2e-3,
         dt: 1e-6,
         record_every: 10,
@@ -177,14 +180,14 @@ fn mems_equilibrium_linearization_and_lqe_loop() {
 fn mems_lmi_observer_loops_run_and_the_estimate_converges() {
     let setup = Setup::new(default_config("mems")).unwrap();
     let eq = setup.nonlinear.clone().unwrap();
-    let set = phs_pipeline::runner::design_for(
-        &setup,
-        &["feedthrough_lmi".into(), "obsf_lmi_relaxed".into()],
-        &DesignOptions::default(),
-    )
-    .unwrap();
+    let set = setup
+        .design_for(
+            &["feedthrough_lmi".into(), "obsf_lmi_relaxed".into()],
+            &DesignOptions::default(),
+        )
+        .unwrap();
     let plant = setup.plant(None).unwrap();
-    let t = phs_pipeline::pipeline::TimeSettings {
+    let t = phs_pipeline::simulation::TimeSettings {
         horizon: 5e-3,
         dt: 1e-6,
         record_every: 10,
@@ -213,9 +216,9 @@ fn sweeping_a_parameter_changes_the_design() {
     let l = small();
     let l2 = with_param(&l, "feedback.lmi.Delta1", 0.03).unwrap();
     let s2 = Setup::new(l2).unwrap();
-    let set =
-        phs_pipeline::runner::design_for(&s2, &["obsf_lmi".into()], &DesignOptions::default())
-            .unwrap();
+    let set = s2
+        .design_for(&["obsf_lmi".into()], &DesignOptions::default())
+        .unwrap();
     let d = set.designs["lmi_lmi"].as_ref().unwrap();
     // Q_c ⪰ Δ₁ = 0.03 I is certified.
     let b = d
@@ -237,8 +240,8 @@ fn sweeping_a_parameter_changes_the_design() {
 fn a_saved_design_simulates_exactly_like_a_fresh_one() {
     let setup = Setup::new(small()).unwrap();
     let set = setup.design_all(&DesignOptions::default());
-    let text = serde_json::to_string(&phs_pipeline::pipeline::DesignsFile::of(&set)).unwrap();
-    let saved = phs_pipeline::pipeline::designs_from_json(&text, "designs.json").unwrap();
+    let text = serde_json::to_string(&phs_pipeline::records::DesignsFile::of(&set)).unwrap();
+    let saved = phs_pipeline::records::designs_from_json(&text, "designs.json").unwrap();
     // The recorded parameters read back as the config's entries.
     for (name, d) in &set.designs {
         if let Ok(d) = d {
@@ -254,7 +257,7 @@ fn a_saved_design_simulates_exactly_like_a_fresh_one() {
     }
     // A corrupted record is an error naming the design.
     let bad = text.replacen("\"Qc\":[[", "\"Qc\":[[-", 1);
-    let e = phs_pipeline::pipeline::designs_from_json(&bad, "designs.json")
+    let e = phs_pipeline::records::designs_from_json(&bad, "designs.json")
         .unwrap_err()
         .to_string();
     assert!(e.contains("designs.json: designs."), "{e}");
@@ -295,7 +298,7 @@ fn structured_and_clarabel_agree_on_the_max_margin_design() {
     assert_eq!(set_solver(&mut base, None), 3);
     let setup = Setup::new(base).unwrap();
     let plant = setup.plant(Some(30)).unwrap();
-    let time = phs_pipeline::pipeline::TimeSettings {
+    let time = phs_pipeline::simulation::TimeSettings {
         horizon: 15.0,
         dt: 1e-3,
         record_every: 10,
@@ -307,7 +310,7 @@ fn structured_and_clarabel_agree_on_the_max_margin_design() {
             centering: Centering::MaxMargin { cap: 0.9 },
             ..DesignOptions::default()
         };
-        let set = phs_pipeline::runner::design_for(&setup, &["obsf_lqe".into()], &opts).unwrap();
+        let set = setup.design_for(&["obsf_lqe".into()], &opts).unwrap();
         let d = set.designs["obsf_lqe"]
             .as_ref()
             .unwrap_or_else(|e| panic!("{solver:?}: {e}"));
@@ -368,7 +371,7 @@ fn nonlinear_design_files_recheck_and_carry_their_operating_point() {
     for name in ["mems", "pendulum"] {
         let setup = Setup::new(default_config(name)).unwrap();
         let set = setup.design_all(&DesignOptions::default());
-        let v = serde_json::to_value(phs_pipeline::pipeline::DesignsFile::of(&set)).unwrap();
+        let v = serde_json::to_value(phs_pipeline::records::DesignsFile::of(&set)).unwrap();
         let text = v.to_string();
         let back = phs_pipeline::design_file::read_designs(&setup, &text, "d.json")
             .unwrap_or_else(|e| panic!("{name}: {e}"));

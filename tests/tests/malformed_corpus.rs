@@ -12,8 +12,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::config::load_config;
-use phs_pipeline::pipeline::Setup;
+use phs_pipeline::load::load_config;
+use phs_pipeline::setup::Setup;
 
 fn corpus() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("data/malformed")

@@ -5,7 +5,8 @@
 
 use phs_integration_tests::default_config;
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::pipeline::{Setup, TimeSettings};
+use phs_pipeline::setup::Setup;
+use phs_pipeline::simulation::TimeSettings;
 
 fn same_metrics_at_every_decimation(config: &str, scenario: &str, horizon: f64, dt: f64) {
     let setup = Setup::new(default_config(config)).unwrap();

@@ -8,9 +8,12 @@ use std::path::Path;
 
 use phs_integration_tests::default_config;
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::config::{parse_config, LoadedConfig};
+use phs_pipeline::design::DesignSet;
+use phs_pipeline::load::parse_config;
+use phs_pipeline::loaded::LoadedConfig;
 use phs_pipeline::nonlinear_plant::refusal_of;
-use phs_pipeline::pipeline::{DesignSet, Setup, TimeSettings};
+use phs_pipeline::setup::Setup;
+use phs_pipeline::simulation::TimeSettings;
 
 fn rel_max(a: faer::MatRef<'_, f64>, b: faer::MatRef<'_, f64>) -> f64 {
     let scale = b.norm_max().max(f64::MIN_POSITIVE);

@@ -7,8 +7,9 @@ use phs_integration_tests::{
     assert_certified_margin, closed_loop_check, error_dynamics, obsf_loop, root, small,
 };
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::config::parse_config;
-use phs_pipeline::pipeline::{DesignsFile, Setup};
+use phs_pipeline::load::parse_config;
+use phs_pipeline::records::DesignsFile;
+use phs_pipeline::setup::Setup;
 use phs_pipeline::PipelineError;
 
 const PLACE: &str = r#"

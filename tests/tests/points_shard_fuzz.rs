@@ -9,8 +9,9 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use phs_pipeline::grid::{config_hash, GridError, SweepSpace};
-use phs_pipeline::runner::PointResult;
+use phs_pipeline::error::GridError;
+use phs_pipeline::grid::{config_hash, SweepSpace};
+use phs_pipeline::point::PointResult;
 use phs_pipeline::shard::{merge_dir, Shard, ShardManifest};
 use phs_pipeline::sweep::{run_plan, SweepPlan};
 use phs_pipeline::PipelineError;

@@ -2,9 +2,9 @@
 
 use phs_integration_tests::{root, small};
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::pipeline::Setup;
+use phs_pipeline::regress;
 use phs_pipeline::regress::{format_drifts, Baselines};
-use phs_pipeline::runner::regress_measure;
+use phs_pipeline::setup::Setup;
 
 fn baseline_text(measured: &phs_pipeline::regress::Metrics) -> String {
     let b = Baselines {
@@ -35,13 +35,13 @@ fn baseline_text(measured: &phs_pipeline::regress::Metrics) -> String {
 fn regress_passes_on_its_own_baseline_and_fails_on_a_wrong_one() {
     let setup = Setup::new(small()).unwrap();
     let opts = DesignOptions::default();
-    let measured = regress_measure(&setup, &opts).unwrap();
+    let measured = regress::measure(&setup, &opts, &|_, _| {}).unwrap();
     let ts = measured["small"]["scenario.obsf_lmi"]["settling_time"]
         .as_f64()
         .unwrap();
     assert!(ts > 0.0);
     // Same definition each run: a second measurement agrees exactly.
-    let again = regress_measure(&setup, &opts).unwrap();
+    let again = regress::measure(&setup, &opts, &|_, _| {}).unwrap();
     let good: Baselines = toml::from_str(&baseline_text(&measured)).unwrap();
     assert!(good.compare(&again).is_empty());
 

@@ -8,10 +8,12 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use phs_integration_tests::small;
-use phs_pipeline::config::{parse_config, LoadedConfig, TuneConfig, TuneParamConfig, TuneScale};
+use phs_pipeline::config::{TuneConfig, TuneParamConfig, TuneScale};
 use phs_pipeline::grid::{config_hash, SweepRequest, SweepSpace};
-use phs_pipeline::pipeline::Setup;
-use phs_pipeline::runner::PointResult;
+use phs_pipeline::load::parse_config;
+use phs_pipeline::loaded::LoadedConfig;
+use phs_pipeline::point::PointResult;
+use phs_pipeline::setup::Setup;
 use phs_pipeline::shard::{merge_dir, Shard, ShardManifest};
 use phs_pipeline::sweep::{run_plan, SweepPlan};
 use phs_pipeline::tune::{search, TuneSpec};

@@ -1,22 +1,18 @@
 //! A sweep appends each finished point at once, resumes after an interruption without
 //! recomputing, records failures, and gives the same numbers for any number of jobs.
 
-use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use phs_integration_tests::{small, tmpdir};
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::pipeline::Setup;
-use phs_pipeline::runner::sweep_point;
+use phs_pipeline::point::StudyBase;
+use phs_pipeline::setup::Setup;
 use phs_pipeline::sweep::run_sweep;
 
 #[test]
 fn sweep_resumes_and_is_deterministic() {
     let setup = Setup::new(small()).unwrap();
-    let opts = DesignOptions::default();
-    let observers: BTreeMap<_, _> = [("lmi".to_string(), setup.design_observer("lmi", &opts))]
-        .into_iter()
-        .collect();
+    let base = StudyBase::new(&setup, "obsf_lmi", DesignOptions::default()).unwrap();
     // The last value is infeasible (Δ₁ above Δ₂): recorded as a failure, the others continue.
     let values = [0.001, 0.003, 0.01, 0.03, 500.0];
     let param = "feedback.lmi.Delta1";
@@ -24,7 +20,7 @@ fn sweep_resumes_and_is_deterministic() {
     let calls = AtomicUsize::new(0);
     let eval = |_: usize, v: f64| {
         calls.fetch_add(1, Ordering::SeqCst);
-        sweep_point(&setup, &observers, "obsf_lmi", param, v, &opts)
+        base.point(&[(param.to_string(), v)])
     };
     let one = run_sweep(param, &values, 1, &dir.join("one.jsonl"), eval, &|_, _| {}).unwrap();
     let two = run_sweep(param, &values, 2, &dir.join("two.jsonl"), eval, &|_, _| {}).unwrap();

@@ -7,9 +7,12 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use phs_integration_tests::{small, tmpdir};
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::config::{parse_config, LoadedConfig};
-use phs_pipeline::pipeline::{ObserverOutcome, Setup};
-use phs_pipeline::runner::PointResult;
+use phs_pipeline::design::ObserverOutcome;
+use phs_pipeline::load::parse_config;
+use phs_pipeline::loaded::LoadedConfig;
+use phs_pipeline::point::PointResult;
+use phs_pipeline::point::StudyBase;
+use phs_pipeline::setup::Setup;
 use phs_pipeline::tune::{
     config_fingerprint, evaluate_point, search, Measured, Standing, TuneError, TuneOutcome,
     TuneSpec,
@@ -69,7 +72,12 @@ fn run(
     jsonl: &Path,
     calls: &AtomicUsize,
 ) -> Result<TuneOutcome, TuneError> {
-    let opts = DesignOptions::default();
+    let base = StudyBase::with_observers(
+        setup,
+        observers.clone(),
+        &spec.scenario,
+        DesignOptions::default(),
+    );
     let paths: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
     search(
         spec,
@@ -77,7 +85,7 @@ fn run(
         jsonl,
         |x| {
             calls.fetch_add(1, Ordering::SeqCst);
-            evaluate_point(setup, observers, &spec.scenario, &paths, x, &opts)
+            evaluate_point(&base, &paths, x)
         },
         &|_| {},
     )
@@ -224,7 +232,8 @@ fn the_embedded_configs_tunes_are_well_formed() {
                     .unwrap_or_else(|e| panic!("{name}.{t}: {e}"));
             }
             let setup = Setup::new(l.clone()).unwrap();
-            phs_pipeline::runner::scenario_needs(&setup, &spec.scenario)
+            setup
+                .scenario_needs(&spec.scenario)
                 .unwrap_or_else(|e| panic!("{name}.{t}: {e}"));
         }
     }

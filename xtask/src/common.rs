@@ -7,8 +7,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use indicatif::{ProgressBar, ProgressStyle};
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::config::{load_config, parse_config, LoadedConfig};
-use phs_pipeline::pipeline::Setup;
+use phs_pipeline::load::{load_config, parse_config};
+use phs_pipeline::loaded::LoadedConfig;
+use phs_pipeline::setup::Setup;
 
 use crate::error::{usage, CliError};
 use crate::solver_progress;

@@ -6,7 +6,8 @@ use std::process::ExitCode;
 
 use clap::{Args, ValueEnum};
 use phs_core::discrete::Method;
-use phs_pipeline::codegen::{c_identifier, export_record, write_export, Format, Precision};
+use phs_pipeline::codegen::{c_identifier, export_record, Format, Precision};
+use phs_pipeline::io::write_export;
 use phs_pipeline::io::{write_atomic, write_json};
 use phs_pipeline::records::DesignsFile;
 use phs_pipeline::sample_rate::{sample_rate_study, SampleStudy};

@@ -4,7 +4,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use phs_pipeline::io::write_json;
-use phs_pipeline::pipeline::DesignsFile;
+use phs_pipeline::records::DesignsFile;
 
 use crate::common::{design_options, load};
 use crate::error::CliError;

@@ -3,8 +3,8 @@
 
 use std::fmt::Display;
 
-use phs_pipeline::config::ConfigError;
-use phs_pipeline::shard::ShardError;
+use phs_pipeline::error::ConfigError;
+use phs_pipeline::error::ShardError;
 use phs_pipeline::tune::TuneError;
 use phs_pipeline::PipelineError;
 

@@ -7,9 +7,10 @@ use std::process::ExitCode;
 use phs_discretize::ExportedModel;
 use serde::Serialize;
 
-use phs_pipeline::config::load_config;
 use phs_pipeline::io::write_json;
-use phs_pipeline::pipeline::{discretize_model, resolutions, Setup};
+use phs_pipeline::load::load_config;
+use phs_pipeline::model::{discretize_model, resolutions};
+use phs_pipeline::setup::Setup;
 
 use crate::error::{usage, CliError};
 

@@ -7,11 +7,12 @@ use std::time::Instant;
 
 use crate::common::{design_options, embedded, BASELINES};
 use crate::error::{usage, CliError};
-use phs_pipeline::config::{load_config, LoadedConfig};
 use phs_pipeline::io::write_atomic;
-use phs_pipeline::pipeline::Setup;
-use phs_pipeline::regress::{format_drifts, Baselines, Tolerance};
-use phs_pipeline::runner::regress_measure;
+use phs_pipeline::load::load_config;
+use phs_pipeline::loaded::LoadedConfig;
+use phs_pipeline::regress::{self, format_drifts, Baselines, Tolerance};
+use phs_pipeline::setup::Setup;
+use phs_pipeline::PipelineError;
 
 fn default_tolerances() -> BTreeMap<String, Tolerance> {
     [
@@ -147,7 +148,8 @@ pub(crate) fn cmd_regress(
     for l in loaded {
         let name = l.file.display().to_string();
         let setup = Setup::new(l)?;
-        let m = regress_measure(&setup, &design_options(None)).map_err(|source| {
+        let failed = |what: &str, e: &PipelineError| eprintln!("regress: {what} failed: {e}");
+        let m = regress::measure(&setup, &design_options(None), &failed).map_err(|source| {
             CliError::InConfig {
                 name: name.clone(),
                 source: Box::new(source),

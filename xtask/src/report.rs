@@ -5,8 +5,11 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use phs_pipeline::config::FigureKind;
-use phs_pipeline::pipeline::{design_metrics, DesignSet, Setup, SimOutcome};
-use phs_pipeline::regress::MetricValue;
+use phs_pipeline::design::DesignSet;
+use phs_pipeline::metrics::design_metrics;
+use phs_pipeline::metrics::MetricValue;
+use phs_pipeline::setup::Setup;
+use phs_pipeline::simulation::SimOutcome;
 use phs_pipeline::sweep::SweepRecord;
 
 use crate::error::CliError;

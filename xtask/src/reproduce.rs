@@ -6,11 +6,16 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use indicatif::ProgressBar;
-use phs_pipeline::config::LoadedConfig;
+use phs_lmi::design::DesignOptions;
+use phs_pipeline::design::DesignSet;
 use phs_pipeline::io::write_atomic;
 use phs_pipeline::io::write_json;
+use phs_pipeline::loaded::LoadedConfig;
 use phs_pipeline::nonlinear_plant::{refusal_of, Refusal};
-use phs_pipeline::pipeline::{DesignSet, DesignsFile, Setup, SimOutcome};
+use phs_pipeline::point::StudyBase;
+use phs_pipeline::records::DesignsFile;
+use phs_pipeline::setup::Setup;
+use phs_pipeline::simulation::SimOutcome;
 
 use crate::common::{design_options, embedded, examples, progress};
 use crate::error::CliError;
@@ -127,7 +132,13 @@ fn reproduce_config(
         let space = SweepSpace::of_config(&setup.loaded, sname)?;
         let hash = config_hash(&setup.loaded.source, &sw.scenario, &space);
         let plan = SweepPlan::all(&space, hash);
-        let recs = sweep_into(setup, &set.observers, &sw.scenario, &plan, jobs, &jsonl, pb)?;
+        let base = StudyBase::with_observers(
+            setup,
+            set.observers.clone(),
+            &sw.scenario,
+            DesignOptions::default(),
+        );
+        let recs = sweep_into(&base, &plan, jobs, &jsonl, pb)?;
         write_sweep_csv(&dir.join(format!("sweep_{sname}.csv")), &recs)?;
         sweeps.insert(sname.clone(), recs);
     }
@@ -266,7 +277,7 @@ fn sweep_comparison(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use phs_pipeline::runner::PointResult;
+    use phs_pipeline::point::PointResult;
     use phs_pipeline::sweep::SweepRecord;
 
     #[test]

@@ -3,10 +3,12 @@
 use std::path::Path;
 use std::process::ExitCode;
 
+use phs_pipeline::design::DesignSet;
 use phs_pipeline::io::{write_atomic, write_json};
-use phs_pipeline::pipeline::{DesignSet, Setup, SimOutcome};
-use phs_pipeline::regress::MetricSet;
-use phs_pipeline::runner::{design_for, sim_metrics};
+use phs_pipeline::metrics::sim_metrics;
+use phs_pipeline::metrics::MetricSet;
+use phs_pipeline::setup::Setup;
+use phs_pipeline::simulation::SimOutcome;
 use phs_sim::metrics::Metrics;
 use serde::Serialize;
 
@@ -70,7 +72,7 @@ pub(crate) fn cmd_simulate(
     };
     let set = match design {
         Some(p) => set_from_file(&setup, p)?,
-        None => design_for(&setup, &names, &design_options(None))?,
+        None => setup.design_for(&names, &design_options(None))?,
     };
     let names = match design {
         Some(p) if only.is_empty() => servable(&setup, &set, names, p)?,

@@ -13,11 +13,10 @@ use indicatif::ProgressBar;
 use phs_lmi::design::DesignOptions;
 use phs_pipeline::grid::{config_hash, describe_point, SweepRequest};
 use phs_pipeline::io::{write_atomic, write_json};
-use phs_pipeline::pipeline::{ObserverOutcome, Setup};
-use phs_pipeline::regress::MetricValue;
-use phs_pipeline::runner::sweep_point_at;
+use phs_pipeline::metrics::MetricValue;
+use phs_pipeline::point::StudyBase;
 use phs_pipeline::shard::{merge_dir, Shard, ShardManifest};
-use phs_pipeline::sweep::{parse_values, run_plan, SweepPlan, SweepRecord};
+use phs_pipeline::sweep::{self, parse_values, SweepPlan, SweepRecord};
 
 use crate::common::{load, progress};
 use crate::error::{usage, CliError};
@@ -41,26 +40,18 @@ pub(crate) enum SweepAction {
     },
 }
 
-/// Runs a sweep plan into `jsonl`; returns its records.
+/// Runs a sweep plan into `jsonl`, the progress on `pb`; returns its records.
 pub(crate) fn sweep_into(
-    setup: &Setup,
-    observers: &BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
-    scenario: &str,
+    base: &StudyBase,
     plan: &SweepPlan,
     jobs: usize,
     jsonl: &Path,
     pb: &ProgressBar,
 ) -> Result<Vec<SweepRecord>, CliError> {
-    let opts = DesignOptions::default();
     let base_done = pb.position();
-    let space = plan.space;
-    let outcome = run_plan(
-        plan,
-        jobs,
-        jsonl,
-        |i, _| sweep_point_at(setup, observers, scenario, &space.identity(i), &opts),
-        &|done, _, _| pb.set_position(base_done + done as u64),
-    )?;
+    let outcome = sweep::run(base, plan, jobs, jsonl, &|done, _, _| {
+        pb.set_position(base_done + done as u64)
+    })?;
     if outcome.resumed > 0 {
         eprintln!(
             "{}: resumed {} finished point(s)",
@@ -174,12 +165,8 @@ pub(crate) fn cmd_sweep(
         shard_k: shard.map_or(0, |s| s.k),
         shard_n: shard.map_or(0, |s| s.n),
     };
-    let (obs, _) = phs_pipeline::runner::scenario_needs(&setup, &sw.scenario)?;
-    let opts = DesignOptions::default();
     let t0 = Instant::now();
-    let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
-        .into_iter()
-        .collect();
+    let base = StudyBase::new(&setup, &sw.scenario, DesignOptions::default())?;
     // Only this run's indices are listed (a shard of a large grid never lists the whole grid).
     let plan = SweepPlan {
         space: &sw.space,
@@ -199,7 +186,7 @@ pub(crate) fn cmd_sweep(
         None => format!("sweep {}", sw.label),
     };
     let pb = progress(plan.indices.len() as u64, &what);
-    let records = sweep_into(&setup, &observers, &sw.scenario, &plan, jobs, &jsonl, &pb)?;
+    let records = sweep_into(&base, &plan, jobs, &jsonl, &pb)?;
     pb.finish_and_clear();
     if shard.is_none() {
         write_outputs(out, &manifest, &records)?;

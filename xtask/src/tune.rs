@@ -10,8 +10,12 @@ use std::time::Instant;
 
 use phs_lmi::design::DesignOptions;
 use phs_pipeline::config::{TuneConfig, TuneObjective, TuneParamConfig, TuneScale};
+use phs_pipeline::design::ObserverOutcome;
 use phs_pipeline::io::{write_atomic, write_json};
-use phs_pipeline::pipeline::{named, DesignsFile, ObserverOutcome, Setup};
+use phs_pipeline::loaded::named;
+use phs_pipeline::point::StudyBase;
+use phs_pipeline::records::DesignsFile;
+use phs_pipeline::setup::Setup;
 use phs_pipeline::tune::{
     apply_params, config_fingerprint, design_at, evaluate_point, search, Evaluation, Measured,
     Standing, TuneOutcome, TuneProgress, TuneSpec,
@@ -79,7 +83,7 @@ pub(crate) fn cmd_tune(
 ) -> Result<ExitCode, CliError> {
     let setup = load(config)?;
     let (name, tc) = resolve(&setup, args)?;
-    let (obs, _) = phs_pipeline::runner::scenario_needs(&setup, &tc.scenario)?;
+    let (obs, _) = setup.scenario_needs(&tc.scenario)?;
     let opts = DesignOptions::default();
     let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
         .into_iter()
@@ -150,7 +154,7 @@ fn flag_name(params: &[TuneParamConfig]) -> String {
                 .unwrap_or(p.path.as_str())
         })
         .collect();
-    phs_pipeline::pipeline::slug(&parts.join("_"))
+    phs_pipeline::names::slug(&parts.join("_"))
 }
 
 /// `--param P --range lo,hi[,log|linear]`, paired in order.
@@ -223,8 +227,9 @@ pub(crate) fn tune_into(
     let paths: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
     // A wrong path or scenario fails once, before any evaluation.
     apply_params(loaded, &paths, &spec.values(&vec![0.0; paths.len()]))?;
-    phs_pipeline::runner::scenario_needs(setup, &spec.scenario)?;
+    setup.scenario_needs(&spec.scenario)?;
     let opts = DesignOptions::default();
+    let base = StudyBase::with_observers(setup, observers.clone(), &spec.scenario, opts.clone());
     let jsonl = dir.join(format!("tune_{name}.jsonl"));
     let labels: Vec<String> = spec.params.iter().map(|p| p.label.clone()).collect();
     let progress = |p: TuneProgress<'_>| log(&progress_line(name, &labels, spec.objective, p));
@@ -232,15 +237,15 @@ pub(crate) fn tune_into(
         &spec,
         jobs,
         &jsonl,
-        |x| evaluate_point(setup, observers, &spec.scenario, &paths, x, &opts),
+        |x| evaluate_point(&base, &paths, x),
         &progress,
     )
     .map_err(|e| PipelineError::file(&loaded.file, format!("{at}: {e}")))?;
     let best = outcome.best();
     let set = design_at(setup, &spec.scenario, &paths, &best.point, &opts)?;
-    let design_name = phs_pipeline::runner::scenario_needs(setup, &spec.scenario)?.1;
+    let design_name = setup.scenario_needs(&spec.scenario)?.1;
     let margins = match design_name.as_ref().and_then(|d| set.designs.get(d)) {
-        Some(Ok(d)) => phs_pipeline::pipeline::design_metrics(d),
+        Some(Ok(d)) => phs_pipeline::metrics::design_metrics(d),
         Some(Err(e)) => {
             return Err(usage(format!(
                 "the best point's design failed when redone: {e}"

@@ -11,8 +11,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::config::load_config;
-use phs_pipeline::pipeline::{design_metrics, Setup};
+use phs_pipeline::load::load_config;
+use phs_pipeline::metrics::design_metrics;
+use phs_pipeline::setup::Setup;
 use phs_pipeline::PipelineError;
 
 fn main() -> ExitCode {

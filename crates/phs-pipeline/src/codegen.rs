@@ -19,8 +19,6 @@
 //! the plant input `u_k = −(C x_k + D y_k)` (to be held until the next sample) and advances
 //! `x_{k+1} = A x_k + B y_k`; `y` and `u` may be the same array.
 
-use std::path::{Path, PathBuf};
-
 use faer::{Mat, MatRef};
 use phs_core::dense::matmul;
 use phs_core::discrete::{DiscreteCertificate, DiscreteController, Method};
@@ -30,7 +28,6 @@ use phs_lmi::design::DesignRecord;
 use serde::{Deserialize, Serialize};
 
 use crate::error::PipelineError;
-use crate::io::write_atomic;
 
 /// Relative tolerance of `K = B_cᵀQ_c` and of the matching equation (12) when a record is
 /// re-certified (the design certificate's own tolerance).
@@ -472,36 +469,28 @@ pub enum Format {
     Npz,
 }
 
-/// Writes the files of `e` into `dir` (created if needed), each atomically; returns their paths.
-/// Every format also writes `NAME.json`, which holds the certificate.
-pub fn write_export(
-    dir: &Path,
+/// The files of `e` in `format` (`NAME.h` and `NAME.c`, `NAME.npz`, or none) and `NAME.json`,
+/// which every format writes and which holds the certificate: (file name, bytes).
+pub fn export_files(
     e: &ControllerExport,
     format: Format,
     p: Precision,
-) -> Result<Vec<PathBuf>, PipelineError> {
+) -> Result<Vec<(String, Vec<u8>)>, PipelineError> {
     c_identifier(&e.name)?;
-    let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
+    let mut files: Vec<(String, Vec<u8>)> = Vec::new();
     match format {
         Format::C => {
             let (h, c) = c_files(e, p)?;
-            files.push((dir.join(format!("{}.h", e.name)), h.into_bytes()));
-            files.push((dir.join(format!("{}.c", e.name)), c.into_bytes()));
+            files.push((format!("{}.h", e.name), h.into_bytes()));
+            files.push((format!("{}.c", e.name), c.into_bytes()));
         }
-        Format::Npz => files.push((
-            dir.join(format!("{}.npz", e.name)),
-            npz_bytes(&e.controller)?,
-        )),
+        Format::Npz => files.push((format!("{}.npz", e.name), npz_bytes(&e.controller)?)),
         Format::Json => {}
     }
     let json = serde_json::to_vec_pretty(e)
         .map_err(|err| PipelineError::invalid(format!("JSON of the controller: {err}")))?;
-    files.push((dir.join(format!("{}.json", e.name)), json));
-    std::fs::create_dir_all(dir).map_err(|err| PipelineError::io("create directory", dir, err))?;
-    for (path, bytes) in &files {
-        write_atomic(path, bytes)?;
-    }
-    Ok(files.into_iter().map(|(p, _)| p).collect())
+    files.push((format!("{}.json", e.name), json));
+    Ok(files)
 }
 
 /// The discrete controller of a design record for `h` by `method`, certified, ready to export:

@@ -1,13 +1,14 @@
 //! Typed configs: the only thing a user writes for a new system (documented key by key in
-//! `docs/configs.md`).
+//! `docs/configs.md`). This module is the schema only: data and simple accessors.
 //!
 //! Every struct denies unknown fields, so a typo is an error that lists the allowed keys;
-//! [`load_config`] reports parse errors with file, line and column, and [`LoadedConfig::error`]
-//! reports validation errors with the field path (and its line when it can be located).
+//! [`crate::load::parse_config`] reads a config (parse errors with file, line and column, then
+//! the checks of [`crate::validate`]) and [`crate::loaded::LoadedConfig`] locates later errors at
+//! their key.
 
 use std::collections::BTreeMap;
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
@@ -70,7 +71,7 @@ pub enum ModelConfig {
     Bcphs(BcPhsConfig),
     /// Any nonlinear PHS written as expressions (designed on its linearization at the given
     /// operating point, simulated on the nonlinear model).
-    Nonlinear(crate::nonlinear_plant::NonlinearConfig),
+    Nonlinear(NonlinearConfig),
 }
 
 pub use phs_discretize::Coefficient;
@@ -217,6 +218,64 @@ pub enum OutputRowConfig {
         #[serde(default)]
         weight: Option<Coefficient>,
     },
+}
+
+/// `[model.nonlinear]`: a nonlinear PHS written as expressions (docs/configs.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NonlinearConfig {
+    /// State names, in order.
+    pub states: Vec<String>,
+    /// Parameters: numbers or expressions of other parameters (no cycles).
+    #[serde(default)]
+    pub parameters: BTreeMap<String, ValueConfig>,
+    /// `H(x)`.
+    pub hamiltonian: String,
+    /// `J(x)` (n×n rows; numbers or expressions).
+    #[serde(rename = "J")]
+    pub j: Vec<Vec<ValueConfig>>,
+    /// `R(x)` (n×n rows).
+    #[serde(rename = "R")]
+    pub r: Vec<Vec<ValueConfig>>,
+    /// `g(x)` (n×m rows).
+    pub g: Vec<Vec<ValueConfig>>,
+    /// Named outputs (expressions of the state): rows of the design model and signals.
+    #[serde(default)]
+    pub outputs: BTreeMap<String, String>,
+    /// Expressions that must stay > 0 (the model's domain).
+    #[serde(default)]
+    pub positive: Vec<String>,
+    /// Typical magnitudes of the states (Newton scaling); default `|x*|`.
+    pub scale: Option<Vec<f64>>,
+    /// The operating point.
+    pub equilibrium: EquilibriumConfig,
+}
+
+/// A number or an expression string.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ValueConfig {
+    /// A number.
+    Number(f64),
+    /// An expression.
+    Expr(String),
+}
+
+/// The operating point: one state given (`state`, `value`; the other states and the input are
+/// solved for) or the whole state (`values`; the input is solved for).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EquilibriumConfig {
+    /// Name of the prescribed state.
+    pub state: Option<String>,
+    /// Its value.
+    pub value: Option<f64>,
+    /// The whole state `x*`.
+    pub values: Option<Vec<f64>>,
+    /// Initial guess of the state for Newton's method (default zeros).
+    pub guess: Option<Vec<f64>>,
+    /// Initial guess of the input (default zeros).
+    pub input_guess: Option<Vec<f64>>,
 }
 
 /// How the observer gain L is designed.
@@ -741,289 +800,4 @@ pub struct RegressConfig {
     pub dt: f64,
     /// Override of the simulation plant resolution (BC-PHS models), for speed.
     pub plant_n_d: Option<usize>,
-}
-
-/// A config error: where, and why.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ConfigError {
-    /// The file.
-    pub file: PathBuf,
-    /// 1-based line and column, when known.
-    pub location: Option<(usize, usize)>,
-    /// The dotted field path, when known.
-    pub path: Option<String>,
-    /// What is wrong (and what is allowed).
-    pub message: String,
-}
-
-impl fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}", self.file.display())?;
-        if let Some((l, c)) = self.location {
-            write!(f, ":{l}:{c}")?;
-        }
-        if let Some(p) = &self.path {
-            write!(f, ": {}", crate::error::shown(p))?;
-        }
-        write!(f, ": {}", crate::error::capped(&self.message))
-    }
-}
-
-impl std::error::Error for ConfigError {}
-
-/// A parsed config with its source (for locating fields in error messages).
-#[derive(Debug, Clone)]
-pub struct LoadedConfig {
-    /// The config.
-    pub config: Config,
-    /// The file it came from (or a label for embedded configs).
-    pub file: PathBuf,
-    /// Its text.
-    pub source: String,
-    /// Directory for relative file references.
-    pub base_dir: PathBuf,
-}
-
-impl LoadedConfig {
-    /// A semantic error at a field path, located in the source when possible.
-    pub fn error(&self, path: &str, message: impl Into<String>) -> ConfigError {
-        ConfigError {
-            file: self.file.clone(),
-            location: locate(&self.source, path),
-            path: Some(path.to_string()),
-            message: message.into(),
-        }
-    }
-}
-
-/// 1-based (line, column) of a byte offset.
-pub fn line_col(src: &str, offset: usize) -> (usize, usize) {
-    let offset = offset.min(src.len());
-    let before = &src[..offset];
-    let line = before.matches('\n').count() + 1;
-    let col = before.rfind('\n').map_or(offset, |p| offset - p - 1) + 1;
-    (line, col)
-}
-
-/// Finds the (line, column) of a dotted path's value in TOML text (None if not written there).
-pub fn locate(src: &str, path: &str) -> Option<(usize, usize)> {
-    let doc = toml_edit::ImDocument::parse(src).ok()?;
-    let mut item: &toml_edit::Item = doc.as_item();
-    let mut span = None;
-    for key in path.split('.') {
-        let table = item.as_table_like()?;
-        let (k, next) = table.get_key_value(key)?;
-        span = next.span().or_else(|| k.span()).or(span);
-        item = next;
-    }
-    span.map(|s| line_col(src, s.start))
-}
-
-/// Parses TOML text into a [`Config`], with file/line/column on errors.
-pub fn parse_config(text: &str, file: &Path) -> Result<LoadedConfig, ConfigError> {
-    let config: Config = toml::from_str(text).map_err(|e| parse_error(text, file, &e))?;
-    let base_dir = file.parent().map(Path::to_path_buf).unwrap_or_default();
-    let loaded = LoadedConfig {
-        config,
-        file: file.to_path_buf(),
-        source: text.to_string(),
-        base_dir,
-    };
-    crate::validate::check(&loaded)?;
-    Ok(loaded)
-}
-
-/// A TOML/serde error located in `text`, with a clearer message where serde's is cryptic.
-fn parse_error(text: &str, file: &Path, e: &toml::de::Error) -> ConfigError {
-    let message = e.message().trim();
-    if message.contains("wanted exactly 1 element") {
-        if let Some((path, offset, msg)) = crate::validate::explain_enum_count(text) {
-            return ConfigError {
-                file: file.to_path_buf(),
-                location: Some(line_col(text, offset)),
-                path: Some(path),
-                message: msg,
-            };
-        }
-    }
-    ConfigError {
-        file: file.to_path_buf(),
-        location: e.span().map(|s| line_col(text, s.start)),
-        path: e
-            .span()
-            .and_then(|s| crate::validate::key_at(text, s.start)),
-        message: message.to_string(),
-    }
-}
-
-/// Reads and parses a config file.
-pub fn load_config(file: &Path) -> Result<LoadedConfig, ConfigError> {
-    let text = std::fs::read_to_string(file).map_err(|e| ConfigError {
-        file: file.to_path_buf(),
-        location: None,
-        path: None,
-        message: format!("cannot read: {e}"),
-    })?;
-    parse_config(&text, file)
-}
-
-/// The config with the number at the dotted `path` set to `value` (a sweep point or a tune
-/// evaluation; paths as in [`crate::params`]), checked again.
-///
-/// The value is set on the parsed config and the source text is kept, so every error — a path
-/// that names no number, a value out of range, a check the new value fails — cites the user's
-/// file and the line of the key (or of the nearest enclosing key that is written).
-pub fn with_param(
-    loaded: &LoadedConfig,
-    path: &str,
-    value: f64,
-) -> Result<LoadedConfig, ConfigError> {
-    let mut out = loaded.clone();
-    crate::params::set_number(&mut out.config, path, value).map_err(|e| ConfigError {
-        location: locate(&loaded.source, path).or_else(|| locate(&loaded.source, &e.found)),
-        ..loaded.error(path, e.reason)
-    })?;
-    crate::validate::check_value(&out, path, value)?;
-    crate::validate::check_parsed(&out)?;
-    Ok(out)
-}
-
-#[cfg(test)]
-pub(crate) mod tests {
-    use super::*;
-
-    /// A minimal linear config (no simulation), shared by the crate's unit tests.
-    pub(crate) const MINI: &str = r#"
-name = "mini"
-Dc = 1.0
-
-[model.linear]
-J = [[0, 1], [-1, 0]]
-R = [[0, 0], [0, 1]]
-Q = [[1, 0], [0, 1]]
-B = [[0], [1]]
-
-[observer.lqe]
-method = "lqe"
-Qbar = { identity = 1 }
-Rbar = 1
-
-[feedback.lmi]
-Gamma1 = 0.001
-Gamma2 = { identity = 1000 }
-Delta1 = 0.002
-Delta2 = 1
-"#;
-
-    #[test]
-    fn parses_a_minimal_linear_config() {
-        let c = parse_config(MINI, Path::new("mini.toml")).unwrap();
-        assert!(matches!(c.config.model, ModelConfig::Linear(_)));
-        assert_eq!(c.config.observer["lqe"].method, ObserverMethod::Lqe);
-    }
-
-    #[test]
-    fn unknown_key_reports_line_column_and_allowed_keys() {
-        let bad = MINI.replace("Delta2 = 1", "Delta3 = 1");
-        let e = parse_config(&bad, Path::new("configs/x.toml")).unwrap_err();
-        let s = e.to_string();
-        let line = bad.lines().position(|l| l.starts_with("Delta3")).unwrap() + 1;
-        assert!(s.starts_with(&format!("configs/x.toml:{line}:1")), "{s}");
-        assert!(
-            s.contains("unknown field `Delta3`") && s.contains("`Delta2`"),
-            "{s}"
-        );
-        let bad = MINI.replace("[model.linear]", "[model.linaer]");
-        let s = parse_config(&bad, Path::new("x.toml"))
-            .unwrap_err()
-            .to_string();
-        assert!(
-            s.contains("unknown variant `linaer`") && s.contains("`timoshenko`"),
-            "{s}"
-        );
-    }
-
-    #[test]
-    fn locates_fields_for_semantic_errors() {
-        let c = parse_config(MINI, Path::new("m.toml")).unwrap();
-        let e = c.error("feedback.lmi.Gamma2", "not positive definite");
-        let line = MINI.lines().position(|l| l.starts_with("Gamma2")).unwrap() + 1;
-        assert_eq!(e.location.map(|l| l.0), Some(line));
-        assert_eq!(
-            e.to_string(),
-            format!("m.toml:{line}:10: feedback.lmi.Gamma2: not positive definite")
-        );
-        assert!(locate(MINI, "feedback.lmi.Gamma2.identity").is_some());
-        assert!(locate(MINI, "feedback.nope").is_none());
-    }
-
-    #[test]
-    fn with_param_sets_numbers_and_names_missing_keys() {
-        let c = parse_config(MINI, Path::new("m.toml")).unwrap();
-        let c2 = with_param(&c, "feedback.lmi.Gamma2.identity", 7.0).unwrap();
-        let g = &c2.config.feedback["lmi"].gamma2;
-        assert_eq!(g.describe(), "7 I");
-        let c3 = with_param(&c, "feedback.lmi.Delta1", 0.5).unwrap();
-        assert_eq!(c3.config.feedback["lmi"].delta1, MatExpr::Scalar(0.5));
-        let e = with_param(&c, "feedback.lmi.Delta9", 0.5)
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("no key `Delta9`") && e.contains("`Delta1`"),
-            "{e}"
-        );
-        let e = with_param(&c, "feedback.lmi.Gamma2", 0.5)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("not a number"), "{e}");
-    }
-
-    #[test]
-    fn coefficient_tables_interpolate_and_validate() {
-        let c = Coefficient::Table(vec![[0.0, 0.01], [1.0, 0.0]]);
-        assert!((c.eval(0.25) - 0.0075).abs() < 1e-15);
-        let pos = phs_discretize::Sign::Positive;
-        assert!(c.validate("c", 0.0, 1.0, phs_discretize::Sign::Any).is_ok());
-        assert!(c.validate("c", 0.0, 1.0, pos).is_err());
-    }
-}
-
-#[cfg(test)]
-mod locate_tests {
-    use super::*;
-
-    #[test]
-    fn an_implicit_table_is_located_at_its_first_header_not_at_a_comment() {
-        let src = "name = \"x\"\n# the tune `fast` was removed; see [tune.slow]\n\n[tune.slow]\nscenario = \"s\"\n";
-        let at = locate(src, "tune");
-        assert_eq!(at, Some((4, 2)), "{src}");
-    }
-
-    #[test]
-    fn a_bad_name_is_located_at_its_key_not_at_a_comment() {
-        let src = format!(
-            "{}\n# [tune.\"a b\"] tunes Delta1\n[tune.\"a b\"]\nscenario = \"s\"\n\
-             params = [{{ path = \"feedback.lmi.Delta1\", range = [1e-4, 1e-2] }}]\n",
-            tests::MINI
-        );
-        let e = parse_config(&src, Path::new("m.toml")).unwrap_err();
-        let line = src.lines().position(|l| l.starts_with("[tune")).unwrap() + 1;
-        assert_eq!(e.location.map(|l| l.0), Some(line), "{e}");
-    }
-
-    #[test]
-    fn a_range_takes_two_numbers() {
-        let src = format!(
-            "{}\n[tune.t]\nscenario = \"s\"\n\
-             params = [{{ path = \"feedback.lmi.Delta1\", range = [1e-4, 5e-3, 1e-2] }}]\n",
-            tests::MINI
-        );
-        let e = parse_config(&src, Path::new("m.toml"))
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("`range = [lo, hi]` takes 2 numbers, got 3"),
-            "{e}"
-        );
-    }
 }

@@ -6,7 +6,6 @@ use std::collections::BTreeMap;
 use std::time::Instant;
 
 use faer::Mat;
-use phs_core::dense::sym_eigenvalues;
 use phs_core::PhController;
 use phs_lmi::design::{Centering, DesignOptions, DesignRecord, NewtonPath, Solver};
 use phs_lmi::feedback::{AlphaChoice, Corollary2Params, FeedbackDesign};
@@ -16,13 +15,14 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{
-    BPerpChoice, BPerpNamed, CenteringChoice, FeedbackConfig, FeedbackMethod, LoadedConfig,
-    NewtonChoice, ObserverConfig, ObserverMethod, SolverChoice,
+    BPerpChoice, BPerpNamed, CenteringChoice, FeedbackConfig, FeedbackMethod, Law, NewtonChoice,
+    ObserverConfig, ObserverMethod, SolverChoice,
 };
 use crate::error::{invalid, PipelineError};
-use crate::matexpr::{MatContext, MatExpr};
-use crate::model::DesignModel;
-use crate::pipeline::{err, named, Setup};
+use crate::loaded::{err, named};
+use crate::matexpr::MatExpr;
+use crate::model::{eval_param, Def};
+use crate::setup::Setup;
 
 /// Back-off factor of the `relax` mode: the design uses `0.9·t_c·Δ₁`, `t_c` the largest
 /// certified scaling (or `Δ₁` itself when it is feasible).
@@ -138,13 +138,6 @@ fn centering_of(c: CenteringChoice) -> Result<Centering, PipelineError> {
         CenteringChoice::Feasibility(margin) => Centering::Feasibility { margin },
         CenteringChoice::Analytic => Centering::Analytic,
     })
-}
-
-/// Required definiteness of a parameter matrix.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Def {
-    Pd,
-    Psd,
 }
 
 impl Setup {
@@ -576,6 +569,75 @@ impl Setup {
     }
 }
 
+impl Setup {
+    /// The observer and design a scenario needs (`(observer, Some(design))` for OBSF).
+    pub fn scenario_needs(
+        &self,
+        scenario: &str,
+    ) -> Result<(String, Option<String>), PipelineError> {
+        let loaded = &self.loaded;
+        let sim = self.simulation()?;
+        let sc = named(
+            loaded,
+            &sim.scenarios,
+            scenario,
+            "simulation.scenarios",
+            "scenario",
+        )?;
+        let path = format!("simulation.scenarios.{scenario}");
+        match sc.law {
+            Law::Feedthrough => {
+                let o = sc.observer.clone().ok_or_else(|| {
+                    PipelineError::from(
+                        loaded.error(&path, "law = \"feedthrough\" needs `observer`"),
+                    )
+                })?;
+                Ok((o, None))
+            }
+            Law::Obsf => {
+                let d = sc.design.clone().ok_or_else(|| {
+                    PipelineError::from(loaded.error(&path, "law = \"obsf\" needs `design`"))
+                })?;
+                let dc = named(
+                    loaded,
+                    &loaded.config.designs,
+                    &d,
+                    &format!("{path}.design"),
+                    "design",
+                )?;
+                Ok((dc.observer.clone(), Some(d)))
+            }
+        }
+    }
+
+    /// Designs only what the given scenarios need (each observer once, in parallel).
+    pub fn design_for(
+        &self,
+        scenarios: &[String],
+        opts: &DesignOptions,
+    ) -> Result<DesignSet, PipelineError> {
+        let mut obs = Vec::new();
+        let mut des = Vec::new();
+        for s in scenarios {
+            let (o, d) = self.scenario_needs(s)?;
+            if !obs.contains(&o) {
+                obs.push(o);
+            }
+            if let Some(d) = d {
+                if !des.contains(&d) {
+                    des.push(d);
+                }
+            }
+        }
+        let observers: BTreeMap<String, Result<ObserverOutcome, PipelineError>> = obs
+            .par_iter()
+            .map(|n| (n.clone(), self.design_observer(n, opts)))
+            .collect();
+        let designs = self.design_some(&observers, &des, opts);
+        Ok(DesignSet { observers, designs })
+    }
+}
+
 fn solver_of(s: SolverChoice) -> Solver {
     match s {
         SolverChoice::Clarabel => Solver::Clarabel,
@@ -610,56 +672,6 @@ fn method_name(m: ObserverMethod) -> &'static str {
         ObserverMethod::Lqe => "lqe",
         ObserverMethod::Place => "place",
     }
-}
-
-pub(crate) fn eval_param(
-    loaded: &LoadedConfig,
-    design: &DesignModel,
-    path: &str,
-    e: &MatExpr,
-    dim: usize,
-    state: bool,
-    def: Option<Def>,
-) -> Result<Mat<f64>, PipelineError> {
-    let c = design.phs.c();
-    let ctx = MatContext {
-        dim,
-        c: state.then_some(&c),
-        outputs: state.then_some(&design.outputs),
-        base_dir: &loaded.base_dir,
-    };
-    let m = e.eval(&ctx).map_err(|r| err(loaded, path, r.to_string()))?;
-    let asym = (&m - m.transpose()).norm_max();
-    if asym > 1e-12 * m.norm_max().max(1e-300) {
-        return Err(err(
-            loaded,
-            path,
-            format!("not symmetric (max |M − Mᵀ| = {asym:.3e})"),
-        ));
-    }
-    if let Some(def) = def {
-        let ev = sym_eigenvalues(path, m.as_ref()).map_err(|e| err(loaded, path, e.to_string()))?;
-        let lmin = ev.iter().copied().fold(f64::INFINITY, f64::min);
-        let lmax = ev.iter().copied().fold(0.0f64, |a, b| a.max(b.abs()));
-        match def {
-            Def::Pd if lmin <= 1e-14 * lmax || lmin.is_nan() || dim == 0 => {
-                return Err(err(
-                    loaded,
-                    path,
-                    format!("not positive definite (eigenvalue {lmin:.4e})"),
-                ))
-            }
-            Def::Psd if lmin < -1e-12 * lmax => {
-                return Err(err(
-                    loaded,
-                    path,
-                    format!("not positive semidefinite (eigenvalue {lmin:.4e})"),
-                ))
-            }
-            _ => {}
-        }
-    }
-    Ok(m)
 }
 
 /// The "natural" annihilator of `Cᵀ` for a single output `C = [c₁ … c_n]`: rows `eⱼᵀ` for the

@@ -15,87 +15,14 @@ use std::collections::BTreeMap;
 use faer::{Mat, MatRef};
 use phs_lmi::design::DesignRecord;
 
-use crate::design::OperatingPoint;
-use crate::error::PipelineError;
-use crate::pipeline::{DesignEntry, DesignSet, DesignsFile, Setup};
+use crate::design::{DesignSet, OperatingPoint};
+use crate::error::{DesignFileError, PipelineError};
+use crate::records::{DesignEntry, DesignsFile};
+use crate::setup::Setup;
 
 /// Relative tolerance of the recorded model matrices against the config's (the JSON round trip
 /// of f64 is exact; the slack covers a model rebuilt on another machine).
 pub const MODEL_RTOL: f64 = 1e-9;
-
-/// A design record that does not fit the config.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum DesignFileError {
-    /// The file is not a design file.
-    #[error("{file}: {reason}")]
-    Malformed {
-        /// The file.
-        file: String,
-        /// Why.
-        reason: String,
-    },
-    /// A matrix of the wrong shape.
-    #[error(
-        "{file}: designs.{design}.{field}: has shape {got_r}×{got_c}, the config's model needs \
-         {want_r}×{want_c} (n = {n} states, m = {m} inputs)"
-    )]
-    Shape {
-        /// The file.
-        file: String,
-        /// The record.
-        design: String,
-        /// The matrix.
-        field: &'static str,
-        /// Its rows and columns.
-        got_r: usize,
-        /// Its columns.
-        got_c: usize,
-        /// Expected rows.
-        want_r: usize,
-        /// Expected columns.
-        want_c: usize,
-        /// States of the config's model.
-        n: usize,
-        /// Inputs of the config's model.
-        m: usize,
-    },
-    /// A recorded model matrix that differs from the config's.
-    #[error(
-        "{file}: designs.{design}.{field}: differs from the config's model by {diff:.3e} \
-         (relative, tolerance {MODEL_RTOL:e}): the design was made for another model or \
-         parameters; run `design` again"
-    )]
-    Model {
-        /// The file.
-        file: String,
-        /// The record.
-        design: String,
-        /// The matrix.
-        field: &'static str,
-        /// `max |X_rec − X| / max |X|`.
-        diff: f64,
-    },
-    /// The operating point of the record is not the config's.
-    #[error("{file}: designs.{design}.params.operating_point: {reason}; run `design` again")]
-    OperatingPoint {
-        /// The file.
-        file: String,
-        /// The record.
-        design: String,
-        /// Why.
-        reason: String,
-    },
-    /// The certificate recomputed from the record fails, or the stored one is stale.
-    #[error("{file}: designs.{design}: {source}")]
-    Certificate {
-        /// The file.
-        file: String,
-        /// The record.
-        design: String,
-        /// What failed.
-        source: phs_lmi::recheck::RecheckError,
-    },
-}
 
 /// Parses a design file and checks every record against `setup`'s model.
 pub fn read_designs(setup: &Setup, text: &str, file: &str) -> Result<DesignSet, PipelineError> {
@@ -192,6 +119,7 @@ fn check_record(
                 design: design.to_string(),
                 field,
                 diff,
+                tolerance: MODEL_RTOL,
             });
         }
     }

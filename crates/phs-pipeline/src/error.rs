@@ -1,15 +1,19 @@
-//! The pipeline's error: every variant says where (the user's config file, line, column and key
-//! path; or the other file read or written) and why.
+//! The pipeline's errors, as plain data: [`PipelineError`] and the errors it wraps
+//! ([`ConfigError`], [`GridError`], [`ShardError`], [`DesignFileError`], the limits' and the
+//! numerical crates' errors). Every variant says where (the user's config file, line, column and
+//! key path; or the other file read or written) and why.
 //!
-//! Lower stages report reasons that do not know the config key they came from
-//! ([`PipelineError::Invalid`], the model, design and simulation errors of the numerical
-//! crates); the stage that evaluated a key places them there with [`PipelineError::at`], which
-//! leaves an error already located in the config as it is.
+//! An error does not look its location up: lower stages report reasons that do not know the
+//! config key they came from ([`PipelineError::Invalid`], the model, design and simulation errors
+//! of the numerical crates), and the stage that evaluated a key places them there with
+//! [`crate::loaded::located`], which leaves an error already located in the config as it is.
 
+use std::fmt;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use crate::config::{ConfigError, LoadedConfig};
+use crate::limits::{BadLimitVar, OverLimit};
+use crate::quote::{capped, shown};
 
 /// Why a config could not be read, built, designed, simulated, swept or written out.
 #[derive(Debug, Clone, thiserror::Error)]
@@ -71,19 +75,19 @@ pub enum PipelineError {
     Simulation(Arc<phs_sim::SimError>),
     /// A sweep's points that are not well defined.
     #[error(transparent)]
-    Grid(#[from] crate::grid::GridError),
+    Grid(#[from] GridError),
     /// A shard specification or a set of shard files that do not fit together.
     #[error(transparent)]
-    Shard(#[from] crate::shard::ShardError),
+    Shard(#[from] ShardError),
     /// A design file that does not fit the config.
     #[error(transparent)]
-    DesignFile(#[from] crate::design_file::DesignFileError),
+    DesignFile(#[from] DesignFileError),
     /// A resource estimate over its limit.
     #[error("{0}")]
-    OverLimit(crate::limits::OverLimit),
+    OverLimit(OverLimit),
     /// A limit variable of the environment that is not a positive integer.
     #[error(transparent)]
-    BadLimitVar(#[from] crate::limits::BadLimitVar),
+    BadLimitVar(#[from] BadLimitVar),
 }
 
 fn show_point(point: &[(String, f64)]) -> String {
@@ -100,8 +104,8 @@ impl From<phs_sim::SimError> for PipelineError {
     }
 }
 
-impl From<crate::limits::OverLimit> for PipelineError {
-    fn from(e: crate::limits::OverLimit) -> Self {
+impl From<OverLimit> for PipelineError {
+    fn from(e: OverLimit) -> Self {
         PipelineError::OverLimit(e)
     }
 }
@@ -129,15 +133,6 @@ impl PipelineError {
         }
     }
 
-    /// This error placed at the key `path` of `loaded` (an error already located in that
-    /// config is kept as it is).
-    pub fn at(self, loaded: &LoadedConfig, path: &str) -> Self {
-        match self {
-            PipelineError::Config(c) if c.file == loaded.file => PipelineError::Config(c),
-            other => PipelineError::Config(loaded.error(path, other.to_string())),
-        }
-    }
-
     /// The located config error, if this is one.
     pub fn as_config(&self) -> Option<&ConfigError> {
         match self {
@@ -152,90 +147,189 @@ pub(crate) fn invalid(reason: impl Into<String>) -> PipelineError {
     PipelineError::Invalid(reason.into())
 }
 
-/// At most this many characters of one value quoted in a message ([`shown`]).
-pub const MAX_QUOTED_CHARS: usize = 200;
-
-/// At most this many bytes of one message ([`capped`]).
-pub const MAX_MESSAGE_BYTES: usize = 4000;
-
-/// Whether `c` is invisible or moves the text around when printed: control characters, the
-/// byte-order mark, zero-width characters, soft hyphens and the bidirectional controls.
-fn invisible(c: char) -> bool {
-    c.is_control()
-        || matches!(
-            c,
-            '\u{00AD}'
-                | '\u{034F}'
-                | '\u{061C}'
-                | '\u{180E}'
-                | '\u{200B}'..='\u{200F}'
-                | '\u{2028}'..='\u{202E}'
-                | '\u{2060}'..='\u{2069}'
-                | '\u{FEFF}'
-                | '\u{FFF9}'..='\u{FFFB}'
-        )
+/// A config error: where, and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError {
+    /// The file.
+    pub file: PathBuf,
+    /// 1-based line and column, when known.
+    pub location: Option<(usize, usize)>,
+    /// The dotted field path, when known.
+    pub path: Option<String>,
+    /// What is wrong (and what is allowed).
+    pub message: String,
 }
 
-/// Pushes `c` to `out`, escaped as `\t`, `\r`, `\0` or `\u{XXXX}` when it is invisible.
-fn push_visible(out: &mut String, c: char) {
-    match c {
-        '\t' => out.push_str("\\t"),
-        '\r' => out.push_str("\\r"),
-        '\n' => out.push_str("\\n"),
-        '\0' => out.push_str("\\0"),
-        c if invisible(c) => out.push_str(&format!("\\u{{{:04X}}}", c as u32)),
-        c => out.push(c),
-    }
-}
-
-/// A user's value as quoted in a message: invisible and control characters (newlines too)
-/// escaped, and at most [`MAX_QUOTED_CHARS`] characters, the rest counted as
-/// `… (N more bytes)`.
-pub fn shown(s: &str) -> String {
-    let mut out = String::new();
-    for (n, (i, c)) in s.char_indices().enumerate() {
-        if n == MAX_QUOTED_CHARS {
-            out.push_str(&format!("… ({} more bytes)", s.len() - i));
-            break;
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file.display())?;
+        if let Some((l, c)) = self.location {
+            write!(f, ":{l}:{c}")?;
         }
-        push_visible(&mut out, c);
+        if let Some(p) = &self.path {
+            write!(f, ": {}", shown(p))?;
+        }
+        write!(f, ": {}", capped(&self.message))
     }
-    out
 }
 
-/// A whole message made safe to print: newlines kept, other invisible and control characters
-/// escaped, at most [`MAX_MESSAGE_BYTES`] bytes (the rest counted as `… (N more bytes)`).
-pub fn capped(s: &str) -> String {
-    let mut out = String::new();
-    for (i, c) in s.char_indices() {
-        if out.len() >= MAX_MESSAGE_BYTES {
-            out.push_str(&format!("… ({} more bytes)", s.len() - i));
-            break;
-        }
-        if c == '\n' {
-            out.push('\n');
-        } else {
-            push_visible(&mut out, c);
-        }
-    }
-    out
+impl std::error::Error for ConfigError {}
+
+/// What is wrong with a sweep's points.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GridError {
+    /// A parameter has no values.
+    #[error("parameter `{}` has no values", shown(.0))]
+    NoValues(String),
+    /// A value is NaN or infinite.
+    #[error("value {index} of `{}` is not finite: {value}", shown(.param))]
+    NotFinite {
+        /// The parameter path.
+        param: String,
+        /// Position in its list (or row of the points file).
+        index: usize,
+        /// The value.
+        value: f64,
+    },
+    /// A points file that cannot be read at all.
+    #[error("cannot read the points file {}: {message}", file.display())]
+    PointsRead {
+        /// The file.
+        file: PathBuf,
+        /// The operating system's reason.
+        message: String,
+    },
+    /// A points file whose content is malformed.
+    #[error("{}:{line}: {message}", file.display())]
+    PointsFile {
+        /// The file.
+        file: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// The sweep table does not say which points to run.
+    #[error("{0}")]
+    Definition(String),
+    /// More points or parameters than the limits allow (counted before any point is built).
+    #[error("{0}")]
+    OverLimit(OverLimit),
+    /// A limit variable that is not a positive integer.
+    #[error(transparent)]
+    BadLimitVar(#[from] BadLimitVar),
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+/// What is wrong with a shard specification or a set of shard files.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ShardError {
+    /// `--shard` (or the Slurm variables) could not be understood.
+    #[error("shard `{spec}`: {reason}")]
+    Spec {
+        /// What was given.
+        spec: String,
+        /// Why it is wrong.
+        reason: String,
+    },
+    /// A file cannot be read or parsed.
+    #[error("{0}")]
+    Io(String),
+    /// The directory has no shard manifests (for the sweep asked for).
+    #[error("no shard files (*.shard-K-of-N.json) {what} in {dir}")]
+    NoShards {
+        /// The directory.
+        dir: PathBuf,
+        /// Which sweep was looked for.
+        what: String,
+    },
+    /// Shards of several sweeps are in the directory and none was chosen.
+    #[error("{dir} holds shards of several sweeps ({stems}); choose one with --sweep SLUG")]
+    SeveralSweeps {
+        /// The directory.
+        dir: PathBuf,
+        /// Their stems.
+        stems: String,
+    },
+    /// Manifests or records of different inputs.
+    #[error("the shards were computed from different configs, refusing to merge them:\n{0}")]
+    MixedConfigs(String),
+    /// Points missing or present more than once.
+    #[error("the shards do not hold every point exactly once:\n{0}")]
+    Incomplete(String),
+}
 
-    #[test]
-    fn values_in_messages_are_visible_and_short() {
-        assert_eq!(shown("a\u{FEFF}b\n\t"), "a\\u{FEFF}b\\n\\t");
-        let long = "x".repeat(10_000);
-        let s = shown(&long);
-        assert!(s.ends_with("… (9800 more bytes)"), "{s}");
-        assert_eq!(s.chars().filter(|&c| c == 'x').count(), MAX_QUOTED_CHARS);
-        assert_eq!(capped("one\ntwo\u{202E}"), "one\ntwo\\u{202E}");
-        let c = capped(&"é".repeat(1_000_000));
-        assert!(c.len() < MAX_MESSAGE_BYTES + 40, "{}", c.len());
-        assert!(c.ends_with("more bytes)"), "{c}");
-        assert_eq!(shown("plain `text`"), "plain `text`");
-    }
+/// A design record that does not fit the config.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DesignFileError {
+    /// The file is not a design file.
+    #[error("{file}: {reason}")]
+    Malformed {
+        /// The file.
+        file: String,
+        /// Why.
+        reason: String,
+    },
+    /// A matrix of the wrong shape.
+    #[error(
+        "{file}: designs.{design}.{field}: has shape {got_r}×{got_c}, the config's model needs \
+         {want_r}×{want_c} (n = {n} states, m = {m} inputs)"
+    )]
+    Shape {
+        /// The file.
+        file: String,
+        /// The record.
+        design: String,
+        /// The matrix.
+        field: &'static str,
+        /// Its rows and columns.
+        got_r: usize,
+        /// Its columns.
+        got_c: usize,
+        /// Expected rows.
+        want_r: usize,
+        /// Expected columns.
+        want_c: usize,
+        /// States of the config's model.
+        n: usize,
+        /// Inputs of the config's model.
+        m: usize,
+    },
+    /// A recorded model matrix that differs from the config's.
+    #[error(
+        "{file}: designs.{design}.{field}: differs from the config's model by {diff:.3e} \
+         (relative, tolerance {tolerance:e}): the design was made for another model or \
+         parameters; run `design` again"
+    )]
+    Model {
+        /// The file.
+        file: String,
+        /// The record.
+        design: String,
+        /// The matrix.
+        field: &'static str,
+        /// `max |X_rec − X| / max |X|`.
+        diff: f64,
+        /// The largest `diff` accepted.
+        tolerance: f64,
+    },
+    /// The operating point of the record is not the config's.
+    #[error("{file}: designs.{design}.params.operating_point: {reason}; run `design` again")]
+    OperatingPoint {
+        /// The file.
+        file: String,
+        /// The record.
+        design: String,
+        /// Why.
+        reason: String,
+    },
+    /// The certificate recomputed from the record fails, or the stored one is stale.
+    #[error("{file}: designs.{design}: {source}")]
+    Certificate {
+        /// The file.
+        file: String,
+        /// The record.
+        design: String,
+        /// What failed.
+        source: phs_lmi::recheck::RecheckError,
+    },
 }

@@ -19,55 +19,15 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{LoadedConfig, SweepConfig};
-use crate::error::{invalid, shown, PipelineError};
-use crate::limits::{BadLimitVar, Limit, Limits, OverLimit};
-use crate::pipeline::named;
-
-/// What is wrong with a sweep's points.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum GridError {
-    /// A parameter has no values.
-    #[error("parameter `{}` has no values", shown(.0))]
-    NoValues(String),
-    /// A value is NaN or infinite.
-    #[error("value {index} of `{}` is not finite: {value}", shown(.param))]
-    NotFinite {
-        /// The parameter path.
-        param: String,
-        /// Position in its list (or row of the points file).
-        index: usize,
-        /// The value.
-        value: f64,
-    },
-    /// A points file that cannot be read at all.
-    #[error("cannot read the points file {}: {message}", file.display())]
-    PointsRead {
-        /// The file.
-        file: PathBuf,
-        /// The operating system's reason.
-        message: String,
-    },
-    /// A points file whose content is malformed.
-    #[error("{}:{line}: {message}", file.display())]
-    PointsFile {
-        /// The file.
-        file: PathBuf,
-        /// 1-based line.
-        line: usize,
-        /// What is wrong.
-        message: String,
-    },
-    /// The sweep table does not say which points to run.
-    #[error("{0}")]
-    Definition(String),
-    /// More points or parameters than the limits allow (counted before any point is built).
-    #[error("{0}")]
-    OverLimit(OverLimit),
-    /// A limit variable that is not a positive integer.
-    #[error(transparent)]
-    BadLimitVar(#[from] BadLimitVar),
-}
+use crate::config::SweepConfig;
+use crate::error::{invalid, GridError, PipelineError};
+use crate::limits::{Limit, Limits, OverLimit};
+use crate::load::with_param;
+use crate::loaded::{named, LoadedConfig};
+use crate::matexpr::fmt_num;
+use crate::names::slug;
+use crate::quote::shown;
+use crate::setup::Setup;
 
 /// Where the points of a points file came from (for messages about its columns).
 #[derive(Debug, Clone, PartialEq)]
@@ -284,7 +244,7 @@ impl SweepSpace {
                 "empty file (expected a header of parameter paths)".into(),
             )
         })?;
-        let params = header_params(header, &limits).map_err(|m| err(hline, m))?;
+        let params = header_params(header, &limits, |m| err(hline, m))?;
         let mut points = Vec::new();
         for (line, row) in rows {
             if points.len() as u64 >= limits.sweep_points {
@@ -297,7 +257,7 @@ impl SweepSpace {
                 );
                 return Err(err(line, o.to_string()));
             }
-            points.push(csv_row(row, &params).map_err(|m| err(line, m))?);
+            points.push(csv_row(row, &params, |m| err(line, m))?);
         }
         if points.is_empty() {
             return Err(err(hline, "no points after the header".into()));
@@ -420,8 +380,8 @@ impl SweepSpace {
     /// The stem of the output files: the parameter's slug for one parameter, else `name`'s.
     pub fn slug(&self, name: &str) -> String {
         match self.params.as_slice() {
-            [p] => crate::pipeline::slug(p),
-            _ => crate::pipeline::slug(name),
+            [p] => slug(p),
+            _ => slug(name),
         }
     }
 }
@@ -462,8 +422,13 @@ fn check_params(params: &[String]) -> Result<(), GridError> {
 }
 
 /// The parameter paths of a points file's header (linear time: the columns are counted and
-/// checked against the limit first, repeats found with a hash set).
-fn header_params(header: &str, limits: &Limits) -> Result<Vec<String>, String> {
+/// checked against the limit first, repeats found with a hash set); `at` places a reason at the
+/// header's line.
+fn header_params(
+    header: &str,
+    limits: &Limits,
+    at: impl Fn(String) -> GridError,
+) -> Result<Vec<String>, GridError> {
     let columns = header.bytes().filter(|&b| b == b',').count() + 1;
     limits
         .check(
@@ -471,51 +436,56 @@ fn header_params(header: &str, limits: &Limits) -> Result<Vec<String>, String> {
             columns as f64,
             "the header's columns (one per parameter)",
         )
-        .map_err(|o| o.to_string())?;
+        .map_err(|o| at(o.to_string()))?;
     let params: Vec<String> = header.split(',').map(|c| c.trim().to_string()).collect();
     let mut seen = HashSet::new();
     for (c, p) in params.iter().enumerate() {
         if p.is_empty() {
-            return Err(format!("column {} of the header is empty", c + 1));
+            return Err(at(format!("column {} of the header is empty", c + 1)));
         }
         if !seen.insert(p.as_str()) {
-            return Err(format!(
+            return Err(at(format!(
                 "column {}: parameter `{}` appears twice in the header",
                 c + 1,
                 shown(p)
-            ));
+            )));
         }
     }
     Ok(params)
 }
 
-/// One row of a points file: one finite number per column.
-fn csv_row(row: &str, params: &[String]) -> Result<Vec<f64>, String> {
+/// One row of a points file: one finite number per column; `at` places a reason at the row's
+/// line.
+fn csv_row(
+    row: &str,
+    params: &[String],
+    at: impl Fn(String) -> GridError,
+) -> Result<Vec<f64>, GridError> {
     let cells = row.split(',').count();
     if cells != params.len() {
-        return Err(format!(
+        return Err(at(format!(
             "{cells} value(s), expected {} (one per column: {})",
             params.len(),
             shown(&params.join(", "))
-        ));
+        )));
     }
     let mut point = Vec::with_capacity(cells);
     for (c, cell) in row.split(',').map(str::trim).enumerate() {
         let v: f64 = cell.parse().map_err(|e| {
-            format!(
+            at(format!(
                 "`{}` (column {}, {}) is not a number: {e}",
                 shown(cell),
                 c + 1,
                 shown(&params[c])
-            )
+            ))
         })?;
         if !v.is_finite() {
-            return Err(format!(
+            return Err(at(format!(
                 "`{}` (column {}, {}) is not finite",
                 shown(cell),
                 c + 1,
                 shown(&params[c])
-            ));
+            )));
         }
         point.push(v);
     }
@@ -526,7 +496,7 @@ fn csv_row(row: &str, params: &[String]) -> Result<Vec<f64>, String> {
 pub fn describe_point(point: &[(String, f64)]) -> String {
     point
         .iter()
-        .map(|(p, v)| format!("{p} = {}", crate::matexpr::fmt_num(*v)))
+        .map(|(p, v)| format!("{p} = {}", fmt_num(*v)))
         .collect::<Vec<_>>()
         .join(", ")
 }
@@ -609,7 +579,7 @@ pub struct ResolvedSweep {
 impl SweepRequest {
     /// Resolves the request on `setup`'s config. A wrong parameter path fails here, once,
     /// before any point runs (located at the path in the config).
-    pub fn resolve(&self, setup: &crate::pipeline::Setup) -> Result<ResolvedSweep, PipelineError> {
+    pub fn resolve(&self, setup: &Setup) -> Result<ResolvedSweep, PipelineError> {
         let loaded = &setup.loaded;
         let cfg = &loaded.config;
         let name = match &self.name {
@@ -631,7 +601,7 @@ impl SweepRequest {
             })?;
         let mut probe = loaded.clone();
         for (c, (p, v)) in space.identity(0).into_iter().enumerate() {
-            probe = crate::config::with_param(&probe, &p, v).map_err(|e| match space.origin() {
+            probe = with_param(&probe, &p, v).map_err(|e| match space.origin() {
                 Some(o) => PipelineError::Grid(GridError::PointsFile {
                     file: o.file.clone(),
                     line: o.header_line,
@@ -639,7 +609,7 @@ impl SweepRequest {
                         "column {} `{}` (with the first row's value {}): {} (the config {})",
                         c + 1,
                         shown(&p),
-                        crate::matexpr::fmt_num(v),
+                        fmt_num(v),
                         e.message,
                         loaded.file.display()
                     ),
@@ -763,9 +733,9 @@ observer = "lqe"
 "#;
 
     /// The minimal config with a simulation and one more `[sweep.NAME]` table.
-    fn with_sweep(table: &str) -> Result<crate::config::LoadedConfig, crate::config::ConfigError> {
-        let cfg = crate::config::tests::MINI;
-        crate::config::parse_config(&format!("{cfg}{SIM}\n{table}"), Path::new("m.toml"))
+    fn with_sweep(table: &str) -> Result<crate::loaded::LoadedConfig, crate::error::ConfigError> {
+        let cfg = crate::load::tests::MINI;
+        crate::load::parse_config(&format!("{cfg}{SIM}\n{table}"), Path::new("m.toml"))
     }
 
     #[test]

@@ -1,12 +1,13 @@
 //! Output files that never look complete when they are not: everything is written to a
-//! temporary file in the target directory and renamed into place.
+//! temporary file in the target directory and renamed into place. The edge of the crate: the
+//! stages and studies hand back typed values and bytes, and these functions write them.
 
-use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use serde::Serialize;
 
+use crate::codegen::{export_files, ControllerExport, Format, Precision};
 use crate::error::PipelineError;
 
 /// Writes `bytes` to `path` atomically (temporary sibling file, fsync, rename).
@@ -42,50 +43,11 @@ pub fn tmp_path(path: &Path) -> PathBuf {
 /// Writes `value` as pretty JSON with the keys of every object in sorted order (the form of
 /// every JSON file the pipeline writes), atomically.
 pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<(), PipelineError> {
-    let mut text = sorted_json(value)
+    let mut text = crate::json::sorted_json(value)
         .and_then(|v| serde_json::to_string_pretty(&v))
         .map_err(|e| PipelineError::io("serialize", path, e))?;
     text.push('\n');
     write_atomic(path, text.as_bytes())
-}
-
-/// `value` as a JSON value: the keys of every object in sorted order, non-finite numbers `null`.
-pub fn sorted_json<T: Serialize + ?Sized>(
-    value: &T,
-) -> Result<serde_json::Value, serde_json::Error> {
-    serde_json::to_value(value)
-}
-
-/// Serializes a field through [`sorted_json`] (`#[serde(serialize_with = …)]`), so a typed
-/// record is stored exactly as its JSON value.
-pub fn serialize_sorted<T: Serialize, S: Serializer>(value: &T, s: S) -> Result<S::Ok, S::Error> {
-    sorted_json(value)
-        .map_err(serde::ser::Error::custom)?
-        .serialize(s)
-}
-
-/// A number as the JSON files store it: serde_json writes NaN and ±∞ as `null`, which reads
-/// back as NaN (`#[serde(deserialize_with = "crate::io::number_or_nan")]`).
-pub fn number_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
-}
-
-/// One number of a list or map, read by [`number_or_nan`].
-#[derive(Deserialize)]
-struct Number(#[serde(deserialize_with = "number_or_nan")] f64);
-
-/// [`number_or_nan`] for each number of a list.
-pub fn numbers_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
-    let v = Vec::<Number>::deserialize(d)?;
-    Ok(v.into_iter().map(|Number(x)| x).collect())
-}
-
-/// [`number_or_nan`] for each value of a map.
-pub fn named_numbers_or_nan<'de, D: Deserializer<'de>>(
-    d: D,
-) -> Result<BTreeMap<String, f64>, D::Error> {
-    let m = BTreeMap::<String, Number>::deserialize(d)?;
-    Ok(m.into_iter().map(|(k, Number(x))| (k, x)).collect())
 }
 
 /// A CSV table: header and rows of numbers, written atomically.
@@ -98,6 +60,25 @@ pub fn write_csv(path: &Path, header: &[String], rows: &[Vec<f64>]) -> Result<()
         s.push('\n');
     }
     write_atomic(path, s.as_bytes())
+}
+
+/// Writes the files of a controller export into `dir` (created if needed), each atomically
+/// ([`crate::codegen::export_files`]); returns their paths.
+pub fn write_export(
+    dir: &Path,
+    e: &ControllerExport,
+    format: Format,
+    p: Precision,
+) -> Result<Vec<PathBuf>, PipelineError> {
+    let files = export_files(e, format, p)?;
+    std::fs::create_dir_all(dir).map_err(|err| PipelineError::io("create directory", dir, err))?;
+    let mut paths = Vec::new();
+    for (name, bytes) in &files {
+        let path = dir.join(name);
+        write_atomic(&path, bytes)?;
+        paths.push(path);
+    }
+    Ok(paths)
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 //! loops and measures them:
 //!
 //! ```
-//! use phs_pipeline::{config::parse_config, pipeline::Setup};
+//! use phs_pipeline::{load::parse_config, setup::Setup};
 //!
 //! let toml = r#"
 //! name = "chain"
@@ -45,25 +45,40 @@
 //! # Ok::<(), phs_pipeline::PipelineError>(())
 //! ```
 //!
-//! The stages, in order:
+//! ## Layers
 //!
-//! * [`config`] — typed configs (TOML) with file/line/column error reporting; [`matexpr`]
-//!   (parameter matrices as combinations of I, diag, CᵀC and named CᵢᵀCᵢ terms) and
-//!   [`sources`] (matrices inline or from JSON / CSV / NPY / NPZ files).
-//! * [`validate`], [`limits`], [`names`] — checks run when a config is read: finite numbers,
-//!   safe names, resource limits estimated before any allocation.
-//! * [`pipeline`] — [`pipeline::Setup`], a config made ready; [`model`] (the design model),
-//!   [`design`] (observers, feedback designs, certificates), [`simulation`] (plants, closed
-//!   loops, settling metrics), [`nonlinear_plant`] (any nonlinear PHS: the MEMS and expression models), [`records`] (design files).
-//! * [`runner`], [`grid`], [`sweep`], [`shard`], [`tune`], [`regress`] — sweep points,
-//!   parallel resumable sweeps and their shards, the search of design parameters for the best
-//!   certified closed loop, regression baselines; [`design_file`] checks design files against
-//!   the config's model; [`io`] writes output files atomically.
-//! * [`codegen`] — a design record re-certified, discretized for a sample time with its
-//!   discrete certificate, and written for another program: C99 code, JSON, `.npz`;
-//!   [`sample_rate`] — the sample-rate study of a scenario's sampled-data loop.
-//! * [`error`] — [`PipelineError`]: every error names the config file, line, column and key
-//!   (or the other file) and the reason.
+//! A module names only modules of the layers below its own (checked by `tests/tests/tidy.rs`),
+//! so a config can be followed from the bottom up without returning to a file already read:
+//!
+//! ```text
+//! edge:
+//!     io                                — output files written atomically
+//! studies:
+//!     regress shard tune                — baselines; shards of a sweep; the tuning search
+//!     sweep                             — the parallel, resumable sweep engine
+//!     grid point sample_rate            — sweep points; one point run; the sample-rate study
+//! stages:
+//!     codegen design_file               — controllers for processors; design files checked
+//!     metrics records                   — flat metrics; design files and records
+//!     simulation                        — plants and closed loops
+//!     design                            — observers and feedback designs, certified
+//!     setup                             — Setup: a config made ready
+//!     signals                           — the recorded signals, the settle signal checked
+//!     model                             — the design model, parameter matrices
+//!     nonlinear_plant                   — a nonlinear plant at its operating point
+//! checks:
+//!     load                              — parse_config, load_config, with_param
+//!     validate params                   — checks of a parsed config; parameter paths
+//! config:
+//!     loaded                            — LoadedConfig: a config with its source, errors located
+//!     config                            — the schema
+//!     matexpr                           — parameter matrices as expressions
+//!     sources                           — matrices inline or from files
+//! leaves:
+//!     error                             — PipelineError and the errors it wraps
+//!     limits json                       — resource limits; the JSON form of numbers
+//!     names quote                       — safe names, slugs; quoted values in messages
+//! ```
 //!
 //! Only this crate and the command line (xtask) read and write TOML and JSON.
 
@@ -74,18 +89,24 @@ pub mod design_file;
 pub mod error;
 pub mod grid;
 pub mod io;
+pub mod json;
 pub mod limits;
+pub mod load;
+pub mod loaded;
 pub mod matexpr;
+pub mod metrics;
 pub mod model;
 pub mod names;
 pub mod nonlinear_plant;
 pub mod params;
-pub mod pipeline;
+pub mod point;
+pub mod quote;
 pub mod records;
 pub mod regress;
-pub mod runner;
 pub mod sample_rate;
+pub mod setup;
 pub mod shard;
+pub mod signals;
 pub mod simulation;
 pub mod sources;
 pub mod sweep;

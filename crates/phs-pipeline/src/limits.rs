@@ -20,6 +20,11 @@
 
 use std::fmt;
 
+/// Every number of a config (and every matrix entry) must be 0 or have a magnitude in this
+/// range: the discretization and the LMIs multiply a few of them together (`A = (J − R)Q`,
+/// `QᵀΛQ`, `1/h²`), and `(1e100)³` is still a finite f64.
+pub const MAGNITUDE_RANGE: (f64, f64) = (1e-100, 1e100);
+
 /// The limits in force.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Limits {
@@ -147,7 +152,7 @@ pub fn show_count(v: f64) -> String {
 
 /// A limit variable that is set but not a positive number.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("environment variable {var} = `{}` is not a positive integer", crate::error::shown(.value))]
+#[error("environment variable {var} = `{}` is not a positive integer", crate::quote::shown(.value))]
 pub struct BadLimitVar {
     /// The variable.
     pub var: &'static str,

@@ -1,17 +1,20 @@
 //! Stage 1 — the design model of a config: the linear PHS designed on (a BC-PHS discretized
-//! at its design resolution, a linear model from matrices, or the MEMS linearized at its
-//! equilibrium) with its named output rows.
+//! at its design resolution, a linear model from matrices, or a nonlinear model linearized at
+//! its operating point) with its named output rows; and the parameter matrices of the config
+//! evaluated against it.
 
 use std::collections::BTreeMap;
 
-use crate::nonlinear_plant::NonlinearPlant;
 use faer::Mat;
+use phs_core::dense::sym_eigenvalues;
 use phs_core::LinearPhs;
 use phs_discretize::{Discretized, PointQuantity};
 
-use crate::config::{LoadedConfig, ModelConfig, OutputRowConfig};
+use crate::config::{ModelConfig, OutputRowConfig};
 use crate::error::{invalid, PipelineError};
-use crate::pipeline::err;
+use crate::loaded::{err, LoadedConfig};
+use crate::matexpr::{MatContext, MatExpr};
+use crate::nonlinear_plant::NonlinearPlant;
 
 /// The design model with its named output rows.
 #[derive(Debug, Clone)]
@@ -122,6 +125,7 @@ pub fn resolutions(loaded: &LoadedConfig) -> Option<(usize, usize)> {
     }
 }
 
+/// The design model of a config and, for a nonlinear model, its nonlinear plant.
 pub(crate) fn build_design_model(
     loaded: &LoadedConfig,
 ) -> Result<(DesignModel, Option<NonlinearPlant>), PipelineError> {
@@ -130,14 +134,8 @@ pub(crate) fn build_design_model(
         return Ok((discretized_phs(loaded, &d)?, None));
     }
     match &loaded.config.model {
-        ModelConfig::Mems(c) => {
-            let plant = NonlinearPlant::from_mems(loaded, c)?;
-            Ok((plant.design_model(loaded)?, Some(plant)))
-        }
-        ModelConfig::Nonlinear(c) => {
-            let plant = NonlinearPlant::from_config(loaded, c)?;
-            Ok((plant.design_model(loaded)?, Some(plant)))
-        }
+        ModelConfig::Mems(c) => linearized(loaded, NonlinearPlant::from_mems(loaded, c)?),
+        ModelConfig::Nonlinear(c) => linearized(loaded, NonlinearPlant::from_config(loaded, c)?),
         ModelConfig::Linear(c) => {
             let ld = |name: &str, s: &crate::sources::MatrixSource| {
                 s.load(&loaded.base_dir)
@@ -174,4 +172,80 @@ pub(crate) fn build_design_model(
         }
         _ => Err(err(loaded, "model", "unsupported model")),
     }
+}
+
+/// The design model of a nonlinear plant (its linearization), with the plant.
+fn linearized(
+    loaded: &LoadedConfig,
+    plant: NonlinearPlant,
+) -> Result<(DesignModel, Option<NonlinearPlant>), PipelineError> {
+    let lin = plant.linearization(loaded)?;
+    let model = DesignModel {
+        phs: lin.phs,
+        outputs: lin.outputs,
+        discretized: None,
+    };
+    Ok((model, Some(plant)))
+}
+
+/// Required definiteness of a parameter matrix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Def {
+    /// Positive definite.
+    Pd,
+    /// Positive semidefinite.
+    Psd,
+}
+
+/// The parameter matrix `e` at `path` evaluated against the design model (`dim`×`dim`; its
+/// `CᵀC` and named-output terms are those of the state space when `state`), checked symmetric
+/// and, with `def`, definite.
+pub(crate) fn eval_param(
+    loaded: &LoadedConfig,
+    design: &DesignModel,
+    path: &str,
+    e: &MatExpr,
+    dim: usize,
+    state: bool,
+    def: Option<Def>,
+) -> Result<Mat<f64>, PipelineError> {
+    let c = design.phs.c();
+    let ctx = MatContext {
+        dim,
+        c: state.then_some(&c),
+        outputs: state.then_some(&design.outputs),
+        base_dir: &loaded.base_dir,
+    };
+    let m = e.eval(&ctx).map_err(|r| err(loaded, path, r.to_string()))?;
+    let asym = (&m - m.transpose()).norm_max();
+    if asym > 1e-12 * m.norm_max().max(1e-300) {
+        return Err(err(
+            loaded,
+            path,
+            format!("not symmetric (max |M − Mᵀ| = {asym:.3e})"),
+        ));
+    }
+    if let Some(def) = def {
+        let ev = sym_eigenvalues(path, m.as_ref()).map_err(|e| err(loaded, path, e.to_string()))?;
+        let lmin = ev.iter().copied().fold(f64::INFINITY, f64::min);
+        let lmax = ev.iter().copied().fold(0.0f64, |a, b| a.max(b.abs()));
+        match def {
+            Def::Pd if lmin <= 1e-14 * lmax || lmin.is_nan() || dim == 0 => {
+                return Err(err(
+                    loaded,
+                    path,
+                    format!("not positive definite (eigenvalue {lmin:.4e})"),
+                ))
+            }
+            Def::Psd if lmin < -1e-12 * lmax => {
+                return Err(err(
+                    loaded,
+                    path,
+                    format!("not positive semidefinite (eigenvalue {lmin:.4e})"),
+                ))
+            }
+            _ => {}
+        }
+    }
+    Ok(m)
 }

@@ -6,6 +6,8 @@
 //!
 //! A name with `/`, `\`, a space, a leading dot or any other character is an error when the
 //! config is read, so nothing derived from a name can point outside the output directory.
+//! [`slug`] turns any other text (a parameter path, the name of a check) into a compact
+//! identifier for file names and metric keys.
 
 /// Longest accepted name.
 pub const MAX_NAME_LEN: usize = 64;
@@ -54,6 +56,20 @@ pub fn check_name(name: &str) -> Result<(), BadName> {
             problem,
         }),
     }
+}
+
+/// A compact ASCII identifier (`closed loop (A_D − BK, …)` → `closed_loop_A_D_BK`): runs of
+/// other characters become one `_`, trimmed at both ends.
+pub fn slug(s: &str) -> String {
+    let mut out = String::new();
+    for c in s.chars() {
+        if c.is_ascii_alphanumeric() || c == '.' {
+            out.push(c);
+        } else if !out.ends_with('_') {
+            out.push('_');
+        }
+    }
+    out.trim_matches('_').to_string()
 }
 
 #[cfg(test)]

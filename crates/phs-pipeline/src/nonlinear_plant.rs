@@ -28,69 +28,21 @@ use phs_sim::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::config::{InitialState, LoadedConfig, MemsConfig, ObserverInit, SimulationConfig};
+use crate::config::{
+    InitialState, MemsConfig, NonlinearConfig, ObserverInit, SimulationConfig, ValueConfig,
+};
 use crate::error::{invalid, PipelineError};
-use crate::model::DesignModel;
-use crate::pipeline::err;
-use crate::simulation::PlantModel;
+use crate::loaded::{err, located, LoadedConfig};
 use phs_examples::mems::{Mems, MemsParams};
 
-/// `[model.nonlinear]`: a nonlinear PHS written as expressions (docs/configs.md).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NonlinearConfig {
-    /// State names, in order.
-    pub states: Vec<String>,
-    /// Parameters: numbers or expressions of other parameters (no cycles).
-    #[serde(default)]
-    pub parameters: BTreeMap<String, ValueConfig>,
-    /// `H(x)`.
-    pub hamiltonian: String,
-    /// `J(x)` (n×n rows; numbers or expressions).
-    #[serde(rename = "J")]
-    pub j: Vec<Vec<ValueConfig>>,
-    /// `R(x)` (n×n rows).
-    #[serde(rename = "R")]
-    pub r: Vec<Vec<ValueConfig>>,
-    /// `g(x)` (n×m rows).
-    pub g: Vec<Vec<ValueConfig>>,
-    /// Named outputs (expressions of the state): rows of the design model and signals.
-    #[serde(default)]
-    pub outputs: BTreeMap<String, String>,
-    /// Expressions that must stay > 0 (the model's domain).
-    #[serde(default)]
-    pub positive: Vec<String>,
-    /// Typical magnitudes of the states (Newton scaling); default `|x*|`.
-    pub scale: Option<Vec<f64>>,
-    /// The operating point.
-    pub equilibrium: EquilibriumConfig,
-}
-
-/// A number or an expression string.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum ValueConfig {
-    /// A number.
-    Number(f64),
-    /// An expression.
-    Expr(String),
-}
-
-/// The operating point: one state given (`state`, `value`; the other states and the input are
-/// solved for) or the whole state (`values`; the input is solved for).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EquilibriumConfig {
-    /// Name of the prescribed state.
-    pub state: Option<String>,
-    /// Its value.
-    pub value: Option<f64>,
-    /// The whole state `x*`.
-    pub values: Option<Vec<f64>>,
-    /// Initial guess of the state for Newton's method (default zeros).
-    pub guess: Option<Vec<f64>>,
-    /// Initial guess of the input (default zeros).
-    pub input_guess: Option<Vec<f64>>,
+/// The linear PHS of a nonlinear plant at its operating point and its named output rows (k×n
+/// each).
+#[derive(Debug, Clone)]
+pub struct Linearization {
+    /// `(J(x*), R(x*), ∇²H(x*), g(x*))`.
+    pub phs: phs_core::LinearPhs,
+    /// `C_NAME` per state, then the named outputs.
+    pub outputs: BTreeMap<String, Mat<f64>>,
 }
 
 /// Why the paper's method does not apply at the operating point: `∇²H(x*)` is not positive
@@ -321,11 +273,11 @@ impl NonlinearPlant {
         }))
     }
 
-    /// The design model: the linearization at `x*` with output rows `C_NAME` (one per state)
-    /// and one row per named output. Refused (an error naming the direction) when `∇²H(x*)` is
-    /// not positive definite.
-    pub fn design_model(&self, loaded: &LoadedConfig) -> Result<DesignModel, PipelineError> {
-        if let Some(r) = self.refusal().map_err(|e| e.at(loaded, self.key))? {
+    /// The linearization at `x*` with its output rows `C_NAME` (one per state) and one row per
+    /// named output: the design model of [`crate::model`]. Refused (an error naming the
+    /// direction) when `∇²H(x*)` is not positive definite.
+    pub fn linearization(&self, loaded: &LoadedConfig) -> Result<Linearization, PipelineError> {
+        if let Some(r) = self.refusal().map_err(|e| located(loaded, self.key, e))? {
             return Err(err(loaded, self.key, r.to_string()));
         }
         let phs = linearize(self.model.as_ref(), &self.x)
@@ -341,11 +293,7 @@ impl NonlinearPlant {
         for (name, row, _) in &self.outputs {
             outputs.insert(name.clone(), Mat::from_fn(1, n, |_, j| row[j]));
         }
-        Ok(DesignModel {
-            phs,
-            outputs,
-            discretized: None,
-        })
+        Ok(Linearization { phs, outputs })
     }
 
     /// `x(0)` of `[simulation]` (see [`NonlinearPlant::initial_state_at`]).
@@ -521,29 +469,6 @@ impl NonlinearPlant {
     }
 }
 
-/// `plant` started from a scenario's own initial state (`{path}.initial_state`; nonlinear
-/// plants only).
-pub fn started_at(
-    loaded: &LoadedConfig,
-    plant: &PlantModel,
-    init: &InitialState,
-    path: &str,
-) -> Result<PlantModel, PipelineError> {
-    let key = format!("{path}.initial_state");
-    match plant {
-        PlantModel::Nonlinear { plant, .. } => Ok(PlantModel::Nonlinear {
-            x0: plant.initial_state_at(loaded, init, &key)?,
-            plant: plant.clone(),
-        }),
-        PlantModel::Linear { .. } => Err(err(
-            loaded,
-            &key,
-            "a scenario's own initial state is only for nonlinear models ([model.mems], \
-             [model.nonlinear]); linear models take [simulation].initial_state",
-        )),
-    }
-}
-
 /// The [`Refusal`] of a config whose model is nonlinear and whose energy is not positive
 /// definite at the operating point (`None` for every other config).
 pub fn refusal_of(loaded: &LoadedConfig) -> Result<Option<Refusal>, PipelineError> {
@@ -553,7 +478,7 @@ pub fn refusal_of(loaded: &LoadedConfig) -> Result<Option<Refusal>, PipelineErro
         ModelConfig::Nonlinear(c) => NonlinearPlant::from_config(loaded, c)?,
         _ => return Ok(None),
     };
-    plant.refusal().map_err(|e| e.at(loaded, plant.key))
+    plant.refusal().map_err(|e| located(loaded, plant.key, e))
 }
 
 fn value(v: &ValueConfig) -> Value {

@@ -10,7 +10,7 @@
 //! `simulation.settle_target`, a term `identity` of a matrix table) is set as if written.
 //!
 //! ```
-//! use phs_pipeline::config::parse_config;
+//! use phs_pipeline::load::parse_config;
 //! use phs_pipeline::matexpr::MatExpr;
 //! use phs_pipeline::params::set_number;
 //!
@@ -46,8 +46,8 @@ use crate::config::{
     MemsExpect, ModelConfig, ObserverConfig, OutputRowConfig, PoleEntry, RegressConfig,
     ScenarioConfig, SimulationConfig, StringConfig, TimoshenkoConfig,
 };
+use crate::config::{EquilibriumConfig, NonlinearConfig, ValueConfig};
 use crate::matexpr::{MatExpr, MatTerms};
-use crate::nonlinear_plant::{EquilibriumConfig, NonlinearConfig, ValueConfig};
 use crate::sources::MatrixSource;
 
 /// Why a dotted path does not name a number of the config.
@@ -555,7 +555,7 @@ impl Numeric for ValueConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::parse_config;
+    use crate::load::parse_config;
     use std::path::Path;
 
     fn parsed(text: &str) -> Config {
@@ -572,7 +572,7 @@ mod tests {
 
     #[test]
     fn sets_numbers_terms_and_array_entries() {
-        let mut c = parsed(crate::config::tests::MINI);
+        let mut c = parsed(crate::load::tests::MINI);
         set_number(&mut c, "feedback.lmi.Gamma2.identity", 7.0).unwrap();
         // A term the table leaves out is set as if written.
         set_number(&mut c, "feedback.lmi.Gamma2.CtC", 3.0).unwrap();
@@ -623,7 +623,7 @@ mod tests {
 
     #[test]
     fn errors_name_the_missing_key_and_what_is_there() {
-        let mut c = parsed(crate::config::tests::MINI);
+        let mut c = parsed(crate::load::tests::MINI);
         let cases = [
             (
                 "feedback.lmi.Delta9",
@@ -663,6 +663,6 @@ mod tests {
         let e = set_number(&mut c, "feedback.lmi.Delta9", 1.0).unwrap_err();
         assert_eq!(e.found, "feedback.lmi");
         // A failed set leaves the config as it was.
-        assert_eq!(c, parsed(crate::config::tests::MINI));
+        assert_eq!(c, parsed(crate::load::tests::MINI));
     }
 }

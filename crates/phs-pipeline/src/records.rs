@@ -1,5 +1,5 @@
-//! Stage 4 — records: design files (JSON) written and read back, controllers rebuilt from
-//! them, and the flat design metrics of summaries and baselines.
+//! Stage 4 — records: design files (JSON) written and read back, and controllers rebuilt from
+//! them.
 
 use std::collections::BTreeMap;
 
@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::design::{DesignOutcome, DesignParams, DesignSet, ObserverOutcome};
 use crate::error::PipelineError;
-use crate::pipeline::Setup;
+use crate::setup::Setup;
 
 /// Rebuilds a controller from a saved design record.
 pub fn controller_from_record(rec: &DesignRecord) -> Result<PhController, PipelineError> {
@@ -24,48 +24,6 @@ pub fn controller_from_record(rec: &DesignRecord) -> Result<PhController, Pipeli
         rec.dc.clone(),
     )
     .map_err(PipelineError::from)
-}
-
-/// Flat metrics of a design (certificate margins), for summaries and baselines.
-pub fn design_metrics(d: &DesignOutcome) -> BTreeMap<String, f64> {
-    let mut m = BTreeMap::new();
-    let c = &d.record.certificate;
-    m.insert(
-        "margin.error_dynamics".into(),
-        c.observer.error_dynamics.margin,
-    );
-    for h in &c.feedback.hurwitz {
-        m.insert(format!("margin.hurwitz.{}", slug(&h.name)), h.margin);
-    }
-    let min_rel = c
-        .feedback
-        .bounds
-        .iter()
-        .map(|b| b.relative_margin)
-        .fold(f64::INFINITY, f64::min);
-    m.insert("margin.min_relative_bound".into(), min_rel);
-    m.insert("matching_residual".into(), c.feedback.matching_residual);
-    if let Some(r) = d.params.relax {
-        m.insert("relax.t_used".into(), r.t_used);
-    }
-    let k = &d.record.k;
-    m.insert("norm_K".into(), k.norm_l2());
-    m.insert("norm_L".into(), d.record.l.norm_l2());
-    m
-}
-
-/// A compact ASCII identifier (`closed loop (A_D − BK, …)` → `closed_loop_A_D_BK`): runs of
-/// other characters become one `_`, trimmed at both ends.
-pub fn slug(s: &str) -> String {
-    let mut out = String::new();
-    for c in s.chars() {
-        if c.is_ascii_alphanumeric() || c == '.' {
-            out.push(c);
-        } else if !out.ends_with('_') {
-            out.push('_');
-        }
-    }
-    out.trim_matches('_').to_string()
 }
 
 /// Sanity helper for tests: `‖A_D − LC − BK − (J_c − R_c)Q_c‖ / ‖A_D‖` recomputed here.

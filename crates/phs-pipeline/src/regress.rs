@@ -20,9 +20,14 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use phs_lmi::design::DesignOptions;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{invalid, PipelineError};
+use crate::metrics::{design_metrics, sim_metrics, MetricSet, MetricValue};
+use crate::setup::Setup;
+use crate::simulation::{SimOutcome, TimeSettings};
 
 /// A tolerance `|x − x₀| ≤ abs + rel·|x₀|`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -33,43 +38,6 @@ pub struct Tolerance {
     /// Absolute part.
     pub abs: f64,
 }
-
-/// One measured value: a flag (`settled`), a number (times, margins) or a status word
-/// (`status = "ok"`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum MetricValue {
-    /// A yes/no property.
-    Flag(bool),
-    /// A measured number (integers in a baseline file read as numbers; JSON's `null`, how a
-    /// non-finite number is written, as NaN).
-    Number(#[serde(deserialize_with = "crate::io::number_or_nan")] f64),
-    /// A status word.
-    Text(String),
-}
-
-impl MetricValue {
-    /// The number, if this is one.
-    pub fn as_f64(&self) -> Option<f64> {
-        match self {
-            MetricValue::Number(v) => Some(*v),
-            _ => None,
-        }
-    }
-}
-
-impl std::fmt::Display for MetricValue {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            MetricValue::Flag(b) => write!(f, "{b}"),
-            MetricValue::Number(v) => write!(f, "{v:.6e}"),
-            MetricValue::Text(s) => write!(f, "{s:?}"),
-        }
-    }
-}
-
-/// The metrics of one scenario or design: metric → value.
-pub type MetricSet = BTreeMap<String, MetricValue>;
 
 /// Measured metrics: config → scenario (or design) → metric → value.
 pub type Metrics = BTreeMap<String, BTreeMap<String, MetricSet>>;
@@ -112,7 +80,7 @@ impl Baselines {
             let loc = e
                 .span()
                 .map(|s| {
-                    let (l, c) = crate::config::line_col(text, s.start);
+                    let (l, c) = crate::loaded::line_col(text, s.start);
                     format!(":{l}:{c}")
                 })
                 .unwrap_or_default();
@@ -237,6 +205,62 @@ pub fn format_drifts(drifts: &[Drift]) -> String {
         ));
     }
     s
+}
+
+/// Recomputes the designs and closed loops of `[regress]` (fixed horizon, step and plant
+/// resolution) and returns their flat metrics keyed by `scenario.NAME` / `design.NAME`. A failed
+/// design or scenario is measured as `status = "failed"` and reported to `failed` (what failed,
+/// e.g. ``design `obsf` ``, and why).
+pub fn measure(
+    setup: &Setup,
+    opts: &DesignOptions,
+    failed: &(dyn Fn(&str, &PipelineError) + Sync),
+) -> Result<Metrics, PipelineError> {
+    let loaded = &setup.loaded;
+    let rc = loaded.config.regress.as_ref().ok_or_else(|| {
+        PipelineError::from(loaded.error("regress", "the config has no [regress] table"))
+    })?;
+    let set = setup.design_for(&rc.scenarios, opts)?;
+    let plant = setup.plant(rc.plant_n_d)?;
+    let time = TimeSettings {
+        horizon: rc.horizon,
+        dt: rc.dt,
+        record_every: 1,
+    };
+    let mut per = BTreeMap::new();
+    // A failed design or scenario is a metric too (`status = "failed"`): if it starts (or
+    // stops) failing, that is a drift.
+    let status = |ok: bool| MetricValue::Text(if ok { "ok" } else { "failed" }.into());
+    for (name, d) in &set.designs {
+        let mut m = MetricSet::new();
+        if let Ok(d) = d {
+            m = design_metrics(d)
+                .into_iter()
+                .map(|(k, v)| (k, MetricValue::Number(v)))
+                .collect();
+        }
+        if let Err(e) = d {
+            failed(&format!("design `{name}`"), e);
+        }
+        m.insert("status".into(), status(d.is_ok()));
+        per.insert(format!("design.{name}"), m);
+    }
+    let sims: Vec<(String, Result<SimOutcome, PipelineError>)> = rc
+        .scenarios
+        .par_iter()
+        .map(|s| (s.clone(), setup.run_scenario(&plant, &set, s, Some(time))))
+        .collect();
+    for (s, r) in sims {
+        let mut m = r.as_ref().map(sim_metrics).unwrap_or_default();
+        if let Err(e) = &r {
+            failed(&format!("scenario `{s}`"), e);
+        }
+        m.insert("status".into(), status(r.is_ok()));
+        per.insert(format!("scenario.{s}"), m);
+    }
+    let mut out = BTreeMap::new();
+    out.insert(loaded.config.name.clone(), per);
+    Ok(out)
 }
 
 #[cfg(test)]

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::design::DesignSet;
 use crate::error::PipelineError;
-use crate::pipeline::Setup;
+use crate::setup::Setup;
 use crate::simulation::PlantModel;
 
 /// Relative slack of the settling time against the continuous loop's (5 %).

@@ -10,8 +10,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{capped, invalid, shown, PipelineError};
+use crate::error::{invalid, PipelineError, ShardError};
 use crate::grid::{describe_point, SweepSpace};
+use crate::quote::{capped, shown};
 use crate::sweep::{complete_len, SweepRecord};
 
 /// One share of a sweep: `k` of `n` (0-based `k`).
@@ -21,44 +22,6 @@ pub struct Shard {
     pub k: usize,
     /// Number of shards.
     pub n: usize,
-}
-
-/// What is wrong with a shard specification or a set of shard files.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ShardError {
-    /// `--shard` (or the Slurm variables) could not be understood.
-    #[error("shard `{spec}`: {reason}")]
-    Spec {
-        /// What was given.
-        spec: String,
-        /// Why it is wrong.
-        reason: String,
-    },
-    /// A file cannot be read or parsed.
-    #[error("{0}")]
-    Io(String),
-    /// The directory has no shard manifests (for the sweep asked for).
-    #[error("no shard files (*.shard-K-of-N.json) {what} in {dir}")]
-    NoShards {
-        /// The directory.
-        dir: PathBuf,
-        /// Which sweep was looked for.
-        what: String,
-    },
-    /// Shards of several sweeps are in the directory and none was chosen.
-    #[error("{dir} holds shards of several sweeps ({stems}); choose one with --sweep SLUG")]
-    SeveralSweeps {
-        /// The directory.
-        dir: PathBuf,
-        /// Their stems.
-        stems: String,
-    },
-    /// Manifests or records of different inputs.
-    #[error("the shards were computed from different configs, refusing to merge them:\n{0}")]
-    MixedConfigs(String),
-    /// Points missing or present more than once.
-    #[error("the shards do not hold every point exactly once:\n{0}")]
-    Incomplete(String),
 }
 
 impl Shard {
@@ -527,7 +490,7 @@ fn limit(mut lines: Vec<String>) -> String {
 mod tests {
     use super::*;
     use crate::grid::config_hash;
-    use crate::runner::PointResult;
+    use crate::point::PointResult;
     use crate::sweep::{run_plan, SweepPlan};
     use std::sync::atomic::{AtomicUsize, Ordering};
 

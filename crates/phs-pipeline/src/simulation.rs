@@ -5,18 +5,20 @@
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use crate::nonlinear_plant::NonlinearPlant;
 use phs_sim::{
-    Band, ControlLaw, Metrics, Observer, Probe, ProbeKind, Recording, Reference, SettlingSpec,
-    SparseLinearPlant, Trajectory,
+    Band, ControlLaw, Metrics, Observer, Recording, Reference, SettlingSpec, SparseLinearPlant,
+    Trajectory,
 };
 
-use crate::config::SimulationConfig;
-use crate::config::{InitialState, Law, LoadedConfig};
+use crate::config::{InitialState, Law, SimulationConfig};
 use crate::design::DesignSet;
 use crate::error::{invalid, PipelineError};
+use crate::limits::{Limit, Limits};
+use crate::loaded::{err, located, named, LoadedConfig};
 use crate::model::{discretize_model, resolutions};
-use crate::pipeline::{err, located, named, Setup};
+use crate::nonlinear_plant::NonlinearPlant;
+use crate::setup::Setup;
+use crate::signals::{add_io_probes, linear_recording};
 
 /// The simulation plant.
 pub enum PlantModel {
@@ -103,69 +105,6 @@ impl Setup {
         build_plant(self, plant_n_d)
     }
 
-    /// The config's `[simulation]` table, or an error located at `simulation`.
-    pub fn simulation(&self) -> Result<&SimulationConfig, PipelineError> {
-        self.loaded.config.simulation.as_ref().ok_or_else(|| {
-            err(
-                &self.loaded,
-                "simulation",
-                "the config has no [simulation] table",
-            )
-        })
-    }
-
-    /// The names of the signals a simulation of this config records and can track: for a
-    /// nonlinear model each state and its estimate `NAME_hat`; for a linear one each named
-    /// output row and its estimate; then `u`, `y` (`u0`, `y0`, … for m > 1) and `H`.
-    pub fn trackable_signals(&self) -> Vec<String> {
-        let names = match &self.nonlinear {
-            Some(plant) => plant.recording(1, add_io_probes).probes,
-            None => {
-                let outputs = self
-                    .design
-                    .outputs
-                    .iter()
-                    .map(|(k, m)| {
-                        let rows = (0..m.nrows())
-                            .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
-                            .collect();
-                        (k.clone(), rows)
-                    })
-                    .collect();
-                self.linear_recording(&outputs, 1).probes
-            }
-        };
-        names.into_iter().map(|p| p.name).collect()
-    }
-
-    /// `[simulation].settle_signal` is one of [`Self::trackable_signals`]: checked when the
-    /// config is made ready, so a misspelling is a config error before any design or
-    /// simulation (with the closest name proposed).
-    pub(crate) fn check_settle_signal(&self) -> Result<(), PipelineError> {
-        let Some(sim) = &self.loaded.config.simulation else {
-            return Ok(());
-        };
-        let names = self.trackable_signals();
-        if names.contains(&sim.settle_signal) {
-            return Ok(());
-        }
-        let closest = names
-            .iter()
-            .min_by_key(|n| strsim::levenshtein(n, &sim.settle_signal))
-            .map(|n| format!("did you mean `{n}`? "))
-            .unwrap_or_default();
-        let listed: Vec<_> = names.iter().map(|n| format!("`{n}`")).collect();
-        Err(err(
-            &self.loaded,
-            "simulation.settle_signal",
-            format!(
-                "no signal `{}` is recorded; {closest}the recorded signals are {}",
-                sim.settle_signal,
-                listed.join(", ")
-            ),
-        ))
-    }
-
     /// Time settings of the config's `[simulation]`, with an optional horizon override.
     pub fn time_settings(&self, horizon: Option<f64>) -> Result<TimeSettings, PipelineError> {
         let sim = self.simulation()?;
@@ -206,7 +145,7 @@ impl Setup {
         let plant = match &sc.initial_state {
             None => plant,
             Some(init) => {
-                started = crate::nonlinear_plant::started_at(&self.loaded, plant, init, &path)?;
+                started = started_at(&self.loaded, plant, init, &path)?;
                 &started
             }
         };
@@ -285,14 +224,14 @@ impl Setup {
             PlantModel::Linear {
                 plant, outputs, x0, ..
             } => {
-                let rec = self.linear_recording(outputs, steps.record_every);
+                let rec = linear_recording(&self.design, outputs, steps.record_every);
                 let rec = self.track_settling(rec, sim, spec(sim.settle_target.unwrap_or(0.0)))?;
                 self.simulate_linear(plant, x0, observer, law, &steps, &rec)?
             }
             PlantModel::Nonlinear { plant, x0 } => {
                 let target = plant
                     .settle_target(&sim.settle_signal, sim.settle_target)
-                    .map_err(|e| e.at(&self.loaded, "simulation.settle_signal"))?;
+                    .map_err(|e| located(&self.loaded, "simulation.settle_signal", e))?;
                 let rec = plant.recording(steps.record_every, add_io_probes);
                 let rec = self.track_settling(rec, sim, spec(target))?;
                 let dxh0 = plant.observer_initial(sim.observer_initial);
@@ -340,10 +279,10 @@ impl Setup {
                 format!("horizon {horizon:e} s is not a whole number of steps of {dt:e} s"),
             ));
         }
-        let limits = crate::limits::Limits::from_env()?;
+        let limits = Limits::from_env()?;
         limits
             .check(
-                crate::limits::Limit::Steps,
+                Limit::Steps,
                 n_steps as f64,
                 format!("horizon / dt = {horizon:e} s / {dt:e} s"),
             )
@@ -357,33 +296,6 @@ impl Setup {
             record_every,
             limits,
         })
-    }
-
-    /// The recording of a linear plant: every named output row and its estimate, the inputs,
-    /// outputs and the plant energy.
-    fn linear_recording(
-        &self,
-        outputs: &BTreeMap<String, Vec<Vec<f64>>>,
-        record_every: usize,
-    ) -> Recording {
-        let nd = self.design.phs.n();
-        let mut rec = Recording::new(record_every);
-        for (name, rows) in outputs {
-            let drows = self.design.outputs.get(name);
-            for (i, row) in rows.iter().enumerate() {
-                let nm = if rows.len() == 1 {
-                    name.clone()
-                } else {
-                    format!("{name}_{i}")
-                };
-                rec = rec.with(Probe::plant(nm.clone(), row.clone()));
-                if let Some(dr) = drows {
-                    let drow: Vec<f64> = (0..nd).map(|j| dr[(i, j)]).collect();
-                    rec = rec.with(Probe::observer(format!("{nm}_hat"), drow, 0.0));
-                }
-            }
-        }
-        add_io_probes(rec, self.design.phs.m())
     }
 
     /// The linear plant in closed loop, recorded by `rec`.
@@ -436,7 +348,7 @@ pub(crate) struct StepPlan {
     /// Decimation of the recording.
     pub(crate) record_every: usize,
     /// The resource limits (the recording is checked against them before the run).
-    pub(crate) limits: crate::limits::Limits,
+    pub(crate) limits: Limits,
 }
 
 /// The recorded values (samples × (signals + time)) against the limit, before the run.
@@ -450,20 +362,11 @@ pub(crate) fn check_recording(
     steps
         .limits
         .check(
-            crate::limits::Limit::Recorded,
+            Limit::Recorded,
             samples as f64 * signals as f64,
             format!("{samples} samples × {signals} signals"),
         )
         .map_err(|e| err(loaded, "simulation.record_every", e.to_string()))
-}
-
-pub(crate) fn add_io_probes(mut rec: Recording, m: usize) -> Recording {
-    for j in 0..m {
-        let sfx = if m == 1 { String::new() } else { j.to_string() };
-        rec = rec.with(Probe::new(format!("u{sfx}"), ProbeKind::Input(j)));
-        rec = rec.with(Probe::new(format!("y{sfx}"), ProbeKind::Output(j)));
-    }
-    rec.with(Probe::new("H", ProbeKind::PlantEnergy))
 }
 
 fn build_plant(s: &Setup, plant_n_d: Option<usize>) -> Result<PlantModel, PipelineError> {
@@ -580,4 +483,27 @@ fn linear_plant(s: &Setup, sim: &SimulationConfig) -> Result<PlantModel, Pipelin
         x0,
         n,
     })
+}
+
+/// `plant` started from a scenario's own initial state (`{path}.initial_state`; nonlinear
+/// plants only).
+fn started_at(
+    loaded: &LoadedConfig,
+    plant: &PlantModel,
+    init: &InitialState,
+    path: &str,
+) -> Result<PlantModel, PipelineError> {
+    let key = format!("{path}.initial_state");
+    match plant {
+        PlantModel::Nonlinear { plant, .. } => Ok(PlantModel::Nonlinear {
+            x0: plant.initial_state_at(loaded, init, &key)?,
+            plant: plant.clone(),
+        }),
+        PlantModel::Linear { .. } => Err(err(
+            loaded,
+            &key,
+            "a scenario's own initial state is only for nonlinear models ([model.mems], \
+             [model.nonlinear]); linear models take [simulation].initial_state",
+        )),
+    }
 }

@@ -157,7 +157,7 @@ pub fn load_file(path: &Path, key: Option<&str>) -> Result<Mat<f64>, PipelineErr
 
 /// Every entry finite and of a magnitude that keeps products finite.
 fn check_entries(m: &Mat<f64>) -> Result<(), PipelineError> {
-    let (_, hi) = crate::validate::MAGNITUDE_RANGE;
+    let (_, hi) = crate::limits::MAGNITUDE_RANGE;
     for j in 0..m.ncols() {
         for i in 0..m.nrows() {
             let v = m[(i, j)];

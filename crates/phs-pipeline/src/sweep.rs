@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{invalid, PipelineError};
 use crate::grid::{config_hash, SweepSpace};
-use crate::runner::PointResult;
+use crate::point::{PointResult, StudyBase};
 
 /// One finished point, as stored on one line of the JSON-lines file.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -40,7 +40,7 @@ pub struct SweepRecord {
     #[serde(
         default,
         skip_serializing_if = "Option::is_none",
-        serialize_with = "crate::io::serialize_sorted"
+        serialize_with = "crate::json::serialize_sorted"
     )]
     pub result: Option<PointResult>,
     /// The error (if it failed).
@@ -330,6 +330,26 @@ where
     Ok(SweepOutcome { records, resumed })
 }
 
+/// Runs the points of `plan` not yet in `jsonl` on a pool of `jobs` threads, each point the
+/// scenario of `base` at the point's parameters ([`StudyBase::point`]); `progress(done, total,
+/// record)` as for [`run_plan`].
+pub fn run(
+    base: &StudyBase,
+    plan: &SweepPlan,
+    jobs: usize,
+    jsonl: &Path,
+    progress: &(dyn Fn(usize, usize, Option<&SweepRecord>) + Sync),
+) -> Result<SweepOutcome, PipelineError> {
+    let space = plan.space;
+    run_plan(
+        plan,
+        jobs,
+        jsonl,
+        |i, _| base.point(&space.identity(i)),
+        progress,
+    )
+}
+
 /// Opens `jsonl` for appending (creating its directory) and takes an exclusive lock on it.
 fn open_locked(jsonl: &Path) -> Result<File, PipelineError> {
     if let Some(dir) = jsonl.parent() {
@@ -559,7 +579,7 @@ mod tests {
     /// Non-finite numbers are stored as `null` and resumed as NaN: the point is not run again.
     #[test]
     fn non_finite_numbers_are_resumed() {
-        use crate::regress::MetricValue;
+        use crate::metrics::MetricValue;
         let dir = std::env::temp_dir().join(format!("phs-sweep-nan-{}", std::process::id()));
         let p = dir.join("s.jsonl");
         let nan_point = |_: usize, _: &[f64]| -> Result<PointResult, PipelineError> {

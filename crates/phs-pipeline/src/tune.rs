@@ -54,11 +54,15 @@ use phs_lmi::design::DesignOptions;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::config::{with_param, LoadedConfig, TuneConfig, TuneObjective, TuneScale};
+use crate::config::{TuneConfig, TuneObjective, TuneScale};
+use crate::design::DesignSet;
 use crate::error::PipelineError;
 use crate::limits::{Limit, Limits};
-use crate::pipeline::{DesignSet, ObserverOutcome, Setup, SimOutcome};
-use crate::runner::{point_run, scenario_needs, PointResult};
+use crate::load::with_param;
+use crate::loaded::LoadedConfig;
+use crate::point::{PointResult, StudyBase};
+use crate::setup::Setup;
+use crate::simulation::SimOutcome;
 use crate::sweep::{points_space, read_finished_plan, run_plan, SweepPlan, SweepRecord};
 
 /// Refinement stops when the grid spacing in `u ∈ [0, 1]` falls below this.
@@ -280,19 +284,19 @@ pub struct Measured {
     /// Settling time \[s\], if the loop settled within the horizon.
     pub settling_time: Option<f64>,
     /// `|s(T) − target| / |s(0) − target|`.
-    #[serde(deserialize_with = "crate::io::number_or_nan")]
+    #[serde(deserialize_with = "crate::json::number_or_nan")]
     pub final_deviation_rel: f64,
     /// Overshoot relative to the initial deviation (0 if none).
-    #[serde(deserialize_with = "crate::io::number_or_nan")]
+    #[serde(deserialize_with = "crate::json::number_or_nan")]
     pub overshoot: f64,
     /// `∫|e| dt / |e(0)|` \[s\].
-    #[serde(deserialize_with = "crate::io::number_or_nan")]
+    #[serde(deserialize_with = "crate::json::number_or_nan")]
     pub iae: f64,
     /// `∫e² dt / e(0)²` \[s\].
-    #[serde(deserialize_with = "crate::io::number_or_nan")]
+    #[serde(deserialize_with = "crate::json::number_or_nan")]
     pub ise: f64,
     /// Horizon \[s\].
-    #[serde(deserialize_with = "crate::io::number_or_nan")]
+    #[serde(deserialize_with = "crate::json::number_or_nan")]
     pub horizon: f64,
     /// Certified closed-loop Hurwitz margin (OBSF scenarios).
     pub closed_loop_margin: Option<f64>,
@@ -1067,19 +1071,16 @@ pub fn apply_params(
     Ok(l)
 }
 
-/// One tune evaluation on a config: sets the parameters, designs what the scenario needs
-/// (certified), simulates it, and returns the sweep's record result with its [`Measured`] in
-/// `tune`.
+/// One tune evaluation on a config: sets the parameters, designs what the scenario of `base`
+/// needs (certified), simulates it, and returns the sweep's record result with its [`Measured`]
+/// in `tune`.
 pub fn evaluate_point(
-    base: &Setup,
-    base_observers: &BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
-    scenario: &str,
+    base: &StudyBase,
     paths: &[String],
     point: &[f64],
-    opts: &DesignOptions,
 ) -> Result<PointResult, PipelineError> {
-    let loaded = apply_params(&base.loaded, paths, point)?;
-    let run = point_run(base, base_observers, loaded, scenario, opts)?;
+    let loaded = apply_params(&base.setup.loaded, paths, point)?;
+    let run = base.run(loaded)?;
     Ok(PointResult {
         tune: Some(measure(&run.sim, &run.margins())),
         ..run.result()
@@ -1087,7 +1088,7 @@ pub fn evaluate_point(
 }
 
 /// The designs of the scenario at `point` (for the best point: `cargo xtask simulate --design`
-/// accepts the [`crate::pipeline::DesignsFile`] of it). Designs are deterministic, so this is the
+/// accepts the [`crate::records::DesignsFile`] of it). Designs are deterministic, so this is the
 /// design the search evaluated.
 pub fn design_at(
     base: &Setup,
@@ -1097,8 +1098,8 @@ pub fn design_at(
     opts: &DesignOptions,
 ) -> Result<DesignSet, PipelineError> {
     let setup = Setup::new(apply_params(&base.loaded, paths, point)?)?;
-    scenario_needs(&setup, scenario)?;
-    crate::runner::design_for(&setup, &[scenario.to_string()], opts)
+    setup.scenario_needs(scenario)?;
+    setup.design_for(&[scenario.to_string()], opts)
 }
 
 /// A stable fingerprint (FNV-1a, 64 bit) of the config's parts an evaluation depends on (all but

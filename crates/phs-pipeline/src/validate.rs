@@ -1,4 +1,4 @@
-//! Checks of a parsed config that need no model: run by [`crate::config::parse_config`], so a
+//! Checks of a parsed config that need no model: run by [`crate::load::parse_config`], so a
 //! config that passes them has
 //!
 //! * only finite numbers (TOML's `nan` and `inf` are rejected at their key), each 0 or of a
@@ -10,16 +10,11 @@
 //!
 //! Every error names the key and is located in the user's file.
 
-use crate::config::{
-    Config, ConfigError, InitialState, LoadedConfig, ModelConfig, SimulationConfig,
-};
-use crate::limits::{Limit, Limits};
+use crate::config::{Config, InitialState, ModelConfig, SimulationConfig};
+use crate::error::ConfigError;
+use crate::limits::{Limit, Limits, MAGNITUDE_RANGE};
+use crate::loaded::{line_col, locate, LoadedConfig};
 use crate::names::{check_name, BadName};
-
-/// Every number of a config (and every matrix entry) must be 0 or have a magnitude in this
-/// range: the discretization and the LMIs multiply a few of them together (`A = (J − R)Q`,
-/// `QᵀΛQ`, `1/h²`), and `(1e100)³` is still a finite f64.
-pub const MAGNITUDE_RANGE: (f64, f64) = (1e-100, 1e100);
 
 /// Runs every check; the first failure is returned.
 pub fn check(loaded: &LoadedConfig) -> Result<(), ConfigError> {
@@ -211,12 +206,12 @@ fn walk_value(v: &toml_edit::Value, path: &mut Vec<String>, found: &mut Option<(
 /// An error at `table.NAME`, located at the name's key (looked up as one key, so that a name
 /// containing dots or quotes is found where it is written, never in a comment that mentions it).
 fn name_error(loaded: &LoadedConfig, table: &str, name: &str, e: BadName) -> ConfigError {
-    let location = locate_name(&loaded.source, table, name)
-        .or_else(|| crate::config::locate(&loaded.source, table));
+    let location =
+        locate_name(&loaded.source, table, name).or_else(|| locate(&loaded.source, table));
     ConfigError {
         file: loaded.file.clone(),
         location,
-        path: Some(format!("{table}.\"{}\"", crate::error::shown(name))),
+        path: Some(format!("{table}.\"{}\"", crate::quote::shown(name))),
         message: e.to_string(),
     }
 }
@@ -230,7 +225,7 @@ fn locate_name(src: &str, table: &str, name: &str) -> Option<(usize, usize)> {
     }
     let (k, v) = item.as_table_like()?.get_key_value(name)?;
     let span = k.span().or_else(|| v.span())?;
-    Some(crate::config::line_col(src, span.start))
+    Some(line_col(src, span.start))
 }
 
 fn check_names(loaded: &LoadedConfig) -> Result<(), ConfigError> {

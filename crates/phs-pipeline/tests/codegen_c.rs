@@ -6,12 +6,11 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use phs_core::discrete::{DiscreteController, Method};
-use phs_pipeline::codegen::{
-    c_identifier, export_record, write_export, ControllerExport, Format, Precision,
-};
-use phs_pipeline::config::parse_config;
-use phs_pipeline::pipeline::Setup;
+use phs_pipeline::codegen::{c_identifier, export_record, ControllerExport, Format, Precision};
+use phs_pipeline::io::write_export;
+use phs_pipeline::load::parse_config;
 use phs_pipeline::records::DesignsFile;
+use phs_pipeline::setup::Setup;
 use phs_sim::{SampledLoop, SparseLinearPlant};
 use proptest::prelude::*;
 

@@ -1,6 +1,7 @@
 //! Config-level runs: `design(config_path)`, `simulate(config_path, design)` and `sweep(…)`,
-//! on `phs_pipeline::pipeline` / `runner` / `sweep` (the functions behind `cargo xtask design`,
-//! `simulate` and `sweep`, with the same default options, so that the numbers are the same).
+//! on phs-pipeline's `setup`, `design`, `point` and `sweep` (the functions behind `cargo xtask
+//! design`, `simulate` and `sweep`, with the same default options, so that the numbers are the
+//! same).
 //! The GIL is released while they run.
 
 use std::collections::BTreeMap;
@@ -8,10 +9,13 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use phs_lmi::design::DesignOptions;
+use phs_pipeline::design::{DesignOutcome, DesignSet, ObserverOutcome};
 use phs_pipeline::grid::{config_hash, ResolvedSweep, SweepRequest};
-use phs_pipeline::pipeline::{designs_from_json, DesignOutcome, DesignSet, ObserverOutcome, Setup};
-use phs_pipeline::runner::{design_for, scenario_needs, sim_metrics, sweep_point_at};
-use phs_pipeline::sweep::{run_plan, SweepPlan, SweepRecord};
+use phs_pipeline::metrics::sim_metrics;
+use phs_pipeline::point::StudyBase;
+use phs_pipeline::records::designs_from_json;
+use phs_pipeline::setup::Setup;
+use phs_pipeline::sweep::{SweepPlan, SweepRecord};
 use phs_pipeline::PipelineError;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -143,7 +147,7 @@ pub fn simulate<'py>(
     let runs = py.allow_threads(|| -> Result<Vec<_>, PipelineError> {
         let set = match given {
             Some(s) => s,
-            None => design_for(&setup, &names, &DesignOptions::default())?,
+            None => setup.design_for(&names, &DesignOptions::default())?,
         };
         let plant = setup.plant(None)?;
         Ok(names
@@ -192,31 +196,12 @@ fn run_points(
     jobs: usize,
     jsonl: &Path,
 ) -> Result<Vec<SweepRecord>, PipelineError> {
-    let opts = DesignOptions::default();
-    let (obs, _) = scenario_needs(setup, &sweep.scenario)?;
-    let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
-        .into_iter()
-        .collect();
+    let base = StudyBase::new(setup, &sweep.scenario, DesignOptions::default())?;
     let plan = SweepPlan::all(
         &sweep.space,
         config_hash(&setup.loaded.source, &sweep.scenario, &sweep.space),
     );
-    let space = &sweep.space;
-    let outcome = run_plan(
-        &plan,
-        jobs,
-        jsonl,
-        |i, _| {
-            sweep_point_at(
-                setup,
-                &observers,
-                &sweep.scenario,
-                &space.identity(i),
-                &opts,
-            )
-        },
-        &|_, _, _| {},
-    )?;
+    let outcome = phs_pipeline::sweep::run(&base, &plan, jobs, jsonl, &|_, _, _| {})?;
     Ok(outcome.records)
 }
 
