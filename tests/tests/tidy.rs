@@ -8,6 +8,8 @@
 //! * **function length** — no function of a library crate or of the command line is longer than
 //!   [`MAX_FN_LINES`] lines (signature to closing brace).
 //! * **typed errors** — no `Result<_, String>` outside tests.
+//! * **no printing** — no library crate prints (`print!`, `println!`, `eprint!`, `eprintln!`,
+//!   `dbg!`) outside tests: libraries report through callbacks, return values and `log`.
 //! * **examples** — every library crate has a doctest and an `examples/` program.
 //!
 //! The checks read the files as text through a small lexer (comments removed, string contents
@@ -19,6 +21,9 @@ use std::path::{Path, PathBuf};
 
 /// The longest function allowed, in lines.
 const MAX_FN_LINES: usize = 120;
+
+/// Crates whose library may print: the command line (its library is the body of its binaries).
+const MAY_PRINT: [&str; 2] = ["xtask", "tests"];
 
 /// Crates with a `lib.rs` that are not libraries in the sense of the examples rule, and why.
 const NOT_LIBRARIES: [(&str, &str); 3] = [
@@ -717,6 +722,25 @@ fn string_errors(code: &str) -> Vec<usize> {
     out
 }
 
+/// The printing macros called outside tests in a lexed file: (line, macro).
+fn prints(code: &str) -> Vec<(usize, &'static str)> {
+    let skip = test_ranges(code);
+    let mut out = Vec::new();
+    for mac in ["print!", "println!", "eprint!", "eprintln!", "dbg!"] {
+        let mut from = 0;
+        while let Some(k) = code[from..].find(mac) {
+            let at = from + k;
+            from = at + mac.len();
+            let word = at == 0 || !is_ident_byte(code.as_bytes()[at - 1]);
+            if word && !in_ranges(&skip, at) {
+                out.push((line_of(code, at), mac));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
 /// The top-level comma-separated arguments of a generic list (text after its `<`).
 fn generic_args(s: &str) -> Vec<String> {
     let mut args = vec![String::new()];
@@ -810,6 +834,27 @@ fn no_string_errors_outside_tests() {
     assert!(
         errors.is_empty(),
         "untyped errors (give them an error type):\n{}",
+        errors.join("\n")
+    );
+}
+
+#[test]
+fn libraries_do_not_print() {
+    let mut errors = Vec::new();
+    for (member, dir) in libraries() {
+        if MAY_PRINT.contains(&member.as_str()) {
+            continue;
+        }
+        for file in rs_files(&dir) {
+            let lexed = lex(&std::fs::read_to_string(&file).unwrap_or_default());
+            for (line, mac) in prints(&lexed.code) {
+                errors.push(format!("{}:{line}: {mac}", file.display()));
+            }
+        }
+    }
+    assert!(
+        errors.is_empty(),
+        "libraries report through callbacks, never print:\n{}",
         errors.join("\n")
     );
 }
@@ -968,4 +1013,11 @@ fn long_functions_and_string_errors_are_found() {
     let long = long_functions(&lexed.code, MAX_FN_LINES);
     assert_eq!(long, vec![(2, "long".to_string(), MAX_FN_LINES + 4)]);
     assert_eq!(string_errors(&lexed.code), vec![2]);
+}
+
+#[test]
+fn printing_is_found_outside_tests() {
+    let src = "fn f() {\n    eprintln!(\"progress\");\n    let s = \"println!(x)\";\n}\n\
+               // println!(\"in a comment\")\n#[cfg(test)]\nmod tests { fn t() { println!(\"ok\"); } }\n";
+    assert_eq!(prints(&lex(src).code), vec![(2, "eprintln!")]);
 }

@@ -4,7 +4,6 @@
 use std::fmt::Display;
 
 use phs_pipeline::error::ConfigError;
-use phs_pipeline::error::ShardError;
 use phs_pipeline::tune::TuneError;
 use phs_pipeline::PipelineError;
 
@@ -38,9 +37,6 @@ pub(crate) enum CliError {
     /// A tuning run that found nothing to report.
     #[error(transparent)]
     Tune(Box<TuneError>),
-    /// A shard specification or shard set that does not fit.
-    #[error(transparent)]
-    Shard(#[from] ShardError),
 }
 
 impl From<PipelineError> for CliError {

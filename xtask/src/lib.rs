@@ -123,32 +123,8 @@ enum Cmd {
     Sweep {
         #[command(subcommand)]
         action: Option<sweep::SweepAction>,
-        /// Config file (TOML).
-        #[arg(long, required = true)]
-        config: Option<PathBuf>,
-        /// Dotted path of the parameter (e.g. feedback.lmi.Delta1.identity); default: the
-        /// config's `[sweep.NAME]` given by --name (or its only sweep).
-        #[arg(long)]
-        param: Option<String>,
-        /// Comma-separated values v1,v2,… (the first may be negative: `--values -1,0,1`).
-        #[arg(long, allow_hyphen_values = true)]
-        values: Option<String>,
-        /// A `[sweep.NAME]` of the config providing param, values and scenario.
-        #[arg(long)]
-        name: Option<String>,
-        /// Scenario to run at each point (default: the sweep's).
-        #[arg(long)]
-        scenario: Option<String>,
-        /// Worker threads.
-        #[arg(long, default_value_t = 1)]
-        jobs: usize,
-        /// Output directory.
-        #[arg(long, default_value = "results/sweep")]
-        out: PathBuf,
-        /// Run only shard K of N (K from 0) into its own `…shard-K-of-N.jsonl`; default:
-        /// SLURM_ARRAY_TASK_ID / SLURM_ARRAY_TASK_COUNT when set.
-        #[arg(long, value_name = "K/N")]
-        shard: Option<String>,
+        #[command(flatten)]
+        args: sweep::SweepArgs,
     },
     /// Search design parameters for the best certified closed loop of a scenario (parallel
     /// grid-and-refine; resumable JSON lines, best design JSON, summary and SVG figure).
@@ -247,26 +223,7 @@ pub fn run_as(name: &'static str) -> ExitCode {
             action: Some(sweep::SweepAction::Merge { dir, sweep, out }),
             ..
         } => sweep::cmd_merge(&dir, sweep.as_deref(), out.as_deref()),
-        Cmd::Sweep {
-            action: None,
-            config,
-            param,
-            values,
-            name,
-            scenario,
-            jobs,
-            out,
-            shard,
-        } => sweep::cmd_sweep(
-            &config.unwrap_or_default(),
-            param,
-            values,
-            name,
-            scenario,
-            jobs,
-            &out,
-            shard.as_deref(),
-        ),
+        Cmd::Sweep { action: None, args } => sweep::cmd_sweep(args),
         Cmd::Slurm(args) => slurm::cmd_slurm(&args),
         Cmd::Tune {
             config,

@@ -113,7 +113,7 @@ pub(crate) fn write_sweep_csv(path: &Path, records: &[SweepRecord]) -> Result<()
 /// The shard to run: `--shard K/N`, else the Slurm array task's, else none.
 fn shard_of(spec: Option<&str>) -> Result<Option<Shard>, CliError> {
     if let Some(s) = spec {
-        return Ok(Some(Shard::parse(s)?));
+        return Ok(Some(Shard::parse(s).map_err(PipelineError::from)?));
     }
     match Shard::from_slurm(|v| std::env::var(v).ok()) {
         Some(Ok(s)) => {
@@ -123,23 +123,57 @@ fn shard_of(spec: Option<&str>) -> Result<Option<Shard>, CliError> {
             );
             Ok(Some(s))
         }
-        Some(Err(e)) => Err(e.into()),
+        Some(Err(e)) => Err(PipelineError::from(e).into()),
         None => Ok(None),
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn cmd_sweep(
-    config: &Path,
-    param: Option<String>,
-    values: Option<String>,
-    name: Option<String>,
-    scenario: Option<String>,
-    jobs: usize,
-    out: &Path,
-    shard: Option<&str>,
-) -> Result<ExitCode, CliError> {
-    let setup = load(config)?;
+// The command-line form of a sweep (a comment, not a doc comment, which clap would take for
+// the `sweep` command's description).
+#[derive(clap::Args)]
+pub(crate) struct SweepArgs {
+    /// Config file (TOML).
+    #[arg(long, required = true)]
+    pub config: Option<PathBuf>,
+    /// Dotted path of the parameter (e.g. feedback.lmi.Delta1.identity); default: the
+    /// config's `[sweep.NAME]` given by --name (or its only sweep).
+    #[arg(long)]
+    pub param: Option<String>,
+    /// Comma-separated values v1,v2,… (the first may be negative: `--values -1,0,1`).
+    #[arg(long, allow_hyphen_values = true)]
+    pub values: Option<String>,
+    /// A `[sweep.NAME]` of the config providing param, values and scenario.
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Scenario to run at each point (default: the sweep's).
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// Worker threads.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Output directory.
+    #[arg(long, default_value = "results/sweep")]
+    pub out: PathBuf,
+    /// Run only shard K of N (K from 0) into its own `…shard-K-of-N.jsonl`; default:
+    /// SLURM_ARRAY_TASK_ID / SLURM_ARRAY_TASK_COUNT when set.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+}
+
+pub(crate) fn cmd_sweep(args: SweepArgs) -> Result<ExitCode, CliError> {
+    let SweepArgs {
+        config,
+        param,
+        values,
+        name,
+        scenario,
+        jobs,
+        out,
+        shard,
+    } = args;
+    let (config, out) = (config.unwrap_or_default(), out.as_path());
+    let shard = shard.as_deref();
+    let setup = load(&config)?;
     let shard = shard_of(shard)?;
     let values = values.as_deref().map(parse_values).transpose()?;
     let sw = SweepRequest {
