@@ -80,6 +80,24 @@
 //!     names quote                       — safe names, slugs; quoted values in messages
 //! ```
 //!
+//! * **leaves** — [`error`]: [`PipelineError`] and every error it wraps, as plain data (an
+//!   error never looks up where it happened); [`limits`], [`json`], [`names`], [`quote`].
+//! * **config** — [`config`], the schema (data and simple accessors); [`matexpr`] and
+//!   [`sources`], the matrices it holds; [`loaded`], a config with its source text, the only
+//!   place a key becomes file, line and column ([`loaded::located`]).
+//! * **checks** — [`load`] reads a config and runs [`validate`]; [`load::with_param`] sets a
+//!   number by its [`params`] path and checks again. A [`loaded::LoadedConfig`] that leaves this
+//!   layer has passed the checks.
+//! * **stages** — [`setup::Setup`], a config made ready: the design model of [`model`] (over
+//!   [`nonlinear_plant`]) and its recorded [`signals`]; then [`design`] (observers, feedback
+//!   designs, certificates), [`simulation`] (plants, closed loops), [`metrics`] and [`records`];
+//!   [`design_file`] reads design files back against the model, [`codegen`] makes controllers
+//!   for processors. The stages hand each other typed values and write no file.
+//! * **studies** — [`point`], one point of a study on a [`point::StudyBase`]; [`grid`], the
+//!   points of a sweep and its request; [`sweep`], the parallel resumable engine; [`shard`],
+//!   [`tune`], [`regress`], [`sample_rate`]. They report progress through callbacks.
+//! * **edge** — [`io`] writes the output files; the crate root re-exports [`PipelineError`].
+//!
 //! Only this crate and the command line (xtask) read and write TOML and JSON.
 
 pub mod codegen;
