@@ -793,23 +793,34 @@ fn every_library_crate_imports_down_its_layers() {
     );
 }
 
-#[test]
-fn no_function_is_longer_than_the_limit() {
-    let mut errors = Vec::new();
+/// `check(lexed code)` on every source file of the library crates but `skip`: the findings,
+/// each prefixed with its file.
+fn every_file(skip: &[&str], check: impl Fn(&str) -> Vec<String>) -> Vec<String> {
+    let mut out = Vec::new();
     for (member, dir) in libraries() {
-        if member == "tests" {
+        if skip.contains(&member.as_str()) {
             continue;
         }
         for file in rs_files(&dir) {
             let lexed = lex(&std::fs::read_to_string(&file).unwrap_or_default());
-            for (line, name, n) in long_functions(&lexed.code, MAX_FN_LINES) {
-                errors.push(format!(
-                    "{}:{line}: fn {name} has {n} lines",
-                    file.display()
-                ));
-            }
+            out.extend(
+                check(&lexed.code)
+                    .into_iter()
+                    .map(|f| format!("{}:{f}", file.display())),
+            );
         }
     }
+    out
+}
+
+#[test]
+fn no_function_is_longer_than_the_limit() {
+    let errors = every_file(&["tests"], |code| {
+        long_functions(code, MAX_FN_LINES)
+            .into_iter()
+            .map(|(line, name, n)| format!("{line}: fn {name} has {n} lines"))
+            .collect()
+    });
     assert!(
         errors.is_empty(),
         "functions over {MAX_FN_LINES} lines:\n{}",
@@ -819,18 +830,12 @@ fn no_function_is_longer_than_the_limit() {
 
 #[test]
 fn no_string_errors_outside_tests() {
-    let mut errors = Vec::new();
-    for (member, dir) in libraries() {
-        if member == "tests" {
-            continue;
-        }
-        for file in rs_files(&dir) {
-            let lexed = lex(&std::fs::read_to_string(&file).unwrap_or_default());
-            for line in string_errors(&lexed.code) {
-                errors.push(format!("{}:{line}: Result<_, String>", file.display()));
-            }
-        }
-    }
+    let errors = every_file(&["tests"], |code| {
+        string_errors(code)
+            .into_iter()
+            .map(|line| format!("{line}: Result<_, String>"))
+            .collect()
+    });
     assert!(
         errors.is_empty(),
         "untyped errors (give them an error type):\n{}",
@@ -840,18 +845,12 @@ fn no_string_errors_outside_tests() {
 
 #[test]
 fn libraries_do_not_print() {
-    let mut errors = Vec::new();
-    for (member, dir) in libraries() {
-        if MAY_PRINT.contains(&member.as_str()) {
-            continue;
-        }
-        for file in rs_files(&dir) {
-            let lexed = lex(&std::fs::read_to_string(&file).unwrap_or_default());
-            for (line, mac) in prints(&lexed.code) {
-                errors.push(format!("{}:{line}: {mac}", file.display()));
-            }
-        }
-    }
+    let errors = every_file(&MAY_PRINT, |code| {
+        prints(code)
+            .into_iter()
+            .map(|(line, mac)| format!("{line}: {mac}"))
+            .collect()
+    });
     assert!(
         errors.is_empty(),
         "libraries report through callbacks, never print:\n{}",
