@@ -7,9 +7,12 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use phs_integration_tests::{small, tmpdir};
 use phs_lmi::design::DesignOptions;
-use phs_pipeline::config::{parse_config, LoadedConfig};
-use phs_pipeline::pipeline::{ObserverOutcome, Setup};
-use phs_pipeline::runner::PointResult;
+use phs_pipeline::design::ObserverOutcome;
+use phs_pipeline::load::parse_config;
+use phs_pipeline::loaded::LoadedConfig;
+use phs_pipeline::point::PointResult;
+use phs_pipeline::point::StudyBase;
+use phs_pipeline::setup::Setup;
 use phs_pipeline::tune::{
     config_fingerprint, evaluate_point, search, Measured, RobustContext, Standing, TuneError,
     TuneOutcome, TuneSpec,
@@ -69,7 +72,12 @@ fn run(
     jsonl: &Path,
     calls: &AtomicUsize,
 ) -> Result<TuneOutcome, TuneError> {
-    let opts = DesignOptions::default();
+    let base = StudyBase::with_observers(
+        setup,
+        observers.clone(),
+        &spec.scenario,
+        DesignOptions::default(),
+    );
     let paths: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
     search(
         spec,
@@ -77,7 +85,7 @@ fn run(
         jsonl,
         |x| {
             calls.fetch_add(1, Ordering::SeqCst);
-            evaluate_point(setup, observers, &spec.scenario, &paths, x, &opts)
+            evaluate_point(&base, &paths, x)
         },
         &|_| {},
     )
@@ -158,14 +166,15 @@ fn a_robust_tune_scores_the_worst_case_of_its_variants_and_resumes_them() {
     assert_eq!(spec.robust.variants(1).len(), 4);
     let setup = Setup::new(l).unwrap();
     let dir = tmpdir("tune-robust");
-    let opts = DesignOptions::default();
-    let observers = BTreeMap::new();
+    let base = StudyBase::with_observers(
+        &setup,
+        BTreeMap::new(),
+        &spec.scenario,
+        DesignOptions::default(),
+    );
     let ctx = RobustContext {
-        base: &setup,
-        base_observers: &observers,
-        scenario: &spec.scenario,
+        study: &base,
         params: &spec.params,
-        opts: &opts,
     };
     let calls = AtomicUsize::new(0);
     let go = |jobs: usize, file: &str| {
@@ -325,7 +334,8 @@ fn the_embedded_configs_tunes_are_well_formed() {
                     .unwrap_or_else(|e| panic!("{name}.{t}: {e}"));
             }
             let setup = Setup::new(l.clone()).unwrap();
-            phs_pipeline::runner::scenario_needs(&setup, &spec.scenario)
+            setup
+                .scenario_needs(&spec.scenario)
                 .unwrap_or_else(|e| panic!("{name}.{t}: {e}"));
         }
     }

@@ -3,8 +3,7 @@
 
 use std::fmt::Display;
 
-use phs_pipeline::config::ConfigError;
-use phs_pipeline::shard::ShardError;
+use phs_pipeline::error::ConfigError;
 use phs_pipeline::tune::TuneError;
 use phs_pipeline::PipelineError;
 
@@ -34,13 +33,10 @@ pub(crate) enum CliError {
     /// A value of `slurm` that cannot go into a job script (the option, what is wrong, what the
     /// option accepts).
     #[error(transparent)]
-    ScriptValue(#[from] crate::slurm::BadValue),
+    ScriptValue(#[from] crate::script_values::BadValue),
     /// A tuning run that found nothing to report.
     #[error(transparent)]
     Tune(Box<TuneError>),
-    /// A shard specification or shard set that does not fit.
-    #[error(transparent)]
-    Shard(#[from] ShardError),
 }
 
 impl From<PipelineError> for CliError {

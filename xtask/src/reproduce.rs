@@ -6,16 +6,22 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use indicatif::ProgressBar;
-use phs_pipeline::config::LoadedConfig;
+use phs_lmi::design::DesignOptions;
+use phs_pipeline::design::DesignSet;
 use phs_pipeline::io::write_atomic;
 use phs_pipeline::io::write_json;
+use phs_pipeline::loaded::LoadedConfig;
 use phs_pipeline::nonlinear_plant::{refusal_of, Refusal};
-use phs_pipeline::pipeline::{DesignSet, DesignsFile, Setup, SimOutcome};
+use phs_pipeline::point::StudyBase;
+use phs_pipeline::records::DesignsFile;
+use phs_pipeline::setup::Setup;
+use phs_pipeline::simulation::SimOutcome;
 
+use crate::common::{design_options, embedded, examples, progress};
 use crate::error::CliError;
 use crate::simulate::write_scenario;
 use crate::sweep::{sweep_into, write_sweep_csv};
-use crate::{design_options, embedded, progress, report, tune};
+use crate::{report, tune};
 use phs_pipeline::grid::{config_hash, SweepSpace};
 use phs_pipeline::sweep::SweepPlan;
 use phs_pipeline::PipelineError;
@@ -26,7 +32,7 @@ type Refused = (String, String, Refusal);
 pub(crate) fn reproduce(out: &Path) -> Result<ExitCode, CliError> {
     let t_all = Instant::now();
     let mut configs = embedded()?;
-    configs.extend(crate::examples()?);
+    configs.extend(examples()?);
     let jobs = rayon::current_num_threads();
     let (setups, refusals) = set_up_or_refuse(configs, out)?;
     let pb = progress(setups.iter().map(work_units).sum(), "reproduce");
@@ -126,7 +132,13 @@ fn reproduce_config(
         let space = SweepSpace::of_config(&setup.loaded, sname)?;
         let hash = config_hash(&setup.loaded.source, &sw.scenario, &space);
         let plan = SweepPlan::all(&space, hash);
-        let recs = sweep_into(setup, &set.observers, &sw.scenario, &plan, jobs, &jsonl, pb)?;
+        let base = StudyBase::with_observers(
+            setup,
+            set.observers.clone(),
+            &sw.scenario,
+            DesignOptions::default(),
+        );
+        let recs = sweep_into(&base, &plan, jobs, &jsonl, pb)?;
         write_sweep_csv(&dir.join(format!("sweep_{sname}.csv")), &recs)?;
         sweeps.insert(sname.clone(), recs);
     }
@@ -275,12 +287,12 @@ fn sweep_comparison(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use phs_pipeline::runner::PointResult;
+    use phs_pipeline::point::PointResult;
     use phs_pipeline::sweep::SweepRecord;
 
     #[test]
     fn compares_a_tune_with_the_best_point_of_its_sweep() {
-        let setup = crate::load(&crate::root().join("tests/data/small.toml")).unwrap();
+        let setup = crate::common::load(&crate::root().join("tests/data/small.toml")).unwrap();
         let cfg = &setup.loaded.config;
         let sw = &cfg.sweep["delta1"];
         let tc = phs_pipeline::config::TuneConfig {

@@ -13,14 +13,14 @@ use indicatif::ProgressBar;
 use phs_lmi::design::DesignOptions;
 use phs_pipeline::grid::{config_hash, describe_point, SweepRequest};
 use phs_pipeline::io::{write_atomic, write_json};
-use phs_pipeline::pipeline::{ObserverOutcome, Setup};
-use phs_pipeline::regress::MetricValue;
-use phs_pipeline::runner::sweep_point_at;
+use phs_pipeline::metrics::MetricValue;
+use phs_pipeline::point::StudyBase;
 use phs_pipeline::shard::{merge_dir, Shard, ShardManifest};
-use phs_pipeline::sweep::{parse_values, run_plan, SweepPlan, SweepRecord};
+use phs_pipeline::sweep::{self, parse_values, SweepPlan, SweepRecord};
 
+use crate::common::{load, progress};
 use crate::error::{usage, CliError};
-use crate::{load, progress, report};
+use crate::report;
 use phs_pipeline::PipelineError;
 
 /// `sweep merge`.
@@ -40,26 +40,18 @@ pub(crate) enum SweepAction {
     },
 }
 
-/// Runs a sweep plan into `jsonl`; returns its records.
+/// Runs a sweep plan into `jsonl`, the progress on `pb`; returns its records.
 pub(crate) fn sweep_into(
-    setup: &Setup,
-    observers: &BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
-    scenario: &str,
+    base: &StudyBase,
     plan: &SweepPlan,
     jobs: usize,
     jsonl: &Path,
     pb: &ProgressBar,
 ) -> Result<Vec<SweepRecord>, CliError> {
-    let opts = DesignOptions::default();
     let base_done = pb.position();
-    let space = plan.space;
-    let outcome = run_plan(
-        plan,
-        jobs,
-        jsonl,
-        |i, _| sweep_point_at(setup, observers, scenario, &space.identity(i), &opts),
-        &|done, _, _| pb.set_position(base_done + done as u64),
-    )?;
+    let outcome = sweep::run(base, plan, jobs, jsonl, &|done, _, _| {
+        pb.set_position(base_done + done as u64)
+    })?;
     if outcome.resumed > 0 {
         eprintln!(
             "{}: resumed {} finished point(s)",
@@ -121,7 +113,7 @@ pub(crate) fn write_sweep_csv(path: &Path, records: &[SweepRecord]) -> Result<()
 /// The shard to run: `--shard K/N`, else the Slurm array task's, else none.
 fn shard_of(spec: Option<&str>) -> Result<Option<Shard>, CliError> {
     if let Some(s) = spec {
-        return Ok(Some(Shard::parse(s)?));
+        return Ok(Some(Shard::parse(s).map_err(PipelineError::from)?));
     }
     match Shard::from_slurm(|v| std::env::var(v).ok()) {
         Some(Ok(s)) => {
@@ -131,23 +123,57 @@ fn shard_of(spec: Option<&str>) -> Result<Option<Shard>, CliError> {
             );
             Ok(Some(s))
         }
-        Some(Err(e)) => Err(e.into()),
+        Some(Err(e)) => Err(PipelineError::from(e).into()),
         None => Ok(None),
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn cmd_sweep(
-    config: &Path,
-    param: Option<String>,
-    values: Option<String>,
-    name: Option<String>,
-    scenario: Option<String>,
-    jobs: usize,
-    out: &Path,
-    shard: Option<&str>,
-) -> Result<ExitCode, CliError> {
-    let setup = load(config)?;
+// The command-line form of a sweep (a comment, not a doc comment, which clap would take for
+// the `sweep` command's description).
+#[derive(clap::Args)]
+pub(crate) struct SweepArgs {
+    /// Config file (TOML).
+    #[arg(long, required = true)]
+    pub config: Option<PathBuf>,
+    /// Dotted path of the parameter (e.g. feedback.lmi.Delta1.identity); default: the
+    /// config's `[sweep.NAME]` given by --name (or its only sweep).
+    #[arg(long)]
+    pub param: Option<String>,
+    /// Comma-separated values v1,v2,… (the first may be negative: `--values -1,0,1`).
+    #[arg(long, allow_hyphen_values = true)]
+    pub values: Option<String>,
+    /// A `[sweep.NAME]` of the config providing param, values and scenario.
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Scenario to run at each point (default: the sweep's).
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// Worker threads.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Output directory.
+    #[arg(long, default_value = "results/sweep")]
+    pub out: PathBuf,
+    /// Run only shard K of N (K from 0) into its own `…shard-K-of-N.jsonl`; default:
+    /// SLURM_ARRAY_TASK_ID / SLURM_ARRAY_TASK_COUNT when set.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+}
+
+pub(crate) fn cmd_sweep(args: SweepArgs) -> Result<ExitCode, CliError> {
+    let SweepArgs {
+        config,
+        param,
+        values,
+        name,
+        scenario,
+        jobs,
+        out,
+        shard,
+    } = args;
+    let (config, out) = (config.unwrap_or_default(), out.as_path());
+    let shard = shard.as_deref();
+    let setup = load(&config)?;
     let shard = shard_of(shard)?;
     let values = values.as_deref().map(parse_values).transpose()?;
     let sw = SweepRequest {
@@ -173,12 +199,8 @@ pub(crate) fn cmd_sweep(
         shard_k: shard.map_or(0, |s| s.k),
         shard_n: shard.map_or(0, |s| s.n),
     };
-    let (obs, _) = phs_pipeline::runner::scenario_needs(&setup, &sw.scenario)?;
-    let opts = DesignOptions::default();
     let t0 = Instant::now();
-    let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
-        .into_iter()
-        .collect();
+    let base = StudyBase::new(&setup, &sw.scenario, DesignOptions::default())?;
     // Only this run's indices are listed (a shard of a large grid never lists the whole grid).
     let plan = SweepPlan {
         space: &sw.space,
@@ -198,7 +220,7 @@ pub(crate) fn cmd_sweep(
         None => format!("sweep {}", sw.label),
     };
     let pb = progress(plan.indices.len() as u64, &what);
-    let records = sweep_into(&setup, &observers, &sw.scenario, &plan, jobs, &jsonl, &pb)?;
+    let records = sweep_into(&base, &plan, jobs, &jsonl, &pb)?;
     pb.finish_and_clear();
     if shard.is_none() {
         write_outputs(out, &manifest, &records)?;

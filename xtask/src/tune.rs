@@ -12,8 +12,12 @@ use phs_lmi::design::DesignOptions;
 use phs_pipeline::config::{
     TuneConfig, TuneNeighbourhood, TuneObjective, TuneParamConfig, TuneScale,
 };
+use phs_pipeline::design::ObserverOutcome;
 use phs_pipeline::io::{write_atomic, write_json};
-use phs_pipeline::pipeline::{named, DesignsFile, ObserverOutcome, Setup};
+use phs_pipeline::loaded::named;
+use phs_pipeline::point::StudyBase;
+use phs_pipeline::records::DesignsFile;
+use phs_pipeline::setup::Setup;
 use phs_pipeline::shard::Shard;
 use phs_pipeline::tune::{
     apply_params, config_fingerprint, design_at, fragile, pareto, search, sensitivity, Evaluation,
@@ -22,8 +26,8 @@ use phs_pipeline::tune::{
 };
 use plotters::style::RGBColor;
 
+use crate::common::load;
 use crate::error::{usage, CliError};
-use crate::load;
 use crate::plot::{self, Figure, Group, Shape};
 use phs_pipeline::PipelineError;
 use serde::de::IntoDeserializer;
@@ -153,7 +157,7 @@ pub(crate) fn cmd_tune(
         ));
     }
     let (name, tc) = resolve(&setup, args)?;
-    let (obs, _) = phs_pipeline::runner::scenario_needs(&setup, &tc.scenario)?;
+    let (obs, _) = setup.scenario_needs(&tc.scenario)?;
     let opts = DesignOptions::default();
     let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
         .into_iter()
@@ -259,7 +263,7 @@ fn flag_name(params: &[TuneParamConfig]) -> String {
                 .unwrap_or(p.path.as_str())
         })
         .collect();
-    phs_pipeline::pipeline::slug(&parts.join("_"))
+    phs_pipeline::names::slug(&parts.join("_"))
 }
 
 /// `--param P --range lo,hi[,log|linear]`, paired in order.
@@ -348,7 +352,11 @@ pub(crate) fn tune_into(
     let loaded = &setup.loaded;
     let spec = tune_spec(setup, name, tc)?;
     let opts = DesignOptions::default();
-    let ctx = context(setup, observers, &spec, &opts);
+    let base = StudyBase::with_observers(setup, observers.clone(), &spec.scenario, opts);
+    let ctx = RobustContext {
+        study: &base,
+        params: &spec.params,
+    };
     let jsonl = dir.join(format!("tune_{name}.jsonl"));
     let labels: Vec<String> = spec.params.iter().map(|p| p.label.clone()).collect();
     let progress = |p: TuneProgress<'_>| log(&progress_line(name, &labels, spec.objective, p));
@@ -411,22 +419,6 @@ pub(crate) fn tune_into(
     Ok(report)
 }
 
-/// The evaluation context of `spec`'s points.
-fn context<'a>(
-    setup: &'a Setup,
-    observers: &'a BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
-    spec: &'a TuneSpec,
-    opts: &'a DesignOptions,
-) -> RobustContext<'a> {
-    RobustContext {
-        base: setup,
-        base_observers: observers,
-        scenario: &spec.scenario,
-        params: &spec.params,
-        opts,
-    }
-}
-
 /// The search replayed from the shard files of `n` shards per round (nothing evaluated); the
 /// records go to `jsonl` in index order, as a one-machine run would have stored them.
 fn merge_rounds(
@@ -469,7 +461,11 @@ fn tune_shard(
     let loaded = &setup.loaded;
     let spec = tune_spec(setup, name, tc)?;
     let opts = DesignOptions::default();
-    let ctx = context(setup, observers, &spec, &opts);
+    let base = StudyBase::with_observers(setup, observers.clone(), &spec.scenario, opts);
+    let ctx = RobustContext {
+        study: &base,
+        params: &spec.params,
+    };
     let labels: Vec<String> = spec.params.iter().map(|p| p.label.clone()).collect();
     let progress = |p: TuneProgress<'_>| log(&progress_line(name, &labels, spec.objective, p));
     let eval = |x: &[f64]| ctx.evaluate(&spec.robust, x);
@@ -519,7 +515,7 @@ pub(crate) fn tune_spec(setup: &Setup, name: &str, tc: &TuneConfig) -> Result<Tu
             loaded.error(&format!("{at}.plants"), format!("plant variant {k}: {e}"))
         })?;
     }
-    phs_pipeline::runner::scenario_needs(setup, &spec.scenario)?;
+    setup.scenario_needs(&spec.scenario)?;
     Ok(spec)
 }
 
@@ -535,9 +531,9 @@ fn write_design(
     let opts = DesignOptions::default();
     let paths: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
     let set = design_at(setup, &spec.scenario, &paths, point, &opts)?;
-    let design_name = phs_pipeline::runner::scenario_needs(setup, &spec.scenario)?.1;
+    let design_name = setup.scenario_needs(&spec.scenario)?.1;
     let margins = match design_name.as_ref().and_then(|d| set.designs.get(d)) {
-        Some(Ok(d)) => phs_pipeline::pipeline::design_metrics(d),
+        Some(Ok(d)) => phs_pipeline::metrics::design_metrics(d),
         Some(Err(e)) => {
             return Err(usage(format!(
                 "the design at {point:?} failed when redone: {e}"

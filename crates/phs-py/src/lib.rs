@@ -6,7 +6,8 @@
 //! * [`model`] — `LinearPhs(J, R, Q, B, Dc=…)` from NumPy arrays (validated by `phs_core`,
 //!   `D_c` stored on the plant), and `LinearPhs.from_config(config)` for every model kind;
 //! * [`config`] — `Config(path)`, `Config.from_toml`, `Config.from_dict`: a config read once
-//!   (design model, `D_c`, the nonlinear plant at its operating point);
+//!   (design model, `D_c`, the nonlinear plant at its operating point); [`source`] — the
+//!   `Config` object and what a `config` argument can be (a path or a `Config`);
 //! * [`design`] — `observer_lmi`, `observer_lqe`, `observer_place`, `feedback_lmi`, `feedback_constructive` with
 //!   the paper's keyword names (`Lambda1`, `Xi2`, `gamma`, `Gamma1`, `Delta1`, …; a scalar `c`
 //!   means `c·I`), returning `ObserverGain` / `Controller` objects whose matrices are NumPy
@@ -24,6 +25,20 @@
 //! The Rust designs and simulations run with the GIL released. The docstrings seen from Python
 //! are numpydoc (the `///` comments of the Python-facing items); the type stubs are
 //! `phs_obsf.pyi` next to `Cargo.toml`, which maturin packs with `py.typed`.
+//!
+//! ## Layers
+//!
+//! A module names only modules of the layers below its own (checked by `tests/tests/tidy.rs`):
+//!
+//! ```text
+//! simulation                   — simulate(plant or config, controller), over the rest
+//! pipeline config              — config runs and their result dicts; Config's methods
+//! design                       — observer and controller designs
+//! model                        — LinearPhs
+//! source statespace            — a config argument and the Config object; python-control
+//! convert                      — NumPy input policy
+//! errors                       — exceptions
+//! ```
 
 pub mod config;
 pub mod convert;
@@ -32,6 +47,7 @@ pub mod errors;
 pub mod model;
 pub mod pipeline;
 pub mod simulation;
+pub mod source;
 pub mod statespace;
 
 use pyo3::prelude::*;

@@ -9,9 +9,9 @@ use phs_core::LinearPhs;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::config::setup_of;
 use crate::convert::{check_shape, matrix, square_matrix, square_param, to_numpy, vector};
 use crate::errors::{model_err, param_err};
+use crate::source::setup_of;
 use crate::statespace::state_space;
 
 /// A linear port-Hamiltonian plant ``dx/dt = (J - R) Q x + B u``, ``y = B^T Q x``.
@@ -55,7 +55,7 @@ pub struct PyLinearPhs {
 
 impl PyLinearPhs {
     /// The plant of a config's design model, with its named outputs and `D_c`.
-    pub(crate) fn of_setup(setup: &phs_pipeline::pipeline::Setup) -> Self {
+    pub(crate) fn of_setup(setup: &phs_pipeline::setup::Setup) -> Self {
         Self {
             inner: setup.design.phs.clone(),
             outputs: setup.design.outputs.clone(),

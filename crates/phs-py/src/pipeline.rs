@@ -1,5 +1,5 @@
 //! Config-level runs: `design(config)`, the scenarios of `simulate(config, design=…)` and
-//! `sweep(…)`, on `phs_pipeline::pipeline` / `runner` / `sweep` (the functions behind
+//! `sweep(…)`, on phs-pipeline's `setup`, `design`, `point` and `sweep` (the functions behind
 //! `cargo xtask design`, `simulate` and `sweep`, with the same default options, so that the
 //! numbers are the same). A config is a path or a `phs_obsf.Config`. The GIL is released while
 //! they run.
@@ -9,19 +9,24 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use phs_lmi::design::DesignOptions;
+use phs_pipeline::design::{DesignOutcome, DesignSet, ObserverOutcome};
 use phs_pipeline::grid::{config_hash, ResolvedSweep, SweepRequest};
-use phs_pipeline::pipeline::{designs_from_json, DesignOutcome, DesignSet, ObserverOutcome, Setup};
-use phs_pipeline::runner::{design_for, scenario_needs, sweep_point_at};
-use phs_pipeline::sweep::{run_plan, SweepPlan, SweepRecord};
+use phs_pipeline::metrics::sim_metrics;
+use phs_pipeline::point::StudyBase;
+use phs_pipeline::records::designs_from_json;
+use phs_pipeline::setup::Setup;
+use phs_pipeline::simulation::SimOutcome;
+use phs_pipeline::sweep::{SweepPlan, SweepRecord};
 use phs_pipeline::PipelineError;
+use phs_sim::Metrics;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use pythonize::pythonize;
 
-use crate::config::{setup_of, type_name};
+use crate::convert::vec_to_numpy;
 use crate::design::PyController;
 use crate::errors::{config_err, new_err, param_err, type_err};
-use crate::simulation::outcome_dict;
+use crate::source::{setup_of, type_name};
 
 /// Designs the ``[designs.NAME]`` of a config exactly as ``cargo xtask design`` does.
 ///
@@ -169,7 +174,7 @@ pub fn scenarios<'py>(
     let runs = py.allow_threads(|| -> Result<Vec<_>, PipelineError> {
         let set = match given {
             Some(s) => s,
-            None => design_for(setup, &names, &DesignOptions::default())?,
+            None => setup.design_for(&names, &DesignOptions::default())?,
         };
         let plant = setup.plant(None)?;
         Ok(names
@@ -206,31 +211,12 @@ fn run_points(
     jobs: usize,
     jsonl: &Path,
 ) -> Result<Vec<SweepRecord>, PipelineError> {
-    let opts = DesignOptions::default();
-    let (obs, _) = scenario_needs(setup, &sweep.scenario)?;
-    let observers: BTreeMap<_, _> = [(obs.clone(), setup.design_observer(&obs, &opts))]
-        .into_iter()
-        .collect();
+    let base = StudyBase::new(setup, &sweep.scenario, DesignOptions::default())?;
     let plan = SweepPlan::all(
         &sweep.space,
         config_hash(&setup.loaded.source, &sweep.scenario, &sweep.space),
     );
-    let space = &sweep.space;
-    let outcome = run_plan(
-        &plan,
-        jobs,
-        jsonl,
-        |i, _| {
-            sweep_point_at(
-                setup,
-                &observers,
-                &sweep.scenario,
-                &space.identity(i),
-                &opts,
-            )
-        },
-        &|_, _, _| {},
-    )?;
+    let outcome = phs_pipeline::sweep::run(&base, &plan, jobs, jsonl, &|_, _, _| {})?;
     Ok(outcome.records)
 }
 
@@ -311,4 +297,33 @@ pub fn sweep<'py>(
         list.append(pythonize(py, r)?)?;
     }
     Ok(list)
+}
+
+/// The settling metrics as a dict: the fields of `phs_sim::Metrics`, with `overshoot` the
+/// fraction of the initial deviation (as in the summary) and `overshoot_abs` the overshoot in
+/// the signal's unit.
+fn metrics_dict<'py>(py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, PyDict>> {
+    let d = pythonize(py, m)?.downcast_into::<PyDict>()?;
+    d.del_item("overshoot_fraction")?;
+    d.set_item("overshoot", m.overshoot_fraction)?;
+    d.set_item("overshoot_abs", m.overshoot)?;
+    Ok(d)
+}
+
+/// A simulated run as a dict: `t`, `signals`, `metrics`, `summary`, `horizon`, `dt`,
+/// `seconds` (the entries of a scenario's result).
+pub fn outcome_dict<'py>(py: Python<'py>, s: &SimOutcome) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("t", vec_to_numpy(py, &s.trajectory.t))?;
+    let sig = PyDict::new(py);
+    for (k, v) in &s.trajectory.signals {
+        sig.set_item(k, vec_to_numpy(py, v))?;
+    }
+    d.set_item("signals", sig)?;
+    d.set_item("metrics", metrics_dict(py, &s.metrics)?)?;
+    d.set_item("summary", pythonize(py, &sim_metrics(s))?)?;
+    d.set_item("horizon", s.horizon)?;
+    d.set_item("dt", s.dt)?;
+    d.set_item("seconds", s.seconds)?;
+    Ok(d)
 }

@@ -7,7 +7,7 @@
 //! coordinates around the operating point), the observer and law of the PH controller
 //! (Proposition 2), the recording probes of the pipeline (`add_io_probes`), the settling metrics
 //! tracked on every integration step (`phs_sim::MetricsTracker`) and the flat summary of
-//! `phs_pipeline::runner::sim_metrics`.
+//! `phs_pipeline::metrics::sim_metrics`.
 
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -19,23 +19,22 @@ use phs_core::{LinearPhs, PhController};
 use phs_pipeline::config::ObserverInit;
 use phs_pipeline::limits::{Limit, Limits};
 use phs_pipeline::nonlinear_plant::NonlinearPlant;
-use phs_pipeline::pipeline::{Setup, SimOutcome};
-use phs_pipeline::runner::sim_metrics;
-use phs_pipeline::simulation::add_io_probes;
+use phs_pipeline::setup::Setup;
+use phs_pipeline::signals::add_io_probes;
+use phs_pipeline::simulation::SimOutcome;
 use phs_sim::{
-    Band, ControlLaw, LinearClosedLoop, Metrics, Observer, Probe, ProbeKind, Recording, Reference,
+    Band, ControlLaw, LinearClosedLoop, Observer, Probe, ProbeKind, Recording, Reference,
     SettlingSpec, SparseLinearPlant, Trajectory,
 };
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use pythonize::pythonize;
 
-use crate::config::{setup_of, type_name};
 use crate::convert::{optional_real, vec_to_numpy, vector};
 use crate::design::PyController;
 use crate::errors::{new_err, param_err, shape_err, type_err};
 use crate::model::PyLinearPhs;
-use crate::pipeline::scenarios;
+use crate::pipeline::{outcome_dict, scenarios};
+use crate::source::{setup_of, type_name};
 
 /// Simulates a closed loop: a plant with a controller, or the scenarios of a config.
 ///
@@ -525,35 +524,6 @@ impl Target {
                 .map_err(|e| e.to_string()),
         }
     }
-}
-
-/// The settling metrics as a dict: the fields of `phs_sim::Metrics`, with `overshoot` the
-/// fraction of the initial deviation (as in the summary) and `overshoot_abs` the overshoot in
-/// the signal's unit.
-fn metrics_dict<'py>(py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, PyDict>> {
-    let d = pythonize(py, m)?.downcast_into::<PyDict>()?;
-    d.del_item("overshoot_fraction")?;
-    d.set_item("overshoot", m.overshoot_fraction)?;
-    d.set_item("overshoot_abs", m.overshoot)?;
-    Ok(d)
-}
-
-/// A simulated run as a dict: `t`, `signals`, `metrics`, `summary`, `horizon`, `dt`,
-/// `seconds` (the entries of a scenario's result).
-pub fn outcome_dict<'py>(py: Python<'py>, s: &SimOutcome) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("t", vec_to_numpy(py, &s.trajectory.t))?;
-    let sig = PyDict::new(py);
-    for (k, v) in &s.trajectory.signals {
-        sig.set_item(k, vec_to_numpy(py, v))?;
-    }
-    d.set_item("signals", sig)?;
-    d.set_item("metrics", metrics_dict(py, &s.metrics)?)?;
-    d.set_item("summary", pythonize(py, &sim_metrics(s))?)?;
-    d.set_item("horizon", s.horizon)?;
-    d.set_item("dt", s.dt)?;
-    d.set_item("seconds", s.seconds)?;
-    Ok(d)
 }
 
 /// The signals `names` of `traj` as the columns of a (samples × len(names)) array.

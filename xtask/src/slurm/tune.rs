@@ -15,13 +15,13 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use phs_pipeline::pipeline::named;
+use phs_pipeline::loaded::named;
 use phs_pipeline::tune::max_rounds;
 
 use super::RC_TAIL;
 use super::{check_common, header, sbatch, sh_quote, values, write_script, Common, SlurmArgs};
+use crate::common::load;
 use crate::error::{slurm, CliError};
-use crate::load;
 
 /// What goes into the scripts of a tune: checked values and absolute UTF-8 paths.
 struct TuneJob {

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use phs_pipeline::io::write_atomic;
-use phs_pipeline::pipeline::Setup;
+use phs_pipeline::setup::Setup;
 use phs_pipeline::tune::{Standing, TuneOutcome, TuneSpec};
 
 use super::{group, objective_name, write_design, ADMISSIBLE, BEST};

@@ -19,15 +19,14 @@
 
 use std::collections::BTreeMap;
 
-use phs_lmi::design::DesignOptions;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{measure, Measured, ParamSpec, Standing, TuneError};
-use crate::config::with_param;
 use crate::error::PipelineError;
-use crate::pipeline::{ObserverOutcome, Setup};
-use crate::runner::{point_run, PointResult, PointRun};
+use crate::load::with_param;
+use crate::point::{PointResult, PointRun, StudyBase};
+use crate::setup::Setup;
 use crate::simulation::PlantModel;
 
 /// The factors of the sensitivity table: ±1 % and ±5 %.
@@ -270,16 +269,10 @@ pub fn variant_plant(run: &PointRun, set: &[(String, f64)]) -> Result<PlantModel
 
 /// What a robust evaluation needs besides the point.
 pub struct RobustContext<'a> {
-    /// The base config made ready.
-    pub base: &'a Setup,
-    /// Its observers (re-used when a point does not change them).
-    pub base_observers: &'a BTreeMap<String, Result<ObserverOutcome, PipelineError>>,
-    /// The scenario.
-    pub scenario: &'a str,
+    /// The base config, its observers, the scenario and the design options.
+    pub study: &'a StudyBase<'a>,
     /// The tuned parameters.
     pub params: &'a [ParamSpec],
-    /// Design options.
-    pub opts: &'a DesignOptions,
 }
 
 impl RobustContext<'_> {
@@ -289,14 +282,8 @@ impl RobustContext<'_> {
 
     /// Designs and simulates the scenario at `point` on the configured plant.
     fn run(&self, point: &[f64]) -> Result<PointRun, PipelineError> {
-        let loaded = super::apply_params(&self.base.loaded, &self.paths(), point)?;
-        point_run(
-            self.base,
-            self.base_observers,
-            loaded,
-            self.scenario,
-            self.opts,
-        )
+        let loaded = super::apply_params(&self.study.setup.loaded, &self.paths(), point)?;
+        self.study.run(loaded)
     }
 
     /// The nominal evaluation at `point` and each variant of `robust` (in parallel), stored in
@@ -340,9 +327,13 @@ impl RobustContext<'_> {
             }
             Variant::Plant(k) => {
                 let plant = variant_plant(run, &robust.plants[k])?;
-                let sim =
-                    run.setup
-                        .run_scenario_tracking(&plant, &run.set, self.scenario, None, true)?;
+                let sim = run.setup.run_scenario_tracking(
+                    &plant,
+                    &run.set,
+                    &self.study.scenario,
+                    None,
+                    true,
+                )?;
                 Ok(measure(&sim, &run.margins()))
             }
         }

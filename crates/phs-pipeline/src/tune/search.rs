@@ -51,7 +51,7 @@ use std::sync::Mutex;
 use super::{Standing, TuneError, TuneSpec};
 use crate::error::invalid;
 use crate::error::PipelineError;
-use crate::runner::PointResult;
+use crate::point::PointResult;
 use crate::sweep::{
     points_space, read_finished_plan, read_plan_records, run_plan, SweepPlan, SweepRecord,
 };
