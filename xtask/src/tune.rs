@@ -195,7 +195,7 @@ fn resolve(setup: &Setup, a: TuneArgs) -> Result<(String, TuneConfig), CliError>
         .or_else(|| table.map(|t| t.scenario.clone()))
         .ok_or_else(|| usage("--scenario is required (no [tune.NAME] given)"))?;
     let objective = match a.objective {
-        Some(o) => parse_objective(&o)?,
+        Some(o) => parse_objective("--objective", &o)?,
         None => table.map(|t| t.objective).unwrap_or_default(),
     };
     let constraints = if a.constraint.is_empty() {
@@ -207,7 +207,7 @@ fn resolve(setup: &Setup, a: TuneArgs) -> Result<(String, TuneConfig), CliError>
     let objectives = match &a.objectives {
         Some(o) => o
             .split(',')
-            .map(|s| parse_objective(s.trim()))
+            .map(|s| parse_objective("--objectives", s.trim()))
             .collect::<Result<Vec<_>, _>>()?,
         None => table.map(|t| t.objectives.clone()).unwrap_or_default(),
     };
@@ -302,10 +302,10 @@ fn flag_params(paths: &[String], ranges: &[String]) -> Result<Vec<TuneParamConfi
         .collect()
 }
 
-fn parse_objective(s: &str) -> Result<TuneObjective, CliError> {
+fn parse_objective(flag: &str, s: &str) -> Result<TuneObjective, CliError> {
     TuneObjective::deserialize(s.into_deserializer()).map_err(|_: serde::de::value::Error| {
         usage(format!(
-            "objective `{s}`: expected one of settling_time, overshoot, iae, ise, itae, peak_u"
+            "{flag} `{s}`: expected one of settling_time, overshoot, iae, ise, itae, peak_u"
         ))
     })
 }
@@ -1195,6 +1195,7 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("cubic"));
-        assert!(parse_objective("ise").is_ok() && parse_objective("fast").is_err());
+        assert!(parse_objective("--objective", "ise").is_ok());
+        assert!(parse_objective("--objective", "fast").is_err());
     }
 }

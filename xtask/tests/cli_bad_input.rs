@@ -569,3 +569,49 @@ fn negative_numbers_are_values_of_range_and_values() {
     );
     assert!(!dir.join("t").exists());
 }
+
+#[test]
+fn sharded_tune_flags_are_checked_and_an_incomplete_merge_names_its_round() {
+    let dir = tmp("tune-shards");
+    let path = dir.join("cfg.toml");
+    std::fs::write(&path, small()).unwrap();
+    let cfg = path.to_str().unwrap();
+    let out = dir.join("t");
+    let tune = |extra: &[&str]| {
+        let mut a = vec![
+            "tune",
+            "--config",
+            cfg,
+            "--param",
+            "feedback.lmi.Delta1",
+            "--range",
+            "1e-3,3e-2",
+            "--scenario",
+            "obsf_lmi",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        xtask(&a)
+    };
+    for (extra, want) in [
+        (&["--shard", "0/2"][..], "--shard and --round go together"),
+        (&["--round", "1"][..], "--shard and --round go together"),
+        (
+            &["--merge-shards", "0"][..],
+            "--merge-shards must be at least 1",
+        ),
+        (
+            &["--merge-shards", "2", "--shard", "0/2", "--round", "0"][..],
+            "give either it or --shard/--round",
+        ),
+        (&["--shard", "2/2", "--round", "0"][..], "2/2"),
+        (&["--merge-shards", "2"][..], "round 0 is not complete"),
+    ] {
+        let o = tune(extra);
+        let err = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{extra:?}: {err}");
+        assert!(err.contains(want), "{extra:?}: {err}");
+        assert!(!out.exists(), "{extra:?} wrote {}", out.display());
+    }
+}
