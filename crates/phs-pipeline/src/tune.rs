@@ -784,7 +784,7 @@ mod tests {
         d
     }
 
-    fn measured(objective: f64) -> Measured {
+    pub(super) fn measured(objective: f64) -> Measured {
         Measured {
             settling_time: Some(objective),
             final_deviation_rel: 0.0,
@@ -801,7 +801,7 @@ mod tests {
     }
 
     /// A point result holding only tune measurements.
-    fn tuned(m: Measured) -> PointResult {
+    pub(super) fn tuned(m: Measured) -> PointResult {
         PointResult {
             tune: Some(m),
             ..PointResult::default()

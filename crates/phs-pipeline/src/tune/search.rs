@@ -1035,7 +1035,8 @@ pub fn default_budget(d: usize) -> Option<usize> {
 mod tests {
     use super::*;
     use crate::config::{TuneObjective, TuneScale};
-    use crate::tune::{Measured, ParamSpec, Robustness};
+    use crate::tune::tests::{measured, tuned};
+    use crate::tune::{ParamSpec, Robustness};
 
     fn tmp(tag: &str) -> std::path::PathBuf {
         let d = std::env::temp_dir().join(format!("phs-search-{tag}-{}", std::process::id()));
@@ -1045,22 +1046,7 @@ mod tests {
     }
 
     fn scored(objective: f64) -> Result<PointResult, PipelineError> {
-        Ok(PointResult {
-            tune: Some(Measured {
-                settling_time: Some(objective),
-                final_deviation_rel: 0.0,
-                overshoot: 0.0,
-                iae: objective,
-                ise: objective,
-                itae: objective,
-                peak_u: Some(objective),
-                horizon: 100.0,
-                closed_loop_margin: Some(1.0),
-                error_dynamics_margin: Some(1.0),
-                min_relative_bound: Some(1.0),
-            }),
-            ..PointResult::default()
-        })
+        Ok(tuned(measured(objective)))
     }
 
     /// Linear parameters on [0, 1] (u is the value).
