@@ -10,12 +10,13 @@ use phs_lmi::design::DesignOptions;
 use phs_pipeline::design::ObserverOutcome;
 use phs_pipeline::load::parse_config;
 use phs_pipeline::loaded::LoadedConfig;
+use phs_pipeline::measure::Measured;
 use phs_pipeline::point::PointResult;
 use phs_pipeline::point::StudyBase;
 use phs_pipeline::setup::Setup;
 use phs_pipeline::tune::{
-    config_fingerprint, evaluate_point, search, Measured, RobustContext, Standing, TuneError,
-    TuneOutcome, TuneSpec,
+    config_fingerprint, evaluate_point, search, RobustContext, Standing, TuneError, TuneOutcome,
+    TuneSpec,
 };
 use phs_pipeline::PipelineError;
 

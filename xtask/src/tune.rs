@@ -15,14 +15,15 @@ use phs_pipeline::config::{
 use phs_pipeline::design::ObserverOutcome;
 use phs_pipeline::io::{write_atomic, write_json};
 use phs_pipeline::loaded::named;
+use phs_pipeline::measure::Measured;
 use phs_pipeline::point::StudyBase;
 use phs_pipeline::records::DesignsFile;
 use phs_pipeline::setup::Setup;
 use phs_pipeline::shard::Shard;
 use phs_pipeline::tune::{
     apply_params, config_fingerprint, design_at, fragile, pareto, search, sensitivity, Evaluation,
-    Evaluator, Measured, RobustContext, Search, SearchStatus, SensitivityRow, ShardRole,
-    ShardedRounds, Standing, TuneError, TuneOutcome, TuneProgress, TuneSpec,
+    Evaluator, RobustContext, Search, SearchStatus, SensitivityRow, ShardRole, ShardedRounds,
+    Standing, TuneError, TuneOutcome, TuneProgress, TuneSpec,
 };
 use plotters::style::RGBColor;
 

@@ -59,7 +59,7 @@
 //!     grid point sample_rate            — sweep points; one point run; the sample-rate study
 //! stages:
 //!     codegen design_file               — controllers for processors; design files checked
-//!     metrics records                   — flat metrics; design files and records
+//!     metrics measure records           — flat metrics; a tune's measurements; records
 //!     simulation                        — plants and closed loops
 //!     design                            — observers and feedback designs, certified
 //!     setup                             — Setup: a config made ready
@@ -90,7 +90,7 @@
 //!   layer has passed the checks.
 //! * **stages** — [`setup::Setup`], a config made ready: the design model of [`model`] (over
 //!   [`nonlinear_plant`]) and its recorded [`signals`]; then [`design`] (observers, feedback
-//!   designs, certificates), [`simulation`] (plants, closed loops), [`metrics`] and [`records`];
+//!   designs, certificates), [`simulation`] (plants, closed loops), [`metrics`], [`measure`] (what a tune measures) and [`records`];
 //!   [`design_file`] reads design files back against the model, [`codegen`] makes controllers
 //!   for processors. The stages hand each other typed values and write no file.
 //! * **studies** — [`point`], one point of a study on a [`point::StudyBase`]; [`grid`], the
@@ -112,6 +112,7 @@ pub mod limits;
 pub mod load;
 pub mod loaded;
 pub mod matexpr;
+pub mod measure;
 pub mod metrics;
 pub mod model;
 pub mod names;

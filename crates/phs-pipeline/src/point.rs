@@ -11,10 +11,10 @@ use crate::design::{DesignSet, ObserverOutcome, RelaxInfo};
 use crate::error::PipelineError;
 use crate::load::with_param;
 use crate::loaded::LoadedConfig;
+use crate::measure::{Measured, VariantResult};
 use crate::metrics::{design_metrics, sim_metrics, MetricSet};
 use crate::setup::Setup;
 use crate::simulation::SimOutcome;
-use crate::tune::{Measured, VariantResult};
 
 /// Observers by name, each certified or its error (as [`DesignSet::observers`]).
 pub type Observers = BTreeMap<String, Result<ObserverOutcome, PipelineError>>;

@@ -31,8 +31,8 @@ pub(super) fn write(
         let _ = write!(csv, ",{}", p.path);
     }
     let (a, b) = (
-        phs_pipeline::tune::Metric::from(spec.objective).name(),
-        phs_pipeline::tune::Metric::from(second).name(),
+        phs_pipeline::measure::Metric::from(spec.objective).name(),
+        phs_pipeline::measure::Metric::from(second).name(),
     );
     let _ = writeln!(csv, ",{a},{b}");
     for (k, &(i, fa, fb)) in front.iter().enumerate() {

@@ -20,11 +20,11 @@
 use std::collections::BTreeMap;
 
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
-use super::{measure, Measured, ParamSpec, Standing, TuneError};
+use super::{ParamSpec, Standing, TuneError};
 use crate::error::PipelineError;
 use crate::load::with_param;
+use crate::measure::{measure, Measured, VariantResult};
 use crate::point::{PointResult, PointRun, StudyBase};
 use crate::setup::Setup;
 use crate::simulation::PlantModel;
@@ -67,19 +67,6 @@ pub enum Variant {
     },
     /// Plant variant `k` of [`Robustness::plants`].
     Plant(usize),
-}
-
-/// The measurements of one variant, stored in the point's record.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct VariantResult {
-    /// The variant ([`Robustness::name`]).
-    pub name: String,
-    /// What was measured, if the variant was designed and simulated.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tune: Option<Measured>,
-    /// Why not.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub error: Option<String>,
 }
 
 impl Robustness {

@@ -68,7 +68,7 @@ pub const FLAT: f64 = 1e-3;
 pub const RESTARTS: usize = 2;
 
 /// Designs and simulates one point: its values, one per parameter; an `Err` is a failed point.
-/// The result must hold a [`super::Measured`] in `tune` (see [`super::evaluate_point`]).
+/// The result must hold a [`crate::measure::Measured`] in `tune` (see [`super::evaluate_point`]).
 pub trait Evaluator: Sync {
     /// Evaluates the point `values`.
     fn evaluate(&self, values: &[f64]) -> Result<PointResult, PipelineError>;
