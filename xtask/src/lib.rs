@@ -16,7 +16,7 @@
 //! ```text
 //! commands:
 //!     reproduce                                  — every built-in config end to end
-//!     configs controller design export regress slurm sweep tune
+//!     configs controller design export regress slurm sweep tune wheel
 //!     simulate                                   — also the scenario files of reproduce
 //!     report                                     — summaries, timings, figures of a config
 //!     plot                                       — SVG figures

@@ -21,9 +21,9 @@ use phs_pipeline::records::DesignsFile;
 use phs_pipeline::setup::Setup;
 use phs_pipeline::shard::Shard;
 use phs_pipeline::tune::{
-    apply_params, config_fingerprint, design_at, fragile, pareto, search, sensitivity, Evaluation,
-    Evaluator, RobustContext, Search, SearchStatus, SensitivityRow, ShardRole, ShardedRounds,
-    Standing, TuneError, TuneOutcome, TuneProgress, TuneSpec,
+    design_at, fragile, pareto, search, sensitivity, Evaluation, Evaluator, RobustContext, Search,
+    SearchStatus, SensitivityRow, ShardRole, ShardedRounds, Standing, TuneError, TuneOutcome,
+    TuneProgress, TuneSpec,
 };
 use plotters::style::RGBColor;
 
@@ -351,7 +351,7 @@ pub(crate) fn tune_into(
 ) -> Result<TuneReport, CliError> {
     let t0 = Instant::now();
     let loaded = &setup.loaded;
-    let spec = tune_spec(setup, name, tc)?;
+    let spec = TuneSpec::resolve(setup, name, tc)?;
     let opts = DesignOptions::default();
     let base = StudyBase::with_observers(setup, observers.clone(), &spec.scenario, opts);
     let ctx = RobustContext {
@@ -460,7 +460,7 @@ fn tune_shard(
     log: &(dyn Fn(&str) + Sync),
 ) -> Result<ExitCode, CliError> {
     let loaded = &setup.loaded;
-    let spec = tune_spec(setup, name, tc)?;
+    let spec = TuneSpec::resolve(setup, name, tc)?;
     let opts = DesignOptions::default();
     let base = StudyBase::with_observers(setup, observers.clone(), &spec.scenario, opts);
     let ctx = RobustContext {
@@ -496,28 +496,6 @@ fn tune_shard(
         s => println!("tune {name}: round {round}, shard {}/{}: nothing to do, the search ended before this round ({s:?})", shard.k, shard.n),
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// The search of `[tune.NAME]` (with the flags applied), checked against the config: a wrong
-/// key, parameter path, plant-variant path or scenario fails once, before any evaluation, naming
-/// the file, line and key.
-pub(crate) fn tune_spec(setup: &Setup, name: &str, tc: &TuneConfig) -> Result<TuneSpec, CliError> {
-    let loaded = &setup.loaded;
-    let at = format!("tune.{name}");
-    let spec = TuneSpec::from_config(tc, config_fingerprint(loaded)).map_err(|e| match e {
-        TuneError::Key { key, message } => loaded.error(&format!("{at}.{key}"), message),
-        e => loaded.error(&at, e.to_string()),
-    })?;
-    let paths: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
-    apply_params(loaded, &paths, &spec.values(&vec![0.0; paths.len()]))?;
-    for (k, plant) in spec.robust.plants.iter().enumerate() {
-        let (vp, vv): (Vec<String>, Vec<f64>) = plant.iter().cloned().unzip();
-        apply_params(loaded, &vp, &vv).map_err(|e| {
-            loaded.error(&format!("{at}.plants"), format!("plant variant {k}: {e}"))
-        })?;
-    }
-    setup.scenario_needs(&spec.scenario)?;
-    Ok(spec)
 }
 
 /// Redoes the design of the scenario at `point` (deterministic: the design the search

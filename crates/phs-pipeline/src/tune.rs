@@ -323,6 +323,28 @@ fn objectives_of(t: &TuneConfig) -> Result<(TuneObjective, Option<TuneObjective>
 }
 
 impl TuneSpec {
+    /// The search of `[tune.NAME]` `tc` (with a command's flags applied), checked against the
+    /// config of `setup`: a wrong key, parameter path, plant-variant path or scenario fails once,
+    /// before any evaluation, naming the file, line and key.
+    pub fn resolve(setup: &Setup, name: &str, tc: &TuneConfig) -> Result<Self, PipelineError> {
+        let loaded = &setup.loaded;
+        let at = format!("tune.{name}");
+        let spec = Self::from_config(tc, config_fingerprint(loaded)).map_err(|e| match e {
+            TuneError::Key { key, message } => loaded.error(&format!("{at}.{key}"), message),
+            e => loaded.error(&at, e.to_string()),
+        })?;
+        let paths: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
+        apply_params(loaded, &paths, &spec.values(&vec![0.0; paths.len()]))?;
+        for (k, plant) in spec.robust.plants.iter().enumerate() {
+            let (vp, vv): (Vec<String>, Vec<f64>) = plant.iter().cloned().unzip();
+            apply_params(loaded, &vp, &vv).map_err(|e| {
+                loaded.error(&format!("{at}.plants"), format!("plant variant {k}: {e}"))
+            })?;
+        }
+        setup.scenario_needs(&spec.scenario)?;
+        Ok(spec)
+    }
+
     /// Builds a search from a `[tune.NAME]` table (constraints parsed, ranges checked).
     pub fn from_config(t: &TuneConfig, context: String) -> Result<Self, TuneError> {
         let params: Vec<ParamSpec> = t
@@ -451,18 +473,20 @@ impl TuneSpec {
     pub fn nominal_standing(&self, rec: &SweepRecord) -> Standing {
         match self.measured_of(rec) {
             Ok(m) => self.standing_of(m),
-            Err(reason) => Standing::Failed { reason },
+            Err(failed) => failed,
         }
     }
 
-    fn measured_of<'r>(&self, rec: &'r SweepRecord) -> Result<&'r Measured, String> {
+    /// The measurements of a stored record, or the failed standing saying why there are none.
+    fn measured_of<'r>(&self, rec: &'r SweepRecord) -> Result<&'r Measured, Standing> {
+        let failed = |reason: String| Standing::Failed { reason };
         if let Some(e) = &rec.error {
-            return Err(e.clone());
+            return Err(failed(e.clone()));
         }
         rec.result
             .as_ref()
             .and_then(|r| r.tune.as_ref())
-            .ok_or_else(|| "the record has no tune measurements".into())
+            .ok_or_else(|| failed("the record has no tune measurements".into()))
     }
 
     /// The standings of the nominal loop and of each variant of the robustness set, in variant

@@ -22,6 +22,7 @@ use phs_pipeline::nonlinear_plant::NonlinearPlant;
 use phs_pipeline::setup::Setup;
 use phs_pipeline::signals::add_io_probes;
 use phs_pipeline::simulation::SimOutcome;
+use phs_pipeline::PipelineError;
 use phs_sim::{
     Band, ControlLaw, LinearClosedLoop, Observer, Probe, ProbeKind, Recording, Reference,
     SettlingSpec, SparseLinearPlant, Trajectory,
@@ -464,7 +465,7 @@ impl Target {
         let t0 = Instant::now();
         let traj = py
             .allow_threads(|| self.integrate(ctl, &x0, &xh0, grid, &rec))
-            .map_err(|e| new_err(py, "SimulationError", e, None))?;
+            .map_err(|e| new_err(py, "SimulationError", e.to_string(), None))?;
         let seconds = t0.elapsed().as_secs_f64();
         let metrics = traj.metrics.first().cloned().ok_or_else(|| {
             new_err(
@@ -507,21 +508,18 @@ impl Target {
         xh0: &[f64],
         grid: &Grid,
         rec: &Recording,
-    ) -> Result<Trajectory, String> {
-        let observer =
-            Observer::from_controller(ctl, self.design.b()).map_err(|e| e.to_string())?;
+    ) -> Result<Trajectory, PipelineError> {
+        let observer = Observer::from_controller(ctl, self.design.b())?;
         let law = ControlLaw::obsf(ctl);
         match &self.plant {
             Plant::Linear(_) => {
                 let plant = SparseLinearPlant::from_dense(&self.design);
-                let lp = LinearClosedLoop::new(&plant, observer, &law, grid.dt)
-                    .map_err(|e| e.to_string())?;
-                lp.simulate(x0, xh0, grid.n_steps, &Reference::Zero, rec)
-                    .map_err(|e| e.to_string())
+                let lp = LinearClosedLoop::new(&plant, observer, &law, grid.dt)?;
+                Ok(lp.simulate(x0, xh0, grid.n_steps, &Reference::Zero, rec)?)
             }
-            Plant::Nonlinear(np) => np
-                .simulate(observer, &law, grid.dt, x0, xh0, grid.n_steps, rec)
-                .map_err(|e| e.to_string()),
+            Plant::Nonlinear(np) => {
+                np.simulate(observer, &law, grid.dt, x0, xh0, grid.n_steps, rec)
+            }
         }
     }
 }

@@ -96,7 +96,7 @@ fn check_tune(a: &SlurmArgs, tune: &str) -> Result<TuneJob, CliError> {
         "tune",
         "tune",
     )?;
-    let spec = crate::tune::tune_spec(&setup, &name, tc)?;
+    let spec = phs_pipeline::tune::TuneSpec::resolve(&setup, &name, tc)?;
     Ok(TuneJob {
         rounds: max_rounds(spec.params.len()),
         tasks: a.array,
