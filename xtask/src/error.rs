@@ -34,9 +34,6 @@ pub(crate) enum CliError {
     /// option accepts).
     #[error(transparent)]
     ScriptValue(#[from] crate::script_values::BadValue),
-    /// A tuning run that found nothing to report.
-    #[error(transparent)]
-    Tune(Box<TuneError>),
 }
 
 impl From<PipelineError> for CliError {
@@ -53,7 +50,7 @@ impl From<ConfigError> for CliError {
 
 impl From<TuneError> for CliError {
     fn from(e: TuneError) -> Self {
-        CliError::Tune(Box::new(e))
+        PipelineError::Tune(e).into()
     }
 }
 

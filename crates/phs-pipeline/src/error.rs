@@ -1,5 +1,5 @@
 //! The pipeline's errors, as plain data: [`PipelineError`] and the errors it wraps
-//! ([`ConfigError`], [`GridError`], [`ShardError`], [`DesignFileError`], the limits' and the
+//! ([`ConfigError`], [`GridError`], [`ShardError`], [`TuneError`], [`DesignFileError`], the limits' and the
 //! numerical crates' errors). Every variant says where (the user's config file, line, column and
 //! key path; or the other file read or written) and why.
 //!
@@ -79,6 +79,9 @@ pub enum PipelineError {
     /// A shard specification or a set of shard files that do not fit together.
     #[error(transparent)]
     Shard(#[from] ShardError),
+    /// A tune's search spec or its search.
+    #[error(transparent)]
+    Tune(#[from] TuneError),
     /// A design file that does not fit the config.
     #[error(transparent)]
     DesignFile(#[from] DesignFileError),
@@ -218,6 +221,51 @@ pub enum GridError {
     /// A limit variable that is not a positive integer.
     #[error(transparent)]
     BadLimitVar(#[from] BadLimitVar),
+}
+
+/// Errors of a tune.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum TuneError {
+    /// The search itself is ill-posed (range, scale, budget, constraint).
+    #[error("{0}")]
+    Spec(String),
+    /// A key of the `[tune.NAME]` table is wrong (`key` relative to the table).
+    #[error("{key}: {message}")]
+    Key {
+        /// The key, e.g. `neighbourhood.relative`.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// Reading or writing the evaluations failed.
+    #[error("{0}")]
+    Store(Box<PipelineError>),
+    /// No evaluation of the first round gave a certified, simulated closed loop.
+    #[error("all {evaluations} evaluations failed, so there is nothing to refine (no certified closed loop in the range); reasons:\n{}", list_reasons(.reasons))]
+    AllFailed {
+        /// Evaluations made.
+        evaluations: usize,
+        /// Distinct reasons: (reason, how many evaluations, the first point that gave it).
+        reasons: Vec<(String, usize, Vec<f64>)>,
+    },
+    /// Certified loops were found, but none satisfies the constraints.
+    #[error("none of {evaluations} evaluations satisfies the constraints; the closest, {point:?}, violates: {violation}")]
+    NoAdmissible {
+        /// Evaluations made.
+        evaluations: usize,
+        /// The least violating point.
+        point: Vec<f64>,
+        /// Its violated constraints.
+        violation: String,
+    },
+}
+
+fn list_reasons(reasons: &[(String, usize, Vec<f64>)]) -> String {
+    reasons
+        .iter()
+        .map(|(r, n, p)| format!("  - {n} × (first at {p:?}): {r}"))
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 /// What is wrong with a shard specification or a set of shard files.

@@ -36,11 +36,11 @@
 use std::str::FromStr;
 
 use phs_lmi::design::DesignOptions;
-use thiserror::Error;
 
 use crate::config::{TuneConfig, TuneObjective, TuneScale};
 use crate::design::DesignSet;
 use crate::error::PipelineError;
+pub use crate::error::TuneError;
 use crate::limits::{Limit, Limits};
 use crate::load::with_param;
 use crate::loaded::LoadedConfig;
@@ -62,51 +62,6 @@ pub use search::{
     RoundRunner, Search, SearchStatus, ShardRole, ShardedRounds, StopReason, TuneOutcome,
     TuneProgress, FLAT, RESTARTS, TOLERANCE,
 };
-
-/// Errors of a tune.
-#[derive(Debug, Clone, Error)]
-pub enum TuneError {
-    /// The search itself is ill-posed (range, scale, budget, constraint).
-    #[error("{0}")]
-    Spec(String),
-    /// A key of the `[tune.NAME]` table is wrong (`key` relative to the table).
-    #[error("{key}: {message}")]
-    Key {
-        /// The key, e.g. `neighbourhood.relative`.
-        key: String,
-        /// What is wrong.
-        message: String,
-    },
-    /// Reading or writing the evaluations failed.
-    #[error("{0}")]
-    Store(Box<PipelineError>),
-    /// No evaluation of the first round gave a certified, simulated closed loop.
-    #[error("all {evaluations} evaluations failed, so there is nothing to refine (no certified closed loop in the range); reasons:\n{}", list_reasons(.reasons))]
-    AllFailed {
-        /// Evaluations made.
-        evaluations: usize,
-        /// Distinct reasons: (reason, how many evaluations, the first point that gave it).
-        reasons: Vec<(String, usize, Vec<f64>)>,
-    },
-    /// Certified loops were found, but none satisfies the constraints.
-    #[error("none of {evaluations} evaluations satisfies the constraints; the closest, {point:?}, violates: {violation}")]
-    NoAdmissible {
-        /// Evaluations made.
-        evaluations: usize,
-        /// The least violating point.
-        point: Vec<f64>,
-        /// Its violated constraints.
-        violation: String,
-    },
-}
-
-fn list_reasons(reasons: &[(String, usize, Vec<f64>)]) -> String {
-    reasons
-        .iter()
-        .map(|(r, n, p)| format!("  - {n} × (first at {p:?}): {r}"))
-        .collect::<Vec<_>>()
-        .join("\n")
-}
 
 /// One searched parameter.
 #[derive(Debug, Clone, PartialEq)]

@@ -21,8 +21,9 @@ use std::collections::BTreeMap;
 
 use rayon::prelude::*;
 
-use super::{ParamSpec, Standing, TuneError};
+use super::{ParamSpec, Standing};
 use crate::error::PipelineError;
+use crate::error::TuneError;
 use crate::load::with_param;
 use crate::measure::{measure, Measured, VariantResult};
 use crate::point::{PointResult, PointRun, StudyBase};

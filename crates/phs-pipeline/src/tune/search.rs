@@ -48,9 +48,10 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-use super::{Standing, TuneError, TuneSpec};
+use super::{Standing, TuneSpec};
 use crate::error::invalid;
 use crate::error::PipelineError;
+use crate::error::TuneError;
 use crate::point::PointResult;
 use crate::sweep::{
     points_space, read_finished_plan, read_plan_records, run_plan, SweepPlan, SweepRecord,
