@@ -14,13 +14,13 @@
 //! the machine.
 
 use std::collections::{BTreeMap, HashSet};
-use std::hash::Hasher;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
 use crate::config::SweepConfig;
 use crate::error::{invalid, GridError, PipelineError};
+use crate::hash::StableHash;
 use crate::limits::{Limit, Limits, OverLimit};
 use crate::load::with_param;
 use crate::loaded::{named, LoadedConfig};
@@ -515,14 +515,10 @@ fn check_finite(param: &str, values: &[f64]) -> Result<(), GridError> {
 /// A 64-bit FNV-1a hash (hex) of everything that determines a sweep's numbers: the config text,
 /// the scenario, and every point bit for bit (a grid's values per axis, which determine its
 /// points). Records and shard files carry it, so results of
-/// different inputs are never mixed. FNV is used for being fixed by its definition (the standard
-/// library's hasher may change between Rust releases); it is not a cryptographic hash.
+/// different inputs are never mixed ([`StableHash`], length-prefixed fields).
 pub fn config_hash(config_source: &str, scenario: &str, space: &SweepSpace) -> String {
-    let mut h = fnv::FnvHasher::default();
-    let mut field = |b: &[u8]| {
-        h.write(&(b.len() as u64).to_le_bytes());
-        h.write(b);
-    };
+    let mut h = StableHash::default();
+    let mut field = |b: &[u8]| h.field(b);
     field(config_source.as_bytes());
     field(scenario.as_bytes());
     for p in &space.params {
@@ -546,7 +542,7 @@ pub fn config_hash(config_source: &str, scenario: &str, space: &SweepSpace) -> S
             }
         }
     }
-    format!("{:016x}", h.finish())
+    h.hex()
 }
 
 /// What a sweep is asked to run, as given on a command line or in a call: each field falls

@@ -77,11 +77,11 @@
 //! leaves:
 //!     error                             — PipelineError and the errors it wraps
 //!     limits json                       — resource limits; the JSON form of numbers
-//!     names quote                       — safe names, slugs; quoted values in messages
+//!     hash names quote                  — the stable hash; safe names, slugs; quoted values
 //! ```
 //!
 //! * **leaves** — [`error`]: [`PipelineError`] and every error it wraps, as plain data (an
-//!   error never looks up where it happened); [`limits`], [`json`], [`names`], [`quote`].
+//!   error never looks up where it happened); [`limits`], [`json`], [`hash`], [`names`], [`quote`].
 //! * **config** — [`config`], the schema (data and simple accessors); [`matexpr`] and
 //!   [`sources`], the matrices it holds; [`loaded`], a config with its source text, the only
 //!   place a key becomes file, line and column ([`loaded::located`]).
@@ -106,6 +106,7 @@ pub mod design;
 pub mod design_file;
 pub mod error;
 pub mod grid;
+pub mod hash;
 pub mod io;
 pub mod json;
 pub mod limits;

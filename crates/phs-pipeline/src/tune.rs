@@ -41,6 +41,7 @@ use crate::config::{TuneConfig, TuneObjective, TuneScale};
 use crate::design::DesignSet;
 use crate::error::PipelineError;
 pub use crate::error::TuneError;
+use crate::hash::StableHash;
 use crate::limits::{Limit, Limits};
 use crate::load::with_param;
 use crate::loaded::LoadedConfig;
@@ -578,8 +579,8 @@ pub fn design_at(
 }
 
 /// A stable fingerprint (FNV-1a, 64 bit) of the config's parts an evaluation depends on (all but
-/// the sweeps, tunes, figures and regression settings), for the resume key. Hand-written because
-/// `std`'s hasher is not guaranteed stable across releases and eight lines do not justify a crate.
+/// the sweeps, tunes, figures and regression settings), for the resume key: the [`StableHash`]
+/// of the JSON form of that config.
 pub fn config_fingerprint(loaded: &LoadedConfig) -> String {
     let mut c = loaded.config.clone();
     c.sweep.clear();
@@ -587,12 +588,9 @@ pub fn config_fingerprint(loaded: &LoadedConfig) -> String {
     c.figures.clear();
     c.regress = None;
     let text = serde_json::to_string(&c).unwrap_or_default();
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in text.bytes() {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    format!("config={h:016x}")
+    let mut h = StableHash::default();
+    h.bytes(text.as_bytes());
+    format!("config={}", h.hex())
 }
 
 #[cfg(test)]
