@@ -26,3 +26,27 @@ impl StableHash {
         format!("{:016x}", self.0.finish())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::StableHash;
+
+    #[test]
+    fn raw_bytes_give_the_published_fnv1a_64_vectors() {
+        // Test vectors of the FNV reference (isthe.com/chongo/tech/comp/fnv): "" and "a".
+        assert_eq!(StableHash::default().hex(), "cbf29ce484222325");
+        let mut h = StableHash::default();
+        h.bytes(b"a");
+        assert_eq!(h.hex(), "af63dc4c8601ec8c");
+    }
+
+    #[test]
+    fn fields_are_length_prefixed() {
+        let of = |parts: &[&[u8]]| {
+            let mut h = StableHash::default();
+            parts.iter().for_each(|p| h.field(p));
+            h.hex()
+        };
+        assert_ne!(of(&[b"ab", b"c"]), of(&[b"a", b"bc"]));
+    }
+}
