@@ -33,22 +33,21 @@
 //! tune run again replays the same rounds, takes the finished evaluations from the file, and
 //! computes only the missing ones.
 
-use std::collections::BTreeMap;
 use std::str::FromStr;
 
 use phs_lmi::design::DesignOptions;
-use serde::{Deserialize, Serialize};
-use thiserror::Error;
 
 use crate::config::{TuneConfig, TuneObjective, TuneScale};
 use crate::design::DesignSet;
 use crate::error::PipelineError;
+pub use crate::error::TuneError;
+use crate::hash::StableHash;
 use crate::limits::{Limit, Limits};
 use crate::load::with_param;
 use crate::loaded::LoadedConfig;
+use crate::measure::{measure, Measured, Metric, VariantResult};
 use crate::point::{PointResult, StudyBase};
 use crate::setup::Setup;
-use crate::simulation::SimOutcome;
 use crate::sweep::SweepRecord;
 
 pub mod pareto;
@@ -57,58 +56,13 @@ pub mod search;
 
 pub use robust::{
     fragile, neighbour, sensitivity, variant_plant, RobustContext, Robustness, SensitivityRow,
-    Variant, VariantResult, FRAGILE, SENSITIVITY_FACTORS,
+    Variant, FRAGILE, SENSITIVITY_FACTORS,
 };
 pub use search::{
     default_budget, grid_points, max_rounds, search, Evaluation, Evaluator, LocalRounds,
     RoundRunner, Search, SearchStatus, ShardRole, ShardedRounds, StopReason, TuneOutcome,
     TuneProgress, FLAT, RESTARTS, TOLERANCE,
 };
-
-/// Errors of a tune.
-#[derive(Debug, Clone, Error)]
-pub enum TuneError {
-    /// The search itself is ill-posed (range, scale, budget, constraint).
-    #[error("{0}")]
-    Spec(String),
-    /// A key of the `[tune.NAME]` table is wrong (`key` relative to the table).
-    #[error("{key}: {message}")]
-    Key {
-        /// The key, e.g. `neighbourhood.relative`.
-        key: String,
-        /// What is wrong.
-        message: String,
-    },
-    /// Reading or writing the evaluations failed.
-    #[error("{0}")]
-    Store(Box<PipelineError>),
-    /// No evaluation of the first round gave a certified, simulated closed loop.
-    #[error("all {evaluations} evaluations failed, so there is nothing to refine (no certified closed loop in the range); reasons:\n{}", list_reasons(.reasons))]
-    AllFailed {
-        /// Evaluations made.
-        evaluations: usize,
-        /// Distinct reasons: (reason, how many evaluations, the first point that gave it).
-        reasons: Vec<(String, usize, Vec<f64>)>,
-    },
-    /// Certified loops were found, but none satisfies the constraints.
-    #[error("none of {evaluations} evaluations satisfies the constraints; the closest, {point:?}, violates: {violation}")]
-    NoAdmissible {
-        /// Evaluations made.
-        evaluations: usize,
-        /// The least violating point.
-        point: Vec<f64>,
-        /// Its violated constraints.
-        violation: String,
-    },
-}
-
-fn list_reasons(reasons: &[(String, usize, Vec<f64>)]) -> String {
-    reasons
-        .iter()
-        .map(|(r, n, p)| format!("  - {n} × (first at {p:?}): {r}"))
-        .collect::<Vec<_>>()
-        .join("\n")
-}
 
 /// One searched parameter.
 #[derive(Debug, Clone, PartialEq)]
@@ -157,65 +111,6 @@ impl ParamSpec {
         match self.scale {
             TuneScale::Log => (self.lo.ln() + u * (self.hi.ln() - self.lo.ln())).exp(),
             TuneScale::Linear => self.lo + u * (self.hi - self.lo),
-        }
-    }
-}
-
-/// A quantity of the closed loop that constraints can bound.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Metric {
-    /// Settling time \[s\] (the penalty `T·(1 + d)` if not settled).
-    SettlingTime,
-    /// Overshoot relative to the initial deviation.
-    Overshoot,
-    /// `∫|e| dt / |e(0)|` \[s\].
-    Iae,
-    /// `∫e² dt / e(0)²` \[s\].
-    Ise,
-    /// `∫t|e| dt / |e(0)|` \[s²\].
-    Itae,
-    /// Peak control effort `max_t |u − u*|` (over the inputs).
-    PeakU,
-    /// Certified Hurwitz margin of the closed loop `[[A_D, −BK], [LC, (J_c−R_c)Q_c]]` [1/s].
-    ClosedLoopMargin,
-    /// Certified Hurwitz margin of the error dynamics `A_D − LC` [1/s].
-    ErrorDynamicsMargin,
-    /// Smallest relative margin of the certified bounds (Γ₁ ⪯ R_c ⪯ Γ₂, Δ₁ ⪯ Q_c ⪯ Δ₂).
-    MinRelativeBound,
-}
-
-impl Metric {
-    /// All metrics with their names in constraints.
-    pub const ALL: [(Metric, &'static str); 9] = [
-        (Metric::SettlingTime, "settling_time"),
-        (Metric::Overshoot, "overshoot"),
-        (Metric::Iae, "iae"),
-        (Metric::Ise, "ise"),
-        (Metric::Itae, "itae"),
-        (Metric::PeakU, "peak_u"),
-        (Metric::ClosedLoopMargin, "closed_loop_margin"),
-        (Metric::ErrorDynamicsMargin, "error_dynamics_margin"),
-        (Metric::MinRelativeBound, "min_relative_bound"),
-    ];
-
-    /// The name used in constraints and tables.
-    pub fn name(self) -> &'static str {
-        Metric::ALL
-            .iter()
-            .find(|(m, _)| *m == self)
-            .map_or("?", |(_, n)| n)
-    }
-}
-
-impl From<TuneObjective> for Metric {
-    fn from(o: TuneObjective) -> Self {
-        match o {
-            TuneObjective::SettlingTime => Metric::SettlingTime,
-            TuneObjective::Overshoot => Metric::Overshoot,
-            TuneObjective::Iae => Metric::Iae,
-            TuneObjective::Ise => Metric::Ise,
-            TuneObjective::Itae => Metric::Itae,
-            TuneObjective::PeakU => Metric::PeakU,
         }
     }
 }
@@ -287,62 +182,6 @@ impl std::fmt::Display for Constraint {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let op = if self.at_least { ">=" } else { "<=" };
         write!(f, "{} {op} {}", self.metric.name(), self.limit)
-    }
-}
-
-/// What one evaluation measured (stored under `"tune"` in its JSON-lines record; a non-finite
-/// number, written as `null`, reads back as NaN).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Measured {
-    /// Settling time \[s\], if the loop settled within the horizon.
-    pub settling_time: Option<f64>,
-    /// `|s(T) − target| / |s(0) − target|`.
-    #[serde(deserialize_with = "crate::json::number_or_nan")]
-    pub final_deviation_rel: f64,
-    /// Overshoot relative to the initial deviation (0 if none).
-    #[serde(deserialize_with = "crate::json::number_or_nan")]
-    pub overshoot: f64,
-    /// `∫|e| dt / |e(0)|` \[s\].
-    #[serde(deserialize_with = "crate::json::number_or_nan")]
-    pub iae: f64,
-    /// `∫e² dt / e(0)²` \[s\].
-    #[serde(deserialize_with = "crate::json::number_or_nan")]
-    pub ise: f64,
-    /// `∫t|e| dt / |e(0)|` \[s²\].
-    #[serde(default = "nan", deserialize_with = "crate::json::number_or_nan")]
-    pub itae: f64,
-    /// Peak control effort `max_t |u − u*|` over the inputs (`None` if not measured).
-    #[serde(default)]
-    pub peak_u: Option<f64>,
-    /// Horizon \[s\].
-    #[serde(deserialize_with = "crate::json::number_or_nan")]
-    pub horizon: f64,
-    /// Certified closed-loop Hurwitz margin (OBSF scenarios).
-    pub closed_loop_margin: Option<f64>,
-    /// Certified margin of the error dynamics.
-    pub error_dynamics_margin: Option<f64>,
-    /// Smallest relative margin of the certified bounds (OBSF scenarios).
-    pub min_relative_bound: Option<f64>,
-}
-
-impl Measured {
-    /// The value of a metric (`None` if the scenario does not have it, e.g. no closed-loop
-    /// margin without an OBSF design).
-    pub fn metric(&self, m: Metric) -> Option<f64> {
-        match m {
-            Metric::SettlingTime => Some(
-                self.settling_time
-                    .unwrap_or(self.horizon * (1.0 + self.final_deviation_rel)),
-            ),
-            Metric::Overshoot => Some(self.overshoot),
-            Metric::Iae => Some(self.iae),
-            Metric::Ise => Some(self.ise),
-            Metric::Itae => Some(self.itae),
-            Metric::PeakU => self.peak_u,
-            Metric::ClosedLoopMargin => self.closed_loop_margin,
-            Metric::ErrorDynamicsMargin => self.error_dynamics_margin,
-            Metric::MinRelativeBound => self.min_relative_bound,
-        }
     }
 }
 
@@ -440,6 +279,28 @@ fn objectives_of(t: &TuneConfig) -> Result<(TuneObjective, Option<TuneObjective>
 }
 
 impl TuneSpec {
+    /// The search of `[tune.NAME]` `tc` (with a command's flags applied), checked against the
+    /// config of `setup`: a wrong key, parameter path, plant-variant path or scenario fails once,
+    /// before any evaluation, naming the file, line and key.
+    pub fn resolve(setup: &Setup, name: &str, tc: &TuneConfig) -> Result<Self, PipelineError> {
+        let loaded = &setup.loaded;
+        let at = format!("tune.{name}");
+        let spec = Self::from_config(tc, config_fingerprint(loaded)).map_err(|e| match e {
+            TuneError::Key { key, message } => loaded.error(&format!("{at}.{key}"), message),
+            e => loaded.error(&at, e.to_string()),
+        })?;
+        let paths: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
+        apply_params(loaded, &paths, &spec.values(&vec![0.0; paths.len()]))?;
+        for (k, plant) in spec.robust.plants.iter().enumerate() {
+            let (vp, vv): (Vec<String>, Vec<f64>) = plant.iter().cloned().unzip();
+            apply_params(loaded, &vp, &vv).map_err(|e| {
+                loaded.error(&format!("{at}.plants"), format!("plant variant {k}: {e}"))
+            })?;
+        }
+        setup.scenario_needs(&spec.scenario)?;
+        Ok(spec)
+    }
+
     /// Builds a search from a `[tune.NAME]` table (constraints parsed, ranges checked).
     pub fn from_config(t: &TuneConfig, context: String) -> Result<Self, TuneError> {
         let params: Vec<ParamSpec> = t
@@ -568,18 +429,20 @@ impl TuneSpec {
     pub fn nominal_standing(&self, rec: &SweepRecord) -> Standing {
         match self.measured_of(rec) {
             Ok(m) => self.standing_of(m),
-            Err(reason) => Standing::Failed { reason },
+            Err(failed) => failed,
         }
     }
 
-    fn measured_of<'r>(&self, rec: &'r SweepRecord) -> Result<&'r Measured, String> {
+    /// The measurements of a stored record, or the failed standing saying why there are none.
+    fn measured_of<'r>(&self, rec: &'r SweepRecord) -> Result<&'r Measured, Standing> {
+        let failed = |reason: String| Standing::Failed { reason };
         if let Some(e) = &rec.error {
-            return Err(e.clone());
+            return Err(failed(e.clone()));
         }
         rec.result
             .as_ref()
             .and_then(|r| r.tune.as_ref())
-            .ok_or_else(|| "the record has no tune measurements".into())
+            .ok_or_else(|| failed("the record has no tune measurements".into()))
     }
 
     /// The standings of the nominal loop and of each variant of the robustness set, in variant
@@ -671,45 +534,6 @@ impl TuneSpec {
     }
 }
 
-fn nan() -> f64 {
-    f64::NAN
-}
-
-/// What a tune measures on one simulated point.
-pub fn measure(sim: &SimOutcome, margins: &BTreeMap<String, f64>) -> Measured {
-    let m = &sim.metrics;
-    // The error integrals and the effort come from the trackers: every integration step.
-    let (iae, ise, itae) = m.relative_integrals().unwrap_or((0.0, 0.0, 0.0));
-    let peak_u = sim
-        .inputs
-        .iter()
-        .map(|u| u.max_abs_deviation)
-        .reduce(f64::max);
-    let dev0 = (m.initial - m.spec.target).abs();
-    let final_deviation_rel = if dev0 > 0.0 {
-        (m.final_value - m.spec.target).abs() / dev0
-    } else {
-        0.0
-    };
-    let closed_loop_margin = margins
-        .iter()
-        .find(|(k, _)| k.starts_with("margin.hurwitz.closed_loop"))
-        .map(|(_, v)| *v);
-    Measured {
-        settling_time: m.settling.time(),
-        final_deviation_rel,
-        overshoot: m.overshoot_fraction.unwrap_or(0.0),
-        iae,
-        ise,
-        itae,
-        peak_u,
-        horizon: sim.horizon,
-        closed_loop_margin,
-        error_dynamics_margin: margins.get("margin.error_dynamics").copied(),
-        min_relative_bound: margins.get("margin.min_relative_bound").copied(),
-    }
-}
-
 /// Sets every parameter of `paths` to its value of `point`.
 pub fn apply_params(
     loaded: &LoadedConfig,
@@ -755,8 +579,8 @@ pub fn design_at(
 }
 
 /// A stable fingerprint (FNV-1a, 64 bit) of the config's parts an evaluation depends on (all but
-/// the sweeps, tunes, figures and regression settings), for the resume key. Hand-written because
-/// `std`'s hasher is not guaranteed stable across releases and eight lines do not justify a crate.
+/// the sweeps, tunes, figures and regression settings), for the resume key: the [`StableHash`]
+/// of the JSON form of that config.
 pub fn config_fingerprint(loaded: &LoadedConfig) -> String {
     let mut c = loaded.config.clone();
     c.sweep.clear();
@@ -764,12 +588,9 @@ pub fn config_fingerprint(loaded: &LoadedConfig) -> String {
     c.figures.clear();
     c.regress = None;
     let text = serde_json::to_string(&c).unwrap_or_default();
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in text.bytes() {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    format!("config={h:016x}")
+    let mut h = StableHash::default();
+    h.bytes(text.as_bytes());
+    format!("config={}", h.hex())
 }
 
 #[cfg(test)]

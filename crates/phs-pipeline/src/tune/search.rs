@@ -48,9 +48,10 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-use super::{Standing, TuneError, TuneSpec};
+use super::{Standing, TuneSpec};
 use crate::error::invalid;
 use crate::error::PipelineError;
+use crate::error::TuneError;
 use crate::point::PointResult;
 use crate::sweep::{
     points_space, read_finished_plan, read_plan_records, run_plan, SweepPlan, SweepRecord,
@@ -68,7 +69,7 @@ pub const FLAT: f64 = 1e-3;
 pub const RESTARTS: usize = 2;
 
 /// Designs and simulates one point: its values, one per parameter; an `Err` is a failed point.
-/// The result must hold a [`super::Measured`] in `tune` (see [`super::evaluate_point`]).
+/// The result must hold a [`crate::measure::Measured`] in `tune` (see [`super::evaluate_point`]).
 pub trait Evaluator: Sync {
     /// Evaluates the point `values`.
     fn evaluate(&self, values: &[f64]) -> Result<PointResult, PipelineError>;
