@@ -21,7 +21,7 @@
 //! # The search
 //!
 //! A parallel grid-and-refine with restarts from the first round's best local minima and steps
-//! scaled per parameter by measured sensitivity: see [`search`] (the module), which takes the
+//! scaled per parameter by measured sensitivity: see [`mod@search`] (the module), which takes the
 //! evaluation of a point as an [`Evaluator`] and the evaluation of a round as a [`RoundRunner`].
 //!
 //! # Determinism and resuming
